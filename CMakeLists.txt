@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.25)
+project(tbp VERSION 0.1.0 LANGUAGES CXX)
+
+# tbp: TBP-Former as a dataflow pipeline on oneTBB flow graphs with a plugin model.
+# Layout (DESIGN.md): core/ never includes stages/ or plugins/; stages/ link into the host
+# (libtbp_stages.so); plugins/ are MODULE libraries loaded at run time.
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+# One set of flags for every target (executables included: -fPIC, not -fPIE) so that the
+# one torch precompiled header is reusable everywhere.
+string(APPEND CMAKE_CXX_FLAGS " -fPIC")
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
+endif()
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
+# Binaries and plugins land side by side so `tbp` finds plugins next to itself.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+find_package(Torch REQUIRED)
+find_package(TBB REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 QUIET)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(Threads REQUIRED)
+
+include(cmake/TbpHelpers.cmake)
+
+# The plugin ABI version: bump whenever core/node.h, core/packet.h, core/registry.h or
+# core/plugin_api.h change in a way that breaks already-built plugins.
+set(TBP_PLUGIN_ABI_VERSION 1)
+configure_file(cmake/build_config.h.in ${CMAKE_BINARY_DIR}/gen/tbp_build_config.h @ONLY)
+
+add_subdirectory(core)
+add_subdirectory(stages)
+add_subdirectory(plugins)
+add_subdirectory(apps)
+add_subdirectory(bench)
+
+enable_testing()
+add_subdirectory(tests)

@@ -1,0 +1,8 @@
+add_executable(tbp
+  tbp/main.cc
+  tbp/list_command.cc
+  tbp/run_command.cc
+  tbp/progress.cc)
+target_include_directories(tbp PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp PRIVATE tbp_stages tbp_core)
+tbp_use_pch(tbp)

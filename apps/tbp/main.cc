@@ -1,0 +1,25 @@
+// tbp: batch-process datasets through configured flow graphs, swap temporal-model plugins
+// for ablations, profile per-stage latency. `tbp --help` lists the subcommands.
+#include <iostream>
+
+#include "apps/tbp/commands.h"
+#include "core/registry.h"
+#include "stages/stages.h"
+#include "tbp_build_config.h"
+
+int main(int argc, char** argv) {
+  tbp::stages::LinkBuiltinStages();
+  if (tbp::Status s = tbp::NodeRegistry::Global().StartupStatus(); !s.ok()) {
+    std::cerr << "tbp: broken build: " << s.message() << "\n";
+    return 70;
+  }
+  CLI::App app("tbp: TBP-Former (CVPR 2023) as a dataflow pipeline on oneTBB flow graphs");
+  app.set_version_flag("--version", std::string("tbp ") + TBP_VERSION + " (plugin ABI " +
+                                        std::to_string(TBP_PLUGIN_ABI_VERSION) + ")");
+  app.require_subcommand(1);
+  int exit_code = 0;
+  tbp::app::AddListCommand(app, &exit_code);
+  tbp::app::AddRunCommand(app, &exit_code);
+  CLI11_PARSE(app, argc, argv);
+  return exit_code;
+}

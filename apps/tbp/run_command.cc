@@ -1,0 +1,101 @@
+// `tbp run --graph G [--overlay O]... [--set k=v]... --out DIR [--profile] [--fail-fast]`:
+// batch-processes the graph's source through the graph and writes the run folder
+// (core/run_outputs.h). Exit codes: 0 every sample done; 2 bad command line or config;
+// 1 the run failed (a node failed to open, or --fail-fast and a sample failed); 3 the run
+// finished but some samples failed (listed in manifest.jsonl).
+#include <iostream>
+
+#include "apps/tbp/commands.h"
+#include "apps/tbp/progress.h"
+#include "core/graph_builder.h"
+#include "core/graph_config.h"
+#include "core/graph_runtime.h"
+#include "core/profiler.h"
+#include "core/run_outputs.h"
+
+namespace tbp::app {
+namespace {
+
+struct RunArgs {
+  GraphSources sources;
+  std::string out;
+  bool profile = false;
+  bool fail_fast = false;
+  std::vector<std::string> params;
+};
+
+int RunMain(const RunArgs& args) {
+  GraphSources sources = args.sources;
+  const auto dirs = DefaultPluginDirs();
+  sources.plugin_dirs.insert(sources.plugin_dirs.end(), dirs.begin(), dirs.end());
+  if (args.profile) sources.sets.push_back("profiler.enabled=true");
+  if (args.fail_fast) sources.sets.push_back("executor.on_error=CANCEL");
+  auto config = ResolveGraph(sources);
+  if (!config.ok()) {
+    std::cerr << "tbp run: " << config.status().message() << "\n";
+    return 2;
+  }
+  auto graph = BuildGraph(*config);
+  if (!graph.ok()) {
+    std::cerr << "tbp run: invalid graph " << args.sources.graph_path << ":\n"
+              << graph.status().message() << "\n";
+    return 2;
+  }
+  if (Status s = WriteResolvedConfig(args.out, *config); !s.ok()) {
+    std::cerr << "tbp run: " << s.message() << "\n";
+    return 2;
+  }
+  RunParams params;
+  params.output_dir = args.out;
+  for (const auto& kv : args.params) {
+    const size_t eq = kv.find('=');
+    if (eq == std::string::npos) {
+      std::cerr << "tbp run: --param '" << kv << "': expected key=value\n";
+      return 2;
+    }
+    params.values[kv.substr(0, eq)] = kv.substr(eq + 1);
+  }
+
+  Progress progress("tbp run " + config->name());
+  RunHooks hooks;
+  hooks.on_start = [&](int64_t expected) { progress.Start(expected); };
+  hooks.on_sample_done = [&](const SampleRecord& r) { progress.Tick(!r.done); };
+  RunResult result = RunGraph(*graph, params, hooks);
+  progress.Finish();
+
+  if (Status s = WriteRunOutputs(args.out, result); !s.ok()) {
+    std::cerr << "tbp run: " << s.message() << "\n";
+    return 1;
+  }
+  if (result.profile.node_size() > 0) {
+    std::cout << Profiler::FormatTable(result.profile);
+    std::cout << "profile: " << args.out << "/latency.json, " << args.out << "/latency.txt"
+              << (result.trace_json.empty() ? "" : ", " + args.out + "/profile.json (Chrome trace)")
+              << "\n";
+  }
+  std::cout << SummarizeRun(result) << "\n";
+  std::cout << "threads: " << result.num_threads << " TBB, " << result.intra_op_threads
+            << " LibTorch intra-op per body; outputs in " << args.out << "\n";
+  if (!result.status.ok()) {
+    std::cerr << "tbp run: " << result.status.message() << "\n";
+    return 1;
+  }
+  return result.failed_count() > 0 ? 3 : 0;
+}
+
+}  // namespace
+
+void AddRunCommand(CLI::App& app, int* exit_code) {
+  auto* cmd = app.add_subcommand("run", "Run a graph over its source, writing a run folder");
+  static RunArgs args;
+  cmd->add_option("--graph", args.sources.graph_path, "Graph config (.pbtxt)")->required();
+  cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
+  cmd->add_option("--set", args.sources.sets, "Override one field: node.field=value, executor.x=v, profiler.x=v");
+  cmd->add_option("--out", args.out, "Output folder")->required();
+  cmd->add_flag("--profile", args.profile, "Profile per-stage latency (table, latency.json, Chrome trace)");
+  cmd->add_flag("--fail-fast", args.fail_fast, "Cancel the run at the first failed sample");
+  cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
+  cmd->callback([exit_code] { *exit_code = RunMain(args); });
+}
+
+}  // namespace tbp::app

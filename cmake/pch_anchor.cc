@@ -1,0 +1,1 @@
+// Compiles the precompiled header once (cmake/TbpHelpers.cmake); nothing else.

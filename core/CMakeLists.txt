@@ -1,0 +1,29 @@
+# The messages of proto/ are generated here: CMake attaches a generated file's rule to
+# the directory whose target uses it.
+tbp_generate_protos(TBP_CORE_PROTO_SOURCES
+  ${CMAKE_SOURCE_DIR}/proto/tensor.proto ${CMAKE_SOURCE_DIR}/proto/frame.proto
+  ${CMAKE_SOURCE_DIR}/proto/packet.proto ${CMAKE_SOURCE_DIR}/proto/graph.proto
+  ${CMAKE_SOURCE_DIR}/proto/profile.proto)
+
+# libtbp_core: the engine. Shared so that plugins and the host share one registry, one
+# protobuf descriptor pool and one copy of every type they exchange.
+add_library(tbp_core SHARED
+  status.cc
+  packet.cc
+  tensor_codec.cc
+  contract.cc
+  node.cc
+  registry.cc
+  plugin_loader.cc
+  graph_config.cc
+  graph_builder.cc
+  graph_runtime.cc
+  profiler.cc
+  torch_guard.cc
+  npy.cc
+  run_outputs.cc
+  ${TBP_CORE_PROTO_SOURCES})
+target_include_directories(tbp_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
+target_link_libraries(tbp_core PUBLIC torch TBB::tbb protobuf::libprotobuf
+                      PRIVATE nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+tbp_use_pch(tbp_core)

@@ -1,0 +1,100 @@
+// NodeContract: what a node type declares about itself, checked when a graph is built.
+//
+//   static NodeContract Contract() {
+//     return NodeContract("Multiplies every tensor by a factor.")
+//         .Input("TENSOR", kTensorsType, "tensors to scale")
+//         .Output("TENSOR", kTensorsType, "the scaled tensors")
+//         .Options<ScaleOptions>()
+//         .Unlimited();
+//   }
+//
+// Port types are names compared exactly when streams are connected ("Tensors",
+// "tbp.SampleRef", ...): a producer's output type must equal each consumer's input type.
+#pragma once
+
+#include <google/protobuf/message.h>
+
+#include <string>
+#include <vector>
+
+namespace tbp {
+
+// A packet whose content is a set of named tensors, interpretation up to the node.
+inline constexpr const char* kTensorsType = "Tensors";
+
+struct PortSpec {
+  std::string tag;   // UPPER_CASE port name, e.g. "IMAGES"
+  std::string type;  // packet type name, compared exactly between producer and consumer
+  std::string doc;
+};
+
+class NodeContract {
+ public:
+  // How many bodies of one node may run at once.
+  static constexpr int kSerial = 1;
+  static constexpr int kUnlimited = 0;
+
+  explicit NodeContract(std::string doc = "") : doc_(std::move(doc)) {}
+
+  NodeContract& Input(std::string tag, std::string type, std::string doc = "") {
+    inputs_.push_back({std::move(tag), std::move(type), std::move(doc)});
+    return *this;
+  }
+  NodeContract& Output(std::string tag, std::string type, std::string doc = "") {
+    outputs_.push_back({std::move(tag), std::move(type), std::move(doc)});
+    return *this;
+  }
+  // The options message the node accepts in its config's `options` field.
+  template <typename OptionsMessage>
+  NodeContract& Options() {
+    options_prototype_ = &OptionsMessage::default_instance();
+    return *this;
+  }
+  NodeContract& OptionsPrototype(const google::protobuf::Message* prototype) {
+    options_prototype_ = prototype;
+    return *this;
+  }
+  NodeContract& Serial() { max_concurrency_ = kSerial; return *this; }
+  NodeContract& Unlimited() { max_concurrency_ = kUnlimited; return *this; }
+  NodeContract& MaxConcurrency(int n) { max_concurrency_ = n; return *this; }
+  // Inputs arrive in source order (a sequencer is inserted); implies serial. The node's
+  // Reset() runs whenever the scene changes between two consecutive samples.
+  NodeContract& Ordered() { ordered_ = true; max_concurrency_ = kSerial; return *this; }
+  // The node merges a fan-out: the runtime collects all parts of a sample (e.g. the six
+  // cameras) and calls Process once with every part (ProcessContext::InputParts); the
+  // outputs are whole-sample packets. If any part failed, the sample's failure is
+  // forwarded instead and Process is not called.
+  NodeContract& GatherParts() { gathers_parts_ = true; return *this; }
+
+  const std::string& doc() const { return doc_; }
+  const std::vector<PortSpec>& inputs() const { return inputs_; }
+  const std::vector<PortSpec>& outputs() const { return outputs_; }
+  const google::protobuf::Message* options_prototype() const { return options_prototype_; }
+  std::string options_type() const {
+    return options_prototype_ ? options_prototype_->GetDescriptor()->full_name() : "";
+  }
+  int max_concurrency() const { return max_concurrency_; }
+  bool ordered() const { return ordered_; }
+  bool gathers_parts() const { return gathers_parts_; }
+  // A node with no inputs is a source: the runtime calls its Process until it stops.
+  bool is_source() const { return inputs_.empty(); }
+  bool is_sink() const { return outputs_.empty(); }
+
+  // Port index of `tag`, or -1.
+  int InputIndex(const std::string& tag) const;
+  int OutputIndex(const std::string& tag) const;
+
+  // "serial", "unlimited" or "at most N".
+  std::string ConcurrencyText() const;
+
+ private:
+  std::string doc_;
+  std::vector<PortSpec> inputs_;
+  std::vector<PortSpec> outputs_;
+  const google::protobuf::Message* options_prototype_ = nullptr;
+  int max_concurrency_ = kSerial;
+  bool ordered_ = false;
+  bool gathers_parts_ = false;
+};
+
+}  // namespace tbp

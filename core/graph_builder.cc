@@ -1,0 +1,258 @@
+#include "core/graph_builder.h"
+
+#include <map>
+#include <regex>
+#include <set>
+
+#include "core/graph_config.h"
+
+namespace tbp {
+namespace {
+
+struct StreamEnds {
+  std::vector<PortRef> producers;
+  std::vector<PortRef> consumers;
+};
+
+bool ParseStreamEntry(const std::string& entry, std::string* tag, std::string* stream) {
+  static const std::regex kPattern("^([A-Z][A-Z0-9_]*):([a-z][a-z0-9_]*)$");
+  std::smatch m;
+  if (!std::regex_match(entry, m, kPattern)) return false;
+  *tag = m[1];
+  *stream = m[2];
+  return true;
+}
+
+std::string Tags(const std::vector<PortSpec>& ports) {
+  std::string s;
+  for (const auto& p : ports) s += (s.empty() ? "" : ", ") + p.tag;
+  return s.empty() ? "none" : s;
+}
+
+// Fills node.input_streams / output_streams from the config entries.
+void BindPorts(const NodeConfig& config, bool inputs, BuiltNode* node,
+               std::vector<std::string>* problems) {
+  const auto& ports = inputs ? node->contract.inputs() : node->contract.outputs();
+  const auto& entries = inputs ? config.input_stream() : config.output_stream();
+  const char* field = inputs ? "input_stream" : "output_stream";
+  auto& bound = inputs ? node->input_streams : node->output_streams;
+  bound.assign(ports.size(), "");
+  for (const std::string& entry : entries) {
+    std::string tag, stream;
+    if (!ParseStreamEntry(entry, &tag, &stream)) {
+      problems->push_back(StrCat() << "node '" << node->name << "' " << field << " '" << entry
+                                   << "': expected \"TAG:stream\" (TAG upper case, stream lower case)");
+      continue;
+    }
+    const int index = inputs ? node->contract.InputIndex(tag) : node->contract.OutputIndex(tag);
+    if (index < 0) {
+      problems->push_back(StrCat() << "node '" << node->name << "' " << field << " '" << entry
+                                   << "': " << node->type << " has no " << (inputs ? "input" : "output")
+                                   << " port " << tag << " (ports: " << Tags(ports) << ")");
+      continue;
+    }
+    if (!bound[index].empty()) {
+      problems->push_back(StrCat() << "node '" << node->name << "' " << field << ": port " << tag
+                                   << " is connected twice");
+      continue;
+    }
+    bound[index] = stream;
+  }
+  for (size_t i = 0; i < ports.size(); ++i) {
+    if (bound[i].empty()) {
+      problems->push_back(StrCat() << "node '" << node->name << "' " << field << ": port "
+                                   << ports[i].tag << " (" << ports[i].type
+                                   << ") is not connected");
+    }
+  }
+}
+
+// Topological order by Kahn's algorithm; on a cycle, names one.
+Status SortTopologically(const std::vector<BuiltNode>& nodes, std::vector<int>* order) {
+  const int n = static_cast<int>(nodes.size());
+  std::vector<int> indegree(n, 0);
+  std::vector<std::set<int>> successors(n);
+  for (int i = 0; i < n; ++i) {
+    for (const PortRef& src : nodes[i].sources) {
+      if (src.node >= 0 && successors[src.node].insert(i).second) ++indegree[i];
+    }
+  }
+  std::vector<int> ready;
+  for (int i = n - 1; i >= 0; --i) if (indegree[i] == 0) ready.push_back(i);
+  while (!ready.empty()) {
+    const int i = ready.back();
+    ready.pop_back();
+    order->push_back(i);
+    for (int s : successors[i]) if (--indegree[s] == 0) ready.push_back(s);
+  }
+  if (static_cast<int>(order->size()) == n) return OkStatus();
+  // Walk back from any node left on the cycle until a node repeats.
+  int start = 0;
+  while (indegree[start] == 0) ++start;
+  std::vector<int> path;
+  std::map<int, size_t> seen;
+  int cur = start;
+  while (!seen.count(cur)) {
+    seen[cur] = path.size();
+    path.push_back(cur);
+    for (const PortRef& src : nodes[cur].sources) {
+      if (src.node >= 0 && indegree[src.node] > 0) { cur = src.node; break; }
+    }
+  }
+  std::string cycle;
+  for (size_t k = path.size(); k-- > seen[cur];) cycle += "'" + nodes[path[k]].name + "' -> ";
+  cycle += "'" + nodes[path.back()].name + "'";
+  return InvalidArgumentError("graph has a cycle: " + cycle);
+}
+
+}  // namespace
+
+StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
+  std::vector<std::string> problems;
+  std::vector<BuiltNode> nodes;
+  std::set<std::string> names;
+
+  for (const NodeConfig& nc : config.node()) {
+    if (nc.name().empty()) {
+      problems.push_back(StrCat() << "a node of type '" << nc.node() << "' has no name");
+      continue;
+    }
+    if (!names.insert(nc.name()).second) {
+      problems.push_back(StrCat() << "node name '" << nc.name() << "' is used twice");
+      continue;
+    }
+    const NodeTypeInfo* info = NodeRegistry::Global().Find(nc.node());
+    if (info == nullptr) {
+      std::string known;
+      for (const auto& n : NodeRegistry::Global().Names()) known += (known.empty() ? "" : ", ") + n;
+      problems.push_back(StrCat() << "node '" << nc.name() << "': unknown node type '"
+                                  << nc.node() << "' (registered: " << known << ")");
+      continue;
+    }
+    BuiltNode node;
+    node.name = nc.name();
+    node.type = nc.node();
+    node.contract = info->contract();
+    node.factory = info->factory;
+    const std::string expected = node.contract.options_type();
+    if (nc.has_options()) {
+      const std::string& url = nc.options().type_url();
+      const std::string got = url.substr(url.rfind('/') + 1);
+      if (expected.empty()) {
+        problems.push_back(StrCat() << "node '" << node.name << "' field options: " << node.type
+                                    << " takes no options, got " << got);
+      } else if (got != expected) {
+        problems.push_back(StrCat() << "node '" << node.name << "' field options: type " << got
+                                    << ", but " << node.type << " takes " << expected);
+      }
+    }
+    if (problems.empty() && !expected.empty()) {
+      auto options = UnpackNodeOptions(nc);
+      if (!options.ok()) problems.push_back(options.status().message());
+      else node.options = std::shared_ptr<const google::protobuf::Message>(std::move(options).value());
+    }
+    node.max_concurrency = node.contract.max_concurrency();
+    if (nc.has_max_concurrency()) {
+      const int want = nc.max_concurrency();
+      if (want < 0) {
+        problems.push_back(StrCat() << "node '" << node.name << "' field max_concurrency: must be >= 0");
+      } else if (node.contract.max_concurrency() == NodeContract::kSerial && want != 1) {
+        problems.push_back(StrCat() << "node '" << node.name << "' field max_concurrency: "
+                                    << node.type << " is " << node.contract.ConcurrencyText()
+                                    << " and cannot run " << (want == 0 ? "unlimited" : std::to_string(want))
+                                    << " at once");
+      } else {
+        node.max_concurrency = want;
+      }
+    }
+    BindPorts(nc, /*inputs=*/true, &node, &problems);
+    BindPorts(nc, /*inputs=*/false, &node, &problems);
+    nodes.push_back(std::move(node));
+  }
+
+  // Connect streams.
+  std::map<std::string, StreamEnds> streams;
+  for (int i = 0; i < static_cast<int>(nodes.size()); ++i) {
+    for (int p = 0; p < static_cast<int>(nodes[i].output_streams.size()); ++p) {
+      if (!nodes[i].output_streams[p].empty()) streams[nodes[i].output_streams[p]].producers.push_back({i, p});
+    }
+    for (int p = 0; p < static_cast<int>(nodes[i].input_streams.size()); ++p) {
+      if (!nodes[i].input_streams[p].empty()) streams[nodes[i].input_streams[p]].consumers.push_back({i, p});
+    }
+    nodes[i].sources.assign(nodes[i].input_streams.size(), PortRef{});
+    nodes[i].consumers.assign(nodes[i].output_streams.size(), {});
+  }
+  for (auto& [stream, ends] : streams) {
+    if (ends.producers.size() > 1) {
+      problems.push_back(StrCat() << "stream '" << stream << "' is produced by both node '"
+                                  << nodes[ends.producers[0].node].name << "' and node '"
+                                  << nodes[ends.producers[1].node].name << "'");
+      continue;
+    }
+    if (ends.producers.empty()) {
+      for (const PortRef& c : ends.consumers) {
+        problems.push_back(StrCat() << "node '" << nodes[c.node].name << "' input_stream '"
+                                    << nodes[c.node].contract.inputs()[c.port].tag << ":" << stream
+                                    << "': no node produces stream '" << stream << "'");
+      }
+      continue;
+    }
+    const PortRef prod = ends.producers[0];
+    if (ends.consumers.empty()) {
+      problems.push_back(StrCat() << "node '" << nodes[prod.node].name << "' output_stream '"
+                                  << nodes[prod.node].contract.outputs()[prod.port].tag << ":"
+                                  << stream << "': no node consumes stream '" << stream << "'");
+      continue;
+    }
+    const PortSpec& out = nodes[prod.node].contract.outputs()[prod.port];
+    for (const PortRef& c : ends.consumers) {
+      const PortSpec& in = nodes[c.node].contract.inputs()[c.port];
+      if (in.type != out.type) {
+        problems.push_back(StrCat() << "stream '" << stream << "': node '" << nodes[prod.node].name
+                                    << "' output " << out.tag << " is " << out.type
+                                    << ", but node '" << nodes[c.node].name << "' input " << in.tag
+                                    << " expects " << in.type);
+        continue;
+      }
+      nodes[c.node].sources[c.port] = prod;
+      nodes[prod.node].consumers[prod.port].push_back(c);
+    }
+  }
+
+  std::vector<std::string> source_names;
+  for (const auto& n : nodes) if (n.contract.is_source()) source_names.push_back(n.name);
+  if (problems.empty() && source_names.size() != 1) {
+    std::string list;
+    for (const auto& s : source_names) list += (list.empty() ? "" : ", ") + s;
+    problems.push_back(StrCat() << "graph has " << source_names.size() << " source nodes"
+                                << (list.empty() ? "" : " (" + list + ")")
+                                << "; exactly one node without inputs is required");
+  }
+
+  if (!problems.empty()) {
+    std::string all;
+    for (const auto& p : problems) all += (all.empty() ? "" : "\n") + p;
+    return InvalidArgumentError(all);
+  }
+
+  std::vector<int> order;
+  TBP_RETURN_IF_ERROR(SortTopologically(nodes, &order));
+  std::vector<int> position(nodes.size());
+  for (size_t k = 0; k < order.size(); ++k) position[order[k]] = static_cast<int>(k);
+
+  ValidatedGraph graph;
+  graph.config = config;
+  for (int old : order) {
+    BuiltNode node = std::move(nodes[old]);
+    for (PortRef& r : node.sources) r.node = position[r.node];
+    for (auto& list : node.consumers) for (PortRef& r : list) r.node = position[r.node];
+    graph.nodes.push_back(std::move(node));
+  }
+  for (int i = 0; i < static_cast<int>(graph.nodes.size()); ++i) {
+    if (graph.nodes[i].contract.is_source()) graph.source = i;
+    if (graph.nodes[i].contract.is_sink()) graph.sinks.push_back(i);
+  }
+  return graph;
+}
+
+}  // namespace tbp

@@ -1,0 +1,49 @@
+// GraphConfig -> ValidatedGraph: every check that can fail before a sample runs.
+//
+// Checks (each problem is reported with the node, and field or stream, it concerns; all
+// problems are reported together, one per line): duplicate or empty node names, unknown
+// node types, options of the wrong type, malformed "TAG:stream" entries, tags the node's
+// contract does not have, unconnected ports, a stream produced twice, produced by nobody
+// or consumed by nobody, port type mismatches, cycles, concurrency overrides the contract
+// forbids, and anything but exactly one source node.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/contract.h"
+#include "core/registry.h"
+#include "core/status.h"
+#include "proto/graph.pb.h"
+
+namespace tbp {
+
+struct PortRef {
+  int node = -1;  // index into ValidatedGraph::nodes
+  int port = -1;  // port index in that node's contract
+};
+
+struct BuiltNode {
+  std::string name;
+  std::string type;
+  NodeContract contract;
+  NodeFactory factory;
+  std::shared_ptr<const google::protobuf::Message> options;  // null when the type takes none
+  int max_concurrency = 1;  // resolved: contract, then config override (0 = unlimited)
+  std::vector<std::string> input_streams;   // per contract input port
+  std::vector<std::string> output_streams;  // per contract output port
+  std::vector<PortRef> sources;                  // producer of each input port
+  std::vector<std::vector<PortRef>> consumers;   // consumers of each output port
+};
+
+struct ValidatedGraph {
+  GraphConfig config;
+  std::vector<BuiltNode> nodes;  // in topological order: producers before consumers
+  int source = -1;               // index of the source node
+  std::vector<int> sinks;        // nodes without outputs
+};
+
+StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config);
+
+}  // namespace tbp

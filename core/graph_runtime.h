@@ -1,0 +1,56 @@
+// Runs a ValidatedGraph on a oneTBB flow graph (DESIGN.md §2, §4; style.md §9.4).
+//
+// Mapping:
+//   source node        input_node -> limiter_node(max_in_flight) -> dispatch
+//   output port        broadcast_node (a stream with any number of consumers)
+//   several inputs     join_node<key_matching> on (sequence, part)
+//   ordered node       sequencer_node on sequence, in front of a serial body
+//   node body          function_node with the node's concurrency
+// A sample leaves the limiter's count when every sink has seen all of its parts.
+// Every sample ends in the result: done, or failed with node and reason.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/graph_builder.h"
+#include "core/node.h"
+#include "core/status.h"
+#include "proto/profile.pb.h"
+
+namespace tbp {
+
+struct SampleRecord {
+  int64_t sequence = 0;
+  std::string sample_token;
+  std::string scene_token;
+  bool done = false;
+  std::string failed_node;  // empty when done
+  std::string reason;
+  double latency_ms = 0;
+};
+
+struct RunResult {
+  // OK unless the run could not start (Open failed) or, under CANCEL, a node failed.
+  Status status;
+  std::vector<SampleRecord> samples;  // by sequence
+  GraphProfile profile;               // filled when profiling is on
+  std::string trace_json;             // Chrome trace when profiling with trace on
+  int num_threads = 0;
+  int intra_op_threads = 0;
+
+  int64_t failed_count() const;
+};
+
+struct RunHooks {
+  // Called once after every node opened, with the source's SizeHint (-1 = unknown).
+  std::function<void(int64_t expected_samples)> on_start;
+  // Called (from any thread, serialized) each time a sample ends.
+  std::function<void(const SampleRecord&)> on_sample_done;
+};
+
+RunResult RunGraph(const ValidatedGraph& graph, const RunParams& params,
+                   const RunHooks& hooks = {});
+
+}  // namespace tbp

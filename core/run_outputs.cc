@@ -1,0 +1,103 @@
+#include "core/run_outputs.h"
+
+#include <google/protobuf/text_format.h>
+#include <google/protobuf/util/json_util.h>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/profiler.h"
+
+namespace tbp {
+namespace fs = std::filesystem;
+
+namespace {
+
+Status WriteText(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return NotFoundError("cannot write " + path.string());
+    out << text;
+    if (!out) return DataLossError("short write to " + path.string());
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return InternalError("cannot rename " + tmp.string() + ": " + ec.message());
+  return OkStatus();
+}
+
+Status EnsureDir(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return NotFoundError("cannot create output folder " + dir + ": " + ec.message());
+  return OkStatus();
+}
+
+}  // namespace
+
+Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config) {
+  TBP_RETURN_IF_ERROR(EnsureDir(dir));
+  std::string text;
+  google::protobuf::TextFormat::Printer printer;
+  printer.SetExpandAny(true);
+  if (!printer.PrintToString(config, &text)) return InternalError("cannot print graph config");
+  return WriteText(fs::path(dir) / "graph.pbtxt",
+                   "# Resolved graph of this run (base + overlays + --set).\n" + text);
+}
+
+Status WriteRunOutputs(const std::string& dir, const RunResult& result) {
+  TBP_RETURN_IF_ERROR(EnsureDir(dir));
+  std::string manifest;
+  for (const SampleRecord& s : result.samples) {
+    nlohmann::json line = {{"sequence", s.sequence},
+                           {"sample_token", s.sample_token},
+                           {"scene_token", s.scene_token},
+                           {"status", s.done ? "done" : "failed"},
+                           {"latency_ms", s.latency_ms}};
+    if (!s.done) {
+      line["node"] = s.failed_node;
+      line["reason"] = s.reason;
+    }
+    manifest += line.dump() + "\n";
+  }
+  TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / "manifest.jsonl", manifest));
+  if (result.profile.node_size() > 0) {
+    std::string json;
+    google::protobuf::util::JsonPrintOptions options;
+    options.add_whitespace = true;
+    options.preserve_proto_field_names = true;
+    options.always_print_primitive_fields = true;
+    if (!google::protobuf::util::MessageToJsonString(result.profile, &json, options).ok()) {
+      return InternalError("cannot print the latency profile as JSON");
+    }
+    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / "latency.json", json));
+    TBP_RETURN_IF_ERROR(
+        WriteText(fs::path(dir) / "latency.txt", Profiler::FormatTable(result.profile)));
+  }
+  if (!result.trace_json.empty()) {
+    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / "profile.json", result.trace_json));
+  }
+  return OkStatus();
+}
+
+std::string SummarizeRun(const RunResult& result, int max_failures_listed) {
+  const int64_t failed = result.failed_count();
+  std::string out = StrCat() << result.samples.size() << " samples: "
+                             << result.samples.size() - failed << " done, " << failed
+                             << " failed";
+  int listed = 0;
+  for (const SampleRecord& s : result.samples) {
+    if (s.done) continue;
+    if (listed++ == max_failures_listed) {
+      out += "\n  ... (see manifest.jsonl)";
+      break;
+    }
+    out += StrCat() << "\n  sample '" << s.sample_token << "' (sequence " << s.sequence
+                    << "): " << s.reason;
+  }
+  return out;
+}
+
+}  // namespace tbp

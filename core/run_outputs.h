@@ -1,0 +1,25 @@
+// The folder every run writes (DESIGN.md §7):
+//   graph.pbtxt     the resolved config (base + overlays + --set, plugin paths resolved)
+//   manifest.jsonl  one JSON object per sample, in source order:
+//                   {"sequence", "sample_token", "scene_token", "status": "done"|"failed",
+//                    "node", "reason", "latency_ms"}
+//   latency.json    tbp.GraphProfile as JSON        (when profiling)
+//   latency.txt     the per-stage table              (when profiling)
+//   profile.json    Chrome trace, opens in Perfetto  (when profiling with trace on)
+#pragma once
+
+#include <string>
+
+#include "core/graph_runtime.h"
+#include "core/status.h"
+#include "proto/graph.pb.h"
+
+namespace tbp {
+
+Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config);
+Status WriteRunOutputs(const std::string& dir, const RunResult& result);
+
+// "12 samples: 11 done, 1 failed" plus the first failures, for the terminal.
+std::string SummarizeRun(const RunResult& result, int max_failures_listed = 5);
+
+}  // namespace tbp

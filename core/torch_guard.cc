@@ -1,0 +1,28 @@
+#include "core/torch_guard.h"
+
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
+#include <c10/util/Exception.h>
+
+namespace tbp {
+
+void SetIntraOpThreads(int threads) {
+  if (threads > 0 && at::get_num_threads() != threads) at::set_num_threads(threads);
+}
+
+Status RunGuarded(const std::string& what, bool inference_mode, int intra_op_threads,
+                  const std::function<Status()>& fn) {
+  try {
+    SetIntraOpThreads(intra_op_threads);
+    c10::InferenceMode mode(inference_mode);
+    return fn();
+  } catch (const c10::Error& e) {
+    return InternalError(StrCat() << what << " threw: " << e.what_without_backtrace());
+  } catch (const std::exception& e) {
+    return InternalError(StrCat() << what << " threw: " << e.what());
+  } catch (...) {
+    return InternalError(StrCat() << what << " threw a non-standard exception");
+  }
+}
+
+}  // namespace tbp

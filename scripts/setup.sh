@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs every build and test dependency of tbp from Debian 12 packages.
+# Idempotent: installs only what is missing and runs `apt-get update` at most once.
+set -euo pipefail
+
+packages=(
+  build-essential cmake ninja-build ccache pkg-config
+  libtorch-dev            # LibTorch 1.13.1, CPU-only, with oneDNN
+  libopenblas0-pthread    # matrix multiply ~20x faster than the reference BLAS
+  libtbb-dev              # oneTBB flow graphs
+  libeigen3-dev           # small fixed-size geometry (poses, quaternions)
+  libopencv-dev           # JPEG/PNG I/O, resize, video writer
+  libprotobuf-dev protobuf-compiler   # tensor/graph/profile messages, pbtxt configs
+  libgtest-dev libgmock-dev           # unit tests
+  libbenchmark-dev        # Google Benchmark (tbp bench, bench/)
+  nlohmann-json3-dev      # nuScenes tables, JSON outputs
+  libcli11-dev            # the tbp command line
+  python3-torch python3-torchvision python3-numpy   # test-only independent references
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if ((${#missing[@]} == 0)); then
+  echo "setup: all ${#packages[@]} packages already installed"
+  exit 0
+fi
+
+echo "setup: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

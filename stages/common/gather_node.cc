@@ -1,0 +1,50 @@
+#include "stages/common/gather_node.h"
+
+#include <ATen/ATen.h>
+
+#include "core/registry.h"
+
+namespace tbp::stages {
+
+NodeContract GatherNode::Contract() {
+  return NodeContract("Stacks the tensors of every part of a fan-out into one packet.")
+      .Input("PARTS", kTensorsType, "the parts of one sample")
+      .Output("TENSORS", kTensorsType, "one packet, tensors stacked over parts")
+      .Options<GatherOptions>()
+      .GatherParts()
+      .Unlimited();
+}
+
+Status GatherNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<GatherOptions>();
+  return OkStatus();
+}
+
+Status GatherNode::Process(ProcessContext& ctx) {
+  const std::vector<PacketPtr>& parts = ctx.InputParts("PARTS");
+  Packet out = ctx.NewPacket();
+  for (const NamedTensor& first : parts.front()->tensors) {
+    std::vector<at::Tensor> slices;
+    for (const PacketPtr& part : parts) {
+      const NamedTensor* t = part->Find(first.spec.name());
+      TBP_RET_CHECK(t != nullptr, "part " << part->meta.part() << " has no tensor '"
+                                          << first.spec.name() << "' that part 0 has");
+      TBP_RET_CHECK(t->tensor.sizes() == first.tensor.sizes(),
+                    "tensor '" << first.spec.name() << "' has shape " << t->tensor.sizes()
+                               << " in part " << part->meta.part() << " but "
+                               << first.tensor.sizes() << " in part 0");
+      slices.push_back(t->tensor);
+    }
+    NamedTensor stacked;
+    stacked.spec = first.spec;
+    stacked.spec.clear_camera();
+    if (!first.spec.layout().empty()) stacked.spec.set_layout("N" + first.spec.layout());
+    stacked.tensor = at::stack(slices, options_.stack_dim());
+    out.Add(std::move(stacked));
+  }
+  return ctx.Emit("TENSORS", std::move(out));
+}
+
+TBP_REGISTER_NODE(GatherNode);
+
+}  // namespace tbp::stages

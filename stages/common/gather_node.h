@@ -1,0 +1,28 @@
+// GatherNode: merges a fan-out back into one packet per sample.
+//
+//   Inputs   PARTS   Tensors   the n parts of a sample (e.g. one per camera), any order
+//   Outputs  TENSORS Tensors   one packet: each tensor name stacked over the parts, in
+//                              part order, along a new axis `stack_dim`
+//   Options  GatherOptions
+//   Concurrency: unlimited (the runtime collects the parts; GatherParts()).
+// Example:
+//   node { name: "gather" node: "GatherNode"
+//          input_stream: "PARTS:per_camera" output_stream: "TENSORS:all_cameras" }
+#pragma once
+
+#include "core/node.h"
+#include "stages/common/common_options.pb.h"
+
+namespace tbp::stages {
+
+class GatherNode final : public Node {
+ public:
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  GatherOptions options_;
+};
+
+}  // namespace tbp::stages

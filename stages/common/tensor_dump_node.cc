@@ -1,0 +1,48 @@
+#include "stages/common/tensor_dump_node.h"
+
+#include <filesystem>
+
+#include "core/npy.h"
+#include "core/registry.h"
+
+namespace tbp::stages {
+namespace fs = std::filesystem;
+
+NodeContract TensorDumpNode::Contract() {
+  return NodeContract("Writes every tensor of each sample as <out>/<subdir>/<token>/<name>.npy.")
+      .Input("TENSORS", kTensorsType, "tensors to write")
+      .Options<TensorDumpOptions>()
+      .Unlimited();
+}
+
+Status TensorDumpNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<TensorDumpOptions>();
+  TBP_RET_CHECK(!ctx.params().output_dir.empty(), "TensorDumpNode needs an output folder (--out)");
+  root_ = (fs::path(ctx.params().output_dir) / options_.subdir()).string();
+  return OkStatus();
+}
+
+Status TensorDumpNode::Process(ProcessContext& ctx) {
+  const Packet& in = ctx.Input("TENSORS");
+  TBP_RET_CHECK(!in.meta.sample_token().empty(), "packet has no sample token to name its folder");
+  TBP_RET_CHECK(in.meta.sample_token().find('/') == std::string::npos &&
+                    in.meta.sample_token().find("..") == std::string::npos,
+                "sample token '" << in.meta.sample_token() << "' is not a safe folder name");
+  const fs::path dir = fs::path(root_) / in.meta.sample_token();
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  TBP_RET_CHECK(!ec, "cannot create " << dir.string() << ": " << ec.message());
+  for (const NamedTensor& t : in.tensors) {
+    if (options_.tensor_size() > 0 &&
+        std::find(options_.tensor().begin(), options_.tensor().end(), t.spec.name()) ==
+            options_.tensor().end()) {
+      continue;
+    }
+    TBP_RETURN_IF_ERROR(WriteNpy((dir / (t.spec.name() + ".npy")).string(), t.tensor));
+  }
+  return OkStatus();
+}
+
+TBP_REGISTER_NODE(TensorDumpNode);
+
+}  // namespace tbp::stages

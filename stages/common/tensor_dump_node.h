@@ -1,0 +1,26 @@
+// TensorDumpNode: a sink writing each sample's tensors as NumPy files.
+//
+//   Inputs   TENSORS Tensors  written to <out>/<subdir>/<sample token>/<tensor name>.npy
+//   Options  TensorDumpOptions (subdir, which tensors)
+//   Concurrency: unlimited (one folder per sample; files are written atomically).
+// Example:
+//   node { name: "dump" node: "TensorDumpNode" input_stream: "TENSORS:result" }
+#pragma once
+
+#include "core/node.h"
+#include "stages/common/common_options.pb.h"
+
+namespace tbp::stages {
+
+class TensorDumpNode final : public Node {
+ public:
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  TensorDumpOptions options_;
+  std::string root_;
+};
+
+}  // namespace tbp::stages

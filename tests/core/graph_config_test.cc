@@ -1,0 +1,213 @@
+// Config validation (every error names the node and the field or stream), overlays and
+// --set overrides.
+#include <gtest/gtest.h>
+
+#include "core/graph_builder.h"
+#include "core/graph_config.h"
+#include "stages/demo/demo_options.pb.h"
+#include "tests/core/test_nodes.h"
+
+namespace tbp::testing {
+namespace {
+
+constexpr const char* kValid = R"pb(
+  name: "valid"
+  node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
+    options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 2 } } }
+  node { name: "scale" node: "ScaleNode" input_stream: "TENSOR:raw" output_stream: "TENSOR:scaled"
+    options { [type.googleapis.com/tbp.ScaleOptions] { factor: 2 } } }
+  node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:scaled" }
+)pb";
+
+// The build error for `text`, which must not build.
+std::string BuildError(const std::string& text) {
+  auto config = ParseGraphText(text, "g.pbtxt");
+  if (!config.ok()) return config.status().message();
+  auto graph = BuildGraph(*config);
+  EXPECT_FALSE(graph.ok()) << "expected an invalid graph";
+  return graph.ok() ? "" : graph.status().message();
+}
+
+std::string Replace(std::string s, const std::string& from, const std::string& to) {
+  const size_t at = s.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) s.replace(at, from.size(), to);
+  return s;
+}
+
+#define EXPECT_CONTAINS(haystack, needle) \
+  EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << "in: " << (haystack)
+
+TEST(GraphConfigTest, ValidGraphBuildsInTopologicalOrder) {
+  auto config = ParseGraphText(kValid, "g.pbtxt");
+  ASSERT_TRUE(config.ok()) << config.status();
+  auto graph = BuildGraph(*config);
+  ASSERT_TRUE(graph.ok()) << graph.status();
+  ASSERT_EQ(graph->nodes.size(), 3u);
+  EXPECT_EQ(graph->nodes[0].name, "source");
+  EXPECT_EQ(graph->nodes[2].name, "sink");
+  EXPECT_EQ(graph->sinks, std::vector<int>{2});
+}
+
+TEST(GraphConfigTest, UnknownNodeType) {
+  std::string e = BuildError(Replace(kValid, "\"ScaleNode\"", "\"ScaelNode\""));
+  EXPECT_CONTAINS(e, "node 'scale': unknown node type 'ScaelNode'");
+  EXPECT_CONTAINS(e, "ScaleNode");  // lists the registered types
+}
+
+TEST(GraphConfigTest, UnknownOptionFieldNamesNodeLineAndField) {
+  std::string e = BuildError(Replace(kValid, "factor: 2", "factr: 2"));
+  EXPECT_CONTAINS(e, "g.pbtxt:5:");
+  EXPECT_CONTAINS(e, "node 'scale'");
+  EXPECT_CONTAINS(e, "factr");
+}
+
+TEST(GraphConfigTest, StreamNobodyProduces) {
+  std::string e = BuildError(Replace(kValid, "input_stream: \"TENSOR:scaled\"", "input_stream: \"TENSOR:scaeld\""));
+  EXPECT_CONTAINS(e, "node 'sink' input_stream 'TENSOR:scaeld': no node produces stream 'scaeld'");
+  EXPECT_CONTAINS(e, "no node consumes stream 'scaled'");
+}
+
+TEST(GraphConfigTest, StreamNobodyConsumes) {
+  std::string e = BuildError(std::string(kValid) +
+                             R"pb(node { name: "extra" node: "ScaleNode" input_stream: "TENSOR:raw" output_stream: "TENSOR:dangling" })pb");
+  EXPECT_CONTAINS(e, "node 'extra' output_stream 'TENSOR:dangling': no node consumes stream 'dangling'");
+}
+
+TEST(GraphConfigTest, PortTypeMismatch) {
+  std::string e = BuildError(R"pb(
+    node { name: "src" node: "OtherTypeSource" output_stream: "OUT:o" }
+    node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:o" }
+  )pb");
+  EXPECT_CONTAINS(e, "stream 'o': node 'src' output OUT is Other, but node 'sink' input TENSOR expects Tensors");
+}
+
+TEST(GraphConfigTest, Cycle) {
+  std::string e = BuildError(R"pb(
+    node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw" }
+    node { name: "add" node: "AddNode" input_stream: "A:raw" input_stream: "B:loop" output_stream: "SUM:s" }
+    node { name: "a" node: "ScaleNode" input_stream: "TENSOR:s" output_stream: "TENSOR:t" }
+    node { name: "b" node: "FaultInjectNode" input_stream: "IN:t" output_stream: "OUT:loop" }
+  )pb");
+  EXPECT_CONTAINS(e, "graph has a cycle");
+  EXPECT_CONTAINS(e, "'add' -> 'a' -> 'b' -> 'add'");
+}
+
+TEST(GraphConfigTest, DuplicateNodeName) {
+  std::string e = BuildError(std::string(kValid) + R"pb(node { name: "scale" node: "RecordingSink" input_stream: "TENSOR:raw" })pb");
+  EXPECT_CONTAINS(e, "node name 'scale' is used twice");
+}
+
+TEST(GraphConfigTest, WrongOptionsTypeUnknownTagAndUnconnectedPort) {
+  std::string e = BuildError(R"pb(
+    node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw" }
+    node { name: "scale" node: "ScaleNode" input_stream: "TENSOR:raw" output_stream: "OUT:x"
+      options { [type.googleapis.com/tbp.SplitOptions] { dim: 1 } } }
+    node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:x" }
+  )pb");
+  EXPECT_CONTAINS(e, "node 'scale' field options: type tbp.SplitOptions, but ScaleNode takes tbp.ScaleOptions");
+  EXPECT_CONTAINS(e, "node 'scale' output_stream 'OUT:x': ScaleNode has no output port OUT (ports: TENSOR)");
+  EXPECT_CONTAINS(e, "node 'scale' output_stream: port TENSOR (Tensors) is not connected");
+}
+
+TEST(GraphConfigTest, ConcurrencyOverrideOfASerialNodeIsRefused) {
+  std::string e = BuildError(Replace(kValid, "node: \"RecordingSink\"", "node: \"RecordingSink\"") +
+                             R"pb(node { name: "mean" node: "RunningMeanNode" input_stream: "TENSOR:raw" output_stream: "MEAN:m" max_concurrency: 4 }
+                                  node { name: "sink2" node: "RecordingSink" input_stream: "TENSOR:m" })pb");
+  EXPECT_CONTAINS(e, "node 'mean' field max_concurrency: RunningMeanNode is serial, ordered and cannot run 4 at once");
+}
+
+TEST(GraphConfigTest, OverlayMergesByNodeName) {
+  auto base = ParseGraphText(kValid, "base");
+  ASSERT_TRUE(base.ok());
+  auto overlay = ParseGraphText(R"pb(
+    executor { max_in_flight: 9 }
+    node { name: "scale" options { [type.googleapis.com/tbp.ScaleOptions] { factor: 5 } } }
+    node { name: "sink" input_stream: "TENSOR:more" }
+    node { name: "more" node: "ScaleNode" input_stream: "TENSOR:scaled" output_stream: "TENSOR:more" }
+  )pb", "overlay");
+  ASSERT_TRUE(overlay.ok()) << overlay.status();
+  ASSERT_TRUE(MergeOverlay(&*base, *overlay).ok());
+  EXPECT_EQ(base->executor().max_in_flight(), 9);
+  ASSERT_EQ(base->node_size(), 4);
+  ScaleOptions scale;
+  ASSERT_TRUE(base->node(1).options().UnpackTo(&scale));
+  EXPECT_EQ(scale.factor(), 5);
+  EXPECT_EQ(base->node(2).node(), "RecordingSink") << "type kept";
+  EXPECT_EQ(base->node(2).input_stream(0), "TENSOR:more") << "streams replaced";
+  ASSERT_EQ(base->node(2).input_stream_size(), 1);
+  auto graph = BuildGraph(*base);
+  EXPECT_TRUE(graph.ok()) << graph.status();
+}
+
+TEST(GraphConfigTest, OverlayReplacesRepeatedOptionFieldsAndCanRemoveNodes) {
+  auto base = ParseGraphText(R"pb(
+    node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
+      options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 2 shape: [1, 2, 3] seed: 4 } } }
+    node { name: "scale" node: "ScaleNode" input_stream: "TENSOR:raw" output_stream: "TENSOR:scaled" }
+    node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:scaled" }
+  )pb", "base");
+  ASSERT_TRUE(base.ok());
+  auto overlay = ParseGraphText(R"pb(
+    node { name: "source" options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { shape: [7] } } }
+    node { name: "scale" remove: true }
+    node { name: "sink" input_stream: "TENSOR:raw" }
+  )pb", "overlay");
+  ASSERT_TRUE(overlay.ok());
+  ASSERT_TRUE(MergeOverlay(&*base, *overlay).ok());
+  SyntheticTensorSourceOptions src;
+  ASSERT_TRUE(base->node(0).options().UnpackTo(&src));
+  EXPECT_EQ(src.shape_size(), 1);
+  EXPECT_EQ(src.shape(0), 7);
+  EXPECT_EQ(src.seed(), 4) << "fields the overlay does not set are kept";
+  EXPECT_EQ(base->node_size(), 2);
+  EXPECT_TRUE(BuildGraph(*base).ok());
+}
+
+TEST(GraphConfigTest, SetOverridesOneField) {
+  auto config = ParseGraphText(kValid, "g");
+  ASSERT_TRUE(config.ok());
+  ASSERT_TRUE(ApplySet(&*config, "scale.factor=3.5").ok());
+  ASSERT_TRUE(ApplySet(&*config, "source.shape=[2, 2]").ok());
+  ASSERT_TRUE(ApplySet(&*config, "executor.max_in_flight=2").ok());
+  ASSERT_TRUE(ApplySet(&*config, "executor.on_error=CANCEL").ok());
+  ASSERT_TRUE(ApplySet(&*config, "sink.max_concurrency=2").ok());
+  ScaleOptions scale;
+  ASSERT_TRUE(config->node(1).options().UnpackTo(&scale));
+  EXPECT_DOUBLE_EQ(scale.factor(), 3.5);
+  SyntheticTensorSourceOptions src;
+  ASSERT_TRUE(config->node(0).options().UnpackTo(&src));
+  EXPECT_EQ(src.shape_size(), 2);
+  EXPECT_EQ(src.num_samples(), 2) << "other fields kept";
+  EXPECT_EQ(config->executor().max_in_flight(), 2);
+  EXPECT_EQ(config->executor().on_error(), CANCEL);
+  EXPECT_EQ(config->node(2).max_concurrency(), 2);
+}
+
+TEST(GraphConfigTest, SetErrorsNameTheProblem) {
+  auto config = ParseGraphText(kValid, "g");
+  ASSERT_TRUE(config.ok());
+  Status s = ApplySet(&*config, "scale.factr=3");
+  EXPECT_CONTAINS(s.message(), "node 'scale'");
+  EXPECT_CONTAINS(s.message(), "tbp.ScaleOptions has no field 'factr' (fields: factor)");
+  s = ApplySet(&*config, "nobody.factor=3");
+  EXPECT_CONTAINS(s.message(), "no node named 'nobody'");
+  s = ApplySet(&*config, "scale.factor=abc");
+  EXPECT_CONTAINS(s.message(), "value 'abc' is not valid for field 'factor'");
+  s = ApplySet(&*config, "scale");
+  EXPECT_CONTAINS(s.message(), "expected target.field=value");
+}
+
+TEST(GraphConfigTest, PluginPathsAreFoundWithoutParsingOptions) {
+  auto paths = ScanPluginPaths(R"pb(
+    name: "x"  # a comment with a brace {
+    plugin { path: "libfirst.so" }
+    node { name: "n" options { [type.googleapis.com/tbp.NotLoadedYet] { whatever: 1 } } }
+    plugin: { path: 'second.so' }
+  )pb", "g");
+  ASSERT_TRUE(paths.ok()) << paths.status();
+  EXPECT_EQ(*paths, (std::vector<std::string>{"libfirst.so", "second.so"}));
+}
+
+}  // namespace
+}  // namespace tbp::testing
