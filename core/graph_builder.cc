@@ -135,28 +135,41 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
     node.contract = info->contract();
     node.factory = info->factory;
     const std::string expected = node.contract.options_type();
+    bool options_problem = false;
     if (nc.has_options()) {
       const std::string& url = nc.options().type_url();
       const std::string got = url.substr(url.rfind('/') + 1);
       if (expected.empty()) {
         problems.push_back(StrCat() << "node '" << node.name << "' field options: " << node.type
                                     << " takes no options, got " << got);
+        options_problem = true;
       } else if (got != expected) {
         problems.push_back(StrCat() << "node '" << node.name << "' field options: type " << got
                                     << ", but " << node.type << " takes " << expected);
+        options_problem = true;
       }
     }
-    if (problems.empty() && !expected.empty()) {
+    if (node.contract.ordered() && node.contract.gathers_parts()) {
+      problems.push_back(StrCat() << "node '" << node.name << "': " << node.type
+                                  << " is both ordered and gathering parts, which is not supported");
+    }
+    if (node.contract.inputs().size() > 8) {
+      problems.push_back(StrCat() << "node '" << node.name << "': " << node.type << " has "
+                                  << node.contract.inputs().size() << " inputs; at most 8 are supported");
+    }
+    if (!options_problem && !expected.empty()) {
       auto options = UnpackNodeOptions(nc);
       if (!options.ok()) problems.push_back(options.status().message());
       else node.options = std::shared_ptr<const google::protobuf::Message>(std::move(options).value());
     }
-    node.max_concurrency = node.contract.max_concurrency();
+    // Ordered nodes are serial whatever the contract says afterwards: the sequencer's order
+    // holds only for one body at a time.
+    node.max_concurrency = node.contract.ordered() ? NodeContract::kSerial : node.contract.max_concurrency();
     if (nc.has_max_concurrency()) {
       const int want = nc.max_concurrency();
       if (want < 0) {
         problems.push_back(StrCat() << "node '" << node.name << "' field max_concurrency: must be >= 0");
-      } else if (node.contract.max_concurrency() == NodeContract::kSerial && want != 1) {
+      } else if (node.max_concurrency == NodeContract::kSerial && want != 1) {
         problems.push_back(StrCat() << "node '" << node.name << "' field max_concurrency: "
                                     << node.type << " is " << node.contract.ConcurrencyText()
                                     << " and cannot run " << (want == 0 ? "unlimited" : std::to_string(want))

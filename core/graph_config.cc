@@ -172,7 +172,8 @@ Status SetField(Message* message, const std::vector<std::string>& path, const st
     }
     std::string text = value;
     const bool quoted = !text.empty() && (text.front() == '"' || text.front() == '\'');
-    if (f->cpp_type() == FieldDescriptor::CPPTYPE_STRING && !quoted && !(f->is_repeated() && text.front() == '[')) {
+    const bool list = !text.empty() && text.front() == '[';
+    if (f->cpp_type() == FieldDescriptor::CPPTYPE_STRING && !quoted && !(f->is_repeated() && list)) {
       std::string escaped;
       for (char c : text) {
         if (c == '"' || c == '\\') escaped += '\\';

@@ -1,6 +1,7 @@
 #include "core/graph_runtime.h"
 
 #include <tbb/flow_graph.h>
+#include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -80,8 +81,10 @@ class CompletionTracker {
   }
 
   // Ends every sample still in flight as failed with `reason`.
-  void AbandonInFlight(const std::string& node, const std::string& reason) {
+  // Returns how many there were.
+  int64_t AbandonInFlight(const std::string& node, const std::string& reason) {
     std::lock_guard<std::mutex> lock(mutex_);
+    const int64_t count = static_cast<int64_t>(in_flight_.size());
     for (auto& [seq, s] : in_flight_) {
       SampleRecord r = s.record;
       r.done = false;
@@ -92,6 +95,7 @@ class CompletionTracker {
       finished_.push_back(r);
     }
     in_flight_.clear();
+    return count;
   }
 
   std::vector<SampleRecord> Finished() {
@@ -168,6 +172,10 @@ class Execution {
     RunResult result;
     result.num_threads = num_threads_;
     result.intra_op_threads = intra_op_threads_;
+    // TBB caps workers at the core count unless told otherwise; honour what was asked.
+    tbb::global_control allow(tbb::global_control::max_allowed_parallelism,
+                              std::max<size_t>(num_threads_, tbb::global_control::active_value(
+                                                                 tbb::global_control::max_allowed_parallelism)));
     tbb::task_arena arena(num_threads_);
     arena.execute([&] {
       result.status = OpenAll();
@@ -176,24 +184,35 @@ class Execution {
       const int64_t start = SteadyNowNs();
       {
         flow::graph g;
-        BuildFlowGraph(g);
-        source_->activate();
-        g.wait_for_all();
-        // TBB nodes must go before the graph they belong to.
+        try {
+          BuildFlowGraph(g);
+          source_->activate();
+          g.wait_for_all();
+        } catch (const std::exception& e) {
+          Cancel(graph_.source, InternalError(StrCat() << "flow graph failed: " << e.what()));
+        }
+        // TBB nodes must go before the graph they belong to, also after an exception.
         source_.reset();
         limiter_.reset();
         owned_.clear();
         broadcasts_.clear();
       }
       profiler_.SetRunSpan(start, SteadyNowNs());
+      Status stalled;
       if (cancelled_) {
         tracker_.AbandonInFlight(first_error_node_, "cancelled: " + first_error_.message());
       } else {
-        tracker_.AbandonInFlight("", "sample did not reach every sink (a join got unmatched "
-                                     "parts or a node emitted nothing)");
+        const int64_t stuck = tracker_.AbandonInFlight(
+            "", "sample did not reach every sink: a join got fan-out parts on one input and "
+                "whole samples on another");
+        if (!source_exhausted_) {
+          stalled = InternalError(StrCat() << "run stalled with " << stuck
+                                           << " samples stuck in flight before the source ended "
+                                              "(see manifest.jsonl)");
+        }
       }
       Status close = CloseAll();
-      result.status = cancelled_ ? first_error_ : close;
+      result.status = cancelled_ ? first_error_ : !stalled.ok() ? stalled : close;
     });
     result.samples = tracker_.Finished();
     if (profiler_.enabled()) {
@@ -316,8 +335,22 @@ class Execution {
         auto sequencer = std::make_unique<flow::sequencer_node<Bundle>>(
             g, [](const Bundle& bundle) { return static_cast<size_t>(bundle[0].packet->meta.sequence()); });
         flow::make_edge(*sequencer, *worker);
-        entry = sequencer.get();
+        // A sequencer holds one message per sequence number, so the parts of a fan-out
+        // cannot pass it: part 0 becomes the sample's failure, the other parts end here.
+        using Gate = flow::multifunction_node<Bundle, std::tuple<Bundle>, flow::lightweight>;
+        auto gate = std::make_unique<Gate>(
+            g, flow::unlimited, [this, i](const Bundle& bundle, Gate::output_ports_type& out) {
+              const PacketMeta& meta = bundle[0].packet->meta;
+              if (meta.num_parts() <= 1) {
+                std::get<0>(out).try_put(bundle);
+              } else if (meta.part() == 0) {
+                std::get<0>(out).try_put(FanOutIntoOrderedNode(i, bundle));
+              }
+            });
+        flow::make_edge(flow::output_port<0>(*gate), *sequencer);
+        entry = gate.get();
         owned_.push_back(std::move(sequencer));
+        owned_.push_back(std::move(gate));
       }
       input_ports[i] = AddInputs(g, i, *entry);
       owned_.push_back(std::move(worker));
@@ -359,6 +392,7 @@ class Execution {
                           [&] { return instances_[i]->Process(ctx); });
     const int64_t end = SteadyNowNs();
     if (IsStop(s)) {
+      source_exhausted_ = true;
       fc.stop();
       return nullptr;
     }
@@ -375,7 +409,11 @@ class Execution {
       emission->ports = std::move(ctx.emitted());
     } else {
       s = s.WithPrefix(SampleLabel(i, ctx.meta()));
-      if (exec_.on_error() == CANCEL || ++consecutive_source_failures_ >= kMaxConsecutiveSourceFailures) {
+      if (++consecutive_source_failures_ >= kMaxConsecutiveSourceFailures) {
+        s = s.WithPrefix(StrCat() << "source failed " << kMaxConsecutiveSourceFailures
+                                  << " times in a row; stopping");
+      }
+      if (exec_.on_error() == CANCEL || consecutive_source_failures_ >= kMaxConsecutiveSourceFailures) {
         Cancel(i, s);
         fc.stop();
         return nullptr;
@@ -420,7 +458,9 @@ class Execution {
       processed = true;
     }
     const int64_t end = SteadyNowNs();
-    if (b.contract.ordered()) last_scene_[i] = meta.scene_token();
+    // Only a sample the node processed moves it into a scene; one that failed upstream
+    // leaves the Reset for the scene's first processed sample.
+    if (b.contract.ordered() && processed && status.ok()) last_scene_[i] = meta.scene_token();
     if (!status.ok()) {
       status = status.WithPrefix(SampleLabel(i, meta));
       if (exec_.on_error() == CANCEL) {
@@ -447,14 +487,27 @@ class Execution {
     Publish(i, outputs);
   }
 
+  // The whole-sample failure that replaces a fan-out reaching ordered node `i`.
+  Bundle FanOutIntoOrderedNode(int i, const Bundle& bundle) {
+    PacketMeta meta = bundle[0].packet->meta;
+    meta.set_part(0);
+    meta.set_num_parts(1);
+    const Status s = FailedPreconditionError(
+        "ordered node received a fan-out of " + std::to_string(bundle[0].packet->meta.num_parts()) +
+        " parts; gather the parts first (e.g. GatherNode)").WithPrefix(SampleLabel(i, meta));
+    auto failed = std::make_shared<Packet>();
+    failed->meta = meta;
+    failed->failure = std::make_shared<const PacketFailure>(PacketFailure{graph_.nodes[i].name, s.ToString()});
+    if (exec_.on_error() == CANCEL) Cancel(i, s);
+    Bundle out = bundle;
+    for (Token& t : out) t.packet = failed;
+    return out;
+  }
+
   // Runs the node's Process (and Reset at a scene change) and checks what it emitted.
   Status Invoke(int i, const Bundle& bundle, const std::vector<Bundle>& parts,
                 const PacketMeta& meta, std::vector<std::vector<PacketPtr>>* outputs) {
     const BuiltNode& b = graph_.nodes[i];
-    if (b.contract.ordered() && meta.num_parts() > 1) {
-      return FailedPreconditionError("ordered node received part " + std::to_string(meta.part()) +
-                                     " of a fan-out; gather the parts first");
-    }
     if (b.contract.ordered() && !last_scene_[i].empty() && last_scene_[i] != meta.scene_token()) {
       TBP_RETURN_IF_ERROR(RunGuarded(Label(i) + " Reset", exec_.inference_mode(), intra_op_threads_,
                                      [&] { return instances_[i]->Reset(); }));
@@ -576,6 +629,7 @@ class Execution {
 
   int64_t next_sequence_ = 0;  // source body is serial
   int consecutive_source_failures_ = 0;
+  bool source_exhausted_ = false;  // written by the serial source body, read after the run
   std::atomic<bool> cancelled_{false};
   std::mutex error_mutex_, hook_mutex_;
   Status first_error_;

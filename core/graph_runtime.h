@@ -46,7 +46,8 @@ struct RunResult {
 struct RunHooks {
   // Called once after every node opened, with the source's SizeHint (-1 = unknown).
   std::function<void(int64_t expected_samples)> on_start;
-  // Called (from any thread, serialized) each time a sample ends.
+  // Called (from any thread, serialized) each time a sample completes at the sinks;
+  // samples cancelled or stuck at the end of a run are only in RunResult::samples.
   std::function<void(const SampleRecord&)> on_sample_done;
 };
 

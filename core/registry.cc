@@ -119,9 +119,13 @@ StatusOr<std::unique_ptr<Implementation>> CreateImplementation(
                                            << "' takes no options, got " << got);
     }
     const std::string expected = typed->GetDescriptor()->full_name();
-    if (got != expected || !options->UnpackTo(typed.get())) {
+    if (got != expected) {
       return InvalidArgumentError(StrCat() << interface << " implementation '" << name
                                            << "' takes options " << expected << ", got " << got);
+    }
+    if (!options->UnpackTo(typed.get())) {
+      return InvalidArgumentError(StrCat() << interface << " implementation '" << name
+                                           << "': options " << expected << " do not parse");
     }
   }
   std::unique_ptr<Implementation> impl = info->factory();

@@ -9,6 +9,7 @@ add_library(tbp_stages SHARED
   common/gather_node.cc
   common/tensor_dump_node.cc
   common/fault_inject_node.cc
+  common/discard_node.cc
   demo/synthetic_tensor_source.cc
   demo/demo_nodes.cc
   ${TBP_STAGE_PROTO_SOURCES})

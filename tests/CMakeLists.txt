@@ -1,1 +1,23 @@
-# filled below
+include(GoogleTest)
+
+# Engine tests. Test-only nodes (tests/core/test_nodes.cc) register in this binary.
+add_executable(tbp_core_tests
+  core/test_nodes.cc
+  core/graph_runtime_test.cc
+  core/graph_config_test.cc
+  core/plugin_registry_test.cc
+  core/tensor_codec_test.cc
+  core/npy_test.cc)
+target_include_directories(tbp_core_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core nlohmann_json::nlohmann_json
+                      GTest::gtest GTest::gtest_main)
+target_compile_definitions(tbp_core_tests PRIVATE TBP_TEST_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
+tbp_use_pch(tbp_core_tests)
+add_dependencies(tbp_core_tests tbp_test_plugin tbp_test_abi_mismatch_plugin
+                 tbp_test_duplicate_node_plugin tbp_test_not_a_plugin)
+gtest_discover_tests(tbp_core_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+
+# The command-line tool end to end (tests/apps/cli_test.sh).
+add_test(NAME tbp_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/cli_test.sh
+         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/cli_test)
+set_tests_properties(tbp_cli PROPERTIES TIMEOUT 120)

@@ -57,7 +57,7 @@ TEST(GraphConfigTest, UnknownNodeType) {
 
 TEST(GraphConfigTest, UnknownOptionFieldNamesNodeLineAndField) {
   std::string e = BuildError(Replace(kValid, "factor: 2", "factr: 2"));
-  EXPECT_CONTAINS(e, "g.pbtxt:5:");
+  EXPECT_CONTAINS(e, "g.pbtxt:6:");
   EXPECT_CONTAINS(e, "node 'scale'");
   EXPECT_CONTAINS(e, "factr");
 }
@@ -90,7 +90,10 @@ TEST(GraphConfigTest, Cycle) {
     node { name: "b" node: "FaultInjectNode" input_stream: "IN:t" output_stream: "OUT:loop" }
   )pb");
   EXPECT_CONTAINS(e, "graph has a cycle");
-  EXPECT_CONTAINS(e, "'add' -> 'a' -> 'b' -> 'add'");
+  // Any rotation of the cycle is a correct answer; each edge must be named.
+  EXPECT_CONTAINS(e, "'add' -> 'a'");
+  EXPECT_CONTAINS(e, "'a' -> 'b'");
+  EXPECT_CONTAINS(e, "'b' -> 'add'");
 }
 
 TEST(GraphConfigTest, DuplicateNodeName) {

@@ -1,0 +1,19 @@
+// DiscardNode: a sink that drops its packets; ends a branch in benchmarks and dry runs.
+//
+//   Inputs   IN  any packet type "Tensors"
+//   Concurrency: unlimited.
+// Example:
+//   node { name: "discard" node: "DiscardNode" input_stream: "IN:result" }
+#pragma once
+
+#include "core/node.h"
+
+namespace tbp::stages {
+
+class DiscardNode final : public Node {
+ public:
+  static NodeContract Contract();
+  Status Process(ProcessContext& ctx) override;
+};
+
+}  // namespace tbp::stages

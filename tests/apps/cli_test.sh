@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# End-to-end checks of the `tbp` tool: what a user types and what they get back.
+# Usage: cli_test.sh <tbp binary> <repo root> <scratch dir>
+set -uo pipefail
+tbp=$1 root=$2 scratch=$3
+rm -rf "$scratch" && mkdir -p "$scratch"
+failures=0 passed=0
+
+check() {  # check <description> <command...>: the command must succeed
+  local what=$1; shift
+  if "$@"; then passed=$((passed + 1)); else echo "FAIL: $what"; failures=$((failures + 1)); fi
+}
+contains() { grep -q -- "$2" "$1" || { echo "  '$2' not in $1:"; head -20 "$1"; return 1; }; }
+exit_code() {  # exit_code <expected> <out file> <command...>
+  local want=$1 out=$2; shift 2
+  "$@" >"$out" 2>&1
+  local got=$?
+  [ "$got" -eq "$want" ] || { echo "  exit $got, expected $want:"; head -20 "$out"; return 1; }
+}
+
+check "--version" exit_code 0 "$scratch/version.txt" "$tbp" --version
+check "--version text" contains "$scratch/version.txt" "tbp 0.1.0 (plugin ABI"
+check "--help lists subcommands" exit_code 0 "$scratch/help.txt" "$tbp" --help
+check "--help names run" contains "$scratch/help.txt" "run"
+
+check "list" exit_code 0 "$scratch/list.txt" "$tbp" list --plugin libtbp_test_plugin.so
+check "list shows a contract" contains "$scratch/list.txt" "in  TENSOR : Tensors"
+check "list shows options with defaults" contains "$scratch/list.txt" "double factor = 1.0"
+check "list shows ordered nodes" contains "$scratch/list.txt" "RunningMeanNode  \[serial, ordered"
+check "list shows plugin nodes" contains "$scratch/list.txt" "PluginOffsetNode"
+check "list shows implementations" contains "$scratch/list.txt" "TensorOp / square"
+check "list shows impl options" contains "$scratch/list.txt" "impl_options tbp.ClampOpOptions"
+check "list: missing plugin" exit_code 2 "$scratch/list_bad.txt" "$tbp" list --plugin libnope.so
+check "list: missing plugin message" contains "$scratch/list_bad.txt" "plugin library 'libnope.so' not found"
+
+out=$scratch/demo
+check "run demo" exit_code 0 "$scratch/run.txt" "$tbp" run --graph "$root/configs/demo.pbtxt" --out "$out" --profile
+check "run summary" contains "$scratch/run.txt" "24 samples: 24 done, 0 failed"
+check "run prints the table" contains "$scratch/run.txt" "end-to-end per sample"
+for f in graph.pbtxt manifest.jsonl latency.json latency.txt profile.json samples/synthetic-2-7/x.npy; do
+  check "run writes $f" test -s "$out/$f"
+done
+check "manifest has 24 lines" test "$(wc -l <"$out/manifest.jsonl")" -eq 24
+check "resolved config reparses" exit_code 0 "$scratch/rerun.txt" "$tbp" run --graph "$out/graph.pbtxt" --out "$scratch/rerun"
+check "same outputs from the resolved config" cmp "$out/samples/synthetic-1-3/x.npy" "$scratch/rerun/samples/synthetic-1-3/x.npy"
+
+check "overlay swaps the TensorOp" exit_code 0 "$scratch/clamp.txt" "$tbp" run --graph "$root/configs/demo.pbtxt" \
+  --overlay "$root/configs/overlays/demo_clamp.pbtxt" --out "$scratch/clamp"
+check "overlay lands in the resolved config" contains "$scratch/clamp/graph.pbtxt" 'impl: "clamp"'
+check "--set lands in the resolved config" exit_code 0 "$scratch/set.txt" "$tbp" run --graph "$root/configs/demo.pbtxt" \
+  --set scale.factor=0.25 --set source.num_samples=5 --out "$scratch/set"
+check "--set value" contains "$scratch/set/graph.pbtxt" "factor: 0.25"
+check "--set count" contains "$scratch/set.txt" "5 samples: 5 done"
+
+check "bad --set is a usage error" exit_code 2 "$scratch/badset.txt" "$tbp" run --graph "$root/configs/demo.pbtxt" \
+  --set scale.factr=2 --out "$scratch/badset"
+check "bad --set message" contains "$scratch/badset.txt" "tbp.ScaleOptions has no field 'factr'"
+printf 'node { name: "a" node: "NoSuchNode" }\n' >"$scratch/bad.pbtxt"
+check "invalid graph is a usage error" exit_code 2 "$scratch/badgraph.txt" "$tbp" run --graph "$scratch/bad.pbtxt" --out "$scratch/bad"
+check "invalid graph message" contains "$scratch/badgraph.txt" "node 'a': unknown node type 'NoSuchNode'"
+check "missing graph file" exit_code 2 "$scratch/nofile.txt" "$tbp" run --graph "$scratch/none.pbtxt" --out "$scratch/none"
+check "missing graph message" contains "$scratch/nofile.txt" "cannot read graph config"
+
+# A failing sample: by default the run goes on, records it and exits 3; --fail-fast exits 1.
+cat >"$scratch/fault.pbtxt" <<'PB'
+node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
+  options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 10 shape: [3] } } }
+node { name: "fault" node: "FaultInjectNode" input_stream: "IN:raw" output_stream: "OUT:ok"
+  options { [type.googleapis.com/tbp.FaultInjectOptions] { fail_on_sequence: 4 message: "corrupt image" } } }
+node { name: "dump" node: "TensorDumpNode" input_stream: "TENSORS:ok" }
+PB
+check "failed sample: exit 3" exit_code 3 "$scratch/fault.txt" "$tbp" run --graph "$scratch/fault.pbtxt" --out "$scratch/fault"
+check "failed sample summary" contains "$scratch/fault.txt" "10 samples: 9 done, 1 failed"
+check "failed sample in manifest" contains "$scratch/fault/manifest.jsonl" '"node":"fault","reason":"INTERNAL: node '"'"'fault'"'"' (FaultInjectNode) failed on sample '"'"'synthetic-1-0'"'"' (sequence 4): corrupt image"'
+check "--fail-fast: exit 1" exit_code 1 "$scratch/ff.txt" "$tbp" run --graph "$scratch/fault.pbtxt" --out "$scratch/ff" --fail-fast
+check "--fail-fast names node and sample" contains "$scratch/ff.txt" "node 'fault' (FaultInjectNode) failed on sample 'synthetic-1-0'"
+
+echo "$passed passed, $failures failed"
+[ "$failures" -eq 0 ]
