@@ -15,3 +15,11 @@ add_library(tbp_stages SHARED
   ${TBP_STAGE_PROTO_SOURCES})
 target_link_libraries(tbp_stages PUBLIC tbp_core)
 tbp_use_pch(tbp_stages)
+
+# Torch-free libraries with their own CMakeLists (dataset reader/checker, synthetic world);
+# each is added when its folder exists.
+foreach(sub nuscenes synthetic)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()

@@ -21,3 +21,10 @@ gtest_discover_tests(tbp_core_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 1
 add_test(NAME tbp_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/cli_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/cli_test)
 set_tests_properties(tbp_cli PROPERTIES TIMEOUT 120)
+
+# Suites of the torch-free libraries, each with its own CMakeLists.
+foreach(sub nuscenes synthetic)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()

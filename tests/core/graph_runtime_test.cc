@@ -226,6 +226,29 @@ TEST_F(RuntimeTest, ProfilerTraceHasOneEventPerNodeInvocation) {
   EXPECT_EQ(lines, 10);
 }
 
+TEST_F(RuntimeTest, BodiesRunWithConfiguredTorchThreadsAndInferenceMode) {
+  const char* graph = R"pb(
+    executor { num_threads: 4 max_in_flight: 2 %s }
+    node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
+      options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 4 shape: [1] } } }
+    node { name: "probe" node: "ThreadProbeNode" input_stream: "IN:raw" output_stream: "OUT:a" }
+    node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:a" }
+  )pb";
+  char text[2048];
+  std::snprintf(text, sizeof(text), graph, "");
+  RunResult r = RunText(text);
+  ASSERT_TRUE(r.status.ok()) << r.status;
+  EXPECT_EQ(r.intra_op_threads, 2) << "default: num_threads / max_in_flight";
+  EXPECT_EQ(TestLog::Get().probe_threads.load(), 2);
+  EXPECT_EQ(TestLog::Get().probe_inference.load(), 1);
+
+  std::snprintf(text, sizeof(text), graph, "intra_op_threads: 3 inference_mode: false");
+  r = RunText(text);
+  ASSERT_TRUE(r.status.ok()) << r.status;
+  EXPECT_EQ(TestLog::Get().probe_threads.load(), 3);
+  EXPECT_EQ(TestLog::Get().probe_inference.load(), 0);
+}
+
 TEST_F(RuntimeTest, FanOutIntoAnOrderedNodeFailsEachSampleInsteadOfHanging) {
   RunResult r = RunText(R"pb(
     executor { max_in_flight: 2 }
@@ -248,10 +271,15 @@ TEST_F(RuntimeTest, OpenFailureClosesNodesAlreadyOpenedAndNamesTheNode) {
   RunResult r = RunText(R"pb(
     node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
       options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 3 shape: [1] } } }
-    node { name: "op" node: "TensorOpNode" input_stream: "TENSOR:raw" output_stream: "TENSOR:b"
+    node { name: "enter" node: "CountEnterNode" input_stream: "IN:raw" output_stream: "OUT:a" }
+    node { name: "op" node: "TensorOpNode" input_stream: "TENSOR:a" output_stream: "TENSOR:b"
       options { [type.googleapis.com/tbp.TensorOpOptions] { impl: "no_such_op" } } }
     node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:b" }
   )pb");
+  EXPECT_EQ(TestLog::Get().Events("open:enter"), 1);
+  EXPECT_EQ(TestLog::Get().Events("close:enter"), 1) << "opened before the failure, so closed";
+  EXPECT_EQ(TestLog::Get().Events("open:sink"), 0) << "after the failure, never opened";
+  EXPECT_EQ(TestLog::Get().Events("close:sink"), 0);
   ASSERT_FALSE(r.status.ok());
   EXPECT_NE(r.status.message().find("node 'op' (TensorOpNode) failed to open"), std::string::npos) << r.status;
   EXPECT_NE(r.status.message().find("no_such_op"), std::string::npos);

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
+
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/registry.h"
@@ -19,6 +22,8 @@ void TestLog::Clear() {
   events_.clear();
   in_flight = 0;
   max_in_flight = 0;
+  probe_threads = -1;
+  probe_inference = -1;
 }
 
 void TestLog::Record(const std::string& node, Recorded r) {
@@ -107,8 +112,21 @@ class OtherTypeSource final : public LoggingNode {
   Status Process(ProcessContext&) override { return StopStatus(); }
 };
 
+class ThreadProbeNode final : public LoggingNode {
+ public:
+  static NodeContract Contract() {
+    return NodeContract().Input("IN", kTensorsType).Output("OUT", kTensorsType).Unlimited();
+  }
+  Status Process(ProcessContext& ctx) override {
+    TestLog::Get().probe_threads = at::get_num_threads();
+    TestLog::Get().probe_inference = c10::InferenceMode::is_enabled() ? 1 : 0;
+    return ctx.Emit("OUT", ctx.InputPtr("IN"));
+  }
+};
+
 }  // namespace
 
+TBP_REGISTER_NODE(ThreadProbeNode);
 TBP_REGISTER_NODE(RecordingSink);
 TBP_REGISTER_NODE(CountEnterNode);
 TBP_REGISTER_NODE(CountExitSink);

@@ -4,6 +4,8 @@
 // CountEnterNode  IN -> OUT        +1 on a global in-flight counter, tracks its maximum
 // CountExitSink   IN ->            -1 on that counter
 // OtherTypeSource -> OUT:Other     a source whose port type differs from "Tensors"
+// ThreadProbeNode IN -> OUT        records LibTorch's intra-op thread count and whether
+//                                  InferenceMode is on, as seen inside the body
 // Every node logs Open/Close/Reset calls by node name.
 #pragma once
 
@@ -35,6 +37,8 @@ class TestLog {
   int Events(const std::string& event);
 
   std::atomic<int> in_flight{0};
+  std::atomic<int> probe_threads{-1};
+  std::atomic<int> probe_inference{-1};
   std::atomic<int> max_in_flight{0};
 
  private:
