@@ -2,7 +2,10 @@ add_executable(tbp
   tbp/main.cc
   tbp/list_command.cc
   tbp/run_command.cc
+  tbp/check_command.cc
+  tbp/generate_command.cc
+  tbp/labels_command.cc
   tbp/progress.cc)
 target_include_directories(tbp PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp PRIVATE tbp_stages tbp_core)
+target_link_libraries(tbp PRIVATE tbp_stages tbp_labels tbp_nuscenes tbp_synthetic tbp_core)
 tbp_use_pch(tbp)

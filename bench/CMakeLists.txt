@@ -3,3 +3,8 @@ add_executable(tbp_bench_graph graph_overhead_bench.cc)
 target_include_directories(tbp_bench_graph PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_bench_graph PRIVATE tbp_stages tbp_core benchmark::benchmark)
 tbp_use_pch(tbp_bench_graph)
+
+# nuScenes metadata load time and memory, extrapolated to trainval (torch-free).
+add_executable(tbp_bench_nuscenes_load nuscenes_load_bench.cc)
+target_include_directories(tbp_bench_nuscenes_load PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_bench_nuscenes_load PRIVATE tbp_nuscenes tbp_synthetic)

@@ -21,6 +21,8 @@ namespace tbp {
 
 // A packet whose content is a set of named tensors, interpretation up to the node.
 inline constexpr const char* kTensorsType = "Tensors";
+// An input port of this type accepts packets of any type (generic sinks such as DiscardNode).
+inline constexpr const char* kAnyType = "Any";
 
 struct PortSpec {
   std::string tag;   // UPPER_CASE port name, e.g. "IMAGES"

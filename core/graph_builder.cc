@@ -220,7 +220,7 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
     const PortSpec& out = nodes[prod.node].contract.outputs()[prod.port];
     for (const PortRef& c : ends.consumers) {
       const PortSpec& in = nodes[c.node].contract.inputs()[c.port];
-      if (in.type != out.type) {
+      if (in.type != out.type && in.type != kAnyType) {
         problems.push_back(StrCat() << "stream '" << stream << "': node '" << nodes[prod.node].name
                                     << "' output " << out.tag << " is " << out.type
                                     << ", but node '" << nodes[c.node].name << "' input " << in.tag

@@ -2,7 +2,8 @@
 # when it loads and plugins can use the interfaces it defines.
 tbp_generate_protos(TBP_STAGE_PROTO_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/common/common_options.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/demo/demo_options.proto)
+  ${CMAKE_CURRENT_SOURCE_DIR}/demo/demo_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/dataset/dataset_options.proto)
 
 add_library(tbp_stages SHARED
   stages.cc
@@ -12,14 +13,13 @@ add_library(tbp_stages SHARED
   common/discard_node.cc
   demo/synthetic_tensor_source.cc
   demo/demo_nodes.cc
+  dataset/nuscenes_source_node.cc
   ${TBP_STAGE_PROTO_SOURCES})
-target_link_libraries(tbp_stages PUBLIC tbp_core)
+target_link_libraries(tbp_stages PUBLIC tbp_core tbp_nuscenes)
 tbp_use_pch(tbp_stages)
 
-# Torch-free libraries with their own CMakeLists (dataset reader/checker, synthetic world);
-# each is added when its folder exists.
-foreach(sub nuscenes synthetic)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
-endforeach()
+# Libraries with their own CMakeLists: the nuScenes reader/checker and the synthetic world
+# (torch-free), and the label maker.
+add_subdirectory(nuscenes)
+add_subdirectory(labels)
+add_subdirectory(synthetic)

@@ -3,13 +3,14 @@ include(GoogleTest)
 # Engine tests. Test-only nodes (tests/core/test_nodes.cc) register in this binary.
 add_executable(tbp_core_tests
   core/test_nodes.cc
+  stages/nuscenes_source_test.cc
   core/graph_runtime_test.cc
   core/graph_config_test.cc
   core/plugin_registry_test.cc
   core/tensor_codec_test.cc
   core/npy_test.cc)
 target_include_directories(tbp_core_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core nlohmann_json::nlohmann_json
+target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core tbp_nuscenes_fixture nlohmann_json::nlohmann_json
                       GTest::gtest GTest::gtest_main)
 target_compile_definitions(tbp_core_tests PRIVATE TBP_TEST_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
 tbp_use_pch(tbp_core_tests)
@@ -22,9 +23,7 @@ add_test(NAME tbp_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/cli_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/cli_test)
 set_tests_properties(tbp_cli PROPERTIES TIMEOUT 120)
 
-# Suites of the torch-free libraries, each with its own CMakeLists.
-foreach(sub nuscenes synthetic)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
-endforeach()
+# Suites with their own CMakeLists: the nuScenes reader/checker, labels, synthetic world.
+add_subdirectory(nuscenes)
+add_subdirectory(labels)
+add_subdirectory(synthetic)

@@ -8,5 +8,8 @@ namespace tbp::app {
 
 void AddListCommand(CLI::App& app, int* exit_code);
 void AddRunCommand(CLI::App& app, int* exit_code);
+void AddCheckCommand(CLI::App& app, int* exit_code);
+void AddGenerateCommand(CLI::App& app, int* exit_code);
+void AddLabelsCommand(CLI::App& app, int* exit_code);
 
 }  // namespace tbp::app

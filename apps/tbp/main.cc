@@ -20,6 +20,15 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   tbp::app::AddListCommand(app, &exit_code);
   tbp::app::AddRunCommand(app, &exit_code);
-  CLI11_PARSE(app, argc, argv);
+  tbp::app::AddGenerateCommand(app, &exit_code);
+  tbp::app::AddCheckCommand(app, &exit_code);
+  tbp::app::AddLabelsCommand(app, &exit_code);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version end here too, with success; any real parse error is a usage
+    // error, exit code 2 like every other bad command line.
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   return exit_code;
 }

@@ -1,4 +1,5 @@
-// `tbp run --graph G [--overlay O]... [--set k=v]... --out DIR [--profile] [--fail-fast]`:
+// `tbp run --graph G [--overlay O]... [--set k=v]... --out DIR [--profile] [--fail-fast]
+//  [--dataroot D --version V --split S --checkpoint C] [--param k=v]...`:
 // batch-processes the graph's source through the graph and writes the run folder
 // (core/run_outputs.h). Exit codes: 0 every sample done; 2 bad command line or config;
 // 1 the run failed (a node failed to open, or --fail-fast and a sample failed); 3 the run
@@ -95,6 +96,12 @@ void AddRunCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency (table, latency.json, Chrome trace)");
   cmd->add_flag("--fail-fast", args.fail_fast, "Cancel the run at the first failed sample");
   cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
+  // Shorthands for the parameters dataset and model nodes read.
+  for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {
+    cmd->add_option_function<std::string>(
+        std::string("--") + key, [key](const std::string& v) { args.params.push_back(std::string(key) + "=" + v); },
+        std::string("Same as --param ") + key + "=VALUE");
+  }
   cmd->callback([exit_code] { *exit_code = RunMain(args); });
 }
 

@@ -1,6 +1,6 @@
 // DiscardNode: a sink that drops its packets; ends a branch in benchmarks and dry runs.
 //
-//   Inputs   IN  any packet type "Tensors"
+//   Inputs   IN  Any  packets of any type
 //   Concurrency: unlimited.
 // Example:
 //   node { name: "discard" node: "DiscardNode" input_stream: "IN:result" }

@@ -75,5 +75,50 @@ check "failed sample in manifest" contains "$scratch/fault/manifest.jsonl" '"nod
 check "--fail-fast: exit 1" exit_code 1 "$scratch/ff.txt" "$tbp" run --graph "$scratch/fault.pbtxt" --out "$scratch/ff" --fail-fast
 check "--fail-fast names node and sample" contains "$scratch/ff.txt" "node 'fault' (FaultInjectNode) failed on sample 'synthetic-1-0'"
 
+# The dataset tools on a generated world: generate -> check -> labels -> run.
+world=$scratch/world
+check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 2 --samples-per-scene 8 \
+  --image-size 320x180 --seed 5
+check "generate is deterministic" exit_code 0 "$scratch/gen2.txt" "$tbp" generate --out "$scratch/world2" --scenes 2 \
+  --samples-per-scene 8 --image-size 320x180 --seed 5
+check "same bytes for the same seed" cmp "$world/v1.0-mini/sample_annotation.json" "$scratch/world2/v1.0-mini/sample_annotation.json"
+check "bad image size is a usage error" exit_code 2 "$scratch/genbad.txt" "$tbp" generate --out "$scratch/w3" --image-size 12x
+check "check a generated world" exit_code 0 "$scratch/check.txt" "$tbp" check --dataroot "$world" --version v1.0-mini
+cp -r "$world" "$scratch/broken"
+rm "$(find "$scratch/broken/samples/CAM_BACK" -name '*.jpg' | head -1)"
+check "check finds a missing image" exit_code 1 "$scratch/checkbad.txt" "$tbp" check --dataroot "$scratch/broken" --version v1.0-mini
+check "check names the table" contains "$scratch/checkbad.txt" "sample_data"
+check "labels" exit_code 0 "$scratch/labels.txt" "$tbp" labels --dataroot "$world" --version v1.0-mini --split train --out "$scratch/labels"
+first=$(head -1 "$scratch/labels/manifest.jsonl" | sed 's/.*"sample_token":"\([0-9a-f]*\)".*/\1/')
+for f in segmentation instance centerness offset flow hdmap; do
+  check "labels write $f.npy" test -s "$scratch/labels/$first/$f.npy"
+done
+check "labels shapes (numpy)" /usr/bin/python3 -c "
+import numpy as np, sys
+d = '$scratch/labels/$first/'
+s = np.load(d + 'segmentation.npy'); i = np.load(d + 'instance.npy'); c = np.load(d + 'centerness.npy')
+o = np.load(d + 'offset.npy'); f = np.load(d + 'flow.npy'); h = np.load(d + 'hdmap.npy')
+assert s.dtype == np.uint8 and s.shape == (5, 200, 200), s.shape
+assert i.dtype == np.int32 and i.shape == (5, 200, 200)
+assert c.dtype == np.float32 and c.shape == (5, 1, 200, 200)
+assert o.shape == (5, 2, 200, 200) and f.shape == (5, 2, 200, 200)
+assert h.dtype == np.uint8 and h.shape == (2, 200, 200) and h[0].sum() > 0
+assert ((i > 0) == (s > 0)).all()
+"
+check "labels skip short windows in the manifest" contains "$scratch/labels/manifest.jsonl" '"status":"skipped"'
+check "labels: unknown split" exit_code 2 "$scratch/labelsbad.txt" "$tbp" labels --dataroot "$world" --version v1.0-mini --split nope --out "$scratch/l2"
+check "labels: unknown split message" contains "$scratch/labelsbad.txt" "nope"
+cat >"$scratch/dataset.pbtxt" <<'PB'
+node { name: "dataset" node: "NuScenesSourceNode" output_stream: "SAMPLE:sample" }
+node { name: "sink" node: "DiscardNode" input_stream: "IN:sample" }
+PB
+check "run over a dataset split" exit_code 0 "$scratch/ds.txt" "$tbp" run --graph "$scratch/dataset.pbtxt" \
+  --dataroot "$world" --version v1.0-mini --split train --out "$scratch/ds"
+check "run: one manifest line per full-window sample" test "$(grep -c '"status":"done"' "$scratch/ds/manifest.jsonl")" -eq \
+  "$(grep -c '"status":"done"' "$scratch/labels/manifest.jsonl")"
+sed 's/"DiscardNode" input_stream: "IN:sample"/"TensorDumpNode" input_stream: "TENSORS:sample"/' "$scratch/dataset.pbtxt" >"$scratch/dataset_bad.pbtxt"
+check "run over a dataset (type check)" exit_code 2 "$scratch/ds_bad.txt" "$tbp" run --graph "$scratch/dataset_bad.pbtxt" --out "$scratch/ds2"
+check "run: port types are checked" contains "$scratch/ds_bad.txt" "output SAMPLE is tbp.SampleRef, but node 'sink' input TENSORS expects Tensors"
+
 echo "$passed passed, $failures failed"
 [ "$failures" -eq 0 ]

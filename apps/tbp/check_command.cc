@@ -1,0 +1,43 @@
+// `tbp check --dataroot D --version V`: validates a nuScenes root with the project's own
+// format checker (stages/nuscenes/checker.h), which stands in for the devkit's load-time
+// checks. Prints every problem as "<table> <token> <field>: <message>", one per line, then
+// a count. Exit codes: 0 clean; 1 problems found (a missing version folder included);
+// 2 bad command line or a --dataroot that is not a directory.
+#include <filesystem>
+#include <iostream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "stages/nuscenes/checker.h"
+
+namespace tbp::app {
+
+void AddCheckCommand(CLI::App& app, int* exit_code) {
+  auto* cmd = app.add_subcommand("check", "Validate a nuScenes root (tables, links, files, poses)");
+  static std::string dataroot;
+  static std::string version = "v1.0-mini";
+  cmd->add_option("--dataroot", dataroot, "Dataset root (holds <version>/, samples/, maps/)")->required();
+  cmd->add_option("--version", version, "Version folder, e.g. v1.0-mini or v1.0-trainval")
+      ->capture_default_str();
+  cmd->callback([exit_code] {
+    std::error_code ec;
+    if (!std::filesystem::is_directory(dataroot, ec)) {
+      std::cerr << "tbp check: --dataroot " << dataroot << ": no such directory\n";
+      *exit_code = 2;
+      return;
+    }
+    const auto problems = nuscenes::CheckDataset(dataroot, version);
+    for (const auto& p : problems) std::cout << p.ToString() << "\n";
+    if (problems.empty()) {
+      std::cout << "tbp check: " << dataroot << "/" << version << ": no problems\n";
+      *exit_code = 0;
+    } else {
+      std::cerr << "tbp check: " << dataroot << "/" << version << ": " << problems.size()
+                << " problem(s)\n";
+      *exit_code = 1;
+    }
+  });
+}
+
+}  // namespace tbp::app

@@ -1,0 +1,134 @@
+// `tbp labels --dataroot D --version V --split S --out DIR [--warp fiery|rigid]
+//  [--keep-invisible] [--fail-fast] [--threads N]`: FIERY-protocol labels for every sample of a split
+// whose full window (3 past + 4 future key frames) exists, one folder per sample token:
+//   segmentation.npy uint8 [5,200,200]   instance.npy int32 [5,200,200] (0 = background)
+//   centerness.npy float32 [5,1,200,200] offset.npy, flow.npy float32 [5,2,200,200]
+//   hdmap.npy uint8 [2,200,200] (drivable area, lane)
+// plus DIR/manifest.jsonl: one line per sample of the split, "done", "failed" (reason) or
+// "skipped" (why it has no full window). Exit 0, 3 when some sample failed, 2 on bad input.
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+
+#include "apps/tbp/commands.h"
+#include "apps/tbp/progress.h"
+#include "core/npy.h"
+#include "stages/labels/dataset_labels.h"
+#include "stages/nuscenes/splits.h"
+
+namespace tbp::app {
+namespace {
+namespace fs = std::filesystem;
+
+struct LabelsArgs {
+  std::string dataroot, version = "v1.0-trainval", split, out, warp = "fiery";
+  bool keep_invisible = false;
+  bool fail_fast = false;
+  int threads = 0;
+};
+
+Status WriteSampleLabels(const std::string& dir, const labels::SampleLabels& l, const at::Tensor& hdmap) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return NotFoundError("cannot create " + dir + ": " + ec.message());
+  TBP_RETURN_IF_ERROR(WriteNpy(dir + "/segmentation.npy", l.segmentation));
+  TBP_RETURN_IF_ERROR(WriteNpy(dir + "/instance.npy", l.instance));
+  TBP_RETURN_IF_ERROR(WriteNpy(dir + "/centerness.npy", l.centerness));
+  TBP_RETURN_IF_ERROR(WriteNpy(dir + "/offset.npy", l.offset));
+  TBP_RETURN_IF_ERROR(WriteNpy(dir + "/flow.npy", l.flow));
+  return WriteNpy(dir + "/hdmap.npy", hdmap);
+}
+
+int LabelsMain(const LabelsArgs& args) {
+  auto db = nuscenes::Database::Load(args.dataroot, args.version);
+  if (!db.ok()) {
+    std::cerr << "tbp labels: " << db.status().message() << "\n";
+    return 2;
+  }
+  auto splits = nuscenes::Splits::Load(args.dataroot, args.version);
+  if (!splits.ok()) {
+    std::cerr << "tbp labels: " << splits.status().message() << "\n";
+    return 2;
+  }
+  auto scenes = nuscenes::SplitSceneRows(**db, *splits, args.split);
+  if (!scenes.ok()) {
+    std::cerr << "tbp labels: " << scenes.status().message() << "\n";
+    return 2;
+  }
+  if (args.warp != "fiery" && args.warp != "rigid") {
+    std::cerr << "tbp labels: --warp must be fiery or rigid, got '" << args.warp << "'\n";
+    return 2;
+  }
+  labels::LabelOptions options;
+  options.warp = args.warp == "rigid" ? labels::WarpMode::kRigid : labels::WarpMode::kFieryExact;
+  options.filter_invisible = !args.keep_invisible;
+
+  const nuscenes::WindowedSamples windowed = nuscenes::SamplesWithFullWindow(**db, *scenes);
+  labels::MapCache maps(args.dataroot);
+  std::vector<nlohmann::json> records(windowed.samples.size());
+  std::atomic<int> failed{0};
+  Progress progress("tbp labels " + args.split);
+  progress.Start(static_cast<int64_t>(windowed.samples.size()));
+  tbb::task_arena arena(args.threads > 0 ? args.threads : tbb::task_arena::automatic);
+  arena.execute([&] {
+    tbb::parallel_for(size_t{0}, windowed.samples.size(), [&](size_t k) {
+      const nuscenes::Row sample = windowed.samples[k];
+      const std::string token((*db)->Str((*db)->sample(sample).token));
+      if (args.fail_fast && failed > 0) {
+        records[k] = {{"sample_token", token}, {"status", "failed"}, {"reason", "cancelled by --fail-fast"}};
+        return;
+      }
+      Status s = [&]() -> Status {
+        TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(**db, sample));
+        const auto frames = labels::WindowFrames(**db, window);
+        TBP_ASSIGN_OR_RETURN(labels::SampleLabels l,
+                             labels::BuildLabels(frames, static_cast<int>(window.past.size()) - 1, options));
+        TBP_ASSIGN_OR_RETURN(auto map, maps.ForSample(**db, sample));
+        const at::Tensor hdmap = labels::RasterizeMap(*map, frames[window.past.size() - 1].ego_pose, options.grid);
+        return WriteSampleLabels((fs::path(args.out) / token).string(), l, hdmap);
+      }();
+      records[k] = {{"sample_token", token}, {"status", s.ok() ? "done" : "failed"}};
+      if (!s.ok()) {
+        records[k]["reason"] = s.ToString();
+        ++failed;
+      }
+      progress.Tick(!s.ok());
+    });
+  });
+  progress.Finish();
+
+  std::ofstream manifest(fs::path(args.out) / "manifest.jsonl");
+  for (const auto& r : records) manifest << r.dump() << "\n";
+  for (const auto& s : windowed.skipped) {
+    manifest << nlohmann::json{{"sample_token", s.token}, {"status", "skipped"}, {"reason", s.reason}}.dump() << "\n";
+  }
+  std::cout << windowed.samples.size() << " samples labelled into " << args.out << " ("
+            << failed << " failed), " << windowed.skipped.size()
+            << " skipped without a full window (see manifest.jsonl)\n";
+  return failed > 0 ? 3 : 0;
+}
+
+}  // namespace
+
+void AddLabelsCommand(CLI::App& app, int* exit_code) {
+  auto* cmd = app.add_subcommand("labels", "Write FIERY-protocol labels (.npy) for a split");
+  static LabelsArgs args;
+  cmd->add_option("--dataroot", args.dataroot, "nuScenes root folder")->required();
+  cmd->add_option("--version", args.version, "Version folder, e.g. v1.0-mini")->capture_default_str();
+  cmd->add_option("--split", args.split, "Split: mini_train, mini_val, train, val or a splits.json name")->required();
+  cmd->add_option("--out", args.out, "Output folder")->required();
+  cmd->add_option("--warp", args.warp, "Future frames into the present: fiery (protocol) or rigid")->capture_default_str();
+  cmd->add_flag("--keep-invisible", args.keep_invisible, "Keep vehicles of visibility 0-40 %");
+  cmd->add_flag("--fail-fast", args.fail_fast, "Stop labelling at the first failed sample");
+  cmd->add_option("--threads", args.threads, "Worker threads (0 = all cores)");
+  cmd->callback([exit_code] { *exit_code = LabelsMain(args); });
+}
+
+}  // namespace tbp::app

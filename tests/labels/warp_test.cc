@@ -1,0 +1,121 @@
+// Ego motion and BEV warps against hand-worked values (eval-protocol.md TC17) and against
+// FIERY's formula evaluated independently by Python's torch (Debian python3-torch).
+#include <gtest/gtest.h>
+
+#include <ATen/ATen.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+
+#include "core/npy.h"
+#include "stages/labels/bev_warp.h"
+#include "stages/labels/ego_motion.h"
+
+namespace tbp::labels {
+namespace {
+
+using Pixel = std::pair<int64_t, int64_t>;
+Pixel Px(int64_t r, int64_t c) { return {r, c}; }
+
+std::pair<int64_t, int64_t> ArgMax2d(const at::Tensor& m) {
+  const int64_t i = m.flatten().argmax().item<int64_t>();
+  return {i / m.size(1), i % m.size(1)};
+}
+
+at::Tensor OneHot(int r, int c) {
+  at::Tensor m = at::zeros({1, 200, 200});
+  m[0][r][c] = 1;
+  return m;
+}
+
+TEST(WarpTest, FieryWarpMatchesTC17) {
+  const BevGrid grid;
+  auto warped = [&](Pose6 m) {
+    return ArgMax2d(WarpBev(OneHot(120, 100), m, grid, WarpMode::kFieryExact, WarpSampling::kNearest)[0]);
+  };
+  EXPECT_EQ(warped({1, 0, 0, 0, 0, 0}), Px(122, 100));
+  EXPECT_EQ(warped({0, 1, 0, 0, 0, 0}), Px(120, 98));
+  EXPECT_EQ(warped({0, 0, 0, 0, 0, M_PI / 2}), Px(99, 120));
+}
+
+TEST(WarpTest, RigidWarpMovesContentAsTheRigidTransformSays) {
+  // motion maps input points into the output frame: p_out = R p_in + t. A point 10 m ahead
+  // (row 120 = 10 m / 0.5 + 100 lattice, cell centre 10.25 m) ...
+  const BevGrid grid;
+  auto warped = [&](Pose6 m) {
+    return ArgMax2d(WarpBev(OneHot(120, 100), m, grid, WarpMode::kRigid, WarpSampling::kNearest)[0]);
+  };
+  // ... moves 1 m forward, 1 m left (+2 cols, the sign FIERY's warp gets wrong) ...
+  EXPECT_EQ(warped({1, 0, 0, 0, 0, 0}), Px(122, 100));
+  EXPECT_EQ(warped({0, 1, 0, 0, 0, 0}), Px(120, 102));
+  // ... and a +90 deg yaw takes "ahead" to "left", then the translation is applied as is.
+  EXPECT_EQ(warped({0, 0, 0, 0, 0, M_PI / 2}), Px(99, 120));
+  EXPECT_EQ(warped({2, 0, 0, 0, 0, M_PI / 2}), Px(103, 120));
+}
+
+TEST(WarpTest, FieryWarpEqualsPythonTorchOnARandomMap) {
+  const std::string dir = ::testing::TempDir();
+  const BevGrid grid;
+  at::Tensor x = at::rand({3, 200, 200});
+  const Pose6 m{1.7, -2.3, 0, 0, 0, 0.3};
+  ASSERT_TRUE(WriteNpy(dir + "/warp_in.npy", x).ok());
+  for (auto [sampling, name] : {std::make_pair(WarpSampling::kBilinear, "bilinear"),
+                                std::make_pair(WarpSampling::kNearest, "nearest")}) {
+    at::Tensor ours = WarpBev(x, m, grid, WarpMode::kFieryExact, sampling);
+    const std::string script = dir + "/warp.py";
+    std::ofstream(script) << "import numpy as np, torch, math, sys\n"
+                             "d, mode = sys.argv[1], sys.argv[2]\n"
+                             "x = torch.from_numpy(np.load(d + '/warp_in.npy'))[None]\n"
+                             "tx, ty, rz, E = 1.7, -2.3, 0.3, 50.0\n"
+                             "theta = torch.tensor([[[math.cos(rz), -math.sin(rz), ty / E],"
+                             " [math.sin(rz), math.cos(rz), -tx / E]]], dtype=torch.float32)\n"
+                             "grid = torch.nn.functional.affine_grid(theta, list(x.shape), align_corners=False)\n"
+                             "y = torch.nn.functional.grid_sample(x, grid, mode=mode, padding_mode='zeros', align_corners=False)\n"
+                             "np.save(d + '/warp_out.npy', y[0].numpy())\n";
+    ASSERT_EQ(std::system(("/usr/bin/python3 " + script + " " + dir + " " + name).c_str()), 0);
+    auto theirs = ReadNpy(dir + "/warp_out.npy");
+    ASSERT_TRUE(theirs.ok());
+    EXPECT_TRUE(at::allclose(ours, *theirs, 1e-5, 1e-6)) << name;
+  }
+}
+
+TEST(EgoMotionTest, Pose6RoundTripAndEulerConvention) {
+  const Pose6 v{1.0, -2.0, 0.5, 0.1, -0.2, 0.7};
+  const Pose6 back = MatrixToPose6(Pose6ToMatrix(v));
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(back[k], v[k], 1e-12) << k;
+  // Pure yaw: rz = atan2(-R01, R00) recovers it.
+  Eigen::Matrix4d yaw = PoseMatrix({0, 0, 0}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())));
+  EXPECT_NEAR(MatrixToPose6(yaw)[5], 0.4, 1e-12);
+}
+
+TEST(EgoMotionTest, FutureMotionOfAnEgoDrivingForward) {
+  // Ego at x = 0 facing +x, then at x = 2: a static point 10 m ahead at t is 8 m ahead at
+  // t+1, so E_t translates by -2 m in x.
+  const Eigen::Matrix4d p0 = PoseMatrix({0, 0, 0}, Eigen::Quaterniond::Identity());
+  const Eigen::Matrix4d p1 = PoseMatrix({2, 0, 0}, Eigen::Quaterniond::Identity());
+  const Pose6 e = FutureEgoMotion(p0, &p1);
+  EXPECT_NEAR(e[0], -2.0, 1e-12);
+  EXPECT_NEAR(e[1], 0.0, 1e-12);
+  const Pose6 none = FutureEgoMotion(p1, nullptr);
+  for (double c : none) EXPECT_EQ(c, 0.0);
+  // Two steps of it, taken back into the first frame: +2 m, then +4 m.
+  const auto back = FutureToPresent({e, e});
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_NEAR(back[0][0], 2.0, 1e-12);
+  EXPECT_NEAR(back[1][0], 4.0, 1e-12);
+}
+
+TEST(EgoMotionTest, YawOnlyDropsPitchAndRoll) {
+  const Eigen::Quaterniond q = Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()) *
+                               Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(-0.05, Eigen::Vector3d::UnitX());
+  const Eigen::Matrix4d flat = YawOnly(PoseMatrix({3, 4, 5}, q));
+  EXPECT_NEAR(flat(2, 2), 1.0, 1e-12);
+  EXPECT_NEAR(std::atan2(flat(1, 0), flat(0, 0)), 0.5, 1e-12);
+  EXPECT_EQ(flat(0, 3), 3);
+  EXPECT_EQ(flat(2, 3), 5);
+}
+
+}  // namespace
+}  // namespace tbp::labels

@@ -1,0 +1,30 @@
+# Tests of libtbp_nuscenes (reader, splits, windows, checker) and of `tbp check`. They
+# write their own tiny nuScenes roots (fixture.h), so they need no dataset.
+# The tiny dataset writer, shared with the label and dataset-node tests.
+add_library(tbp_nuscenes_fixture STATIC fixture.cc)
+target_include_directories(tbp_nuscenes_fixture PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_nuscenes_fixture PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen GTest::gtest)
+
+add_executable(tbp_nuscenes_tests
+  pose_test.cc
+  json_reader_test.cc
+  database_test.cc
+  splits_test.cc
+  checker_test.cc
+  check_command_test.cc)
+target_include_directories(tbp_nuscenes_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_nuscenes_tests PRIVATE tbp_nuscenes tbp_nuscenes_fixture GTest::gtest GTest::gtest_main)
+
+# apps/tbp/check_command.cc compiled into a LibTorch-free stand-in of `tbp` with only the
+# `check` subcommand; check_command_test.cc runs it for the exit codes and the output.
+add_executable(tbp_nuscenes_check_tool check_tool_main.cc ${CMAKE_SOURCE_DIR}/apps/tbp/check_command.cc)
+target_include_directories(tbp_nuscenes_check_tool PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_nuscenes_check_tool PRIVATE tbp_nuscenes)
+if(TARGET CLI11::CLI11)
+  target_link_libraries(tbp_nuscenes_check_tool PRIVATE CLI11::CLI11)
+endif()
+add_dependencies(tbp_nuscenes_tests tbp_nuscenes_check_tool)
+target_compile_definitions(tbp_nuscenes_tests PRIVATE
+  TBP_CHECK_TOOL="$<TARGET_FILE:tbp_nuscenes_check_tool>")
+
+gtest_discover_tests(tbp_nuscenes_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)

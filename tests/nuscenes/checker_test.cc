@@ -1,0 +1,277 @@
+// The format checker: clean on the fixture, and each seeded corruption is reported with
+// its table, token and field.
+#include "stages/nuscenes/checker.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "stages/nuscenes/database.h"
+#include "stages/nuscenes/file_checks.h"
+#include "tests/nuscenes/fixture.h"
+
+namespace tbp::nuscenes {
+namespace {
+
+using nlohmann::json;
+using testing::Fixture;
+using testing::FreshDir;
+using testing::kVersion;
+using testing::MakeFixture;
+
+std::string Dump(const std::vector<Problem>& problems) {
+  return problems.empty() ? "(no problems)" : FormatProblems(problems, 50);
+}
+
+// The problems reported for (table, token, field), whose message contains `text`.
+bool Has(const std::vector<Problem>& problems, const std::string& table, const std::string& token,
+         const std::string& field, const std::string& text) {
+  for (const auto& p : problems) {
+    if (p.table == table && p.token == token && p.field == field && p.message.find(text) != std::string::npos) {
+      return true;
+    }
+  }
+  return false;
+}
+
+class CheckerTest : public ::testing::Test {
+ protected:
+  std::vector<Problem> Check() {
+    fx_.Write(root_);
+    return CheckDataset(root_, kVersion);
+  }
+  std::string Sd(int scene, int key, int channel) { return fx_.key_frames.at(fx_.scene_samples[scene][key])[channel]; }
+
+  std::string root_ = FreshDir();
+  Fixture fx_ = MakeFixture();
+};
+
+TEST_F(CheckerTest, CleanFixtureHasNoProblems) {
+  const auto problems = Check();
+  EXPECT_TRUE(problems.empty()) << Dump(problems);
+}
+
+TEST_F(CheckerTest, DanglingForeignKey) {
+  fx_.Record("sample_data", Sd(0, 1, 2))["calibrated_sensor_token"] = "0badc0de0badc0de0badc0de0badc0de";
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_data", Sd(0, 1, 2), "calibrated_sensor_token",
+                  "unknown calibrated_sensor token '0badc0de0badc0de0badc0de0badc0de'")) << Dump(p);
+  // Load refuses the same root; the checker still lists the problem (it does not need Load).
+  EXPECT_FALSE(Database::Load(root_, kVersion).ok());
+}
+
+TEST_F(CheckerTest, DanglingInstanceCategory) {
+  fx_.Record("instance", fx_.instances[1])["category_token"] = "missing";
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "instance", fx_.instances[1], "category_token", "unknown category token")) << Dump(p);
+}
+
+TEST_F(CheckerTest, DuplicateToken) {
+  auto& attrs = fx_.tables["attribute"];
+  const std::string first = attrs[0]["token"];
+  attrs[1]["token"] = first;
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "attribute", first, "token", "duplicate token (rows 0 and 1)")) << Dump(p);
+}
+
+TEST_F(CheckerTest, MissingImageFile) {
+  fx_.Write(root_);
+  const std::string filename = fx_.Record("sample_data", Sd(1, 2, 4))["filename"];
+  std::filesystem::remove(root_ + "/" + filename);
+  const auto p = CheckDataset(root_, kVersion);
+  EXPECT_TRUE(Has(p, "sample_data", Sd(1, 2, 4), "filename", "file not found: " + root_ + "/" + filename)) << Dump(p);
+  EXPECT_EQ(p.size(), 1u) << Dump(p);
+}
+
+TEST_F(CheckerTest, EmptyImageFile) {
+  fx_.Write(root_);
+  const std::string filename = fx_.Record("sample_data", Sd(0, 0, 0))["filename"];
+  std::ofstream(root_ + "/" + filename, std::ios::trunc).close();
+  const auto p = CheckDataset(root_, kVersion);
+  EXPECT_TRUE(Has(p, "sample_data", Sd(0, 0, 0), "filename", "empty file")) << Dump(p);
+}
+
+TEST_F(CheckerTest, PathEscapingTheDataroot) {
+  fx_.Record("sample_data", Sd(0, 2, 1))["filename"] = "samples/../../outside.jpg";
+  fx_.Record("sample_data", Sd(0, 3, 1))["filename"] = "/etc/hostname";
+  fx_.Record("map", fx_.maps[0])["filename"] = "../maps/x.png";
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_data", Sd(0, 2, 1), "filename", "escapes the dataroot")) << Dump(p);
+  EXPECT_TRUE(Has(p, "sample_data", Sd(0, 3, 1), "filename", "absolute path")) << Dump(p);
+  EXPECT_TRUE(Has(p, "map", fx_.maps[0], "filename", "escapes the dataroot")) << Dump(p);
+}
+
+TEST_F(CheckerTest, MissingMapPng) {
+  fx_.Write(root_);
+  std::filesystem::remove(root_ + "/" + std::string(fx_.Record("map", fx_.maps[1])["filename"]));
+  const auto p = CheckDataset(root_, kVersion);
+  EXPECT_TRUE(Has(p, "map", fx_.maps[1], "filename", "file not found")) << Dump(p);
+}
+
+TEST_F(CheckerTest, NanQuaternion) {
+  // nlohmann-json writes NaN as null; Python's NaN literal is malformed JSON (tested below).
+  const std::string pose = fx_.Record("sample_data", Sd(0, 0, 3))["ego_pose_token"];
+  fx_.Record("ego_pose", pose)["rotation"] = json::array({nullptr, 0.0, 0.0, 1.0});
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "ego_pose", pose, "rotation", "not finite")) << Dump(p);
+}
+
+TEST_F(CheckerTest, ZeroQuaternion) {
+  auto& cs = fx_.tables["calibrated_sensor"][3];
+  cs["rotation"] = json::array({0.0, 0.0, 0.0, 0.0});
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "calibrated_sensor", cs["token"], "rotation", "zero norm")) << Dump(p);
+}
+
+TEST_F(CheckerTest, NonUnitQuaternion) {
+  auto& ann = fx_.tables["sample_annotation"][2];
+  ann["rotation"] = json::array({1.0, 0.0, 0.0, 0.01});
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_annotation", ann["token"], "rotation", "is not 1")) << Dump(p);
+}
+
+TEST_F(CheckerTest, BrokenPrevNextChain) {
+  const std::string s1 = fx_.scene_samples[0][1], s2 = fx_.scene_samples[0][2];
+  fx_.Record("sample", s2)["prev"] = fx_.scene_samples[0][0];  // s1.next = s2 but s2.prev = s0
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample", s2, "prev", "but " + s1 + ".next points here")) << Dump(p);
+}
+
+TEST_F(CheckerTest, NonIncreasingTimestamp) {
+  const int64_t t0 = fx_.Record("sample_data", Sd(1, 0, 6))["timestamp"];
+  fx_.Record("sample_data", Sd(1, 1, 6))["timestamp"] = t0;
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_data", Sd(1, 1, 6), "timestamp", "does not increase")) << Dump(p);
+}
+
+TEST_F(CheckerTest, MissingCamera) {
+  fx_.Record("sample_data", Sd(0, 1, 3))["is_key_frame"] = false;  // CAM_BACK becomes a sweep
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample", fx_.scene_samples[0][1], "data[CAM_BACK]", "no key-frame sample_data")) << Dump(p);
+  EXPECT_EQ(p.size(), 1u) << Dump(p);
+}
+
+TEST_F(CheckerTest, MissingLidarTop) {
+  fx_.Record("sample_data", Sd(1, 3, 6))["is_key_frame"] = false;
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample", fx_.scene_samples[1][3], "data[LIDAR_TOP]", "no key-frame sample_data")) << Dump(p);
+}
+
+TEST_F(CheckerTest, SecondKeyFrameOfAChannel) {
+  fx_.Record("sample_data", Sd(0, 1, 5))["sample_token"] = fx_.scene_samples[0][2];
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample", fx_.scene_samples[0][1], "data[CAM_FRONT_LEFT]", "no key-frame")) << Dump(p);
+  EXPECT_TRUE(Has(p, "sample_data", Sd(0, 2, 5), "is_key_frame", "second key frame of CAM_FRONT_LEFT") ||
+              Has(p, "sample_data", Sd(0, 1, 5), "is_key_frame", "second key frame of CAM_FRONT_LEFT"))
+      << Dump(p);
+}
+
+TEST_F(CheckerTest, EmptyMapTable) {
+  fx_.tables["map"] = json::array();
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "map", "", "", "the map table is empty")) << Dump(p);
+  EXPECT_TRUE(Has(p, "log", fx_.logs[0], "token", "log is in no map's log_tokens")) << Dump(p);
+}
+
+TEST_F(CheckerTest, LogInNoMap) {
+  fx_.Record("map", fx_.maps[1])["log_tokens"] = json::array();
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "log", fx_.logs[1], "token", "log is in no map's log_tokens")) << Dump(p);
+  EXPECT_FALSE(Has(p, "log", fx_.logs[0], "token", "")) << Dump(p);
+}
+
+TEST_F(CheckerTest, MapWithoutLogTokens) {
+  fx_.Record("map", fx_.maps[0]).erase("log_tokens");
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "map", fx_.maps[0], "log_tokens", "missing field")) << Dump(p);
+}
+
+TEST_F(CheckerTest, MalformedJsonFileLineColumn) {
+  fx_.Write(root_);
+  const std::string path = root_ + "/" + kVersion + "/visibility.json";
+  std::ofstream(path, std::ios::trunc) << "[\n {\"token\": \"1\", \"level\": NaN}\n]\n";
+  const auto p = CheckDataset(root_, kVersion);
+  EXPECT_TRUE(Has(p, "visibility", "", "", path + ":2:")) << Dump(p);
+  // The other tables are still checked: a dangling visibility is reported too.
+  EXPECT_TRUE(Has(p, "sample_annotation", fx_.tables["sample_annotation"][1]["token"], "visibility_token",
+                  "unknown visibility token")) << Dump(p);
+}
+
+TEST_F(CheckerTest, MissingTableFile) {
+  fx_.Write(root_);
+  const std::string path = root_ + "/" + kVersion + "/attribute.json";
+  std::filesystem::remove(path);
+  const auto p = CheckDataset(root_, kVersion);
+  EXPECT_TRUE(Has(p, "attribute", "", "", "missing table file " + path)) << Dump(p);
+}
+
+TEST_F(CheckerTest, MissingVersionFolder) {
+  fx_.Write(root_);
+  const auto p = CheckDataset(root_, "v1.0-trainval");
+  ASSERT_EQ(p.size(), 1u) << Dump(p);
+  EXPECT_EQ(p[0].table, "v1.0-trainval");
+  EXPECT_NE(p[0].message.find("no such version folder"), std::string::npos);
+}
+
+TEST_F(CheckerTest, WrongFieldTypeAndMissingField) {
+  const std::string s = fx_.scene_samples[0][3];
+  fx_.Record("sample", s)["timestamp"] = "soon";
+  fx_.Record("scene", fx_.scenes[1]).erase("name");
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample", s, "timestamp", "expected an integer, got string")) << Dump(p);
+  EXPECT_TRUE(Has(p, "scene", fx_.scenes[1], "name", "missing field")) << Dump(p);
+}
+
+TEST_F(CheckerTest, RowWithoutTokenIsNamedByPosition) {
+  fx_.tables["category"][2].erase("token");
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "category", "#2", "token", "missing field")) << Dump(p);
+}
+
+TEST_F(CheckerTest, SceneChainCountsAndEnds) {
+  fx_.Record("scene", fx_.scenes[0])["nbr_samples"] = 5;
+  fx_.Record("scene", fx_.scenes[1])["last_sample_token"] = fx_.scene_samples[1][2];
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "scene", fx_.scenes[0], "nbr_samples", "is 5 but the chain has 4")) << Dump(p);
+  EXPECT_TRUE(Has(p, "scene", fx_.scenes[1], "last_sample_token", "ends at " + fx_.scene_samples[1][3])) << Dump(p);
+}
+
+TEST_F(CheckerTest, InstanceAnnotationCount) {
+  fx_.Record("instance", fx_.instances[2])["nbr_annotations"] = 2;
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "instance", fx_.instances[2], "nbr_annotations", "is 2 but the chain has 3")) << Dump(p);
+}
+
+TEST_F(CheckerTest, CameraWithoutIntrinsicAndUnknownLocation) {
+  auto& cs = fx_.tables["calibrated_sensor"][0];  // CAM_FRONT of log 0
+  cs["camera_intrinsic"] = json::array();
+  fx_.Record("log", fx_.logs[1])["location"] = "atlantis";
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "calibrated_sensor", cs["token"], "camera_intrinsic", "a camera needs a 3x3 intrinsic")) << Dump(p);
+  EXPECT_TRUE(Has(p, "log", fx_.logs[1], "location", "'atlantis' is not a nuScenes location")) << Dump(p);
+}
+
+TEST_F(CheckerTest, ReportsAllProblemsNotOnlyTheFirst) {
+  fx_.Record("sample_data", Sd(0, 0, 0))["ego_pose_token"] = "nope";
+  fx_.tables["ego_pose"][5]["rotation"] = json::array({0.0, 0.0, 0.0, 0.0});
+  fx_.Record("sample_data", Sd(1, 0, 1))["is_key_frame"] = false;
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_data", Sd(0, 0, 0), "ego_pose_token", "unknown ego_pose token")) << Dump(p);
+  EXPECT_TRUE(Has(p, "ego_pose", fx_.tables["ego_pose"][5]["token"], "rotation", "zero norm")) << Dump(p);
+  EXPECT_TRUE(Has(p, "sample", fx_.scene_samples[1][0], "data[CAM_FRONT_RIGHT]", "no key-frame")) << Dump(p);
+  EXPECT_EQ(p.size(), 3u) << Dump(p);
+}
+
+TEST(RelativePathTest, Cases) {
+  EXPECT_FALSE(RelativePathProblem("samples/CAM_FRONT/a.jpg").has_value());
+  EXPECT_FALSE(RelativePathProblem("samples/../sweeps/a.jpg").has_value());  // stays inside
+  EXPECT_FALSE(RelativePathProblem("./maps/a.png").has_value());
+  EXPECT_TRUE(RelativePathProblem("").has_value());
+  EXPECT_TRUE(RelativePathProblem("/abs/a.jpg").has_value());
+  EXPECT_TRUE(RelativePathProblem("..").has_value());
+  EXPECT_TRUE(RelativePathProblem("a/../../b").has_value());
+}
+
+}  // namespace
+}  // namespace tbp::nuscenes
