@@ -5,7 +5,7 @@
 // Generates the root once (small images: only the tables matter here), then loads it in a
 // fresh process state and reports seconds, peak RSS growth, JSON bytes and the linear
 // extrapolation to trainval (time and memory scale with the number of records).
-#include <sys/resource.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
@@ -21,11 +21,12 @@ namespace fs = std::filesystem;
 
 namespace {
 
-long PeakRssKb() {
+// A field of /proc/self/status in kB: VmHWM (peak resident) or VmRSS (resident now).
+long StatusKb(const char* field) {
   std::ifstream status("/proc/self/status");
   std::string line;
   while (std::getline(status, line)) {
-    if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6));
+    if (line.rfind(field, 0) == 0) return std::stol(line.substr(std::strlen(field)));
   }
   return -1;
 }
@@ -63,8 +64,13 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", s.status().ToString().c_str());
       return 1;
     }
+    // Measure the load in a fresh process, whose peak memory is the reader's alone.
+    std::fflush(stdout);
+    execv("/proc/self/exe", argv);
+    std::perror("execv");
+    return 1;
   }
-  const long rss_before = PeakRssKb();
+  const long rss_before = StatusKb("VmHWM:");
   const auto start = std::chrono::steady_clock::now();
   auto db = tbp::nuscenes::Database::Load(root, "v1.0-mini");
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -72,7 +78,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", db.status().ToString().c_str());
     return 1;
   }
-  const long rss_growth_kb = PeakRssKb() - rss_before;
+  const long rss_growth_kb = StatusKb("VmHWM:") - rss_before;
+  const long resident_kb = StatusKb("VmRSS:");
   const double bytes = static_cast<double>(JsonBytes(tables));
   const double trainval_bytes = 1.2e9;
   const double factor = trainval_bytes / bytes;
@@ -80,6 +87,7 @@ int main(int argc, char** argv) {
               (*db)->sample_count(), (*db)->tables().sample_data.size(), (*db)->tables().sample_annotation.size());
   std::printf("JSON %.1f MB in %.2f s (%.1f MB/s), peak RSS +%.1f MB (%.2f bytes of memory per JSON byte)\n",
               bytes / 1e6, seconds, bytes / 1e6 / seconds, rss_growth_kb / 1024.0, rss_growth_kb * 1024.0 / bytes);
+  std::printf("resident after the load (tables kept): %.1f MB\n", resident_kb / 1024.0);
   std::printf("extrapolated to v1.0-trainval (~1.2 GB JSON, x%.1f): %.0f s, peak RSS ~%.1f GB\n", factor,
               seconds * factor, rss_growth_kb * 1024.0 * factor / 1e9);
   return 0;

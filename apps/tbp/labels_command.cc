@@ -1,6 +1,7 @@
 // `tbp labels --dataroot D --version V --split S --out DIR [--warp fiery|rigid]
-//  [--keep-invisible] [--fail-fast] [--threads N]`: FIERY-protocol labels for every sample of a split
-// whose full window (3 past + 4 future key frames) exists, one folder per sample token:
+//  [--keep-invisible] [--fail-fast] [--threads N] [--range M --resolution R]`: FIERY-protocol labels for every sample of a split
+// whose full window (3 past + 4 future key frames) exists, one folder per sample token
+// (shapes for the default grid, --range 50 --resolution 0.5):
 //   segmentation.npy uint8 [5,200,200]   instance.npy int32 [5,200,200] (0 = background)
 //   centerness.npy float32 [5,1,200,200] offset.npy, flow.npy float32 [5,2,200,200]
 //   hdmap.npy uint8 [2,200,200] (drivable area, lane)
@@ -12,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include <atomic>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -32,6 +34,7 @@ struct LabelsArgs {
   bool keep_invisible = false;
   bool fail_fast = false;
   int threads = 0;
+  double range = 50.0, resolution = 0.5;
 };
 
 Status WriteSampleLabels(const std::string& dir, const labels::SampleLabels& l, const at::Tensor& hdmap) {
@@ -66,7 +69,14 @@ int LabelsMain(const LabelsArgs& args) {
     std::cerr << "tbp labels: --warp must be fiery or rigid, got '" << args.warp << "'\n";
     return 2;
   }
+  if (!(args.range > 0) || !(args.resolution > 0) || std::fmod(2 * args.range, args.resolution) > 1e-9) {
+    std::cerr << "tbp labels: --range " << args.range << " and --resolution " << args.resolution
+              << " must be positive, with 2 * range a multiple of resolution\n";
+    return 2;
+  }
   labels::LabelOptions options;
+  options.grid.x = {-args.range, args.range, args.resolution};
+  options.grid.y = {-args.range, args.range, args.resolution};
   options.warp = args.warp == "rigid" ? labels::WarpMode::kRigid : labels::WarpMode::kFieryExact;
   options.filter_invisible = !args.keep_invisible;
 
@@ -128,6 +138,8 @@ void AddLabelsCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--keep-invisible", args.keep_invisible, "Keep vehicles of visibility 0-40 %");
   cmd->add_flag("--fail-fast", args.fail_fast, "Stop labelling at the first failed sample");
   cmd->add_option("--threads", args.threads, "Worker threads (0 = all cores)");
+  cmd->add_option("--range", args.range, "BEV half-extent in metres (square grid centred on the ego)")->capture_default_str();
+  cmd->add_option("--resolution", args.resolution, "BEV cell size in metres")->capture_default_str();
   cmd->callback([exit_code] { *exit_code = LabelsMain(args); });
 }
 

@@ -105,6 +105,10 @@ assert o.shape == (5, 2, 200, 200) and f.shape == (5, 2, 200, 200)
 assert h.dtype == np.uint8 and h.shape == (2, 200, 200) and h[0].sum() > 0
 assert ((i > 0) == (s > 0)).all()
 "
+check "labels on a smaller grid" exit_code 0 "$scratch/labels_small.txt" "$tbp" labels --dataroot "$world" --version v1.0-mini \
+  --split train --out "$scratch/labels_small" --range 15 --resolution 0.25
+check "smaller grid shape" /usr/bin/python3 -c "
+import numpy as np; s = np.load('$scratch/labels_small/$first/segmentation.npy'); assert s.shape == (5, 120, 120), s.shape"
 check "labels skip short windows in the manifest" contains "$scratch/labels/manifest.jsonl" '"status":"skipped"'
 check "labels: unknown split" exit_code 2 "$scratch/labelsbad.txt" "$tbp" labels --dataroot "$world" --version v1.0-mini --split nope --out "$scratch/l2"
 check "labels: unknown split message" contains "$scratch/labelsbad.txt" "nope"
