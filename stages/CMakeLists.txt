@@ -3,7 +3,8 @@
 tbp_generate_protos(TBP_STAGE_PROTO_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/common/common_options.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/demo/demo_options.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/dataset/dataset_options.proto)
+  ${CMAKE_CURRENT_SOURCE_DIR}/dataset/dataset_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/image_decode/image_decode_options.proto)
 
 add_library(tbp_stages SHARED
   stages.cc
@@ -14,8 +15,10 @@ add_library(tbp_stages SHARED
   demo/synthetic_tensor_source.cc
   demo/demo_nodes.cc
   dataset/nuscenes_source_node.cc
+  image_decode/image_ops.cc
+  image_decode/image_decode_node.cc
   ${TBP_STAGE_PROTO_SOURCES})
-target_link_libraries(tbp_stages PUBLIC tbp_core tbp_nuscenes)
+target_link_libraries(tbp_stages PUBLIC tbp_core tbp_nuscenes ${OpenCV_LIBS})
 tbp_use_pch(tbp_stages)
 
 # Libraries with their own CMakeLists: the nuScenes reader/checker and the synthetic world
@@ -23,3 +26,10 @@ tbp_use_pch(tbp_stages)
 add_subdirectory(nuscenes)
 add_subdirectory(labels)
 add_subdirectory(synthetic)
+
+# Model-stage libraries (issue 4), each added once its folder has a CMakeLists.txt.
+foreach(sub backbone attention)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()

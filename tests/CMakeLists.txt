@@ -4,13 +4,14 @@ include(GoogleTest)
 add_executable(tbp_core_tests
   core/test_nodes.cc
   stages/nuscenes_source_test.cc
+  stages/image_decode_test.cc
   core/graph_runtime_test.cc
   core/graph_config_test.cc
   core/plugin_registry_test.cc
   core/tensor_codec_test.cc
   core/npy_test.cc)
 target_include_directories(tbp_core_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core tbp_nuscenes_fixture nlohmann_json::nlohmann_json
+target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core tbp_nuscenes_fixture tbp_synthetic nlohmann_json::nlohmann_json
                       GTest::gtest GTest::gtest_main)
 target_compile_definitions(tbp_core_tests PRIVATE TBP_TEST_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
 tbp_use_pch(tbp_core_tests)
@@ -27,3 +28,10 @@ set_tests_properties(tbp_cli PROPERTIES TIMEOUT 120)
 add_subdirectory(nuscenes)
 add_subdirectory(labels)
 add_subdirectory(synthetic)
+
+# Model-stage libraries (issue 4), each added once its folder has a CMakeLists.txt.
+foreach(sub backbone attention)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()

@@ -6,6 +6,8 @@
 #include <ATen/ATen.h>
 
 #include <chrono>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 
@@ -107,6 +109,7 @@ TEST_F(RuntimeTest, ErrorMidStreamCancelsWithoutHangAndClosesEveryNode) {
       node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
         options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 1000 shape: [1] } } }
       node { name: "fault" node: "FaultInjectNode" input_stream: "IN:raw" output_stream: "OUT:b"
+        max_concurrency: 1  # FIFO, so the failing sample is not starved by TBB's LIFO scheduling
         options { [type.googleapis.com/tbp.FaultInjectOptions] { fail_on_sequence: 5 message: "boom" )pb"
                                        << mode << R"pb( } } }
       node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:b" }
@@ -120,8 +123,10 @@ TEST_F(RuntimeTest, ErrorMidStreamCancelsWithoutHangAndClosesEveryNode) {
     EXPECT_NE(r.status.message().find("boom"), std::string::npos) << r.status;
     EXPECT_EQ(TestLog::Get().Events("close:sink"), 1);
     EXPECT_EQ(TestLog::Get().Events("open:sink"), 1);
-    // Far fewer than 1000 samples started, and every started one is accounted for.
-    EXPECT_LT(r.samples.size(), 100u);
+    // The source stops right after the failure: at most the failing sample, the 4 the
+    // limiter lets be in flight behind it and one prefetched emission; every started
+    // sample is accounted for.
+    EXPECT_LE(r.samples.size(), 11u);
     for (size_t k = 0; k < r.samples.size(); ++k) EXPECT_EQ(r.samples[k].sequence, static_cast<int64_t>(k));
     EXPECT_FALSE(r.samples[5].done);
   }
@@ -149,7 +154,7 @@ TEST_F(RuntimeTest, SkipPolicyRecordsTheFailedSampleAndFinishesTheRest) {
 }
 
 TEST_F(RuntimeTest, FanOutGatherAndJoinComputeTheDemoFormula) {
-  const std::string dir = ::testing::TempDir() + "/tbp_demo_run";
+  const std::string dir = ::testing::TempDir() + "/tbp_demo_run_" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   RunResult r = RunText(R"pb(
     executor { max_in_flight: 4 num_threads: 4 }
@@ -184,7 +189,7 @@ TEST_F(RuntimeTest, FanOutGatherAndJoinComputeTheDemoFormula) {
 }
 
 TEST_F(RuntimeTest, ProfilerTraceHasOneEventPerNodeInvocation) {
-  const std::string dir = ::testing::TempDir() + "/tbp_profile_run";
+  const std::string dir = ::testing::TempDir() + "/tbp_profile_run_" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   auto config = ParseGraphText(OrderedGraph(10, 5, 4, 200) + "profiler { enabled: true trace: true }", "t");
   ASSERT_TRUE(config.ok()) << config.status();

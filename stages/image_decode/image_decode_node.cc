@@ -1,0 +1,100 @@
+#include "stages/image_decode/image_decode_node.h"
+
+#include <ATen/ATen.h>
+
+#include <filesystem>
+
+#include "core/registry.h"
+#include "proto/frame.pb.h"
+#include "stages/image_decode/image_ops.h"
+#include "stages/nuscenes/pose.h"
+
+namespace tbp::stages {
+namespace {
+
+// Through the project's one quaternion parser (nuScenes order w, x, y, z).
+at::Tensor RigidMatrix(const RigidTransform& t) {
+  const nuscenes::Rigid rigid = nuscenes::MakeRigid({t.translation(0), t.translation(1), t.translation(2)},
+                                                    {t.rotation(0), t.rotation(1), t.rotation(2), t.rotation(3)});
+  const Eigen::Matrix4d m = rigid.Matrix();
+  at::Tensor out = at::empty({4, 4}, at::kFloat);
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) out[r][c] = static_cast<float>(m(r, c));
+  }
+  return out;
+}
+
+Status CheckTransform(const RigidTransform& t, const std::string& what) {
+  TBP_RET_CHECK(t.translation_size() == 3 && t.rotation_size() == 4,
+                what << " needs 3 translation and 4 rotation values");
+  return OkStatus();
+}
+
+}  // namespace
+
+NodeContract ImageDecodeNode::Contract() {
+  return NodeContract("Decodes, resizes, crops and normalises each camera image of a sample (fan-out per camera).")
+      .Input("SAMPLE", "tbp.SampleRef")
+      .Output("IMAGES", kTensorsType, "one packet per camera: image, intrinsics, sensor_to_ego, ego_to_global")
+      .Options<ImageDecodeOptions>()
+      .Unlimited();
+}
+
+Status ImageDecodeNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<ImageDecodeOptions>();
+  TBP_RET_CHECK(options_.mean_size() == 0 || options_.mean_size() == 3, "mean needs 3 values (RGB)");
+  TBP_RET_CHECK(options_.std_size() == 0 || options_.std_size() == 3, "std needs 3 values (RGB)");
+  for (int c = 0; c < 3; ++c) {
+    mean_[c] = options_.mean_size() ? options_.mean(c) : kImageNetMean[c];
+    std_[c] = options_.std_size() ? options_.std(c) : kImageNetStd[c];
+    TBP_RET_CHECK(std_[c] > 0, "std must be positive");
+  }
+  return OkStatus();
+}
+
+Status ImageDecodeNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr("SAMPLE");
+  const SampleRef* ref = in->MessageAs<SampleRef>();
+  TBP_RET_CHECK(ref != nullptr, "input packet carries no tbp.SampleRef");
+  TBP_RET_CHECK(ref->camera_size() > 0, "sample '" << ref->sample_token() << "' has no cameras");
+  for (const CameraFrame& cam : ref->camera()) {
+    const CameraCalibration& calib = cam.calibration();
+    const std::string path = (std::filesystem::path(ref->dataroot()) / cam.image_path()).string();
+    TBP_ASSIGN_OR_RETURN(cv::Mat image, ReadCameraImage(path));
+    TBP_ASSIGN_OR_RETURN(ResizeCrop plan, PlanResizeCrop(image.cols, image.rows, options_.width(), options_.height()));
+    TBP_RET_CHECK(calib.intrinsic_size() == 9, calib.camera() << " has " << calib.intrinsic_size() << " intrinsic values, not 9");
+    TBP_RETURN_IF_ERROR(CheckTransform(calib.sensor_to_ego(), calib.camera() + " sensor_to_ego"));
+    TBP_RETURN_IF_ERROR(CheckTransform(calib.ego_to_global(), calib.camera() + " ego_to_global"));
+    std::array<double, 9> k;
+    for (int i = 0; i < 9; ++i) k[i] = calib.intrinsic(i);
+    // The calibration refers to the stored image size; rescale if the file differs.
+    if (calib.image_width() > 0 && calib.image_width() != image.cols) {
+      const double s = static_cast<double>(image.cols) / calib.image_width();
+      for (int i = 0; i < 6; ++i) k[i] *= s;
+    }
+    const std::array<double, 9> adjusted = AdjustIntrinsics(k, plan);
+    at::Tensor intrinsics = at::empty({3, 3}, at::kFloat);
+    for (int i = 0; i < 9; ++i) intrinsics.data_ptr<float>()[i] = static_cast<float>(adjusted[i]);
+
+    Packet out = ctx.NewPacket();
+    out.message = in->message;
+    for (auto [name, tensor, layout] : {std::make_tuple("image", PrepareImage(image, plan, mean_, std_), "CHW"),
+                                        std::make_tuple("intrinsics", intrinsics, ""),
+                                        std::make_tuple("sensor_to_ego", RigidMatrix(calib.sensor_to_ego()), ""),
+                                        std::make_tuple("ego_to_global", RigidMatrix(calib.ego_to_global()), "")}) {
+      NamedTensor t;
+      t.spec.set_name(name);
+      t.spec.set_layout(layout);
+      t.spec.set_camera(calib.camera());
+      t.spec.set_sample_token(ref->sample_token());
+      t.tensor = tensor;
+      out.Add(std::move(t));
+    }
+    TBP_RETURN_IF_ERROR(ctx.Emit("IMAGES", std::move(out)));
+  }
+  return OkStatus();
+}
+
+TBP_REGISTER_NODE(ImageDecodeNode);
+
+}  // namespace tbp::stages

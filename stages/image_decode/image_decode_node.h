@@ -1,0 +1,39 @@
+// ImageDecodeNode: one sample's camera images, decoded and prepared for the backbone.
+//
+//   Inputs   SAMPLE  tbp.SampleRef  (NuScenesSourceNode)
+//   Outputs  IMAGES  Tensors        a fan-out of one packet per camera, in the sample's
+//                                   camera order, each with
+//                                     image          float32 [3, H, W]  RGB, normalised
+//                                     intrinsics     float32 [3, 3]     of the prepared image
+//                                     sensor_to_ego  float32 [4, 4]     camera -> ego
+//                                     ego_to_global  float32 [4, 4]     ego -> global at the image time
+//                                   spec.camera names the channel; the SampleRef rides along
+//                                   as the packet's message.
+//   Options  ImageDecodeOptions (height, width, mean, std)
+//   Concurrency: unlimited. A missing, truncated or undecodable image fails the sample
+//   with the image's path (the run goes on unless --fail-fast).
+// Example:
+//   node { name: "decode" node: "ImageDecodeNode" input_stream: "SAMPLE:sample"
+//          output_stream: "IMAGES:images"
+//          options { [type.googleapis.com/tbp.ImageDecodeOptions] { height: 224 width: 480 } } }
+#pragma once
+
+#include <array>
+
+#include "core/node.h"
+#include "stages/image_decode/image_decode_options.pb.h"
+
+namespace tbp::stages {
+
+class ImageDecodeNode final : public Node {
+ public:
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  ImageDecodeOptions options_;
+  std::array<float, 3> mean_{}, std_{};
+};
+
+}  // namespace tbp::stages

@@ -1,0 +1,43 @@
+// Image preparation for the model, independent of the graph: reading a camera image,
+// FIERY's resize-and-crop generalised to any input size, intrinsics that follow it, and
+// normalisation (architecture.md "Notation and timing": 900x1600 -> x0.3 -> 270x480 ->
+// top 46 rows cropped -> 224x480; fx, fy, cx scale by 0.3 and cy becomes 0.3 cy - 46).
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+#include <array>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "core/status.h"
+
+namespace tbp::stages {
+
+struct ResizeCrop {
+  double scale = 1.0;          // applied to both axes
+  int resized_width = 0, resized_height = 0;
+  int crop_left = 0, crop_top = 0;  // removed after resizing
+  int width = 0, height = 0;        // final size
+};
+
+// Scale to the target width, keep the bottom `height` rows, centre the width crop. Fails
+// when the scaled image is smaller than the target.
+StatusOr<ResizeCrop> PlanResizeCrop(int image_width, int image_height, int width, int height);
+
+// Row-major 3x3 intrinsics of the original image -> of the prepared one.
+std::array<double, 9> AdjustIntrinsics(const std::array<double, 9>& k, const ResizeCrop& plan);
+
+// Decodes an image file (BGR). Missing, unreadable or truncated files (a JPEG must end with
+// its EOI marker) are DATA_LOSS / NOT_FOUND errors naming the path.
+StatusOr<cv::Mat> ReadCameraImage(const std::string& path);
+
+// Resize + crop + RGB + (x / 255 - mean) / std, as float32 [3, height, width].
+at::Tensor PrepareImage(const cv::Mat& bgr, const ResizeCrop& plan, const std::array<float, 3>& mean,
+                        const std::array<float, 3>& std);
+
+inline constexpr std::array<float, 3> kImageNetMean = {0.485f, 0.456f, 0.406f};
+inline constexpr std::array<float, 3> kImageNetStd = {0.229f, 0.224f, 0.225f};
+
+}  // namespace tbp::stages

@@ -1,0 +1,6 @@
+# Deformable attention: reference vs fused vs naive loop, gradients, finite differences.
+add_executable(tbp_attention_tests deformable_attention_test.cc)
+target_include_directories(tbp_attention_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_attention_tests PRIVATE tbp_attention GTest::gtest GTest::gtest_main)
+tbp_use_pch(tbp_attention_tests)
+gtest_discover_tests(tbp_attention_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 300)
