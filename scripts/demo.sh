@@ -1,9 +1,20 @@
 #!/usr/bin/env bash
-# Sets up, builds and runs the main job: the default graph over its source, writing the
-# run folder (manifest, outputs, latency profile) to out/demo (or $1).
+# Sets up, builds and runs the main job into out/demo (or $1):
+#   1. generates the built-in synthetic nuScenes-format world and checks it,
+#   2. writes its FIERY-protocol labels,
+#   3. batch-processes it through the data stages (decode every camera) with the latency
+#      profile, and runs the engine demo graph, also profiled.
+# Until the model stages land (issue 4) there are no predictions, metrics or pictures yet.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/out/demo}
+tbp=$root/build/bin/tbp
 bash "$root/scripts/build.sh"
-"$root/build/bin/tbp" run --graph "$root/configs/demo.pbtxt" --out "$out" --profile
-echo "demo: outputs in $out (open $out/profile.json in https://ui.perfetto.dev)"
+mkdir -p "$out"
+"$tbp" generate --out "$out/world" --scenes 2 --samples-per-scene 10 --image-size 800x450 --seed 1
+"$tbp" check --dataroot "$out/world" --version v1.0-mini
+"$tbp" labels --dataroot "$out/world" --version v1.0-mini --split train --out "$out/labels"
+"$tbp" run --graph "$root/configs/dataset_decode.pbtxt" --dataroot "$out/world" --version v1.0-mini \
+  --split train --out "$out/decode" --profile
+"$tbp" run --graph "$root/configs/demo.pbtxt" --out "$out/engine" --profile
+echo "demo: outputs in $out (world/, labels/, decode/, engine/; open */profile.json in https://ui.perfetto.dev)"

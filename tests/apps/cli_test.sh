@@ -120,6 +120,10 @@ check "run over a dataset split" exit_code 0 "$scratch/ds.txt" "$tbp" run --grap
   --dataroot "$world" --version v1.0-mini --split train --out "$scratch/ds"
 check "run: one manifest line per full-window sample" test "$(grep -c '"status":"done"' "$scratch/ds/manifest.jsonl")" -eq \
   "$(grep -c '"status":"done"' "$scratch/labels/manifest.jsonl")"
+check "run the decode config over the world" exit_code 0 "$scratch/decode.txt" "$tbp" run --graph "$root/configs/dataset_decode.pbtxt" \
+  --dataroot "$world" --version v1.0-mini --split train --out "$scratch/decode" --profile
+check "decode config: every sample done" contains "$scratch/decode.txt" "samples: .* done, 0 failed"
+check "decode config: decode is profiled" contains "$scratch/decode/latency.txt" "ImageDecodeNode"
 sed 's/"DiscardNode" input_stream: "IN:sample"/"TensorDumpNode" input_stream: "TENSORS:sample"/' "$scratch/dataset.pbtxt" >"$scratch/dataset_bad.pbtxt"
 check "run over a dataset (type check)" exit_code 2 "$scratch/ds_bad.txt" "$tbp" run --graph "$scratch/dataset_bad.pbtxt" --out "$scratch/ds2"
 check "run: port types are checked" contains "$scratch/ds_bad.txt" "output SAMPLE is tbp.SampleRef, but node 'sink' input TENSORS expects Tensors"
