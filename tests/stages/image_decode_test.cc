@@ -5,6 +5,8 @@
 #include <ATen/ATen.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -104,7 +106,7 @@ class CollectSink final : public Node {
 TBP_REGISTER_NODE(CollectSink);
 
 TEST(ImageDecodeNodeTest, DecodesEveryCameraOfAGeneratedWorldAndRecordsBadImages) {
-  const std::string root = ::testing::TempDir() + "/tbp_decode_world";
+  const std::string root = ::testing::TempDir() + "/tbp_decode_world_" + std::to_string(::getpid());
   std::filesystem::remove_all(root);
   synthetic::GeneratorOptions o;
   o.out_dir = root;

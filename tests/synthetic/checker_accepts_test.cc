@@ -5,6 +5,8 @@
 
 #include <ATen/ATen.h>
 
+#include <unistd.h>
+
 #include <filesystem>
 
 #include "stages/labels/dataset_labels.h"
@@ -17,10 +19,14 @@
 namespace tbp::synthetic {
 namespace {
 
+// Each test generates its own world (about a second) into a folder of its own process:
+// ctest runs tests in parallel, and a failure here must fail the test, not skip it (which
+// a fatal failure in SetUpTestSuite would do).
 class GeneratedWorldTest : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    root_ = (std::filesystem::path(::testing::TempDir()) / "tbp_generated_world").string();
+  void SetUp() override {
+    root_ = (std::filesystem::path(::testing::TempDir()) /
+             ("tbp_generated_world_" + std::to_string(::getpid()))).string();
     std::filesystem::remove_all(root_);
     GeneratorOptions o;
     o.out_dir = root_;
@@ -32,9 +38,9 @@ class GeneratedWorldTest : public ::testing::Test {
     auto summary = GenerateDataset(o);
     ASSERT_TRUE(summary.ok()) << summary.status();
   }
-  static std::string root_;
+  void TearDown() override { std::filesystem::remove_all(root_); }
+  std::string root_;
 };
-std::string GeneratedWorldTest::root_;
 
 TEST_F(GeneratedWorldTest, OurCheckerFindsNoProblem) {
   const auto problems = nuscenes::CheckDataset(root_, "v1.0-mini");

@@ -40,14 +40,23 @@ class DatasetTest : public ::testing::Test {
     o.seed = seed;
     return o;
   }
+  // Generated once for the suite. A failure is remembered and fails every test in SetUp:
+  // an assertion inside SetUpTestSuite would only mark the tests skipped, which ctest passes.
   static void SetUpTestSuite() {
+    setup_error_.clear();
     for (const auto& [name, seed] : {std::pair<const char*, uint64_t>{"a", 7}, {"b", 7}, {"c", 8}}) {
       auto s = GenerateDataset(Options(name, seed));
-      ASSERT_TRUE(s.ok()) << s.status();
-      ASSERT_EQ(s->scenes, 3);
-      ASSERT_EQ(s->samples, 15);
+      if (!s.ok()) {
+        setup_error_ = s.status().ToString();
+      } else if (s->scenes != 3 || s->samples != 15) {
+        setup_error_ = "generated " + std::to_string(s->scenes) + " scenes and " +
+                       std::to_string(s->samples) + " samples, expected 3 and 15";
+      }
+      if (!setup_error_.empty()) return;
     }
   }
+  void SetUp() override { ASSERT_TRUE(setup_error_.empty()) << setup_error_; }
+  static std::string setup_error_;
   static void TearDownTestSuite() {
     for (const char* name : {"a", "b", "c"}) fs::remove_all(Dir(name));
   }
@@ -63,6 +72,7 @@ class DatasetTest : public ::testing::Test {
     return out;
   }
 };
+std::string DatasetTest::setup_error_;
 
 TEST_F(DatasetTest, SameSeedGivesByteIdenticalFilesOtherSeedDiffers) {
   const auto a = Files(Dir("a")), b = Files(Dir("b")), c = Files(Dir("c"));
