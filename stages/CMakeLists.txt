@@ -22,14 +22,9 @@ target_link_libraries(tbp_stages PUBLIC tbp_core tbp_nuscenes ${OpenCV_LIBS})
 tbp_use_pch(tbp_stages)
 
 # Libraries with their own CMakeLists: the nuScenes reader/checker and the synthetic world
-# (torch-free), and the label maker.
+# (torch-free), the label maker, the backbone and deformable attention.
 add_subdirectory(nuscenes)
 add_subdirectory(labels)
 add_subdirectory(synthetic)
-
-# Model-stage libraries (issue 4), each added once its folder has a CMakeLists.txt.
-foreach(sub backbone attention)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
-endforeach()
+add_subdirectory(backbone)
+add_subdirectory(attention)

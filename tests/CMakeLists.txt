@@ -28,10 +28,5 @@ set_tests_properties(tbp_cli PROPERTIES TIMEOUT 120)
 add_subdirectory(nuscenes)
 add_subdirectory(labels)
 add_subdirectory(synthetic)
-
-# Model-stage libraries (issue 4), each added once its folder has a CMakeLists.txt.
-foreach(sub backbone attention)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
-endforeach()
+add_subdirectory(backbone)
+add_subdirectory(attention)
