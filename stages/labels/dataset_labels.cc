@@ -2,7 +2,6 @@
 
 #include <filesystem>
 
-#include "stages/labels/ego_motion.h"
 #include "stages/nuscenes/pose.h"
 
 namespace tbp::labels {
@@ -21,8 +20,7 @@ std::vector<LabelFrame> WindowFrames(const nuscenes::Database& db, const nuscene
   for (nuscenes::Row sample : rows) {
     LabelFrame frame;
     const nuscenes::EgoPose& pose = db.LidarEgoPose(sample);
-    frame.ego_pose = PoseMatrix(Eigen::Vector3d(pose.translation[0], pose.translation[1], pose.translation[2]),
-                                nuscenes::QuaternionFromWxyz(pose.rotation));
+    frame.ego_pose = nuscenes::EgoToGlobal(pose).Matrix();
     for (nuscenes::Row a : db.SampleAnnotations(sample)) {
       const nuscenes::AnnotationView view = db.Annotation(a);
       LabelBox box;

@@ -70,8 +70,7 @@ TEST(DatasetLabelsTest, MapCacheRasterisesTheLocationsExpansion) {
   EXPECT_EQ((*map)->location, "boston-seaport");
   // Key frame 0: LIDAR ego at the origin with yaw 0.06; ego origin is inside the square.
   const auto& pose = (*db)->LidarEgoPose(sample);
-  Eigen::Matrix4d m = PoseMatrix({pose.translation[0], pose.translation[1], pose.translation[2]},
-                                 nuscenes::QuaternionFromWxyz(pose.rotation));
+  const Eigen::Matrix4d m = nuscenes::EgoToGlobal(pose).Matrix();
   at::Tensor hd = RasterizeMap(**map, m, BevGrid{});
   EXPECT_EQ(hd.sizes(), (std::vector<int64_t>{2, 200, 200}));
   EXPECT_EQ(hd[0][110][100].item<int>(), 1) << "5 m ahead is drivable";
