@@ -5,6 +5,7 @@ add_executable(tbp
   tbp/check_command.cc
   tbp/generate_command.cc
   tbp/labels_command.cc
+  tbp/init_checkpoint_command.cc
   tbp/progress.cc)
 target_include_directories(tbp PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp PRIVATE tbp_stages tbp_labels tbp_nuscenes tbp_synthetic tbp_core)

@@ -6,3 +6,6 @@ tbp_add_plugin(tbp_test_plugin
 tbp_add_plugin(tbp_test_abi_mismatch_plugin SOURCES testing/abi_mismatch_plugin.cc)
 tbp_add_plugin(tbp_test_duplicate_node_plugin SOURCES testing/duplicate_node_plugin.cc)
 add_library(tbp_test_not_a_plugin MODULE testing/not_a_plugin.cc)
+
+# Temporal models (the TemporalModel interface, stages/temporal/temporal_model.h).
+tbp_add_plugin(tbp_temporal_identity SOURCES temporal_identity/identity_temporal_model.cc)

@@ -29,3 +29,10 @@ add_subdirectory(synthetic)
 add_subdirectory(backbone)
 add_subdirectory(attention)
 add_subdirectory(posesync)
+# Model stages: each folder builds its module library and adds its nodes to tbp_stages
+# (target_sources), so a folder owns everything about its part.
+add_subdirectory(model)
+add_subdirectory(temporal)
+add_subdirectory(warp)
+add_subdirectory(heads)
+add_subdirectory(buffer)

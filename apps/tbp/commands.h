@@ -11,5 +11,6 @@ void AddRunCommand(CLI::App& app, int* exit_code);
 void AddCheckCommand(CLI::App& app, int* exit_code);
 void AddGenerateCommand(CLI::App& app, int* exit_code);
 void AddLabelsCommand(CLI::App& app, int* exit_code);
+void AddInitCheckpointCommand(CLI::App& app, int* exit_code);
 
 }  // namespace tbp::app

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   tbp::app::AddGenerateCommand(app, &exit_code);
   tbp::app::AddCheckCommand(app, &exit_code);
   tbp::app::AddLabelsCommand(app, &exit_code);
+  tbp::app::AddInitCheckpointCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

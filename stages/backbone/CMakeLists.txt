@@ -3,7 +3,11 @@
 add_library(tbp_backbone SHARED
   resnet.cc
   fpn.cc
+  tiny_backbone.cc
   state_dict_io.cc)
 target_link_libraries(tbp_backbone PUBLIC torch tbp_core)
 target_include_directories(tbp_backbone PUBLIC ${CMAKE_SOURCE_DIR})
 tbp_use_pch(tbp_backbone)
+
+# The graph node, compiled into libtbp_stages (its options live in stages/model/).
+target_sources(tbp_stages PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/backbone_node.cc)

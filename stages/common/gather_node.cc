@@ -23,6 +23,8 @@ Status GatherNode::Open(OpenContext& ctx) {
 Status GatherNode::Process(ProcessContext& ctx) {
   const std::vector<PacketPtr>& parts = ctx.InputParts("PARTS");
   Packet out = ctx.NewPacket();
+  // Parts of one sample share its message (e.g. the SampleRef); keep it for what follows.
+  out.message = parts.front()->message;
   for (const NamedTensor& first : parts.front()->tensors) {
     std::vector<at::Tensor> slices;
     for (const PacketPtr& part : parts) {

@@ -2,7 +2,8 @@
 //
 //   Inputs   PARTS   Tensors   the n parts of a sample (e.g. one per camera), any order
 //   Outputs  TENSORS Tensors   one packet: each tensor name stacked over the parts, in
-//                              part order, along a new axis `stack_dim`
+//                              part order, along a new axis `stack_dim`; part 0's message
+//                              (e.g. the SampleRef) rides along
 //   Options  GatherOptions
 //   Concurrency: unlimited (the runtime collects the parts; GatherParts()).
 // Example:

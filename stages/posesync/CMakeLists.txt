@@ -1,4 +1,13 @@
-# libtbp_posesync: the PoseSync BEV encoder's geometry and layers (architecture.md §2).
-add_library(tbp_posesync SHARED posesync_ops.cc)
-target_link_libraries(tbp_posesync PUBLIC tbp_core tbp_labels)
+# libtbp_posesync: the PoseSync BEV encoder (architecture.md §2): projection geometry,
+# spatial cross-attention, BEV self-attention and the stacked encoder, as LibTorch modules.
+add_library(tbp_posesync SHARED
+  posesync_ops.cc
+  spatial_cross_attention.cc
+  bev_self_attention.cc
+  posesync_encoder.cc)
+target_link_libraries(tbp_posesync PUBLIC tbp_core tbp_labels tbp_attention)
 tbp_use_pch(tbp_posesync)
+
+# The graph node, compiled into libtbp_stages.
+target_sources(tbp_stages PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/posesync_node.cc)
+target_link_libraries(tbp_stages PUBLIC tbp_posesync)

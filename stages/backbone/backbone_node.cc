@@ -1,0 +1,89 @@
+#include "stages/backbone/backbone_node.h"
+
+#include <torch/torch.h>
+
+#include "core/registry.h"
+#include "stages/backbone/resnet_fpn.h"
+#include "stages/backbone/state_dict_io.h"
+#include "stages/backbone/tiny_backbone.h"
+#include "stages/model/model_part.h"
+
+namespace tbp::stages {
+namespace {
+
+StatusOr<ModulePtr> BuildBackbone(const google::protobuf::Message& message) {
+  const auto& o = dynamic_cast<const BackboneOptions&>(message);
+  if (o.kind() == BackboneOptions::TINY) return ModulePtr(std::make_shared<TinyBackboneImpl>(o.out_channels()));
+  ResNetFpnOptions r;
+  r.depth = o.depth();
+  if (o.stage_indices_size() > 0) r.stage_indices.assign(o.stage_indices().begin(), o.stage_indices().end());
+  r.out_channels = o.out_channels();
+  r.num_levels = o.num_levels();
+  r.frozen_stages = o.frozen_stages();
+  r.norm_eval = o.norm_eval();
+  r.stride_in_1x1 = o.stride_in_1x1();
+  TBP_RET_CHECK(r.depth == 18 || r.depth == 34 || r.depth == 50 || r.depth == 101,
+                "BackboneOptions.depth must be 18, 34, 50 or 101, got " << r.depth);
+  TBP_RET_CHECK(r.num_levels >= static_cast<int>(r.stage_indices.size()),
+                "BackboneOptions.num_levels (" << r.num_levels << ") must be >= the number of stage_indices");
+  return ModulePtr(std::make_shared<ResNetFpnImpl>(r));
+}
+
+}  // namespace
+
+NodeContract BackboneNode::Contract() {
+  return NodeContract("Image backbone + neck on one camera image: multi-level features.")
+      .Input("IMAGES", kTensorsType, "one camera: image [3, H, W] and its calibration")
+      .Output("FEATURES", kTensorsType, "feat0..feat{L-1} [C, h_l, w_l] plus the calibration")
+      .Options<BackboneOptions>()
+      .Unlimited();
+}
+
+Status BackboneNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<BackboneOptions>();
+  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "BackboneNode", options_, options_.init().seed()));
+  if (options_.kind() == BackboneOptions::TINY) {
+    tiny_ = std::dynamic_pointer_cast<TinyBackboneImpl>(module);
+  } else {
+    resnet_fpn_ = std::dynamic_pointer_cast<ResNetFpnImpl>(module);
+    // ImageNet weights are how a user starts training; a checkpoint already has them.
+    if (ctx.params().Get("checkpoint").empty() && !options_.torchvision_weights().empty()) {
+      Status loaded = LoadTorchvisionResNet(*resnet_fpn_->img_backbone, options_.torchvision_weights());
+      if (!loaded.ok()) {
+        return Status(loaded.code(), StrCat() << "node '" << ctx.node_name() << "': torchvision_weights "
+                                              << options_.torchvision_weights() << ": " << loaded.message());
+      }
+      resnet_fpn_->eval();
+    }
+  }
+  return OkStatus();
+}
+
+Status BackboneNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr("IMAGES");
+  const NamedTensor* image = in->Find("image");
+  TBP_RET_CHECK(image != nullptr, "camera packet has no tensor 'image'");
+  TBP_RET_CHECK(image->tensor.dim() == 3 && image->tensor.size(0) == 3,
+                "tensor 'image' must be [3, H, W], got " << image->tensor.sizes());
+  const torch::Tensor batch = image->tensor.unsqueeze(0);
+  const std::vector<torch::Tensor> levels = tiny_ ? tiny_->forward(batch) : resnet_fpn_->forward(batch);
+  Packet out = ctx.NewPacket();
+  out.message = in->message;
+  for (const NamedTensor& t : in->tensors) {
+    if (t.spec.name() != "image") out.Add(t);
+  }
+  for (size_t l = 0; l < levels.size(); ++l) {
+    NamedTensor feat;
+    feat.spec = image->spec;
+    feat.spec.set_name("feat" + std::to_string(l));
+    feat.spec.set_layout("CHW");
+    feat.tensor = levels[l].squeeze(0).contiguous();
+    out.Add(std::move(feat));
+  }
+  return ctx.Emit("FEATURES", std::move(out));
+}
+
+TBP_REGISTER_NODE(BackboneNode);
+TBP_REGISTER_MODEL_PART(BackboneNode, "backbone", BuildBackbone);
+
+}  // namespace tbp::stages

@@ -1,0 +1,39 @@
+// BackboneNode: image backbone + neck on one camera image (architecture.md §1, §7.2).
+//
+//   Inputs   IMAGES    Tensors  one camera's packet from ImageDecodeNode: image float32
+//                               [3, H, W] plus its calibration tensors
+//   Outputs  FEATURES  Tensors  the same packet without `image`, with feat0..feat{L-1}
+//                               float32 [C, h_l, w_l] (finest first); calibration tensors and
+//                               the SampleRef message pass through, so a GatherNode after it
+//                               gives the per-sample [N, ...] camera packet.
+//   Options  BackboneOptions: RESNET_FPN (torchvision ResNet-18/34/50/101 + FPN, the paper's
+//            R101 C3..C5 -> 4 levels) or TINY (stages/backbone/tiny_backbone.h).
+//   Weights  model part "backbone" (stages/model/model_part.h): the run's --checkpoint, else
+//            `torchvision_weights` into the ResNet when set, else seeded.
+//   Concurrency: unlimited (eval-mode forward is stateless). In a streaming run each frame's
+//   images pass once; the temporal buffer keeps the features for the later windows.
+#pragma once
+
+#include <memory>
+
+#include "core/node.h"
+#include "stages/model/model_options.pb.h"
+
+namespace tbp::stages {
+
+class ResNetFpnImpl;
+class TinyBackboneImpl;
+
+class BackboneNode final : public Node {
+ public:
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  BackboneOptions options_;
+  std::shared_ptr<ResNetFpnImpl> resnet_fpn_;
+  std::shared_ptr<TinyBackboneImpl> tiny_;
+};
+
+}  // namespace tbp::stages

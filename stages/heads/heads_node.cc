@@ -1,0 +1,62 @@
+#include "stages/heads/heads_node.h"
+
+#include "core/registry.h"
+#include "stages/heads/tensor_checks.h"
+#include "stages/model/model_part.h"
+
+namespace tbp::stages {
+namespace {
+
+StatusOr<ModulePtr> BuildHeads(const google::protobuf::Message& message) {
+  const auto* options = dynamic_cast<const HeadsOptions*>(&message);
+  TBP_RET_CHECK(options != nullptr, "heads needs tbp.HeadsOptions, got " << message.GetTypeName());
+  TBP_RET_CHECK(options->in_channels() > 0, "HeadsOptions.in_channels must be positive, got " << options->in_channels());
+  TBP_RET_CHECK(options->kind() != HeadsOptions::TINY || options->hidden() > 0,
+                "HeadsOptions.hidden must be positive, got " << options->hidden());
+  return ModulePtr(std::make_shared<BevHeadsImpl>(*options));
+}
+
+}  // namespace
+
+NodeContract HeadsNode::Contract() {
+  return NodeContract("Decoder + heads per state: segmentation, centerness, offset, flow; forwards the HD map.")
+      .Input("STATES", kTensorsType, "states [T'+1, C_state, X, Y], present first")
+      .Input("MAP", kTensorsType, "hdmap [n_map, X, Y] from MapHeadNode")
+      .Output("OUTPUTS", kTensorsType, "segmentation, centerness, offset, flow [T'+1, k, X, Y]; hdmap")
+      .Options<HeadsOptions>()
+      .Unlimited();
+}
+
+Status HeadsNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<HeadsOptions>();
+  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "HeadsNode", options_, options_.init().seed()));
+  heads_ = std::dynamic_pointer_cast<BevHeadsImpl>(module);
+  TBP_RET_CHECK(heads_ != nullptr, "heads part is not a BevHeads");
+  return OkStatus();
+}
+
+Status HeadsNode::Process(ProcessContext& ctx) {
+  const PacketPtr states_in = ctx.InputPtr("STATES");
+  const PacketPtr map_in = ctx.InputPtr("MAP");
+  TBP_ASSIGN_OR_RETURN(
+      at::Tensor states,
+      CheckedTensor(*states_in, "STATES", "states", {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor hdmap,
+                       CheckedTensor(*map_in, "MAP", "hdmap", {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
+
+  // Modules take a batch axis; packets carry one sample.
+  const BevHeadOutputs raw = heads_->forward(states.unsqueeze(0));
+  Packet out = ctx.NewPacket();
+  out.message = states_in->message;
+  out.Add("segmentation", torch::softmax(raw.segmentation.squeeze(0), /*dim=*/1), "TCXY");
+  out.Add("centerness", torch::sigmoid(raw.centerness.squeeze(0)), "TCXY");
+  out.Add("offset", raw.offset.squeeze(0), "TCXY");
+  out.Add("flow", raw.flow.squeeze(0), "TCXY");
+  out.Add(*map_in->Find("hdmap"));
+  return ctx.Emit("OUTPUTS", std::move(out));
+}
+
+TBP_REGISTER_NODE(HeadsNode);
+TBP_REGISTER_MODEL_PART(HeadsNode, "heads", BuildHeads);
+
+}  // namespace tbp::stages

@@ -1,0 +1,42 @@
+// HeadsNode: the per-state decoder + heads on the temporal model's states; also forwards
+// the HD map so that one sink writes every model output of a sample.
+//
+//   Inputs   STATES   Tensors  states       float32 [T'+1, C_state, X, Y]  state 0 = present
+//            MAP      Tensors  hdmap        float32 [n_map, X, Y]  (MapHeadNode; same X, Y)
+//   Outputs  OUTPUTS  Tensors  segmentation float32 [T'+1, 2, X, Y]  softmax over the class
+//                                           axis (background, vehicle)
+//                              centerness   float32 [T'+1, 1, X, Y]  sigmoid
+//                              offset       float32 [T'+1, 2, X, Y]  raw, cells to the centre
+//                              flow         float32 [T'+1, 2, X, Y]  raw, cells per step
+//                              hdmap        float32 [n_map, X, Y]    MAP's tensor, unchanged
+//                     STATES' message (SampleRef) rides along
+//   Options  HeadsOptions (kind FIERY | TINY, in_channels = C_state, hidden, init)
+//   Model    part "heads" (BevHeads, stages/heads/bev_decoder.h), seeded or from --checkpoint
+//   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
+//   tensor fails the sample with the tensor's name and its expected and actual shapes.
+// Example:
+//   node { name: "heads" node: "HeadsNode" input_stream: "STATES:states" input_stream: "MAP:map"
+//          output_stream: "OUTPUTS:outputs"
+//          options { [type.googleapis.com/tbp.HeadsOptions] { kind: TINY in_channels: 32 hidden: 32 } } }
+#pragma once
+
+#include <memory>
+
+#include "core/node.h"
+#include "stages/heads/bev_decoder.h"
+#include "stages/heads/heads_options.pb.h"
+
+namespace tbp::stages {
+
+class HeadsNode final : public Node {
+ public:
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  HeadsOptions options_;
+  std::shared_ptr<BevHeadsImpl> heads_;
+};
+
+}  // namespace tbp::stages

@@ -1,0 +1,53 @@
+#include "stages/heads/map_head_node.h"
+
+#include "core/registry.h"
+#include "stages/heads/tensor_checks.h"
+#include "stages/model/model_part.h"
+
+namespace tbp::stages {
+namespace {
+
+StatusOr<ModulePtr> BuildMapHead(const google::protobuf::Message& message) {
+  const auto* options = dynamic_cast<const MapHeadOptions*>(&message);
+  TBP_RET_CHECK(options != nullptr, "map_head needs tbp.MapHeadOptions, got " << message.GetTypeName());
+  TBP_RET_CHECK(options->in_channels() > 0 && options->channels() > 0 && options->classes() > 0,
+                "MapHeadOptions in_channels, channels and classes must be positive, got "
+                    << options->in_channels() << ", " << options->channels() << ", " << options->classes());
+  return ModulePtr(std::make_shared<HdMapHeadImpl>(*options));
+}
+
+}  // namespace
+
+NodeContract MapHeadNode::Contract() {
+  return NodeContract("HD-map head on the present BEV frame: the map prior and drivable/lane probabilities.")
+      .Input("BEV", kTensorsType, "bev [T+1, C_bev, X, Y], present last")
+      .Output("MAP", kTensorsType, "map_feat [C_map, X, Y], hdmap [n_map, X, Y] (sigmoid)")
+      .Options<MapHeadOptions>()
+      .Unlimited();
+}
+
+Status MapHeadNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<MapHeadOptions>();
+  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "MapHeadNode", options_, options_.init().seed()));
+  head_ = std::dynamic_pointer_cast<HdMapHeadImpl>(module);
+  TBP_RET_CHECK(head_ != nullptr, "map_head part is not an HdMapHead");
+  return OkStatus();
+}
+
+Status MapHeadNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr("BEV");
+  TBP_ASSIGN_OR_RETURN(at::Tensor bev,
+                       CheckedTensor(*in, "BEV", "bev", {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
+  // The map describes the present, so only the last frame feeds it.
+  const HdMapOutputs out = head_->forward(bev.select(0, bev.size(0) - 1).unsqueeze(0));
+  Packet packet = ctx.NewPacket();
+  packet.message = in->message;
+  packet.Add("map_feat", out.map_feat.squeeze(0), "CXY");
+  packet.Add("hdmap", torch::sigmoid(out.logits).squeeze(0), "CXY");
+  return ctx.Emit("MAP", std::move(packet));
+}
+
+TBP_REGISTER_NODE(MapHeadNode);
+TBP_REGISTER_MODEL_PART(MapHeadNode, "map_head", BuildMapHead);
+
+}  // namespace tbp::stages

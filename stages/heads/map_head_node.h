@@ -1,0 +1,37 @@
+// MapHeadNode: the HD-map head on the present BEV frame; its trunk gives the map prior.
+//
+//   Inputs   BEV      Tensors  bev      float32 [T+1, C_bev, X, Y]  oldest first, all in the
+//                                       present ego frame; only the LAST (present) frame is used
+//   Outputs  MAP      Tensors  map_feat float32 [C_map, X, Y]  the prior for the temporal model
+//                              hdmap    float32 [n_map, X, Y]  sigmoid of the map logits
+//                                       (independent layers: drivable area, lane)
+//                     the input's message (SampleRef) rides along
+//   Options  MapHeadOptions (in_channels = C_bev, channels = C_map, classes = n_map, init)
+//   Model    part "map_head" (HdMapHead, stages/heads/bev_decoder.h), seeded or from --checkpoint
+//   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
+//   tensor fails the sample with the tensor's name and its expected and actual shapes.
+// Example:
+//   node { name: "map" node: "MapHeadNode" input_stream: "BEV:bev_seq" output_stream: "MAP:map"
+//          options { [type.googleapis.com/tbp.MapHeadOptions] { in_channels: 32 channels: 32 } } }
+#pragma once
+
+#include <memory>
+
+#include "core/node.h"
+#include "stages/heads/bev_decoder.h"
+#include "stages/heads/heads_options.pb.h"
+
+namespace tbp::stages {
+
+class MapHeadNode final : public Node {
+ public:
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  MapHeadOptions options_;
+  std::shared_ptr<HdMapHeadImpl> head_;
+};
+
+}  // namespace tbp::stages

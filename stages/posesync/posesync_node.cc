@@ -1,0 +1,113 @@
+#include "stages/posesync/posesync_node.h"
+
+#include <torch/torch.h>
+
+#include "core/registry.h"
+#include "stages/model/model_part.h"
+#include "stages/posesync/posesync_encoder.h"
+#include "stages/posesync/posesync_ops.h"
+
+namespace tbp::stages {
+namespace {
+
+labels::BevGrid GridFrom(const BevGridOptions& g) {
+  labels::BevGrid grid;
+  grid.x = {g.x_min(), g.x_max(), g.resolution()};
+  grid.y = {g.y_min(), g.y_max(), g.resolution()};
+  return grid;
+}
+
+StatusOr<ModulePtr> BuildEncoder(const google::protobuf::Message& message) {
+  TBP_ASSIGN_OR_RETURN(PoseSyncEncoderConfig config, EncoderConfigFrom(dynamic_cast<const PoseSyncOptions&>(message)));
+  return ModulePtr(std::make_shared<PoseSyncEncoderImpl>(config));
+}
+
+StatusOr<at::Tensor> Need(const Packet& packet, const std::string& name, int dims) {
+  const NamedTensor* t = packet.Find(name);
+  TBP_RET_CHECK(t != nullptr, "window frame has no tensor '" << name << "'");
+  TBP_RET_CHECK(t->tensor.dim() == dims, "tensor '" << name << "' must have " << dims << " dims, got "
+                                                    << t->tensor.sizes());
+  return t->tensor;
+}
+
+}  // namespace
+
+StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
+  const labels::BevGrid grid = GridFrom(o.grid());
+  TBP_RET_CHECK(grid.rows() > 0 && grid.cols() > 0, "PoseSyncOptions.grid has no cells");
+  TBP_RET_CHECK(o.embed_dims() > 0 && o.heads() > 0 && o.embed_dims() % o.heads() == 0,
+                "PoseSyncOptions.embed_dims (" << o.embed_dims() << ") must be a positive multiple of heads ("
+                                               << o.heads() << ")");
+  TBP_RET_CHECK(o.anchors() >= 1 && o.points() % o.anchors() == 0,
+                "PoseSyncOptions.points (" << o.points() << ") must be a multiple of anchors (" << o.anchors() << ")");
+  TBP_RET_CHECK(o.layers() >= 1 && o.levels() >= 1 && o.cameras() >= 1, "PoseSyncOptions: layers, levels and cameras must be >= 1");
+  PoseSyncEncoderConfig c;
+  c.rows = grid.rows();
+  c.cols = grid.cols();
+  c.cameras = o.cameras();
+  c.anchors = o.anchors();
+  c.layers = o.layers();
+  c.ffn_dims = o.ffn_dims();
+  c.self_attention = o.self_attention();
+  c.self_attention_points = o.self_attention_points();
+  c.cross.embed_dims = o.embed_dims();
+  c.cross.heads = o.heads();
+  c.cross.levels = o.levels();
+  c.cross.points = o.points();
+  c.cross.dropout = o.dropout();
+  return c;
+}
+
+NodeContract PoseSyncNode::Contract() {
+  return NodeContract("PoseSync BEV encoder: one window frame's cameras sampled from the present BEV grid.")
+      .Input("FRAME", kTensorsType, "one frame of the window: features, calibration, poses, bev_to_global")
+      .Output("BEV", kTensorsType, "bev [C, X, Y] in the present ego frame, frame_valid")
+      .Options<PoseSyncOptions>()
+      .Unlimited();
+}
+
+Status PoseSyncNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<PoseSyncOptions>();
+  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "PoseSyncNode", options_, options_.init().seed()));
+  encoder_ = std::dynamic_pointer_cast<PoseSyncEncoderImpl>(module);
+  PillarOptions pillars;
+  pillars.grid = GridFrom(options_.grid());
+  pillars.z_min = options_.z_min();
+  pillars.z_max = options_.z_max();
+  pillars.anchors = options_.anchors();
+  pillars_ = PillarPoints(pillars);
+  return OkStatus();
+}
+
+Status PoseSyncNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr("FRAME");
+  const PoseSyncEncoderConfig& config = encoder_->config();
+  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, Need(*in, "intrinsics", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, Need(*in, "sensor_to_ego", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, Need(*in, "ego_to_global", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, Need(*in, "bev_to_global", 2));
+  TBP_RET_CHECK(intrinsics.size(0) == config.cameras,
+                "frame has " << intrinsics.size(0) << " cameras, the encoder is built for " << config.cameras);
+  std::vector<torch::Tensor> feats;
+  for (int64_t l = 0; l < config.cross.levels; ++l) {
+    TBP_ASSIGN_OR_RETURN(at::Tensor f, Need(*in, "feat" + std::to_string(l), 4));
+    TBP_RET_CHECK(f.size(0) == config.cameras && f.size(1) == config.cross.embed_dims,
+                  "tensor 'feat" << l << "' must be [" << config.cameras << ", " << config.cross.embed_dims
+                                 << ", h, w], got " << f.sizes());
+    feats.push_back(f.unsqueeze(0));
+  }
+  const at::Tensor projection = ProjectionMatrices(intrinsics.unsqueeze(0), sensor_to_ego.unsqueeze(0),
+                                                   ego_to_global.unsqueeze(0), bev_to_global);
+  auto [locations, mask] = ProjectPillars(projection, pillars_, options_.image_height(), options_.image_width());
+  const torch::Tensor bev = encoder_->forward(feats, locations, mask);  // [1, C, X, Y]
+  Packet out = ctx.NewPacket();
+  out.message = in->message;
+  out.Add("bev", bev.squeeze(0).contiguous(), "CXY");
+  if (const NamedTensor* valid = in->Find("frame_valid")) out.Add(*valid);
+  return ctx.Emit("BEV", std::move(out));
+}
+
+TBP_REGISTER_NODE(PoseSyncNode);
+TBP_REGISTER_MODEL_PART(PoseSyncNode, "encoder", BuildEncoder);
+
+}  // namespace tbp::stages

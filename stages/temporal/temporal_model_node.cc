@@ -1,0 +1,92 @@
+#include "stages/temporal/temporal_model_node.h"
+
+#include <cmath>
+
+#include "core/registry.h"
+#include "stages/model/model_part.h"
+
+namespace tbp::stages {
+namespace {
+
+int64_t Cells(double min, double max, double res) { return static_cast<int64_t>(std::lround((max - min) / res)); }
+
+StatusOr<ModulePtr> BuildTemporal(const google::protobuf::Message& message) {
+  TBP_ASSIGN_OR_RETURN(std::unique_ptr<TemporalModel> model,
+                       CreateTemporalModel(dynamic_cast<const TemporalModelOptions&>(message)));
+  return model->module();
+}
+
+}  // namespace
+
+StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModelOptions& o) {
+  TBP_ASSIGN_OR_RETURN(std::unique_ptr<TemporalModel> model,
+                       CreateImplementationAs<TemporalModel>(kTemporalModelInterface, o.impl(),
+                                                             o.has_impl_options() ? &o.impl_options() : nullptr));
+  TemporalShape shape;
+  shape.bev_channels = o.bev_channels();
+  shape.map_channels = o.map_channels();
+  shape.state_channels = o.state_channels();
+  shape.past_frames = o.past_frames();
+  shape.future_frames = o.future_frames();
+  shape.rows = Cells(o.grid().x_min(), o.grid().x_max(), o.grid().resolution());
+  shape.cols = Cells(o.grid().y_min(), o.grid().y_max(), o.grid().resolution());
+  TBP_RET_CHECK(shape.bev_channels > 0 && shape.state_channels > 0 && shape.past_frames > 0 && shape.future_frames >= 0,
+                "TemporalModelOptions: bev_channels, state_channels and past_frames must be positive");
+  Status built = model->Build(shape);
+  if (!built.ok()) {
+    return Status(built.code(), StrCat() << "TemporalModel '" << o.impl() << "': " << built.message());
+  }
+  TBP_RET_CHECK(model->module() != nullptr, "TemporalModel '" << o.impl() << "' built no module");
+  return model;
+}
+
+NodeContract TemporalModelNode::Contract() {
+  return NodeContract("Temporal model (swappable implementation): past BEV maps -> present + future states.")
+      .Input("BEV", kTensorsType, "bev [T+1, C_bev, X, Y], oldest first")
+      .Input("MAP", kTensorsType, "map_feat [C_map, X, Y]")
+      .Output("STATES", kTensorsType, "states [T'+1, C_state, X, Y], 0 = present")
+      .Options<TemporalModelOptions>()
+      .Unlimited();
+}
+
+Status TemporalModelNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<TemporalModelOptions>();
+  const int64_t seed = options_.init().seed();
+  TBP_RETURN_IF_ERROR(RunSeeded("temporal", seed, [&]() -> Status {
+    TBP_ASSIGN_OR_RETURN(model_, CreateTemporalModel(options_));
+    return OkStatus();
+  }));
+  return LoadPartOrKeepSeeded(ctx, *model_->module(), "temporal", seed);
+}
+
+Status TemporalModelNode::Process(ProcessContext& ctx) {
+  const NamedTensor* bev = ctx.Input("BEV").Find("bev");
+  TBP_RET_CHECK(bev != nullptr, "input BEV has no tensor 'bev'");
+  TBP_RET_CHECK(bev->tensor.dim() == 4 && bev->tensor.size(0) == options_.past_frames() &&
+                    bev->tensor.size(1) == options_.bev_channels(),
+                "tensor 'bev' must be [" << options_.past_frames() << ", " << options_.bev_channels()
+                                         << ", X, Y], got " << bev->tensor.sizes());
+  torch::Tensor map_feat;
+  if (options_.map_channels() > 0) {
+    const NamedTensor* map = ctx.Input("MAP").Find("map_feat");
+    TBP_RET_CHECK(map != nullptr, "input MAP has no tensor 'map_feat'");
+    TBP_RET_CHECK(map->tensor.dim() == 3 && map->tensor.size(0) == options_.map_channels(),
+                  "tensor 'map_feat' must be [" << options_.map_channels() << ", X, Y], got " << map->tensor.sizes());
+    map_feat = map->tensor.unsqueeze(0);
+  }
+  const torch::Tensor states = model_->Forward(bev->tensor.unsqueeze(0), map_feat);
+  const int64_t expected = options_.future_frames() + 1;
+  TBP_RET_CHECK(states.dim() == 5 && states.size(0) == 1 && states.size(1) == expected &&
+                    states.size(2) == options_.state_channels(),
+                "TemporalModel '" << options_.impl() << "' returned " << states.sizes() << ", expected [1, "
+                                  << expected << ", " << options_.state_channels() << ", X, Y]");
+  Packet out = ctx.NewPacket();
+  out.message = ctx.Input("BEV").message;
+  out.Add("states", states.squeeze(0).contiguous(), "TCXY");
+  return ctx.Emit("STATES", std::move(out));
+}
+
+TBP_REGISTER_NODE(TemporalModelNode);
+TBP_REGISTER_MODEL_PART(TemporalModelNode, "temporal", BuildTemporal);
+
+}  // namespace tbp::stages

@@ -1,0 +1,134 @@
+#include "stages/warp/lift_splat_node.h"
+
+#include <torch/torch.h>
+
+#include <Eigen/Geometry>
+
+#include "core/registry.h"
+#include "stages/labels/ego_motion.h"
+#include "stages/model/model_part.h"
+#include "stages/nuscenes/pose.h"
+
+namespace tbp::stages {
+namespace {
+
+labels::BevGrid GridFrom(const BevGridOptions& g) {
+  labels::BevGrid grid;
+  grid.x = {g.x_min(), g.x_max(), g.resolution()};
+  grid.y = {g.y_min(), g.y_max(), g.resolution()};
+  return grid;
+}
+
+StatusOr<ModulePtr> BuildLiftSplat(const google::protobuf::Message& message) {
+  const auto* options = dynamic_cast<const LiftSplatOptions*>(&message);
+  TBP_RET_CHECK(options != nullptr, "lift-splat encoder needs tbp.LiftSplatOptions, got "
+                                        << message.GetDescriptor()->full_name());
+  TBP_ASSIGN_OR_RETURN(LiftSplatConfig config, LiftSplatConfigFromOptions(*options));
+  return ModulePtr(std::make_shared<LiftSplatImpl>(config));
+}
+
+StatusOr<at::Tensor> Need(const Packet& packet, const std::string& name, int dims) {
+  const NamedTensor* t = packet.Find(name);
+  TBP_RET_CHECK(t != nullptr, "frame packet has no tensor '" << name << "'");
+  TBP_RET_CHECK(t->tensor.dim() == dims, "tensor '" << name << "' must have " << dims << " dims, got "
+                                                    << t->tensor.sizes());
+  return t->tensor;
+}
+
+Eigen::Matrix4d ToEigen(const at::Tensor& m) {
+  const at::Tensor d = m.to(at::kDouble).contiguous();
+  Eigen::Matrix4d out;
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) out(r, c) = d.data_ptr<double>()[r * 4 + c];
+  }
+  return out;
+}
+
+}  // namespace
+
+StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& o) {
+  LiftSplatConfig c;
+  c.in_channels = o.in_channels();
+  c.context_channels = o.context_channels();
+  c.depth_min = o.depth_min();
+  c.depth_max = o.depth_max();
+  c.depth_step = o.depth_step();
+  c.grid = GridFrom(o.grid());
+  c.z_min = o.z_min();
+  c.z_max = o.z_max();
+  c.image_height = o.image_height();
+  c.image_width = o.image_width();
+  TBP_RETURN_IF_ERROR(ValidateLiftSplatConfig(c));
+  TBP_RET_CHECK(o.level() >= 0, "LiftSplatOptions.level must be >= 0, got " << o.level());
+  return c;
+}
+
+StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor& sensor_to_ego,
+                                         const at::Tensor& ego_to_global) {
+  const RigidTransform& lidar = ref.lidar_ego_to_global();
+  TBP_RET_CHECK(lidar.translation_size() == 3 && lidar.rotation_size() == 4,
+                "sample '" << ref.sample_token() << "' has no complete lidar_ego_to_global (3 translation, 4 rotation values)");
+  TBP_RET_CHECK(sensor_to_ego.dim() == 3 && sensor_to_ego.size(1) == 4 && sensor_to_ego.size(2) == 4,
+                "sensor_to_ego must be [N, 4, 4], got " << sensor_to_ego.sizes());
+  TBP_RET_CHECK(ego_to_global.sizes() == sensor_to_ego.sizes(),
+                "ego_to_global " << ego_to_global.sizes() << " must match sensor_to_ego " << sensor_to_ego.sizes());
+  const nuscenes::Rigid lidar_pose =
+      nuscenes::MakeRigid({lidar.translation(0), lidar.translation(1), lidar.translation(2)},
+                          {lidar.rotation(0), lidar.rotation(1), lidar.rotation(2), lidar.rotation(3)});
+  const Eigen::Matrix4d bev_from_global = labels::YawOnly(lidar_pose.Matrix()).inverse();
+  const int64_t n = sensor_to_ego.size(0);
+  at::Tensor out = at::empty({n, 4, 4}, at::kFloat);
+  for (int64_t i = 0; i < n; ++i) {
+    const Eigen::Matrix4d m = bev_from_global * ToEigen(ego_to_global[i]) * ToEigen(sensor_to_ego[i]);
+    for (int r = 0; r < 4; ++r) {
+      for (int c = 0; c < 4; ++c) out.data_ptr<float>()[(i * 4 + r) * 4 + c] = static_cast<float>(m(r, c));
+    }
+  }
+  return out;
+}
+
+NodeContract LiftSplatNode::Contract() {
+  return NodeContract("Lift-splat BEV encoder ('Warp' ablation): one frame's cameras into its own BEV frame.")
+      .Input("FRAME", kTensorsType, "one sample's cameras: feat<l>, intrinsics, sensor_to_ego, ego_to_global")
+      .Output("BEV", kTensorsType, "bev [C, X, Y] in the frame's own BEV frame")
+      .Options<LiftSplatOptions>()
+      .Unlimited();
+}
+
+Status LiftSplatNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<LiftSplatOptions>();
+  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "LiftSplatNode", options_, options_.init().seed()));
+  module_ = std::dynamic_pointer_cast<LiftSplatImpl>(module);
+  TBP_RET_CHECK(module_ != nullptr, "node '" << ctx.node_name() << "': encoder part is not a LiftSplat module");
+  return OkStatus();
+}
+
+Status LiftSplatNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr("FRAME");
+  const SampleRef* ref = in->MessageAs<SampleRef>();
+  TBP_RET_CHECK(ref != nullptr, "frame packet carries no tbp.SampleRef");
+  const std::string feat_name = "feat" + std::to_string(options_.level());
+  TBP_ASSIGN_OR_RETURN(at::Tensor feats, Need(*in, feat_name, 4));
+  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, Need(*in, "intrinsics", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, Need(*in, "sensor_to_ego", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, Need(*in, "ego_to_global", 3));
+  const int64_t n = feats.size(0);
+  TBP_RET_CHECK(feats.size(1) == module_->config().in_channels,
+                "tensor '" << feat_name << "' has " << feats.size(1) << " channels, the encoder expects "
+                           << module_->config().in_channels);
+  TBP_RET_CHECK(intrinsics.size(0) == n && intrinsics.size(1) == 3 && intrinsics.size(2) == 3,
+                "intrinsics must be [" << n << ", 3, 3], got " << intrinsics.sizes());
+  TBP_RET_CHECK(sensor_to_ego.size(0) == n, "sensor_to_ego has " << sensor_to_ego.size(0) << " cameras, '"
+                                                                  << feat_name << "' has " << n);
+  TBP_ASSIGN_OR_RETURN(at::Tensor cam_to_bev, CameraToBevMatrices(*ref, sensor_to_ego, ego_to_global));
+  const torch::Tensor bev = module_->forward(feats.unsqueeze(0), intrinsics.unsqueeze(0), cam_to_bev.unsqueeze(0));
+  Packet out = ctx.NewPacket();
+  out.message = in->message;
+  out.Add("bev", bev.squeeze(0).contiguous(), "CXY");
+  return ctx.Emit("BEV", std::move(out));
+}
+
+TBP_REGISTER_NODE(LiftSplatNode);
+TBP_REGISTER_MODEL_PART(LiftSplatNode, "encoder", BuildLiftSplat);
+
+}  // namespace tbp::stages

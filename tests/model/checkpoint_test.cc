@@ -1,0 +1,113 @@
+// The one-file checkpoint and seeded model parts (stages/model/).
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <unistd.h>
+
+#include "stages/model/checkpoint.h"
+#include "stages/model/model_options.pb.h"
+#include "stages/model/model_part.h"
+
+namespace tbp::stages {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TwoLayers : torch::nn::Module {
+  explicit TwoLayers(int64_t width) {
+    first = register_module("first", torch::nn::Linear(4, width));
+    norm = register_module("norm", torch::nn::BatchNorm1d(width));
+  }
+  torch::nn::Linear first{nullptr};
+  torch::nn::BatchNorm1d norm{nullptr};
+};
+
+std::string TempPath(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("tbp_model_test_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  return (dir / name).string();
+}
+
+TEST(Checkpoint, RoundTripCopiesEveryTensorOfThePart) {
+  torch::manual_seed(3);
+  TwoLayers saved(5), other(5), loaded(5);
+  saved.norm->running_mean.fill_(0.25);
+  const std::string path = TempPath("round_trip.pt");
+  ASSERT_TRUE(WriteCheckpoint(path, {{"encoder", &saved}, {"heads", &other}}).ok());
+  EXPECT_FALSE(fs::exists(path + ".tmp")) << "the temporary file is renamed away";
+  Status s = LoadCheckpointPart(loaded, path, "encoder");
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_TRUE(torch::equal(loaded.first->weight, saved.first->weight));
+  EXPECT_TRUE(torch::equal(loaded.norm->running_mean, saved.norm->running_mean));
+  EXPECT_FALSE(torch::equal(loaded.first->weight, other.first->weight));
+}
+
+TEST(Checkpoint, ReportsEveryMissingExtraAndMisShapedTensorByName) {
+  TwoLayers wide(6), module(5);
+  const std::string path = TempPath("mismatch.pt");
+  NamedTensors tensors;
+  for (auto& [name, t] : ModuleStateDict(wide)) {
+    if (name != "norm.running_var") tensors.emplace_back("heads." + name, t);
+  }
+  tensors.emplace_back("heads.surplus", torch::zeros({2}));
+  ASSERT_TRUE(WriteStateDictFile(path, tensors).ok());
+  const torch::Tensor before = module.first->weight.clone();
+  Status s = LoadCheckpointPart(module, path, "heads");
+  ASSERT_FALSE(s.ok());
+  const std::string& m = s.message();
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("part 'heads'"), std::string::npos) << m;
+  EXPECT_NE(m.find("norm.running_var"), std::string::npos) << "missing: " << m;
+  EXPECT_NE(m.find("surplus"), std::string::npos) << "unexpected: " << m;
+  EXPECT_NE(m.find("first.weight"), std::string::npos) << "mis-shaped: " << m;
+  EXPECT_TRUE(torch::equal(module.first->weight, before)) << "a failed load changes nothing";
+}
+
+TEST(Checkpoint, NamesTensorsOutsideEveryPart) {
+  TwoLayers module(5);
+  const std::string path = TempPath("stranger.pt");
+  NamedTensors tensors;
+  for (auto& [name, t] : ModuleStateDict(module)) tensors.emplace_back("encoder." + name, t);
+  tensors.emplace_back("optimizer.step", torch::zeros({1}));
+  ASSERT_TRUE(WriteStateDictFile(path, tensors).ok());
+  Status s = LoadCheckpointPart(module, path, "encoder");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("optimizer.step"), std::string::npos) << s.message();
+}
+
+TEST(Checkpoint, MissingFileNamesIt) {
+  TwoLayers module(5);
+  Status s = LoadCheckpointPart(module, "/nonexistent/model.pt", "encoder");
+  EXPECT_EQ(s.code(), StatusCode::kNotFound);
+  EXPECT_NE(s.message().find("/nonexistent/model.pt"), std::string::npos);
+}
+
+TEST(Checkpoint, RejectsUnknownPartWhenWriting) {
+  TwoLayers module(5);
+  Status s = WriteCheckpoint(TempPath("x.pt"), {{"decoder", &module}});
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("decoder"), std::string::npos);
+}
+
+TEST(ModelPart, SeededBuildDependsOnSeedAndPartOnly) {
+  ModelPartInfo a{"A", "encoder", [](const google::protobuf::Message&) -> StatusOr<ModulePtr> {
+                    return ModulePtr(std::make_shared<TwoLayers>(5));
+                  }};
+  ModelPartInfo b = a;
+  b.part = "heads";
+  const google::protobuf::Message& none = ModelInitOptions::default_instance();
+  auto first = BuildSeededPart(a, none, 7);
+  torch::randn({100});  // whatever happened in between
+  auto again = BuildSeededPart(a, none, 7);
+  auto other_seed = BuildSeededPart(a, none, 8);
+  auto other_part = BuildSeededPart(b, none, 7);
+  ASSERT_TRUE(first.ok() && again.ok() && other_seed.ok() && other_part.ok());
+  auto weight = [](const StatusOr<ModulePtr>& m) { return m.value()->named_parameters()["first.weight"]; };
+  EXPECT_TRUE(torch::equal(weight(first), weight(again)));
+  EXPECT_FALSE(torch::equal(weight(first), weight(other_seed)));
+  EXPECT_FALSE(torch::equal(weight(first), weight(other_part)));
+}
+
+}  // namespace
+}  // namespace tbp::stages
