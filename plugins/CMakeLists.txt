@@ -9,3 +9,6 @@ add_library(tbp_test_not_a_plugin MODULE testing/not_a_plugin.cc)
 
 # Temporal models (the TemporalModel interface, stages/temporal/temporal_model.h).
 tbp_add_plugin(tbp_temporal_identity SOURCES temporal_identity/identity_temporal_model.cc)
+add_subdirectory(temporal_stpt)
+add_subdirectory(temporal_gru)
+add_subdirectory(temporal_conv3d)

@@ -3,8 +3,12 @@
 #   1. generates the built-in synthetic nuScenes-format world and checks it,
 #   2. writes its FIERY-protocol labels,
 #   3. batch-processes it through the data stages (decode every camera) with the latency
-#      profile, and runs the engine demo graph, also profiled.
-# Until the model stages land (issue 4) there are no predictions, metrics or pictures yet.
+#      profile,
+#   4. runs the full TBP-Former graph (`tiny` size, PoseSync) over it: per-sample
+#      segmentation / centerness / offset / flow / hdmap .npy files and the latency profile,
+#   5. runs the engine demo graph, also profiled.
+# The weights are seeded until a trained checkpoint ships (issue 7); metrics and pictures
+# come with the evaluation (issue 6).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/out/demo}
@@ -16,5 +20,7 @@ mkdir -p "$out"
 "$tbp" labels --dataroot "$out/world" --version v1.0-mini --split train --out "$out/labels"
 "$tbp" run --graph "$root/configs/dataset_decode.pbtxt" --dataroot "$out/world" --version v1.0-mini \
   --split train --out "$out/decode" --profile
+"$tbp" run --graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$out/world" --version v1.0-mini \
+  --split train --out "$out/tbp_former" --profile
 "$tbp" run --graph "$root/configs/demo.pbtxt" --out "$out/engine" --profile
-echo "demo: outputs in $out (world/, labels/, decode/, engine/; open */profile.json in https://ui.perfetto.dev)"
+echo "demo: outputs in $out (world/, labels/, decode/, tbp_former/, engine/; open */profile.json in https://ui.perfetto.dev)"

@@ -7,6 +7,7 @@
 
 #include "core/registry.h"
 #include "proto/frame.pb.h"
+#include "stages/model/bev_grid_options.h"
 #include "stages/labels/bev_warp.h"
 #include "stages/labels/ego_motion.h"
 #include "stages/nuscenes/pose.h"
@@ -43,13 +44,6 @@ at::Tensor MatrixTensor(const Eigen::Matrix4d& m) {
   return out;
 }
 
-labels::BevGrid GridFrom(const BevGridOptions& o) {
-  labels::BevGrid grid;
-  grid.x = {o.x_min(), o.x_max(), o.resolution()};
-  grid.y = {o.y_min(), o.y_max(), o.resolution()};
-  return grid;
-}
-
 }  // namespace
 
 NodeContract TemporalBufferNode::Contract() {
@@ -74,7 +68,7 @@ Status TemporalBufferNode::Open(OpenContext& ctx) {
     TBP_RET_CHECK(std::abs(g.x_min() + g.x_max()) < eps && std::abs(g.y_min() + g.y_max()) < eps &&
                       std::abs((g.x_max() - g.x_min()) - (g.y_max() - g.y_min())) < eps,
                   "WARP mode needs a square grid centred on the ego (x_min = -x_max = y_min = -y_max)");
-    grid_ = GridFrom(g);
+    grid_ = BevGridFrom(g);
   }
   window_ = FrameWindow<CachedFrame>(options_.frames());
   return OkStatus();

@@ -3,19 +3,13 @@
 #include <torch/torch.h>
 
 #include "core/registry.h"
+#include "stages/model/bev_grid_options.h"
 #include "stages/model/model_part.h"
 #include "stages/posesync/posesync_encoder.h"
 #include "stages/posesync/posesync_ops.h"
 
 namespace tbp::stages {
 namespace {
-
-labels::BevGrid GridFrom(const BevGridOptions& g) {
-  labels::BevGrid grid;
-  grid.x = {g.x_min(), g.x_max(), g.resolution()};
-  grid.y = {g.y_min(), g.y_max(), g.resolution()};
-  return grid;
-}
 
 StatusOr<ModulePtr> BuildEncoder(const google::protobuf::Message& message) {
   TBP_ASSIGN_OR_RETURN(PoseSyncEncoderConfig config, EncoderConfigFrom(dynamic_cast<const PoseSyncOptions&>(message)));
@@ -33,7 +27,7 @@ StatusOr<at::Tensor> Need(const Packet& packet, const std::string& name, int dim
 }  // namespace
 
 StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
-  const labels::BevGrid grid = GridFrom(o.grid());
+  const labels::BevGrid grid = BevGridFrom(o.grid());
   TBP_RET_CHECK(grid.rows() > 0 && grid.cols() > 0, "PoseSyncOptions.grid has no cells");
   TBP_RET_CHECK(o.embed_dims() > 0 && o.heads() > 0 && o.embed_dims() % o.heads() == 0,
                 "PoseSyncOptions.embed_dims (" << o.embed_dims() << ") must be a positive multiple of heads ("
@@ -71,7 +65,7 @@ Status PoseSyncNode::Open(OpenContext& ctx) {
   TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "PoseSyncNode", options_, options_.init().seed()));
   encoder_ = std::dynamic_pointer_cast<PoseSyncEncoderImpl>(module);
   PillarOptions pillars;
-  pillars.grid = GridFrom(options_.grid());
+  pillars.grid = BevGridFrom(options_.grid());
   pillars.z_min = options_.z_min();
   pillars.z_max = options_.z_max();
   pillars.anchors = options_.anchors();

@@ -1,14 +1,11 @@
 #include "stages/temporal/temporal_model_node.h"
 
-#include <cmath>
-
 #include "core/registry.h"
+#include "stages/model/bev_grid_options.h"
 #include "stages/model/model_part.h"
 
 namespace tbp::stages {
 namespace {
-
-int64_t Cells(double min, double max, double res) { return static_cast<int64_t>(std::lround((max - min) / res)); }
 
 StatusOr<ModulePtr> BuildTemporal(const google::protobuf::Message& message) {
   TBP_ASSIGN_OR_RETURN(std::unique_ptr<TemporalModel> model,
@@ -28,8 +25,9 @@ StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModel
   shape.state_channels = o.state_channels();
   shape.past_frames = o.past_frames();
   shape.future_frames = o.future_frames();
-  shape.rows = Cells(o.grid().x_min(), o.grid().x_max(), o.grid().resolution());
-  shape.cols = Cells(o.grid().y_min(), o.grid().y_max(), o.grid().resolution());
+  const labels::BevGrid grid = BevGridFrom(o.grid());
+  shape.rows = grid.rows();
+  shape.cols = grid.cols();
   TBP_RET_CHECK(shape.bev_channels > 0 && shape.state_channels > 0 && shape.past_frames > 0 && shape.future_frames >= 0,
                 "TemporalModelOptions: bev_channels, state_channels and past_frames must be positive");
   Status built = model->Build(shape);

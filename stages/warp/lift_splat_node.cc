@@ -5,19 +5,13 @@
 #include <Eigen/Geometry>
 
 #include "core/registry.h"
+#include "stages/model/bev_grid_options.h"
 #include "stages/labels/ego_motion.h"
 #include "stages/model/model_part.h"
 #include "stages/nuscenes/pose.h"
 
 namespace tbp::stages {
 namespace {
-
-labels::BevGrid GridFrom(const BevGridOptions& g) {
-  labels::BevGrid grid;
-  grid.x = {g.x_min(), g.x_max(), g.resolution()};
-  grid.y = {g.y_min(), g.y_max(), g.resolution()};
-  return grid;
-}
 
 StatusOr<ModulePtr> BuildLiftSplat(const google::protobuf::Message& message) {
   const auto* options = dynamic_cast<const LiftSplatOptions*>(&message);
@@ -53,7 +47,7 @@ StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& o) 
   c.depth_min = o.depth_min();
   c.depth_max = o.depth_max();
   c.depth_step = o.depth_step();
-  c.grid = GridFrom(o.grid());
+  c.grid = BevGridFrom(o.grid());
   c.z_min = o.z_min();
   c.z_max = o.z_max();
   c.image_height = o.image_height();

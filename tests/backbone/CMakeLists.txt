@@ -1,7 +1,8 @@
 # Tests of the ResNet + FPN backbone: torchvision parity (runs /usr/bin/python3), load
 # errors, shapes.
 add_executable(tbp_backbone_tests
-  backbone_test.cc)
+  backbone_test.cc
+  tiny_backbone_test.cc)
 target_include_directories(tbp_backbone_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_backbone_tests PRIVATE tbp_backbone GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_backbone_tests)

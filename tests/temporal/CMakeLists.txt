@@ -1,0 +1,1 @@
+# conformance suite (enabled once the plugins land)
