@@ -1,0 +1,218 @@
+#include "plugins/temporal_stpt/stpt.h"
+
+#include <cmath>
+
+namespace tbp::plugins::stpt {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+namespace {
+
+std::vector<int64_t> ToVector(const google::protobuf::RepeatedField<int32_t>& field) {
+  return std::vector<int64_t>(field.begin(), field.end());
+}
+
+// linspace(from, to, n) as doubles; n = 1 gives {from}.
+std::vector<double> Linspace(double from, double to, int64_t n) {
+  std::vector<double> out;
+  for (int64_t i = 0; i < n; ++i) out.push_back(n == 1 ? from : from + (to - from) * i / (n - 1));
+  return out;
+}
+
+std::vector<double> Slice(const std::vector<double>& v, int64_t begin, int64_t count) {
+  return std::vector<double>(v.begin() + begin, v.begin() + begin + count);
+}
+
+}  // namespace
+
+StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::TemporalShape& shape) {
+  TBP_RET_CHECK(shape.bev_channels > 0 && shape.state_channels > 0 && shape.past_frames > 0 &&
+                    shape.future_frames >= 0 && shape.rows > 0 && shape.cols > 0 && shape.map_channels >= 0,
+                "StptTemporalModel: bad shape (C_bev " << shape.bev_channels << ", C_state " << shape.state_channels
+                                                       << ", T+1 " << shape.past_frames << ", T' "
+                                                       << shape.future_frames << ", " << shape.rows << "x"
+                                                       << shape.cols << ")");
+  StptConfig c;
+  c.shape = shape;
+  const int64_t s = shape.state_channels;
+  c.dims = o.dims_size() > 0 ? ToVector(o.dims()) : std::vector<int64_t>{s, s, 2 * s, 2 * s};
+  const size_t levels = c.dims.size();
+  if (o.heads_size() > 0) {
+    c.heads = ToVector(o.heads());
+  } else {
+    for (int64_t d : c.dims) {
+      int64_t h = std::max<int64_t>(1, d / 16);
+      while (h > 1 && d % h != 0) --h;
+      c.heads.push_back(h);
+    }
+  }
+  c.encoder_depths = o.encoder_depths_size() > 0 ? ToVector(o.encoder_depths()) : std::vector<int64_t>(levels, 2);
+  c.decoder_depths = o.decoder_depths_size() > 0 ? ToVector(o.decoder_depths()) : std::vector<int64_t>(levels, 2);
+  TBP_RET_CHECK(c.heads.size() == levels && c.encoder_depths.size() == levels && c.decoder_depths.size() == levels,
+                "StptOptions: dims (" << levels << "), heads (" << c.heads.size() << "), encoder_depths ("
+                                      << c.encoder_depths.size() << ") and decoder_depths ("
+                                      << c.decoder_depths.size() << ") must have one entry per level");
+  for (size_t l = 0; l < levels; ++l) {
+    TBP_RET_CHECK(c.dims[l] > 0 && c.heads[l] > 0 && c.dims[l] % c.heads[l] == 0,
+                  "StptOptions: level " << l << ": dims " << c.dims[l] << " must be a positive multiple of heads "
+                                        << c.heads[l]);
+    TBP_RET_CHECK(c.encoder_depths[l] >= 0 && c.decoder_depths[l] >= 0,
+                  "StptOptions: level " << l << ": depths must be >= 0");
+  }
+  c.window = o.window();
+  c.mlp_ratio = o.mlp_ratio();
+  c.drop_path = o.drop_path();
+  c.separate_queries = o.separate_queries();
+  c.map_prior = o.map_prior();
+  TBP_RET_CHECK(c.window > 0, "StptOptions: window must be positive, got " << c.window);
+  TBP_RET_CHECK(c.mlp_ratio > 0, "StptOptions: mlp_ratio must be positive, got " << c.mlp_ratio);
+  TBP_RET_CHECK(c.drop_path >= 0 && c.drop_path < 1, "StptOptions: drop_path must be in [0, 1), got " << c.drop_path);
+  return c;
+}
+
+std::vector<int64_t> StptLevelSizes(int64_t n, int64_t levels) {
+  std::vector<int64_t> sizes;
+  for (int64_t l = 0; l < levels; ++l) {
+    sizes.push_back(n);
+    n = (n + 1) / 2;  // conv3x3, stride 2, pad 1
+  }
+  return sizes;
+}
+
+torch::Tensor SinusoidalTimeEncoding(int64_t times, int64_t channels) {
+  torch::Tensor pe = torch::zeros({times, channels});
+  auto a = pe.accessor<float, 2>();
+  for (int64_t t = 0; t < times; ++t) {
+    for (int64_t c = 0; c < channels; ++c) {
+      const double freq = std::pow(10000.0, -static_cast<double>(c - c % 2) / channels);
+      a[t][c] = static_cast<float>(c % 2 == 0 ? std::sin(t * freq) : std::cos(t * freq));
+    }
+  }
+  return pe;
+}
+
+StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
+  const stages::TemporalShape& sh = config.shape;
+  const int64_t levels = static_cast<int64_t>(config.dims.size());
+  TORCH_CHECK(levels >= 1 && static_cast<int64_t>(config.heads.size()) == levels &&
+                  static_cast<int64_t>(config.encoder_depths.size()) == levels &&
+                  static_cast<int64_t>(config.decoder_depths.size()) == levels,
+              "StptModel: use StptConfigFromOptions to build the config");
+  rows_ = StptLevelSizes(sh.rows, levels);
+  cols_ = StptLevelSizes(sh.cols, levels);
+  const int64_t d_top = config.dims.back();
+
+  stem = register_module(
+      "stem", nn::Sequential({{"conv", nn::Conv2d(nn::Conv2dOptions(sh.past_frames * sh.bev_channels, config.dims[0], 3)
+                                                      .padding(1)
+                                                      .bias(false))},
+                              {"bn", nn::BatchNorm2d(config.dims[0])},
+                              {"relu", nn::ReLU()}}));
+
+  int64_t enc_total = 0, dec_total = 0;
+  for (int64_t l = 0; l < levels; ++l) {
+    enc_total += config.encoder_depths[l];
+    dec_total += config.decoder_depths[l];
+  }
+  const std::vector<double> enc_dp = Linspace(0.0, config.drop_path, enc_total);
+  const std::vector<double> dec_dp = Linspace(config.drop_path, 0.0, dec_total);
+
+  downsample = register_module("downsample", nn::ModuleList());
+  encoder = register_module("encoder", nn::ModuleList());
+  int64_t enc_at = 0;
+  for (int64_t l = 0; l < levels; ++l) {
+    if (l > 0) {
+      downsample->push_back(
+          nn::Conv2d(nn::Conv2dOptions(config.dims[l - 1], config.dims[l], 3).stride(2).padding(1)));
+    }
+    SwinBlockOptions b;
+    b.dim = config.dims[l];
+    b.heads = config.heads[l];
+    b.window = config.window;
+    b.mlp_ratio = config.mlp_ratio;
+    encoder->push_back(SwinStage(b, config.encoder_depths[l], Slice(enc_dp, enc_at, config.encoder_depths[l])));
+    enc_at += config.encoder_depths[l];
+  }
+
+  const int64_t times = sh.future_frames + 1;
+  queries = register_parameter(
+      "queries", torch::randn({config.separate_queries ? times : 1, d_top, rows_.back(), cols_.back()}));
+  if (!config.separate_queries) {
+    time_encoding = register_buffer("time_encoding", SinusoidalTimeEncoding(times, d_top));
+  }
+  if (config.map_prior && sh.map_channels > 0) {
+    map_prior = register_module("map_prior", nn::Conv2d(nn::Conv2dOptions(sh.map_channels, d_top, 1)));
+  }
+
+  // Decoder stages are stored by level (decoder.<l>), run coarsest first.
+  std::vector<int64_t> dec_begin(levels);
+  for (int64_t l = levels - 1, at = 0; l >= 0; --l) {
+    dec_begin[l] = at;
+    at += config.decoder_depths[l];
+  }
+  decoder = register_module("decoder", nn::ModuleList());
+  upsample = register_module("upsample", nn::ModuleList());
+  for (int64_t l = 0; l < levels; ++l) {
+    SwinBlockOptions b;
+    b.dim = config.dims[l];
+    b.heads = config.heads[l];
+    b.window = config.window;
+    b.mlp_ratio = config.mlp_ratio;
+    b.cross_attention = true;
+    decoder->push_back(SwinStage(b, config.decoder_depths[l], Slice(dec_dp, dec_begin[l], config.decoder_depths[l])));
+    if (l > 0) {
+      upsample->push_back(
+          nn::ConvTranspose2d(nn::ConvTranspose2dOptions(config.dims[l], config.dims[l - 1], 2).stride(2)));
+    }
+  }
+  norm_out = register_module("norm_out", nn::LayerNorm(nn::LayerNormOptions({config.dims[0]})));
+  head = register_module("head", nn::Conv2d(nn::Conv2dOptions(config.dims[0], sh.state_channels, 1)));
+}
+
+torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::Tensor& map_feat) {
+  const stages::TemporalShape& sh = config_.shape;
+  TORCH_CHECK(bev_seq.dim() == 5 && bev_seq.size(1) == sh.past_frames && bev_seq.size(2) == sh.bev_channels &&
+                  bev_seq.size(3) == sh.rows && bev_seq.size(4) == sh.cols,
+              "StptModel: bev_seq must be [B, ", sh.past_frames, ", ", sh.bev_channels, ", ", sh.rows, ", ", sh.cols,
+              "], got ", bev_seq.sizes());
+  const int64_t B = bev_seq.size(0), levels = static_cast<int64_t>(config_.dims.size());
+  const int64_t times = sh.future_frames + 1, d_top = config_.dims.back();
+
+  // Encoder: NCHW for the convs, channels-last [B, h, w, D] for the Swin stages (kept as memory).
+  std::vector<torch::Tensor> memory;
+  torch::Tensor x = stem->forward(bev_seq.reshape({B, sh.past_frames * sh.bev_channels, sh.rows, sh.cols}));
+  for (int64_t l = 0; l < levels; ++l) {
+    if (l > 0) x = downsample->at<nn::Conv2dImpl>(l - 1).forward(x);
+    const torch::Tensor e = encoder->at<SwinStageImpl>(l).forward(x.permute({0, 2, 3, 1}));
+    memory.push_back(e);
+    x = e.permute({0, 3, 1, 2});
+  }
+
+  // Queries [T'+1, D, h, w] (+ prior) folded into the batch.
+  torch::Tensor q = queries;
+  if (!config_.separate_queries) q = q + time_encoding.view({times, d_top, 1, 1});
+  torch::Tensor z = q.unsqueeze(0).expand({B, times, d_top, rows_.back(), cols_.back()});
+  if (has_map_prior()) {
+    TORCH_CHECK(map_feat.defined() && map_feat.dim() == 4 && map_feat.size(0) == B &&
+                    map_feat.size(1) == sh.map_channels && map_feat.size(2) == sh.rows && map_feat.size(3) == sh.cols,
+                "StptModel: the map prior is on: map_feat must be [", B, ", ", sh.map_channels, ", ", sh.rows, ", ",
+                sh.cols, "], got ", map_feat.defined() ? map_feat.sizes() : torch::IntArrayRef{});
+    const torch::Tensor pooled =
+        F::adaptive_avg_pool2d(map_feat, F::AdaptiveAvgPool2dFuncOptions({rows_.back(), cols_.back()}));
+    z = z + map_prior(pooled).unsqueeze(1);
+  }
+  z = z.reshape({B * times, d_top, rows_.back(), cols_.back()}).permute({0, 2, 3, 1});
+
+  for (int64_t l = levels - 1; l >= 0; --l) {
+    z = decoder->at<SwinStageImpl>(l).forward(z, memory[l]);
+    if (l > 0) {
+      const torch::Tensor up = upsample->at<nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
+      z = up.narrow(2, 0, rows_[l - 1]).narrow(3, 0, cols_[l - 1]).permute({0, 2, 3, 1});
+    }
+  }
+  const torch::Tensor states = head(norm_out(z).permute({0, 3, 1, 2}));  // [B*(T'+1), C_state, X, Y]
+  return states.reshape({B, times, sh.state_channels, sh.rows, sh.cols});
+}
+
+}  // namespace tbp::plugins::stpt

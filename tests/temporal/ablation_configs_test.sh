@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# The temporal-model ablation overlays through the tool (issue 5): each overlay swaps the
+# temporal plugin of the tiny TBP-Former graph without a rebuild and the run writes outputs;
+# `tbp list` shows every implementation with its options; an unregistered implementation, a
+# missing plugin file and a plugin of another ABI fail before any sample runs, naming it.
+# Usage: ablation_configs_test.sh <tbp binary> <repo root> <scratch dir>
+set -uo pipefail
+tbp=$1 root=$2 scratch=$3
+py=/usr/bin/python3
+rm -rf "$scratch" && mkdir -p "$scratch"
+failures=0 passed=0
+check() {
+  local what=$1; shift
+  if "$@"; then passed=$((passed + 1)); else echo "FAIL: $what"; failures=$((failures + 1)); fi
+}
+contains() { grep -q -- "$2" "$1" || { echo "  '$2' not in $1:"; head -30 "$1"; return 1; }; }
+exit_code() {
+  local want=$1 out=$2; shift 2
+  "$@" >"$out" 2>&1
+  local got=$?
+  [ "$got" -eq "$want" ] || { echo "  exit $got, expected $want:"; tail -30 "$out"; return 1; }
+}
+
+world=$scratch/world
+check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 2 --samples-per-scene 4 \
+  --image-size 256x128
+run=("$tbp" run --graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$world" --version v1.0-mini --split train
+     --set dataset.max_samples=2)
+
+for overlay in "$root"/configs/ablations/temporal_*.pbtxt; do
+  name=$(basename "$overlay" .pbtxt)
+  check "$name runs" exit_code 0 "$scratch/$name.txt" "${run[@]}" --overlay "$overlay" --out "$scratch/$name"
+  check "$name outputs" "$py" - "$scratch/$name" <<'PY'
+import json, os, sys, numpy as np
+out = sys.argv[1]
+tokens = [json.loads(l)["sample_token"] for l in open(os.path.join(out, "manifest.jsonl"))]
+assert len(tokens) == 2, tokens
+for t in tokens:
+    seg = np.load(os.path.join(out, t, "segmentation.npy"))
+    assert seg.shape == (5, 2, 50, 50) and np.allclose(seg.sum(1), 1, atol=1e-5)
+PY
+  impl=$(grep -o 'impl: "[A-Za-z0-9]*"' "$overlay" | head -1 | cut -d'"' -f2)
+  check "$name uses $impl" contains "$scratch/$name/graph.pbtxt" "impl: \"$impl\""
+done
+
+plugins=()
+for p in identity stpt gru conv3d; do plugins+=(--plugin "libtbp_temporal_$p.so"); done
+check "list" exit_code 0 "$scratch/list.txt" "$tbp" list "${plugins[@]}"
+for impl in IdentityTemporalModel StptTemporalModel GruTemporalModel Conv3dTemporalModel; do
+  check "list shows $impl" contains "$scratch/list.txt" "TemporalModel / $impl"
+done
+check "list shows STPT options" contains "$scratch/list.txt" "bool separate_queries = true"
+check "list shows GRU options" contains "$scratch/list.txt" "impl_options tbp.GruOptions"
+
+check "unregistered implementation fails" exit_code 1 "$scratch/nope.txt" "${run[@]}" \
+  --set temporal.impl=NopeTemporalModel --out "$scratch/nope"
+check "names the implementation" contains "$scratch/nope.txt" "NopeTemporalModel"
+check "before any sample" contains "$scratch/nope.txt" "0 samples"
+
+printf 'plugin { path: "libtbp_temporal_missing.so" }\n' >"$scratch/missing.pbtxt"
+check "missing plugin fails" exit_code 2 "$scratch/missing.txt" "${run[@]}" --overlay "$scratch/missing.pbtxt" \
+  --out "$scratch/missing"
+check "names the missing plugin" contains "$scratch/missing.txt" "libtbp_temporal_missing.so"
+
+printf 'plugin { path: "libtbp_test_abi_mismatch_plugin.so" }\n' >"$scratch/abi.pbtxt"
+check "other-ABI plugin fails" exit_code 2 "$scratch/abi.txt" "${run[@]}" --overlay "$scratch/abi.pbtxt" --out "$scratch/abi"
+check "names the other-ABI plugin" contains "$scratch/abi.txt" "libtbp_test_abi_mismatch_plugin.so"
+check "says ABI" contains "$scratch/abi.txt" "ABI"
+
+echo "ablation_configs_test: $passed passed, $failures failed"
+[ "$failures" -eq 0 ]

@@ -1,0 +1,181 @@
+// StptModel (plugins/temporal_stpt/stpt.h): option defaults, level sizes, output shapes on the
+// tiny grid and on odd grids for the SLQ / SPE ablation switches, the map prior's effect,
+// gradients to every parameter.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+
+#include "plugins/temporal_stpt/stpt.h"
+
+namespace tbp::plugins::stpt {
+namespace {
+
+stages::TemporalShape Shape(int64_t c, int64_t rows, int64_t cols) {
+  stages::TemporalShape s;
+  s.bev_channels = c;
+  s.map_channels = c;
+  s.state_channels = c;
+  s.past_frames = 3;
+  s.future_frames = 4;
+  s.rows = rows;
+  s.cols = cols;
+  return s;
+}
+
+StptConfig Config(const stages::TemporalShape& shape, bool slq, bool spe, double drop_path = 0.0) {
+  StptOptions o;
+  o.set_separate_queries(slq);
+  o.set_map_prior(spe);
+  o.set_drop_path(static_cast<float>(drop_path));
+  StatusOr<StptConfig> c = StptConfigFromOptions(o, shape);
+  EXPECT_TRUE(c.ok()) << c.status().message();
+  return *c;
+}
+
+TEST(StptConfig, DefaultsDeriveFromTheShape) {
+  StatusOr<StptConfig> c = StptConfigFromOptions(StptOptions(), Shape(32, 50, 50));
+  ASSERT_TRUE(c.ok()) << c.status().message();
+  // C_state 32 gives the tiny config of architecture.md §7.2.
+  EXPECT_EQ(c->dims, (std::vector<int64_t>{32, 32, 64, 64}));
+  EXPECT_EQ(c->heads, (std::vector<int64_t>{2, 2, 4, 4}));
+  EXPECT_EQ(c->encoder_depths, (std::vector<int64_t>{2, 2, 2, 2}));
+  EXPECT_EQ(c->decoder_depths, (std::vector<int64_t>{2, 2, 2, 2}));
+  EXPECT_EQ(c->window, 4);
+  EXPECT_DOUBLE_EQ(c->mlp_ratio, 4.0);
+  EXPECT_NEAR(c->drop_path, 0.1, 1e-7);
+  EXPECT_TRUE(c->separate_queries);
+  EXPECT_TRUE(c->map_prior);
+  // Narrow states: one head per level.
+  EXPECT_EQ(StptConfigFromOptions(StptOptions(), Shape(8, 10, 13))->heads, (std::vector<int64_t>{1, 1, 1, 1}));
+}
+
+TEST(StptConfig, RejectsInconsistentOptions) {
+  StptOptions o;
+  for (int d : {64, 128, 256, 512}) o.add_dims(d);
+  for (int h : {2, 4, 8}) o.add_heads(h);  // one short
+  EXPECT_FALSE(StptConfigFromOptions(o, Shape(64, 200, 200)).ok());
+  o.add_heads(16);
+  EXPECT_TRUE(StptConfigFromOptions(o, Shape(64, 200, 200)).ok());  // the paper config
+  o.set_heads(1, 3);  // 128 % 3 != 0
+  EXPECT_FALSE(StptConfigFromOptions(o, Shape(64, 200, 200)).ok());
+}
+
+TEST(StptLevelSizes, CeilHalving) {
+  EXPECT_EQ(StptLevelSizes(50, 4), (std::vector<int64_t>{50, 25, 13, 7}));
+  EXPECT_EQ(StptLevelSizes(200, 4), (std::vector<int64_t>{200, 100, 50, 25}));
+  EXPECT_EQ(StptLevelSizes(13, 4), (std::vector<int64_t>{13, 7, 4, 2}));
+  EXPECT_EQ(StptLevelSizes(10, 4), (std::vector<int64_t>{10, 5, 3, 2}));
+}
+
+TEST(SinusoidalTimeEncoding, ByHand) {
+  const torch::Tensor pe = SinusoidalTimeEncoding(3, 4);
+  // pe[t, 2k] = sin(t w_k), pe[t, 2k+1] = cos(t w_k), w_k = 10000^(-2k/4): w_0 = 1, w_1 = 0.01.
+  const torch::Tensor expected = torch::tensor({0.f, 1.f, 0.f, 1.f,                                  //
+                                                std::sin(1.f), std::cos(1.f), std::sin(.01f), std::cos(.01f),  //
+                                                std::sin(2.f), std::cos(2.f), std::sin(.02f), std::cos(.02f)})
+                                     .view({3, 4});
+  EXPECT_TRUE(torch::allclose(pe, expected, 1e-6, 1e-6)) << pe;
+}
+
+// (c) Tiny config on 50x50: [B, T'+1, C_state, X, Y].
+TEST(StptModel, TinyShape) {
+  torch::manual_seed(0);
+  const stages::TemporalShape shape = Shape(32, 50, 50);
+  StptModel model(Config(shape, true, true, 0.1));
+  model->eval();
+  EXPECT_EQ(model->queries.sizes(), torch::IntArrayRef({5, 64, 7, 7}));
+  torch::NoGradGuard no_grad;
+  const torch::Tensor out = model->forward(torch::randn({1, 3, 32, 50, 50}), torch::randn({1, 32, 50, 50}));
+  EXPECT_EQ(out.sizes(), torch::IntArrayRef({1, 5, 32, 50, 50}));
+  EXPECT_TRUE(torch::isfinite(out).all().item<bool>());
+}
+
+// (c) An odd grid (13x10: 13 -> 7 -> 4 -> 2, 10 -> 5 -> 3 -> 2) for every SLQ / SPE setting.
+TEST(StptModel, OddGridShapesForEveryAblation) {
+  const stages::TemporalShape shape = Shape(8, 13, 10);
+  for (bool slq : {true, false}) {
+    for (bool spe : {true, false}) {
+      torch::manual_seed(0);
+      StptModel model(Config(shape, slq, spe));
+      model->eval();
+      EXPECT_EQ(model->queries.size(0), slq ? 5 : 1);
+      EXPECT_EQ(model->time_encoding.defined(), !slq);
+      EXPECT_EQ(model->has_map_prior(), spe);
+      torch::NoGradGuard no_grad;
+      const torch::Tensor out = model->forward(torch::randn({2, 3, 8, 13, 10}), torch::randn({2, 8, 13, 10}));
+      EXPECT_EQ(out.sizes(), torch::IntArrayRef({2, 5, 8, 13, 10})) << "slq " << slq << " spe " << spe;
+      EXPECT_TRUE(torch::isfinite(out).all().item<bool>());
+      // The times are distinct states (separate queries, or the time encoding).
+      EXPECT_FALSE(torch::allclose(out.select(1, 0), out.select(1, 4))) << "slq " << slq << " spe " << spe;
+    }
+  }
+}
+
+// (d) SPE off ignores map_feat; SPE on depends on it (and requires it).
+TEST(StptModel, MapPriorSwitch) {
+  const stages::TemporalShape shape = Shape(8, 12, 12);
+  const torch::Tensor bev = torch::randn({1, 3, 8, 12, 12});
+  const torch::Tensor map_a = torch::randn({1, 8, 12, 12}), map_b = torch::randn({1, 8, 12, 12});
+  torch::NoGradGuard no_grad;
+  {
+    torch::manual_seed(0);
+    StptModel off(Config(shape, true, false));
+    off->eval();
+    for (const auto& p : off->named_parameters()) EXPECT_EQ(p.key().find("map_prior"), std::string::npos) << p.key();
+    const torch::Tensor a = off->forward(bev, map_a);
+    EXPECT_TRUE(torch::equal(a, off->forward(bev, map_b)));
+    EXPECT_TRUE(torch::equal(a, off->forward(bev, torch::Tensor())));
+  }
+  {
+    torch::manual_seed(0);
+    StptModel on(Config(shape, true, true));
+    on->eval();
+    EXPECT_FALSE(torch::allclose(on->forward(bev, map_a), on->forward(bev, map_b)));
+    EXPECT_THROW(on->forward(bev, torch::Tensor()), c10::Error);
+  }
+  {
+    // No map channels in the shape: no prior whatever the option says.
+    stages::TemporalShape no_map = shape;
+    no_map.map_channels = 0;
+    StptModel none(Config(no_map, true, true));
+    EXPECT_FALSE(none->has_map_prior());
+  }
+}
+
+// (e) Every parameter gets a non-zero gradient (map prior on), SLQ on and off.
+TEST(StptModel, GradientsReachEveryParameter) {
+  const stages::TemporalShape shape = Shape(8, 13, 10);
+  for (bool slq : {true, false}) {
+    torch::manual_seed(0);
+    StptModel model(Config(shape, slq, true));
+    model->train();
+    const torch::Tensor out = model->forward(torch::randn({2, 3, 8, 13, 10}), torch::randn({2, 8, 13, 10}));
+    (out * torch::randn_like(out)).sum().backward();
+    int64_t checked = 0;
+    for (const auto& p : model->named_parameters()) {
+      ++checked;
+      const torch::Tensor g = p.value().grad();
+      ASSERT_TRUE(g.defined()) << "slq " << slq << ": no gradient for " << p.key();
+      EXPECT_GT(g.abs().sum().item<double>(), 0) << "slq " << slq << ": zero gradient for " << p.key();
+    }
+    EXPECT_GT(checked, 100);
+  }
+}
+
+// The present frame and the oldest frame both drive every output time (time folded into channels).
+TEST(StptModel, EveryInputFrameReachesEveryOutputTime) {
+  torch::manual_seed(0);
+  const stages::TemporalShape shape = Shape(8, 12, 12);
+  StptModel model(Config(shape, true, true));
+  model->eval();
+  const torch::Tensor bev = torch::randn({1, 3, 8, 12, 12}, torch::requires_grad());
+  const torch::Tensor out = model->forward(bev, torch::randn({1, 8, 12, 12}));
+  for (int64_t t = 0; t < 5; ++t) {
+    const torch::Tensor g = torch::autograd::grad({out.select(1, t).sum()}, {bev}, {}, /*retain_graph=*/true)[0];
+    for (int64_t f = 0; f < 3; ++f) EXPECT_GT(g.select(1, f).abs().sum().item<double>(), 0) << "t " << t << " f " << f;
+  }
+}
+
+}  // namespace
+}  // namespace tbp::plugins::stpt
