@@ -19,6 +19,9 @@ Status TensorDumpNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<TensorDumpOptions>();
   TBP_RET_CHECK(!ctx.params().output_dir.empty(), "TensorDumpNode needs an output folder (--out)");
   root_ = (fs::path(ctx.params().output_dir) / options_.subdir()).string();
+  TBP_RET_CHECK(options_.file_name_size() == 0 || options_.file_name_size() == options_.tensor_size(),
+                "file_name needs one entry per tensor (" << options_.tensor_size() << "), got "
+                                                         << options_.file_name_size());
   return OkStatus();
 }
 
@@ -32,13 +35,17 @@ Status TensorDumpNode::Process(ProcessContext& ctx) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   TBP_RET_CHECK(!ec, "cannot create " << dir.string() << ": " << ec.message());
-  for (const NamedTensor& t : in.tensors) {
-    if (options_.tensor_size() > 0 &&
-        std::find(options_.tensor().begin(), options_.tensor().end(), t.spec.name()) ==
-            options_.tensor().end()) {
-      continue;
+  if (options_.tensor_size() == 0) {
+    for (const NamedTensor& t : in.tensors) {
+      TBP_RETURN_IF_ERROR(WriteNpy((dir / (t.spec.name() + ".npy")).string(), t.tensor));
     }
-    TBP_RETURN_IF_ERROR(WriteNpy((dir / (t.spec.name() + ".npy")).string(), t.tensor));
+    return OkStatus();
+  }
+  for (int i = 0; i < options_.tensor_size(); ++i) {
+    const NamedTensor* t = in.Find(options_.tensor(i));
+    TBP_RET_CHECK(t != nullptr, "packet has no tensor '" << options_.tensor(i) << "' to write");
+    const std::string file = options_.file_name_size() > 0 ? options_.file_name(i) : options_.tensor(i);
+    TBP_RETURN_IF_ERROR(WriteNpy((dir / (file + ".npy")).string(), t->tensor));
   }
   return OkStatus();
 }

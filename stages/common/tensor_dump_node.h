@@ -1,7 +1,7 @@
 // TensorDumpNode: a sink writing each sample's tensors as NumPy files.
 //
 //   Inputs   TENSORS Tensors  written to <out>/<subdir>/<sample token>/<tensor name>.npy
-//   Options  TensorDumpOptions (subdir, which tensors)
+//   Options  TensorDumpOptions (subdir, which tensors, their file names)
 //   Concurrency: unlimited (one folder per sample; files are written atomically).
 // Example:
 //   node { name: "dump" node: "TensorDumpNode" input_stream: "TENSORS:result" }
