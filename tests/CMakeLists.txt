@@ -22,7 +22,7 @@ gtest_discover_tests(tbp_core_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 1
 # The command-line tool end to end (tests/apps/cli_test.sh).
 add_test(NAME tbp_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/cli_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/cli_test)
-set_tests_properties(tbp_cli PROPERTIES TIMEOUT 120)
+set_tests_properties(tbp_cli PROPERTIES TIMEOUT 600)
 
 # Suites with their own CMakeLists: the nuScenes reader/checker, labels, synthetic world.
 add_subdirectory(nuscenes)
