@@ -6,7 +6,16 @@ add_executable(tbp
   tbp/generate_command.cc
   tbp/labels_command.cc
   tbp/init_checkpoint_command.cc
+  tbp/metrics_command.cc
+  tbp/visualize_command.cc
+  tbp/eval_command.cc
   tbp/progress.cc)
 target_include_directories(tbp PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp PRIVATE tbp_stages tbp_labels tbp_nuscenes tbp_synthetic tbp_core)
 tbp_use_pch(tbp)
+# Evaluation libraries (stages/metrics, stages/visualize) used by their commands.
+foreach(lib tbp_metrics tbp_visualize)
+  if(TARGET ${lib})
+    target_link_libraries(tbp PRIVATE ${lib})
+  endif()
+endforeach()

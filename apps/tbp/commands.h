@@ -4,6 +4,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include <string>
+#include <vector>
+
+#include "proto/graph.pb.h"
+
 namespace tbp::app {
 
 void AddListCommand(CLI::App& app, int* exit_code);
@@ -12,5 +17,13 @@ void AddCheckCommand(CLI::App& app, int* exit_code);
 void AddGenerateCommand(CLI::App& app, int* exit_code);
 void AddLabelsCommand(CLI::App& app, int* exit_code);
 void AddInitCheckpointCommand(CLI::App& app, int* exit_code);
+void AddMetricsCommand(CLI::App& app, int* exit_code);
+void AddVisualizeCommand(CLI::App& app, int* exit_code);
+void AddEvalCommand(CLI::App& app, int* exit_code);
+
+// Builds, runs and writes the run folder of a resolved graph (what `tbp run` does after
+// resolving its configs); `who` prefixes messages. Returns the exit code of `tbp run`.
+int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,
+               const std::string& out, const std::vector<std::string>& param_args);
 
 }  // namespace tbp::app

@@ -24,6 +24,9 @@ int main(int argc, char** argv) {
   tbp::app::AddCheckCommand(app, &exit_code);
   tbp::app::AddLabelsCommand(app, &exit_code);
   tbp::app::AddInitCheckpointCommand(app, &exit_code);
+  tbp::app::AddMetricsCommand(app, &exit_code);
+  tbp::app::AddVisualizeCommand(app, &exit_code);
+  tbp::app::AddEvalCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -36,55 +36,59 @@ int RunMain(const RunArgs& args) {
     std::cerr << "tbp run: " << config.status().message() << "\n";
     return 2;
   }
-  auto graph = BuildGraph(*config);
+  return ExecuteRun("tbp run", *config, args.sources.graph_path, args.out, args.params);
+}
+
+}  // namespace
+
+int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,
+               const std::string& out, const std::vector<std::string>& param_args) {
+  auto graph = BuildGraph(config);
   if (!graph.ok()) {
-    std::cerr << "tbp run: invalid graph " << args.sources.graph_path << ":\n"
-              << graph.status().message() << "\n";
+    std::cerr << who << ": invalid graph " << graph_path << ":\n" << graph.status().message() << "\n";
     return 2;
   }
-  if (Status s = WriteResolvedConfig(args.out, *config); !s.ok()) {
-    std::cerr << "tbp run: " << s.message() << "\n";
+  if (Status s = WriteResolvedConfig(out, config); !s.ok()) {
+    std::cerr << who << ": " << s.message() << "\n";
     return 2;
   }
   RunParams params;
-  params.output_dir = args.out;
-  for (const auto& kv : args.params) {
+  params.output_dir = out;
+  for (const auto& kv : param_args) {
     const size_t eq = kv.find('=');
     if (eq == std::string::npos) {
-      std::cerr << "tbp run: --param '" << kv << "': expected key=value\n";
+      std::cerr << who << ": --param '" << kv << "': expected key=value\n";
       return 2;
     }
     params.values[kv.substr(0, eq)] = kv.substr(eq + 1);
   }
 
-  Progress progress("tbp run " + config->name());
+  Progress progress(who + " " + config.name());
   RunHooks hooks;
   hooks.on_start = [&](int64_t expected) { progress.Start(expected); };
   hooks.on_sample_done = [&](const SampleRecord& r) { progress.Tick(!r.done); };
   RunResult result = RunGraph(*graph, params, hooks);
   progress.Finish();
 
-  if (Status s = WriteRunOutputs(args.out, result); !s.ok()) {
-    std::cerr << "tbp run: " << s.message() << "\n";
+  if (Status s = WriteRunOutputs(out, result); !s.ok()) {
+    std::cerr << who << ": " << s.message() << "\n";
     return 1;
   }
   if (result.profile.node_size() > 0) {
     std::cout << Profiler::FormatTable(result.profile);
-    std::cout << "profile: " << args.out << "/latency.json, " << args.out << "/latency.txt"
-              << (result.trace_json.empty() ? "" : ", " + args.out + "/profile.json (Chrome trace)")
-              << "\n";
+    std::cout << "profile: " << out << "/latency.json, " << out << "/latency.txt"
+              << (result.trace_json.empty() ? "" : ", " + out + "/profile.json (Chrome trace)") << "\n";
   }
   std::cout << SummarizeRun(result) << "\n";
   std::cout << "threads: " << result.num_threads << " TBB, " << result.intra_op_threads
-            << " LibTorch intra-op per body; outputs in " << args.out << "\n";
+            << " LibTorch intra-op per body; outputs in " << out << "\n";
   if (!result.status.ok()) {
-    std::cerr << "tbp run: " << result.status.message() << "\n";
+    std::cerr << who << ": " << result.status.message() << "\n";
     return 1;
   }
   return result.failed_count() > 0 ? 3 : 0;
 }
 
-}  // namespace
 
 void AddRunCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("run", "Run a graph over its source, writing a run folder");

@@ -1,0 +1,80 @@
+// `tbp eval --graph G [--overlay O]... [--set k=v]... --dataroot D --version V --split S
+//  [--checkpoint C] --out DIR [--warp fiery|rigid] [--profile]`: `tbp run` of G with the
+// evaluation half added to the same graph (stages/evaluation/evaluation_graph.h):
+// post-processing, labels and the metrics sink. Writes the run folder, DIR/instances/<token>/
+// {instance,segmentation}.npy (tbp labels' layout) and DIR/metrics.json + metrics.md, and
+// prints the table. Exit codes as `tbp run`.
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "apps/tbp/commands.h"
+#include "core/graph_config.h"
+#include "stages/evaluation/evaluation_graph.h"
+
+namespace tbp::app {
+namespace {
+
+struct EvalArgs {
+  GraphSources sources;
+  std::string out;
+  std::string warp = "fiery";
+  bool profile = false;
+  std::vector<std::string> params;
+};
+
+int EvalMain(EvalArgs args) {
+  const auto dirs = DefaultPluginDirs();
+  args.sources.plugin_dirs.insert(args.sources.plugin_dirs.end(), dirs.begin(), dirs.end());
+  if (args.profile) args.sources.sets.push_back("profiler.enabled=true");
+  if (args.warp != "fiery" && args.warp != "rigid") {
+    std::cerr << "tbp eval: --warp must be fiery or rigid, got '" << args.warp << "'\n";
+    return 2;
+  }
+  auto config = ResolveGraph(args.sources);
+  if (!config.ok()) {
+    std::cerr << "tbp eval: " << config.status().message() << "\n";
+    return 2;
+  }
+  stages::EvaluationSettings settings;
+  settings.warp = args.warp == "rigid" ? LabelsNodeOptions::RIGID : LabelsNodeOptions::FIERY;
+  if (Status s = stages::AddEvaluationNodes(&*config, settings); !s.ok()) {
+    std::cerr << "tbp eval: " << args.sources.graph_path << ": " << s.message() << "\n";
+    return 2;
+  }
+  const int code = ExecuteRun("tbp eval", *config, args.sources.graph_path, args.out, args.params);
+  const std::filesystem::path md = std::filesystem::path(args.out) / "metrics.md";
+  if (std::ifstream table(md); table) {
+    std::stringstream text;
+    text << table.rdbuf();
+    std::cout << text.str() << "metrics: " << (std::filesystem::path(args.out) / "metrics.json").string() << ", "
+              << md.string() << "\n";
+  } else if (code == 0) {
+    std::cerr << "tbp eval: the run wrote no " << md.string() << "\n";
+    return 1;
+  }
+  return code;
+}
+
+}  // namespace
+
+void AddEvalCommand(CLI::App& app, int* exit_code) {
+  auto* cmd = app.add_subcommand("eval", "Run a TBP-Former graph and score it (post-processing, labels, IoU/VPQ)");
+  static EvalArgs args;
+  cmd->add_option("--graph", args.sources.graph_path, "TBP-Former graph config (.pbtxt)")->required();
+  cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
+  cmd->add_option("--set", args.sources.sets, "Override one field: node.field=value");
+  cmd->add_option("--out", args.out, "Output folder")->required();
+  cmd->add_option("--warp", args.warp, "Future labels into the present: fiery (protocol) or rigid")->capture_default_str();
+  cmd->add_flag("--profile", args.profile, "Profile per-stage latency");
+  cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
+  for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {
+    cmd->add_option_function<std::string>(
+        std::string("--") + key, [key](const std::string& v) { args.params.push_back(std::string(key) + "=" + v); },
+        std::string("Same as --param ") + key + "=VALUE");
+  }
+  cmd->callback([exit_code] { *exit_code = EvalMain(args); });
+}
+
+}  // namespace tbp::app

@@ -1,0 +1,214 @@
+// `tbp metrics --pred P --gt G --out metrics.json [--resolution 0.5] [--short-range 30]
+//  [--threads N]`: FIERY's BEV metrics (eval-protocol.md §3) of one folder of post-processed
+// predictions against one of labels, both laid out like `tbp labels` (one folder per sample
+// token with instance.npy int32 [T,X,Y] and segmentation.npy uint8 [T,X,Y]; hdmap.npy
+// [2,X,Y] scored too where both have it). Scores the tokens present in both and names the
+// ones it could not score, so any tool's outputs can be scored against the same labels.
+// Writes metrics.json (values and summable counts, stages/metrics/bev_metrics.h) and a
+// Markdown table beside it (same name, .md), and prints the table.
+// Exit 0, 1 when no sample could be scored, 2 on a bad command line or missing folder.
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <ATen/ATen.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+
+#include "apps/tbp/commands.h"
+#include "core/npy.h"
+#include "stages/metrics/bev_metrics.h"
+
+namespace tbp::app {
+namespace {
+namespace fs = std::filesystem;
+
+struct MetricsArgs {
+  std::string pred, gt, out;
+  double resolution = 0.5;
+  double short_range = 30.0;
+  int threads = 0;
+};
+
+// Names of the sub-folders of `dir` (the sample tokens), sorted.
+std::vector<std::string> TokenDirs(const fs::path& dir) {
+  std::vector<std::string> tokens;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.is_directory()) tokens.push_back(entry.path().filename().string());
+  }
+  std::sort(tokens.begin(), tokens.end());
+  return tokens;
+}
+
+// A prediction's class map: labels-style [T,X,Y], or a model's [T,C,X,Y] scores (argmax).
+at::Tensor ClassMap(const at::Tensor& seg) {
+  return seg.dim() == 4 && at::isFloatingType(seg.scalar_type()) ? seg.argmax(1) : seg;
+}
+
+struct SampleResult {
+  eval::MetricCounts counts;
+  std::string error;     // why the sample was not scored; empty when it was
+  std::string hd_error;  // why its hd map was not scored, where one side has one
+};
+
+SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const eval::MetricOptions& options) {
+  SampleResult r;
+  auto load = [&](const fs::path& dir, const char* name) -> StatusOr<at::Tensor> {
+    return ReadNpy((dir / name).string());
+  };
+  Status s = [&]() -> Status {
+    TBP_ASSIGN_OR_RETURN(at::Tensor gt_inst, load(gt_dir, "instance.npy"));
+    TBP_ASSIGN_OR_RETURN(at::Tensor gt_seg, load(gt_dir, "segmentation.npy"));
+    TBP_ASSIGN_OR_RETURN(at::Tensor pred_inst, load(pred_dir, "instance.npy"));
+    TBP_ASSIGN_OR_RETURN(at::Tensor pred_seg, load(pred_dir, "segmentation.npy"));
+    pred_seg = ClassMap(pred_seg);
+    const std::pair<const at::Tensor*, fs::path> files[] = {{&gt_inst, gt_dir / "instance.npy"},
+                                                            {&gt_seg, gt_dir / "segmentation.npy"},
+                                                            {&pred_inst, pred_dir / "instance.npy"},
+                                                            {&pred_seg, pred_dir / "segmentation.npy"}};
+    for (const auto& [t, path] : files) {
+      std::ostringstream shape, want;
+      shape << t->sizes();
+      want << gt_inst.sizes();
+      TBP_RET_CHECK(gt_inst.dim() == 3, path.string() << ": shape " << shape.str() << ", expected [T, X, Y]");
+      TBP_RET_CHECK(t->sizes() == gt_inst.sizes(), path.string() << ": shape " << shape.str() << ", expected "
+                                                               << want.str() << " (as gt instance.npy)");
+      TBP_RET_CHECK(at::isIntegralType(t->scalar_type(), true),
+                    path.string() << ": dtype " << t->scalar_type() << ", expected an integer type");
+    }
+    r.counts = eval::ScoreSample(pred_inst, pred_seg, gt_inst, gt_seg, options);
+    return OkStatus();
+  }();
+  if (!s.ok()) {
+    r.error = s.message();
+    return r;
+  }
+  const fs::path pred_hd = pred_dir / "hdmap.npy", gt_hd = gt_dir / "hdmap.npy";
+  if (fs::exists(pred_hd) && fs::exists(gt_hd)) {
+    auto p = ReadNpy(pred_hd.string());
+    auto g = ReadNpy(gt_hd.string());
+    if (!p.ok() || !g.ok()) {
+      r.hd_error = (!p.ok() ? p.status() : g.status()).message();
+    } else if (g->dim() != 3 || g->size(0) != 2 || p->sizes() != g->sizes()) {
+      std::ostringstream os;
+      os << pred_hd.string() << ": shape " << p->sizes() << ", gt " << g->sizes() << ", expected [2, X, Y] both";
+      r.hd_error = os.str();
+    } else {
+      r.counts.Add(eval::ScoreHdMap(*p, *g, options));
+    }
+  }
+  return r;
+}
+
+Status WriteText(const fs::path& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+  out.close();
+  if (!out) return NotFoundError("cannot write " + path.string());
+  return OkStatus();
+}
+
+int MetricsMain(const MetricsArgs& args) {
+  for (const auto& [flag, dir] : {std::pair<const char*, std::string>{"--pred", args.pred}, {"--gt", args.gt}}) {
+    if (!fs::is_directory(dir)) {
+      std::cerr << "tbp metrics: " << flag << " folder '" << dir << "' does not exist\n";
+      return 2;
+    }
+  }
+  if (!(args.resolution > 0) || !(args.short_range > 0)) {
+    std::cerr << "tbp metrics: --resolution and --short-range must be positive\n";
+    return 2;
+  }
+  eval::MetricOptions options;
+  options.resolution = args.resolution;
+  options.short_range_m = args.short_range;
+
+  const std::vector<std::string> gt_tokens = TokenDirs(args.gt), pred_tokens = TokenDirs(args.pred);
+  std::vector<std::string> both;
+  std::set_intersection(gt_tokens.begin(), gt_tokens.end(), pred_tokens.begin(), pred_tokens.end(),
+                        std::back_inserter(both));
+  std::map<std::string, std::string> not_scored;  // token -> reason, sorted by token
+  for (const auto& t : gt_tokens) {
+    if (!std::binary_search(both.begin(), both.end(), t)) not_scored[t] = "no prediction folder";
+  }
+  for (const auto& t : pred_tokens) {
+    if (!std::binary_search(both.begin(), both.end(), t)) not_scored[t] = "no ground-truth folder";
+  }
+
+  std::vector<SampleResult> results(both.size());
+  tbb::task_arena arena(args.threads > 0 ? args.threads : tbb::task_arena::automatic);
+  arena.execute([&] {
+    tbb::parallel_for(size_t{0}, both.size(), [&](size_t k) {
+      results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options);
+    });
+  });
+  // Summed in token order, so the floating-point IoU sums do not depend on scheduling.
+  eval::MetricCounts total;
+  std::vector<std::string> hd_notes;
+  for (size_t k = 0; k < both.size(); ++k) {
+    if (!results[k].error.empty()) {
+      not_scored[both[k]] = results[k].error;
+      continue;
+    }
+    total.Add(results[k].counts);
+    if (!results[k].hd_error.empty()) hd_notes.push_back(both[k] + ": " + results[k].hd_error);
+  }
+
+  std::cout << "scored " << total.num_samples << " samples; " << not_scored.size() << " not scored"
+            << (not_scored.empty() ? "" : ":") << "\n";
+  for (const auto& [token, reason] : not_scored) std::cout << "  " << token << ": " << reason << "\n";
+  if (!hd_notes.empty()) {
+    std::cout << "hd map not scored for " << hd_notes.size() << " samples:\n";
+    for (const auto& n : hd_notes) std::cout << "  " << n << "\n";
+  }
+  if (total.num_samples == 0) {
+    std::cerr << "tbp metrics: no sample could be scored\n";
+    return 1;
+  }
+
+  nlohmann::ordered_json doc = nlohmann::ordered_json::parse(eval::MetricsJson(total));
+  doc["resolution"] = args.resolution;
+  doc["short_range_m"] = args.short_range;
+  doc["not_scored"] = nlohmann::ordered_json::object();
+  for (const auto& [token, reason] : not_scored) doc["not_scored"][token] = reason;
+  const std::string table = eval::MetricsMarkdown(eval::Finalize(total), "tbp");
+  const fs::path out(args.out);
+  const fs::path md = fs::path(out).replace_extension(".md");
+  std::error_code ec;
+  if (out.has_parent_path()) fs::create_directories(out.parent_path(), ec);
+  for (const Status& s : {WriteText(out, doc.dump(2) + "\n"), WriteText(md, table)}) {
+    if (!s.ok()) {
+      std::cerr << "tbp metrics: " << s.message() << "\n";
+      return 2;
+    }
+  }
+  std::cout << "\n" << table << "\nwrote " << out.string() << " and " << md.string() << "\n";
+  return 0;
+}
+
+}  // namespace
+
+void AddMetricsCommand(CLI::App& app, int* exit_code) {
+  auto* cmd = app.add_subcommand(
+      "metrics", "Score predictions against labels: IoU, VPQ, VRQ, VSQ at short and long range (FIERY protocol)");
+  static MetricsArgs args;
+  cmd->add_option("--pred", args.pred,
+                  "Prediction folder laid out like `tbp labels`: <token>/instance.npy, segmentation.npy")
+      ->required();
+  cmd->add_option("--gt", args.gt, "Label folder written by `tbp labels`")->required();
+  cmd->add_option("--out", args.out, "metrics.json to write (the Markdown table goes beside it as .md)")
+      ->required();
+  cmd->add_option("--resolution", args.resolution,
+                  "BEV cell size in metres; label folders do not record it, so give the one they were made with")
+      ->capture_default_str();
+  cmd->add_option("--short-range", args.short_range, "Side in metres of the central short-range square")
+      ->capture_default_str();
+  cmd->add_option("--threads", args.threads, "Worker threads (0 = all cores)");
+  cmd->callback([exit_code] { *exit_code = MetricsMain(args); });
+}
+
+}  // namespace tbp::app

@@ -1,0 +1,26 @@
+// The evaluation half of `tbp eval`, added to any TBP-Former graph:
+//
+//   <HeadsNode OUTPUTS> -> PostprocessNode -> TensorDumpNode (<out>/instances/<token>/
+//                                          |   instance.npy, segmentation.npy: tbp labels' layout)
+//                                          -> MetricsNode (PRED)
+//   <NuScenesSourceNode SAMPLE> -> LabelsNode -> MetricsNode (GT)  -> <out>/metrics.json, .md
+//
+// The labels use the grid of the graph's TemporalModelNode (the grid the heads predict on).
+// Errors name what the graph lacks (a NuScenesSourceNode, a HeadsNode, a TemporalModelNode)
+// or a node name that is already taken.
+#pragma once
+
+#include "core/status.h"
+#include "proto/graph.pb.h"
+#include "stages/evaluation/evaluation_options.pb.h"
+
+namespace tbp::stages {
+
+struct EvaluationSettings {
+  LabelsNodeOptions::Warp warp = LabelsNodeOptions::FIERY;
+  double short_range_m = 30.0;
+};
+
+Status AddEvaluationNodes(GraphConfig* config, const EvaluationSettings& settings = {});
+
+}  // namespace tbp::stages

@@ -1,0 +1,95 @@
+#include "stages/evaluation/metrics_node.h"
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/registry.h"
+
+namespace tbp::stages {
+namespace {
+
+StatusOr<at::Tensor> Need(const Packet& p, const std::string& port, const std::string& name, at::ScalarType dtype) {
+  const NamedTensor* t = p.Find(name);
+  TBP_RET_CHECK(t != nullptr, "input " << port << " has no tensor '" << name << "'");
+  TBP_RET_CHECK(t->tensor.scalar_type() == dtype && t->tensor.dim() == 3,
+                "tensor '" << name << "' must be " << dtype << " [F, X, Y], got " << t->tensor.scalar_type() << " "
+                           << t->tensor.sizes());
+  return t->tensor;
+}
+
+Status WriteText(const std::filesystem::path& path, const std::string& text) {
+  const std::filesystem::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << text;
+    if (!f) return InternalError(StrCat() << "cannot write " << tmp.string());
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return InternalError(StrCat() << "cannot rename " << tmp.string() << ": " << ec.message());
+  return OkStatus();
+}
+
+}  // namespace
+
+NodeContract MetricsNode::Contract() {
+  return NodeContract("Accumulates IoU and VPQ/VRQ/VSQ at short and long range; writes metrics.json at the end.")
+      .Input("PRED", kTensorsType, "instance int32 [F, X, Y], segmentation_argmax uint8 [F, X, Y]")
+      .Input("GT", kTensorsType, "gt_instance, gt_segmentation (none: not scored)")
+      .Options<MetricsNodeOptions>()
+      .Serial();
+}
+
+Status MetricsNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<MetricsNodeOptions>();
+  TBP_RET_CHECK(options_.resolution() > 0 && options_.short_range_m() > 0, "resolution and short_range_m must be positive");
+  out_dir_ = ctx.params().output_dir;
+  return OkStatus();
+}
+
+Status MetricsNode::Process(ProcessContext& ctx) {
+  const Packet& gt = ctx.Input("GT");
+  if (gt.Find("gt_instance") == nullptr) {
+    not_scored_.emplace_back(ctx.meta().sample_token(), "no full window of past and future key frames in its scene");
+    return OkStatus();
+  }
+  const Packet& pred = ctx.Input("PRED");
+  TBP_ASSIGN_OR_RETURN(at::Tensor pred_instance, Need(pred, "PRED", "instance", at::kInt));
+  TBP_ASSIGN_OR_RETURN(at::Tensor pred_segmentation, Need(pred, "PRED", "segmentation_argmax", at::kByte));
+  TBP_ASSIGN_OR_RETURN(at::Tensor gt_instance, Need(gt, "GT", "gt_instance", at::kInt));
+  TBP_ASSIGN_OR_RETURN(at::Tensor gt_segmentation, Need(gt, "GT", "gt_segmentation", at::kByte));
+  TBP_RET_CHECK(pred_instance.sizes() == gt_instance.sizes(),
+                "prediction " << pred_instance.sizes() << " and labels " << gt_instance.sizes()
+                              << " differ in shape (same grid and number of future frames in both?)");
+  TBP_RETURN_IF_ERROR(eval::ValidateSample(pred_instance, pred_segmentation, gt_instance, gt_segmentation));
+  eval::MetricOptions o;
+  o.resolution = options_.resolution();
+  o.short_range_m = options_.short_range_m();
+  eval::MetricCounts sample = eval::ScoreSample(pred_instance, pred_segmentation, gt_instance, gt_segmentation, o);
+  // The HD map too, when both sides have one (the heads pass the model's through).
+  const NamedTensor* pred_map = pred.Find("hdmap");
+  const NamedTensor* gt_map = gt.Find("gt_hdmap");
+  if (pred_map != nullptr && gt_map != nullptr && pred_map->tensor.sizes() == gt_map->tensor.sizes()) {
+    sample.Add(eval::ScoreHdMap(pred_map->tensor, gt_map->tensor, o));
+  }
+  counts_.Add(sample);
+  return OkStatus();
+}
+
+Status MetricsNode::Close(CloseContext&) {
+  if (out_dir_.empty()) return OkStatus();
+  nlohmann::json j = nlohmann::json::parse(eval::MetricsJson(counts_));
+  j["not_scored"] = nlohmann::json::array();
+  for (const auto& [token, reason] : not_scored_) j["not_scored"].push_back({{"sample_token", token}, {"reason", reason}});
+  const std::filesystem::path json_path = std::filesystem::path(out_dir_) / options_.file();
+  TBP_RETURN_IF_ERROR(WriteText(json_path, j.dump(2) + "\n"));
+  std::filesystem::path md = json_path;
+  md.replace_extension(".md");
+  return WriteText(md, eval::MetricsMarkdown(eval::Finalize(counts_)));
+}
+
+TBP_REGISTER_NODE(MetricsNode);
+
+}  // namespace tbp::stages

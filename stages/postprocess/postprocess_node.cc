@@ -1,0 +1,53 @@
+#include "stages/postprocess/postprocess_node.h"
+
+#include "core/registry.h"
+#include "stages/heads/tensor_checks.h"
+
+namespace tbp::stages {
+
+NodeContract PostprocessNode::Contract() {
+  return NodeContract("FIERY post-processing: temporally consistent instance ids and the argmax segmentation.")
+      .Input("OUTPUTS", kTensorsType, "segmentation [T,2,X,Y], centerness [T,1,X,Y], offset, flow [T,2,X,Y]")
+      .Output("INSTANCES", kTensorsType, "the input tensors plus instance int32 and segmentation_argmax uint8 [T,X,Y]")
+      .Options<PostprocessOptions>()
+      .Unlimited();
+}
+
+Status PostprocessNode::Open(OpenContext& ctx) {
+  const PostprocessOptions& options = ctx.Options<PostprocessOptions>();
+  TBP_RET_CHECK(options.nms_kernel() >= 1 && options.nms_kernel() % 2 == 1,
+                "PostprocessOptions.nms_kernel must be odd and positive, got " << options.nms_kernel());
+  TBP_RET_CHECK(options.max_centres() >= 1, "PostprocessOptions.max_centres must be positive, got "
+                                                << options.max_centres());
+  params_.centre_threshold = options.centre_threshold();
+  params_.nms_kernel = options.nms_kernel();
+  params_.max_centres = options.max_centres();
+  params_.match_threshold_px = options.match_threshold_px();
+  return OkStatus();
+}
+
+Status PostprocessNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr("OUTPUTS");
+  TBP_ASSIGN_OR_RETURN(at::Tensor seg, CheckedTensor(*in, "OUTPUTS", "segmentation", {{"T"}, {"C", 2}, {"X"}, {"Y"}}));
+  const int64_t t = seg.size(0), x = seg.size(2), y = seg.size(3);
+  TBP_ASSIGN_OR_RETURN(at::Tensor centerness,
+                       CheckedTensor(*in, "OUTPUTS", "centerness", {{"T", t}, {"C", 1}, {"X", x}, {"Y", y}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor offset,
+                       CheckedTensor(*in, "OUTPUTS", "offset", {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor flow, CheckedTensor(*in, "OUTPUTS", "flow", {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
+  for (const char* name : {"instance", "segmentation_argmax"}) {
+    TBP_RET_CHECK(in->Find(name) == nullptr, "input OUTPUTS already has a tensor '" << name << "'");
+  }
+
+  const eval::PostprocessResult result = eval::Postprocess(seg, centerness, offset, flow, params_);
+  Packet out = ctx.NewPacket();
+  out.message = in->message;
+  for (const NamedTensor& tensor : in->tensors) out.Add(tensor);
+  out.Add("instance", result.instance, "TXY");
+  out.Add("segmentation_argmax", result.segmentation, "TXY");
+  return ctx.Emit("INSTANCES", std::move(out));
+}
+
+TBP_REGISTER_NODE(PostprocessNode);
+
+}  // namespace tbp::stages

@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# `tbp eval` end to end (issue 6): the tiny TBP-Former graph plus post-processing, labels and
+# metrics in one graph. Checks the metrics.json schema and ranges, that every sample is
+# accounted for (scored, or not scored with a reason), the instance maps in tbp labels'
+# layout, and that the in-graph result equals the independent path `tbp labels` +
+# `tbp metrics` on the written instance maps.
+# Usage: eval_command_test.sh <tbp binary> <repo root> <scratch dir>
+set -uo pipefail
+tbp=$1 root=$2 scratch=$3
+py=/usr/bin/python3
+rm -rf "$scratch" && mkdir -p "$scratch"
+failures=0 passed=0
+check() {
+  local what=$1; shift
+  if "$@"; then passed=$((passed + 1)); else echo "FAIL: $what"; failures=$((failures + 1)); fi
+}
+contains() { grep -q -- "$2" "$1" || { echo "  '$2' not in $1:"; head -30 "$1"; return 1; }; }
+exit_code() {
+  local want=$1 out=$2; shift 2
+  "$@" >"$out" 2>&1
+  local got=$?
+  [ "$got" -eq "$want" ] || { echo "  exit $got, expected $want:"; tail -30 "$out"; return 1; }
+}
+
+world=$scratch/world
+check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 2 --samples-per-scene 9 \
+  --image-size 256x128
+data=(--dataroot "$world" --version v1.0-mini --split train)
+check "eval" exit_code 0 "$scratch/eval.txt" "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" "${data[@]}" \
+  --out "$scratch/eval"
+check "eval prints the table" contains "$scratch/eval.txt" "VPQ"
+check "metrics.json" "$py" - "$scratch/eval" <<'PY'
+import json, os, sys, numpy as np
+out = sys.argv[1]
+m = json.load(open(os.path.join(out, "metrics.json")))
+for k in ("iou", "vpq", "vrq", "vsq"):
+    for r in ("short", "long"):
+        assert 0.0 <= m[k][r] <= 1.0, (k, r, m[k][r])
+manifest = [json.loads(l) for l in open(os.path.join(out, "manifest.jsonl"))]
+assert all(r["status"] == "done" for r in manifest)
+# 9 key frames per scene, window 3 + 4: samples 2..4 have full windows.
+assert m["num_samples"] == 3, m["num_samples"]
+assert len(m["not_scored"]) == len(manifest) - 3, (len(m["not_scored"]), len(manifest))
+assert all("no full window" in r["reason"] for r in m["not_scored"])
+for r in manifest:
+    inst = np.load(os.path.join(out, "instances", r["sample_token"], "instance.npy"))
+    seg = np.load(os.path.join(out, "instances", r["sample_token"], "segmentation.npy"))
+    assert inst.dtype == np.int32 and inst.shape == (5, 50, 50), inst.shape
+    assert seg.dtype == np.uint8 and seg.shape == (5, 50, 50)
+    assert ((inst > 0) <= (seg > 0)).all(), "instances lie inside the predicted foreground"
+print("ok")
+PY
+check "labels" exit_code 0 "$scratch/labels.txt" "$tbp" labels "${data[@]}" --range 25 --resolution 1.0 \
+  --out "$scratch/labels"
+check "metrics" exit_code 0 "$scratch/metrics.txt" "$tbp" metrics --pred "$scratch/eval/instances" \
+  --gt "$scratch/labels" --resolution 1.0 --out "$scratch/metrics.json"
+check "in-graph equals tbp labels + tbp metrics" "$py" - "$scratch/eval/metrics.json" "$scratch/metrics.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+assert a["num_samples"] == b["num_samples"] == 3, (a["num_samples"], b["num_samples"])
+for k in ("iou", "vpq", "vrq", "vsq"):
+    for r in ("short", "long"):
+        assert abs(a[k][r] - b[k][r]) < 1e-12, (k, r, a[k][r], b[k][r])
+print("ok")
+PY
+check "not a TBP-Former graph" exit_code 2 "$scratch/bad.txt" "$tbp" eval --graph "$root/configs/demo.pbtxt" \
+  "${data[@]}" --out "$scratch/bad"
+check "names what is missing" contains "$scratch/bad.txt" "NuScenesSourceNode"
+
+echo "eval_command_test: $passed passed, $failures failed"
+[ "$failures" -eq 0 ]
