@@ -21,6 +21,18 @@ void AddMetricsCommand(CLI::App& app, int* exit_code);
 void AddVisualizeCommand(CLI::App& app, int* exit_code);
 void AddEvalCommand(CLI::App& app, int* exit_code);
 
+// `tbp visualize`'s arguments and body (also run by `tbp eval --visualize`).
+struct VisualizeArgs {
+  std::string dataroot, version = "v1.0-trainval", split, pred, gt, out;
+  int max_samples = 0;
+  int cell_pixels = 0;
+  double resolution = 0.5;
+  double fps = 2.0;
+  bool flow_arrows = false;
+  bool video = false;
+};
+int VisualizeMain(const VisualizeArgs& args);
+
 // Builds, runs and writes the run folder of a resolved graph (what `tbp run` does after
 // resolving its configs); `who` prefixes messages. Returns the exit code of `tbp run`.
 int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,

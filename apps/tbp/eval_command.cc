@@ -3,7 +3,9 @@
 // evaluation half added to the same graph (stages/evaluation/evaluation_graph.h):
 // post-processing, labels and the metrics sink. Writes the run folder, DIR/instances/<token>/
 // {instance,segmentation}.npy (tbp labels' layout) and DIR/metrics.json + metrics.md, and
-// prints the table. Exit codes as `tbp run`.
+// prints the table; the scored samples' labels go to DIR/labels/<token>/. With --visualize it
+// also draws DIR/pictures (tbp visualize of the instances against those labels). Exit codes
+// as `tbp run`.
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -21,8 +23,17 @@ struct EvalArgs {
   std::string out;
   std::string warp = "fiery";
   bool profile = false;
+  bool visualize = false;
   std::vector<std::string> params;
 };
+
+std::string ParamOf(const std::vector<std::string>& params, const std::string& key, const std::string& fallback) {
+  std::string value = fallback;
+  for (const std::string& kv : params) {
+    if (kv.rfind(key + "=", 0) == 0) value = kv.substr(key.size() + 1);
+  }
+  return value;
+}
 
 int EvalMain(EvalArgs args) {
   const auto dirs = DefaultPluginDirs();
@@ -39,11 +50,23 @@ int EvalMain(EvalArgs args) {
   }
   stages::EvaluationSettings settings;
   settings.warp = args.warp == "rigid" ? LabelsNodeOptions::RIGID : LabelsNodeOptions::FIERY;
-  if (Status s = stages::AddEvaluationNodes(&*config, settings); !s.ok()) {
+  if (Status s = stages::AddEvaluationNodes(&*config, &settings); !s.ok()) {
     std::cerr << "tbp eval: " << args.sources.graph_path << ": " << s.message() << "\n";
     return 2;
   }
   const int code = ExecuteRun("tbp eval", *config, args.sources.graph_path, args.out, args.params);
+  if (args.visualize && (code == 0 || code == 3)) {
+    VisualizeArgs pictures;
+    pictures.dataroot = ParamOf(args.params, "dataroot", "");
+    pictures.version = ParamOf(args.params, "version", "v1.0-trainval");
+    pictures.split = ParamOf(args.params, "split", "");
+    pictures.pred = (std::filesystem::path(args.out) / "instances").string();
+    pictures.gt = (std::filesystem::path(args.out) / "labels").string();
+    pictures.out = (std::filesystem::path(args.out) / "pictures").string();
+    pictures.resolution = settings.resolution;
+    pictures.video = true;
+    if (const int drawn = VisualizeMain(pictures); drawn != 0) return drawn;
+  }
   const std::filesystem::path md = std::filesystem::path(args.out) / "metrics.md";
   if (std::ifstream table(md); table) {
     std::stringstream text;
@@ -68,6 +91,7 @@ void AddEvalCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--out", args.out, "Output folder")->required();
   cmd->add_option("--warp", args.warp, "Future labels into the present: fiery (protocol) or rigid")->capture_default_str();
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency");
+  cmd->add_flag("--visualize", args.visualize, "Also draw DIR/pictures/<token>.png and a video per scene");
   cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
   for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {
     cmd->add_option_function<std::string>(

@@ -31,16 +31,6 @@ namespace tbp::app {
 namespace {
 namespace fs = std::filesystem;
 
-struct VisualizeArgs {
-  std::string dataroot, version = "v1.0-trainval", split, pred, gt, out;
-  int max_samples = 0;
-  int cell_pixels = 0;
-  double resolution = 0.5;
-  double fps = 2.0;
-  bool flow_arrows = false;
-  bool video = false;
-};
-
 struct Skipped {
   std::string token, reason;
 };
@@ -63,6 +53,8 @@ std::vector<cv::Mat> ReadCameras(const nuscenes::Database& db, nuscenes::Row sam
   }
   return images;
 }
+
+}  // namespace
 
 int VisualizeMain(const VisualizeArgs& args) {
   if (args.max_samples < 0 || args.cell_pixels < 0 || !(args.resolution > 0) || !(args.fps > 0)) {
@@ -225,7 +217,6 @@ int VisualizeMain(const VisualizeArgs& args) {
   return 0;
 }
 
-}  // namespace
 
 void AddVisualizeCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("visualize", "Draw cameras, ground truth and prediction per sample (PNG, MP4)");

@@ -1,5 +1,6 @@
 #include "stages/common/tensor_dump_node.h"
 
+#include <algorithm>
 #include <filesystem>
 
 #include "core/npy.h"
@@ -31,6 +32,11 @@ Status TensorDumpNode::Process(ProcessContext& ctx) {
   TBP_RET_CHECK(in.meta.sample_token().find('/') == std::string::npos &&
                     in.meta.sample_token().find("..") == std::string::npos,
                 "sample token '" << in.meta.sample_token() << "' is not a safe folder name");
+  if (options_.skip_empty() &&
+      std::none_of(options_.tensor().begin(), options_.tensor().end(),
+                   [&](const std::string& name) { return in.Find(name) != nullptr; })) {
+    return OkStatus();
+  }
   const fs::path dir = fs::path(root_) / in.meta.sample_token();
   std::error_code ec;
   fs::create_directories(dir, ec);

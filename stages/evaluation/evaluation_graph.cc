@@ -38,7 +38,7 @@ NodeConfig* AddNode(GraphConfig* config, const std::string& name, const std::str
 
 }  // namespace
 
-Status AddEvaluationNodes(GraphConfig* config, const EvaluationSettings& settings) {
+Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings) {
   for (const NodeConfig& n : config->node()) {
     TBP_RET_CHECK(n.name().rfind("eval_", 0) != 0,
                   "node name '" << n.name() << "' is reserved for the nodes tbp eval adds (eval_*)");
@@ -53,6 +53,7 @@ Status AddEvaluationNodes(GraphConfig* config, const EvaluationSettings& setting
   const auto* t = dynamic_cast<const TemporalModelOptions*>(temporal_options.get());
   TBP_RET_CHECK(t != nullptr, "node '" << temporal->name() << "' has no TemporalModelOptions");
   const BevGridOptions grid = t->grid();
+  settings->resolution = grid.resolution();
 
   NodeConfig* post = AddNode(config, "eval_postprocess", "PostprocessNode");
   post->add_input_stream("OUTPUTS:" + outputs);
@@ -74,16 +75,29 @@ Status AddEvaluationNodes(GraphConfig* config, const EvaluationSettings& setting
   labels->add_output_stream("LABELS:eval_labels");
   LabelsNodeOptions label_options;
   *label_options.mutable_grid() = grid;
-  label_options.set_warp(settings.warp);
+  label_options.set_warp(settings->warp);
   label_options.set_future_frames(t->future_frames());
   labels->mutable_options()->PackFrom(label_options);
+
+  NodeConfig* write_labels = AddNode(config, "eval_write_labels", "TensorDumpNode");
+  write_labels->add_input_stream("TENSORS:eval_labels");
+  TensorDumpOptions label_dump;
+  label_dump.set_subdir("labels");
+  label_dump.set_skip_empty(true);
+  for (const auto& [tensor, file] : {std::pair<std::string, std::string>{"gt_instance", "instance"},
+                                     {"gt_segmentation", "segmentation"},
+                                     {"gt_hdmap", "hdmap"}}) {
+    label_dump.add_tensor(tensor);
+    label_dump.add_file_name(file);
+  }
+  write_labels->mutable_options()->PackFrom(label_dump);
 
   NodeConfig* metrics = AddNode(config, "eval_metrics", "MetricsNode");
   metrics->add_input_stream("PRED:eval_instances");
   metrics->add_input_stream("GT:eval_labels");
   MetricsNodeOptions metric_options;
   metric_options.set_resolution(grid.resolution());
-  metric_options.set_short_range_m(settings.short_range_m);
+  metric_options.set_short_range_m(settings->short_range_m);
   metrics->mutable_options()->PackFrom(metric_options);
   return OkStatus();
 }

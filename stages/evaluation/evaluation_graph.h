@@ -4,6 +4,8 @@
 //                                          |   instance.npy, segmentation.npy: tbp labels' layout)
 //                                          -> MetricsNode (PRED)
 //   <NuScenesSourceNode SAMPLE> -> LabelsNode -> MetricsNode (GT)  -> <out>/metrics.json, .md
+//                                            -> TensorDumpNode (<out>/labels/<token>/ instance,
+//                                               segmentation, hdmap .npy of the scored samples)
 //
 // The labels use the grid of the graph's TemporalModelNode (the grid the heads predict on).
 // Errors name what the graph lacks (a NuScenesSourceNode, a HeadsNode, a TemporalModelNode)
@@ -19,8 +21,9 @@ namespace tbp::stages {
 struct EvaluationSettings {
   LabelsNodeOptions::Warp warp = LabelsNodeOptions::FIERY;
   double short_range_m = 30.0;
+  double resolution = 0.5;  // set by AddEvaluationNodes: the grid's cell size
 };
 
-Status AddEvaluationNodes(GraphConfig* config, const EvaluationSettings& settings = {});
+Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings);
 
 }  // namespace tbp::stages

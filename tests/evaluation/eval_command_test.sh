@@ -63,6 +63,21 @@ for k in ("iou", "vpq", "vrq", "vsq"):
         assert abs(a[k][r] - b[k][r]) < 1e-12, (k, r, a[k][r], b[k][r])
 print("ok")
 PY
+labels_equal() {  # the in-graph labels of the scored samples are tbp labels' files, byte for byte
+  local n=0
+  for f in "$scratch"/eval/labels/*/*.npy; do
+    cmp -s "$f" "$scratch/labels/${f#"$scratch"/eval/labels/}" || { echo "  differs: $f"; return 1; }
+    n=$((n + 1))
+  done
+  [ "$n" -eq 9 ]  # 3 scored samples x instance, segmentation, hdmap
+}
+check "eval writes the scored samples' labels as tbp labels does" labels_equal
+check "eval --visualize" exit_code 0 "$scratch/evalvis.txt" "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" \
+  "${data[@]}" --set dataset.max_samples=4 --visualize --out "$scratch/evalvis"
+pictures() {
+  [ "$(ls "$scratch"/evalvis/pictures/*.png | wc -l)" -eq 4 ] && ls "$scratch"/evalvis/pictures/scene-0061.* >/dev/null
+}
+check "eval --visualize draws every sample and the scene video" pictures
 check "not a TBP-Former graph" exit_code 2 "$scratch/bad.txt" "$tbp" eval --graph "$root/configs/demo.pbtxt" \
   "${data[@]}" --out "$scratch/bad"
 check "names what is missing" contains "$scratch/bad.txt" "NuScenesSourceNode"
