@@ -20,6 +20,8 @@ void AddInitCheckpointCommand(CLI::App& app, int* exit_code);
 void AddMetricsCommand(CLI::App& app, int* exit_code);
 void AddVisualizeCommand(CLI::App& app, int* exit_code);
 void AddEvalCommand(CLI::App& app, int* exit_code);
+void AddTrainCommand(CLI::App& app, int* exit_code);
+void AddAblateCommand(CLI::App& app, int* exit_code);
 
 // `tbp visualize`'s arguments and body (also run by `tbp eval --visualize`).
 struct VisualizeArgs {
@@ -37,5 +39,16 @@ int VisualizeMain(const VisualizeArgs& args);
 // resolving its configs); `who` prefixes messages. Returns the exit code of `tbp run`.
 int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,
                const std::string& out, const std::vector<std::string>& param_args);
+
+struct EvalOptions {
+  bool rigid_warp = false;  // future labels into the present by the rigid warp, not FIERY's
+  bool visualize = false;   // also draw out/pictures
+  bool print_table = true;  // print metrics.md
+};
+// What `tbp eval` does after resolving its configs: adds the evaluation nodes to `config`,
+// runs it into `out` (params as key=value: dataroot, version, split, checkpoint) and, when
+// asked, draws the pictures. Returns the exit code of `tbp eval`.
+int ExecuteEval(const std::string& who, GraphConfig config, const std::string& graph_path, const std::string& out,
+                const std::vector<std::string>& params, const EvalOptions& options);
 
 }  // namespace tbp::app

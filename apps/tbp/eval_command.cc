@@ -48,39 +48,49 @@ int EvalMain(EvalArgs args) {
     std::cerr << "tbp eval: " << config.status().message() << "\n";
     return 2;
   }
+  EvalOptions options;
+  options.rigid_warp = args.warp == "rigid";
+  options.visualize = args.visualize;
+  return ExecuteEval("tbp eval", *config, args.sources.graph_path, args.out, args.params, options);
+}
+
+}  // namespace
+
+int ExecuteEval(const std::string& who, GraphConfig config, const std::string& graph_path, const std::string& out,
+                const std::vector<std::string>& params, const EvalOptions& options) {
   stages::EvaluationSettings settings;
-  settings.warp = args.warp == "rigid" ? LabelsNodeOptions::RIGID : LabelsNodeOptions::FIERY;
-  if (Status s = stages::AddEvaluationNodes(&*config, &settings); !s.ok()) {
-    std::cerr << "tbp eval: " << args.sources.graph_path << ": " << s.message() << "\n";
+  settings.warp = options.rigid_warp ? LabelsNodeOptions::RIGID : LabelsNodeOptions::FIERY;
+  if (Status s = stages::AddEvaluationNodes(&config, &settings); !s.ok()) {
+    std::cerr << who << ": " << graph_path << ": " << s.message() << "\n";
     return 2;
   }
-  const int code = ExecuteRun("tbp eval", *config, args.sources.graph_path, args.out, args.params);
-  if (args.visualize && (code == 0 || code == 3)) {
+  const int code = ExecuteRun(who, config, graph_path, out, params);
+  if (options.visualize && (code == 0 || code == 3)) {
     VisualizeArgs pictures;
-    pictures.dataroot = ParamOf(args.params, "dataroot", "");
-    pictures.version = ParamOf(args.params, "version", "v1.0-trainval");
-    pictures.split = ParamOf(args.params, "split", "");
-    pictures.pred = (std::filesystem::path(args.out) / "instances").string();
-    pictures.gt = (std::filesystem::path(args.out) / "labels").string();
-    pictures.out = (std::filesystem::path(args.out) / "pictures").string();
+    pictures.dataroot = ParamOf(params, "dataroot", "");
+    pictures.version = ParamOf(params, "version", "v1.0-trainval");
+    pictures.split = ParamOf(params, "split", "");
+    pictures.pred = (std::filesystem::path(out) / "instances").string();
+    pictures.gt = (std::filesystem::path(out) / "labels").string();
+    pictures.out = (std::filesystem::path(out) / "pictures").string();
     pictures.resolution = settings.resolution;
     pictures.video = true;
     if (const int drawn = VisualizeMain(pictures); drawn != 0) return drawn;
   }
-  const std::filesystem::path md = std::filesystem::path(args.out) / "metrics.md";
+  const std::filesystem::path md = std::filesystem::path(out) / "metrics.md";
   if (std::ifstream table(md); table) {
-    std::stringstream text;
-    text << table.rdbuf();
-    std::cout << text.str() << "metrics: " << (std::filesystem::path(args.out) / "metrics.json").string() << ", "
-              << md.string() << "\n";
+    if (options.print_table) {
+      std::stringstream text;
+      text << table.rdbuf();
+      std::cout << text.str();
+    }
+    std::cout << "metrics: " << (std::filesystem::path(out) / "metrics.json").string() << ", " << md.string() << "\n";
   } else if (code == 0) {
-    std::cerr << "tbp eval: the run wrote no " << md.string() << "\n";
+    std::cerr << who << ": the run wrote no " << md.string() << "\n";
     return 1;
   }
   return code;
 }
-
-}  // namespace
 
 void AddEvalCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("eval", "Run a TBP-Former graph and score it (post-processing, labels, IoU/VPQ)");

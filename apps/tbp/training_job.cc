@@ -1,0 +1,140 @@
+#include "apps/tbp/training_job.h"
+
+#include <google/protobuf/io/tokenizer.h>
+#include <google/protobuf/text_format.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "apps/tbp/commands.h"
+#include "apps/tbp/progress.h"
+#include "core/run_outputs.h"
+#include "stages/train/trainer.h"
+
+namespace tbp::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+// "a.b.c=v" -> "a { b { c: v } }" for TextFormat.
+std::string NestedText(const std::string& path, const std::string& value) {
+  const size_t dot = path.find('.');
+  if (dot == std::string::npos) return path + ": " + value;
+  return path.substr(0, dot) + " { " + NestedText(path.substr(dot + 1), value) + " }";
+}
+
+class SilentErrors : public google::protobuf::io::ErrorCollector {
+ public:
+  void AddError(int, int, const std::string& message) override { last = message; }
+  std::string last;
+};
+
+// Strings need no quotes on the command line: a value that does not parse is tried quoted.
+bool ParseOverride(const std::string& field, const std::string& value, TrainOptions* patch, std::string* error) {
+  for (const std::string& v : {value, "\"" + value + "\""}) {
+    SilentErrors errors;
+    google::protobuf::TextFormat::Parser parser;
+    parser.RecordErrorsTo(&errors);
+    patch->Clear();
+    if (parser.ParseFromString(NestedText(field, v), patch)) return true;
+    if (error->empty()) *error = errors.last;
+  }
+  return false;
+}
+
+std::string Format(double v) {
+  std::ostringstream s;
+  s.precision(4);
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+StatusOr<TrainOptions> LoadTrainOptions(const std::string& path, const std::vector<std::string>& sets) {
+  TrainOptions options;
+  if (!path.empty()) {
+    std::ifstream in(path);
+    TBP_RET_CHECK(in.good(), "train config " << path << " cannot be read");
+    std::stringstream text;
+    text << in.rdbuf();
+    TBP_RET_CHECK(google::protobuf::TextFormat::ParseFromString(text.str(), &options),
+                  "train config " << path << " is not a valid tbp.TrainOptions text (see stages/train/train_options.proto)");
+  }
+  for (const std::string& set : sets) {
+    const size_t eq = set.find('=');
+    TBP_RET_CHECK(eq != std::string::npos && eq > 0, "--train-set '" << set << "': expected field=value");
+    TrainOptions patch;
+    std::string error;
+    TBP_RET_CHECK(ParseOverride(set.substr(0, eq), set.substr(eq + 1), &patch, &error),
+                  "--train-set '" << set << "': " << error << " (fields: stages/train/train_options.proto)");
+    options.MergeFrom(patch);
+  }
+  return options;
+}
+
+int RunTrainingJob(const std::string& who, const TrainingJob& job) {
+  std::error_code ec;
+  fs::create_directories(job.out, ec);
+  if (Status s = WriteResolvedConfig(job.out, job.graph); !s.ok()) {
+    std::cerr << who << ": " << s.message() << "\n";
+    return 2;
+  }
+  {
+    std::string text;
+    google::protobuf::TextFormat::PrintToString(job.options, &text);
+    std::ofstream(fs::path(job.out) / "train_options.pbtxt") << text;
+  }
+  Progress progress(who + " " + fs::path(job.out).filename().string());
+  bool started = false;
+  train::TrainSettings settings;
+  settings.graph = job.graph;
+  settings.options = job.options;
+  settings.dataroot = job.dataroot;
+  settings.version = job.version;
+  settings.split = job.split;
+  settings.out = job.out;
+  settings.resume = job.resume;
+  settings.init_checkpoint = job.init_checkpoint;
+  settings.on_step = [&](const train::StepRecord& r) {
+    if (!started) {
+      progress.Start(r.total_steps - r.step + 1);
+      started = true;
+    }
+    progress.Tick(false);
+  };
+  settings.on_epoch_end = [&](const train::EpochRecord& r) -> Status {
+    std::cout << who << ": epoch " << r.epoch + 1 << " done at step " << r.step << ", checkpoint " << r.checkpoint;
+    if (r.has_validation) std::cout << ", validation loss " << Format(r.validation.total);
+    std::cout << "\n";
+    if (!job.evaluate || job.options.val_split().empty()) return OkStatus();
+    const fs::path dir = fs::path(job.out) / "val" / ("epoch_" + std::to_string(r.epoch + 1));
+    EvalOptions eval;
+    eval.print_table = false;
+    const int code = ExecuteEval(who, job.graph, job.graph_path, dir.string(),
+                                 {"dataroot=" + job.dataroot, "version=" + job.version, "split=" + job.options.val_split(),
+                                  "checkpoint=" + r.checkpoint},
+                                 eval);
+    if (code != 0) return InternalError(StrCat() << "validation eval of epoch " << r.epoch + 1 << " exited " << code);
+    for (const char* name : {"metrics.json", "metrics.md"}) {
+      fs::copy_file(dir / name, fs::path(job.out) / name, fs::copy_options::overwrite_existing, ec);
+      if (ec) return InternalError(StrCat() << "cannot copy " << (dir / name).string() << ": " << ec.message());
+    }
+    return OkStatus();
+  };
+  StatusOr<train::TrainSummary> summary = train::Train(settings);
+  if (started) progress.Finish();
+  if (!summary.ok()) {
+    std::cerr << who << ": " << job.graph_path << ": " << summary.status().message() << "\n";
+    return summary.status().code() == StatusCode::kInvalidArgument ? 2 : 1;
+  }
+  std::cout << who << ": " << summary->steps << " steps";
+  if (summary->resumed_from > 0) std::cout << " (resumed at step " << summary->resumed_from << ")";
+  std::cout << " on " << summary->train_samples << " samples; model " << summary->checkpoint << "; log "
+            << (fs::path(job.out) / "train_log.jsonl").string() << "\n";
+  return 0;
+}
+
+}  // namespace tbp::app

@@ -1,0 +1,473 @@
+#include "stages/train/trainer.h"
+
+#include <c10/util/Exception.h>
+#include <oneapi/tbb/parallel_pipeline.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <cmath>
+#include <random>
+#include <thread>
+
+#include "stages/model/checkpoint.h"
+
+namespace tbp::train {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point since) { return std::chrono::duration<double>(Clock::now() - since).count(); }
+
+// splitmix64: independent streams from (seed, a, b) without correlated std::mt19937 seeds.
+uint64_t Mix(uint64_t seed, uint64_t a, uint64_t b = 0) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (a + 1) + 0xBF58476D1CE4E5B9ull * (b + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+std::vector<nuscenes::Row> EpochOrder(const std::vector<nuscenes::Row>& samples, int64_t seed, int epoch) {
+  std::vector<nuscenes::Row> order = samples;
+  std::mt19937_64 rng(Mix(static_cast<uint64_t>(seed), static_cast<uint64_t>(epoch), 17));
+  // Fisher-Yates by hand: std::shuffle's draws are not specified by the standard.
+  for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng() % i]);
+  return order;
+}
+
+double LearningRateFactor(const OptimizerOptions& o, int64_t step, int64_t total_steps) {
+  if (o.warmup_steps() > 0 && step < o.warmup_steps()) return static_cast<double>(step + 1) / o.warmup_steps();
+  const double span = std::max<int64_t>(1, total_steps - o.warmup_steps());
+  const double progress = std::clamp((step - o.warmup_steps()) / span, 0.0, 1.0);
+  return o.min_lr_ratio() + (1.0 - o.min_lr_ratio()) * 0.5 * (1.0 + std::cos(M_PI * progress));
+}
+
+void Accumulate(LossValues* sum, const LossTerms& t, const torch::Tensor& total, int64_t samples) {
+  auto v = [&](const torch::Tensor& x) { return x.defined() ? x.item<double>() * samples : 0.0; };
+  sum->total += v(total);
+  sum->segmentation += v(t.segmentation);
+  sum->centerness += v(t.centerness);
+  sum->offset += v(t.offset);
+  sum->flow += v(t.flow);
+  sum->hdmap += v(t.hdmap);
+  sum->samples += samples;
+}
+
+LossValues Mean(LossValues sum) {
+  if (sum.samples == 0) return sum;
+  const double n = static_cast<double>(sum.samples);
+  for (double* x : {&sum.total, &sum.segmentation, &sum.centerness, &sum.offset, &sum.flow, &sum.hdmap}) *x /= n;
+  return sum;
+}
+
+nlohmann::json LossJson(const LossValues& l) {
+  return {{"loss", l.total},  {"segmentation", l.segmentation}, {"centerness", l.centerness},
+          {"offset", l.offset}, {"flow", l.flow},                {"hdmap", l.hdmap}};
+}
+
+// One loaded sample on its way through the pipeline.
+struct Item {
+  int epoch = 0;
+  int64_t position = 0;  // in the epoch's order
+  nuscenes::Row row = nuscenes::kNoRow;
+  uint64_t augment_seed = 0;
+  TrainingExample example;
+  Status status;
+};
+
+// Loads `items` with up to `prefetch` in flight and hands them to `consume` in order, on one
+// thread at a time. `consume` returns false to stop early. Load errors are handed over too.
+void LoadInOrder(const ExampleSource& source, std::vector<Item> items, bool augment, int prefetch,
+                 const std::function<bool(Item&)>& consume) {
+  size_t next = 0;
+  std::atomic<bool> stop{false};
+  tbb::parallel_pipeline(
+      static_cast<size_t>(std::max(1, prefetch)),
+      tbb::make_filter<void, Item*>(tbb::filter_mode::serial_in_order,
+                                    [&](tbb::flow_control& fc) -> Item* {
+                                      if (stop.load() || next >= items.size()) {
+                                        fc.stop();
+                                        return nullptr;
+                                      }
+                                      return &items[next++];
+                                    }) &
+          tbb::make_filter<Item*, Item*>(tbb::filter_mode::parallel,
+                                         [&](Item* item) -> Item* {
+                                           if (stop.load()) return item;
+                                           try {
+                                             StatusOr<TrainingExample> ex = source.Load(item->row, augment, item->augment_seed);
+                                             if (ex.ok()) {
+                                               item->example = std::move(*ex);
+                                             } else {
+                                               item->status = ex.status();
+                                             }
+                                           } catch (const std::exception& e) {
+                                             item->status = InternalError(e.what());
+                                           }
+                                           return item;
+                                         }) &
+          tbb::make_filter<Item*, void>(tbb::filter_mode::serial_in_order, [&](Item* item) {
+            if (stop.load()) return;
+            if (!consume(*item)) stop.store(true);
+            item->example = TrainingExample();  // release the tensors as soon as they are used
+          }));
+}
+
+Status SampleError(const ExampleSource& source, const Item& item) {
+  return Status(item.status.code(), StrCat() << "sample '" << source.db().Str(source.db().sample(item.row).token)
+                                             << "': " << item.status.message());
+}
+
+Status WriteAtomically(const std::string& path, const std::function<void(const std::string&)>& write) {
+  const std::string tmp = path + ".tmp";
+  try {
+    write(tmp);
+  } catch (const std::exception& e) {
+    return InternalError(StrCat() << "cannot write " << path << ": " << e.what());
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return InternalError(StrCat() << "cannot rename " << tmp << " to " << path << ": " << ec.message());
+  return OkStatus();
+}
+
+class TrainingRun {
+ public:
+  explicit TrainingRun(const TrainSettings& s) : s_(s), o_(s.options) {}
+  StatusOr<TrainSummary> Run();
+
+ private:
+  Status Setup();
+  Status Resume();
+  Status Step(const std::vector<TrainingExample>& examples, int epoch);
+  Status SaveState();
+  Status EndEpoch(int epoch);
+  void Log(const StepRecord& r);
+
+  const TrainSettings& s_;
+  const TrainOptions& o_;
+  std::unique_ptr<TrainableModel> model_;
+  LossWeighting weighting_{nullptr};
+  std::unique_ptr<torch::optim::AdamW> optimizer_;
+  std::unique_ptr<ExampleSource> source_;
+  std::vector<nuscenes::Row> train_samples_, val_samples_;
+  int64_t step_ = 0, total_steps_ = 0, steps_per_epoch_ = 0, resumed_from_ = 0;
+  int batch_size_ = 1;
+  std::ofstream log_;
+  Clock::time_point last_step_end_;
+  LossValues last_validation_;
+  fs::path out_;
+};
+
+Status TrainingRun::Setup() {
+  TBP_RET_CHECK(o_.batch_size() >= 1, "batch_size must be >= 1, got " << o_.batch_size());
+  TBP_RET_CHECK(o_.epochs() >= 1 || o_.max_steps() > 0, "epochs must be >= 1 (or max_steps > 0)");
+  batch_size_ = o_.batch_size();
+  at::set_num_threads(o_.threads() > 0 ? o_.threads() : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  out_ = s_.out;
+  std::error_code ec;
+  fs::create_directories(out_, ec);
+  TBP_RET_CHECK(!ec, "cannot create " << out_.string() << ": " << ec.message());
+
+  TBP_ASSIGN_OR_RETURN(model_, TrainableModel::Create(s_.graph));
+  if (!s_.init_checkpoint.empty() && !s_.resume) TBP_RETURN_IF_ERROR(model_->Load(s_.init_checkpoint));
+  weighting_ = LossWeighting(o_.loss().uncertainty_weighting(), o_.loss().hdmap_weight());
+
+  TBP_ASSIGN_OR_RETURN(std::shared_ptr<nuscenes::Database> db, nuscenes::Database::Load(fs::absolute(s_.dataroot).string(), s_.version));
+  source_ = std::make_unique<ExampleSource>(db, model_->spec(), o_.augmentation());
+  TBP_ASSIGN_OR_RETURN(train_samples_, source_->SplitSamples(s_.split, o_.max_samples()));
+  TBP_RET_CHECK(static_cast<int>(train_samples_.size()) >= batch_size_,
+                "split '" << s_.split << "' has " << train_samples_.size() << " samples with a full window of "
+                          << model_->spec().frames << " past and " << model_->spec().future_frames
+                          << " future frames, fewer than one batch of " << batch_size_);
+  if (!o_.val_split().empty()) {
+    TBP_ASSIGN_OR_RETURN(val_samples_, source_->SplitSamples(o_.val_split(), o_.val_max_samples()));
+  }
+
+  steps_per_epoch_ = static_cast<int64_t>(train_samples_.size()) / batch_size_;
+  total_steps_ = steps_per_epoch_ * std::max(1, o_.epochs());
+  if (o_.max_steps() > 0) total_steps_ = o_.epochs() >= 1 ? std::min<int64_t>(total_steps_, o_.max_steps()) : o_.max_steps();
+
+  const OptimizerOptions& opt = o_.optimizer();
+  auto group_options = [&](double lr) {
+    auto options = std::make_unique<torch::optim::AdamWOptions>(lr);
+    options->betas({opt.beta1(), opt.beta2()}).weight_decay(opt.weight_decay());
+    return options;
+  };
+  std::vector<torch::Tensor> others = model_->OtherParameters();
+  for (const torch::Tensor& p : weighting_->parameters()) others.push_back(p);
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(model_->BackboneParameters(), group_options(opt.learning_rate() * opt.backbone_lr_multiplier()));
+  groups.emplace_back(others, group_options(opt.learning_rate()));
+  optimizer_ = std::make_unique<torch::optim::AdamW>(groups, torch::optim::AdamWOptions(opt.learning_rate()));
+  return OkStatus();
+}
+
+Status TrainingRun::SaveState() {
+  TBP_RETURN_IF_ERROR(stages::WriteCheckpoint((out_ / "checkpoint.pt").string(), model_->Parts()));
+  return WriteAtomically((out_ / "train_state.pt").string(), [&](const std::string& tmp) {
+    torch::serialize::OutputArchive archive;
+    for (const auto& [part, module] : model_->Parts()) {
+      torch::serialize::OutputArchive sub;
+      module->save(sub);
+      archive.write("model." + part, sub);
+    }
+    torch::serialize::OutputArchive weights, optimizer;
+    weighting_->save(weights);
+    optimizer_->save(optimizer);
+    archive.write("loss_weighting", weights);
+    archive.write("optimizer", optimizer);
+    archive.write("step", torch::tensor(step_, torch::kLong));
+    archive.write("batch_size", torch::tensor(static_cast<int64_t>(batch_size_), torch::kLong));
+    archive.write("seed", torch::tensor(o_.seed(), torch::kLong));
+    archive.write("samples", torch::tensor(static_cast<int64_t>(train_samples_.size()), torch::kLong));
+    archive.save_to(tmp);
+  });
+}
+
+Status TrainingRun::Resume() {
+  const std::string path = (out_ / "train_state.pt").string();
+  TBP_RET_CHECK(fs::exists(path), "--resume: " << path << " does not exist (no earlier run in " << out_.string() << ")");
+  try {
+    torch::serialize::InputArchive archive;
+    archive.load_from(path);
+    auto read_int = [&](const char* key) {
+      torch::Tensor t;
+      archive.read(key, t);
+      return t.item<int64_t>();
+    };
+    for (auto [key, expected] : {std::pair{"batch_size", static_cast<int64_t>(batch_size_)}, std::pair{"seed", o_.seed()},
+                                 std::pair{"samples", static_cast<int64_t>(train_samples_.size())}}) {
+      const int64_t saved = read_int(key);
+      TBP_RET_CHECK(saved == expected, "--resume: " << path << " was written with " << key << " " << saved << ", this run has "
+                                                    << expected << "; a resumed run must use the same options");
+    }
+    for (const auto& [part, module] : model_->Parts()) {
+      torch::serialize::InputArchive sub;
+      archive.read("model." + part, sub);
+      const_cast<torch::nn::Module*>(module)->load(sub);
+    }
+    torch::serialize::InputArchive weights, optimizer;
+    archive.read("loss_weighting", weights);
+    weighting_->load(weights);
+    archive.read("optimizer", optimizer);
+    optimizer_->load(optimizer);
+    step_ = read_int("step");
+  } catch (const c10::Error& e) {
+    return DataLossError(StrCat() << "--resume: cannot read " << path << ": " << e.what_without_backtrace());
+  }
+  resumed_from_ = step_;
+  // Steps after the saved one are replayed, so their log lines go.
+  const fs::path log_path = out_ / "train_log.jsonl";
+  std::vector<std::string> kept;
+  if (std::ifstream in(log_path); in) {
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty()) continue;
+      const auto j = nlohmann::json::parse(line, nullptr, false);
+      if (!j.is_discarded() && j.value("step", int64_t{0}) <= step_) kept.push_back(line);
+    }
+  }
+  std::ofstream rewrite(log_path, std::ios::trunc);
+  for (const std::string& line : kept) rewrite << line << "\n";
+  return OkStatus();
+}
+
+void TrainingRun::Log(const StepRecord& r) {
+  nlohmann::json j = LossJson(r.loss);
+  j["step"] = r.step;
+  j["epoch"] = r.epoch;
+  j["lr"] = r.learning_rate;
+  j["grad_norm"] = r.grad_norm;
+  j["step_s"] = r.step_seconds;
+  j["data_wait_s"] = r.data_wait_seconds;
+  j["samples_per_s"] = r.samples_per_second;
+  log_ << j.dump() << "\n";
+  log_.flush();
+}
+
+Status TrainingRun::Step(const std::vector<TrainingExample>& examples, int epoch) {
+  const auto start = Clock::now();
+  const double data_wait = std::chrono::duration<double>(start - last_step_end_).count();
+  torch::manual_seed(Mix(static_cast<uint64_t>(o_.seed()), static_cast<uint64_t>(step_), 3) >> 1);
+  const Batch batch = Collate(examples);
+  model_->Train(true);
+  const ModelOutputs outputs = model_->Forward(batch.inputs);
+  const LossTerms terms = ComputeLossTerms(outputs, batch, o_.loss());
+  const torch::Tensor total = weighting_->forward(terms);
+  TBP_RET_CHECK(std::isfinite(total.item<double>()), "step " << step_ + 1 << ": the loss is not finite (" << total.item<double>()
+                                                             << ") on samples " << batch.tokens.front() << "...");
+  optimizer_->zero_grad();
+  total.backward();
+  std::vector<torch::Tensor> params;
+  for (auto& group : optimizer_->param_groups()) {
+    for (auto& p : group.params()) params.push_back(p);
+  }
+  const double clip = o_.optimizer().grad_clip_norm();
+  const double grad_norm = torch::nn::utils::clip_grad_norm_(params, clip > 0 ? clip : std::numeric_limits<double>::infinity());
+  const double factor = LearningRateFactor(o_.optimizer(), step_, total_steps_);
+  const double base = o_.optimizer().learning_rate();
+  auto& groups = optimizer_->param_groups();
+  static_cast<torch::optim::AdamWOptions&>(groups[0].options()).lr(base * o_.optimizer().backbone_lr_multiplier() * factor);
+  static_cast<torch::optim::AdamWOptions&>(groups[1].options()).lr(base * factor);
+  optimizer_->step();
+  ++step_;
+
+  StepRecord r;
+  r.step = step_;
+  r.total_steps = total_steps_;
+  r.epoch = epoch;
+  Accumulate(&r.loss, terms, total, static_cast<int64_t>(examples.size()));
+  r.loss = Mean(r.loss);
+  r.learning_rate = base * factor;
+  r.grad_norm = grad_norm;
+  r.step_seconds = Seconds(start);
+  r.data_wait_seconds = data_wait;
+  r.samples_per_second = examples.size() / std::max(1e-9, r.step_seconds + data_wait);
+  Log(r);
+  if (s_.on_step) s_.on_step(r);
+  last_step_end_ = Clock::now();
+  return OkStatus();
+}
+
+Status TrainingRun::EndEpoch(int epoch) {
+  TBP_RETURN_IF_ERROR(SaveState());
+  EpochRecord r;
+  r.epoch = epoch;
+  r.step = step_;
+  r.checkpoint = (out_ / "checkpoint.pt").string();
+  if (!val_samples_.empty()) {
+    TBP_ASSIGN_OR_RETURN(r.validation, ValidationLoss(*model_, *source_, val_samples_, o_));
+    r.has_validation = true;
+    last_validation_ = r.validation;
+    nlohmann::json j = LossJson(r.validation);
+    j["epoch"] = epoch;
+    j["step"] = step_;
+    j["samples"] = r.validation.samples;
+    std::ofstream(out_ / "val_log.jsonl", std::ios::app) << j.dump() << "\n";
+  }
+  if (s_.on_epoch_end) TBP_RETURN_IF_ERROR(s_.on_epoch_end(r));
+  last_step_end_ = Clock::now();
+  return OkStatus();
+}
+
+StatusOr<TrainSummary> TrainingRun::Run() {
+  TBP_RETURN_IF_ERROR(Setup());
+  if (s_.resume) TBP_RETURN_IF_ERROR(Resume());
+  log_.open(out_ / "train_log.jsonl", s_.resume ? std::ios::app : std::ios::trunc);
+  TBP_RET_CHECK(log_.good(), "cannot write " << (out_ / "train_log.jsonl").string());
+
+  // Every remaining sample visit, in order: the run is a function of the step count.
+  std::vector<Item> items;
+  const int64_t per_epoch = steps_per_epoch_ * batch_size_;
+  std::pair<int, std::vector<nuscenes::Row>> order{-1, {}};
+  for (int64_t k = step_ * batch_size_; k < total_steps_ * batch_size_; ++k) {
+    const int epoch = static_cast<int>(k / per_epoch);
+    const int64_t position = k % per_epoch;
+    if (order.first != epoch) order = {epoch, EpochOrder(train_samples_, o_.seed(), epoch)};
+    Item item;
+    item.epoch = epoch;
+    item.position = position;
+    item.row = order.second[position];
+    item.augment_seed = Mix(static_cast<uint64_t>(o_.seed()), static_cast<uint64_t>(epoch), static_cast<uint64_t>(position));
+    items.push_back(std::move(item));
+  }
+  const bool augment = o_.augmentation().max_zoom() > 0 || o_.augmentation().max_bev_rotation_deg() > 0;
+  Status failure;
+  std::vector<TrainingExample> pending;
+  last_step_end_ = Clock::now();
+  LoadInOrder(*source_, std::move(items), augment, o_.prefetch() + batch_size_, [&](Item& item) {
+    if (!item.status.ok()) {
+      failure = SampleError(*source_, item);
+      return false;
+    }
+    pending.push_back(std::move(item.example));
+    if (static_cast<int>(pending.size()) < batch_size_) return true;
+    try {
+      failure = Step(pending, item.epoch);
+      pending.clear();
+      if (failure.ok() && o_.checkpoint_every() > 0 && step_ % o_.checkpoint_every() == 0) failure = SaveState();
+      const bool epoch_done = step_ % steps_per_epoch_ == 0;
+      if (failure.ok() && (epoch_done || step_ == total_steps_)) failure = EndEpoch(item.epoch);
+    } catch (const c10::Error& e) {
+      failure = InternalError(StrCat() << "step " << step_ + 1 << ": " << e.what_without_backtrace());
+    } catch (const std::exception& e) {
+      failure = InternalError(StrCat() << "step " << step_ + 1 << ": " << e.what());
+    }
+    return failure.ok();
+  });
+  TBP_RETURN_IF_ERROR(failure);
+  if (step_ == resumed_from_) TBP_RETURN_IF_ERROR(SaveState());  // nothing left to run: still leave a checkpoint
+
+  TrainSummary summary;
+  summary.steps = step_;
+  summary.resumed_from = resumed_from_;
+  summary.train_samples = static_cast<int64_t>(train_samples_.size());
+  summary.checkpoint = (out_ / "checkpoint.pt").string();
+  summary.last_validation = last_validation_;
+  return summary;
+}
+
+}  // namespace
+
+std::vector<double> SegmentationClassWeights(const LossOptions& options) {
+  if (options.segmentation_class_weight_size() == 0) return {1.0, 2.0};
+  return {options.segmentation_class_weight().begin(), options.segmentation_class_weight().end()};
+}
+
+LossTerms ComputeLossTerms(const ModelOutputs& out, const Batch& batch, const LossOptions& options) {
+  LossTerms t;
+  const double gamma = options.future_discount();
+  t.segmentation = TopKSegmentationLoss(out.heads.segmentation, batch.segmentation, SegmentationClassWeights(options),
+                                        options.top_k_ratio(), gamma);
+  // The head's centerness is a logit; the graph applies the sigmoid (HeadsNode).
+  t.centerness = CentreLoss(torch::sigmoid(out.heads.centerness), batch.centerness, gamma);
+  t.offset = MaskedL1Loss(out.heads.offset, batch.offset, gamma);
+  t.flow = MaskedL1Loss(out.heads.flow, batch.flow, gamma);
+  t.hdmap = HdMapLoss(out.hdmap_logits, batch.hdmap);
+  return t;
+}
+
+StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& source,
+                                    const std::vector<nuscenes::Row>& samples, const TrainOptions& options) {
+  LossWeighting plain(false, options.loss().hdmap_weight());
+  model.Train(false);
+  LossValues sum;
+  Status failure;
+  std::vector<Item> items(samples.size());
+  for (size_t i = 0; i < samples.size(); ++i) items[i].row = samples[i];
+  LoadInOrder(source, std::move(items), /*augment=*/false, std::max(1, options.prefetch()), [&](Item& item) {
+    if (!item.status.ok()) {
+      failure = SampleError(source, item);
+      return false;
+    }
+    try {
+      torch::NoGradGuard no_grad;
+      const Batch batch = Collate({item.example});
+      const LossTerms terms = ComputeLossTerms(model.Forward(batch.inputs), batch, options.loss());
+      Accumulate(&sum, terms, plain->forward(terms), 1);
+    } catch (const c10::Error& e) {
+      failure = InternalError(StrCat() << "validation on sample '" << item.example.token << "': " << e.what_without_backtrace());
+    }
+    return failure.ok();
+  });
+  model.Train(true);
+  TBP_RETURN_IF_ERROR(failure);
+  return Mean(sum);
+}
+
+StatusOr<TrainSummary> Train(const TrainSettings& settings) {
+  try {
+    TrainingRun run(settings);
+    return run.Run();
+  } catch (const c10::Error& e) {
+    return InternalError(StrCat() << "training: " << e.what_without_backtrace());
+  }
+}
+
+}  // namespace tbp::train
