@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   tbp::app::AddVisualizeCommand(app, &exit_code);
   tbp::app::AddEvalCommand(app, &exit_code);
   tbp::app::AddTrainCommand(app, &exit_code);
+  tbp::app::AddAblateCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

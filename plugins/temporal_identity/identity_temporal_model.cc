@@ -3,10 +3,11 @@
 //
 //   Forward(bev_seq [B, T+1, C_bev, X, Y], map_feat ignored) -> [B, T'+1, C_state, X, Y]
 //   Names    reduce.weight, reduce.bias (checkpoint: temporal.reduce.*)
-//   Options  none.
+//   Options  tbp.IdentityOptions, empty (identity_options.proto).
 #include <torch/torch.h>
 
 #include "core/plugin_api.h"
+#include "plugins/temporal_identity/identity_options.pb.h"
 #include "stages/temporal/temporal_model.h"
 
 namespace tbp::plugins {
@@ -41,6 +42,7 @@ class IdentityTemporalModel final : public stages::TemporalModel {
 
 TBP_PLUGIN_ENTRY(registrar) {
   registrar.AddImplementation({tbp::stages::kTemporalModelInterface, "IdentityTemporalModel",
-                               "repeat the present state for every future time (baseline)", nullptr,
+                               "repeat the present state for every future time (baseline)",
+                               &tbp::IdentityOptions::default_instance(),
                                [] { return std::make_unique<tbp::plugins::IdentityTemporalModel>(); }, ""});
 }

@@ -16,6 +16,20 @@ StatusOr<ModulePtr> BuildHeads(const google::protobuf::Message& message) {
   return ModulePtr(std::make_shared<BevHeadsImpl>(*options));
 }
 
+// [B, T, k, X, Y] -> frame 0 repeated T times.
+torch::Tensor RepeatPresent(const torch::Tensor& x) {
+  return x.narrow(1, 0, 1).expand_as(x).contiguous();
+}
+
+BevHeadOutputs CopyPresent(const BevHeadOutputs& raw) {
+  BevHeadOutputs out;
+  out.segmentation = RepeatPresent(raw.segmentation);
+  out.centerness = RepeatPresent(raw.centerness);
+  out.offset = RepeatPresent(raw.offset);
+  out.flow = torch::zeros_like(raw.flow);
+  return out;
+}
+
 }  // namespace
 
 NodeContract HeadsNode::Contract() {
@@ -45,7 +59,8 @@ Status HeadsNode::Process(ProcessContext& ctx) {
                        CheckedTensor(*map_in, "MAP", "hdmap", {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
 
   // Modules take a batch axis; packets carry one sample.
-  const BevHeadOutputs raw = heads_->forward(states.unsqueeze(0));
+  BevHeadOutputs raw = heads_->forward(states.unsqueeze(0));
+  if (options_.copy_present()) raw = CopyPresent(raw);
   Packet out = ctx.NewPacket();
   out.message = states_in->message;
   out.Add("segmentation", torch::softmax(raw.segmentation.squeeze(0), /*dim=*/1), "TCXY");

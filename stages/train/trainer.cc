@@ -394,6 +394,10 @@ StatusOr<TrainSummary> TrainingRun::Run() {
       if (failure.ok() && o_.checkpoint_every() > 0 && step_ % o_.checkpoint_every() == 0) failure = SaveState();
       const bool epoch_done = step_ % steps_per_epoch_ == 0;
       if (failure.ok() && (epoch_done || step_ == total_steps_)) failure = EndEpoch(item.epoch);
+      if (failure.ok() && s_.stop_after_steps > 0 && step_ >= s_.stop_after_steps) {
+        failure = SaveState();
+        return false;
+      }
     } catch (const c10::Error& e) {
       failure = InternalError(StrCat() << "step " << step_ + 1 << ": " << e.what_without_backtrace());
     } catch (const std::exception& e) {

@@ -62,6 +62,9 @@ struct TrainSettings {
   bool resume = false;
   // Starting weights for a fresh run (a model checkpoint); empty = the graph's seeded weights.
   std::string init_checkpoint;
+  // Stop once this many steps are done in total (0 = never), saving the state: the schedule
+  // still spans the whole run, as when a run is interrupted.
+  int64_t stop_after_steps = 0;
   std::function<void(const StepRecord&)> on_step;
   // Runs after each epoch's checkpoint (the tool runs tbp eval there); an error stops training.
   std::function<Status(const EpochRecord&)> on_epoch_end;

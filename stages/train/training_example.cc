@@ -29,12 +29,6 @@ Eigen::Matrix4d RotationZ(double radians) {
   return r;
 }
 
-// One camera's random zoom and crop, or the graph's deterministic resize-and-crop.
-struct CameraCrop {
-  double zoom = 1.0;
-  double left = 0.5, top = 1.0;  // crop position as a fraction of the free margin
-};
-
 StatusOr<stages::ResizeCrop> PlanFor(int image_width, int image_height, int width, int height, const CameraCrop& crop) {
   TBP_ASSIGN_OR_RETURN(stages::ResizeCrop plan, stages::PlanResizeCrop(image_width, image_height, width, height));
   if (crop.zoom == 1.0) return plan;
@@ -85,26 +79,34 @@ StatusOr<std::vector<nuscenes::Row>> ExampleSource::SplitSamples(const std::stri
   return samples;
 }
 
-StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, bool augment, uint64_t augment_seed) const {
-  const nuscenes::Database& db = *db_;
-  TrainingExample ex;
-  ex.token = std::string(db.Str(db.sample(sample).token));
-  TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(db, sample, {spec_.frames, spec_.future_frames}));
-
-  std::mt19937_64 rng(augment_seed);
+AugmentationDraw DrawAugmentation(const AugmentationOptions& options, uint64_t seed) {
+  std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  double bev_angle = 0.0;
-  std::vector<CameraCrop> crops(nuscenes::kNumCameras);
-  if (augment) {
-    const double max_deg = augmentation_.max_bev_rotation_deg();
-    bev_angle = (2.0 * unit(rng) - 1.0) * max_deg * M_PI / 180.0;
-    for (CameraCrop& c : crops) {
-      c.zoom = 1.0 + unit(rng) * augmentation_.max_zoom();
+  AugmentationDraw draw;
+  draw.bev_rotation_rad = (2.0 * unit(rng) - 1.0) * options.max_bev_rotation_deg() * M_PI / 180.0;
+  if (options.max_zoom() > 0) {
+    draw.crops.resize(nuscenes::kNumCameras);
+    for (CameraCrop& c : draw.crops) {
+      c.zoom = 1.0 + unit(rng) * options.max_zoom();
       c.left = unit(rng);
       c.top = unit(rng);
     }
   }
-  const Eigen::Matrix4d turn = RotationZ(bev_angle);
+  return draw;
+}
+
+StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, bool augment, uint64_t augment_seed) const {
+  return Load(sample, augment ? DrawAugmentation(augmentation_, augment_seed) : AugmentationDraw());
+}
+
+StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const AugmentationDraw& draw) const {
+  const nuscenes::Database& db = *db_;
+  TrainingExample ex;
+  ex.token = std::string(db.Str(db.sample(sample).token));
+  TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(db, sample, {spec_.frames, spec_.future_frames}));
+  std::vector<CameraCrop> crops = draw.crops;
+  crops.resize(nuscenes::kNumCameras);
+  const Eigen::Matrix4d turn = RotationZ(draw.bev_rotation_rad);
 
   const int frames = static_cast<int>(window.past.size());
   const int cams = nuscenes::kNumCameras;

@@ -39,6 +39,18 @@ struct TrainingExample {
   torch::Tensor hdmap;         // float [M, X, Y] 0/1
 };
 
+// One draw of the augmentations. A crop is the camera's zoom (1 = the graph's resize) and
+// the crop position as a fraction of the free margin (left 0.5, top 1 = the graph's crop).
+struct CameraCrop {
+  double zoom = 1.0;
+  double left = 0.5, top = 1.0;
+};
+struct AugmentationDraw {
+  double bev_rotation_rad = 0.0;
+  std::vector<CameraCrop> crops;  // per camera; empty = no camera augmentation
+};
+AugmentationDraw DrawAugmentation(const AugmentationOptions& options, uint64_t seed);
+
 struct Batch {
   std::vector<std::string> tokens;
   ModelInputs inputs;
@@ -57,6 +69,7 @@ class ExampleSource {
 
   // `augment_seed` draws the augmentation (ignored when `augment` is false).
   StatusOr<TrainingExample> Load(nuscenes::Row sample, bool augment, uint64_t augment_seed) const;
+  StatusOr<TrainingExample> Load(nuscenes::Row sample, const AugmentationDraw& draw) const;
 
   const nuscenes::Database& db() const { return *db_; }
 
