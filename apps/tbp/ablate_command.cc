@@ -56,7 +56,7 @@ nlohmann::json VariantRow(const Variant& v, const GraphConfig& config, const fs:
   if (metrics) {
     const auto m = nlohmann::json::parse(metrics, nullptr, false);
     if (!m.is_discarded()) {
-      for (const char* k : {"iou", "vpq", "vrq", "vsq"}) row[k] = m[k];
+      for (const char* k : {"iou", "vpq", "vrq", "vsq", "hdmap_iou"}) row[k] = m[k];
       row["samples"] = m.value("num_samples", 0);
     }
   }
@@ -83,15 +83,22 @@ std::string Percent(const nlohmann::json& row, const char* metric, const char* r
   return s.str();
 }
 
+std::string MapPercent(const nlohmann::json& row, const char* layer) {
+  if (!row.contains("hdmap_iou") || !row["hdmap_iou"].contains(layer)) return "-";
+  return Percent(row["hdmap_iou"], layer, "long");
+}
+
 std::string Markdown(const nlohmann::json& rows, const std::string& val_split) {
   std::ostringstream md;
-  md << "Evaluated on split `" << val_split << "` (IoU and VPQ x100; short = central 30 m, long = the whole grid).\n\n";
-  md << "| Variant | BEV | Temporal | IoU Short | IoU Long | VPQ Short | VPQ Long | Steps | Train min |\n";
-  md << "|---|---|---|---:|---:|---:|---:|---:|---:|\n";
+  md << "Evaluated on split `" << val_split << "` (vehicle IoU and VPQ x100, short = central 30 m, long = the whole "
+        "grid; HD-map IoU x100 of drivable area and lanes over the whole grid).\n\n";
+  md << "| Variant | BEV | Temporal | IoU Short | IoU Long | VPQ Short | VPQ Long | Drivable | Lane | Steps | Train min |\n";
+  md << "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   for (const auto& row : rows) {
     md << "| " << row.value("variant", "") << " | " << row.value("bev", "-") << " | " << row.value("temporal", "-") << " | "
        << Percent(row, "iou", "short") << " | " << Percent(row, "iou", "long") << " | " << Percent(row, "vpq", "short")
-       << " | " << Percent(row, "vpq", "long") << " | " << row.value("steps", 0) << " | " << std::fixed
+       << " | " << Percent(row, "vpq", "long") << " | " << MapPercent(row, "drivable") << " | " << MapPercent(row, "lane")
+       << " | " << row.value("steps", 0) << " | " << std::fixed
        << std::setprecision(1) << row.value("train_seconds", 0.0) / 60.0 << " |";
     if (row.value("exit_code", 0) != 0) md << " failed (exit " << row.value("exit_code", 0) << ")";
     md << "\n";

@@ -8,7 +8,8 @@
 
 namespace tbp::app {
 
-Progress::Progress(std::string label) : label_(std::move(label)), tty_(isatty(STDERR_FILENO)) {}
+Progress::Progress(std::string label, std::string unit)
+    : label_(std::move(label)), unit_(std::move(unit)), tty_(isatty(STDERR_FILENO)) {}
 
 void Progress::Start(int64_t expected) {
   std::lock_guard<std::mutex> lock(mutex_);
@@ -53,8 +54,8 @@ void Progress::Print(bool final_line) {
     bar[20] = '\0';
   }
   const std::string total = expected_ >= 0 ? "/" + std::to_string(expected_) : "";
-  std::fprintf(stderr, "%s%s [%s] %lld%s samples (%lld failed) %.2f/s%s%s", tty_ ? "\r" : "",
-               label_.c_str(), bar, static_cast<long long>(done_), total.c_str(),
+  std::fprintf(stderr, "%s%s [%s] %lld%s %s (%lld failed) %.2f/s%s%s", tty_ ? "\r" : "",
+               label_.c_str(), bar, static_cast<long long>(done_), total.c_str(), unit_.c_str(),
                static_cast<long long>(failed_), rate, eta, (tty_ && !final_line) ? "" : "\n");
   std::fflush(stderr);
 }

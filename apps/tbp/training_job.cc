@@ -87,7 +87,7 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job) {
     google::protobuf::TextFormat::PrintToString(job.options, &text);
     std::ofstream(fs::path(job.out) / "train_options.pbtxt") << text;
   }
-  Progress progress(who + " " + fs::path(job.out).filename().string());
+  Progress progress(who + " " + fs::path(job.out).filename().string(), "steps");
   bool started = false;
   train::TrainSettings settings;
   settings.graph = job.graph;
@@ -98,13 +98,11 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job) {
   settings.out = job.out;
   settings.resume = job.resume;
   settings.init_checkpoint = job.init_checkpoint;
-  settings.on_step = [&](const train::StepRecord& r) {
-    if (!started) {
-      progress.Start(r.total_steps - r.step + 1);
-      started = true;
-    }
-    progress.Tick(false);
+  settings.on_start = [&](int64_t start_step, int64_t total_steps) {
+    progress.Start(total_steps - start_step);
+    started = true;
   };
+  settings.on_step = [&](const train::StepRecord&) { progress.Tick(false); };
   settings.on_epoch_end = [&](const train::EpochRecord& r) -> Status {
     std::cout << who << ": epoch " << r.epoch + 1 << " done at step " << r.step << ", checkpoint " << r.checkpoint;
     if (r.has_validation) std::cout << ", validation loss " << Format(r.validation.total);

@@ -380,6 +380,7 @@ StatusOr<TrainSummary> TrainingRun::Run() {
   const bool augment = o_.augmentation().max_zoom() > 0 || o_.augmentation().max_bev_rotation_deg() > 0;
   Status failure;
   std::vector<TrainingExample> pending;
+  if (s_.on_start) s_.on_start(step_, total_steps_);
   last_step_end_ = Clock::now();
   LoadInOrder(*source_, std::move(items), augment, o_.prefetch() + batch_size_, [&](Item& item) {
     if (!item.status.ok()) {

@@ -65,6 +65,8 @@ struct TrainSettings {
   // Stop once this many steps are done in total (0 = never), saving the state: the schedule
   // still spans the whole run, as when a run is interrupted.
   int64_t stop_after_steps = 0;
+  // Called once before the first step: the step a run starts from and the run's last step.
+  std::function<void(int64_t start_step, int64_t total_steps)> on_start;
   std::function<void(const StepRecord&)> on_step;
   // Runs after each epoch's checkpoint (the tool runs tbp eval there); an error stops training.
   std::function<Status(const EpochRecord&)> on_epoch_end;

@@ -61,7 +61,7 @@ check "unknown split is named" contains "$scratch/badsplit.txt" "nosuch"
 check "ablate" exit_code 0 "$scratch/ablate.txt" "$tbp" ablate --base "$root/configs/tbp_former_tiny.pbtxt" \
   --overlay "$root/configs/ablations/bev_warp.pbtxt" --overlay "$root/configs/ablations/temporal_identity.pbtxt" \
   "${data[@]}" --split train --val-split val "${sets[@]}" --train-set max_steps=2 --out "$scratch/ablate"
-check "ablate prints the table" contains "$scratch/ablate.txt" "| Variant | BEV | Temporal | IoU Short"
+check "ablate prints the table" contains "$scratch/ablate.txt" "| Variant | BEV | Temporal | IoU Short | IoU Long | VPQ Short | VPQ Long | Drivable | Lane"
 check "ablation table" "$py" - "$scratch/ablate" <<'PY'
 import json, os, sys
 out = sys.argv[1]
