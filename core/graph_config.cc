@@ -133,14 +133,39 @@ const Message* PrototypeForTypeUrl(const std::string& url) {
 }
 
 // Merges `overlay` into `base` field by field, replacing (not appending) repeated fields.
+// A google.protobuf.Any field (e.g. TemporalModelOptions.impl_options) holding the same type
+// on both sides merges the same way, unpacked; holding another type it is replaced whole,
+// because Any's proto3 `value` would otherwise keep the base's bytes under the overlay's
+// type whenever the overlay's message is empty.
 void MergeReplacingRepeated(const Message& overlay, Message* base) {
   const auto* reflection = overlay.GetReflection();
   std::vector<const FieldDescriptor*> fields;
   reflection->ListFields(overlay, &fields);
+  std::unique_ptr<Message> rest(overlay.New());
+  rest->CopyFrom(overlay);
   for (const FieldDescriptor* f : fields) {
     if (f->is_repeated()) base->GetReflection()->ClearField(base, f);
+    if (f->is_repeated() || f->type() != FieldDescriptor::TYPE_MESSAGE ||
+        f->message_type()->full_name() != "google.protobuf.Any") {
+      continue;
+    }
+    const auto& over_any = static_cast<const google::protobuf::Any&>(reflection->GetMessage(overlay, f));
+    auto* base_any = static_cast<google::protobuf::Any*>(base->GetReflection()->MutableMessage(base, f));
+    const Message* prototype = PrototypeForTypeUrl(over_any.type_url());
+    if (base_any->type_url() == over_any.type_url() && prototype != nullptr) {
+      std::unique_ptr<Message> merged(prototype->New()), patch(prototype->New());
+      if (merged->ParseFromString(base_any->value()) && patch->ParseFromString(over_any.value())) {
+        MergeReplacingRepeated(*patch, merged.get());
+        base_any->PackFrom(*merged);
+      } else {
+        base_any->CopyFrom(over_any);
+      }
+    } else {
+      base_any->CopyFrom(over_any);
+    }
+    rest->GetReflection()->ClearField(rest.get(), f);
   }
-  base->MergeFrom(overlay);
+  base->MergeFrom(*rest);
 }
 
 std::string FieldNames(const Descriptor* d) {

@@ -4,26 +4,27 @@
 #   2. writes its FIERY-protocol labels on the `tiny` model's grid (50 x 50 cells of 1 m),
 #   3. batch-processes it through the data stages (decode every camera) with the latency
 #      profile,
-#   4. evaluates the full TBP-Former graph (`tiny` size, PoseSync) on it with `tbp eval`:
-#      per-sample outputs and instance maps, metrics.json / metrics.md and the latency profile,
+#   4. evaluates the full TBP-Former graph (`tiny` size: PoseSync + STPT) with the shipped
+#      trained weights (models/tbp_former_tiny.pt) on it with `tbp eval`: per-sample outputs
+#      and instance maps, metrics.json / metrics.md and the latency profile,
 #   5. draws a picture per sample and a video per scene (`tbp visualize`),
 #   6. runs the engine demo graph, also profiled.
-# The weights are seeded until a trained checkpoint ships (issue 7), so the metrics are
-# those of an untrained model.
+# The world is rendered at the training world's image size (256x144) with another seed, so
+# none of its scenes was seen in training.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/out/demo}
 tbp=$root/build/bin/tbp
 bash "$root/scripts/build.sh"
 mkdir -p "$out"
-"$tbp" generate --out "$out/world" --scenes 2 --samples-per-scene 10 --image-size 800x450 --seed 1
+"$tbp" generate --out "$out/world" --scenes 2 --samples-per-scene 10 --image-size 256x144 --seed 1
 "$tbp" check --dataroot "$out/world" --version v1.0-mini
 "$tbp" labels --dataroot "$out/world" --version v1.0-mini --split train --range 25 --resolution 1.0 \
   --out "$out/labels"
 "$tbp" run --graph "$root/configs/dataset_decode.pbtxt" --dataroot "$out/world" --version v1.0-mini \
   --split train --out "$out/decode" --profile
 "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$out/world" --version v1.0-mini \
-  --split train --out "$out/tbp_former" --profile
+  --split train --checkpoint "$root/models/tbp_former_tiny.pt" --out "$out/tbp_former" --profile
 "$tbp" visualize --dataroot "$out/world" --version v1.0-mini --split train --pred "$out/tbp_former/instances" \
   --gt "$out/labels" --resolution 1.0 --video --out "$out/pictures"
 "$tbp" run --graph "$root/configs/demo.pbtxt" --out "$out/engine" --profile

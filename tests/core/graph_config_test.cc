@@ -167,6 +167,46 @@ TEST(GraphConfigTest, OverlayReplacesRepeatedOptionFieldsAndCanRemoveNodes) {
   EXPECT_TRUE(BuildGraph(*base).ok());
 }
 
+TEST(GraphConfigTest, OverlayMergesImplOptionsOfOneTypeAndReplacesAnother) {
+  const char* base_text = R"pb(
+    node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw" }
+    node { name: "op" node: "TensorOpNode" input_stream: "TENSORS:raw" output_stream: "TENSORS:out"
+      options { [type.googleapis.com/tbp.TensorOpOptions] {
+        impl: "clamp" impl_options { [type.googleapis.com/tbp.ClampOpOptions] { min: -2 max: 3 } } } } }
+  )pb";
+  auto impl_of = [](const GraphConfig& config) {
+    TensorOpOptions op;
+    EXPECT_TRUE(config.node(1).options().UnpackTo(&op));
+    return op;
+  };
+  // Same implementation options type: merged field by field.
+  auto same = ParseGraphText(base_text, "base");
+  ASSERT_TRUE(same.ok());
+  auto patch = ParseGraphText(R"pb(
+    node { name: "op" options { [type.googleapis.com/tbp.TensorOpOptions] {
+      impl_options { [type.googleapis.com/tbp.ClampOpOptions] { max: 5 } } } } }
+  )pb", "overlay");
+  ASSERT_TRUE(patch.ok());
+  ASSERT_TRUE(MergeOverlay(&*same, *patch).ok());
+  ClampOpOptions clamp;
+  ASSERT_TRUE(impl_of(*same).impl_options().UnpackTo(&clamp));
+  EXPECT_EQ(clamp.min(), -2) << "kept from the base";
+  EXPECT_EQ(clamp.max(), 5);
+  // Another type, even empty: replaced whole, none of the base's bytes left behind.
+  auto other = ParseGraphText(base_text, "base");
+  ASSERT_TRUE(other.ok());
+  auto swap = ParseGraphText(R"pb(
+    node { name: "op" options { [type.googleapis.com/tbp.TensorOpOptions] {
+      impl: "scale_op" impl_options { [type.googleapis.com/tbp.ScaleOptions] {} } } } }
+  )pb", "overlay");
+  ASSERT_TRUE(swap.ok());
+  ASSERT_TRUE(MergeOverlay(&*other, *swap).ok());
+  const TensorOpOptions op = impl_of(*other);
+  EXPECT_EQ(op.impl(), "scale_op");
+  EXPECT_TRUE(op.impl_options().Is<ScaleOptions>());
+  EXPECT_TRUE(op.impl_options().value().empty()) << "the ClampOpOptions bytes survived the swap";
+}
+
 TEST(GraphConfigTest, SetOverridesOneField) {
   auto config = ParseGraphText(kValid, "g");
   ASSERT_TRUE(config.ok());
