@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
-# Reproduces models/tbp_former_tiny.pt and the README's "Training" table into out/train_tiny
-# (or $1), about 25 minutes on 2 cores:
+# Reproduces models/tiny_warp_conv3d.pt and the README's "Training" table into
+# out/train_tiny (or $1); about 60 minutes on 2 cores:
 #   1. generates the synthetic training world (40 scenes x 40 samples, 256x144 images, seed 11;
 #      scenes 5, 10, ..., 40 are its held-out val split),
-#   2. trains the tiny graph (configs/tbp_former_tiny.pbtxt, PoseSync + STPT) with
-#      configs/train/tiny_synthetic.pbtxt,
-#   3. evaluates on the held-out val split: the untrained (seeded) model, the trained model's
-#      present frame copied to every future frame, and the trained model,
-#   4. writes out/train_tiny/results.md with the three rows.
+#   2. trains the shipped model: the tiny Warp graph with the 3D-conv temporal model,
+#      configs/train/tiny_synthetic.pbtxt (6000 steps, ~25 minutes),
+#   3. trains the tiny PoseSync + STPT graph with the same options for the same wall time
+#      (1400 steps, ~25 minutes),
+#   4. evaluates on the held-out val split: each graph untrained (seeded), the shipped model's
+#      present frame copied to every future frame, and both trained models,
+#   5. writes out/train_tiny/results.md.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/out/train_tiny}
@@ -17,17 +19,26 @@ mkdir -p "$out"
 world=$out/world
 [ -f "$world/v1.0-mini/sample.json" ] || "$tbp" generate --out "$world" --scenes 40 --samples-per-scene 40 \
   --image-size 256x144 --seed 11
-graph=(--graph "$root/configs/tbp_former_tiny.pbtxt")
+warp=(--graph "$root/configs/tbp_former_tiny_warp.pbtxt" --overlay "$root/configs/ablations/temporal_conv3d.pbtxt")
+posesync=(--graph "$root/configs/tbp_former_tiny.pbtxt")
 data=(--dataroot "$world" --version v1.0-mini)
-"$tbp" train "${graph[@]}" "${data[@]}" --split train --config "$root/configs/train/tiny_synthetic.pbtxt" \
-  --out "$out/train"
-"$tbp" eval "${graph[@]}" "${data[@]}" --split val --out "$out/eval_untrained"
-"$tbp" eval "${graph[@]}" "${data[@]}" --split val --checkpoint "$out/train/checkpoint.pt" \
-  --set heads.copy_present=true --out "$out/eval_copy_present"
-"$tbp" eval "${graph[@]}" "${data[@]}" --split val --checkpoint "$out/train/checkpoint.pt" --out "$out/eval_trained"
+config=(--config "$root/configs/train/tiny_synthetic.pbtxt")
+"$tbp" train "${warp[@]}" "${data[@]}" --split train "${config[@]}" --out "$out/train_warp_conv3d"
+"$tbp" train "${posesync[@]}" "${data[@]}" --split train "${config[@]}" --train-set max_steps=1400 \
+  --train-set epochs=2 --out "$out/train_posesync_stpt"
+"$tbp" eval "${warp[@]}" "${data[@]}" --split val --out "$out/eval_warp_conv3d_untrained"
+"$tbp" eval "${warp[@]}" "${data[@]}" --split val --checkpoint "$out/train_warp_conv3d/checkpoint.pt" \
+  --set heads.copy_present=true --out "$out/eval_warp_conv3d_copy_present"
+"$tbp" eval "${warp[@]}" "${data[@]}" --split val --checkpoint "$out/train_warp_conv3d/checkpoint.pt" \
+  --out "$out/eval_warp_conv3d_trained"
+"$tbp" eval "${posesync[@]}" "${data[@]}" --split val --out "$out/eval_posesync_stpt_untrained"
+"$tbp" eval "${posesync[@]}" "${data[@]}" --split val --checkpoint "$out/train_posesync_stpt/checkpoint.pt" \
+  --out "$out/eval_posesync_stpt_trained"
 /usr/bin/python3 "$root/scripts/results_table.py" "$out/results.md" \
-  "untrained (seeded weights)=$out/eval_untrained/metrics.json" \
-  "present frame copied to the future=$out/eval_copy_present/metrics.json" \
-  "trained (models/tbp_former_tiny.pt)=$out/eval_trained/metrics.json"
+  "Warp + 3D conv, untrained (seeded)=$out/eval_warp_conv3d_untrained/metrics.json" \
+  "Warp + 3D conv, present frame copied to the future=$out/eval_warp_conv3d_copy_present/metrics.json" \
+  "Warp + 3D conv, trained 6000 steps (shipped)=$out/eval_warp_conv3d_trained/metrics.json" \
+  "PoseSync + STPT, untrained (seeded)=$out/eval_posesync_stpt_untrained/metrics.json" \
+  "PoseSync + STPT, trained 1400 steps=$out/eval_posesync_stpt_trained/metrics.json"
 cat "$out/results.md"
-echo "train_tiny: checkpoint $out/train/checkpoint.pt (copy it to models/tbp_former_tiny.pt to ship it)"
+echo "train_tiny: copy $out/train_warp_conv3d/checkpoint.pt to models/tiny_warp_conv3d.pt to ship it"

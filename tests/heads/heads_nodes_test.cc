@@ -239,6 +239,27 @@ void ExpectHeadOutputs(HeadsOptions::Kind kind) {
 TEST(HeadsNodeTest, TinyOutputsAreProbabilitiesAndRawRegressions) { ExpectHeadOutputs(HeadsOptions::TINY); }
 TEST(HeadsNodeTest, FieryOutputsAreProbabilitiesAndRawRegressions) { ExpectHeadOutputs(HeadsOptions::FIERY); }
 
+TEST(HeadsNodeTest, CopyPresentRepeatsTheNormalPresentFrameWithZeroFlow) {
+  HeadsOptions options = SmallHeadsOptions(HeadsOptions::TINY);
+  Driver<HeadsNode> normal(options);
+  options.set_copy_present(true);
+  Driver<HeadsNode> copy(options);
+  ASSERT_TRUE(normal.open_status().ok() && copy.open_status().ok());
+  torch::manual_seed(4);
+  const torch::Tensor states = torch::randn({3, 4, 6, 5});
+  const torch::Tensor hdmap = torch::rand({2, 6, 5});
+  auto a = normal.Process({MakePacket({{"states", states}}), MakePacket({{"hdmap", hdmap}})});
+  auto b = copy.Process({MakePacket({{"states", states}}), MakePacket({{"hdmap", hdmap}})});
+  ASSERT_TRUE(a.ok() && b.ok());
+  for (const char* name : {"segmentation", "centerness", "offset"}) {
+    const torch::Tensor present = Get(*a, name)[0];
+    for (int64_t t = 0; t < 3; ++t) EXPECT_TRUE(torch::equal(Get(*b, name)[t], present)) << name << " frame " << t;
+  }
+  EXPECT_FALSE(torch::equal(Get(*a, "segmentation")[1], Get(*a, "segmentation")[0])) << "the normal future differs";
+  EXPECT_EQ(Get(*b, "flow").abs().max().item<float>(), 0.0f);
+  EXPECT_EQ(Get(*b, "flow").sizes(), Get(*a, "flow").sizes());
+}
+
 TEST(HeadsNodeTest, BadInputsNameTheTensorAndShapes) {
   Driver<HeadsNode> node(SmallHeadsOptions(HeadsOptions::TINY));
   ASSERT_TRUE(node.open_status().ok());

@@ -5,19 +5,8 @@
 set -uo pipefail
 tbp=$1 scratch=$2
 rm -rf "$scratch" && mkdir -p "$scratch"
-failures=0 passed=0
+source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exit_code
 
-check() {  # check <description> <command...>: the command must succeed
-  local what=$1; shift
-  if "$@"; then passed=$((passed + 1)); else echo "FAIL: $what"; failures=$((failures + 1)); fi
-}
-contains() { grep -q -- "$2" "$1" || { echo "  '$2' not in $1:"; head -20 "$1"; return 1; }; }
-exit_code() {  # exit_code <expected> <out file> <command...>
-  local want=$1 out=$2; shift 2
-  "$@" >"$out" 2>&1
-  local got=$?
-  [ "$got" -eq "$want" ] || { echo "  exit $got, expected $want:"; head -20 "$out"; return 1; }
-}
 json_value() {  # json_value <file> <python expression on d> <expected>: |value - expected| < 1e-9
   /usr/bin/python3 - "$@" <<'EOF'
 import json, sys

@@ -8,19 +8,8 @@ set -uo pipefail
 tbp=$1 root=$2 scratch=$3
 py=/usr/bin/python3
 rm -rf "$scratch" && mkdir -p "$scratch"
-failures=0 passed=0
+source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exit_code
 
-check() {
-  local what=$1; shift
-  if "$@"; then passed=$((passed + 1)); else echo "FAIL: $what"; failures=$((failures + 1)); fi
-}
-contains() { grep -q -- "$2" "$1" || { echo "  '$2' not in $1:"; head -30 "$1"; return 1; }; }
-exit_code() {
-  local want=$1 out=$2; shift 2
-  "$@" >"$out" 2>&1
-  local got=$?
-  [ "$got" -eq "$want" ] || { echo "  exit $got, expected $want:"; tail -30 "$out"; return 1; }
-}
 
 world=$scratch/world
 check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 2 --samples-per-scene 4 \
