@@ -17,7 +17,7 @@ target_compile_definitions(tbp_core_tests PRIVATE TBP_TEST_PLUGIN_DIR="${CMAKE_B
 tbp_use_pch(tbp_core_tests)
 add_dependencies(tbp_core_tests tbp_test_plugin tbp_test_abi_mismatch_plugin
                  tbp_test_duplicate_node_plugin tbp_test_not_a_plugin)
-gtest_discover_tests(tbp_core_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_core_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)
 
 # The command-line tool end to end (tests/apps/cli_test.sh).
 add_test(NAME tbp_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/cli_test.sh

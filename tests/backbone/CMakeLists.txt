@@ -6,4 +6,4 @@ add_executable(tbp_backbone_tests
 target_include_directories(tbp_backbone_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_backbone_tests PRIVATE tbp_backbone GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_backbone_tests)
-gtest_discover_tests(tbp_backbone_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 300)
+gtest_discover_tests(tbp_backbone_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)

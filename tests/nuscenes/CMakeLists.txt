@@ -27,4 +27,4 @@ add_dependencies(tbp_nuscenes_tests tbp_nuscenes_check_tool)
 target_compile_definitions(tbp_nuscenes_tests PRIVATE
   TBP_CHECK_TOOL="$<TARGET_FILE:tbp_nuscenes_check_tool>")
 
-gtest_discover_tests(tbp_nuscenes_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_nuscenes_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

@@ -9,4 +9,4 @@ add_executable(tbp_postprocess_tests
 target_include_directories(tbp_postprocess_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_postprocess_tests PRIVATE tbp_postprocess tbp_stages GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_postprocess_tests)
-gtest_discover_tests(tbp_postprocess_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_postprocess_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

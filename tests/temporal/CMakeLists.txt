@@ -6,7 +6,7 @@ target_compile_definitions(tbp_temporal_conformance_tests PRIVATE TBP_PLUGIN_DIR
 tbp_use_pch(tbp_temporal_conformance_tests)
 add_dependencies(tbp_temporal_conformance_tests tbp_temporal_identity tbp_temporal_stpt tbp_temporal_gru
                  tbp_temporal_conv3d)
-gtest_discover_tests(tbp_temporal_conformance_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 300)
+gtest_discover_tests(tbp_temporal_conformance_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
 
 # The ablation overlays through the tool.
 add_test(NAME tbp_temporal_ablation_configs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/ablation_configs_test.sh

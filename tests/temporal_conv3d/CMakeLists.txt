@@ -8,4 +8,4 @@ target_link_libraries(tbp_conv3d_tests PRIVATE tbp_conv3d_model tbp_core GTest::
 target_compile_definitions(tbp_conv3d_tests PRIVATE TBP_TEST_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
 tbp_use_pch(tbp_conv3d_tests)
 add_dependencies(tbp_conv3d_tests tbp_temporal_conv3d)
-gtest_discover_tests(tbp_conv3d_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_conv3d_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

@@ -10,4 +10,4 @@ target_link_libraries(tbp_gru_tests PRIVATE tbp_gru_model GTest::gtest GTest::gt
 target_compile_definitions(tbp_gru_tests PRIVATE TBP_GRU_PLUGIN_PATH="$<TARGET_FILE:tbp_temporal_gru>")
 add_dependencies(tbp_gru_tests tbp_temporal_gru)
 tbp_use_pch(tbp_gru_tests)
-gtest_discover_tests(tbp_gru_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_gru_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

@@ -10,4 +10,4 @@ target_link_libraries(tbp_stpt_tests PRIVATE tbp_stpt_model GTest::gtest GTest::
 target_compile_definitions(tbp_stpt_tests PRIVATE TBP_STPT_PLUGIN="$<TARGET_FILE:tbp_temporal_stpt>")
 add_dependencies(tbp_stpt_tests tbp_temporal_stpt)
 tbp_use_pch(tbp_stpt_tests)
-gtest_discover_tests(tbp_stpt_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_stpt_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

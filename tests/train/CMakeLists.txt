@@ -4,7 +4,7 @@ add_executable(tbp_losses_tests losses_test.cc)
 target_include_directories(tbp_losses_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_losses_tests PRIVATE tbp_train GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_losses_tests)
-gtest_discover_tests(tbp_losses_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_losses_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)
 
 add_executable(tbp_trainer_tests trainer_test.cc)
 target_include_directories(tbp_trainer_tests PRIVATE ${CMAKE_SOURCE_DIR})
@@ -12,7 +12,7 @@ target_link_libraries(tbp_trainer_tests PRIVATE tbp_train tbp_synthetic nlohmann
 target_compile_definitions(tbp_trainer_tests PRIVATE TBP_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib" TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 tbp_use_pch(tbp_trainer_tests)
 add_dependencies(tbp_trainer_tests tbp_temporal_identity tbp_temporal_stpt)
-gtest_discover_tests(tbp_trainer_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 600)
+gtest_discover_tests(tbp_trainer_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 
 add_test(NAME tbp_train_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_command_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/train_command_test)

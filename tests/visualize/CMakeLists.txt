@@ -4,7 +4,7 @@ add_executable(tbp_visualize_tests bev_render_test.cc compose_test.cc scene_vide
 target_include_directories(tbp_visualize_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_visualize_tests PRIVATE tbp_visualize GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_visualize_tests)
-gtest_discover_tests(tbp_visualize_tests DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 120)
+gtest_discover_tests(tbp_visualize_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)
 
 add_test(NAME tbp_visualize_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/visualize_cli_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_BINARY_DIR}/visualize_cli_test)
