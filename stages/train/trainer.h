@@ -88,7 +88,9 @@ std::vector<double> SegmentationClassWeights(const LossOptions& options);
 
 StatusOr<TrainSummary> Train(const TrainSettings& settings);
 
-// Mean losses of `model` over `samples` in eval mode (no augmentation, no gradients).
+// Mean losses of `model` over `samples` in eval mode (no augmentation, no gradients). The
+// total is the plain sum of the terms (hdmap weighted), not the learned weighting, so runs
+// with different learned weights compare.
 StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& source,
                                     const std::vector<nuscenes::Row>& samples, const TrainOptions& options);
 
