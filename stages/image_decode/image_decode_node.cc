@@ -67,12 +67,7 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
     TBP_RETURN_IF_ERROR(CheckTransform(calib.ego_to_global(), calib.camera() + " ego_to_global"));
     std::array<double, 9> k;
     for (int i = 0; i < 9; ++i) k[i] = calib.intrinsic(i);
-    // The calibration refers to the stored image size; rescale if the file differs.
-    if (calib.image_width() > 0 && calib.image_width() != image.cols) {
-      const double s = static_cast<double>(image.cols) / calib.image_width();
-      for (int i = 0; i < 6; ++i) k[i] *= s;
-    }
-    const std::array<double, 9> adjusted = AdjustIntrinsics(k, plan);
+    const std::array<double, 9> adjusted = PreparedIntrinsics(k, calib.image_width(), image.cols, plan);
     at::Tensor intrinsics = at::empty({3, 3}, at::kFloat);
     for (int i = 0; i < 9; ++i) intrinsics.data_ptr<float>()[i] = static_cast<float>(adjusted[i]);
 

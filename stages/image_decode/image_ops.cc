@@ -38,6 +38,15 @@ std::array<double, 9> AdjustIntrinsics(const std::array<double, 9>& k, const Res
   return out;
 }
 
+std::array<double, 9> PreparedIntrinsics(std::array<double, 9> k, int calibrated_width, int file_width,
+                                         const ResizeCrop& plan) {
+  if (calibrated_width > 0 && calibrated_width != file_width) {
+    const double s = static_cast<double>(file_width) / calibrated_width;
+    for (int i = 0; i < 6; ++i) k[i] *= s;
+  }
+  return AdjustIntrinsics(k, plan);
+}
+
 StatusOr<cv::Mat> ReadCameraImage(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return NotFoundError("camera image " + path + " does not exist");

@@ -29,6 +29,13 @@ StatusOr<ResizeCrop> PlanResizeCrop(int image_width, int image_height, int width
 // Row-major 3x3 intrinsics of the original image -> of the prepared one.
 std::array<double, 9> AdjustIntrinsics(const std::array<double, 9>& k, const ResizeCrop& plan);
 
+// The intrinsics of the prepared image from the calibrated ones: the calibration refers to
+// the stored image size (`calibrated_width`, 0 = unknown), so a file of another width
+// (`file_width`) first rescales fx, fy, cx, cy; then AdjustIntrinsics. ImageDecodeNode and
+// the trainer both prepare images this way.
+std::array<double, 9> PreparedIntrinsics(std::array<double, 9> k, int calibrated_width, int file_width,
+                                         const ResizeCrop& plan);
+
 // Decodes an image file (BGR). Missing, unreadable or truncated files (a JPEG must end with
 // its EOI marker) are DATA_LOSS / NOT_FOUND errors naming the path.
 StatusOr<cv::Mat> ReadCameraImage(const std::string& path);

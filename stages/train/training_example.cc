@@ -126,12 +126,8 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
       TBP_ASSIGN_OR_RETURN(cv::Mat image, stages::ReadCameraImage(path));
       TBP_ASSIGN_OR_RETURN(stages::ResizeCrop plan,
                            PlanFor(image.cols, image.rows, spec_.image_width, spec_.image_height, crops[c]));
-      std::array<double, 9> k = cam.calibrated_sensor->camera_intrinsic;
-      if (cam.sample_data->width > 0 && cam.sample_data->width != image.cols) {  // as ImageDecodeNode
-        const double s = static_cast<double>(image.cols) / cam.sample_data->width;
-        for (int i = 0; i < 6; ++i) k[i] *= s;
-      }
-      const std::array<double, 9> adjusted = stages::AdjustIntrinsics(k, plan);
+      const std::array<double, 9> adjusted = stages::PreparedIntrinsics(cam.calibrated_sensor->camera_intrinsic,
+                                                                        cam.sample_data->width, image.cols, plan);
       ex.images[f][c] = stages::PrepareImage(image, plan, spec_.mean, spec_.std);
       for (int i = 0; i < 9; ++i) ex.intrinsics[f][c][i / 3][i % 3] = adjusted[i];
       ex.sensor_to_ego[f][c] = MatrixTensor(
