@@ -8,3 +8,9 @@ tbp_use_pch(tbp_bench_graph)
 add_executable(tbp_bench_nuscenes_load nuscenes_load_bench.cc)
 target_include_directories(tbp_bench_nuscenes_load PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_bench_nuscenes_load PRIVATE tbp_nuscenes tbp_synthetic)
+
+# The tiny PoseSync + STPT training hot spots against their previous forms (ratios).
+add_executable(tbp_bench_training_hotspots training_hotspots_bench.cc)
+target_include_directories(tbp_bench_training_hotspots PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_bench_training_hotspots PRIVATE tbp_stpt_model tbp_posesync benchmark::benchmark)
+tbp_use_pch(tbp_bench_training_hotspots)

@@ -24,6 +24,7 @@ add_library(tbp_core SHARED
   graph_runtime.cc
   profiler.cc
   torch_guard.cc
+  blas_threads.cc
   npy.cc
   run_outputs.cc
   ${TBP_CORE_PROTO_SOURCES})

@@ -4,12 +4,13 @@
 #   2. writes its FIERY-protocol labels on the `tiny` model's grid (50 x 50 cells of 1 m),
 #   3. batch-processes it through the data stages (decode every camera) with the latency
 #      profile,
-#   4. evaluates the shipped trained model on it with `tbp eval`: the tiny TBP-Former graph in
-#      its Warp mode with the 3D-conv temporal plugin (models/tiny_warp_conv3d.pt; the README's
-#      "Training" says why not PoseSync + STPT): per-sample outputs and instance maps,
-#      metrics.json / metrics.md and the latency profile,
-#   5. draws a picture per sample and a video per scene (`tbp visualize`),
-#   6. runs the engine demo graph, also profiled.
+#   4. evaluates the shipped trained TBP-Former on it with `tbp eval`: the full tiny graph
+#      (PoseSync + STPT, configs/tbp_former_tiny.pbtxt, models/tiny_tbp_former.pt): per-sample
+#      outputs and instance maps, metrics.json / metrics.md and the latency profile,
+#   5. evaluates the other shipped model, the Warp + 3D-conv ablation
+#      (models/tiny_warp_conv3d.pt), for comparison,
+#   6. draws a picture per sample and a video per scene of TBP-Former's predictions,
+#   7. runs the engine demo graph, also profiled.
 # The world is rendered at the training world's image size (256x144) with another seed, so
 # none of its scenes was seen in training.
 set -euo pipefail
@@ -24,10 +25,12 @@ mkdir -p "$out"
   --out "$out/labels"
 "$tbp" run --graph "$root/configs/dataset_decode.pbtxt" --dataroot "$out/world" --version v1.0-mini \
   --split train --out "$out/decode" --profile
+"$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$out/world" --version v1.0-mini --split train \
+  --checkpoint "$root/models/tiny_tbp_former.pt" --out "$out/tbp_former" --profile
 "$tbp" eval --graph "$root/configs/tbp_former_tiny_warp.pbtxt" --overlay "$root/configs/ablations/temporal_conv3d.pbtxt" \
   --dataroot "$out/world" --version v1.0-mini --split train --checkpoint "$root/models/tiny_warp_conv3d.pt" \
-  --out "$out/tbp_former" --profile
+  --out "$out/warp_conv3d"
 "$tbp" visualize --dataroot "$out/world" --version v1.0-mini --split train --pred "$out/tbp_former/instances" \
   --gt "$out/labels" --resolution 1.0 --video --out "$out/pictures"
 "$tbp" run --graph "$root/configs/demo.pbtxt" --out "$out/engine" --profile
-echo "demo: outputs in $out (world/, labels/, decode/, tbp_former/ with metrics.md, pictures/, engine/; open */profile.json in https://ui.perfetto.dev)"
+echo "demo: outputs in $out (world/, labels/, decode/, tbp_former/ with metrics.md, warp_conv3d/, pictures/, engine/; open */profile.json in https://ui.perfetto.dev)"

@@ -3,11 +3,13 @@
 #include <iostream>
 
 #include "apps/tbp/commands.h"
+#include "core/blas_threads.h"
 #include "core/registry.h"
 #include "stages/stages.h"
 #include "tbp_build_config.h"
 
 int main(int argc, char** argv) {
+  tbp::ApplyDefaultBlasThreads();  // OpenBLAS's own pool would fight TBB and OpenMP (core/blas_threads.h)
   tbp::stages::LinkBuiltinStages();
   if (tbp::Status s = tbp::NodeRegistry::Global().StartupStatus(); !s.ok()) {
     std::cerr << "tbp: broken build: " << s.message() << "\n";

@@ -65,6 +65,7 @@ StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::T
   c.drop_path = o.drop_path();
   c.separate_queries = o.separate_queries();
   c.map_prior = o.map_prior();
+  c.decoder_skip = o.decoder_skip();
   TBP_RET_CHECK(c.window > 0, "StptOptions: window must be positive, got " << c.window);
   TBP_RET_CHECK(c.mlp_ratio > 0, "StptOptions: mlp_ratio must be positive, got " << c.mlp_ratio);
   TBP_RET_CHECK(c.drop_path >= 0 && c.drop_path < 1, "StptOptions: drop_path must be in [0, 1), got " << c.drop_path);
@@ -136,8 +137,11 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
   }
 
   const int64_t times = sh.future_frames + 1;
-  queries = register_parameter(
-      "queries", torch::randn({config.separate_queries ? times : 1, d_top, rows_.back(), cols_.back()}));
+  // With the skip the queries start at zero, so the untrained decoder is a U-Net over the
+  // encoder and the times separate as the losses pull them apart; without it random queries
+  // are the only thing that distinguishes the times at the start.
+  const std::vector<int64_t> query_shape = {config.separate_queries ? times : 1, d_top, rows_.back(), cols_.back()};
+  queries = register_parameter("queries", config.decoder_skip ? torch::zeros(query_shape) : torch::randn(query_shape));
   if (!config.separate_queries) {
     time_encoding = register_buffer("time_encoding", SinusoidalTimeEncoding(times, d_top));
   }
@@ -205,6 +209,12 @@ torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::
   z = z.reshape({B * times, d_top, rows_.back(), cols_.back()}).permute({0, 2, 3, 1});
 
   for (int64_t l = levels - 1; l >= 0; --l) {
+    if (config_.decoder_skip) {
+      // [B*(T'+1), h, w, D] viewed as [B, T'+1, h, w, D]; the memory broadcasts over the times.
+      const torch::Tensor& m = memory[l];
+      z = (z.reshape({B, times, m.size(1), m.size(2), m.size(3)}) + m.unsqueeze(1))
+              .reshape({B * times, m.size(1), m.size(2), m.size(3)});
+    }
     z = decoder->at<SwinStageImpl>(l).forward(z, memory[l]);
     if (l > 0) {
       const torch::Tensor up = upsample->at<nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));

@@ -10,8 +10,9 @@
 //   Queries   separate_queries (SLQ on): learnable Q [T'+1, D, h, w] at the coarsest level
 //             (D = dims.back()). SLQ off: one learnable query [1, D, h, w] plus a fixed
 //             sinusoidal encoding of the time index t = 0..T' over the D channels (the standard
-//             transformer form; nothing learnable separates the times). Init normal(0, 1), so
-//             the time identity and the map prior start on the same scale.
+//             transformer form; nothing learnable separates the times). Init zero with
+//             decoder_skip (the untrained decoder is then a U-Net over the encoder), normal(0, 1)
+//             without it, so the time identity and the map prior start on the same scale.
 //   Map prior map_prior (SPE on) and C_map > 0: prior = conv1x1(C_map -> D)(adaptive_avg_pool2d
 //             (map_feat, (h, w))), ADDED to every time's query (coarsest level only; adaptive
 //             pooling gives the coarsest size exactly for any X, Y). With C_map = 0 the prior is
@@ -20,8 +21,10 @@
 //             coarsest to finest: Swin decoder blocks (self-attention, cross-attention to that
 //             level's encoder feature, MLP; the encoder feature is shared by the T'+1 rows of a
 //             sample without copying), then for l > 0 ConvTranspose2d(k 2, s 2, dims[l] ->
-//             dims[l-1]) cropped to level l-1's exact size (14 -> 13, 26 -> 25). No skip-add
-//             beyond the cross-attention. Then LayerNorm and conv1x1 dims[0] -> C_state.
+//             dims[l-1]) cropped to level l-1's exact size (14 -> 13, 26 -> 25). decoder_skip
+//             (default on): before level l's blocks, z += that level's encoder feature (the
+//             same for the T'+1 rows of a sample); off: the encoder is read only through the
+//             cross-attention, as in the paper. Then LayerNorm and conv1x1 dims[0] -> C_state.
 //   State 0   A decoded query like the others (query t = 0); it is "the present" because the
 //             losses supervise it with the present labels, not by construction.
 //   Depth     Stochastic depth rises linearly 0 -> drop_path over the encoder blocks in order and
@@ -56,6 +59,7 @@ struct StptConfig {
   double drop_path = 0.1;
   bool separate_queries = true;         // SLQ
   bool map_prior = true;                // SPE
+  bool decoder_skip = true;             // encoder feature added before each decoder level
 };
 
 // Fills the defaults documented in stpt_options.proto from the shape and checks everything

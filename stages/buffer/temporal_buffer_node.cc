@@ -11,6 +11,7 @@
 #include "stages/labels/bev_warp.h"
 #include "stages/labels/ego_motion.h"
 #include "stages/nuscenes/pose.h"
+#include "stages/labels/matrix_tensor.h"
 
 namespace tbp::stages {
 namespace {
@@ -33,15 +34,6 @@ StatusOr<Eigen::Matrix4d> BevPose(const SampleRef& ref) {
   }
   const nuscenes::Rigid rigid = nuscenes::MakeRigid({t.translation(0), t.translation(1), t.translation(2)}, q);
   return labels::YawOnly(rigid.Matrix());
-}
-
-at::Tensor MatrixTensor(const Eigen::Matrix4d& m) {
-  at::Tensor out = at::empty({4, 4}, at::kDouble);
-  double* p = out.data_ptr<double>();
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) p[r * 4 + c] = m(r, c);
-  }
-  return out;
 }
 
 }  // namespace
@@ -115,7 +107,7 @@ Status TemporalBufferNode::Process(ProcessContext& ctx) {
 Status TemporalBufferNode::EmitPoseSync(ProcessContext& ctx, const PacketPtr& present,
                                         const Window& window) {
   // One tensor for all parts: every frame is projected into the present grid.
-  const at::Tensor bev_to_global = MatrixTensor(window.back().frame.bev_to_global);
+  const at::Tensor bev_to_global = labels::Matrix4dToTensor(window.back().frame.bev_to_global);
   for (int s = 0; s < static_cast<int>(window.size()); ++s) {
     const WindowSlot<CachedFrame>& slot = window[s];
     Packet out = ctx.NewPacket();
@@ -173,7 +165,7 @@ Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& presen
   out.message = present->message;
   out.Add("bev", at::stack(maps, 0), "TCXY");
   out.Add(kFrameValid, valid, "T");
-  out.Add(kBevToGlobal, MatrixTensor(g_present));
+  out.Add(kBevToGlobal, labels::Matrix4dToTensor(g_present));
   return ctx.Emit("WINDOW", std::move(out));
 }
 

@@ -7,7 +7,8 @@ add_library(tbp_labels SHARED
   instance_targets.cc
   label_builder.cc
   map_expansion.cc
-  dataset_labels.cc)
+  dataset_labels.cc
+  matrix_tensor.cc)
 target_link_libraries(tbp_labels PUBLIC tbp_core tbp_nuscenes Eigen3::Eigen ${OpenCV_LIBS}
                       PRIVATE nlohmann_json::nlohmann_json)
 tbp_use_pch(tbp_labels)

@@ -35,6 +35,7 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
   TBP_RET_CHECK(o.anchors() >= 1 && o.points() % o.anchors() == 0,
                 "PoseSyncOptions.points (" << o.points() << ") must be a multiple of anchors (" << o.anchors() << ")");
   TBP_RET_CHECK(o.layers() >= 1 && o.levels() >= 1 && o.cameras() >= 1, "PoseSyncOptions: layers, levels and cameras must be >= 1");
+  TBP_RET_CHECK(o.cross_offset_init_pixels() >= 0, "PoseSyncOptions.cross_offset_init_pixels must be >= 0, got " << o.cross_offset_init_pixels());
   PoseSyncEncoderConfig c;
   c.rows = grid.rows();
   c.cols = grid.cols();
@@ -49,6 +50,7 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
   c.cross.levels = o.levels();
   c.cross.points = o.points();
   c.cross.dropout = o.dropout();
+  c.cross.offset_init_pixels = o.cross_offset_init_pixels();
   return c;
 }
 

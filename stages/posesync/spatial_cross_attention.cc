@@ -1,6 +1,7 @@
 #include "stages/posesync/spatial_cross_attention.h"
 
 #include <cmath>
+#include <vector>
 
 namespace tbp::stages {
 
@@ -29,7 +30,7 @@ SpatialCrossAttentionImpl::SpatialCrossAttentionImpl(const DeformableAttentionCo
   dropout = register_module("dropout", nn::Dropout(c.dropout));
   torch::NoGradGuard no_grad;
   sampling_offsets->weight.zero_();
-  sampling_offsets->bias.copy_(HeadDirectionGrid(c.heads, c.levels, c.points).flatten());
+  sampling_offsets->bias.copy_(HeadDirectionGrid(c.heads, c.levels, c.points).flatten() * c.offset_init_pixels);
   attention_weights->weight.zero_();
   attention_weights->bias.zero_();
   for (auto& lin : {value_proj, output_proj}) {
@@ -65,17 +66,30 @@ torch::Tensor SpatialCrossAttentionImpl::forward(const torch::Tensor& query, con
       sampling_offsets(query).view({b, q, hh, l, p / d, d, 2}) / level_wh.view({1, 1, 1, l, 1, 1, 2});
   const torch::Tensor weights = torch::softmax(attention_weights(query).view({b, q, hh, l * p}), -1)
                                     .view({b, q, hh, l, p});
-  const torch::Tensor hit = mask.any(-1).to(query.scalar_type());  // [B, N, Q]
+  const torch::Tensor hit_mask = mask.any(-1);                    // [B, N, Q] bool
+  const torch::Tensor hit = hit_mask.to(query.scalar_type());
   const torch::Tensor values = value_proj(value).view({b, n, value.size(2), hh, c / hh});
 
-  torch::Tensor slots = torch::zeros({b, q, c}, query.options());
-  for (int64_t cam = 0; cam < n; ++cam) {
-    // ref [B, Q, D, 2] -> [B, Q, 1, 1, 1, D, 2]; point p = g * D + k takes anchor k.
-    const torch::Tensor ref = ref_cam.select(1, cam).view({b, q, 1, 1, 1, d, 2});
-    const torch::Tensor locations = (ref + offsets).view({b, q, hh, l, p, 2});
-    const torch::Tensor sampled = MsDeformAttn(values.select(1, cam), shapes, {}, locations, weights, config_.kernel);
-    slots = slots + sampled * hit.select(1, cam).unsqueeze(-1);
+  // Only the queries a camera sees are sampled for it (BEVFormer's rebatching): a camera sees
+  // a fraction of the grid, and a missed query's slot would be multiplied by 0 anyway, so the
+  // result and its gradients are those of sampling every query.
+  std::vector<torch::Tensor> slots_per_sample;
+  for (int64_t bi = 0; bi < b; ++bi) {
+    torch::Tensor slots = torch::zeros({q, c}, query.options());
+    for (int64_t cam = 0; cam < n; ++cam) {
+      const torch::Tensor seen = hit_mask[bi][cam].nonzero().squeeze(1);  // int64 [S]
+      const int64_t num_seen = seen.size(0);
+      if (num_seen == 0) continue;
+      // ref [S, D, 2] -> [S, 1, 1, 1, D, 2]; point p = g * D + k takes anchor k.
+      const torch::Tensor ref = ref_cam[bi][cam].index_select(0, seen).view({num_seen, 1, 1, 1, d, 2});
+      const torch::Tensor locations = (ref + offsets[bi].index_select(0, seen)).view({1, num_seen, hh, l, p, 2});
+      const torch::Tensor sampled = MsDeformAttn(values[bi][cam].unsqueeze(0), shapes, {}, locations,
+                                                 weights[bi].index_select(0, seen).unsqueeze(0), config_.kernel);
+      slots = slots.index_add(0, seen, sampled[0]);
+    }
+    slots_per_sample.push_back(slots);
   }
+  const torch::Tensor slots = torch::stack(slots_per_sample);  // [B, Q, C]
   const torch::Tensor count = hit.sum(1).clamp_min(1.0).unsqueeze(-1);  // [B, Q, 1]
   return query + dropout(output_proj(slots / count));
 }

@@ -11,11 +11,14 @@
 //     max(1, Σ_c hit))): the sum over heights is the joint softmax over all L·P samples, the
 //     mean runs over the cameras that see the pillar. Invalid anchors of a hit query are still
 //     sampled (out-of-image samples read zeros), as BEVFormer does. No positional encoding.
-//   Cameras are handled one at a time (each a batched MsDeformAttn call that at::parallel_for
-//   spreads over cores), so peak memory is one camera's sampling locations.
+//   Cameras are handled one at a time, and each samples only the queries it sees (gathered,
+//   sampled by one MsDeformAttn call that at::parallel_for spreads over cores, scattered back):
+//   a camera sees about a third of the grid, so this does a third of the sampling work, and
+//   peak memory is one camera's sampling locations.
 //   Names    sampling_offsets, attention_weights, value_proj, output_proj (BEVFormer's).
 //   Init     BEVFormer's: offsets weight 0, bias = head direction (cos, sin) scaled to max-abs
-//            1, times (p + 1); attention weights 0 (uniform); projections xavier-uniform, bias 0.
+//            1, times (p + 1) and offset_init_pixels; attention weights 0 (uniform);
+//            projections xavier-uniform, bias 0.
 #pragma once
 
 #include <torch/torch.h>
@@ -30,6 +33,9 @@ struct DeformableAttentionConfig {
   int64_t levels = 4;
   int64_t points = 8;
   double dropout = 0.1;
+  // Initial sampling offsets in feature pixels: offset_init_pixels * (p + 1) along head h's
+  // direction (BEVFormer's 1; PoseSyncOptions.cross_offset_init_pixels).
+  double offset_init_pixels = 1.0;
   MsDeformAttnOptions kernel;
 };
 

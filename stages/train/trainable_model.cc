@@ -21,6 +21,7 @@
 #include "stages/warp/lift_splat.h"
 #include "stages/warp/lift_splat_node.h"
 #include "stages/warp/warp_options.pb.h"
+#include "stages/labels/matrix_tensor.h"
 
 namespace tbp::train {
 namespace {
@@ -46,15 +47,6 @@ StatusOr<Options> OptionsOfOnly(const GraphConfig& config, const std::string& ty
   Options options;
   options.CopyFrom(*message);
   return options;
-}
-
-Eigen::Matrix4d ToEigen(const torch::Tensor& m) {
-  const torch::Tensor d = m.to(torch::kDouble).contiguous();
-  Eigen::Matrix4d out;
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) out(r, c) = d.data_ptr<double>()[r * 4 + c];
-  }
-  return out;
 }
 
 }  // namespace
@@ -205,14 +197,14 @@ torch::Tensor TrainableModel::EncodeWarp(const std::vector<torch::Tensor>& level
   // Past frames move into the present by the rigid warp the buffer's WARP mode applies.
   std::vector<torch::Tensor> samples;
   for (int64_t i = 0; i < b; ++i) {
-    const Eigen::Matrix4d present_inv = ToEigen(in.bev_to_global[i][f - 1]).inverse();
+    const Eigen::Matrix4d present_inv = labels::TensorToMatrix4d(in.bev_to_global[i][f - 1]).inverse();
     std::vector<torch::Tensor> frames;
     for (int64_t t = 0; t < f; ++t) {
       if (t == f - 1) {
         frames.push_back(per_frame[i][t]);
         continue;
       }
-      const labels::Pose6 motion = labels::MatrixToPose6(present_inv * ToEigen(in.bev_to_global[i][t]));
+      const labels::Pose6 motion = labels::MatrixToPose6(present_inv * labels::TensorToMatrix4d(in.bev_to_global[i][t]));
       frames.push_back(labels::WarpBev(per_frame[i][t], motion, spec_.grid, labels::WarpMode::kRigid,
                                        warp_nearest_ ? labels::WarpSampling::kNearest : labels::WarpSampling::kBilinear));
     }

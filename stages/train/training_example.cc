@@ -11,17 +11,10 @@
 #include "stages/nuscenes/pose.h"
 #include "stages/nuscenes/splits.h"
 #include "stages/nuscenes/windows.h"
+#include "stages/labels/matrix_tensor.h"
 
 namespace tbp::train {
 namespace {
-
-torch::Tensor MatrixTensor(const Eigen::Matrix4d& m, torch::ScalarType type) {
-  torch::Tensor out = torch::empty({4, 4}, torch::kDouble);
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) out[r][c] = m(r, c);
-  }
-  return out.to(type);
-}
 
 Eigen::Matrix4d RotationZ(double radians) {
   Eigen::Matrix4d r = Eigen::Matrix4d::Identity();
@@ -119,7 +112,7 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
     const nuscenes::Row row = window.past[f];
     const nuscenes::EgoPose& lidar = db.LidarEgoPose(row);
     const Eigen::Matrix4d lidar_pose = nuscenes::MakeRigid(lidar.translation, lidar.rotation).Matrix();
-    ex.bev_to_global[f] = MatrixTensor(labels::YawOnly(lidar_pose * turn), torch::kDouble);
+    ex.bev_to_global[f] = labels::Matrix4dToTensor(labels::YawOnly(lidar_pose * turn), torch::kDouble);
     for (int c = 0; c < cams; ++c) {
       const nuscenes::CameraFrame cam = db.Camera(row, c);
       const std::string path = db.FilePath(*cam.sample_data);
@@ -130,10 +123,10 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
                                                                         cam.sample_data->width, image.cols, plan);
       ex.images[f][c] = stages::PrepareImage(image, plan, spec_.mean, spec_.std);
       for (int i = 0; i < 9; ++i) ex.intrinsics[f][c][i / 3][i % 3] = adjusted[i];
-      ex.sensor_to_ego[f][c] = MatrixTensor(
+      ex.sensor_to_ego[f][c] = labels::Matrix4dToTensor(
           nuscenes::MakeRigid(cam.calibrated_sensor->translation, cam.calibrated_sensor->rotation).Matrix(), torch::kFloat);
       ex.ego_to_global[f][c] =
-          MatrixTensor(nuscenes::MakeRigid(cam.ego_pose->translation, cam.ego_pose->rotation).Matrix(), torch::kFloat);
+          labels::Matrix4dToTensor(nuscenes::MakeRigid(cam.ego_pose->translation, cam.ego_pose->rotation).Matrix(), torch::kFloat);
     }
   }
 

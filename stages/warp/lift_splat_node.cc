@@ -9,6 +9,7 @@
 #include "stages/labels/ego_motion.h"
 #include "stages/model/model_part.h"
 #include "stages/nuscenes/pose.h"
+#include "stages/labels/matrix_tensor.h"
 
 namespace tbp::stages {
 namespace {
@@ -27,15 +28,6 @@ StatusOr<at::Tensor> Need(const Packet& packet, const std::string& name, int dim
   TBP_RET_CHECK(t->tensor.dim() == dims, "tensor '" << name << "' must have " << dims << " dims, got "
                                                     << t->tensor.sizes());
   return t->tensor;
-}
-
-Eigen::Matrix4d ToEigen(const at::Tensor& m) {
-  const at::Tensor d = m.to(at::kDouble).contiguous();
-  Eigen::Matrix4d out;
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) out(r, c) = d.data_ptr<double>()[r * 4 + c];
-  }
-  return out;
 }
 
 }  // namespace
@@ -73,7 +65,7 @@ StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor&
   const int64_t n = sensor_to_ego.size(0);
   at::Tensor out = at::empty({n, 4, 4}, at::kFloat);
   for (int64_t i = 0; i < n; ++i) {
-    const Eigen::Matrix4d m = bev_from_global * ToEigen(ego_to_global[i]) * ToEigen(sensor_to_ego[i]);
+    const Eigen::Matrix4d m = bev_from_global * labels::TensorToMatrix4d(ego_to_global[i]) * labels::TensorToMatrix4d(sensor_to_ego[i]);
     for (int r = 0; r < 4; ++r) {
       for (int c = 0; c < 4; ++c) out.data_ptr<float>()[(i * 4 + r) * 4 + c] = static_cast<float>(m(r, c));
     }

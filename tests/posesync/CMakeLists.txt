@@ -1,5 +1,5 @@
 add_executable(tbp_posesync_tests posesync_ops_test.cc posesync_encoder_test.cc)
 target_include_directories(tbp_posesync_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_posesync_tests PRIVATE tbp_posesync GTest::gtest GTest::gtest_main)
+target_link_libraries(tbp_posesync_tests PRIVATE tbp_posesync tbp_stages GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_posesync_tests)
 gtest_discover_tests(tbp_posesync_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

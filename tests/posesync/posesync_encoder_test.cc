@@ -6,10 +6,22 @@
 
 #include "stages/posesync/bev_self_attention.h"
 #include "stages/posesync/posesync_encoder.h"
+#include "stages/posesync/posesync_node.h"
 #include "stages/posesync/spatial_cross_attention.h"
 
 namespace tbp::stages {
 namespace {
+
+// A layer config without dropout (the tests compare exact values).
+DeformableAttentionConfig Config(int64_t dims, int64_t heads, int64_t levels, int64_t points) {
+  DeformableAttentionConfig c;
+  c.embed_dims = dims;
+  c.heads = heads;
+  c.levels = levels;
+  c.points = points;
+  c.dropout = 0;
+  return c;
+}
 
 void SetIdentity(torch::nn::Linear& lin) {
   torch::NoGradGuard g;
@@ -34,12 +46,7 @@ TEST(HeadDirectionGrid, HandValues) {
 // Two cameras whose features are constant vectors v0, v1; identity projections, zero offsets:
 // a query seen by camera 0 only gets v0, by both (v0 + v1) / 2, by none nothing (residual only).
 TEST(SpatialCrossAttention, MeanOverTheCamerasThatSeeThePillar) {
-  DeformableAttentionConfig c;
-  c.embed_dims = 4;
-  c.heads = 1;
-  c.levels = 1;
-  c.points = 2;
-  c.dropout = 0;
+  DeformableAttentionConfig c = Config(/*dims=*/4, /*heads=*/1, /*levels=*/1, /*points=*/2);
   SpatialCrossAttention sca(c, /*anchors=*/2);
   SetIdentity(sca->value_proj);
   SetIdentity(sca->output_proj);
@@ -68,12 +75,7 @@ TEST(SpatialCrossAttention, MeanOverTheCamerasThatSeeThePillar) {
 // Anchor k of the pillar feeds points g * D + k: with the attention forced onto point 1 (anchor 1)
 // the sample comes from where anchor 1 projects, not anchor 0.
 TEST(SpatialCrossAttention, PointsUseTheirOwnAnchor) {
-  DeformableAttentionConfig c;
-  c.embed_dims = 2;
-  c.heads = 1;
-  c.levels = 1;
-  c.points = 2;
-  c.dropout = 0;
+  DeformableAttentionConfig c = Config(/*dims=*/2, /*heads=*/1, /*levels=*/1, /*points=*/2);
   SpatialCrossAttention sca(c, 2);
   SetIdentity(sca->value_proj);
   SetIdentity(sca->output_proj);
@@ -93,15 +95,93 @@ TEST(SpatialCrossAttention, PointsUseTheirOwnAnchor) {
   EXPECT_TRUE(torch::allclose(out[0][0], torch::tensor({0.f, 1.f}), 1e-5, 1e-5)) << out;
 }
 
+// offset_init_pixels scales BEVFormer's initial offsets (head direction x (p + 1) pixels).
+TEST(SpatialCrossAttention, OffsetInitPixelsScalesTheHeadDirectionGrid) {
+  DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/4, /*levels=*/2, /*points=*/4);
+  SpatialCrossAttention bevformer(c, 4);
+  c.offset_init_pixels = 0.25;
+  SpatialCrossAttention small(c, 4);
+  const torch::Tensor grid = HeadDirectionGrid(4, 2, 4).flatten();
+  EXPECT_TRUE(torch::allclose(bevformer->sampling_offsets->bias, grid));
+  EXPECT_TRUE(torch::allclose(small->sampling_offsets->bias, grid * 0.25));
+  // Head 0 (angle 0), level 0, point 3: 4 pixels to the right in BEVFormer's init, 1 here.
+  EXPECT_FLOAT_EQ(small->sampling_offsets->bias.view({4, 2, 4, 2})[0][0][3][0].item<float>(), 1.0f);
+}
+
+// The node's options reach the layer's config; a negative spread is refused by name.
+TEST(SpatialCrossAttention, OffsetInitPixelsComesFromPoseSyncOptions) {
+  PoseSyncOptions o;
+  o.mutable_grid()->set_x_min(-2);
+  o.mutable_grid()->set_x_max(2);
+  o.mutable_grid()->set_y_min(-2);
+  o.mutable_grid()->set_y_max(2);
+  o.mutable_grid()->set_resolution(1);
+  StatusOr<PoseSyncEncoderConfig> c = EncoderConfigFrom(o);
+  ASSERT_TRUE(c.ok()) << c.status().message();
+  EXPECT_DOUBLE_EQ(c->cross.offset_init_pixels, 1.0);
+  o.set_cross_offset_init_pixels(0.25);
+  c = EncoderConfigFrom(o);
+  ASSERT_TRUE(c.ok()) << c.status().message();
+  EXPECT_DOUBLE_EQ(c->cross.offset_init_pixels, 0.25);
+  o.set_cross_offset_init_pixels(-1);
+  c = EncoderConfigFrom(o);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("PoseSyncOptions.cross_offset_init_pixels must be >= 0, got -1"),
+            std::string::npos)
+      << c.status().message();
+}
+
+// Sampling only the queries a camera sees (the layer's rebatching) must give what sampling
+// every query and masking the missed ones gives: the dense form, written out here with the
+// kernel called once per camera on all queries. Random weights, two samples with different
+// hit patterns (one camera sees nothing in sample 1), values and gradients compared.
+TEST(SpatialCrossAttention, RebatchingEqualsDenseMaskedSampling) {
+  torch::manual_seed(3);
+  DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/2, /*levels=*/2, /*points=*/4);
+  SpatialCrossAttention sca(c, /*anchors=*/2);
+  {
+    torch::NoGradGuard g;
+    sca->sampling_offsets->weight.normal_(0, 0.1);
+    sca->attention_weights->weight.normal_();
+  }
+  const int64_t b = 2, n = 3, q = 20, d = 2;
+  const SpatialShapes shapes = {{4, 6}, {2, 3}};
+  const torch::Tensor value = torch::randn({b, n, 24 + 6, 8}, torch::requires_grad());
+  const torch::Tensor query = torch::randn({b, q, 8}, torch::requires_grad());
+  const torch::Tensor ref = torch::rand({b, n, q, d, 2});
+  torch::Tensor mask = torch::rand({b, n, q, d}) < 0.3;
+  mask[1][2].fill_(false);
+
+  const torch::Tensor out = sca->forward(query, value, shapes, ref, mask);
+
+  const torch::Tensor level_wh = torch::tensor({6.f, 4.f, 3.f, 2.f}).view({1, 1, 1, 2, 1, 1, 2});
+  const torch::Tensor offsets = sca->sampling_offsets(query).view({b, q, 2, 2, 2, d, 2}) / level_wh;
+  const torch::Tensor weights = torch::softmax(sca->attention_weights(query).view({b, q, 2, 8}), -1)
+                                    .view({b, q, 2, 2, 4});
+  const torch::Tensor values = sca->value_proj(value).view({b, n, 30, 2, 4});
+  const torch::Tensor hit = mask.any(-1).to(torch::kFloat);
+  torch::Tensor slots = torch::zeros({b, q, 8});
+  for (int64_t cam = 0; cam < n; ++cam) {
+    const torch::Tensor loc = (ref.select(1, cam).view({b, q, 1, 1, 1, d, 2}) + offsets).view({b, q, 2, 2, 4, 2});
+    slots = slots + MsDeformAttn(values.select(1, cam), shapes, {}, loc, weights) * hit.select(1, cam).unsqueeze(-1);
+  }
+  const torch::Tensor dense = query + sca->output_proj(slots / hit.sum(1).clamp_min(1.0).unsqueeze(-1));
+  ASSERT_TRUE(torch::allclose(out, dense, 1e-5, 1e-6)) << (out - dense).abs().max();
+
+  const torch::Tensor probe = torch::randn_like(out);
+  const auto grads = torch::autograd::grad({(out * probe).sum()}, {query, value, sca->sampling_offsets->weight});
+  const auto dense_grads =
+      torch::autograd::grad({(dense * probe).sum()}, {query, value, sca->sampling_offsets->weight});
+  for (size_t i = 0; i < grads.size(); ++i) {
+    EXPECT_TRUE(torch::allclose(grads[i], dense_grads[i], 1e-4, 1e-5)) << i << ": "
+                                                                      << (grads[i] - dense_grads[i]).abs().max();
+  }
+}
+
 // With zero offsets every point samples the query's own cell centre, so the static self-
 // attention is q + output_proj(value_proj(q)) exactly.
 TEST(BevSelfAttention, ZeroOffsetsSampleTheQueryItself) {
-  DeformableAttentionConfig c;
-  c.embed_dims = 8;
-  c.heads = 2;
-  c.levels = 1;
-  c.points = 4;
-  c.dropout = 0;
+  DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/2, /*levels=*/1, /*points=*/4);
   BevSelfAttention sa(c);
   {
     torch::NoGradGuard g;

@@ -106,8 +106,17 @@ TEST(StptModel, OddGridShapesForEveryAblation) {
       const torch::Tensor out = model->forward(torch::randn({2, 3, 8, 13, 10}), torch::randn({2, 8, 13, 10}));
       EXPECT_EQ(out.sizes(), torch::IntArrayRef({2, 5, 8, 13, 10})) << "slq " << slq << " spe " << spe;
       EXPECT_TRUE(torch::isfinite(out).all().item<bool>());
+      if (slq) {
+        // Separate queries start at zero (decoder_skip), so the times start equal and
+        // separate only as the queries learn; random queries stand in for learned ones.
+        EXPECT_EQ(model->queries.abs().max().item<float>(), 0.f);
+        EXPECT_LT((out.select(1, 0) - out.select(1, 4)).abs().max().item<float>(), 1e-4);
+        model->queries.normal_();
+      }
       // The times are distinct states (separate queries, or the time encoding).
-      EXPECT_FALSE(torch::allclose(out.select(1, 0), out.select(1, 4))) << "slq " << slq << " spe " << spe;
+      const torch::Tensor distinct = model->forward(torch::randn({2, 3, 8, 13, 10}), torch::randn({2, 8, 13, 10}));
+      EXPECT_GT((distinct.select(1, 0) - distinct.select(1, 4)).abs().max().item<float>(), 1e-2)
+          << "slq " << slq << " spe " << spe;
     }
   }
 }
@@ -140,6 +149,42 @@ TEST(StptModel, MapPriorSwitch) {
     no_map.map_channels = 0;
     StptModel none(Config(no_map, true, true));
     EXPECT_FALSE(none->has_map_prior());
+  }
+}
+
+// (d2) decoder_skip: with no decoder blocks, zero queries and zero upsampling, the decoded
+// state of every time is head(norm_out(level-0 encoder feature)) with the skip (computed here
+// from the model's own stem and encoder), and a constant that ignores the input without it
+// (the paper's decoder, which reads the encoder only through cross-attention).
+TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
+  const stages::TemporalShape shape = Shape(8, 12, 10);
+  const torch::Tensor bev_a = torch::randn({2, 3, 8, 12, 10}), bev_b = torch::randn({2, 3, 8, 12, 10});
+  torch::NoGradGuard no_grad;
+  for (bool skip : {true, false}) {
+    StptOptions o;
+    o.set_map_prior(false);
+    o.set_drop_path(0);
+    o.set_decoder_skip(skip);
+    for (int l = 0; l < 4; ++l) o.add_decoder_depths(0);
+    StatusOr<StptConfig> config = StptConfigFromOptions(o, shape);
+    ASSERT_TRUE(config.ok()) << config.status().message();
+    EXPECT_EQ(config->decoder_skip, skip);
+    torch::manual_seed(0);
+    StptModel model(*config);
+    model->eval();
+    model->queries.zero_();
+    for (const auto& p : model->upsample->named_parameters()) p.value().zero_();
+    const torch::Tensor out = model->forward(bev_a);  // [2, 5, 8, 12, 10]
+    if (skip) {
+      const torch::Tensor x = model->stem->forward(bev_a.reshape({2, 24, 12, 10}));
+      const torch::Tensor e0 = model->encoder->at<SwinStageImpl>(0).forward(x.permute({0, 2, 3, 1}));
+      const torch::Tensor expected = model->head(model->norm_out(e0).permute({0, 3, 1, 2}));  // [2, 8, 12, 10]
+      for (int t = 0; t < 5; ++t) {
+        EXPECT_TRUE(torch::allclose(out.select(1, t), expected, 1e-5, 1e-5)) << "t " << t;
+      }
+    } else {
+      EXPECT_TRUE(torch::allclose(out, model->forward(bev_b), 1e-6, 1e-6));
+    }
   }
 }
 

@@ -17,3 +17,7 @@ gtest_discover_tests(tbp_trainer_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT
 add_test(NAME tbp_train_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_command_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/train_command_test)
 set_tests_properties(tbp_train_command PROPERTIES TIMEOUT 900)
+
+add_test(NAME tbp_shipped_models COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/shipped_models_test.sh
+         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/shipped_models_test)
+set_tests_properties(tbp_shipped_models PROPERTIES TIMEOUT 600)
