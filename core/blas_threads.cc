@@ -19,7 +19,9 @@ Fn LookUp(const char* name) {
 
 bool SetBlasThreads(int threads) {
   auto set = LookUp<void (*)(int)>("openblas_set_num_threads");
-  if (set == nullptr || threads < 1) return false;
+  auto parallel = LookUp<int (*)()>("openblas_get_parallel");  // 0 sequential, 1 pthreads, 2 OpenMP
+  constexpr int kOpenMpBuild = 2;
+  if (set == nullptr || threads < 1 || (parallel != nullptr && parallel() == kOpenMpBuild)) return false;
   set(threads);
   return true;
 }
@@ -30,7 +32,7 @@ int BlasThreads() {
 }
 
 void ApplyDefaultBlasThreads() {
-  if (std::getenv("OPENBLAS_NUM_THREADS") == nullptr) SetBlasThreads(1);
+  if (std::getenv("OPENBLAS_NUM_THREADS") == nullptr && std::getenv("GOTO_NUM_THREADS") == nullptr) SetBlasThreads(1);
 }
 
 }  // namespace tbp

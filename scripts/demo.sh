@@ -29,7 +29,7 @@ mkdir -p "$out"
   --checkpoint "$root/models/tiny_tbp_former.pt" --out "$out/tbp_former" --profile
 "$tbp" eval --graph "$root/configs/tbp_former_tiny_warp.pbtxt" --overlay "$root/configs/ablations/temporal_conv3d.pbtxt" \
   --dataroot "$out/world" --version v1.0-mini --split train --checkpoint "$root/models/tiny_warp_conv3d.pt" \
-  --out "$out/warp_conv3d"
+  --out "$out/warp_conv3d" --profile
 "$tbp" visualize --dataroot "$out/world" --version v1.0-mini --split train --pred "$out/tbp_former/instances" \
   --gt "$out/labels" --resolution 1.0 --video --out "$out/pictures"
 "$tbp" run --graph "$root/configs/demo.pbtxt" --out "$out/engine" --profile

@@ -4,7 +4,7 @@
 #   1. generates the synthetic training world (40 scenes x 40 samples, 256x144 images, seed 11;
 #      scenes 5, 10, ..., 40 are its held-out val split),
 #   2. trains the tiny Warp graph with the 3D-conv temporal model (models/tiny_warp_conv3d.pt),
-#      configs/train/tiny_synthetic.pbtxt (6000 steps, ~25 minutes),
+#      configs/train/tiny_synthetic.pbtxt (6000 steps, ~23 minutes),
 #   3. trains the tiny PoseSync + STPT graph (models/tiny_tbp_former.pt) with the same options for about 30 minutes
 #      (2400 steps, 3 epochs),
 #   4. evaluates on the held-out val split: each graph untrained (seeded), each trained

@@ -7,6 +7,7 @@
 #include "core/registry.h"
 #include "proto/frame.pb.h"
 #include "stages/image_decode/image_ops.h"
+#include "stages/labels/matrix_tensor.h"
 #include "stages/nuscenes/pose.h"
 
 namespace tbp::stages {
@@ -16,12 +17,7 @@ namespace {
 at::Tensor RigidMatrix(const RigidTransform& t) {
   const nuscenes::Rigid rigid = nuscenes::MakeRigid({t.translation(0), t.translation(1), t.translation(2)},
                                                     {t.rotation(0), t.rotation(1), t.rotation(2), t.rotation(3)});
-  const Eigen::Matrix4d m = rigid.Matrix();
-  at::Tensor out = at::empty({4, 4}, at::kFloat);
-  for (int r = 0; r < 4; ++r) {
-    for (int c = 0; c < 4; ++c) out[r][c] = static_cast<float>(m(r, c));
-  }
-  return out;
+  return labels::Matrix4dToTensor(rigid.Matrix(), at::kFloat);
 }
 
 Status CheckTransform(const RigidTransform& t, const std::string& what) {

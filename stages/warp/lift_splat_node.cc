@@ -65,10 +65,9 @@ StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor&
   const int64_t n = sensor_to_ego.size(0);
   at::Tensor out = at::empty({n, 4, 4}, at::kFloat);
   for (int64_t i = 0; i < n; ++i) {
-    const Eigen::Matrix4d m = bev_from_global * labels::TensorToMatrix4d(ego_to_global[i]) * labels::TensorToMatrix4d(sensor_to_ego[i]);
-    for (int r = 0; r < 4; ++r) {
-      for (int c = 0; c < 4; ++c) out.data_ptr<float>()[(i * 4 + r) * 4 + c] = static_cast<float>(m(r, c));
-    }
+    const Eigen::Matrix4d m =
+        bev_from_global * labels::TensorToMatrix4d(ego_to_global[i]) * labels::TensorToMatrix4d(sensor_to_ego[i]);
+    out[i].copy_(labels::Matrix4dToTensor(m, at::kFloat));
   }
   return out;
 }

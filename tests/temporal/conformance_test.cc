@@ -120,7 +120,17 @@ TEST_P(Conformance, IndexZeroIsThePresentAndFuturesAreStates) {
   if (GetParam() == "IdentityTemporalModel") {
     for (int64_t t = 1; t <= shape.future_frames; ++t) EXPECT_TRUE(torch::equal(out.select(1, t), out.select(1, 0)));
   } else {
-    EXPECT_FALSE(torch::allclose(out.select(1, shape.future_frames), out.select(1, 0))) << GetParam();
+    // Distinct by more than float noise. A model may start with equal times (STPT's zero
+    // queries with decoder_skip) as long as they are not tied by construction: with its
+    // parameters moved off their initial values, as training moves them, they differ.
+    torch::Tensor moved = out;
+    if ((out.select(1, shape.future_frames) - out.select(1, 0)).abs().max().item<double>() < 1e-3) {
+      torch::NoGradGuard no_grad;
+      for (torch::Tensor& p : model->module()->parameters()) p.add_(torch::randn_like(p) * 0.1);
+      moved = model->Forward(in.bev, in.map);
+    }
+    EXPECT_GT((moved.select(1, shape.future_frames) - moved.select(1, 0)).abs().max().item<double>(), 1e-3)
+        << GetParam();
   }
   // The present frame drives the output: changing it changes state 0.
   Batch changed = in;

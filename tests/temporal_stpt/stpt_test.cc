@@ -152,10 +152,12 @@ TEST(StptModel, MapPriorSwitch) {
   }
 }
 
-// (d2) decoder_skip: with no decoder blocks, zero queries and zero upsampling, the decoded
-// state of every time is head(norm_out(level-0 encoder feature)) with the skip (computed here
-// from the model's own stem and encoder), and a constant that ignores the input without it
-// (the paper's decoder, which reads the encoder only through cross-attention).
+// (d2) decoder_skip: with no decoder blocks and zero queries, the decoder is a U-Net over the
+// encoder: z = m3, then z = crop(upsample(z)) + m_l for l = 2, 1, 0, and every time's state is
+// head(norm_out(z)), computed here from the model's own stem, encoder, downsampling and
+// upsampling modules (so a skip missing at any level shows). Without the skip the state is a
+// function of the upsampled zero queries only, the same whatever the input (the paper's
+// decoder reads the encoder only through cross-attention, and there are no blocks here).
 TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
   const stages::TemporalShape shape = Shape(8, 12, 10);
   const torch::Tensor bev_a = torch::randn({2, 3, 8, 12, 10}), bev_b = torch::randn({2, 3, 8, 12, 10});
@@ -173,12 +175,22 @@ TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
     StptModel model(*config);
     model->eval();
     model->queries.zero_();
-    for (const auto& p : model->upsample->named_parameters()) p.value().zero_();
     const torch::Tensor out = model->forward(bev_a);  // [2, 5, 8, 12, 10]
     if (skip) {
-      const torch::Tensor x = model->stem->forward(bev_a.reshape({2, 24, 12, 10}));
-      const torch::Tensor e0 = model->encoder->at<SwinStageImpl>(0).forward(x.permute({0, 2, 3, 1}));
-      const torch::Tensor expected = model->head(model->norm_out(e0).permute({0, 3, 1, 2}));  // [2, 8, 12, 10]
+      std::vector<torch::Tensor> memory;  // [2, h, w, D] per level
+      torch::Tensor x = model->stem->forward(bev_a.reshape({2, 24, 12, 10}));
+      for (int l = 0; l < 4; ++l) {
+        if (l > 0) x = model->downsample->at<torch::nn::Conv2dImpl>(l - 1).forward(x);
+        memory.push_back(model->encoder->at<SwinStageImpl>(l).forward(x.permute({0, 2, 3, 1})));
+        x = memory.back().permute({0, 3, 1, 2});
+      }
+      torch::Tensor z = memory[3];
+      for (int l = 3; l > 0; --l) {
+        const torch::Tensor up = model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
+        z = up.narrow(2, 0, memory[l - 1].size(1)).narrow(3, 0, memory[l - 1].size(2)).permute({0, 2, 3, 1}) +
+            memory[l - 1];
+      }
+      const torch::Tensor expected = model->head(model->norm_out(z).permute({0, 3, 1, 2}));  // [2, 8, 12, 10]
       for (int t = 0; t < 5; ++t) {
         EXPECT_TRUE(torch::allclose(out.select(1, t), expected, 1e-5, 1e-5)) << "t " << t;
       }
