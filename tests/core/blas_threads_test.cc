@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cstdlib>
+
 #include "core/blas_threads.h"
 
 namespace tbp {
@@ -22,6 +24,25 @@ TEST(BlasThreads, SetsOpenBlasThreadCount) {
   EXPECT_EQ(BlasThreads(), 2);
   EXPECT_FALSE(SetBlasThreads(0));
   EXPECT_EQ(BlasThreads(), 2);
+  SetBlasThreads(saved);
+}
+
+// main()'s default: one thread, unless the user asked OpenBLAS for a count.
+TEST(BlasThreads, DefaultIsOneThreadUnlessTheUserSetIt) {
+  ASSERT_GT(BlasThreads(), 0) << "libblas.so.3 is not OpenBLAS";
+  const int saved = BlasThreads();
+  ASSERT_EQ(unsetenv("OPENBLAS_NUM_THREADS"), 0);
+  ASSERT_EQ(unsetenv("GOTO_NUM_THREADS"), 0);
+  ASSERT_TRUE(SetBlasThreads(2));
+  ApplyDefaultBlasThreads();
+  EXPECT_EQ(BlasThreads(), 1);
+  for (const char* variable : {"OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS"}) {
+    ASSERT_TRUE(SetBlasThreads(2));
+    ASSERT_EQ(setenv(variable, "2", 1), 0);
+    ApplyDefaultBlasThreads();
+    EXPECT_EQ(BlasThreads(), 2) << variable << " set: the user's count stays";
+    ASSERT_EQ(unsetenv(variable), 0);
+  }
   SetBlasThreads(saved);
 }
 
