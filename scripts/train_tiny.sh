@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Reproduces models/tiny_tbp_former.pt, models/tiny_warp_conv3d.pt and the README's "Training" table into
-# out/train_tiny (or $1); about 60 minutes on 2 cores:
+# out/train_tiny (or $1); about an hour on 2 cores:
 #   1. generates the synthetic training world (40 scenes x 40 samples, 256x144 images, seed 11;
 #      scenes 5, 10, ..., 40 are its held-out val split),
 #   2. trains the tiny Warp graph with the 3D-conv temporal model (models/tiny_warp_conv3d.pt),
 #      configs/train/tiny_synthetic.pbtxt (6000 steps, ~23 minutes),
 #   3. trains the tiny PoseSync + STPT graph (models/tiny_tbp_former.pt) with the same options for about 30 minutes
-#      (2400 steps, 3 epochs),
+#      (3200 steps, 3 epochs; ~2 steps/s on an unloaded 2-core machine),
 #   4. evaluates on the held-out val split: each graph untrained (seeded), each trained
 #      model's present frame copied to every future frame, and both trained models,
 #   5. writes out/train_tiny/results.md.
@@ -24,7 +24,7 @@ posesync=(--graph "$root/configs/tbp_former_tiny.pbtxt")
 data=(--dataroot "$world" --version v1.0-mini)
 config=(--config "$root/configs/train/tiny_synthetic.pbtxt")
 "$tbp" train "${warp[@]}" "${data[@]}" --split train "${config[@]}" --out "$out/train_warp_conv3d"
-"$tbp" train "${posesync[@]}" "${data[@]}" --split train "${config[@]}" --train-set max_steps=2400 \
+"$tbp" train "${posesync[@]}" "${data[@]}" --split train "${config[@]}" --train-set max_steps=3200 \
   --train-set epochs=3 --out "$out/train_posesync_stpt"
 "$tbp" eval "${warp[@]}" "${data[@]}" --split val --out "$out/eval_warp_conv3d_untrained"
 "$tbp" eval "${warp[@]}" "${data[@]}" --split val --checkpoint "$out/train_warp_conv3d/checkpoint.pt" \
@@ -42,7 +42,7 @@ config=(--config "$root/configs/train/tiny_synthetic.pbtxt")
   "Warp + 3D conv, trained 6000 steps=$out/eval_warp_conv3d_trained/metrics.json" \
   "PoseSync + STPT, untrained (seeded)=$out/eval_posesync_stpt_untrained/metrics.json" \
   "PoseSync + STPT, present frame copied to the future=$out/eval_posesync_stpt_copy_present/metrics.json" \
-  "PoseSync + STPT, trained 2400 steps (shipped)=$out/eval_posesync_stpt_trained/metrics.json"
+  "PoseSync + STPT, trained 3200 steps (shipped)=$out/eval_posesync_stpt_trained/metrics.json"
 cat "$out/results.md"
 echo "train_tiny: to ship them, copy $out/train_posesync_stpt/checkpoint.pt to models/tiny_tbp_former.pt and"
 echo "  $out/train_warp_conv3d/checkpoint.pt to models/tiny_warp_conv3d.pt"

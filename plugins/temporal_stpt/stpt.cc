@@ -66,6 +66,7 @@ StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::T
   c.separate_queries = o.separate_queries();
   c.map_prior = o.map_prior();
   c.decoder_skip = o.decoder_skip();
+  c.decoder_time_embedding = o.decoder_time_embedding();
   TBP_RET_CHECK(c.window > 0, "StptOptions: window must be positive, got " << c.window);
   TBP_RET_CHECK(c.mlp_ratio > 0, "StptOptions: mlp_ratio must be positive, got " << c.mlp_ratio);
   TBP_RET_CHECK(c.drop_path >= 0 && c.drop_path < 1, "StptOptions: drop_path must be in [0, 1), got " << c.drop_path);
@@ -172,6 +173,16 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
   }
   norm_out = register_module("norm_out", nn::LayerNorm(nn::LayerNormOptions({config.dims[0]})));
   head = register_module("head", nn::Conv2d(nn::Conv2dOptions(config.dims[0], sh.state_channels, 1)));
+  if (config.decoder_time_embedding) {
+    // Zeros, made last: the untrained model is exactly the one without the option (same draws
+    // for every other parameter), and the losses separate the times from the first step (each
+    // time's vector gets its own gradient).
+    decoder_time = register_module("decoder_time", nn::ParameterList());
+    for (int64_t l = 0; l < levels; ++l) {
+      // ParameterList::append keeps the tensor's requires_grad flag, so set it.
+      decoder_time->append(torch::zeros({times, config.dims[l]}).requires_grad_());
+    }
+  }
 }
 
 torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::Tensor& map_feat) {
@@ -214,6 +225,11 @@ torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::
       const torch::Tensor& m = memory[l];
       z = (z.reshape({B, times, m.size(1), m.size(2), m.size(3)}) + m.unsqueeze(1))
               .reshape({B * times, m.size(1), m.size(2), m.size(3)});
+    }
+    if (config_.decoder_time_embedding) {
+      // [T'+1, D_l] -> rows b*(T'+1) + t of z [B*(T'+1), h, w, D_l].
+      const torch::Tensor e = decoder_time->at(l).view({1, times, 1, 1, config_.dims[l]});
+      z = (z.reshape({B, times, z.size(1), z.size(2), z.size(3)}) + e).reshape(z.sizes());
     }
     z = decoder->at<SwinStageImpl>(l).forward(z, memory[l]);
     if (l > 0) {

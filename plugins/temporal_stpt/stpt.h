@@ -24,14 +24,17 @@
 //             dims[l-1]) cropped to level l-1's exact size (14 -> 13, 26 -> 25). decoder_skip
 //             (default on): before level l's blocks, z += that level's encoder feature (the
 //             same for the T'+1 rows of a sample); off: the encoder is read only through the
-//             cross-attention, as in the paper. Then LayerNorm and conv1x1 dims[0] -> C_state.
+//             cross-attention, as in the paper. decoder_time_embedding (default off): then,
+//             z[b, t] += decoder_time.<l>[t] (a learnable [T'+1, dims[l]], init zero,
+//             broadcast over the cells), so every level knows its time. Then LayerNorm and
+//             conv1x1 dims[0] -> C_state.
 //   State 0   A decoded query like the others (query t = 0); it is "the present" because the
 //             losses supervise it with the present labels, not by construction.
 //   Depth     Stochastic depth rises linearly 0 -> drop_path over the encoder blocks in order and
 //             falls drop_path -> 0 over the decoder blocks in order (coarsest decoder blocks drop
 //             most, mirroring the encoder).
 //   Names     stem.{conv,bn}, encoder.<l>.blocks.<k>.*, downsample.<l-1>, queries,
-//             [time_encoding (buffer)], [map_prior], decoder.<l>.blocks.<k>.*, upsample.<l-1>
+//             [time_encoding (buffer)], [map_prior], [decoder_time.<l>], decoder.<l>.blocks.<k>.*, upsample.<l-1>
 //             (level l -> l-1), norm_out, head.
 //   Concurrency: forward() in eval mode reads parameters and buffers only.
 #pragma once
@@ -60,6 +63,7 @@ struct StptConfig {
   bool separate_queries = true;         // SLQ
   bool map_prior = true;                // SPE
   bool decoder_skip = true;             // encoder feature added before each decoder level
+  bool decoder_time_embedding = false;  // learnable per-time, per-level vector added there too
 };
 
 // Fills the defaults documented in stpt_options.proto from the shape and checks everything
@@ -84,6 +88,7 @@ class StptModelImpl : public torch::nn::Module {
   torch::Tensor queries;        // [T'+1 or 1, D, h, w]
   torch::Tensor time_encoding;  // SLQ off: buffer [T'+1, D]
   torch::nn::Conv2d map_prior{nullptr};
+  torch::nn::ParameterList decoder_time{nullptr};  // decoder_time_embedding: per level [T'+1, dims[l]]
   torch::nn::LayerNorm norm_out{nullptr};
   torch::nn::Conv2d head{nullptr};
 

@@ -31,6 +31,8 @@ PY
   impl=$(grep -o 'impl: "[A-Za-z0-9]*"' "$overlay" | head -1 | cut -d'"' -f2)
   check "$name uses $impl" contains "$scratch/$name/graph.pbtxt" "impl: \"$impl\""
 done
+check "no-time-embedding overlay reaches STPT" contains "$scratch/temporal_stpt_no_time_embedding/graph.pbtxt" \
+  "decoder_time_embedding: false"
 
 plugins=()
 for p in identity stpt gru conv3d; do plugins+=(--plugin "libtbp_temporal_$p.so"); done

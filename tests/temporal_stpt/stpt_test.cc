@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <functional>
 
 #include "plugins/temporal_stpt/stpt.h"
 
@@ -31,6 +32,38 @@ StptConfig Config(const stages::TemporalShape& shape, bool slq, bool spe, double
   StatusOr<StptConfig> c = StptConfigFromOptions(o, shape);
   EXPECT_TRUE(c.ok()) << c.status().message();
   return *c;
+}
+
+// Options of a decoder without blocks (every decoder depth 0), no map prior, no drop path: the
+// decoder is then only the skips, the time vectors and the upsampling (d2, d3).
+StptOptions BlocklessDecoderOptions() {
+  StptOptions o;
+  o.set_map_prior(false);
+  o.set_drop_path(0);
+  for (int l = 0; l < 4; ++l) o.add_decoder_depths(0);
+  return o;
+}
+
+// What such a model computes for one time, by hand from its own stem, encoder, downsampling,
+// upsampling and output modules, with zero queries: z = m3 + extra(3), then for l = 2, 1, 0
+// z = crop(upsample(z)) + m_l + extra(l); the state is head(norm_out(z)). bev [B, 3, C, X, Y];
+// extra(l) is a [D_l] vector added at level l.
+torch::Tensor HandUNet(StptModel& model, const torch::Tensor& bev, const std::function<torch::Tensor(int)>& extra) {
+  const int64_t B = bev.size(0);
+  std::vector<torch::Tensor> memory;  // [B, h, w, D] per level
+  torch::Tensor x = model->stem->forward(bev.reshape({B, bev.size(1) * bev.size(2), bev.size(3), bev.size(4)}));
+  for (int l = 0; l < 4; ++l) {
+    if (l > 0) x = model->downsample->at<torch::nn::Conv2dImpl>(l - 1).forward(x);
+    memory.push_back(model->encoder->at<SwinStageImpl>(l).forward(x.permute({0, 2, 3, 1})));
+    x = memory.back().permute({0, 3, 1, 2});
+  }
+  torch::Tensor z = memory[3] + extra(3);
+  for (int l = 3; l > 0; --l) {
+    const torch::Tensor up = model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
+    z = up.narrow(2, 0, memory[l - 1].size(1)).narrow(3, 0, memory[l - 1].size(2)).permute({0, 2, 3, 1}) +
+        memory[l - 1] + extra(l - 1);
+  }
+  return model->head(model->norm_out(z).permute({0, 3, 1, 2}));  // [B, C_state, X, Y]
 }
 
 TEST(StptConfig, DefaultsDeriveFromTheShape) {
@@ -163,11 +196,8 @@ TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
   const torch::Tensor bev_a = torch::randn({2, 3, 8, 12, 10}), bev_b = torch::randn({2, 3, 8, 12, 10});
   torch::NoGradGuard no_grad;
   for (bool skip : {true, false}) {
-    StptOptions o;
-    o.set_map_prior(false);
-    o.set_drop_path(0);
+    StptOptions o = BlocklessDecoderOptions();
     o.set_decoder_skip(skip);
-    for (int l = 0; l < 4; ++l) o.add_decoder_depths(0);
     StatusOr<StptConfig> config = StptConfigFromOptions(o, shape);
     ASSERT_TRUE(config.ok()) << config.status().message();
     EXPECT_EQ(config->decoder_skip, skip);
@@ -177,20 +207,7 @@ TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
     model->queries.zero_();
     const torch::Tensor out = model->forward(bev_a);  // [2, 5, 8, 12, 10]
     if (skip) {
-      std::vector<torch::Tensor> memory;  // [2, h, w, D] per level
-      torch::Tensor x = model->stem->forward(bev_a.reshape({2, 24, 12, 10}));
-      for (int l = 0; l < 4; ++l) {
-        if (l > 0) x = model->downsample->at<torch::nn::Conv2dImpl>(l - 1).forward(x);
-        memory.push_back(model->encoder->at<SwinStageImpl>(l).forward(x.permute({0, 2, 3, 1})));
-        x = memory.back().permute({0, 3, 1, 2});
-      }
-      torch::Tensor z = memory[3];
-      for (int l = 3; l > 0; --l) {
-        const torch::Tensor up = model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
-        z = up.narrow(2, 0, memory[l - 1].size(1)).narrow(3, 0, memory[l - 1].size(2)).permute({0, 2, 3, 1}) +
-            memory[l - 1];
-      }
-      const torch::Tensor expected = model->head(model->norm_out(z).permute({0, 3, 1, 2}));  // [2, 8, 12, 10]
+      const torch::Tensor expected = HandUNet(model, bev_a, [](int) { return torch::zeros({1}); });
       for (int t = 0; t < 5; ++t) {
         EXPECT_TRUE(torch::allclose(out.select(1, t), expected, 1e-5, 1e-5)) << "t " << t;
       }
@@ -200,12 +217,74 @@ TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
   }
 }
 
-// (e) Every parameter gets a non-zero gradient (map prior on), SLQ on and off.
+// (d3) decoder_time_embedding: the same U-Net as (d2), with each level's per-time vector added
+// after the skip: z_t = m3 + e3[t], then z_t = crop(upsample(z_t)) + m_l + e_l[t], and state t =
+// head(norm_out(z_t)). Off (the default) there are no such parameters and the times are equal;
+// on, the vectors start at zero, so the untrained model is the one without them.
+TEST(StptModel, DecoderTimeEmbeddingAddsAPerTimeVectorAtEveryLevel) {
+  const stages::TemporalShape shape = Shape(8, 12, 10);
+  EXPECT_FALSE(StptOptions().decoder_time_embedding());
+  const torch::Tensor bev = torch::randn({2, 3, 8, 12, 10});
+  torch::NoGradGuard no_grad;
+  {
+    // Untrained, the option changes nothing: same seed, same outputs (full decoder blocks).
+    StptConfig off = Config(shape, true, false), on = off;
+    on.decoder_time_embedding = true;
+    torch::manual_seed(3);
+    StptModel a(off);
+    torch::manual_seed(3);
+    StptModel b(on);
+    a->eval();
+    b->eval();
+    EXPECT_TRUE(torch::equal(a->forward(bev), b->forward(bev)));
+  }
+  for (bool embed : {true, false}) {
+    StptOptions o = BlocklessDecoderOptions();
+    o.set_decoder_time_embedding(embed);
+    StatusOr<StptConfig> config = StptConfigFromOptions(o, shape);
+    ASSERT_TRUE(config.ok()) << config.status().message();
+    EXPECT_EQ(config->decoder_time_embedding, embed);
+    torch::manual_seed(0);
+    StptModel model(*config);
+    model->eval();
+    model->queries.zero_();
+    int64_t embeddings = 0;
+    for (const auto& p : model->named_parameters()) {
+      if (p.key().rfind("decoder_time.", 0) != 0) continue;
+      const int64_t l = std::stoll(p.key().substr(13));
+      EXPECT_EQ(p.value().sizes(), torch::IntArrayRef({5, config->dims[l]})) << p.key();
+      ++embeddings;
+    }
+    EXPECT_EQ(embeddings, embed ? 4 : 0);
+    if (embed) {
+      // They start at zero (the untrained model equals the one without them); learned ones differ.
+      for (int l = 0; l < 4; ++l) {
+        EXPECT_EQ(model->decoder_time->at(l).abs().max().item<float>(), 0.f);
+        model->decoder_time->at(l).normal_();
+      }
+    }
+    const torch::Tensor out = model->forward(bev);  // [2, 5, 8, 12, 10]
+    if (!embed) {
+      for (int t = 1; t < 5; ++t) EXPECT_TRUE(torch::allclose(out.select(1, t), out.select(1, 0), 1e-6, 1e-6));
+      continue;
+    }
+    for (int t = 0; t < 5; ++t) {
+      const torch::Tensor expected = HandUNet(model, bev, [&](int l) { return model->decoder_time->at(l)[t]; });
+      EXPECT_TRUE(torch::allclose(out.select(1, t), expected, 1e-5, 1e-5)) << "t " << t;
+    }
+    EXPECT_GT((out.select(1, 4) - out.select(1, 0)).abs().max().item<double>(), 1e-4);
+  }
+}
+
+// (e) Every parameter gets a non-zero gradient (map prior on), SLQ on (with the per-level time
+// vectors) and off.
 TEST(StptModel, GradientsReachEveryParameter) {
   const stages::TemporalShape shape = Shape(8, 13, 10);
   for (bool slq : {true, false}) {
     torch::manual_seed(0);
-    StptModel model(Config(shape, slq, true));
+    StptConfig config = Config(shape, slq, true);
+    config.decoder_time_embedding = slq;  // the per-level time vectors get gradients too
+    StptModel model(config);
     model->train();
     const torch::Tensor out = model->forward(torch::randn({2, 3, 8, 13, 10}), torch::randn({2, 8, 13, 10}));
     (out * torch::randn_like(out)).sum().backward();

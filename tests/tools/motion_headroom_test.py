@@ -1,0 +1,82 @@
+"""scripts/motion_headroom.py on hand-worked cases: a 2x2 car moving one cell per frame and
+a parked 1x1 one, the central window, the folder reader and its errors."""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+
+SCRIPT = os.path.join(os.path.dirname(__file__), "..", "..", "scripts", "motion_headroom.py")
+sys.path.insert(0, os.path.dirname(SCRIPT))
+import motion_headroom as mh  # noqa: E402
+
+
+def moving_and_parked(frames=5, size=10):
+    """Instance 1: rows 2+t..3+t, cols 2..3 (one cell per frame); instance 2 parked at (8, 8)."""
+    inst = np.zeros((frames, size, size), dtype=np.int32)
+    for t in range(frames):
+        inst[t, 2 + t:4 + t, 2:4] = 1
+        inst[t, 8, 8] = 2
+    return (inst > 0).astype(np.uint8), inst
+
+
+class MotionHeadroomTest(unittest.TestCase):
+    def test_constant_velocity_moves_each_instance(self):
+        _, inst = moving_and_parked()
+        np.testing.assert_array_equal(mh.constant_velocity(inst), inst > 0)
+
+    def test_an_instance_gone_from_frame_one_stays(self):
+        inst = np.zeros((3, 6, 6), dtype=np.int32)
+        inst[0, 1, 1] = 7
+        cv = mh.constant_velocity(inst)
+        self.assertTrue(cv[:, 1, 1].all())
+        self.assertEqual(cv.sum(), 3)
+
+    def test_copy_and_cv_by_hand(self):
+        seg, inst = moving_and_parked()
+        totals = {}
+        mh.accumulate(totals, seg, inst, short_cells=10)
+        r = mh.summarise(totals)
+        # copy: t0 5/5; t1 car I 2 U 6 + parked 1/1 -> 3/7; t2..t4 car I 0 U 8 + parked -> 1/9.
+        np.testing.assert_allclose(r["copy"]["short"]["per_frame"], [1, 3 / 7, 1 / 9, 1 / 9, 1 / 9])
+        self.assertAlmostEqual(r["copy"]["short"]["all"], 11 / 39)
+        np.testing.assert_allclose(r["cv"]["long"]["per_frame"], [1] * 5)
+
+    def test_short_range_is_the_central_window(self):
+        mask = np.zeros((1, 10, 10), dtype=bool)
+        mask[0, 3, 3] = mask[0, 6, 6] = mask[0, 2, 2] = True
+        w = mh.central(mask, 4)  # rows and cols 3..6
+        self.assertEqual(w.shape, (1, 4, 4))
+        self.assertEqual(w.sum(), 2)
+
+    def test_folder_run_writes_json_and_reports_bad_files(self):
+        seg, inst = moving_and_parked()
+        with tempfile.TemporaryDirectory() as d:
+            for token in ("a", "b"):
+                os.makedirs(os.path.join(d, token))
+                np.save(os.path.join(d, token, "segmentation.npy"), seg)
+                np.save(os.path.join(d, token, "instance.npy"), inst)
+            out = os.path.join(d, "headroom.json")
+            run = subprocess.run([sys.executable, SCRIPT, d, "--short", "10", "--json", out],
+                                 capture_output=True, text=True)
+            self.assertEqual(run.returncode, 0, run.stderr)
+            self.assertIn("2 samples", run.stdout)
+            r = json.load(open(out))
+            self.assertEqual(r["samples"], 2)
+            self.assertAlmostEqual(r["copy"]["short"]["all"], 11 / 39)
+            np.save(os.path.join(d, "b", "instance.npy"), inst[:, :5])
+            bad = subprocess.run([sys.executable, SCRIPT, d], capture_output=True, text=True)
+            self.assertNotEqual(bad.returncode, 0)
+            self.assertIn(os.path.join(d, "b"), bad.stderr)
+            self.assertIn("must be the same", bad.stderr)
+        with tempfile.TemporaryDirectory() as empty:
+            none = subprocess.run([sys.executable, SCRIPT, empty], capture_output=True, text=True)
+            self.assertNotEqual(none.returncode, 0)
+            self.assertIn("no sample folders", none.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main()
