@@ -8,7 +8,9 @@ Compares two predictions made from the GROUND TRUTH, per future frame, with FIER
   cv    every present instance moved at constant velocity: its displacement from the present
         to the first future frame (mask centroids, in cells) times t. An oracle (it reads the
         first future frame), so "cv - copy" bounds what motion adds for a model whose present
-        is perfect and whose future is constant velocity.
+        is perfect and whose future is constant velocity. A vehicle cut by the grid's edge
+        gets a centroid step biased by the cut.
+Also counts the present vehicles and those faster than 1 m/s (step x resolution / 0.5 s).
 Usage: motion_headroom.py LABELS_DIR [--resolution 1.0] [--short 30] [--json OUT.json]
 LABELS_DIR holds one folder per sample with segmentation.npy and instance.npy [T'+1, X, Y].
 """
@@ -20,18 +22,26 @@ import sys
 import numpy as np
 
 
-def constant_velocity(instance):
-    """[T, X, Y] instance ids -> [T, X, Y] bool: each id of frame 0 moved by t * (its
-    centroid in frame 1 - its centroid in frame 0), rounded to cells; an id missing from
-    frame 1 stays where it is."""
-    frames, rows, cols = instance.shape
-    out = np.zeros(instance.shape, dtype=bool)
+def centroid_steps(instance):
+    """{id: its centroid in frame 1 - its centroid in frame 0, in cells} for every id of
+    frame 0 ([T, X, Y] instance ids, 0 = none); (0, 0) for an id missing from frame 1."""
+    steps = {}
     for i in np.unique(instance[0]):
         if i == 0:
             continue
-        xs, ys = np.nonzero(instance[0] == i)
+        now = np.array(np.nonzero(instance[0] == i)).mean(1)
         nxt = np.nonzero(instance[1] == i)
-        step = (np.array(nxt).mean(1) - np.array([xs, ys]).mean(1)) if len(nxt[0]) else np.zeros(2)
+        steps[int(i)] = np.array(nxt).mean(1) - now if len(nxt[0]) else np.zeros(2)
+    return steps
+
+
+def constant_velocity(instance):
+    """[T, X, Y] instance ids -> [T, X, Y] bool: each id of frame 0 moved by t times its
+    centroid step (centroid_steps), rounded to cells."""
+    frames, rows, cols = instance.shape
+    out = np.zeros(instance.shape, dtype=bool)
+    for i, step in centroid_steps(instance).items():
+        xs, ys = np.nonzero(instance[0] == i)
         for t in range(frames):
             sx = np.round(xs + step[0] * t).astype(int)
             sy = np.round(ys + step[1] * t).astype(int)
@@ -41,7 +51,7 @@ def constant_velocity(instance):
 
 
 def central(mask, cells):
-    """The central cells x cells window of [T, X, Y]."""
+    """The central cells x cells window of [T, X, Y] (cells <= min(X, Y))."""
     r0 = (mask.shape[1] - cells) // 2
     c0 = (mask.shape[2] - cells) // 2
     return mask[:, r0:r0 + cells, c0:c0 + cells]
@@ -52,8 +62,8 @@ def accumulate(totals, segmentation, instance, short_cells):
     truth = segmentation.astype(bool)
     predictions = {"copy": np.broadcast_to(truth[0], truth.shape), "cv": constant_velocity(instance)}
     for name, pred in predictions.items():
-        for area, cells in (("short", short_cells), ("long", truth.shape[1])):
-            g, p = central(truth, cells), central(pred, cells)
+        for area in ("short", "long"):
+            g, p = (central(truth, short_cells), central(pred, short_cells)) if area == "short" else (truth, pred)
             inter, union = totals.setdefault((name, area), [np.zeros(len(g)), np.zeros(len(g))])
             inter += (g & p).sum((1, 2))
             union += (g | p).sum((1, 2))
@@ -63,7 +73,7 @@ def summarise(totals):
     """{name: {area: {"per_frame": [...], "all": x}}}, IoU as fractions."""
     out = {}
     for (name, area), (inter, union) in sorted(totals.items()):
-        per_frame = [float(i / u) if u > 0 else float("nan") for i, u in zip(inter, union)]
+        per_frame = [float(i / u) if u > 0 else None for i, u in zip(inter, union)]  # None: no vehicle
         out.setdefault(name, {})[area] = {"per_frame": per_frame, "all": float(inter.sum() / max(union.sum(), 1))}
     return out
 
@@ -73,31 +83,41 @@ def main(argv):
     parser.add_argument("labels")
     parser.add_argument("--resolution", type=float, default=1.0, help="cell size in metres")
     parser.add_argument("--short", type=float, default=30.0, help="side of the short-range square in metres")
+    parser.add_argument("--frame-interval", type=float, default=0.5, help="seconds between label frames")
     parser.add_argument("--json", help="also write the numbers here")
     args = parser.parse_args(argv)
-    totals, samples = {}, 0
+    totals, samples, vehicles, moving = {}, 0, 0, 0
+    short_cells = int(round(args.short / args.resolution))
     for token in sorted(os.listdir(args.labels)):
         folder = os.path.join(args.labels, token)
         seg_path = os.path.join(folder, "segmentation.npy")
         if not os.path.isfile(seg_path):
             continue
-        seg = np.load(seg_path)
-        inst = np.load(os.path.join(folder, "instance.npy"))
+        inst_path = os.path.join(folder, "instance.npy")
+        if not os.path.isfile(inst_path):
+            sys.exit(f"motion_headroom: {folder}: has segmentation.npy but no instance.npy")
+        seg, inst = np.load(seg_path), np.load(inst_path)
         if seg.ndim != 3 or inst.shape != seg.shape or seg.shape[0] < 2:
             sys.exit(f"motion_headroom: {folder}: segmentation {seg.shape} and instance {inst.shape} must be "
                      "the same [T'+1 >= 2, X, Y]")
-        accumulate(totals, seg, inst, int(round(args.short / args.resolution)))
+        if short_cells > min(seg.shape[1:]):
+            sys.exit(f"motion_headroom: --short {args.short} m is {short_cells} cells, larger than the "
+                     f"{seg.shape[1]}x{seg.shape[2]} grid of {folder}")
+        accumulate(totals, seg, inst, short_cells)
+        steps = centroid_steps(inst)
+        vehicles += len(steps)
+        moving += sum(np.hypot(*d) * args.resolution / args.frame_interval > 1.0 for d in steps.values())
         samples += 1
     if samples == 0:
         sys.exit(f"motion_headroom: no sample folders with segmentation.npy under {args.labels}")
     result = summarise(totals)
-    result["samples"] = samples
+    result.update(samples=samples, vehicles=vehicles, faster_than_1_m_s=int(moving))
     for name in ("copy", "cv"):
         for area in ("short", "long"):
             r = result[name][area]
-            frames = " / ".join(f"{100 * x:.1f}" for x in r["per_frame"])
+            frames = " / ".join("-" if x is None else f"{100 * x:.1f}" for x in r["per_frame"])
             print(f"{name:4s} {area:5s} IoU per frame {frames}; all frames {100 * r['all']:.1f}")
-    print(f"{samples} samples")
+    print(f"{samples} samples; {vehicles} present vehicles, {moving} faster than 1 m/s")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=1)

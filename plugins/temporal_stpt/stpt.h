@@ -34,8 +34,8 @@
 //             falls drop_path -> 0 over the decoder blocks in order (coarsest decoder blocks drop
 //             most, mirroring the encoder).
 //   Names     stem.{conv,bn}, encoder.<l>.blocks.<k>.*, downsample.<l-1>, queries,
-//             [time_encoding (buffer)], [map_prior], [decoder_time.<l>], decoder.<l>.blocks.<k>.*, upsample.<l-1>
-//             (level l -> l-1), norm_out, head.
+//             [time_encoding (buffer)], [map_prior], decoder.<l>.blocks.<k>.*, upsample.<l-1>
+//             (level l -> l-1), norm_out, head, [decoder_time.<l>] (registered last).
 //   Concurrency: forward() in eval mode reads parameters and buffers only.
 #pragma once
 

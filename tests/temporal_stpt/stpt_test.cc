@@ -294,6 +294,10 @@ TEST(StptModel, GradientsReachEveryParameter) {
       const torch::Tensor g = p.value().grad();
       ASSERT_TRUE(g.defined()) << "slq " << slq << ": no gradient for " << p.key();
       EXPECT_GT(g.abs().sum().item<double>(), 0) << "slq " << slq << ": zero gradient for " << p.key();
+      if (p.key().rfind("decoder_time.", 0) == 0) {
+        // Each output time's vector gets a gradient of its own (they start at zero).
+        EXPECT_TRUE(g.abs().sum(1).gt(0).all().item<bool>()) << p.key() << ": a time without gradient";
+      }
     }
     EXPECT_GT(checked, 100);
   }

@@ -45,6 +45,15 @@ class MotionHeadroomTest(unittest.TestCase):
         self.assertAlmostEqual(r["copy"]["short"]["all"], 11 / 39)
         np.testing.assert_allclose(r["cv"]["long"]["per_frame"], [1] * 5)
 
+    def test_long_range_is_the_whole_grid_even_when_not_square(self):
+        inst = np.zeros((2, 6, 12), dtype=np.int32)
+        inst[:, 0, 11] = 1  # a parked car in a corner, outside any central square
+        totals = {}
+        mh.accumulate(totals, (inst > 0).astype(np.uint8), inst, short_cells=4)
+        r = mh.summarise(totals)
+        self.assertEqual(r["copy"]["long"]["per_frame"], [1.0, 1.0])
+        self.assertEqual(r["copy"]["short"]["per_frame"], [None, None])  # no vehicle in the short square
+
     def test_short_range_is_the_central_window(self):
         mask = np.zeros((1, 10, 10), dtype=bool)
         mask[0, 3, 3] = mask[0, 6, 6] = mask[0, 2, 2] = True
@@ -63,15 +72,23 @@ class MotionHeadroomTest(unittest.TestCase):
             run = subprocess.run([sys.executable, SCRIPT, d, "--short", "10", "--json", out],
                                  capture_output=True, text=True)
             self.assertEqual(run.returncode, 0, run.stderr)
-            self.assertIn("2 samples", run.stdout)
+            # Per sample: the car (1 cell per 0.5 s at 1 m = 2 m/s) and the parked one.
+            self.assertIn("2 samples; 4 present vehicles, 2 faster than 1 m/s", run.stdout)
             r = json.load(open(out))
             self.assertEqual(r["samples"], 2)
+            self.assertEqual(r["faster_than_1_m_s"], 2)
+            too_big = subprocess.run([sys.executable, SCRIPT, d, "--short", "30"], capture_output=True, text=True)
+            self.assertNotEqual(too_big.returncode, 0)
+            self.assertIn("larger than the 10x10 grid", too_big.stderr)
             self.assertAlmostEqual(r["copy"]["short"]["all"], 11 / 39)
             np.save(os.path.join(d, "b", "instance.npy"), inst[:, :5])
-            bad = subprocess.run([sys.executable, SCRIPT, d], capture_output=True, text=True)
+            bad = subprocess.run([sys.executable, SCRIPT, d, "--short", "10"], capture_output=True, text=True)
             self.assertNotEqual(bad.returncode, 0)
             self.assertIn(os.path.join(d, "b"), bad.stderr)
             self.assertIn("must be the same", bad.stderr)
+            os.remove(os.path.join(d, "b", "instance.npy"))
+            missing = subprocess.run([sys.executable, SCRIPT, d, "--short", "10"], capture_output=True, text=True)
+            self.assertIn("no instance.npy", missing.stderr)
         with tempfile.TemporaryDirectory() as empty:
             none = subprocess.run([sys.executable, SCRIPT, empty], capture_output=True, text=True)
             self.assertNotEqual(none.returncode, 0)
