@@ -44,6 +44,16 @@ StptOptions BlocklessDecoderOptions() {
   return o;
 }
 
+// The model of a config, seeded 0, in eval mode, with its queries zeroed (d2, d3).
+StptModel ZeroQueryModel(const StptConfig& config) {
+  torch::manual_seed(0);
+  StptModel model(config);
+  model->eval();
+  torch::NoGradGuard no_grad;
+  model->queries.zero_();
+  return model;
+}
+
 // What such a model computes for one time, by hand from its own stem, encoder, downsampling,
 // upsampling and output modules, with zero queries: z = m3 + extra(3), then for l = 2, 1, 0
 // z = crop(upsample(z)) + m_l + extra(l); the state is head(norm_out(z)). bev [B, 3, C, X, Y];
@@ -201,10 +211,7 @@ TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
     StatusOr<StptConfig> config = StptConfigFromOptions(o, shape);
     ASSERT_TRUE(config.ok()) << config.status().message();
     EXPECT_EQ(config->decoder_skip, skip);
-    torch::manual_seed(0);
-    StptModel model(*config);
-    model->eval();
-    model->queries.zero_();
+    StptModel model = ZeroQueryModel(*config);
     const torch::Tensor out = model->forward(bev_a);  // [2, 5, 8, 12, 10]
     if (skip) {
       const torch::Tensor expected = HandUNet(model, bev_a, [](int) { return torch::zeros({1}); });
@@ -244,10 +251,7 @@ TEST(StptModel, DecoderTimeEmbeddingAddsAPerTimeVectorAtEveryLevel) {
     StatusOr<StptConfig> config = StptConfigFromOptions(o, shape);
     ASSERT_TRUE(config.ok()) << config.status().message();
     EXPECT_EQ(config->decoder_time_embedding, embed);
-    torch::manual_seed(0);
-    StptModel model(*config);
-    model->eval();
-    model->queries.zero_();
+    StptModel model = ZeroQueryModel(*config);
     int64_t embeddings = 0;
     for (const auto& p : model->named_parameters()) {
       if (p.key().rfind("decoder_time.", 0) != 0) continue;
