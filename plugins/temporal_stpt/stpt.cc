@@ -24,6 +24,11 @@ std::vector<double> Slice(const std::vector<double>& v, int64_t begin, int64_t c
   return std::vector<double>(v.begin() + begin, v.begin() + begin + count);
 }
 
+// z [B*(T'+1), h, w, D] (row b*(T'+1) + t) plus a term that broadcasts over [B, T'+1, h, w, D].
+torch::Tensor AddOverSamplesAndTimes(const torch::Tensor& z, const torch::Tensor& term, int64_t B, int64_t times) {
+  return (z.reshape({B, times, z.size(1), z.size(2), z.size(3)}) + term).reshape(z.sizes());
+}
+
 }  // namespace
 
 StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::TemporalShape& shape) {
@@ -220,16 +225,11 @@ torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::
   z = z.reshape({B * times, d_top, rows_.back(), cols_.back()}).permute({0, 2, 3, 1});
 
   for (int64_t l = levels - 1; l >= 0; --l) {
-    if (config_.decoder_skip) {
-      // [B*(T'+1), h, w, D] viewed as [B, T'+1, h, w, D]; the memory broadcasts over the times.
-      const torch::Tensor& m = memory[l];
-      z = (z.reshape({B, times, m.size(1), m.size(2), m.size(3)}) + m.unsqueeze(1))
-              .reshape({B * times, m.size(1), m.size(2), m.size(3)});
-    }
+    // The encoder feature [B, 1, h, w, D] is the same for every time; the time vectors
+    // [1, T'+1, 1, 1, D] the same for every sample and cell.
+    if (config_.decoder_skip) z = AddOverSamplesAndTimes(z, memory[l].unsqueeze(1), B, times);
     if (config_.decoder_time_embedding) {
-      // [T'+1, D_l] -> rows b*(T'+1) + t of z [B*(T'+1), h, w, D_l].
-      const torch::Tensor e = decoder_time->at(l).view({1, times, 1, 1, config_.dims[l]});
-      z = (z.reshape({B, times, z.size(1), z.size(2), z.size(3)}) + e).reshape(z.sizes());
+      z = AddOverSamplesAndTimes(z, decoder_time->at(l).view({1, times, 1, 1, config_.dims[l]}), B, times);
     }
     z = decoder->at<SwinStageImpl>(l).forward(z, memory[l]);
     if (l > 0) {
