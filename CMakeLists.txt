@@ -31,6 +31,13 @@ if(CCACHE_PROGRAM)
 endif()
 
 find_package(Torch REQUIRED)
+# LibTorch is built with OpenMP: at::parallel_for is a header template that runs in parallel
+# only in translation units compiled with -fopenmp (without it, it silently runs the whole
+# range on the calling thread). Every target gets the flag, so the shared precompiled header
+# agrees with every translation unit.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+add_compile_options(${OpenMP_CXX_FLAGS})
+link_libraries(OpenMP::OpenMP_CXX)
 find_package(TBB REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)

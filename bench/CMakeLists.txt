@@ -14,3 +14,19 @@ add_executable(tbp_bench_training_hotspots training_hotspots_bench.cc)
 target_include_directories(tbp_bench_training_hotspots PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_bench_training_hotspots PRIVATE tbp_stpt_model tbp_posesync benchmark::benchmark)
 tbp_use_pch(tbp_bench_training_hotspots)
+
+# The paper-size TBP-Former on this machine (tbp bench --only paper): machine rates, the paper
+# graph through `tbp run`, the model parts at full size, deformable attention, the backbone
+# against torchvision; exits non-zero when a target is missed.
+add_executable(tbp_bench_paper
+  paper_bench.cc
+  paper/child_process.cc
+  paper/machine_rates.cc
+  paper/mac_counter.cc
+  paper/part_checks.cc)
+target_include_directories(tbp_bench_paper PRIVATE ${CMAKE_SOURCE_DIR})
+target_compile_definitions(tbp_bench_paper PRIVATE TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(tbp_bench_paper PRIVATE tbp_stages tbp_model tbp_heads tbp_backbone tbp_posesync tbp_temporal
+                      tbp_stpt_model tbp_kernels tbp_attention tbp_core nlohmann_json::nlohmann_json)
+tbp_use_pch(tbp_bench_paper)
+add_dependencies(tbp_bench_paper tbp tbp_temporal_stpt)

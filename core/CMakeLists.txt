@@ -25,6 +25,7 @@ add_library(tbp_core SHARED
   profiler.cc
   torch_guard.cc
   blas_threads.cc
+  caching_cpu_allocator.cc
   npy.cc
   run_outputs.cc
   ${TBP_CORE_PROTO_SOURCES})

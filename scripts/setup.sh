@@ -13,6 +13,7 @@ packages=(
   libprotobuf-dev protobuf-compiler   # tensor/graph/profile messages, pbtxt configs
   libgtest-dev libgmock-dev           # unit tests
   libbenchmark-dev        # Google Benchmark (tbp bench, bench/)
+  libdnnl-dev             # oneDNN headers: the inference matmuls (stages/kernels/dense.h)
   nlohmann-json3-dev      # nuScenes tables, JSON outputs
   libcli11-dev            # the tbp command line
   python3-torch python3-torchvision python3-numpy   # test-only independent references

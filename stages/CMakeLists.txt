@@ -27,6 +27,7 @@ add_subdirectory(nuscenes)
 add_subdirectory(labels)
 add_subdirectory(synthetic)
 add_subdirectory(backbone)
+add_subdirectory(kernels)
 add_subdirectory(attention)
 add_subdirectory(posesync)
 # Model stages: each folder builds its module library and adds its nodes to tbp_stages

@@ -10,7 +10,8 @@ add_executable(tbp_core_tests
   core/plugin_registry_test.cc
   core/tensor_codec_test.cc
   core/npy_test.cc
-  core/blas_threads_test.cc)
+  core/blas_threads_test.cc
+  core/caching_cpu_allocator_test.cc)
 target_include_directories(tbp_core_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core tbp_nuscenes_fixture tbp_synthetic nlohmann_json::nlohmann_json
                       GTest::gtest GTest::gtest_main)
@@ -19,6 +20,12 @@ tbp_use_pch(tbp_core_tests)
 add_dependencies(tbp_core_tests tbp_test_plugin tbp_test_abi_mismatch_plugin
                  tbp_test_duplicate_node_plugin tbp_test_not_a_plugin)
 gtest_discover_tests(tbp_core_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)
+
+# The progress line of long commands (apps/tbp/progress.cc, compiled in).
+add_executable(tbp_progress_tests apps/progress_test.cc ${CMAKE_SOURCE_DIR}/apps/tbp/progress.cc)
+target_include_directories(tbp_progress_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_progress_tests PRIVATE tbp_core GTest::gtest GTest::gtest_main)
+gtest_discover_tests(tbp_progress_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 60)
 
 # The command-line tool end to end (tests/apps/cli_test.sh).
 add_test(NAME tbp_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/cli_test.sh
@@ -34,6 +41,7 @@ add_subdirectory(nuscenes)
 add_subdirectory(labels)
 add_subdirectory(synthetic)
 add_subdirectory(backbone)
+add_subdirectory(kernels)
 add_subdirectory(attention)
 add_subdirectory(posesync)
 add_subdirectory(model)

@@ -4,12 +4,14 @@
 
 #include "apps/tbp/commands.h"
 #include "core/blas_threads.h"
+#include "core/caching_cpu_allocator.h"
 #include "core/registry.h"
 #include "stages/stages.h"
 #include "tbp_build_config.h"
 
 int main(int argc, char** argv) {
   tbp::ApplyDefaultBlasThreads();  // OpenBLAS's own pool would fight TBB and OpenMP (core/blas_threads.h)
+  tbp::InstallCachingCpuAllocator();  // large tensors reused, not page-faulted in again (core/caching_cpu_allocator.h)
   tbp::stages::LinkBuiltinStages();
   if (tbp::Status s = tbp::NodeRegistry::Global().StartupStatus(); !s.ok()) {
     std::cerr << "tbp: broken build: " << s.message() << "\n";

@@ -2,11 +2,44 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "core/profiler.h"
 
 namespace tbp::app {
+
+std::string FormatDuration(double seconds) {
+  const int64_t s = static_cast<int64_t>(std::llround(std::max(0.0, seconds)));
+  char out[32];
+  if (s < 60) {
+    std::snprintf(out, sizeof(out), "%llds", static_cast<long long>(s));
+  } else if (s < 3600) {
+    std::snprintf(out, sizeof(out), "%lldm%02llds", static_cast<long long>(s / 60), static_cast<long long>(s % 60));
+  } else {
+    std::snprintf(out, sizeof(out), "%lldh%02lldm", static_cast<long long>(s / 3600),
+                  static_cast<long long>(s / 60 % 60));
+  }
+  return out;
+}
+
+std::string FormatRate(int64_t done, int64_t expected, double elapsed, double first, const std::string& unit) {
+  // After the first sample: (done - 1) samples in (elapsed - first) seconds. With only one done,
+  // its own time is all there is.
+  const double seconds_each = done >= 2 && elapsed > first ? (elapsed - first) / (done - 1)
+                              : done == 1                  ? first
+                                                           : 0;
+  if (seconds_each <= 0) return "";
+  char rate[48];
+  if (seconds_each > 1) {
+    std::snprintf(rate, sizeof(rate), " %.1f s/%s", seconds_each, unit.substr(0, unit.size() - 1).c_str());
+  } else {
+    std::snprintf(rate, sizeof(rate), " %.2f/s", 1 / seconds_each);
+  }
+  std::string out = rate;
+  if (expected > 0 && done < expected) out += " ETA " + FormatDuration((expected - done) * seconds_each);
+  return out;
+}
 
 Progress::Progress(std::string label, std::string unit)
     : label_(std::move(label)), unit_(std::move(unit)), tty_(isatty(STDERR_FILENO)) {}
@@ -22,6 +55,7 @@ void Progress::Tick(bool failed) {
   ++done_;
   if (failed) ++failed_;
   const int64_t now = SteadyNowNs();
+  if (done_ == 1) first_done_ns_ = now;
   if (tty_) {
     if (now - last_print_ns_ > 100'000'000) Print(false);
     return;
@@ -42,11 +76,8 @@ void Progress::Print(bool final_line) {
   last_print_ns_ = SteadyNowNs();
   printed_done_ = done_;
   const double elapsed = (last_print_ns_ - start_ns_) / 1e9;
-  const double rate = elapsed > 0 ? done_ / elapsed : 0;
-  char eta[32] = "";
-  if (expected_ > 0 && rate > 0 && done_ < expected_) {
-    std::snprintf(eta, sizeof(eta), " ETA %.0fs", (expected_ - done_) / rate);
-  }
+  const double first = done_ > 0 ? (first_done_ns_ - start_ns_) / 1e9 : 0;
+  const std::string rate = FormatRate(done_, expected_, elapsed, first, unit_);
   char bar[24] = "";
   if (expected_ > 0) {
     const int filled = static_cast<int>(20.0 * done_ / expected_);
@@ -54,9 +85,9 @@ void Progress::Print(bool final_line) {
     bar[20] = '\0';
   }
   const std::string total = expected_ >= 0 ? "/" + std::to_string(expected_) : "";
-  std::fprintf(stderr, "%s%s [%s] %lld%s %s (%lld failed) %.2f/s%s%s", tty_ ? "\r" : "",
-               label_.c_str(), bar, static_cast<long long>(done_), total.c_str(), unit_.c_str(),
-               static_cast<long long>(failed_), rate, eta, (tty_ && !final_line) ? "" : "\n");
+  std::fprintf(stderr, "%s%s [%s] %lld%s %s (%lld failed)%s%s", tty_ ? "\r" : "", label_.c_str(), bar,
+               static_cast<long long>(done_), total.c_str(), unit_.c_str(), static_cast<long long>(failed_),
+               rate.c_str(), (tty_ && !final_line) ? "\033[K" : "\n");
   std::fflush(stderr);
 }
 

@@ -3,9 +3,10 @@
 tbp_generate_protos(STPT_PROTO_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/stpt_options.proto)
 add_library(tbp_stpt_model SHARED
   swin.cc
+  swin_inference.cc
   stpt.cc
   ${STPT_PROTO_SRCS})
-target_link_libraries(tbp_stpt_model PUBLIC torch tbp_stages tbp_core protobuf::libprotobuf)
+target_link_libraries(tbp_stpt_model PUBLIC torch tbp_stages tbp_core protobuf::libprotobuf PRIVATE tbp_kernels)
 target_include_directories(tbp_stpt_model PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 tbp_use_pch(tbp_stpt_model)
 

@@ -72,6 +72,7 @@ StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::T
   c.map_prior = o.map_prior();
   c.decoder_skip = o.decoder_skip();
   c.decoder_time_embedding = o.decoder_time_embedding();
+  c.fused_inference = o.fused_inference();
   TBP_RET_CHECK(c.window > 0, "StptOptions: window must be positive, got " << c.window);
   TBP_RET_CHECK(c.mlp_ratio > 0, "StptOptions: mlp_ratio must be positive, got " << c.mlp_ratio);
   TBP_RET_CHECK(c.drop_path >= 0 && c.drop_path < 1, "StptOptions: drop_path must be in [0, 1), got " << c.drop_path);
@@ -138,6 +139,7 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
     b.heads = config.heads[l];
     b.window = config.window;
     b.mlp_ratio = config.mlp_ratio;
+    b.fused_inference = config.fused_inference;
     encoder->push_back(SwinStage(b, config.encoder_depths[l], Slice(enc_dp, enc_at, config.encoder_depths[l])));
     enc_at += config.encoder_depths[l];
   }
@@ -170,6 +172,7 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
     b.window = config.window;
     b.mlp_ratio = config.mlp_ratio;
     b.cross_attention = true;
+    b.fused_inference = config.fused_inference;
     decoder->push_back(SwinStage(b, config.decoder_depths[l], Slice(dec_dp, dec_begin[l], config.decoder_depths[l])));
     if (l > 0) {
       upsample->push_back(

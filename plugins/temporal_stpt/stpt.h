@@ -64,6 +64,7 @@ struct StptConfig {
   bool map_prior = true;                // SPE
   bool decoder_skip = true;             // encoder feature added before each decoder level
   bool decoder_time_embedding = false;  // learnable per-time, per-level vector added there too
+  bool fused_inference = true;          // Swin blocks' eval-mode inference path (swin_inference.h)
 };
 
 // Fills the defaults documented in stpt_options.proto from the shape and checks everything

@@ -1,5 +1,7 @@
 #include "plugins/temporal_stpt/swin.h"
 
+#include "plugins/temporal_stpt/swin_inference.h"
+
 #include <cmath>
 
 namespace tbp::plugins::stpt {
@@ -216,6 +218,9 @@ torch::Tensor SwinBlockImpl::forward(const torch::Tensor& x, const WindowGeometr
   TORCH_CHECK(options_.cross_attention == memory.defined(), "SwinBlock: a decoder block needs the encoder memory and "
               "an encoder block takes none");
   const bool train = is_training();
+  if (options_.fused_inference && !train && !at::GradMode::is_enabled() && SwinBlockInferenceSupports(*this)) {
+    return SwinBlockInference(*this, x, geometry, memory);
+  }
   const double p = options_.drop_path;
   torch::Tensor h = x + DropPath(ShiftedWindowAttention(*attn, norm1(x), {}, geometry), p, train);
   if (options_.cross_attention) {

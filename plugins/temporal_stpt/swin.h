@@ -110,6 +110,9 @@ struct SwinBlockOptions {
   double mlp_ratio = 4.0;
   double drop_path = 0.0;
   bool cross_attention = false;  // decoder block: self-attention, then cross-attention to memory
+  // Eval mode without autograd runs SwinBlockInference (swin_inference.h), where it supports the
+  // sizes; false keeps the module's own forward (the reference).
+  bool fused_inference = true;
 };
 
 // Pre-norm Swin block. Encoder: x += DP(W-MSA(LN1 x)); x += DP(MLP(LN2 x)).
@@ -119,10 +122,12 @@ class SwinBlockImpl : public torch::nn::Module {
  public:
   explicit SwinBlockImpl(const SwinBlockOptions& options);
   // x [B, H, W, C]; memory [Bk, H, W, C] (decoder blocks) with B a multiple of Bk. The geometry
-  // must be built with this block's shift.
+  // must be built with this block's shift. In eval mode without autograd this is
+  // SwinBlockInference when options().fused_inference.
   torch::Tensor forward(const torch::Tensor& x, const WindowGeometry& geometry,
                         const torch::Tensor& memory = {});
   const SwinBlockOptions& options() const { return options_; }
+  void set_fused_inference(bool on) { options_.fused_inference = on; }
 
   torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr}, norm3{nullptr}, norm_memory{nullptr};
   WindowAttention attn{nullptr}, cross_attn{nullptr};

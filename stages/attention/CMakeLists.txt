@@ -4,7 +4,7 @@ add_library(tbp_attention SHARED
   deformable_attention.cc
   ms_deform_attn_fused.cc)
 target_include_directories(tbp_attention PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_attention PUBLIC torch tbp_core)
+target_link_libraries(tbp_attention PUBLIC torch tbp_core PRIVATE tbp_kernels)
 tbp_use_pch(tbp_attention)
 
 # Reference vs fused, forward+backward, paper-like sizes; prints the speed ratio. A

@@ -5,9 +5,12 @@
 #include <ATen/Dispatch.h>
 #include <ATen/Parallel.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "stages/attention/deformable_attention.h"
+#include "stages/kernels/vector_kernels.h"
 
 namespace tbp::stages {
 namespace {
@@ -56,6 +59,27 @@ inline Footprint<T> MakeFootprint(T u, T v, int64_t w, int64_t h) {
   const T y = v * static_cast<T>(h) - T(0.5);
   const T xf = std::floor(x), yf = std::floor(y);
   return {static_cast<int64_t>(xf), static_cast<int64_t>(yf), x - xf, y - yf};
+}
+
+// float: the vectorised sampling kernel (stages/kernels/vector_kernels.h, the same bilinear
+// weights and clamping), over the queries of each batch element in the range.
+void ForwardFloat(const Dims& d, const Levels& lv, const float* value, const float* loc, const float* attn,
+                  float* out) {
+  const int64_t samples_per_query = d.hh * d.levels * d.np;
+  at::parallel_for(0, d.bv * d.nq, 32, [&](int64_t begin, int64_t end) {
+    std::vector<kernels::SampleLevel> levels(d.levels);
+    for (int64_t bq = begin; bq < end;) {
+      const int64_t b = bq / d.nq, last = std::min(end, (b + 1) * d.nq);
+      for (int64_t l = 0; l < d.levels; ++l) {
+        levels[l] = {value + (b * d.nv + lv.start[l]) * d.hh * d.cd, lv.h[l], lv.w[l]};
+      }
+      kernels::DeformableSample(levels.data(), d.levels, d.hh, d.np, d.cd, d.hh * d.cd, last - bq,
+                                loc + bq * samples_per_query * 2, samples_per_query * 2,
+                                attn + bq * samples_per_query, samples_per_query, out + bq * d.hh * d.cd,
+                                d.hh * d.cd);
+      bq = last;
+    }
+  });
 }
 
 template <typename T>
@@ -189,10 +213,14 @@ class MsDeformAttnFunction : public torch::autograd::Function<MsDeformAttnFuncti
     const Dims d = DimsOf(v, s);
     const Levels lv = MakeLevels(shapes);
     at::Tensor out = at::zeros({d.bv, d.nq, d.hh * d.cd}, v.options());
-    AT_DISPATCH_FLOATING_TYPES(v.scalar_type(), "ms_deform_attn_fused_fwd", [&] {
-      Forward<scalar_t>(d, lv, v.data_ptr<scalar_t>(), s.data_ptr<scalar_t>(),
-                        a.data_ptr<scalar_t>(), out.data_ptr<scalar_t>());
-    });
+    if (v.scalar_type() == at::kFloat) {
+      ForwardFloat(d, lv, v.data_ptr<float>(), s.data_ptr<float>(), a.data_ptr<float>(), out.data_ptr<float>());
+    } else {
+      AT_DISPATCH_FLOATING_TYPES(v.scalar_type(), "ms_deform_attn_fused_fwd", [&] {
+        Forward<scalar_t>(d, lv, v.data_ptr<scalar_t>(), s.data_ptr<scalar_t>(),
+                          a.data_ptr<scalar_t>(), out.data_ptr<scalar_t>());
+      });
+    }
     return out;
   }
 

@@ -8,6 +8,33 @@
 
 namespace tbp::stages {
 namespace fs = std::filesystem;
+namespace {
+
+StatusOr<at::Tensor> Encode(const NamedTensor& t, TensorDumpOptions::Encoding encoding) {
+  const std::string& name = t.spec.name();
+  switch (encoding) {
+    case TensorDumpOptions::AS_IS:
+      return t.tensor;
+    case TensorDumpOptions::FLOAT16:
+      TBP_RET_CHECK(at::isFloatingType(t.tensor.scalar_type()),
+                    "tensor '" << name << "' is " << t.tensor.scalar_type() << ", FLOAT16 stores floating tensors");
+      return t.tensor.to(at::kHalf);
+    case TensorDumpOptions::ARGMAX_UINT8: {
+      const std::string& layout = t.spec.layout();
+      const size_t axis = layout.find('C');
+      TBP_RET_CHECK(axis != std::string::npos && static_cast<int64_t>(layout.size()) == t.tensor.dim(),
+                    "tensor '" << name << "' has layout '" << layout << "' for " << t.tensor.dim()
+                               << " dims: ARGMAX_UINT8 needs a 'C' (class) axis");
+      TBP_RET_CHECK(t.tensor.size(static_cast<int64_t>(axis)) <= 256,
+                    "tensor '" << name << "' has " << t.tensor.size(static_cast<int64_t>(axis))
+                               << " classes, ARGMAX_UINT8 stores at most 256");
+      return t.tensor.argmax(static_cast<int64_t>(axis)).to(at::kByte);
+    }
+  }
+  return InvalidArgumentError(StrCat() << "unknown TensorDumpOptions.Encoding " << static_cast<int>(encoding));
+}
+
+}  // namespace
 
 NodeContract TensorDumpNode::Contract() {
   return NodeContract("Writes every tensor of each sample as <out>/<subdir>/<token>/<name>.npy.")
@@ -23,6 +50,10 @@ Status TensorDumpNode::Open(OpenContext& ctx) {
   TBP_RET_CHECK(options_.file_name_size() == 0 || options_.file_name_size() == options_.tensor_size(),
                 "file_name needs one entry per tensor (" << options_.tensor_size() << "), got "
                                                          << options_.file_name_size());
+  TBP_RET_CHECK(options_.encoding_size() <= 1 ||
+                    (options_.tensor_size() > 0 && options_.encoding_size() == options_.tensor_size()),
+                "encoding needs one entry, or one per listed tensor (" << options_.tensor_size() << "), got "
+                                                                      << options_.encoding_size());
   return OkStatus();
 }
 
@@ -41,9 +72,13 @@ Status TensorDumpNode::Process(ProcessContext& ctx) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   TBP_RET_CHECK(!ec, "cannot create " << dir.string() << ": " << ec.message());
+  const auto encoding = [&](int i) {
+    return options_.encoding_size() == 0 ? TensorDumpOptions::AS_IS : options_.encoding(options_.encoding_size() == 1 ? 0 : i);
+  };
   if (options_.tensor_size() == 0) {
     for (const NamedTensor& t : in.tensors) {
-      TBP_RETURN_IF_ERROR(WriteNpy((dir / (t.spec.name() + ".npy")).string(), t.tensor));
+      TBP_ASSIGN_OR_RETURN(at::Tensor stored, Encode(t, encoding(0)));
+      TBP_RETURN_IF_ERROR(WriteNpy((dir / (t.spec.name() + ".npy")).string(), stored));
     }
     return OkStatus();
   }
@@ -51,7 +86,8 @@ Status TensorDumpNode::Process(ProcessContext& ctx) {
     const NamedTensor* t = in.Find(options_.tensor(i));
     TBP_RET_CHECK(t != nullptr, "packet has no tensor '" << options_.tensor(i) << "' to write");
     const std::string file = options_.file_name_size() > 0 ? options_.file_name(i) : options_.tensor(i);
-    TBP_RETURN_IF_ERROR(WriteNpy((dir / (file + ".npy")).string(), t->tensor));
+    TBP_ASSIGN_OR_RETURN(at::Tensor stored, Encode(*t, encoding(i)));
+    TBP_RETURN_IF_ERROR(WriteNpy((dir / (file + ".npy")).string(), stored));
   }
   return OkStatus();
 }

@@ -1,7 +1,10 @@
 // TensorDumpNode: a sink writing each sample's tensors as NumPy files.
 //
 //   Inputs   TENSORS Tensors  written to <out>/<subdir>/<sample token>/<tensor name>.npy
-//   Options  TensorDumpOptions (subdir, which tensors, their file names)
+//   Options  TensorDumpOptions (subdir, which tensors, their file names, how each is stored:
+//            as is, float16, or the class argmax as uint8). A listed tensor the packet lacks,
+//            or one its encoding does not fit (FLOAT16 of integers, ARGMAX_UINT8 without a 'C'
+//            axis in its layout), fails the sample with the tensor's name.
 //   Concurrency: unlimited (one folder per sample; files are written atomically).
 // Example:
 //   node { name: "dump" node: "TensorDumpNode" input_stream: "TENSORS:result" }

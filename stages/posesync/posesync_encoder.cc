@@ -45,12 +45,11 @@ PoseSyncEncoderImpl::PoseSyncEncoderImpl(const PoseSyncEncoderConfig& c) : confi
     nn::init::uniform_(row_embed->weight);
     nn::init::uniform_(col_embed->weight);
   }
+  inference_ = std::make_unique<PoseSyncInference>(*this, c.inference_chunk);
 }
 
-torch::Tensor PoseSyncEncoderImpl::forward(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam,
-                                           const torch::Tensor& mask) {
-  const int64_t levels = config_.cross.levels, dims = config_.cross.embed_dims;
-  const int64_t rows = config_.rows, cols = config_.cols, n = config_.cameras;
+std::pair<torch::Tensor, SpatialShapes> PoseSyncEncoderImpl::ValueTokens(const std::vector<torch::Tensor>& feats) const {
+  const int64_t levels = config_.cross.levels, dims = config_.cross.embed_dims, n = config_.cameras;
   TORCH_CHECK(static_cast<int64_t>(feats.size()) == levels, "PoseSyncEncoder: ", feats.size(),
               " feature levels given, the encoder is built for ", levels);
   const int64_t b = feats[0].size(0);
@@ -65,7 +64,17 @@ torch::Tensor PoseSyncEncoderImpl::forward(const std::vector<torch::Tensor>& fea
     tokens.push_back(f.flatten(3).transpose(2, 3) + cams_embeds.view({1, n, 1, dims}) +
                      level_embeds[l].view({1, 1, 1, dims}));
   }
-  const torch::Tensor value = torch::cat(tokens, 2);
+  return {torch::cat(tokens, 2), shapes};
+}
+
+torch::Tensor PoseSyncEncoderImpl::forward(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam,
+                                           const torch::Tensor& mask) {
+  if (config_.fused_inference && !is_training() && !at::GradMode::is_enabled()) {
+    return inference_->Forward(feats, ref_cam, mask);
+  }
+  const int64_t dims = config_.cross.embed_dims, rows = config_.rows, cols = config_.cols;
+  const auto [value, shapes] = ValueTokens(feats);
+  const int64_t b = value.size(0);
   const torch::Tensor pos = torch::cat({row_embed->weight.view({rows, 1, dims / 2}).expand({rows, cols, dims / 2}),
                                         col_embed->weight.view({1, cols, dims / 2}).expand({rows, cols, dims / 2})},
                                        -1)

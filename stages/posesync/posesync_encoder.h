@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "stages/posesync/bev_self_attention.h"
+#include "stages/posesync/posesync_inference.h"
 #include "stages/posesync/spatial_cross_attention.h"
 
 namespace tbp::stages {
@@ -31,6 +32,11 @@ struct PoseSyncEncoderConfig {
   bool self_attention = true;
   int64_t self_attention_points = 4;
   DeformableAttentionConfig cross;  // embed_dims, heads, levels, points, dropout, kernel
+  // Eval mode without autograd runs PoseSyncInference (posesync_inference.h) over chunks of at
+  // most this many queries (fewer when the grid is small, so every thread gets several); false
+  // keeps the module's own forward (the reference).
+  bool fused_inference = true;
+  int64_t inference_chunk = 1024;
 };
 
 class PoseSyncLayerImpl : public torch::nn::Module {
@@ -52,9 +58,14 @@ TORCH_MODULE(PoseSyncLayer);
 class PoseSyncEncoderImpl : public torch::nn::Module {
  public:
   explicit PoseSyncEncoderImpl(const PoseSyncEncoderConfig& config);
+  // In eval mode with autograd off (and fused_inference) this is PoseSyncInference::Forward.
   torch::Tensor forward(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam,
                         const torch::Tensor& mask);
+  // The attention's value tokens [B, N, Nv, C] (levels flattened row-major, plus the camera and
+  // level embeddings) and the level shapes.
+  std::pair<torch::Tensor, SpatialShapes> ValueTokens(const std::vector<torch::Tensor>& feats) const;
   const PoseSyncEncoderConfig& config() const { return config_; }
+  void set_fused_inference(bool on) { config_.fused_inference = on; }
 
   torch::nn::Embedding bev_queries{nullptr}, row_embed{nullptr}, col_embed{nullptr};
   torch::Tensor cams_embeds, level_embeds;
@@ -62,6 +73,7 @@ class PoseSyncEncoderImpl : public torch::nn::Module {
 
  private:
   PoseSyncEncoderConfig config_;
+  std::unique_ptr<PoseSyncInference> inference_;
 };
 TORCH_MODULE(PoseSyncEncoder);
 

@@ -1,4 +1,4 @@
-add_executable(tbp_posesync_tests posesync_ops_test.cc posesync_encoder_test.cc)
+add_executable(tbp_posesync_tests posesync_ops_test.cc posesync_encoder_test.cc posesync_inference_test.cc)
 target_include_directories(tbp_posesync_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_posesync_tests PRIVATE tbp_posesync tbp_stages GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_posesync_tests)

@@ -3,6 +3,7 @@
 # and the plugin loaded through the registry.
 add_executable(tbp_stpt_tests
   swin_test.cc
+  swin_inference_test.cc
   stpt_test.cc
   plugin_test.cc)
 target_include_directories(tbp_stpt_tests PRIVATE ${CMAKE_SOURCE_DIR})

@@ -1,0 +1,217 @@
+#include "plugins/temporal_stpt/swin_inference.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "stages/kernels/module_kernels.h"
+#include "stages/kernels/vector_kernels.h"
+
+namespace tbp::plugins::stpt {
+namespace {
+
+using kernels::Activation;
+using kernels::DenseWeights;
+using kernels::LayerNormWeights;
+
+// Rows (tokens of all query maps) a chunk aims at, as floats of one [rows, C] buffer: the
+// chunk's buffers (about 8 such, plus the MLP's hidden layer) then stay within L2 and L3.
+constexpr int64_t kChunkFloats = int64_t{1} << 18;
+
+// Flat source index (row * W + col) of every token of every window, or -1 for padding: the
+// module's pad, roll by (-shift_h, -shift_w) and window partition as one lookup. The inverse
+// (window reverse, roll back, crop) writes each real token back through the same table.
+std::vector<int64_t> WindowTokenSources(const WindowGeometry& g) {
+  const int64_t ws = g.ws, n = ws * ws, windows_per_row = g.Wp / ws;
+  std::vector<int64_t> sources(g.num_windows * n);
+  for (int64_t w = 0; w < g.num_windows; ++w) {
+    for (int64_t t = 0; t < n; ++t) {
+      const int64_t r = ((w / windows_per_row) * ws + t / ws + g.shift_h) % g.Hp;
+      const int64_t c = ((w % windows_per_row) * ws + t % ws + g.shift_w) % g.Wp;
+      sources[w * n + t] = (r < g.H && c < g.W) ? r * g.W + c : -1;
+    }
+  }
+  return sources;
+}
+
+// One WindowAttentionImpl's parameters.
+struct AttentionWeights {
+  std::unique_ptr<DenseWeights> qkv, q, kv;
+  DenseWeights proj;
+  at::Tensor bias;  // [heads, N, N]
+  int64_t heads, head_dim;
+  float scale;
+
+  explicit AttentionWeights(const WindowAttentionImpl& a)
+      : proj(*a.proj),
+        bias(a.RelativeBias().contiguous()),
+        heads(a.heads()),
+        head_dim(a.dim() / a.heads()),
+        scale(static_cast<float>(std::pow(static_cast<double>(a.dim() / a.heads()), -0.5))) {
+    if (a.cross()) {
+      q = std::make_unique<DenseWeights>(*a.q);
+      kv = std::make_unique<DenseWeights>(*a.kv);
+    } else {
+      qkv = std::make_unique<DenseWeights>(*a.qkv);
+    }
+  }
+
+  // Every head of every window in [0, windows) of one query map: q rows q_stride apart (head h
+  // at column h * head_dim), keys at k + ..., values at v + ... (kv_stride apart), output rows
+  // of `dim` floats. allowed: the first window's [N, N] mask, or null.
+  void Attend(const float* q_rows, int64_t q_stride, const float* k_rows, const float* v_rows, int64_t kv_stride,
+              int64_t windows, int64_t n, const uint8_t* allowed, float* out, int64_t dim) const {
+    const float* b = bias.data_ptr<float>();
+    for (int64_t w = 0; w < windows; ++w) {
+      const int64_t row = w * n;
+      const uint8_t* mask = allowed != nullptr ? allowed + w * n * n : nullptr;
+      for (int64_t h = 0; h < heads; ++h) {
+        const int64_t col = h * head_dim;
+        kernels::WindowAttentionHead(q_rows + row * q_stride + col, q_stride, k_rows + row * kv_stride + col,
+                                     v_rows + row * kv_stride + col, kv_stride, n, head_dim, scale, b + h * n * n,
+                                     mask, out + row * dim + col, dim);
+      }
+    }
+  }
+};
+
+struct BlockWeights {
+  LayerNormWeights norm1;
+  AttentionWeights self;
+  std::unique_ptr<LayerNormWeights> norm_cross, norm_memory;  // decoder only
+  std::unique_ptr<AttentionWeights> cross;
+  LayerNormWeights norm_mlp;  // norm3 in a decoder block, norm2 in an encoder block
+  DenseWeights fc1, fc2;
+
+  explicit BlockWeights(const SwinBlockImpl& b)
+      : norm1(*b.norm1),
+        self(*b.attn),
+        norm_mlp(b.options().cross_attention ? *b.norm3 : *b.norm2),
+        fc1(*b.mlp->ptr<torch::nn::LinearImpl>(0)),
+        fc2(*b.mlp->ptr<torch::nn::LinearImpl>(2)) {
+    if (b.options().cross_attention) {
+      norm_cross = std::make_unique<LayerNormWeights>(*b.norm2);
+      norm_memory = std::make_unique<LayerNormWeights>(*b.norm_memory);
+      cross = std::make_unique<AttentionWeights>(*b.cross_attn);
+    }
+  }
+};
+
+struct Scratch {
+  std::vector<float> x, xn, qkv, attended, hidden, memory, kv;
+};
+
+}  // namespace
+
+bool SwinBlockInferenceSupports(const SwinBlockImpl& block) {
+  const SwinBlockOptions& o = block.options();
+  return o.window * o.window <= kernels::kWindowMaxTokens && o.dim / o.heads <= kernels::kWindowMaxHeadDim;
+}
+
+torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor& x_in, const WindowGeometry& g,
+                                 const torch::Tensor& memory_in) {
+  const SwinBlockOptions& o = block.options();
+  TORCH_CHECK(SwinBlockInferenceSupports(block), "SwinBlockInference: window ", o.window, " or head width ",
+              o.dim / o.heads, " too large");
+  TORCH_CHECK(x_in.dim() == 4 && x_in.size(1) == g.H && x_in.size(2) == g.W && x_in.size(3) == o.dim &&
+                  x_in.scalar_type() == at::kFloat,
+              "SwinBlockInference: x must be float [B, ", g.H, ", ", g.W, ", ", o.dim, "], got ", x_in.sizes());
+  TORCH_CHECK(o.cross_attention == memory_in.defined(), "SwinBlockInference: a decoder block needs the encoder "
+              "memory and an encoder block takes none");
+  const torch::Tensor x = x_in.contiguous();
+  const torch::Tensor memory = memory_in.defined() ? memory_in.contiguous() : torch::Tensor();
+  const int64_t batch = x.size(0), dim = o.dim, n = g.ws * g.ws, map = g.H * g.W;
+  const int64_t maps = memory.defined() ? memory.size(0) : batch;  // key/value maps
+  TORCH_CHECK(!memory.defined() || (memory.sizes() == torch::IntArrayRef({maps, g.H, g.W, dim}) && batch % maps == 0),
+              "SwinBlockInference: memory must be [Bk, ", g.H, ", ", g.W, ", ", dim, "] with B a multiple of Bk, got ",
+              memory.sizes());
+  const int64_t per_map = batch / maps;  // query maps reading one memory map (R)
+  const BlockWeights w(block);
+  const int64_t hidden = w.fc1.out;
+  const std::vector<int64_t> sources = WindowTokenSources(g);
+  const torch::Tensor allowed_mask = g.allowed.defined() ? g.allowed.to(at::kByte).contiguous() : torch::Tensor();
+  const uint8_t* allowed = allowed_mask.defined() ? allowed_mask.data_ptr<uint8_t>() : nullptr;
+
+  const int64_t windows_per_chunk = std::max<int64_t>(1, kChunkFloats / dim / (per_map * n));
+  const int64_t chunks_per_map = (g.num_windows + windows_per_chunk - 1) / windows_per_chunk;
+  const int64_t rows_max = per_map * windows_per_chunk * n;
+  const int64_t workers = std::max(1, at::get_num_threads());
+  std::vector<Scratch> scratch(workers);
+  torch::Tensor y = torch::empty_like(x);
+  const float* xp = x.data_ptr<float>();
+  const float* mp = memory.defined() ? memory.data_ptr<float>() : nullptr;
+  float* yp = y.data_ptr<float>();
+
+  kernels::ForEachItem(maps * chunks_per_map, workers, [&](int64_t item, int64_t worker) {
+    Scratch& s = scratch[worker];
+    s.x.resize(rows_max * dim);
+    s.xn.resize(rows_max * dim);
+    s.qkv.resize(rows_max * 3 * dim);
+    s.attended.resize(rows_max * dim);
+    s.hidden.resize(rows_max * hidden);
+    const int64_t bk = item / chunks_per_map, w0 = (item % chunks_per_map) * windows_per_chunk;
+    const int64_t windows = std::min(windows_per_chunk, g.num_windows - w0), tokens = windows * n;
+    const int64_t rows = per_map * tokens;
+    const int64_t* src = sources.data() + w0 * n;
+    const uint8_t* mask = allowed != nullptr ? allowed + w0 * n * n : nullptr;
+    auto gather = [&](const float* maps_base, int64_t m, float* out) {
+      const float* base = maps_base + m * map * dim;
+      for (int64_t t = 0; t < tokens; ++t) {
+        float* row = out + t * dim;
+        if (src[t] >= 0) {
+          std::memcpy(row, base + src[t] * dim, dim * sizeof(float));
+        } else {
+          std::fill(row, row + dim, 0.0f);
+        }
+      }
+    };
+    for (int64_t r = 0; r < per_map; ++r) gather(xp, bk * per_map + r, s.x.data() + r * tokens * dim);
+
+    // x += W-MSA(LN1 x)
+    std::memcpy(s.xn.data(), s.x.data(), rows * dim * sizeof(float));
+    w.norm1.Apply(s.xn.data(), rows);
+    w.self.qkv->Apply(s.xn.data(), rows, dim, s.qkv.data(), 3 * dim);
+    for (int64_t r = 0; r < per_map; ++r) {
+      const float* qkv = s.qkv.data() + r * tokens * 3 * dim;
+      w.self.Attend(qkv, 3 * dim, qkv + dim, qkv + 2 * dim, 3 * dim, windows, n, mask,
+                    s.attended.data() + r * tokens * dim, dim);
+    }
+    w.self.proj.Apply(s.attended.data(), rows, dim, s.x.data(), dim, Activation::kNone, /*accumulate=*/true);
+
+    // x += W-CA(LN2 x, LN_m memory): the memory's keys and values once for all R query maps.
+    if (w.cross) {
+      s.memory.resize(tokens * dim);
+      s.kv.resize(tokens * 2 * dim);
+      gather(mp, bk, s.memory.data());
+      w.norm_memory->Apply(s.memory.data(), tokens);
+      w.cross->kv->Apply(s.memory.data(), tokens, dim, s.kv.data(), 2 * dim);
+      std::memcpy(s.xn.data(), s.x.data(), rows * dim * sizeof(float));
+      w.norm_cross->Apply(s.xn.data(), rows);
+      w.cross->q->Apply(s.xn.data(), rows, dim, s.qkv.data(), dim);
+      for (int64_t r = 0; r < per_map; ++r) {
+        w.cross->Attend(s.qkv.data() + r * tokens * dim, dim, s.kv.data(), s.kv.data() + dim, 2 * dim, windows, n,
+                        mask, s.attended.data() + r * tokens * dim, dim);
+      }
+      w.cross->proj.Apply(s.attended.data(), rows, dim, s.x.data(), dim, Activation::kNone, /*accumulate=*/true);
+    }
+
+    // x += MLP(LN x)
+    std::memcpy(s.xn.data(), s.x.data(), rows * dim * sizeof(float));
+    w.norm_mlp.Apply(s.xn.data(), rows);
+    w.fc1.Apply(s.xn.data(), rows, dim, s.hidden.data(), hidden, Activation::kGeluErf);
+    w.fc2.Apply(s.hidden.data(), rows, hidden, s.x.data(), dim, Activation::kNone, /*accumulate=*/true);
+
+    for (int64_t r = 0; r < per_map; ++r) {
+      float* base = yp + (bk * per_map + r) * map * dim;
+      const float* rows_r = s.x.data() + r * tokens * dim;
+      for (int64_t t = 0; t < tokens; ++t) {
+        if (src[t] >= 0) std::memcpy(base + src[t] * dim, rows_r + t * dim, dim * sizeof(float));
+      }
+    }
+  });
+  return y;
+}
+
+}  // namespace tbp::plugins::stpt
