@@ -30,3 +30,12 @@ target_link_libraries(tbp_bench_paper PRIVATE tbp_stages tbp_model tbp_heads tbp
                       tbp_stpt_model tbp_kernels tbp_attention tbp_core nlohmann_json::nlohmann_json)
 tbp_use_pch(tbp_bench_paper)
 add_dependencies(tbp_bench_paper tbp tbp_temporal_stpt)
+
+# Memory over a long run (tbp bench --only memory): the tiny graph over 1000 generated samples,
+# RSS every 100; fails when the last is more than 5% above the one at 200.
+add_executable(tbp_bench_memory memory_bench.cc)
+target_include_directories(tbp_bench_memory PRIVATE ${CMAKE_SOURCE_DIR})
+target_compile_definitions(tbp_bench_memory PRIVATE TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(tbp_bench_memory PRIVATE tbp_stages tbp_synthetic tbp_core)
+tbp_use_pch(tbp_bench_memory)
+add_dependencies(tbp_bench_memory tbp_temporal_stpt)

@@ -11,7 +11,8 @@ add_executable(tbp_core_tests
   core/tensor_codec_test.cc
   core/npy_test.cc
   core/blas_threads_test.cc
-  core/caching_cpu_allocator_test.cc)
+  core/caching_cpu_allocator_test.cc
+  stages/tensor_dump_test.cc)
 target_include_directories(tbp_core_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core tbp_nuscenes_fixture tbp_synthetic nlohmann_json::nlohmann_json
                       GTest::gtest GTest::gtest_main)

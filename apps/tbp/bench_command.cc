@@ -2,9 +2,9 @@
 // programs one after another and collects what they report.
 //
 // Each program (bench/ and stages/attention/, Google Benchmark where it times) measures speed
-// or memory within its own run and prints what it found; the two with targets (graph,
-// training_hotspots) state them as ratios and exit non-zero when they miss one, the other two
-// report numbers only. `tbp bench` runs them in sequence, never two at once, so
+// or memory within its own run and prints what it found; those with targets (graph,
+// training_hotspots, paper, memory) state them as ratios or bounds and exit non-zero when they
+// miss one, the other two report numbers only. `tbp bench` runs them in sequence, never two at once, so
 // they do not take each other's cores; writes DIR/<name>.log (everything the program printed),
 // DIR/<name>.json (Google Benchmark's raw timings, where the program is one) and
 // DIR/summary.md / summary.json (per program: verdict, exit code, wall time, report lines).
@@ -57,6 +57,14 @@ const std::vector<Benchmark>& Benchmarks() {
        true},
       {"deform_attn", "tbp_bench_deform_attn",
        "multi-scale deformable attention, fused kernel vs grid_sample reference, 1-4 levels (ratios)", true},
+      {"paper", "tbp_bench_paper",
+       "the paper-size TBP-Former: machine rates, the paper graph per stage (GMAC, GFLOP/s), seconds per sample, "
+       "peak RSS, deformable attention and backbone ratios (targets: <= 16 s per sample, PoseSync >= 50% of the "
+       "matmul rate, <= 3 GB, >= 10x, >= 1.3x)",
+       false},
+      {"memory", "tbp_bench_memory",
+       "the tiny graph over 1000 generated samples, RSS every 100 (target: the last <= 105% of the one at 200)",
+       false},
   };
   return all;
 }

@@ -20,6 +20,9 @@ Status SyntheticTensorSource::Open(OpenContext& ctx) {
   shape_.assign(options_.shape().begin(), options_.shape().end());
   if (shape_.empty()) shape_ = {6, 16, 16};
   for (int64_t d : shape_) TBP_RET_CHECK(d > 0, "shape dims must be positive");
+  layout_ = options_.layout();
+  TBP_RET_CHECK(layout_.empty() || layout_.size() == shape_.size(),
+                "layout '" << layout_ << "' needs one letter per dimension of the shape (" << shape_.size() << ")");
   next_ = 0;
   return OkStatus();
 }
@@ -34,7 +37,7 @@ Status SyntheticTensorSource::Process(ProcessContext& ctx) {
   meta.set_index_in_scene(static_cast<int32_t>(index));
   at::Generator gen = at::detail::createCPUGenerator(options_.seed() * 7919 + next_);
   Packet packet = ctx.NewPacket();
-  packet.Add("x", at::randn(shape_, gen, at::kFloat));
+  packet.Add("x", at::randn(shape_, gen, at::kFloat), layout_);
   ++next_;
   return ctx.Emit("TENSORS", std::move(packet));
 }

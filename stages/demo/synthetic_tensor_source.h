@@ -23,6 +23,7 @@ class SyntheticTensorSource final : public Node {
  private:
   SyntheticTensorSourceOptions options_;
   std::vector<int64_t> shape_;
+  std::string layout_;
   int64_t next_ = 0;
 };
 

@@ -98,8 +98,13 @@ out = sys.argv[1]
 tokens = [json.loads(l)["sample_token"] for l in open(os.path.join(out, "manifest.jsonl"))]
 assert len(tokens) == 2
 for t in tokens:
-    assert np.load(os.path.join(out, t, "segmentation.npy")).shape == (5, 2, 20, 20)
-    assert np.load(os.path.join(out, t, "hdmap.npy")).shape == (2, 20, 20)
+    # The paper graph stores compactly: the class map as uint8, the rest in half precision.
+    seg = np.load(os.path.join(out, t, "segmentation.npy"))
+    assert seg.shape == (5, 20, 20) and seg.dtype == np.uint8 and set(np.unique(seg)) <= {0, 1}, (seg.shape, seg.dtype)
+    for name, shape in [("centerness", (5, 1, 20, 20)), ("offset", (5, 2, 20, 20)), ("flow", (5, 2, 20, 20)),
+                        ("hdmap", (2, 20, 20))]:
+        a = np.load(os.path.join(out, t, name + ".npy"))
+        assert a.shape == shape and a.dtype == np.float16 and np.isfinite(a).all(), (name, a.shape, a.dtype)
 print("ok")
 PY
 

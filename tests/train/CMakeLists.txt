@@ -21,3 +21,14 @@ set_tests_properties(tbp_train_command PROPERTIES TIMEOUT 900)
 add_test(NAME tbp_shipped_models COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/shipped_models_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/shipped_models_test)
 set_tests_properties(tbp_shipped_models PROPERTIES TIMEOUT 600)
+
+# Every base graph x ablation overlay pair: the whole model built, one seeded forward at a reduced
+# grid and image size, the heads' shapes (one ctest entry per pair).
+add_executable(tbp_ablation_pairs_tests ablation_pairs_test.cc)
+target_include_directories(tbp_ablation_pairs_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_ablation_pairs_tests PRIVATE tbp_train tbp_synthetic tbp_stpt_model GTest::gtest GTest::gtest_main)
+target_compile_definitions(tbp_ablation_pairs_tests PRIVATE TBP_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib"
+                           TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+tbp_use_pch(tbp_ablation_pairs_tests)
+add_dependencies(tbp_ablation_pairs_tests tbp_temporal_identity tbp_temporal_stpt tbp_temporal_gru tbp_temporal_conv3d)
+gtest_discover_tests(tbp_ablation_pairs_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
