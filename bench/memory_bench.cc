@@ -49,7 +49,10 @@ int Main(int64_t samples, const std::string& work, const std::string& graph_path
   synthetic::GeneratorOptions g;
   g.out_dir = world.string();
   g.samples_per_scene = 100;
-  g.num_scenes = static_cast<int>((samples + g.samples_per_scene - 1) / g.samples_per_scene);
+  // Enough train scenes for `samples` (the generator makes every fifth scene a val scene).
+  const int train_scenes = static_cast<int>((samples + g.samples_per_scene - 1) / g.samples_per_scene);
+  g.num_scenes = train_scenes;
+  while (g.num_scenes - g.num_scenes / 5 < train_scenes) ++g.num_scenes;
   g.image_width = 256;
   g.image_height = 144;
   g.seed = 3;

@@ -99,8 +99,25 @@ struct BlockWeights {
   }
 };
 
+// One worker's buffers, carved from one LibTorch allocation: the caching CPU allocator
+// (core/caching_cpu_allocator.h) hands the same block back call after call, where std::vector's
+// would be a fresh mmap to page-fault in every time.
 struct Scratch {
-  std::vector<float> x, xn, qkv, attended, hidden, memory, kv;
+  at::Tensor storage;
+  float *x, *xn, *qkv, *attended, *hidden, *memory, *kv;
+  Scratch(int64_t rows, int64_t tokens, int64_t dim, int64_t hidden_dim) {
+    const int64_t sizes[] = {rows * dim, rows * dim, rows * 3 * dim, rows * dim, rows * hidden_dim, tokens * dim,
+                             tokens * 2 * dim};
+    int64_t total = 0;
+    for (int64_t n : sizes) total += n;
+    storage = at::empty({total}, at::kFloat);
+    float* at = storage.data_ptr<float>();
+    float** parts[] = {&x, &xn, &qkv, &attended, &hidden, &memory, &kv};
+    for (int i = 0; i < 7; ++i) {
+      *parts[i] = at;
+      at += sizes[i];
+    }
+  }
 };
 
 }  // namespace
@@ -138,7 +155,9 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
   const int64_t chunks_per_map = (g.num_windows + windows_per_chunk - 1) / windows_per_chunk;
   const int64_t rows_max = per_map * windows_per_chunk * n;
   const int64_t workers = std::max(1, at::get_num_threads());
-  std::vector<Scratch> scratch(workers);
+  const int64_t tokens_max = windows_per_chunk * n;
+  std::vector<Scratch> scratch;
+  for (int64_t k = 0; k < workers; ++k) scratch.emplace_back(rows_max, tokens_max, dim, hidden);
   torch::Tensor y = torch::empty_like(x);
   const float* xp = x.data_ptr<float>();
   const float* mp = memory.defined() ? memory.data_ptr<float>() : nullptr;
@@ -146,11 +165,6 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
 
   kernels::ForEachItem(maps * chunks_per_map, workers, [&](int64_t item, int64_t worker) {
     Scratch& s = scratch[worker];
-    s.x.resize(rows_max * dim);
-    s.xn.resize(rows_max * dim);
-    s.qkv.resize(rows_max * 3 * dim);
-    s.attended.resize(rows_max * dim);
-    s.hidden.resize(rows_max * hidden);
     const int64_t bk = item / chunks_per_map, w0 = (item % chunks_per_map) * windows_per_chunk;
     const int64_t windows = std::min(windows_per_chunk, g.num_windows - w0), tokens = windows * n;
     const int64_t rows = per_map * tokens;
@@ -167,45 +181,43 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
         }
       }
     };
-    for (int64_t r = 0; r < per_map; ++r) gather(xp, bk * per_map + r, s.x.data() + r * tokens * dim);
+    for (int64_t r = 0; r < per_map; ++r) gather(xp, bk * per_map + r, s.x + r * tokens * dim);
 
     // x += W-MSA(LN1 x)
-    std::memcpy(s.xn.data(), s.x.data(), rows * dim * sizeof(float));
-    w.norm1.Apply(s.xn.data(), rows);
-    w.self.qkv->Apply(s.xn.data(), rows, dim, s.qkv.data(), 3 * dim);
+    std::memcpy(s.xn, s.x, rows * dim * sizeof(float));
+    w.norm1.Apply(s.xn, rows);
+    w.self.qkv->Apply(s.xn, rows, dim, s.qkv, 3 * dim);
     for (int64_t r = 0; r < per_map; ++r) {
-      const float* qkv = s.qkv.data() + r * tokens * 3 * dim;
+      const float* qkv = s.qkv + r * tokens * 3 * dim;
       w.self.Attend(qkv, 3 * dim, qkv + dim, qkv + 2 * dim, 3 * dim, windows, n, mask,
-                    s.attended.data() + r * tokens * dim, dim);
+                    s.attended + r * tokens * dim, dim);
     }
-    w.self.proj.Apply(s.attended.data(), rows, dim, s.x.data(), dim, Activation::kNone, /*accumulate=*/true);
+    w.self.proj.Apply(s.attended, rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
 
     // x += W-CA(LN2 x, LN_m memory): the memory's keys and values once for all R query maps.
     if (w.cross) {
-      s.memory.resize(tokens * dim);
-      s.kv.resize(tokens * 2 * dim);
-      gather(mp, bk, s.memory.data());
-      w.norm_memory->Apply(s.memory.data(), tokens);
-      w.cross->kv->Apply(s.memory.data(), tokens, dim, s.kv.data(), 2 * dim);
-      std::memcpy(s.xn.data(), s.x.data(), rows * dim * sizeof(float));
-      w.norm_cross->Apply(s.xn.data(), rows);
-      w.cross->q->Apply(s.xn.data(), rows, dim, s.qkv.data(), dim);
+      gather(mp, bk, s.memory);
+      w.norm_memory->Apply(s.memory, tokens);
+      w.cross->kv->Apply(s.memory, tokens, dim, s.kv, 2 * dim);
+      std::memcpy(s.xn, s.x, rows * dim * sizeof(float));
+      w.norm_cross->Apply(s.xn, rows);
+      w.cross->q->Apply(s.xn, rows, dim, s.qkv, dim);
       for (int64_t r = 0; r < per_map; ++r) {
-        w.cross->Attend(s.qkv.data() + r * tokens * dim, dim, s.kv.data(), s.kv.data() + dim, 2 * dim, windows, n,
-                        mask, s.attended.data() + r * tokens * dim, dim);
+        w.cross->Attend(s.qkv + r * tokens * dim, dim, s.kv, s.kv + dim, 2 * dim, windows, n,
+                        mask, s.attended + r * tokens * dim, dim);
       }
-      w.cross->proj.Apply(s.attended.data(), rows, dim, s.x.data(), dim, Activation::kNone, /*accumulate=*/true);
+      w.cross->proj.Apply(s.attended, rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
     }
 
     // x += MLP(LN x)
-    std::memcpy(s.xn.data(), s.x.data(), rows * dim * sizeof(float));
-    w.norm_mlp.Apply(s.xn.data(), rows);
-    w.fc1.Apply(s.xn.data(), rows, dim, s.hidden.data(), hidden, Activation::kGeluErf);
-    w.fc2.Apply(s.hidden.data(), rows, hidden, s.x.data(), dim, Activation::kNone, /*accumulate=*/true);
+    std::memcpy(s.xn, s.x, rows * dim * sizeof(float));
+    w.norm_mlp.Apply(s.xn, rows);
+    w.fc1.Apply(s.xn, rows, dim, s.hidden, hidden, Activation::kGeluErf);
+    w.fc2.Apply(s.hidden, rows, hidden, s.x, dim, Activation::kNone, /*accumulate=*/true);
 
     for (int64_t r = 0; r < per_map; ++r) {
       float* base = yp + (bk * per_map + r) * map * dim;
-      const float* rows_r = s.x.data() + r * tokens * dim;
+      const float* rows_r = s.x + r * tokens * dim;
       for (int64_t t = 0; t < tokens; ++t) {
         if (src[t] >= 0) std::memcpy(base + src[t] * dim, rows_r + t * dim, dim * sizeof(float));
       }

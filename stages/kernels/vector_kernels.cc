@@ -239,6 +239,38 @@ TBP_INLINE void WindowAttentionImpl(const float* q, int64_t q_stride, const floa
   }
 }
 
+// The same for windows of 16 tokens (4 x 4, the STPT's) and a head width that is a multiple of
+// 8, with explicit GCC vectors: a query's 16 logits are one 16-lane vector, its output
+// head_dim / 8 eight-lane vectors, all in registers.
+template <int64_t kHeadDim>
+TBP_INLINE void WindowAttention16(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
+                                  float scale, const float* bias, const uint8_t* allowed, float* out,
+                                  int64_t out_stride) {
+  constexpr int64_t kN = 16, kOutVecs = kHeadDim / 8;
+  typedef float V16 __attribute__((vector_size(16 * sizeof(float)), aligned(4), may_alias));
+  typedef float V8 __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
+  V16 kt[kHeadDim];  // kt[d][j] = key j's channel d
+  for (int64_t d = 0; d < kHeadDim; ++d) {
+    for (int64_t j = 0; j < kN; ++j) kt[d][j] = k[j * kv_stride + d];
+  }
+  for (int64_t i = 0; i < kN; ++i) {
+    const float* qi = q + i * q_stride;
+    V16 logits = {};
+    for (int64_t d = 0; d < kHeadDim; ++d) logits += (qi[d] * scale) * kt[d];
+    if (bias != nullptr) logits += *reinterpret_cast<const V16*>(bias + i * kN);
+    alignas(64) float p[kN];
+    for (int64_t j = 0; j < kN; ++j) p[j] = (allowed == nullptr || allowed[i * kN + j]) ? logits[j] : kForbiddenLogit;
+    SoftmaxInPlace(p, kN, 1.0f);
+    V8 acc[kOutVecs] = {};
+    for (int64_t j = 0; j < kN; ++j) {
+      const V8* vj = reinterpret_cast<const V8*>(v + j * kv_stride);
+      for (int64_t c = 0; c < kOutVecs; ++c) acc[c] += p[j] * vj[c];
+    }
+    V8* oi = reinterpret_cast<V8*>(out + i * out_stride);
+    for (int64_t c = 0; c < kOutVecs; ++c) oi[c] = acc[c];
+  }
+}
+
 }  // namespace
 
 TBP_VECTOR_CLONES
@@ -288,7 +320,11 @@ TBP_VECTOR_CLONES
 void WindowAttentionHead(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
                          int64_t n, int64_t head_dim, float scale, const float* bias, const uint8_t* allowed,
                          float* out, int64_t out_stride) {
-  if (n == 16) {
+  if (n == 16 && head_dim == 32) {
+    WindowAttention16<32>(q, q_stride, k, v, kv_stride, scale, bias, allowed, out, out_stride);
+  } else if (n == 16 && head_dim == 16) {
+    WindowAttention16<16>(q, q_stride, k, v, kv_stride, scale, bias, allowed, out, out_stride);
+  } else if (n == 16) {
     WindowAttentionImpl<16>(q, q_stride, k, v, kv_stride, n, head_dim, scale, bias, allowed, out, out_stride);
   } else {
     WindowAttentionImpl<0>(q, q_stride, k, v, kv_stride, n, head_dim, scale, bias, allowed, out, out_stride);

@@ -140,8 +140,8 @@ TEST(DeformableSample, EqualsTheNaiveMsDeformAttn) {
 
 TEST(WindowAttentionHead, EqualsMaskedSoftmaxAttention) {
   torch::manual_seed(7);
-  for (const int64_t n : {16, 9}) {
-    const int64_t hd = 12;
+  // 16 tokens with head widths 32 and 16 take the fixed-size vector path, the others the loops.
+  for (const auto& [n, hd] : std::vector<std::pair<int64_t, int64_t>>{{16, 32}, {16, 16}, {16, 12}, {9, 12}}) {
     const at::Tensor qkv = torch::randn({n, 3 * hd});
     const at::Tensor bias = torch::randn({n, n});
     at::Tensor allowed = torch::rand({n, n}) > 0.3;
@@ -155,7 +155,7 @@ TEST(WindowAttentionHead, EqualsMaskedSoftmaxAttention) {
     WindowAttentionHead(qkv.data_ptr<float>(), 3 * hd, qkv.data_ptr<float>() + hd, qkv.data_ptr<float>() + 2 * hd,
                         3 * hd, n, hd, scale, bias.data_ptr<float>(), mask.data_ptr<uint8_t>(), out.data_ptr<float>(),
                         hd);
-    EXPECT_LT(MaxAbsDiff(out, expected), 1e-5) << "tokens " << n;
+    EXPECT_LT(MaxAbsDiff(out, expected), 1e-5) << "tokens " << n << " head width " << hd;
     WindowAttentionHead(qkv.data_ptr<float>(), 3 * hd, qkv.data_ptr<float>() + hd, qkv.data_ptr<float>() + 2 * hd,
                         3 * hd, n, hd, scale, nullptr, nullptr, out.data_ptr<float>(), hd);
     EXPECT_LT(MaxAbsDiff(out, torch::matmul(torch::softmax(torch::matmul(q * scale, k.t()), -1), v)), 1e-5);
