@@ -21,7 +21,7 @@
 // modules within 1e-3 of the output's scale. Exit 0 when all are met, 1 when one is missed, 2 when
 // the benchmark could not run.
 //
-// Options: --samples N (6) --work DIR (/tmp/tbp_bench_paper) --graph G (the source tree's paper
+// Options: --samples N (6, at least 6) --work DIR (/tmp/tbp_bench_paper) --graph G (the source tree's paper
 // graph) --threads T (the machine's cores).
 #include <unistd.h>
 
@@ -88,17 +88,6 @@ struct Verdicts {
     if (!ok) ++missed;
   }
 };
-
-const PoseSyncOptions* FindPoseSync(const GraphConfig& config, std::unique_ptr<google::protobuf::Message>* holder) {
-  for (const NodeConfig& n : config.node()) {
-    if (n.node() != "PoseSyncNode") continue;
-    auto unpacked = UnpackNodeOptions(n);
-    if (!unpacked.ok()) return nullptr;
-    *holder = std::move(*unpacked);
-    return dynamic_cast<const PoseSyncOptions*>(holder->get());
-  }
-  return nullptr;
-}
 
 // PoseSync's linears at one frame: rows are the BEV queries, except the cross-attention's
 // value projection, whose rows are the cameras' feature tokens.
@@ -170,10 +159,9 @@ int Main(const Args& args) {
     std::cerr << "tbp_bench_paper: " << config.status().message() << "\n";
     return 2;
   }
-  std::unique_ptr<google::protobuf::Message> holder;
-  const PoseSyncOptions* posesync = FindPoseSync(*config, &holder);
-  if (posesync == nullptr) {
-    std::cerr << "tbp_bench_paper: " << args.graph << " has no PoseSyncNode\n";
+  StatusOr<PoseSyncOptions> posesync = OptionsOfNode<PoseSyncOptions>(*config, "PoseSyncNode");
+  if (!posesync.ok()) {
+    std::cerr << "tbp_bench_paper: " << args.graph << ": " << posesync.status().message() << "\n";
     return 2;
   }
 
@@ -382,8 +370,10 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (args.samples < 1 || args.threads < 1) {
-    std::cerr << "tbp_bench_paper: --samples and --threads must be >= 1\n";
+  // Fewer samples would let the first one's warm-up (oneDNN building its kernels, workspaces
+  // and the allocator's cache filling) weigh in the per-call means the targets judge.
+  if (args.samples < 6 || args.threads < 1) {
+    std::cerr << "tbp_bench_paper: --samples must be >= 6 and --threads >= 1\n";
     return 2;
   }
   return tbp::bench::Main(args);

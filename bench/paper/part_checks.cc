@@ -7,7 +7,6 @@
 #include <functional>
 
 #include "bench/paper/mac_counter.h"
-#include "core/graph_config.h"
 #include "plugins/temporal_stpt/swin.h"
 #include "stages/backbone/resnet_fpn.h"
 #include "stages/heads/bev_decoder.h"
@@ -28,18 +27,6 @@ double Seconds(const std::function<void()>& fn) {
 
 double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) { return (a - b).abs().max().item<double>(); }
 
-template <typename Options>
-const Options* NodeOptions(const GraphConfig& config, const std::string& type, std::unique_ptr<google::protobuf::Message>* holder) {
-  for (const NodeConfig& n : config.node()) {
-    if (n.node() != type) continue;
-    auto unpacked = UnpackNodeOptions(n);
-    if (!unpacked.ok()) return nullptr;
-    *holder = std::move(*unpacked);
-    return dynamic_cast<const Options*>(holder->get());
-  }
-  return nullptr;
-}
-
 // The sampling work of one PoseSync frame: 5 MACs (4 bilinear taps and the weight) per channel
 // per point, for every query's self-attention points and every hit camera's cross-attention
 // points, per layer.
@@ -54,10 +41,8 @@ double SamplingGmac(const stages::PoseSyncEncoderConfig& c, const torch::Tensor&
 }  // namespace
 
 StatusOr<std::pair<int64_t, int64_t>> DecodeImageSize(const GraphConfig& config) {
-  std::unique_ptr<google::protobuf::Message> holder;
-  const ImageDecodeOptions* decode = NodeOptions<ImageDecodeOptions>(config, "ImageDecodeNode", &holder);
-  TBP_RET_CHECK(decode != nullptr, "the graph has no ImageDecodeNode");
-  return std::pair<int64_t, int64_t>{decode->height(), decode->width()};
+  TBP_ASSIGN_OR_RETURN(const ImageDecodeOptions decode, OptionsOfNode<ImageDecodeOptions>(config, "ImageDecodeNode"));
+  return std::pair<int64_t, int64_t>{decode.height(), decode.width()};
 }
 
 std::vector<std::pair<int64_t, int64_t>> BackboneLevelSizes(int64_t height, int64_t width, int64_t levels) {
@@ -96,13 +81,11 @@ StatusOr<std::vector<PartCheck>> CheckParts(const GraphConfig& config) {
     if (p.part == "map_head") map_head = p.module;
     if (p.part == "heads") heads = p.module;
   }
-  std::unique_ptr<google::protobuf::Message> holder;
-  const TemporalModelOptions* temporal_options =
-      NodeOptions<TemporalModelOptions>(config, "TemporalModelNode", &holder);
-  TBP_RET_CHECK(temporal_options != nullptr, "the graph has no TemporalModelNode");
+  TBP_ASSIGN_OR_RETURN(const TemporalModelOptions temporal_options,
+                       OptionsOfNode<TemporalModelOptions>(config, "TemporalModelNode"));
   std::unique_ptr<stages::TemporalModel> temporal;
-  TBP_RETURN_IF_ERROR(stages::RunSeeded("temporal", temporal_options->init().seed(), [&]() -> Status {
-    TBP_ASSIGN_OR_RETURN(temporal, stages::CreateTemporalModel(*temporal_options));
+  TBP_RETURN_IF_ERROR(stages::RunSeeded("temporal", temporal_options.init().seed(), [&]() -> Status {
+    TBP_ASSIGN_OR_RETURN(temporal, stages::CreateTemporalModel(temporal_options));
     return OkStatus();
   }));
   temporal->module()->eval();
@@ -113,7 +96,7 @@ StatusOr<std::vector<PartCheck>> CheckParts(const GraphConfig& config) {
   TBP_RET_CHECK(resnet && posesync && hd && bev_heads, "the graph is not the paper TBP-Former (ResNet-FPN backbone, "
                 "PoseSync encoder, HD-map head, heads)");
   const stages::PoseSyncEncoderConfig& pc = posesync->config();
-  const int64_t state_channels = bev_heads->in_channels(), future = temporal_options->future_frames();
+  const int64_t state_channels = bev_heads->in_channels(), future = temporal_options.future_frames();
   torch::NoGradGuard no_grad;
   torch::manual_seed(7);
   std::vector<PartCheck> checks;
