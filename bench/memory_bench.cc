@@ -3,7 +3,8 @@
 // runs over 1000 samples of a generated world in this process, and the resident set size is read
 // every 100 samples. Target: the RSS after the last sample is at most 5% above the RSS after 200
 // (the first samples fill caches: the allocator's, oneDNN's primitives, the workspaces). A leak of
-// even a few KB per sample would show as a steady climb.
+// about 20 KB per sample (16 MB over the 800 samples after the 200th) misses it; less shows as a
+// steady climb in the printed series.
 //
 // Options: --samples N (1000) --work DIR (/tmp/tbp_bench_memory) --graph G (the source tree's
 // tiny graph). Exit 0 when the target is met, 1 when it is missed, 2 when the run could not start
@@ -45,7 +46,8 @@ int Main(int64_t samples, const std::string& work, const std::string& graph_path
   std::cout << "tbp_bench_memory: " << graph_path << ", " << samples << " samples, RSS every " << kEvery << "\n";
   const fs::path world = fs::path(work) / "world", out = fs::path(work) / "run";
   std::error_code ec;
-  fs::remove_all(work, ec);
+  fs::remove_all(world, ec);  // only what this program writes: --work may be any folder
+  fs::remove_all(out, ec);
   synthetic::GeneratorOptions g;
   g.out_dir = world.string();
   g.samples_per_scene = 100;

@@ -178,7 +178,8 @@ int Main(const Args& args) {
   std::cout << "1. machine: matmul GFLOP/s at PoseSync's linear shapes, " << args.threads << " threads\n";
   std::printf("   %-20s %7s %5s %5s %13s %15s %12s %14s\n", "linear", "rows", "in", "out", "BLAS whole",
               "BLAS chunks", "oneDNN whole", "oneDNN chunks");
-  const std::vector<MatmulRate> rates = MeasureMatmuls(PoseSyncShapes(*posesync, tokens), args.threads, 256);
+  const std::vector<MatmulRate> rates =
+      MeasureMatmuls(PoseSyncShapes(*posesync, tokens), args.threads, posesync->inference_chunk());
   for (const MatmulRate& r : rates) {
     std::printf("   %-20s %7lld %5lld %5lld %13.1f %15.1f %12.1f %14.1f\n", r.shape.name.c_str(),
                 static_cast<long long>(r.shape.rows), static_cast<long long>(r.shape.in),
@@ -218,7 +219,7 @@ int Main(const Args& args) {
   StatusOr<ChildResult> ran =
       RunChild(tbp.string(),
                {"run", "--graph", args.graph, "--dataroot", world.string(), "--version", "v1.0-mini", "--split", "train",
-                "--out", run.string(), "--profile"},
+                "--out", run.string(), "--profile", "--set", "executor.num_threads=" + std::to_string(args.threads)},
                (fs::path(args.work) / "run.log").string());
   if (!ran.ok() || ran->exit_code != 0) {
     std::cerr << "tbp_bench_paper: tbp run failed (exit " << (ran.ok() ? ran->exit_code : -1) << ", " << args.work
@@ -376,5 +377,10 @@ int main(int argc, char** argv) {
     std::cerr << "tbp_bench_paper: --samples must be >= 6 and --threads >= 1\n";
     return 2;
   }
-  return tbp::bench::Main(args);
+  try {
+    return tbp::bench::Main(args);
+  } catch (const std::exception& e) {  // a malformed latency.json, an unwritable --work, ...
+    std::cerr << "tbp_bench_paper: " << e.what() << "\n";
+    return 2;
+  }
 }

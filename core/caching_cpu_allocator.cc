@@ -4,6 +4,8 @@
 #include <c10/core/CPUAllocator.h>
 #include <c10/util/Exception.h>
 
+#include <cerrno>
+#include <cstdio>
 #include <cstdlib>
 #include <list>
 #include <map>
@@ -91,8 +93,11 @@ class CachingCpuAllocator final : public c10::Allocator {
       total = (total + kGranule - 1) / kGranule * kGranule;
       Cache& c = TheCache();
       std::lock_guard<std::mutex> lock(c.mutex);
-      const auto it = c.by_size.lower_bound(total);
-      if (it != c.by_size.end() && it->first <= total + total / 4) {
+      const auto fit = c.by_size.lower_bound(total);
+      if (fit != c.by_size.end() && fit->first <= total + total / 4) {
+        // Of the blocks of that size the most recently freed (the last of its equal range):
+        // the warmest in cache, and the least recently freed are the next to be evicted.
+        const auto it = std::prev(c.by_size.upper_bound(fit->first));
         base = it->second->base;
         total = it->first;
         Forget(c, it->second);
@@ -124,12 +129,16 @@ class CachingCpuAllocator final : public c10::Allocator {
 }  // namespace
 
 int64_t DefaultCpuCacheLimitBytes() {
+  constexpr int64_t kDefaultMb = 1024, kMaxMb = int64_t{1} << 30;  // the largest is a petabyte
   if (const char* env = std::getenv("TBP_CPU_CACHE_MB")) {
     char* end = nullptr;
+    errno = 0;
     const long long mb = std::strtoll(env, &end, 10);
-    if (end != env && *end == '\0' && mb >= 0) return static_cast<int64_t>(mb) << 20;
+    if (end != env && *end == '\0' && errno == 0 && mb >= 0 && mb <= kMaxMb) return static_cast<int64_t>(mb) << 20;
+    std::fprintf(stderr, "tbp: TBP_CPU_CACHE_MB='%s' is not a number of MB in [0, %lld]; using %lld\n", env,
+                 static_cast<long long>(kMaxMb), static_cast<long long>(kDefaultMb));
   }
-  return int64_t{1024} << 20;
+  return kDefaultMb << 20;
 }
 
 void InstallCachingCpuAllocator(int64_t cache_limit_bytes) {
@@ -142,8 +151,9 @@ void InstallCachingCpuAllocator(int64_t cache_limit_bytes) {
     evicted = TrimLocked(c);
   }
   for (char* e : evicted) std::free(e);
-  if (allocator == nullptr) {
-    allocator = new CachingCpuAllocator();  // owned by LibTorch from here on
+  // A limit of 0 before the first install leaves LibTorch's own allocator in place.
+  if (allocator == nullptr && cache_limit_bytes > 0) {
+    allocator = new CachingCpuAllocator();  // never freed: tensors may outlive every static object
     c10::SetCPUAllocator(allocator, /*priority=*/1);
   }
 }

@@ -15,6 +15,7 @@
 //             freed go first); memory in use is not limited, only what is kept idle.
 //   Alignment 64 bytes, as LibTorch's own allocator (AVX-512 loads).
 //   Threads   one mutex; large allocations are rare enough (hundreds per sample) for it.
+//   Profiler  LibTorch's memory profiler does not see these blocks.
 // Install it once, early in main() (tensors allocated before keep their own deleter).
 #pragma once
 
@@ -29,10 +30,12 @@ struct CpuCacheStats {
   int64_t in_use_bytes = 0;    // large blocks handed out and not yet freed
 };
 
-// TBP_CPU_CACHE_MB when set (0 turns the cache off), else 1024 MB.
+// TBP_CPU_CACHE_MB when set (0 turns the cache off), else 1024 MB; a value that is not a
+// number of MB is reported on stderr and the default used.
 int64_t DefaultCpuCacheLimitBytes();
 
-// Makes the caching allocator LibTorch's CPU allocator; later calls only change the limit.
+// Makes the caching allocator LibTorch's CPU allocator; later calls only change the limit. A
+// limit of 0 at the first call installs nothing (LibTorch's own allocator stays).
 void InstallCachingCpuAllocator(int64_t cache_limit_bytes = DefaultCpuCacheLimitBytes());
 
 // Zeros when it is not installed.

@@ -32,7 +32,9 @@ std::string FormatRate(int64_t done, int64_t expected, double elapsed, double fi
   if (seconds_each <= 0) return "";
   char rate[48];
   if (seconds_each > 1) {
-    std::snprintf(rate, sizeof(rate), " %.1f s/%s", seconds_each, unit.substr(0, unit.size() - 1).c_str());
+    // "samples" -> "s/sample"; a unit that is not a plural stays as it is.
+    const std::string one = !unit.empty() && unit.back() == 's' ? unit.substr(0, unit.size() - 1) : unit;
+    std::snprintf(rate, sizeof(rate), " %.1f s/%s", seconds_each, one.c_str());
   } else {
     std::snprintf(rate, sizeof(rate), " %.2f/s", 1 / seconds_each);
   }
@@ -87,7 +89,7 @@ void Progress::Print(bool final_line) {
   const std::string total = expected_ >= 0 ? "/" + std::to_string(expected_) : "";
   std::fprintf(stderr, "%s%s [%s] %lld%s %s (%lld failed)%s%s", tty_ ? "\r" : "", label_.c_str(), bar,
                static_cast<long long>(done_), total.c_str(), unit_.c_str(), static_cast<long long>(failed_),
-               rate.c_str(), (tty_ && !final_line) ? "\033[K" : "\n");
+               rate.c_str(), tty_ ? (final_line ? "\033[K\n" : "\033[K") : "\n");
   std::fflush(stderr);
 }
 

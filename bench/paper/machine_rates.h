@@ -20,7 +20,8 @@ struct MatmulRate {
   double best() const;
 };
 
-// Each shape at `threads` threads; chunks of `chunk` rows, as the fused PoseSync runs them.
+// Each shape at `threads` threads; chunks of `chunk` rows (the fused PoseSync's inference_chunk,
+// the most it puts in one chunk at the paper size).
 std::vector<MatmulRate> MeasureMatmuls(const std::vector<MatmulShape>& shapes, int threads, int64_t chunk);
 
 // The rate a workload with these shapes' FLOP runs at if each shape runs at its best:

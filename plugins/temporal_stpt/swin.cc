@@ -1,6 +1,7 @@
 #include "plugins/temporal_stpt/swin.h"
 
 #include "plugins/temporal_stpt/swin_inference.h"
+#include "stages/kernels/vector_kernels.h"
 
 #include <cmath>
 
@@ -12,7 +13,7 @@ namespace {
 
 // Masked logits are replaced by this: exp underflows to exactly 0 in float next to any real
 // logit, and an all-masked row stays finite.
-constexpr double kMaskedLogit = -1e9;
+constexpr double kMaskedLogit = kernels::kForbiddenLogit;  // as the fused path's kernel
 
 int64_t RoundUp(int64_t v, int64_t m) { return (v + m - 1) / m * m; }
 
@@ -218,7 +219,9 @@ torch::Tensor SwinBlockImpl::forward(const torch::Tensor& x, const WindowGeometr
   TORCH_CHECK(options_.cross_attention == memory.defined(), "SwinBlock: a decoder block needs the encoder memory and "
               "an encoder block takes none");
   const bool train = is_training();
-  if (options_.fused_inference && !train && !at::GradMode::is_enabled() && SwinBlockInferenceSupports(*this)) {
+  if (options_.fused_inference && !train && !at::GradMode::is_enabled() && SwinBlockInferenceSupports(*this) &&
+      x.is_cpu() && x.scalar_type() == at::kFloat && norm1->weight.scalar_type() == at::kFloat &&
+      (!memory.defined() || (memory.is_cpu() && memory.scalar_type() == at::kFloat))) {
     return SwinBlockInference(*this, x, geometry, memory);
   }
   const double p = options_.drop_path;

@@ -122,8 +122,9 @@ class SwinBlockImpl : public torch::nn::Module {
  public:
   explicit SwinBlockImpl(const SwinBlockOptions& options);
   // x [B, H, W, C]; memory [Bk, H, W, C] (decoder blocks) with B a multiple of Bk. The geometry
-  // must be built with this block's shift. In eval mode without autograd this is
-  // SwinBlockInference when options().fused_inference.
+  // must be built with this block's shift. In eval mode without autograd, on float32 CPU
+  // tensors, this is SwinBlockInference when options().fused_inference and it supports the
+  // block's sizes.
   torch::Tensor forward(const torch::Tensor& x, const WindowGeometry& geometry,
                         const torch::Tensor& memory = {});
   const SwinBlockOptions& options() const { return options_; }

@@ -16,8 +16,9 @@ using kernels::Activation;
 using kernels::DenseWeights;
 using kernels::LayerNormWeights;
 
-// Rows (tokens of all query maps) a chunk aims at, as floats of one [rows, C] buffer: the
-// chunk's buffers (about 8 such, plus the MLP's hidden layer) then stay within L2 and L3.
+// Rows (tokens of all query maps) a chunk aims at, as floats of one [rows, C] buffer (1 MB): a
+// chunk's buffers (about six such plus the MLP's 4x wider hidden layer, some 10 MB) stay in L3
+// and each step's working set in L2.
 constexpr int64_t kChunkFloats = int64_t{1} << 18;
 
 // Flat source index (row * W + col) of every token of every window, or -1 for padding: the
@@ -134,9 +135,16 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
               o.dim / o.heads, " too large");
   TORCH_CHECK(x_in.dim() == 4 && x_in.size(1) == g.H && x_in.size(2) == g.W && x_in.size(3) == o.dim &&
                   x_in.scalar_type() == at::kFloat,
-              "SwinBlockInference: x must be float [B, ", g.H, ", ", g.W, ", ", o.dim, "], got ", x_in.sizes());
+              "SwinBlockInference: x must be float32 [B, ", g.H, ", ", g.W, ", ", o.dim, "], got ",
+              x_in.scalar_type(), " ", x_in.sizes());
   TORCH_CHECK(o.cross_attention == memory_in.defined(), "SwinBlockInference: a decoder block needs the encoder "
               "memory and an encoder block takes none");
+  TORCH_CHECK(g.ws == o.window, "SwinBlockInference: geometry window ", g.ws, " != the block's window ", o.window);
+  TORCH_CHECK(!g.allowed.defined() ||
+                  g.allowed.sizes() == torch::IntArrayRef({g.num_windows, g.ws * g.ws, g.ws * g.ws}),
+              "SwinBlockInference: mask must be [", g.num_windows, ", ", g.ws * g.ws, ", ", g.ws * g.ws, "], got ",
+              g.allowed.sizes());
+  if (x_in.size(0) == 0) return torch::empty_like(x_in);
   const torch::Tensor x = x_in.contiguous();
   const torch::Tensor memory = memory_in.defined() ? memory_in.contiguous() : torch::Tensor();
   const int64_t batch = x.size(0), dim = o.dim, n = g.ws * g.ws, map = g.H * g.W;
@@ -154,7 +162,7 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
   const int64_t windows_per_chunk = std::max<int64_t>(1, kChunkFloats / dim / (per_map * n));
   const int64_t chunks_per_map = (g.num_windows + windows_per_chunk - 1) / windows_per_chunk;
   const int64_t rows_max = per_map * windows_per_chunk * n;
-  const int64_t workers = std::max(1, at::get_num_threads());
+  const int64_t workers = std::min<int64_t>(std::max(1, at::get_num_threads()), maps * chunks_per_map);
   const int64_t tokens_max = windows_per_chunk * n;
   std::vector<Scratch> scratch;
   for (int64_t k = 0; k < workers; ++k) scratch.emplace_back(rows_max, tokens_max, dim, hidden);

@@ -41,12 +41,14 @@
 #include <utility>
 #include <vector>
 
+#include "stages/kernels/vector_kernels.h"
+
 namespace tbp::stages {
 
 // Clamp range for normalised locations: wide enough that a clamped point is always outside
 // the image (zero contribution), small enough that pixel arithmetic never overflows.
-inline constexpr double kLocationClampMin = -2.0;
-inline constexpr double kLocationClampMax = 3.0;
+inline constexpr double kLocationClampMin = kernels::kSampleClampMin;
+inline constexpr double kLocationClampMax = kernels::kSampleClampMax;
 
 enum class MsDeformAttnImpl { kReference, kFused, kNaive };
 

@@ -12,6 +12,11 @@
 #include <unordered_map>
 #include <vector>
 
+// matmul::desc is oneDNN 2's API (3.0 folded it into primitive_desc).
+#if DNNL_VERSION_MAJOR != 2
+#error "stages/kernels/dense.cc is written for oneDNN 2.x"
+#endif
+
 namespace tbp::kernels {
 namespace {
 
@@ -116,8 +121,15 @@ void Dense(const float* in, int64_t rows, int64_t in_features, int64_t in_stride
   if (bias != nullptr) {
     args.emplace(DNNL_ARG_BIAS, memory(p.pd.bias_desc(), engine, const_cast<float*>(bias)));
   }
-  p.matmul.execute(stream, args);
-  stream.wait();
+  try {
+    p.matmul.execute(stream, args);
+    stream.wait();
+  } catch (const dnnl::error& e) {
+    std::ostringstream os;
+    os << "Dense: oneDNN failed on a matmul of " << rows << " rows, " << in_features << " -> " << out_features
+       << " features: " << e.what();
+    throw std::runtime_error(os.str());
+  }
 }
 
 }  // namespace tbp::kernels

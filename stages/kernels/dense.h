@@ -18,7 +18,9 @@
 // oneDNN share) runs on the calling thread only; outside one it uses omp_get_max_threads()
 // (at::set_num_threads). Primitives are built once per shape and thread count and kept; calls
 // from several threads at once are safe (each thread has its own stream and scratch memory).
-// Errors (a shape oneDNN rejects) are thrown as std::runtime_error naming the shape.
+// Errors: a shape that cannot be a matmul (non-positive sizes, strides below the widths) throws
+// std::invalid_argument; one oneDNN rejects or fails to run throws std::runtime_error; both name
+// the shape. Built against oneDNN 2.x (Debian 12's 2.6, the library LibTorch links).
 #pragma once
 
 #include <cstdint>

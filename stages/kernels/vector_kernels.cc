@@ -16,12 +16,7 @@ namespace {
 constexpr int64_t kZeroRow = 1024;
 alignas(64) const float kZeros[kZeroRow] = {};
 
-// Clamp range of normalised sampling locations (the same as stages/attention's): a clamped
-// point is always outside the map, and pixel arithmetic stays far from overflow.
-constexpr float kClampMin = -2.0f, kClampMax = 3.0f;
-
-// Logit of a forbidden key pair: exp of it minus any real logit is exactly 0 in float.
-constexpr float kForbiddenLogit = -1e9f;
+constexpr float kClampMin = kSampleClampMin, kClampMax = kSampleClampMax;
 
 // exp(x) for x <= 0 (softmax arguments after the max is subtracted): Cephes' expf polynomial
 // after reducing by powers of two, written without calls or tables so that loops over it
@@ -45,9 +40,10 @@ TBP_INLINE float ExpNonPositive(float x) {
   return x < -87.3f ? 0.0f : p * scale;
 }
 
-// The reductions carry `omp simd reduction` (built with -fopenmp-simd): without it GCC keeps
-// float sums in source order, which cannot be vectorised.
+// The reductions carry `omp simd reduction` (the build's -fopenmp honours it): without it GCC
+// keeps float sums in source order, which cannot be vectorised. A NaN logit gives NaN out.
 TBP_INLINE void SoftmaxInPlace(float* __restrict x, int64_t n, float scale) {
+  if (n <= 0) return;
   float max = x[0];
 #pragma omp simd reduction(max : max)
   for (int64_t i = 1; i < n; ++i) max = x[i] > max ? x[i] : max;
@@ -180,14 +176,21 @@ TBP_INLINE void DeformableSampleImpl(const SampleLevel* levels, int64_t num_leve
                                      int64_t channels, int64_t pixel_stride, int64_t queries, const float* loc,
                                      int64_t loc_stride, const float* weight, int64_t weight_stride, float* out,
                                      int64_t out_stride) {
+  // The fixed-width path indexes pixels in 32 bits and gathers at most kMaxSamples per head.
+  bool fixed_width = num_levels * points <= kMaxSamples;
+  for (int64_t l = 0; l < num_levels; ++l) {
+    fixed_width = fixed_width && levels[l].height * levels[l].width < (int64_t{1} << 30) && levels[l].width < (1 << 30);
+  }
   for (int64_t q = 0; q < queries; ++q) {
     const float* lq = loc + q * loc_stride;
     const float* wq = weight + q * weight_stride;
     float* oq = out + q * out_stride;
     for (int64_t h = 0; h < heads; ++h) {
-      if (kChannels > 0 && num_levels * points <= kMaxSamples) {
-        SampleHeadFixedWidth<kChannels>(levels, num_levels, points, h, pixel_stride, lq, wq, oq + h * kChannels);
-        continue;
+      if constexpr (kChannels > 0) {
+        if (fixed_width) {
+          SampleHeadFixedWidth<kChannels>(levels, num_levels, points, h, pixel_stride, lq, wq, oq + h * kChannels);
+          continue;
+        }
       }
       for (int64_t l = 0; l < num_levels; ++l) {
         const SampleLevel& lv = levels[l];

@@ -15,6 +15,15 @@
 
 namespace tbp::kernels {
 
+// Normalised sampling locations are clamped to [kSampleClampMin, kSampleClampMax] (NaN to the
+// low end) before sampling: a clamped point is always outside the map, and pixel arithmetic
+// stays far from overflow. MsDeformAttn's every implementation uses the same range.
+inline constexpr float kSampleClampMin = -2.0f, kSampleClampMax = 3.0f;
+
+// The logit of a forbidden key pair in window attention: exp of it minus any real logit is
+// exactly 0 in float, and a row that is all forbidden stays finite (uniform).
+inline constexpr float kForbiddenLogit = -1e9f;
+
 // out[r, :] = (x[r, :] - mean_r) / sqrt(var_r + eps) * gamma + beta for `rows` rows of `dim`
 // floats (biased variance, as torch.nn.LayerNorm). x and out may be the same buffer.
 void LayerNormRows(const float* x, int64_t x_stride, int64_t rows, int64_t dim, const float* gamma,
@@ -34,7 +43,7 @@ struct SampleLevel {
 //   out[q, h * channels + c] += sum over levels l and points p of
 //       weight[q, h, l, p] * bilinear(level l, head h, channel c, at loc[q, h, l, p])
 // loc holds normalised (u, v) pairs (u along the width; 0 and 1 are the outer edges, as
-// grid_sample with align_corners = false), clamped to [-2, 3] first and NaN sent to -2; samples
+// grid_sample with align_corners = false), clamped as kSampleClampMin/Max say first; samples
 // outside the map read zeros. loc rows are loc_stride floats apart, weight rows weight_stride,
 // out rows out_stride. Zero weights are skipped.
 void DeformableSample(const SampleLevel* levels, int64_t num_levels, int64_t heads, int64_t points,

@@ -69,7 +69,10 @@ std::pair<torch::Tensor, SpatialShapes> PoseSyncEncoderImpl::ValueTokens(const s
 
 torch::Tensor PoseSyncEncoderImpl::forward(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam,
                                            const torch::Tensor& mask) {
-  if (config_.fused_inference && !is_training() && !at::GradMode::is_enabled()) {
+  const bool float_cpu = !feats.empty() && feats[0].is_cpu() && feats[0].scalar_type() == at::kFloat &&
+                         ref_cam.is_cpu() && bev_queries->weight.scalar_type() == at::kFloat;
+  if (config_.fused_inference && config_.cross.kernel.impl == MsDeformAttnImpl::kFused && !is_training() &&
+      !at::GradMode::is_enabled() && float_cpu) {
     return inference_->Forward(feats, ref_cam, mask);
   }
   const int64_t dims = config_.cross.embed_dims, rows = config_.rows, cols = config_.cols;

@@ -286,8 +286,10 @@ torch::Tensor PoseSyncInference::Forward(const std::vector<torch::Tensor>& feats
   d.tokens = value.size(2);
   TORCH_CHECK(ref_cam.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors, 2}) &&
                   ref_cam.scalar_type() == at::kFloat,
-              "PoseSyncInference: ref_cam must be float [", b, ", ", d.cameras, ", ", d.queries, ", ", d.anchors,
-              ", 2], got ", ref_cam.sizes());
+              "PoseSyncInference: ref_cam must be float32 [", b, ", ", d.cameras, ", ", d.queries, ", ", d.anchors,
+              ", 2], got ", ref_cam.scalar_type(), " ", ref_cam.sizes());
+  TORCH_CHECK(value.scalar_type() == at::kFloat && value.is_cpu(),
+              "PoseSyncInference: float32 CPU features only, got ", value.scalar_type(), " on ", value.device());
   TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors}),
               "PoseSyncInference: mask must be [B, N, Q, D], got ", mask.sizes());
   std::vector<int64_t> level_start;

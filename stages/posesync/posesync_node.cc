@@ -51,6 +51,9 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
   c.cross.points = o.points();
   c.cross.dropout = o.dropout();
   c.cross.offset_init_pixels = o.cross_offset_init_pixels();
+  TBP_RET_CHECK(o.inference_chunk() > 0, "PoseSyncOptions.inference_chunk must be > 0, got " << o.inference_chunk());
+  c.fused_inference = o.fused_inference();
+  c.inference_chunk = o.inference_chunk();
   return c;
 }
 

@@ -20,6 +20,7 @@ TEST(FormatRate, LeavesTheFirstSamplesWarmUpOut) {
   // One done: its own time is the only estimate.
   EXPECT_EQ(FormatRate(1, 3, 40.0, 40.0, "samples"), " 40.0 s/sample ETA 1m20s");
   EXPECT_EQ(FormatRate(0, 3, 5.0, 0.0, "samples"), "");
+  EXPECT_EQ(FormatRate(3, -1, 41.0, 1.0, "batch"), " 20.0 s/batch");  // not a plural: kept
 }
 
 TEST(FormatRate, FastRunsInUnitsPerSecondAndNoEtaWhenDoneOrUnknown) {

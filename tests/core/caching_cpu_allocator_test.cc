@@ -44,6 +44,20 @@ TEST_F(CachingCpuAllocatorTest, ALargeFreedBlockServesTheNextRequestOfAboutItsSi
   }
 }
 
+TEST_F(CachingCpuAllocatorTest, OfTwoFreedBlocksOfASizeTheLastFreedComesBackFirst) {
+  void* first = nullptr;
+  void* second = nullptr;
+  {
+    torch::Tensor a = torch::empty({1 << 20}, torch::kFloat), b = torch::empty({1 << 20}, torch::kFloat);
+    first = a.data_ptr();
+    second = b.data_ptr();
+    a.reset();  // freed first
+  }             // b freed last
+  const torch::Tensor c = torch::empty({1 << 20}, torch::kFloat);
+  EXPECT_EQ(c.data_ptr(), second);
+  EXPECT_NE(c.data_ptr(), first);
+}
+
 TEST_F(CachingCpuAllocatorTest, SmallBlocksBypassTheCacheAndZeroBytesIsNull) {
   const CpuCacheStats before = CachingCpuAllocatorStats();
   { const torch::Tensor t = torch::ones({1000}); EXPECT_EQ(t.sum().item<float>(), 1000.0f); }
@@ -84,7 +98,14 @@ TEST(CachingCpuAllocatorLimit, ReadsTbpCpuCacheMb) {
   setenv("TBP_CPU_CACHE_MB", "0", 1);
   EXPECT_EQ(DefaultCpuCacheLimitBytes(), 0);
   setenv("TBP_CPU_CACHE_MB", "lots", 1);
+  ::testing::internal::CaptureStderr();
   EXPECT_EQ(DefaultCpuCacheLimitBytes(), int64_t{1024} << 20);
+  EXPECT_NE(::testing::internal::GetCapturedStderr().find("TBP_CPU_CACHE_MB='lots' is not a number of MB"),
+            std::string::npos);
+  setenv("TBP_CPU_CACHE_MB", "99999999999999", 1);  // would overflow bytes
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(DefaultCpuCacheLimitBytes(), int64_t{1024} << 20);
+  ::testing::internal::GetCapturedStderr();
   unsetenv("TBP_CPU_CACHE_MB");
   EXPECT_EQ(DefaultCpuCacheLimitBytes(), int64_t{1024} << 20);
 }

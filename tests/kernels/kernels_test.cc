@@ -83,11 +83,12 @@ TEST(DenseWeights, ReadsTheModulesCurrentWeights) {
   torch::nn::Linear linear(6, 4);
   const at::Tensor x = torch::randn({5, 6});
   at::Tensor y = torch::empty({5, 4});
+  const DenseWeights adapter(*linear);  // made before the weights change
   {
     torch::NoGradGuard no_grad;
-    linear->weight.mul_(3.0);  // as an optimiser step or a checkpoint load would
+    linear->weight.mul_(3.0);  // in place, as an optimiser step or a checkpoint load would
   }
-  DenseWeights(*linear).Apply(x.data_ptr<float>(), 5, 6, y.data_ptr<float>(), 4);
+  adapter.Apply(x.data_ptr<float>(), 5, 6, y.data_ptr<float>(), 4);
   torch::NoGradGuard no_grad;
   EXPECT_LT(MaxAbsDiff(y, linear->forward(x)), 1e-5);
 }

@@ -48,11 +48,12 @@ PoseSyncEncoderConfig PaperWidths(int64_t rows, int64_t cols) {
   return c;
 }
 
-// The fused path and the module on the same inputs, both in eval mode without autograd.
+// PoseSyncInference itself and the module's own forward on the same inputs, in eval mode
+// without autograd.
 std::pair<torch::Tensor, torch::Tensor> BothPaths(PoseSyncEncoder& encoder, const Inputs& in) {
   torch::NoGradGuard no_grad;
-  encoder->set_fused_inference(true);
-  const torch::Tensor fused = encoder->forward(in.feats, in.ref, in.mask);
+  const torch::Tensor fused =
+      PoseSyncInference(*encoder, encoder->config().inference_chunk).Forward(in.feats, in.ref, in.mask);
   encoder->set_fused_inference(false);
   const torch::Tensor reference = encoder->forward(in.feats, in.ref, in.mask);
   encoder->set_fused_inference(true);
@@ -131,15 +132,31 @@ TEST(PoseSyncInference, TwoThreadsAtOnceGetTheirOwnResults) {
   EXPECT_TRUE(torch::equal(alone_b, together_b));
 }
 
-TEST(PoseSyncInference, TrainingAndAutogradKeepTheModule) {
-  PoseSyncEncoderConfig c = PaperWidths(4, 4);
+// forward() takes the fused path exactly in eval mode without autograd (and with it on): its
+// output is then PoseSyncInference's bit for bit, and otherwise the module's.
+TEST(PoseSyncInference, ForwardDispatchesOnlyInEvalModeWithoutAutograd) {
+  PoseSyncEncoderConfig c = PaperWidths(4, 5);
   c.layers = 1;
+  c.cross.dropout = 0;  // train mode below must be deterministic
   PoseSyncEncoder encoder = MakeEncoder(c, 10);
   const Inputs in = MakeInputs(c, 1, kPaperLevels, 11);
-  // Grad enabled (eval mode): the module, whose output has a graph to differentiate.
-  EXPECT_TRUE(encoder->forward(in.feats, in.ref, in.mask).requires_grad());
-  torch::NoGradGuard no_grad;
-  EXPECT_FALSE(encoder->forward(in.feats, in.ref, in.mask).requires_grad());
+  torch::Tensor fused, module;
+  {
+    torch::NoGradGuard no_grad;
+    fused = PoseSyncInference(*encoder, c.inference_chunk).Forward(in.feats, in.ref, in.mask);
+    encoder->set_fused_inference(false);
+    module = encoder->forward(in.feats, in.ref, in.mask);
+    encoder->set_fused_inference(true);
+    ASSERT_FALSE(torch::equal(fused, module)) << "the two paths round differently; the test needs that";
+    EXPECT_TRUE(torch::equal(encoder->forward(in.feats, in.ref, in.mask), fused));
+    encoder->train();
+    EXPECT_TRUE(torch::equal(encoder->forward(in.feats, in.ref, in.mask), module));
+    encoder->eval();
+  }
+  // Autograd on (eval mode): the module, whose output has a graph to differentiate.
+  const torch::Tensor with_grad = encoder->forward(in.feats, in.ref, in.mask);
+  EXPECT_TRUE(with_grad.requires_grad());
+  EXPECT_TRUE(torch::equal(with_grad.detach(), module));
 }
 
 }  // namespace

@@ -68,8 +68,9 @@ std::vector<Pair> Pairs() {
   return pairs;
 }
 
-// Shrinks every BevGridOptions in a message (at any depth) to kRows x kCols cells around the ego
-// and every image size to kImageHeight x kImageWidth.
+// Shrinks every BevGridOptions in a message (singular fields at any depth; the graphs have no
+// repeated ones) to kRows x kCols cells around the ego and every image size to kImageHeight x
+// kImageWidth.
 void Reduce(pb::Message* m) {
   const pb::Descriptor* d = m->GetDescriptor();
   const pb::Reflection* r = m->GetReflection();
@@ -176,6 +177,7 @@ TEST(AblationPairs, CoverEveryOverlayOnItsSizes) {
   // paper PoseSync base.
   const std::vector<Pair> pairs = Pairs();
   for (const auto& entry : fs::directory_iterator(fs::path(TBP_SOURCE_DIR) / "configs" / "ablations")) {
+    if (entry.path().extension() != ".pbtxt") continue;
     const std::string path = entry.path().string();
     EXPECT_TRUE(std::any_of(pairs.begin(), pairs.end(), [&](const Pair& p) { return p.overlay == path; })) << path;
   }
