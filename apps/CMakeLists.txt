@@ -13,9 +13,11 @@ add_executable(tbp
   tbp/ablate_command.cc
   tbp/bench_command.cc
   tbp/training_job.cc
-  tbp/progress.cc)
+  tbp/progress.cc
+  tbp/ranks.cc
+  tbp/shard_merge.cc)
 target_include_directories(tbp PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp PRIVATE nlohmann_json::nlohmann_json tbp_train tbp_stages tbp_labels tbp_nuscenes tbp_synthetic tbp_core)
+target_link_libraries(tbp PRIVATE nlohmann_json::nlohmann_json tbp_distributed tbp_train tbp_stages tbp_labels tbp_nuscenes tbp_synthetic tbp_core)
 tbp_use_pch(tbp)
 # Evaluation libraries (stages/metrics, stages/visualize) used by their commands.
 foreach(lib tbp_metrics tbp_visualize)

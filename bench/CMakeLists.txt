@@ -39,3 +39,13 @@ target_compile_definitions(tbp_bench_memory PRIVATE TBP_SOURCE_DIR="${CMAKE_SOUR
 target_link_libraries(tbp_bench_memory PRIVATE tbp_stages tbp_synthetic tbp_core)
 tbp_use_pch(tbp_bench_memory)
 add_dependencies(tbp_bench_memory tbp_temporal_stpt)
+
+# Data-parallel training (tbp bench --only scaling; numbers, no targets): gradient bytes of the
+# tiny and paper models, Gloo all-reduce between 2 local ranks, tiny training 1 process x 2
+# threads against 2 ranks x 1 thread, the paper model extrapolated to N machines.
+add_executable(tbp_bench_scaling scaling_bench.cc)
+target_include_directories(tbp_bench_scaling PRIVATE ${CMAKE_SOURCE_DIR})
+target_compile_definitions(tbp_bench_scaling PRIVATE TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(tbp_bench_scaling PRIVATE tbp_train tbp_distributed tbp_core nlohmann_json::nlohmann_json)
+tbp_use_pch(tbp_bench_scaling)
+add_dependencies(tbp_bench_scaling tbp tbp_temporal_stpt)

@@ -28,8 +28,10 @@ add_library(tbp_core SHARED
   caching_cpu_allocator.cc
   npy.cc
   run_outputs.cc
+  shard_outputs.cc
   ${TBP_CORE_PROTO_SOURCES})
 target_include_directories(tbp_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 target_link_libraries(tbp_core PUBLIC tbp_util torch TBB::tbb protobuf::libprotobuf
                       PRIVATE nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 tbp_use_pch(tbp_core)
+add_subdirectory(distributed)

@@ -14,19 +14,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-Status WriteText(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return NotFoundError("cannot write " + path.string());
-    out << text;
-    if (!out) return DataLossError("short write to " + path.string());
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return InternalError("cannot rename " + tmp.string() + ": " + ec.message());
-  return OkStatus();
-}
+Status WriteText(const fs::path& path, const std::string& text) { return WriteFileAtomically(path.string(), text); }
 
 Status EnsureDir(const std::string& dir) {
   std::error_code ec;
@@ -47,7 +35,7 @@ Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config) {
                    "# Resolved graph of this run (base + overlays + --set).\n" + text);
 }
 
-Status WriteRunOutputs(const std::string& dir, const RunResult& result) {
+Status WriteRunOutputs(const std::string& dir, const RunResult& result, const ShardId& shard) {
   TBP_RETURN_IF_ERROR(EnsureDir(dir));
   std::string manifest;
   for (const SampleRecord& s : result.samples) {
@@ -62,7 +50,7 @@ Status WriteRunOutputs(const std::string& dir, const RunResult& result) {
     }
     manifest += line.dump() + "\n";
   }
-  TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / "manifest.jsonl", manifest));
+  TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / ShardedName("manifest.jsonl", shard), manifest));
   if (result.profile.node_size() > 0) {
     std::string json;
     google::protobuf::util::JsonPrintOptions options;
@@ -72,12 +60,12 @@ Status WriteRunOutputs(const std::string& dir, const RunResult& result) {
     if (!google::protobuf::util::MessageToJsonString(result.profile, &json, options).ok()) {
       return InternalError("cannot print the latency profile as JSON");
     }
-    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / "latency.json", json));
+    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / ShardedName("latency.json", shard), json));
     TBP_RETURN_IF_ERROR(
-        WriteText(fs::path(dir) / "latency.txt", Profiler::FormatTable(result.profile)));
+        WriteText(fs::path(dir) / ShardedName("latency.txt", shard), Profiler::FormatTable(result.profile)));
   }
   if (!result.trace_json.empty()) {
-    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / "profile.json", result.trace_json));
+    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / ShardedName("profile.json", shard), result.trace_json));
   }
   return OkStatus();
 }

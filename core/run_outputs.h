@@ -11,13 +11,15 @@
 #include <string>
 
 #include "core/graph_runtime.h"
+#include "core/shard_outputs.h"
 #include "core/status.h"
 #include "proto/graph.pb.h"
 
 namespace tbp {
 
 Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config);
-Status WriteRunOutputs(const std::string& dir, const RunResult& result);
+// A shard writes its files under ShardedName (core/shard_outputs.h).
+Status WriteRunOutputs(const std::string& dir, const RunResult& result, const ShardId& shard = {});
 
 // "12 samples: 11 done, 1 failed" plus the first failures, for the terminal.
 std::string SummarizeRun(const RunResult& result, int max_failures_listed = 5);

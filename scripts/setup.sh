@@ -14,6 +14,7 @@ packages=(
   libgtest-dev libgmock-dev           # unit tests
   libbenchmark-dev        # Google Benchmark (tbp bench, bench/)
   libdnnl-dev             # oneDNN headers: the inference matmuls (stages/kernels/dense.h)
+  libgloo-dev             # Gloo headers for c10d's ProcessGroupGloo (torch.distributed from C++)
   nlohmann-json3-dev      # nuScenes tables, JSON outputs
   libcli11-dev            # the tbp command line
   python3-torch python3-torchvision python3-numpy   # test-only independent references

@@ -18,7 +18,7 @@ add_library(tbp_stages SHARED
   image_decode/image_ops.cc
   image_decode/image_decode_node.cc
   ${TBP_STAGE_PROTO_SOURCES})
-target_link_libraries(tbp_stages PUBLIC tbp_core tbp_nuscenes ${OpenCV_LIBS})
+target_link_libraries(tbp_stages PUBLIC tbp_core tbp_nuscenes tbp_launch ${OpenCV_LIBS})
 tbp_use_pch(tbp_stages)
 
 # Libraries with their own CMakeLists: the nuScenes reader/checker and the synthetic world

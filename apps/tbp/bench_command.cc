@@ -65,6 +65,10 @@ const std::vector<Benchmark>& Benchmarks() {
       {"memory", "tbp_bench_memory",
        "the tiny graph over 1000 generated samples, RSS every 100 (target: the last <= 105% of the one at 200)",
        false},
+      {"scaling", "tbp_bench_scaling",
+       "data-parallel training: gradient bytes per step, Gloo all-reduce between 2 local ranks, tiny training "
+       "1 process x 2 threads vs 2 ranks x 1 thread, the paper model extrapolated to N machines (numbers only)",
+       false},
   };
   return all;
 }

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/tbp/ranks.h"
 #include "proto/graph.pb.h"
 
 namespace tbp::app {
@@ -38,8 +39,10 @@ int VisualizeMain(const VisualizeArgs& args);
 
 // Builds, runs and writes the run folder of a resolved graph (what `tbp run` does after
 // resolving its configs); `who` prefixes messages. Returns the exit code of `tbp run`.
+// With `ranks` sharded, this process runs its shard of the split into `out` under shard
+// names; under a launcher rank 0 then waits for every rank and merges the manifests.
 int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,
-               const std::string& out, const std::vector<std::string>& param_args);
+               const std::string& out, const std::vector<std::string>& param_args, const Ranks* ranks = nullptr);
 
 struct EvalOptions {
   bool rigid_warp = false;  // future labels into the present by the rigid warp, not FIERY's
@@ -49,7 +52,9 @@ struct EvalOptions {
 // What `tbp eval` does after resolving its configs: adds the evaluation nodes to `config`,
 // runs it into `out` (params as key=value: dataroot, version, split, checkpoint) and, when
 // asked, draws the pictures. Returns the exit code of `tbp eval`.
+// Sharded as ExecuteRun; under a launcher rank 0 also sums the shards' metrics into
+// metrics.json (equal to the unsharded run's).
 int ExecuteEval(const std::string& who, GraphConfig config, const std::string& graph_path, const std::string& out,
-                const std::vector<std::string>& params, const EvalOptions& options);
+                const std::vector<std::string>& params, const EvalOptions& options, const Ranks* ranks = nullptr);
 
 }  // namespace tbp::app

@@ -5,13 +5,16 @@
 // {instance,segmentation}.npy (tbp labels' layout) and DIR/metrics.json + metrics.md, and
 // prints the table; the scored samples' labels go to DIR/labels/<token>/. With --visualize it
 // also draws DIR/pictures (tbp visualize of the instances against those labels). Exit codes
-// as `tbp run`.
+// as `tbp run`. Sharded like `tbp run`: under torchrun rank 0 sums the shards' metric counts
+// into DIR/metrics.json; with --shard I/N each job writes metrics.shard-I-of-N.json for
+// `tbp metrics --merge`.
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/shard_merge.h"
 #include "core/graph_config.h"
 #include "stages/evaluation/evaluation_graph.h"
 
@@ -25,6 +28,7 @@ struct EvalArgs {
   bool profile = false;
   bool visualize = false;
   std::vector<std::string> params;
+  RankArgs rank_args;
 };
 
 std::string ParamOf(const std::vector<std::string>& params, const std::string& key, const std::string& fallback) {
@@ -51,20 +55,37 @@ int EvalMain(EvalArgs args) {
   EvalOptions options;
   options.rigid_warp = args.warp == "rigid";
   options.visualize = args.visualize;
-  return ExecuteEval("tbp eval", *config, args.sources.graph_path, args.out, args.params, options);
+  StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
+  if (!ranks.ok()) {
+    std::cerr << "tbp eval: " << ranks.status().message() << "\n";
+    return 2;
+  }
+  return ExecuteEval(Who("tbp eval", *ranks), *config, args.sources.graph_path, args.out, args.params, options, &*ranks);
 }
 
 }  // namespace
 
 int ExecuteEval(const std::string& who, GraphConfig config, const std::string& graph_path, const std::string& out,
-                const std::vector<std::string>& params, const EvalOptions& options) {
+                const std::vector<std::string>& params, const EvalOptions& options, const Ranks* ranks) {
+  const ShardId shard = ranks ? ranks->shard : ShardId{};
+  const bool launched = ranks && ranks->launched();
   stages::EvaluationSettings settings;
   settings.warp = options.rigid_warp ? LabelsNodeOptions::RIGID : LabelsNodeOptions::FIERY;
   if (Status s = stages::AddEvaluationNodes(&config, &settings); !s.ok()) {
     std::cerr << who << ": " << graph_path << ": " << s.message() << "\n";
     return 2;
   }
-  const int code = ExecuteRun(who, config, graph_path, out, params);
+  int code = ExecuteRun(who, config, graph_path, out, params, ranks);
+  if (launched && !ranks->group->is_main()) return code;
+  if (launched) {
+    StatusOr<MetricsMerge> merged = MergeShardMetrics({out}, out);
+    if (!merged.ok()) {
+      std::cerr << who << ": merging the shards' metrics: " << merged.status().message() << "\n";
+      return 1;
+    }
+    for (int missing : merged->missing_shards) std::cerr << who << ": shard " << missing << " wrote no metrics\n";
+    if (!merged->missing_shards.empty() && code == 0) code = 1;
+  }
   if (options.visualize && (code == 0 || code == 3)) {
     VisualizeArgs pictures;
     pictures.dataroot = ParamOf(params, "dataroot", "");
@@ -77,14 +98,16 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
     pictures.video = true;
     if (const int drawn = VisualizeMain(pictures); drawn != 0) return drawn;
   }
-  const std::filesystem::path md = std::filesystem::path(out) / "metrics.md";
+  // After a merge rank 0 holds the whole metrics.md; a --shard job its own shard's.
+  const std::filesystem::path md = std::filesystem::path(out) / (launched ? "metrics.md" : ShardedName("metrics.md", shard));
   if (std::ifstream table(md); table) {
     if (options.print_table) {
       std::stringstream text;
       text << table.rdbuf();
       std::cout << text.str();
     }
-    std::cout << "metrics: " << (std::filesystem::path(out) / "metrics.json").string() << ", " << md.string() << "\n";
+    std::cout << "metrics: " << (std::filesystem::path(out) / (launched ? "metrics.json" : ShardedName("metrics.json", shard))).string()
+              << ", " << md.string() << "\n";
   } else if (code == 0) {
     std::cerr << who << ": the run wrote no " << md.string() << "\n";
     return 1;
@@ -103,6 +126,7 @@ void AddEvalCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency");
   cmd->add_flag("--visualize", args.visualize, "Also draw DIR/pictures/<token>.png and a video per scene");
   cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
+  AddRankOptions(cmd, &args.rank_args, /*with_shard=*/true);
   for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {
     cmd->add_option_function<std::string>(
         std::string("--") + key, [key](const std::string& v) { args.params.push_back(std::string(key) + "=" + v); },

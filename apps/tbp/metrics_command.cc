@@ -7,6 +7,12 @@
 // Writes metrics.json (values and summable counts, stages/metrics/bev_metrics.h) and a
 // Markdown table beside it (same name, .md), and prints the table.
 // Exit 0, 1 when no sample could be scored, 2 on a bad command line or missing folder.
+//
+// `tbp metrics --merge DIR... --out OUT`: the shards of a sharded `tbp eval` (--shard I/N
+// jobs, or a torchrun job's folder) into one: OUT/metrics.json and metrics.md with the
+// counts summed (equal to the unsharded run's), and OUT/manifest.jsonl from the shard
+// manifests where the folders carry a shard_plan.json. Exit 0; 1 when a shard is missing
+// (the merge is still written, naming it); 2 on bad folders.
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -20,6 +26,7 @@
 #include <map>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/shard_merge.h"
 #include "core/npy.h"
 #include "stages/metrics/bev_metrics.h"
 
@@ -29,6 +36,7 @@ namespace fs = std::filesystem;
 
 struct MetricsArgs {
   std::string pred, gt, out;
+  std::vector<std::string> merge;
   double resolution = 0.5;
   double short_range = 30.0;
   int threads = 0;
@@ -112,7 +120,38 @@ Status WriteText(const fs::path& path, const std::string& text) {
   return OkStatus();
 }
 
+// --merge: shard folders into one.
+int MergeMain(const MetricsArgs& args) {
+  StatusOr<MetricsMerge> metrics = MergeShardMetrics(args.merge, args.out);
+  if (!metrics.ok()) {
+    std::cerr << "tbp metrics --merge: " << metrics.status().message() << "\n";
+    return 2;
+  }
+  std::cout << "merged metrics of " << metrics->shards - metrics->missing_shards.size() << " of " << metrics->shards
+            << " shards: " << metrics->scored_samples << " samples scored; " << (fs::path(args.out) / "metrics.json").string()
+            << "\n";
+  bool has_plan = false;
+  for (const std::string& dir : args.merge) has_plan = has_plan || fs::exists(fs::path(dir) / "shard_plan.json");
+  int code = metrics->missing_shards.empty() ? 0 : 1;
+  for (int shard : metrics->missing_shards) std::cerr << "tbp metrics --merge: shard " << shard << " has no metrics file\n";
+  if (has_plan) {
+    StatusOr<ManifestMerge> manifest = MergeShardManifests(args.merge, args.out);
+    if (!manifest.ok()) {
+      std::cerr << "tbp metrics --merge: " << manifest.status().message() << "\n";
+      return 2;
+    }
+    std::cout << "manifest: " << manifest->Summary() << "; " << (fs::path(args.out) / "manifest.jsonl").string() << "\n";
+    if (manifest->missing > 0) code = 1;
+  }
+  return code;
+}
+
 int MetricsMain(const MetricsArgs& args) {
+  if (!args.merge.empty()) return MergeMain(args);
+  if (args.pred.empty() || args.gt.empty()) {
+    std::cerr << "tbp metrics: --pred and --gt are required (or --merge DIR...)\n";
+    return 2;
+  }
   for (const auto& [flag, dir] : {std::pair<const char*, std::string>{"--pred", args.pred}, {"--gt", args.gt}}) {
     if (!fs::is_directory(dir)) {
       std::cerr << "tbp metrics: " << flag << " folder '" << dir << "' does not exist\n";
@@ -197,11 +236,11 @@ void AddMetricsCommand(CLI::App& app, int* exit_code) {
       "metrics", "Score predictions against labels: IoU, VPQ, VRQ, VSQ at short and long range (FIERY protocol)");
   static MetricsArgs args;
   cmd->add_option("--pred", args.pred,
-                  "Prediction folder laid out like `tbp labels`: <token>/instance.npy, segmentation.npy")
+                  "Prediction folder laid out like `tbp labels`: <token>/instance.npy, segmentation.npy");
+  cmd->add_option("--gt", args.gt, "Label folder written by `tbp labels`");
+  cmd->add_option("--out", args.out, "metrics.json to write (the Markdown table goes beside it as .md); with --merge, a folder")
       ->required();
-  cmd->add_option("--gt", args.gt, "Label folder written by `tbp labels`")->required();
-  cmd->add_option("--out", args.out, "metrics.json to write (the Markdown table goes beside it as .md)")
-      ->required();
+  cmd->add_option("--merge", args.merge, "Merge the shard folders of a sharded tbp eval (metrics counts, manifests) into --out");
   cmd->add_option("--resolution", args.resolution,
                   "BEV cell size in metres; label folders do not record it, so give the one they were made with")
       ->capture_default_str();

@@ -4,7 +4,11 @@
 // (core/run_outputs.h). Exit codes: 0 every sample done; 2 bad command line or config;
 // 1 the run failed (a node failed to open, or --fail-fast and a sample failed); 3 the run
 // finished but some samples failed (listed in manifest.jsonl).
+// Sharded (core/shard_outputs.h): under torchrun every rank runs its share of the split's
+// scenes into the same --out and rank 0 merges the manifests; `--shard I/N` runs shard I
+// alone (merge the folders with `tbp metrics --merge`).
 #include <iostream>
+#include <optional>
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
@@ -23,6 +27,7 @@ struct RunArgs {
   bool profile = false;
   bool fail_fast = false;
   std::vector<std::string> params;
+  RankArgs rank_args;
 };
 
 int RunMain(const RunArgs& args) {
@@ -36,13 +41,29 @@ int RunMain(const RunArgs& args) {
     std::cerr << "tbp run: " << config.status().message() << "\n";
     return 2;
   }
-  return ExecuteRun("tbp run", *config, args.sources.graph_path, args.out, args.params);
+  StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
+  if (!ranks.ok()) {
+    std::cerr << "tbp run: " << ranks.status().message() << "\n";
+    return 2;
+  }
+  return ExecuteRun(Who("tbp run", *ranks), *config, args.sources.graph_path, args.out, args.params, &*ranks);
+}
+
+// The sharded-run checks and the run parameter that makes the source keep its share.
+Status ShardParams(const GraphConfig& config, const ShardId& shard, RunParams* params) {
+  bool shardable = false;
+  for (const auto& node : config.node()) shardable = shardable || node.node() == "NuScenesSourceNode";
+  TBP_RET_CHECK(shardable, "a sharded run needs a NuScenesSourceNode source (it splits the split by scene); this graph has none");
+  params->values["shard"] = StrCat() << shard.index << "/" << shard.count;
+  return OkStatus();
 }
 
 }  // namespace
 
 int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,
-               const std::string& out, const std::vector<std::string>& param_args) {
+               const std::string& out, const std::vector<std::string>& param_args, const Ranks* ranks) {
+  const ShardId shard = ranks ? ranks->shard : ShardId{};
+  const bool prints = !ranks || ranks->prints();
   auto graph = BuildGraph(config);
   if (!graph.ok()) {
     std::cerr << who << ": invalid graph " << graph_path << ":\n" << graph.status().message() << "\n";
@@ -62,31 +83,71 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
     }
     params.values[kv.substr(0, eq)] = kv.substr(eq + 1);
   }
+  if (shard.sharded()) {
+    if (Status s = ShardParams(config, shard, &params); !s.ok()) {
+      std::cerr << who << ": " << graph_path << ": " << s.message() << "\n";
+      return 2;
+    }
+  }
 
-  Progress progress(who + " " + config.name());
+  std::optional<Progress> progress;
+  if (prints) progress.emplace(who + " " + config.name());
   RunHooks hooks;
-  hooks.on_start = [&](int64_t expected) { progress.Start(expected); };
-  hooks.on_sample_done = [&](const SampleRecord& r) { progress.Tick(!r.done); };
+  hooks.on_start = [&](int64_t expected) {
+    if (progress) progress->Start(expected);
+  };
+  hooks.on_sample_done = [&](const SampleRecord& r) {
+    if (progress) progress->Tick(!r.done);
+  };
   RunResult result = RunGraph(*graph, params, hooks);
-  progress.Finish();
+  if (progress) progress->Finish();
 
-  if (Status s = WriteRunOutputs(out, result); !s.ok()) {
+  if (Status s = WriteRunOutputs(out, result, shard); !s.ok()) {
     std::cerr << who << ": " << s.message() << "\n";
     return 1;
   }
-  if (result.profile.node_size() > 0) {
+  const std::string latency = ShardedName("latency", shard);
+  if (result.profile.node_size() > 0 && prints) {
     std::cout << Profiler::FormatTable(result.profile);
-    std::cout << "profile: " << out << "/latency.json, " << out << "/latency.txt"
-              << (result.trace_json.empty() ? "" : ", " + out + "/profile.json (Chrome trace)") << "\n";
+    std::cout << "profile: " << out << "/" << latency << ".json, " << out << "/" << latency << ".txt"
+              << (result.trace_json.empty() ? "" : ", " + out + "/" + ShardedName("profile.json", shard) + " (Chrome trace)")
+              << "\n";
   }
-  std::cout << SummarizeRun(result) << "\n";
-  std::cout << "threads: " << result.num_threads << " TBB, " << result.intra_op_threads
-            << " LibTorch intra-op per body; outputs in " << out << "\n";
+  // Every rank names its own failed samples; the summary is rank 0's (or the merge's).
+  if (prints || result.failed_count() > 0) (prints ? std::cout : std::cerr) << (prints ? "" : who + ": ") << SummarizeRun(result) << "\n";
+  if (prints) {
+    std::cout << "threads: " << result.num_threads << " TBB, " << result.intra_op_threads
+              << " LibTorch intra-op per body; outputs in " << out << "\n";
+  }
+  int code = 0;
   if (!result.status.ok()) {
     std::cerr << who << ": " << result.status.message() << "\n";
+    code = 1;
+  } else if (result.failed_count() > 0) {
+    code = 3;
+  }
+  if (shard.sharded() && !(ranks && ranks->launched())) {
+    std::cout << who << ": shard " << shard.index << " of " << shard.count << " done; merge the shards' folders with "
+              << "`tbp metrics --merge DIR... --out DIR`\n";
+    return code;
+  }
+  if (!(ranks && ranks->launched())) return code;
+
+  // Rank 0 waits for every rank's files, then merges; a lost rank's samples stay accounted for.
+  const Status everyone = ranks->group->Barrier("end-of-run barrier");
+  if (!everyone.ok()) {
+    std::cerr << who << ": " << everyone.message() << "\n";
+    code = 1;
+  }
+  if (!ranks->group->is_main()) return code;
+  StatusOr<ManifestMerge> merged = MergeShardManifests({out}, out);
+  if (!merged.ok()) {
+    std::cerr << who << ": merging the shard manifests: " << merged.status().message() << "\n";
     return 1;
   }
-  return result.failed_count() > 0 ? 3 : 0;
+  std::cout << who << ": " << merged->Summary() << "; " << out << "/manifest.jsonl\n";
+  if (code == 0 && merged->failed > 0) code = 3;
+  return code;
 }
 
 
@@ -100,6 +161,7 @@ void AddRunCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency (table, latency.json, Chrome trace)");
   cmd->add_flag("--fail-fast", args.fail_fast, "Cancel the run at the first failed sample");
   cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
+  AddRankOptions(cmd, &args.rank_args, /*with_shard=*/true);
   // Shorthands for the parameters dataset and model nodes read.
   for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {
     cmd->add_option_function<std::string>(

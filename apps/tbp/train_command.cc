@@ -5,6 +5,8 @@
 // validation split, DIR/val/epoch_<e>/ (tbp eval's folder) and the latest DIR/metrics.json.
 // Exit codes: 0 trained; 1 training failed (message names the sample or step); 2 bad
 // command line or config.
+// Data-parallel under torchrun (`torchrun --no_python --nproc_per_node=K tbp train ...`):
+// --config's batch_size is per rank; see stages/train/trainer.h for what the ranks share.
 #include <iostream>
 
 #include "apps/tbp/commands.h"
@@ -20,6 +22,7 @@ struct TrainArgs {
   std::vector<std::string> train_sets;
   TrainingJob job;
   bool no_eval = false;
+  RankArgs rank_args;
 };
 
 int TrainMain(TrainArgs args) {
@@ -39,7 +42,12 @@ int TrainMain(TrainArgs args) {
   args.job.graph_path = args.sources.graph_path;
   args.job.options = *options;
   args.job.evaluate = !args.no_eval;
-  return RunTrainingJob("tbp train", args.job);
+  StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
+  if (!ranks.ok()) {
+    std::cerr << "tbp train: " << ranks.status().message() << "\n";
+    return 2;
+  }
+  return RunTrainingJob(Who("tbp train", *ranks), args.job, &*ranks);
 }
 
 }  // namespace
@@ -58,6 +66,7 @@ void AddTrainCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--out", args.job.out, "Output folder")->required();
   cmd->add_flag("--resume", args.job.resume, "Continue the run in --out from its train_state.pt");
   cmd->add_option("--init-checkpoint", args.job.init_checkpoint, "Start from this model checkpoint instead of seeded weights");
+  AddRankOptions(cmd, &args.rank_args, /*with_shard=*/false);
   cmd->add_flag("--no-eval", args.no_eval, "Skip the metrics (tbp eval) at epoch ends; the validation loss is still computed");
   cmd->callback([exit_code] { *exit_code = TrainMain(args); });
 }

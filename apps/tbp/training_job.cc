@@ -75,17 +75,21 @@ StatusOr<TrainOptions> LoadTrainOptions(const std::string& path, const std::vect
   return options;
 }
 
-int RunTrainingJob(const std::string& who, const TrainingJob& job) {
+int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* ranks) {
+  const bool prints = !ranks || ranks->prints();
   std::error_code ec;
   fs::create_directories(job.out, ec);
-  if (Status s = WriteResolvedConfig(job.out, job.graph); !s.ok()) {
-    std::cerr << who << ": " << s.message() << "\n";
-    return 2;
-  }
-  {
+  if (prints) {
+    if (Status s = WriteResolvedConfig(job.out, job.graph); !s.ok()) {
+      std::cerr << who << ": " << s.message() << "\n";
+      return 2;
+    }
     std::string text;
     google::protobuf::TextFormat::PrintToString(job.options, &text);
-    std::ofstream(fs::path(job.out) / "train_options.pbtxt") << text;
+    if (Status s = WriteFileAtomically((fs::path(job.out) / "train_options.pbtxt").string(), text); !s.ok()) {
+      std::cerr << who << ": " << s.message() << "\n";
+      return 2;
+    }
   }
   Progress progress(who + " " + fs::path(job.out).filename().string(), "steps");
   bool started = false;
@@ -98,15 +102,18 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job) {
   settings.out = job.out;
   settings.resume = job.resume;
   settings.init_checkpoint = job.init_checkpoint;
+  if (ranks) settings.distributed = ranks->group;
   settings.on_start = [&](int64_t start_step, int64_t total_steps) {
     progress.Start(total_steps - start_step);
     started = true;
   };
   settings.on_step = [&](const train::StepRecord&) { progress.Tick(false); };
   settings.on_epoch_end = [&](const train::EpochRecord& r) -> Status {
-    std::cout << who << ": epoch " << r.epoch + 1 << " done at step " << r.step << ", checkpoint " << r.checkpoint;
-    if (r.has_validation) std::cout << ", validation loss " << Format(r.validation.total);
-    std::cout << "\n";
+    if (prints) {
+      std::cout << who << ": epoch " << r.epoch + 1 << " done at step " << r.step << ", checkpoint " << r.checkpoint;
+      if (r.has_validation) std::cout << ", validation loss " << Format(r.validation.total);
+      std::cout << "\n";
+    }
     if (!job.evaluate || job.options.val_split().empty()) return OkStatus();
     const fs::path dir = fs::path(job.out) / "val" / ("epoch_" + std::to_string(r.epoch + 1));
     EvalOptions eval;
@@ -114,8 +121,9 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job) {
     const int code = ExecuteEval(who, job.graph, job.graph_path, dir.string(),
                                  {"dataroot=" + job.dataroot, "version=" + job.version, "split=" + job.options.val_split(),
                                   "checkpoint=" + r.checkpoint},
-                                 eval);
+                                 eval, ranks);
     if (code != 0) return InternalError(StrCat() << "validation eval of epoch " << r.epoch + 1 << " exited " << code);
+    if (!prints) return OkStatus();
     for (const char* name : {"metrics.json", "metrics.md"}) {
       fs::copy_file(dir / name, fs::path(job.out) / name, fs::copy_options::overwrite_existing, ec);
       if (ec) return InternalError(StrCat() << "cannot copy " << (dir / name).string() << ": " << ec.message());
@@ -128,6 +136,7 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job) {
     std::cerr << who << ": " << job.graph_path << ": " << summary.status().message() << "\n";
     return summary.status().code() == StatusCode::kInvalidArgument ? 2 : 1;
   }
+  if (!prints) return 0;
   std::cout << who << ": " << summary->steps << " steps";
   if (summary->resumed_from > 0) std::cout << " (resumed at step " << summary->resumed_from << ")";
   std::cout << " on " << summary->train_samples << " samples; model " << summary->checkpoint << "; log "

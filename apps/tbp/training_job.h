@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/tbp/ranks.h"
 #include "core/status.h"
 #include "proto/graph.pb.h"
 #include "stages/train/train_options.pb.h"
@@ -27,7 +28,8 @@ struct TrainingJob {
   bool evaluate = true;  // run tbp eval on options.val_split at each epoch end
 };
 
-// Returns an exit code: 0 done, 1 training failed, 2 bad options.
-int RunTrainingJob(const std::string& who, const TrainingJob& job);
+// Returns an exit code: 0 done, 1 training failed, 2 bad options. With launched `ranks`
+// every rank calls it: rank 0 writes the folder and prints, the epoch-end eval is sharded.
+int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* ranks = nullptr);
 
 }  // namespace tbp::app

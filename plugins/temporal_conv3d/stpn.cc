@@ -43,14 +43,14 @@ ConvBnReluImpl::ConvBnReluImpl(int64_t in, int64_t out, int64_t kernel, std::arr
                                                 .stride({stride[0], stride[1]})
                                                 .padding(kernel / 2)
                                                 .bias(false)));
-  bn = register_module("bn", nn::BatchNorm2d(out));
+  bn = register_module("bn", dist::SyncableBatchNorm2d(out));
 }
 
 TemporalConvImpl::TemporalConvImpl(int64_t channels, int64_t time_padding) {
   conv = register_module("conv", nn::Conv3d(nn::Conv3dOptions(channels, channels, {3, 1, 1})
                                                 .padding({time_padding, 0, 0})
                                                 .bias(false)));
-  bn = register_module("bn", nn::BatchNorm3d(channels));
+  bn = register_module("bn", dist::SyncableBatchNorm3d(channels));
 }
 
 StpnStageImpl::StpnStageImpl(int64_t in, int64_t out, std::array<int64_t, 2> stride, bool is_temporal,

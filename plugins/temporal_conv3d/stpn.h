@@ -36,6 +36,8 @@
 
 #include <torch/torch.h>
 
+#include "core/distributed/sync_batch_norm.h"
+
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -66,7 +68,7 @@ class ConvBnReluImpl : public torch::nn::Module {
   ConvBnReluImpl(int64_t in, int64_t out, int64_t kernel, std::array<int64_t, 2> stride = {1, 1});
   torch::Tensor forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
   torch::nn::Conv2d conv{nullptr};
-  torch::nn::BatchNorm2d bn{nullptr};
+  dist::SyncableBatchNorm2d bn{nullptr};
 };
 TORCH_MODULE(ConvBnRelu);
 
@@ -77,7 +79,7 @@ class TemporalConvImpl : public torch::nn::Module {
   TemporalConvImpl(int64_t channels, int64_t time_padding);
   torch::Tensor forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
   torch::nn::Conv3d conv{nullptr};
-  torch::nn::BatchNorm3d bn{nullptr};
+  dist::SyncableBatchNorm3d bn{nullptr};
 };
 TORCH_MODULE(TemporalConv);
 

@@ -16,7 +16,7 @@ nn::Conv3d Conv3dNoBias(int64_t in, int64_t out, std::array<int64_t, 3> kernel) 
 
 Conv1x1x1NormActImpl::Conv1x1x1NormActImpl(int64_t in_channels, int64_t out_channels) {
   conv = register_module("conv", Conv3dNoBias(in_channels, out_channels, {1, 1, 1}));
-  bn = register_module("bn", nn::BatchNorm3d(out_channels));
+  bn = register_module("bn", dist::SyncableBatchNorm3d(out_channels));
 }
 
 torch::Tensor Conv1x1x1NormActImpl::forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
@@ -26,7 +26,7 @@ CausalConv3dImpl::CausalConv3dImpl(int64_t in_channels, int64_t out_channels,
     : kernel_(kernel) {
   TORCH_CHECK(kernel[1] % 2 == 1 && kernel[2] % 2 == 1, "CausalConv3d: spatial kernel must be odd");
   conv = register_module("conv", Conv3dNoBias(in_channels, out_channels, kernel));
-  bn = register_module("bn", nn::BatchNorm3d(out_channels));
+  bn = register_module("bn", dist::SyncableBatchNorm3d(out_channels));
 }
 
 torch::Tensor CausalConv3dImpl::forward(const torch::Tensor& x) {
@@ -76,7 +76,7 @@ TemporalBlockImpl::TemporalBlockImpl(int64_t in_channels, int64_t out_channels, 
   aggregation = register_module("aggregation", Conv1x1x1NormAct(aggregated, out_channels));
   if (in_channels != out_channels) {
     projection = register_module(
-        "projection", nn::Sequential(Conv3dNoBias(in_channels, out_channels, {1, 1, 1}), nn::BatchNorm3d(out_channels)));
+        "projection", nn::Sequential(Conv3dNoBias(in_channels, out_channels, {1, 1, 1}), dist::SyncableBatchNorm3d(out_channels)));
   }
 }
 

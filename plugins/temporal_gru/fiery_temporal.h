@@ -26,6 +26,8 @@
 
 #include <torch/torch.h>
 
+#include "core/distributed/sync_batch_norm.h"
+
 #include <array>
 #include <cstdint>
 
@@ -38,7 +40,7 @@ class Conv1x1x1NormActImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
 
   torch::nn::Conv3d conv{nullptr};
-  torch::nn::BatchNorm3d bn{nullptr};
+  dist::SyncableBatchNorm3d bn{nullptr};
 };
 TORCH_MODULE(Conv1x1x1NormAct);
 
@@ -50,7 +52,7 @@ class CausalConv3dImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
 
   torch::nn::Conv3d conv{nullptr};
-  torch::nn::BatchNorm3d bn{nullptr};
+  dist::SyncableBatchNorm3d bn{nullptr};
 
  private:
   std::array<int64_t, 3> kernel_;

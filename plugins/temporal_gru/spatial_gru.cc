@@ -15,7 +15,7 @@ nn::Conv2d Conv(int64_t in, int64_t out, int64_t kernel, bool bias) {
 
 ConvBnReluImpl::ConvBnReluImpl(int64_t in_channels, int64_t out_channels, int64_t kernel) {
   conv = register_module("conv", Conv(in_channels, out_channels, kernel, /*bias=*/false));
-  bn = register_module("bn", nn::BatchNorm2d(out_channels));
+  bn = register_module("bn", dist::SyncableBatchNorm2d(out_channels));
 }
 
 torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
@@ -55,11 +55,11 @@ BottleneckImpl::BottleneckImpl(int64_t channels) {
   TORCH_CHECK(channels >= 2, "Bottleneck: needs channels >= 2, got ", channels);
   const int64_t mid = channels / 2;
   conv_down_project = register_module("conv_down_project", Conv(channels, mid, 1, false));
-  bn_down_project = register_module("bn_down_project", nn::BatchNorm2d(mid));
+  bn_down_project = register_module("bn_down_project", dist::SyncableBatchNorm2d(mid));
   conv = register_module("conv", Conv(mid, mid, 3, false));
-  bn = register_module("bn", nn::BatchNorm2d(mid));
+  bn = register_module("bn", dist::SyncableBatchNorm2d(mid));
   conv_up_project = register_module("conv_up_project", Conv(mid, channels, 1, false));
-  bn_up_project = register_module("bn_up_project", nn::BatchNorm2d(channels));
+  bn_up_project = register_module("bn_up_project", dist::SyncableBatchNorm2d(channels));
 }
 
 torch::Tensor BottleneckImpl::forward(const torch::Tensor& x) {

@@ -20,6 +20,8 @@
 
 #include <torch/torch.h>
 
+#include "core/distributed/sync_batch_norm.h"
+
 #include <cstdint>
 
 namespace tbp::plugins::gru {
@@ -31,7 +33,7 @@ class ConvBnReluImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
 
   torch::nn::Conv2d conv{nullptr};
-  torch::nn::BatchNorm2d bn{nullptr};
+  dist::SyncableBatchNorm2d bn{nullptr};
 };
 TORCH_MODULE(ConvBnRelu);
 
@@ -57,7 +59,7 @@ class BottleneckImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
 
   torch::nn::Conv2d conv_down_project{nullptr}, conv{nullptr}, conv_up_project{nullptr};
-  torch::nn::BatchNorm2d bn_down_project{nullptr}, bn{nullptr}, bn_up_project{nullptr};
+  dist::SyncableBatchNorm2d bn_down_project{nullptr}, bn{nullptr}, bn_up_project{nullptr};
 };
 TORCH_MODULE(Bottleneck);
 

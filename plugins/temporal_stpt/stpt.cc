@@ -1,5 +1,7 @@
 #include "plugins/temporal_stpt/stpt.h"
 
+#include "core/distributed/sync_batch_norm.h"
+
 #include <cmath>
 
 namespace tbp::plugins::stpt {
@@ -115,7 +117,7 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
       "stem", nn::Sequential({{"conv", nn::Conv2d(nn::Conv2dOptions(sh.past_frames * sh.bev_channels, config.dims[0], 3)
                                                       .padding(1)
                                                       .bias(false))},
-                              {"bn", nn::BatchNorm2d(config.dims[0])},
+                              {"bn", dist::SyncableBatchNorm2d(config.dims[0])},
                               {"relu", nn::ReLU()}}));
 
   int64_t enc_total = 0, dec_total = 0;

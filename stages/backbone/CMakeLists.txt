@@ -5,7 +5,7 @@ add_library(tbp_backbone SHARED
   fpn.cc
   tiny_backbone.cc
   state_dict_io.cc)
-target_link_libraries(tbp_backbone PUBLIC torch tbp_core)
+target_link_libraries(tbp_backbone PUBLIC torch tbp_core tbp_distributed)
 target_include_directories(tbp_backbone PUBLIC ${CMAKE_SOURCE_DIR})
 tbp_use_pch(tbp_backbone)
 

@@ -28,7 +28,7 @@ nn::Conv2d Conv(int in, int out, int k, int stride, int pad) {
 }
 
 // torchvision's BatchNorm2d defaults: eps 1e-5, momentum 0.1, affine, tracking stats.
-nn::BatchNorm2d Bn(int c) { return nn::BatchNorm2d(nn::BatchNorm2dOptions(c)); }
+dist::SyncableBatchNorm2d Bn(int c) { return dist::SyncableBatchNorm2d(nn::BatchNorm2dOptions(c)); }
 
 }  // namespace
 
@@ -164,7 +164,7 @@ void ResNetImpl::ApplyFreezing() {
   for (int s = 1; s <= options_.frozen_stages; ++s) freeze(**layers[s - 1]);
   if (options_.norm_eval && is_training()) {
     for (auto& m : modules(/*include_self=*/false)) {
-      if (auto* bn = m->as<nn::BatchNorm2dImpl>()) bn->eval();
+      if (auto* bn = m->as<dist::SyncableBatchNormImpl>()) bn->eval();
     }
   }
 }

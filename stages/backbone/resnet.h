@@ -21,6 +21,8 @@
 
 #include <torch/torch.h>
 
+#include "core/distributed/sync_batch_norm.h"
+
 #include <vector>
 
 namespace tbp::stages {
@@ -46,7 +48,7 @@ class ResNetBlockImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x);
 
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
-  torch::nn::BatchNorm2d bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
+  dist::SyncableBatchNorm2d bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
   torch::nn::Sequential downsample{nullptr};  // 0: 1x1 conv, 1: BatchNorm; null if identity
 
  private:
@@ -71,7 +73,7 @@ class ResNetImpl : public torch::nn::Module {
   std::vector<int64_t> out_channels() const;
 
   torch::nn::Conv2d conv1{nullptr};
-  torch::nn::BatchNorm2d bn1{nullptr};
+  dist::SyncableBatchNorm2d bn1{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};
 
  private:

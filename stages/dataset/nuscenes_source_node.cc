@@ -2,9 +2,12 @@
 
 #include <filesystem>
 
+#include "core/distributed/launch_environment.h"
 #include "core/registry.h"
+#include "core/shard_outputs.h"
 #include "proto/frame.pb.h"
 #include "stages/nuscenes/pose.h"
+#include "stages/nuscenes/shards.h"
 #include "stages/nuscenes/splits.h"
 
 namespace tbp::stages {
@@ -26,6 +29,36 @@ void WindowTokens(const nuscenes::Database& db, nuscenes::Row sample, const NuSc
   for (int k = at + 1; k <= at + o.future_frames() && k < static_cast<int>(scene.size()); ++k) {
     ref->add_future_sample_token(std::string(db.Str(db.sample(scene[k]).token)));
   }
+}
+
+// Keeps the samples of shard `shard` (whole scenes, balanced by sample count) and writes the
+// plan of every shard into the run folder, so that a merge knows what each shard owed.
+Status KeepShard(const nuscenes::Database& db, const dist::ShardSpec& shard, const std::string& output_dir,
+                 std::vector<nuscenes::Row>* samples) {
+  std::vector<nuscenes::Row> scenes;  // in order of first appearance
+  std::vector<int64_t> counts;
+  std::vector<int> scene_index(samples->size());
+  for (size_t i = 0; i < samples->size(); ++i) {
+    const nuscenes::Row scene = db.SceneOf((*samples)[i]);
+    if (scenes.empty() || scenes.back() != scene) {
+      scenes.push_back(scene);
+      counts.push_back(0);
+    }
+    scene_index[i] = static_cast<int>(scenes.size()) - 1;
+    ++counts.back();
+  }
+  const std::vector<int> shard_of = nuscenes::AssignScenesToShards(counts, shard.count);
+  std::vector<PlannedSample> plan;
+  std::vector<nuscenes::Row> kept;
+  for (size_t i = 0; i < samples->size(); ++i) {
+    const int owner = shard_of[scene_index[i]];
+    plan.push_back({std::string(db.Str(db.sample((*samples)[i]).token)), std::string(db.Str(db.scene(scenes[scene_index[i]]).token)),
+                    owner});
+    if (owner == shard.index) kept.push_back((*samples)[i]);
+  }
+  if (!output_dir.empty()) TBP_RETURN_IF_ERROR(WriteShardPlan(output_dir, shard.count, plan));
+  *samples = std::move(kept);
+  return OkStatus();
 }
 
 }  // namespace
@@ -61,6 +94,11 @@ Status NuScenesSourceNode::Open(OpenContext& ctx) {
   }
   if (options_.max_samples() > 0 && static_cast<int>(samples_.size()) > options_.max_samples()) {
     samples_.resize(options_.max_samples());
+  }
+  // A sharded run (tbp run/eval under torchrun, or --shard I/N) keeps its share of scenes.
+  if (const std::string shard = ctx.params().Get("shard"); !shard.empty()) {
+    TBP_ASSIGN_OR_RETURN(const dist::ShardSpec spec, dist::ParseShard(shard));
+    TBP_RETURN_IF_ERROR(KeepShard(*db_, spec, ctx.params().output_dir, &samples_));
   }
   next_ = 0;
   return OkStatus();

@@ -8,6 +8,9 @@
 //                    the index in the scene, so ordered nodes reset at scene changes.
 //   Options  NuScenesSourceOptions (dataroot, version, split; empty = the run's
 //            --dataroot/--version/--split; window sizes; require_full_window; max_samples)
+//   Shards   with the run parameter shard=I/N it emits only shard I's scenes (whole scenes,
+//            balanced by sample count: stages/nuscenes/shards.h, after max_samples) and
+//            writes shard_plan.json into the run folder (core/shard_outputs.h).
 //   Concurrency: source (serial). Open loads the tables once (tbp check gives a full report
 //   on a broken root); images are not read here.
 // Example:

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/distributed/launch_environment.h"
 #include "core/registry.h"
 
 namespace tbp::stages {
@@ -20,16 +21,7 @@ StatusOr<at::Tensor> Need(const Packet& p, const std::string& port, const std::s
 }
 
 Status WriteText(const std::filesystem::path& path, const std::string& text) {
-  const std::filesystem::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp);
-    f << text;
-    if (!f) return InternalError(StrCat() << "cannot write " << tmp.string());
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return InternalError(StrCat() << "cannot rename " << tmp.string() << ": " << ec.message());
-  return OkStatus();
+  return WriteFileAtomically(path.string(), text);
 }
 
 }  // namespace
@@ -46,6 +38,11 @@ Status MetricsNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<MetricsNodeOptions>();
   TBP_RET_CHECK(options_.resolution() > 0 && options_.short_range_m() > 0, "resolution and short_range_m must be positive");
   out_dir_ = ctx.params().output_dir;
+  shard_ = ShardId{};
+  if (const std::string shard = ctx.params().Get("shard"); !shard.empty()) {
+    TBP_ASSIGN_OR_RETURN(const dist::ShardSpec spec, dist::ParseShard(shard));
+    shard_ = ShardId{spec.index, spec.count};
+  }
   return OkStatus();
 }
 
@@ -83,7 +80,7 @@ Status MetricsNode::Close(CloseContext&) {
   nlohmann::json j = nlohmann::json::parse(eval::MetricsJson(counts_));
   j["not_scored"] = nlohmann::json::array();
   for (const auto& [token, reason] : not_scored_) j["not_scored"].push_back({{"sample_token", token}, {"reason", reason}});
-  const std::filesystem::path json_path = std::filesystem::path(out_dir_) / options_.file();
+  const std::filesystem::path json_path = std::filesystem::path(out_dir_) / ShardedName(options_.file(), shard_);
   TBP_RETURN_IF_ERROR(WriteText(json_path, j.dump(2) + "\n"));
   std::filesystem::path md = json_path;
   md.replace_extension(".md");

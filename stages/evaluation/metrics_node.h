@@ -10,6 +10,8 @@
 //            "vrq", "vsq", "num_samples", "counts"}) plus "not_scored": [{sample_token,
 //            reason}]; <out>/metrics.md: the paper-layout table.
 //   Options  MetricsNodeOptions (resolution, short-range side, file name).
+//   Shards   with the run parameter shard=I/N the files are metrics.shard-I-of-N.json/.md
+//            (core/shard_outputs.h); their counts add up to the unsharded run's.
 //   Concurrency: serial (one accumulator; scoring a sample is cheap next to the model).
 #pragma once
 
@@ -17,6 +19,7 @@
 #include <vector>
 
 #include "core/node.h"
+#include "core/shard_outputs.h"
 #include "stages/evaluation/evaluation_options.pb.h"
 #include "stages/metrics/bev_metrics.h"
 
@@ -32,6 +35,7 @@ class MetricsNode final : public Node {
  private:
   MetricsNodeOptions options_;
   std::string out_dir_;
+  ShardId shard_;
   eval::MetricCounts counts_;
   std::vector<std::pair<std::string, std::string>> not_scored_;  // token, reason
 };

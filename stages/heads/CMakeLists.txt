@@ -4,7 +4,7 @@ tbp_generate_protos(TBP_HEADS_PROTO_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/heads_op
 add_library(tbp_heads SHARED
   bev_decoder.cc
   ${TBP_HEADS_PROTO_SOURCES})
-target_link_libraries(tbp_heads PUBLIC torch tbp_core tbp_model tbp_backbone)
+target_link_libraries(tbp_heads PUBLIC torch tbp_core tbp_model tbp_backbone tbp_distributed)
 target_include_directories(tbp_heads PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 tbp_use_pch(tbp_heads)
 

@@ -35,7 +35,7 @@ void CheckStates(const torch::Tensor& x, int64_t channels, const char* module) {
 
 UpsamplingAddImpl::UpsamplingAddImpl(int64_t in_channels, int64_t out_channels) {
   conv = register_module("conv", Conv(in_channels, out_channels, 1, 1, /*bias=*/false));
-  bn = register_module("bn", nn::BatchNorm2d(out_channels));
+  bn = register_module("bn", dist::SyncableBatchNorm2d(out_channels));
 }
 
 torch::Tensor UpsamplingAddImpl::forward(const torch::Tensor& x, const torch::Tensor& skip) {
@@ -51,14 +51,14 @@ torch::Tensor UpsamplingAddImpl::forward(const torch::Tensor& x, const torch::Te
 
 nn::Sequential MakeConvHead(int64_t in_channels, int64_t out_channels) {
   return nn::Sequential(Conv(in_channels, in_channels, 3, 1, /*bias=*/false),
-                        nn::BatchNorm2d(in_channels), nn::ReLU(),
+                        dist::SyncableBatchNorm2d(in_channels), nn::ReLU(),
                         Conv(in_channels, out_channels, 1, 1, /*bias=*/true));
 }
 
 FieryDecoderImpl::FieryDecoderImpl(int64_t in_channels) : in_channels_(in_channels) {
   TORCH_CHECK(in_channels > 0, "FieryDecoder in_channels must be positive, got ", in_channels);
   first_conv = register_module("first_conv", Conv(in_channels, 64, 7, 2, /*bias=*/false));
-  bn1 = register_module("bn1", nn::BatchNorm2d(64));
+  bn1 = register_module("bn1", dist::SyncableBatchNorm2d(64));
   layer1 = register_module("layer1", ResLayer(64, 64, 1));
   layer2 = register_module("layer2", ResLayer(64, 128, 2));
   layer3 = register_module("layer3", ResLayer(128, 256, 2));
@@ -88,7 +88,7 @@ TinyHeadsImpl::TinyHeadsImpl(int64_t in_channels, int64_t hidden) : in_channels_
   TORCH_CHECK(in_channels > 0 && hidden > 0, "TinyHeads channels must be positive, got in_channels ",
               in_channels, ", hidden ", hidden);
   shared = register_module("shared", nn::Sequential(Conv(in_channels, hidden, 3, 1, /*bias=*/false),
-                                                    nn::BatchNorm2d(hidden), nn::ReLU()));
+                                                    dist::SyncableBatchNorm2d(hidden), nn::ReLU()));
   segmentation_head = register_module("segmentation_head", Conv(hidden, kSegmentationChannels, 1, 1, true));
   instance_center_head = register_module("instance_center_head", Conv(hidden, kCenternessChannels, 1, 1, true));
   instance_offset_head = register_module("instance_offset_head", Conv(hidden, kOffsetChannels, 1, 1, true));
@@ -133,7 +133,7 @@ HdMapHeadImpl::HdMapHeadImpl(int64_t in_channels, int64_t channels, int64_t clas
               "HdMapHead sizes must be positive, got in_channels ", in_channels, ", channels ",
               channels, ", classes ", classes);
   trunk = register_module("trunk", nn::Sequential(Conv(in_channels, channels, 3, 1, /*bias=*/false),
-                                                  nn::BatchNorm2d(channels), nn::ReLU()));
+                                                  dist::SyncableBatchNorm2d(channels), nn::ReLU()));
   classifier = register_module("classifier", Conv(channels, classes, 1, 1, /*bias=*/true));
 }
 

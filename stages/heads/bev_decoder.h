@@ -32,6 +32,8 @@
 
 #include <torch/torch.h>
 
+#include "core/distributed/sync_batch_norm.h"
+
 #include <cstdint>
 
 #include "stages/heads/heads_options.pb.h"
@@ -58,7 +60,7 @@ class UpsamplingAddImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& skip);
 
   torch::nn::Conv2d conv{nullptr};
-  torch::nn::BatchNorm2d bn{nullptr};
+  dist::SyncableBatchNorm2d bn{nullptr};
 };
 TORCH_MODULE(UpsamplingAdd);
 
@@ -73,7 +75,7 @@ class FieryDecoderImpl : public torch::nn::Module {
   BevHeadOutputs forward(const torch::Tensor& x);
 
   torch::nn::Conv2d first_conv{nullptr};
-  torch::nn::BatchNorm2d bn1{nullptr};
+  dist::SyncableBatchNorm2d bn1{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr};
   UpsamplingAdd up3_skip{nullptr}, up2_skip{nullptr}, up1_skip{nullptr};
   torch::nn::Sequential segmentation_head{nullptr}, instance_center_head{nullptr},

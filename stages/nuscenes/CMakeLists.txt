@@ -16,5 +16,6 @@ add_library(tbp_nuscenes SHARED
   pose.cc
   database.cc
   splits.cc
-  windows.cc)
+  windows.cc
+  shards.cc)
 target_link_libraries(tbp_nuscenes PUBLIC tbp_util nlohmann_json::nlohmann_json Eigen3::Eigen)

@@ -9,5 +9,5 @@ add_library(tbp_train SHARED
   trainer.cc
   ${TBP_TRAIN_PROTO_SOURCES})
 target_include_directories(tbp_train PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
-target_link_libraries(tbp_train PUBLIC tbp_stages torch TBB::tbb protobuf::libprotobuf PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(tbp_train PUBLIC tbp_stages tbp_distributed torch TBB::tbb protobuf::libprotobuf PRIVATE nlohmann_json::nlohmann_json)
 tbp_use_pch(tbp_train)

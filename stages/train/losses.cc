@@ -44,14 +44,16 @@ torch::Tensor CentreLoss(const torch::Tensor& pred, const torch::Tensor& target,
   return (per_pixel * DiscountWeights(pred.size(1), discount, 4, pred.options())).mean();
 }
 
-torch::Tensor MaskedL1Loss(const torch::Tensor& pred, const torch::Tensor& target, double discount) {
+torch::Tensor MaskedL1Loss(const torch::Tensor& pred, const torch::Tensor& target, double discount,
+                           const ValidPixelNormaliser& normaliser) {
   CheckSameShape(pred, target, "L1 loss");
   const torch::Tensor valid = target.select(2, 0).ne(kIgnoreValue);  // [B, S, X, Y]
   const torch::Tensor per_pixel = (pred - target).abs().sum(2) * DiscountWeights(pred.size(1), discount, 4, pred.options());
-  const torch::Tensor count = valid.sum();
+  const int64_t count = valid.sum().item<int64_t>();
+  const double divisor = normaliser ? normaliser(count) : static_cast<double>(count);
   // where() keeps the ignored pixels' 255s out of the sum and out of the gradient.
   const torch::Tensor total = torch::where(valid, per_pixel, torch::zeros_like(per_pixel)).sum();
-  return count.item<int64_t>() == 0 ? total * 0 : total / count.to(total.dtype());
+  return divisor <= 0 ? total * 0 : total / divisor;
 }
 
 torch::Tensor HdMapLoss(const torch::Tensor& logits, const torch::Tensor& target) {

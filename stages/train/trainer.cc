@@ -11,10 +11,13 @@
 #include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <cmath>
 #include <random>
+#include <sstream>
 #include <thread>
 
+#include <google/protobuf/text_format.h>
+
+#include "core/distributed/sync_batch_norm.h"
 #include "stages/model/checkpoint.h"
 
 namespace tbp::train {
@@ -64,6 +67,28 @@ LossValues Mean(LossValues sum) {
   const double n = static_cast<double>(sum.samples);
   for (double* x : {&sum.total, &sum.segmentation, &sum.centerness, &sum.offset, &sum.flow, &sum.hdmap}) *x /= n;
   return sum;
+}
+
+// The loss values as one tensor (for all-reduce) and back.
+torch::Tensor PackLosses(const LossValues& l) {
+  return torch::tensor({l.total, l.segmentation, l.centerness, l.offset, l.flow, l.hdmap, static_cast<double>(l.samples)},
+                       torch::kDouble);
+}
+LossValues UnpackLosses(const torch::Tensor& t) {
+  const auto v = t.accessor<double, 1>();
+  LossValues l;
+  l.total = v[0], l.segmentation = v[1], l.centerness = v[2], l.offset = v[3], l.flow = v[4], l.hdmap = v[5];
+  l.samples = static_cast<int64_t>(std::llround(v[6]));
+  return l;
+}
+
+// FNV-1a: a hash that is the same in every process and build, for the ranks' agreement check.
+std::string Fingerprint(const std::string& text) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : text) h = (h ^ c) * 0x100000001b3ull;
+  std::ostringstream s;
+  s << std::hex << h;
+  return s.str();
 }
 
 nlohmann::json LossJson(const LossValues& l) {
@@ -139,7 +164,8 @@ Status WriteAtomically(const std::string& path, const std::function<void(const s
 
 class TrainingRun {
  public:
-  explicit TrainingRun(const TrainSettings& s) : s_(s), o_(s.options) {}
+  explicit TrainingRun(const TrainSettings& s)
+      : s_(s), o_(s.options), dist_(s.distributed ? s.distributed : dist::Distributed::Single()) {}
   StatusOr<TrainSummary> Run();
 
  private:
@@ -149,16 +175,23 @@ class TrainingRun {
   Status SaveState();
   Status EndEpoch(int epoch);
   void Log(const StepRecord& r);
+  Status AgreeAcrossRanks();
+  Status BroadcastModelFromRankZero();
+  // Sums every parameter's gradient across ranks and divides by the world size.
+  Status AverageGradients(const std::vector<torch::Tensor>& params);
+  bool writes_files() const { return dist_->is_main(); }
 
   const TrainSettings& s_;
   const TrainOptions& o_;
+  std::shared_ptr<dist::Distributed> dist_;
   std::unique_ptr<TrainableModel> model_;
   LossWeighting weighting_{nullptr};
   std::unique_ptr<torch::optim::AdamW> optimizer_;
   std::unique_ptr<ExampleSource> source_;
   std::vector<nuscenes::Row> train_samples_, val_samples_;
   int64_t step_ = 0, total_steps_ = 0, steps_per_epoch_ = 0, resumed_from_ = 0;
-  int batch_size_ = 1;
+  int batch_size_ = 1;          // per rank
+  int64_t global_batch_ = 1;    // batch_size_ x ranks
   std::ofstream log_;
   Clock::time_point last_step_end_;
   LossValues last_validation_;
@@ -169,6 +202,7 @@ Status TrainingRun::Setup() {
   TBP_RET_CHECK(o_.batch_size() >= 1, "batch_size must be >= 1, got " << o_.batch_size());
   TBP_RET_CHECK(o_.epochs() >= 1 || o_.max_steps() > 0, "epochs must be >= 1 (or max_steps > 0)");
   batch_size_ = o_.batch_size();
+  global_batch_ = static_cast<int64_t>(batch_size_) * dist_->world_size();
   at::set_num_threads(o_.threads() > 0 ? o_.threads() : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
   out_ = s_.out;
   std::error_code ec;
@@ -182,15 +216,16 @@ Status TrainingRun::Setup() {
   TBP_ASSIGN_OR_RETURN(std::shared_ptr<nuscenes::Database> db, nuscenes::Database::Load(fs::absolute(s_.dataroot).string(), s_.version));
   source_ = std::make_unique<ExampleSource>(db, model_->spec(), o_.augmentation());
   TBP_ASSIGN_OR_RETURN(train_samples_, source_->SplitSamples(s_.split, o_.max_samples()));
-  TBP_RET_CHECK(static_cast<int>(train_samples_.size()) >= batch_size_,
+  TBP_RET_CHECK(static_cast<int64_t>(train_samples_.size()) >= global_batch_,
                 "split '" << s_.split << "' has " << train_samples_.size() << " samples with a full window of "
                           << model_->spec().frames << " past and " << model_->spec().future_frames
-                          << " future frames, fewer than one batch of " << batch_size_);
+                          << " future frames, fewer than one batch of " << global_batch_
+                          << (dist_->distributed() ? " (batch_size x ranks)" : ""));
   if (!o_.val_split().empty()) {
     TBP_ASSIGN_OR_RETURN(val_samples_, source_->SplitSamples(o_.val_split(), o_.val_max_samples()));
   }
 
-  steps_per_epoch_ = static_cast<int64_t>(train_samples_.size()) / batch_size_;
+  steps_per_epoch_ = static_cast<int64_t>(train_samples_.size()) / global_batch_;
   total_steps_ = steps_per_epoch_ * std::max(1, o_.epochs());
   if (o_.max_steps() > 0) total_steps_ = o_.epochs() >= 1 ? std::min<int64_t>(total_steps_, o_.max_steps()) : o_.max_steps();
 
@@ -206,10 +241,93 @@ Status TrainingRun::Setup() {
   groups.emplace_back(model_->BackboneParameters(), group_options(opt.learning_rate() * opt.backbone_lr_multiplier()));
   groups.emplace_back(others, group_options(opt.learning_rate()));
   optimizer_ = std::make_unique<torch::optim::AdamW>(groups, torch::optim::AdamWOptions(opt.learning_rate()));
+  if (dist_->distributed()) {
+    TBP_RETURN_IF_ERROR(AgreeAcrossRanks());
+    TBP_RETURN_IF_ERROR(BroadcastModelFromRankZero());
+  }
+  return OkStatus();
+}
+
+Status TrainingRun::AgreeAcrossRanks() {
+  std::string graph, options;
+  google::protobuf::TextFormat::PrintToString(s_.graph, &graph);
+  google::protobuf::TextFormat::PrintToString(o_, &options);
+  std::string split;
+  for (const auto* rows : {&train_samples_, &val_samples_}) {
+    for (nuscenes::Row row : *rows) split.append(source_->db().Str(source_->db().sample(row).token)).push_back('\n');
+    split.push_back('|');
+  }
+  const std::vector<std::pair<std::string, std::string>> parts = {
+      {"graph", Fingerprint(graph)}, {"train options", Fingerprint(options)}, {"dataset split", Fingerprint(split)}};
+  std::string mine;
+  for (const auto& [name, hash] : parts) mine += name + "=" + hash + ";";
+  TBP_ASSIGN_OR_RETURN(std::vector<std::string> all, dist_->AllGather("train-agreement", mine));
+  // Every rank has read every value before any rank leaves (rank 0's exit takes the store).
+  TBP_RETURN_IF_ERROR(dist_->Barrier("agreement barrier"));
+  for (int r = 1; r < dist_->world_size(); ++r) {
+    if (all[r] == all[0]) continue;
+    for (const auto& [name, hash] : parts) {
+      const std::string key = name + "=";
+      auto value_in = [&](const std::string& s) {
+        const size_t at = s.find(key);
+        return at == std::string::npos ? std::string("?") : s.substr(at + key.size(), s.find(';', at) - at - key.size());
+      };
+      if (value_in(all[r]) != value_in(all[0])) {
+        return InvalidArgumentError(StrCat() << "rank " << r << "'s " << name << (name == "train options" ? " differ" : " differs")
+                                             << " from rank 0's (hash " << value_in(all[r])
+                                             << " vs " << value_in(all[0])
+                                             << "): every rank must run the same command on the same data");
+      }
+    }
+  }
+  return OkStatus();
+}
+
+Status TrainingRun::BroadcastModelFromRankZero() {
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> state;
+  for (const auto& [part, module] : model_->Parts()) {
+    for (const torch::Tensor& p : module->parameters()) state.push_back(p.detach());
+    for (const torch::Tensor& b : module->buffers()) state.push_back(b.detach());
+  }
+  for (const torch::Tensor& p : weighting_->parameters()) state.push_back(p.detach());
+  for (const torch::Tensor& t : state) TBP_RET_CHECK(t.is_contiguous(), "a model tensor is not contiguous; cannot broadcast it");
+  return dist_->Broadcast(state, 0, "broadcast of rank 0's initial weights");
+}
+
+Status TrainingRun::AverageGradients(const std::vector<torch::Tensor>& params) {
+  if (!dist_->distributed()) return OkStatus();
+  torch::NoGradGuard no_grad;
+  const int64_t bucket_limit = std::max<int64_t>(1, int64_t{o_.gradient_bucket_mb()} * (1 << 20) / 4);
+  std::vector<torch::Tensor> grads;
+  for (const torch::Tensor& p : params) {
+    // A parameter this step did not reach contributes zeros, so every rank sends the same layout.
+    if (!p.grad().defined()) const_cast<torch::Tensor&>(p).mutable_grad() = torch::zeros_like(p);
+    grads.push_back(p.grad());
+  }
+  size_t begin = 0;
+  while (begin < grads.size()) {
+    size_t end = begin;
+    int64_t elements = 0;
+    while (end < grads.size() && (end == begin || elements + grads[end].numel() <= bucket_limit)) elements += grads[end++].numel();
+    std::vector<torch::Tensor> flat_parts;
+    for (size_t i = begin; i < end; ++i) flat_parts.push_back(grads[i].reshape({-1}));
+    torch::Tensor bucket = torch::cat(flat_parts);
+    TBP_RETURN_IF_ERROR(dist_->AllReduceSum(bucket, "gradient all-reduce"));
+    bucket.div_(dist_->world_size());
+    int64_t offset = 0;
+    for (size_t i = begin; i < end; ++i) {
+      const int64_t n = grads[i].numel();
+      grads[i].copy_(bucket.slice(0, offset, offset + n).view_as(grads[i]));
+      offset += n;
+    }
+    begin = end;
+  }
   return OkStatus();
 }
 
 Status TrainingRun::SaveState() {
+  if (!writes_files()) return OkStatus();
   TBP_RETURN_IF_ERROR(stages::WriteCheckpoint((out_ / "checkpoint.pt").string(), model_->Parts()));
   return WriteAtomically((out_ / "train_state.pt").string(), [&](const std::string& tmp) {
     torch::serialize::OutputArchive archive;
@@ -224,7 +342,7 @@ Status TrainingRun::SaveState() {
     archive.write("loss_weighting", weights);
     archive.write("optimizer", optimizer);
     archive.write("step", torch::tensor(step_, torch::kLong));
-    archive.write("batch_size", torch::tensor(static_cast<int64_t>(batch_size_), torch::kLong));
+    archive.write("batch_size", torch::tensor(global_batch_, torch::kLong));  // the global batch
     archive.write("seed", torch::tensor(o_.seed(), torch::kLong));
     archive.write("samples", torch::tensor(static_cast<int64_t>(train_samples_.size()), torch::kLong));
     archive.save_to(tmp);
@@ -233,19 +351,35 @@ Status TrainingRun::SaveState() {
 
 Status TrainingRun::Resume() {
   const std::string path = (out_ / "train_state.pt").string();
-  TBP_RET_CHECK(fs::exists(path), "--resume: " << path << " does not exist (no earlier run in " << out_.string() << ")");
+  // Rank 0 reads the state and sends it to every rank ('+' then the bytes, or '-' then why
+  // not), so the other machines need no copy of the run folder.
+  std::string state;
+  if (dist_->is_main()) {
+    if (!fs::exists(path)) {
+      state = StrCat() << "-" << "--resume: " << path << " does not exist (no earlier run in " << out_.string() << ")";
+    } else if (std::ifstream in(path, std::ios::binary); !in) {
+      state = StrCat() << "-" << "--resume: cannot read " << path;
+    } else {
+      std::ostringstream bytes;
+      bytes << in.rdbuf();
+      state = "+" + bytes.str();
+    }
+  }
+  TBP_RETURN_IF_ERROR(dist_->BroadcastBytes(&state, 0, "broadcast of rank 0's train_state.pt"));
+  TBP_RET_CHECK(!state.empty() && state[0] == '+', (state.empty() ? std::string("--resume: rank 0 sent no state") : state.substr(1)));
   try {
     torch::serialize::InputArchive archive;
-    archive.load_from(path);
+    archive.load_from(state.data() + 1, state.size() - 1);
     auto read_int = [&](const char* key) {
       torch::Tensor t;
       archive.read(key, t);
       return t.item<int64_t>();
     };
-    for (auto [key, expected] : {std::pair{"batch_size", static_cast<int64_t>(batch_size_)}, std::pair{"seed", o_.seed()},
+    for (auto [key, expected] : {std::pair{"batch_size", global_batch_}, std::pair{"seed", o_.seed()},
                                  std::pair{"samples", static_cast<int64_t>(train_samples_.size())}}) {
       const int64_t saved = read_int(key);
-      TBP_RET_CHECK(saved == expected, "--resume: " << path << " was written with " << key << " " << saved << ", this run has "
+      const std::string what = std::string(key) == "batch_size" ? "global batch (batch_size x ranks)" : key;
+      TBP_RET_CHECK(saved == expected, "--resume: " << path << " was written with " << what << " " << saved << ", this run has "
                                                     << expected << "; a resumed run must use the same options");
     }
     for (const auto& [part, module] : model_->Parts()) {
@@ -263,6 +397,7 @@ Status TrainingRun::Resume() {
     return DataLossError(StrCat() << "--resume: cannot read " << path << ": " << e.what_without_backtrace());
   }
   resumed_from_ = step_;
+  if (!writes_files()) return OkStatus();
   // Steps after the saved one are replayed, so their log lines go.
   const fs::path log_path = out_ / "train_log.jsonl";
   std::vector<std::string> kept;
@@ -286,6 +421,7 @@ void TrainingRun::Log(const StepRecord& r) {
   j["grad_norm"] = r.grad_norm;
   j["step_s"] = r.step_seconds;
   j["data_wait_s"] = r.data_wait_seconds;
+  if (dist_->distributed()) j["allreduce_s"] = r.allreduce_seconds;
   j["samples_per_s"] = r.samples_per_second;
   log_ << j.dump() << "\n";
   log_.flush();
@@ -294,20 +430,39 @@ void TrainingRun::Log(const StepRecord& r) {
 Status TrainingRun::Step(const std::vector<TrainingExample>& examples, int epoch) {
   const auto start = Clock::now();
   const double data_wait = std::chrono::duration<double>(start - last_step_end_).count();
-  torch::manual_seed(Mix(static_cast<uint64_t>(o_.seed()), static_cast<uint64_t>(step_), 3) >> 1);
+  // Rank 0 draws what it drew before ranks existed; the others draw their own streams.
+  torch::manual_seed(Mix(static_cast<uint64_t>(o_.seed()), static_cast<uint64_t>(step_), 3 + 7 * dist_->rank()) >> 1);
   const Batch batch = Collate(examples);
   model_->Train(true);
   const ModelOutputs outputs = model_->Forward(batch.inputs);
-  const LossTerms terms = ComputeLossTerms(outputs, batch, o_.loss());
+  ValidPixelNormaliser normaliser;
+  if (dist_->distributed()) {
+    normaliser = [this](int64_t local) {
+      torch::Tensor count = torch::full({1}, local, torch::kLong);
+      dist::ThrowIfError(dist_->AllReduceSum(count, "valid-pixel count all-reduce"));
+      return static_cast<double>(count.item<int64_t>()) / dist_->world_size();
+    };
+  }
+  const LossTerms terms = ComputeLossTerms(outputs, batch, o_.loss(), normaliser);
   const torch::Tensor total = weighting_->forward(terms);
-  TBP_RET_CHECK(std::isfinite(total.item<double>()), "step " << step_ + 1 << ": the loss is not finite (" << total.item<double>()
-                                                             << ") on samples " << batch.tokens.front() << "...");
+  // The global batch's mean losses, on every rank: a non-finite loss stops all ranks alike.
+  LossValues losses;
+  Accumulate(&losses, terms, total, static_cast<int64_t>(examples.size()));
+  torch::Tensor packed = PackLosses(losses);
+  TBP_RETURN_IF_ERROR(dist_->AllReduceSum(packed, "loss all-reduce"));
+  losses = Mean(UnpackLosses(packed));
+  TBP_RET_CHECK(std::isfinite(losses.total), "step " << step_ + 1 << ": the loss is not finite (" << losses.total
+                                                     << ") on samples " << batch.tokens.front() << "..."
+                                                     << (dist_->distributed() ? " (or another rank's)" : ""));
   optimizer_->zero_grad();
   total.backward();
   std::vector<torch::Tensor> params;
   for (auto& group : optimizer_->param_groups()) {
     for (auto& p : group.params()) params.push_back(p);
   }
+  const auto reduce_start = Clock::now();
+  TBP_RETURN_IF_ERROR(AverageGradients(params));
+  const double allreduce_seconds = dist_->distributed() ? Seconds(reduce_start) : 0.0;
   const double clip = o_.optimizer().grad_clip_norm();
   const double grad_norm = torch::nn::utils::clip_grad_norm_(params, clip > 0 ? clip : std::numeric_limits<double>::infinity());
   const double factor = LearningRateFactor(o_.optimizer(), step_, total_steps_);
@@ -322,15 +477,17 @@ Status TrainingRun::Step(const std::vector<TrainingExample>& examples, int epoch
   r.step = step_;
   r.total_steps = total_steps_;
   r.epoch = epoch;
-  Accumulate(&r.loss, terms, total, static_cast<int64_t>(examples.size()));
-  r.loss = Mean(r.loss);
+  r.loss = losses;
   r.learning_rate = base * factor;
   r.grad_norm = grad_norm;
   r.step_seconds = Seconds(start);
   r.data_wait_seconds = data_wait;
-  r.samples_per_second = examples.size() / std::max(1e-9, r.step_seconds + data_wait);
-  Log(r);
-  if (s_.on_step) s_.on_step(r);
+  r.allreduce_seconds = allreduce_seconds;
+  r.samples_per_second = static_cast<double>(global_batch_) / std::max(1e-9, r.step_seconds + data_wait);
+  if (writes_files()) {
+    Log(r);
+    if (s_.on_step) s_.on_step(r);
+  }
   last_step_end_ = Clock::now();
   return OkStatus();
 }
@@ -342,14 +499,16 @@ Status TrainingRun::EndEpoch(int epoch) {
   r.step = step_;
   r.checkpoint = (out_ / "checkpoint.pt").string();
   if (!val_samples_.empty()) {
-    TBP_ASSIGN_OR_RETURN(r.validation, ValidationLoss(*model_, *source_, val_samples_, o_));
+    TBP_ASSIGN_OR_RETURN(r.validation, ValidationLoss(*model_, *source_, val_samples_, o_, dist_.get()));
     r.has_validation = true;
     last_validation_ = r.validation;
-    nlohmann::json j = LossJson(r.validation);
-    j["epoch"] = epoch;
-    j["step"] = step_;
-    j["samples"] = r.validation.samples;
-    std::ofstream(out_ / "val_log.jsonl", std::ios::app) << j.dump() << "\n";
+    if (writes_files()) {
+      nlohmann::json j = LossJson(r.validation);
+      j["epoch"] = epoch;
+      j["step"] = step_;
+      j["samples"] = r.validation.samples;
+      std::ofstream(out_ / "val_log.jsonl", std::ios::app) << j.dump() << "\n";
+    }
   }
   if (s_.on_epoch_end) TBP_RETURN_IF_ERROR(s_.on_epoch_end(r));
   last_step_end_ = Clock::now();
@@ -359,14 +518,20 @@ Status TrainingRun::EndEpoch(int epoch) {
 StatusOr<TrainSummary> TrainingRun::Run() {
   TBP_RETURN_IF_ERROR(Setup());
   if (s_.resume) TBP_RETURN_IF_ERROR(Resume());
-  log_.open(out_ / "train_log.jsonl", s_.resume ? std::ios::app : std::ios::trunc);
-  TBP_RET_CHECK(log_.good(), "cannot write " << (out_ / "train_log.jsonl").string());
+  if (writes_files()) {
+    log_.open(out_ / "train_log.jsonl", s_.resume ? std::ios::app : std::ios::trunc);
+    TBP_RET_CHECK(log_.good(), "cannot write " << (out_ / "train_log.jsonl").string());
+  }
+  std::unique_ptr<dist::BatchNormSyncScope> sync_scope;
+  if (dist_->distributed() && o_.sync_batch_norm()) sync_scope = std::make_unique<dist::BatchNormSyncScope>(dist_);
 
-  // Every remaining sample visit, in order: the run is a function of the step count.
+  // Every remaining sample visit of this rank, in order: the run is a function of the step
+  // count. Global visit k belongs to rank (k mod global batch) / batch_size.
   std::vector<Item> items;
-  const int64_t per_epoch = steps_per_epoch_ * batch_size_;
+  const int64_t per_epoch = steps_per_epoch_ * global_batch_;
   std::pair<int, std::vector<nuscenes::Row>> order{-1, {}};
-  for (int64_t k = step_ * batch_size_; k < total_steps_ * batch_size_; ++k) {
+  for (int64_t k = step_ * global_batch_; k < total_steps_ * global_batch_; ++k) {
+    if ((k % global_batch_) / batch_size_ != dist_->rank()) continue;
     const int epoch = static_cast<int>(k / per_epoch);
     const int64_t position = k % per_epoch;
     if (order.first != epoch) order = {epoch, EpochOrder(train_samples_, o_.seed(), epoch)};
@@ -380,7 +545,7 @@ StatusOr<TrainSummary> TrainingRun::Run() {
   const bool augment = o_.augmentation().max_zoom() > 0 || o_.augmentation().max_bev_rotation_deg() > 0;
   Status failure;
   std::vector<TrainingExample> pending;
-  if (s_.on_start) s_.on_start(step_, total_steps_);
+  if (s_.on_start && writes_files()) s_.on_start(step_, total_steps_);
   last_step_end_ = Clock::now();
   LoadInOrder(*source_, std::move(items), augment, o_.prefetch() + batch_size_, [&](Item& item) {
     if (!item.status.ok()) {
@@ -408,6 +573,8 @@ StatusOr<TrainSummary> TrainingRun::Run() {
   });
   TBP_RETURN_IF_ERROR(failure);
   if (step_ == resumed_from_) TBP_RETURN_IF_ERROR(SaveState());  // nothing left to run: still leave a checkpoint
+  // Rank 0 hosts the store: the ranks leave together, after its last file is written.
+  TBP_RETURN_IF_ERROR(dist_->Barrier("end-of-training barrier"));
 
   TrainSummary summary;
   summary.steps = step_;
@@ -425,27 +592,34 @@ std::vector<double> SegmentationClassWeights(const LossOptions& options) {
   return {options.segmentation_class_weight().begin(), options.segmentation_class_weight().end()};
 }
 
-LossTerms ComputeLossTerms(const ModelOutputs& out, const Batch& batch, const LossOptions& options) {
+LossTerms ComputeLossTerms(const ModelOutputs& out, const Batch& batch, const LossOptions& options,
+                           const ValidPixelNormaliser& normaliser) {
   LossTerms t;
   const double gamma = options.future_discount();
   t.segmentation = TopKSegmentationLoss(out.heads.segmentation, batch.segmentation, SegmentationClassWeights(options),
                                         options.top_k_ratio(), gamma);
   // The head's centerness is a logit; the graph applies the sigmoid (HeadsNode).
   t.centerness = CentreLoss(torch::sigmoid(out.heads.centerness), batch.centerness, gamma);
-  t.offset = MaskedL1Loss(out.heads.offset, batch.offset, gamma);
-  t.flow = MaskedL1Loss(out.heads.flow, batch.flow, gamma);
+  t.offset = MaskedL1Loss(out.heads.offset, batch.offset, gamma, normaliser);
+  t.flow = MaskedL1Loss(out.heads.flow, batch.flow, gamma, normaliser);
   t.hdmap = HdMapLoss(out.hdmap_logits, batch.hdmap);
   return t;
 }
 
 StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& source,
-                                    const std::vector<nuscenes::Row>& samples, const TrainOptions& options) {
+                                    const std::vector<nuscenes::Row>& samples, const TrainOptions& options,
+                                    dist::Distributed* group) {
   LossWeighting plain(false, options.loss().hdmap_weight());
   model.Train(false);
   LossValues sum;
   Status failure;
-  std::vector<Item> items(samples.size());
-  for (size_t i = 0; i < samples.size(); ++i) items[i].row = samples[i];
+  const int rank = group ? group->rank() : 0, ranks = group ? group->world_size() : 1;
+  std::vector<Item> items;
+  for (size_t i = rank; i < samples.size(); i += ranks) {
+    Item item;
+    item.row = samples[i];
+    items.push_back(std::move(item));
+  }
   LoadInOrder(source, std::move(items), /*augment=*/false, std::max(1, options.prefetch()), [&](Item& item) {
     if (!item.status.ok()) {
       failure = SampleError(source, item);
@@ -463,6 +637,11 @@ StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& 
   });
   model.Train(true);
   TBP_RETURN_IF_ERROR(failure);
+  if (group != nullptr && group->distributed()) {
+    torch::Tensor packed = PackLosses(sum);
+    TBP_RETURN_IF_ERROR(group->AllReduceSum(packed, "validation-loss all-reduce"));
+    sum = UnpackLosses(packed);
+  }
   return Mean(sum);
 }
 

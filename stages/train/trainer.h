@@ -16,6 +16,17 @@
 //              temporary name and renamed. Resuming truncates train_log.jsonl to the saved step.
 //   Errors     a sample that fails to load stops training with the sample's token and the
 //              reason (e.g. the unreadable image's path); nothing is skipped silently.
+//   Ranks      with a distributed handle of W ranks (torchrun), batch_size is per rank and
+//              the global batch is W x batch_size: global step k takes positions
+//              [k*W*B, (k+1)*W*B) of the epoch's order and rank r the r-th B of them, so the
+//              samples, their augmentation seeds and the schedule are those of one process
+//              with batch W*B. Parameters and buffers start as rank 0's; gradients are summed
+//              in buckets and divided by W; the masked L1 terms divide by the global count of
+//              valid pixels; batch norm syncs its statistics (TrainOptions.sync_batch_norm);
+//              validation is sharded and its sums all-reduced. Rank 0 alone writes files and
+//              logs; a resumed run reads rank 0's train_state.pt and sends it to every rank.
+//              Before the first step the ranks compare hashes of the graph, the options and
+//              the split, and refuse to start when one differs, naming the rank.
 #pragma once
 
 #include <functional>
@@ -23,6 +34,7 @@
 #include <string>
 #include <vector>
 
+#include "core/distributed/distributed.h"
 #include "core/status.h"
 #include "proto/graph.pb.h"
 #include "stages/train/losses.h"
@@ -44,6 +56,7 @@ struct StepRecord {
   int epoch = 0;     // 0-based epoch of the step
   LossValues loss;
   double learning_rate = 0, grad_norm = 0, step_seconds = 0, samples_per_second = 0, data_wait_seconds = 0;
+  double allreduce_seconds = 0;  // of step_seconds: the gradient all-reduce (0 on one process)
 };
 
 struct EpochRecord {
@@ -65,10 +78,13 @@ struct TrainSettings {
   // Stop once this many steps are done in total (0 = never), saving the state: the schedule
   // still spans the whole run, as when a run is interrupted.
   int64_t stop_after_steps = 0;
-  // Called once before the first step: the step a run starts from and the run's last step.
+  // The job's ranks (null = one process). Every rank calls Train with the same settings.
+  std::shared_ptr<dist::Distributed> distributed;
+  // Called once before the first step, on rank 0: the step a run starts from and its last step.
   std::function<void(int64_t start_step, int64_t total_steps)> on_start;
-  std::function<void(const StepRecord&)> on_step;
-  // Runs after each epoch's checkpoint (the tool runs tbp eval there); an error stops training.
+  std::function<void(const StepRecord&)> on_step;  // rank 0 only; the losses are global means
+  // Runs on every rank after each epoch's checkpoint (the tool runs a sharded tbp eval
+  // there); an error stops training.
   std::function<Status(const EpochRecord&)> on_epoch_end;
 };
 
@@ -80,8 +96,9 @@ struct TrainSummary {
   LossValues last_validation;
 };
 
-// The losses of a batch's outputs (no weighting).
-LossTerms ComputeLossTerms(const ModelOutputs& outputs, const Batch& batch, const LossOptions& options);
+// The losses of a batch's outputs (no weighting); `normaliser` as MaskedL1Loss's.
+LossTerms ComputeLossTerms(const ModelOutputs& outputs, const Batch& batch, const LossOptions& options,
+                           const ValidPixelNormaliser& normaliser = {});
 
 // Class weights of the options, or FIERY's [1, 2].
 std::vector<double> SegmentationClassWeights(const LossOptions& options);
@@ -90,8 +107,10 @@ StatusOr<TrainSummary> Train(const TrainSettings& settings);
 
 // Mean losses of `model` over `samples` in eval mode (no augmentation, no gradients). The
 // total is the plain sum of the terms (hdmap weighted), not the learned weighting, so runs
-// with different learned weights compare.
+// with different learned weights compare. With a distributed `group`, rank r scores samples
+// r, r+W, ... and every rank returns the mean over all of them.
 StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& source,
-                                    const std::vector<nuscenes::Row>& samples, const TrainOptions& options);
+                                    const std::vector<nuscenes::Row>& samples, const TrainOptions& options,
+                                    dist::Distributed* group = nullptr);
 
 }  // namespace tbp::train

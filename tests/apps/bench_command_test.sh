@@ -9,7 +9,7 @@ rm -rf "$scratch" && mkdir -p "$scratch/bin"
 source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exit_code
 
 check "--list" exit_code 0 "$scratch/list.txt" "$tbp" bench --list
-for name in graph nuscenes_load training_hotspots deform_attn paper memory; do
+for name in graph nuscenes_load training_hotspots deform_attn paper memory scaling; do
   check "--list names $name" contains "$scratch/list.txt" "^$name "
 done
 check "--list says what graph measures" contains "$scratch/list.txt" "per-packet cost of a 5-node pass-through graph"
@@ -53,19 +53,20 @@ stand_in tbp_bench_training_hotspots "STPT: 1.05x (target >= 1.2x: FAIL)" 1
 stand_in tbp_bench_deform_attn "L=1: ratio 3.00x" crash
 stand_in tbp_bench_paper "PASS end to end 9.9 s per sample (target <= 16)" 0
 stand_in tbp_bench_memory "PASS memory flat: RSS after 1000 samples 101.0% of RSS after 200; target <= 105%" 0
+stand_in tbp_bench_scaling "ratio 2 ranks / 1 process 1.20x" 0
 out=$scratch/all
 check "a missed target fails the run" exit_code 1 "$scratch/all.txt" "$tbp" bench --bin-dir "$scratch/bin" --out "$out"
-check "every program ran, in order" contains "$scratch/all.txt" "6/6 memory"
+check "every program ran, in order" contains "$scratch/all.txt" "7/7 scaling"
 check "the miss is reported" contains "$scratch/all.txt" "target >= 1.2x: FAIL"
 check "the miss's verdict" contains "$scratch/all.txt" "fail (exit 1)"
 check "the crash's verdict" contains "$scratch/all.txt" "crashed (signal 11)"
-check "the count" contains "$scratch/all.txt" "6 programs, 4 met their targets, 2 did not"
+check "the count" contains "$scratch/all.txt" "7 programs, 5 met their targets, 2 did not"
 check "summary.md marks the miss" contains "$out/summary.md" "^| training_hotspots | .* | fail (exit 1) | "
 check "summary.md escapes a | in a report line" contains "$out/summary.md" "9 s \\\\| 0.7 GB |$"
 check "table rows are not verdicts" /usr/bin/python3 -c "
 import json, sys
 s = {b['name']: b for b in json.load(open(sys.argv[1]))['benchmarks']}
-assert list(s) == ['graph', 'nuscenes_load', 'training_hotspots', 'deform_attn', 'paper', 'memory'], list(s)  # the run order
+assert list(s) == ['graph', 'nuscenes_load', 'training_hotspots', 'deform_attn', 'paper', 'memory', 'scaling'], list(s)  # the run order
 assert s['paper']['report'] == ['PASS end to end 9.9 s per sample (target <= 16)'], s['paper']
 assert s['graph']['report'] == ['ratio 1.50 (target < 2: PASS)'], s['graph']
 assert s['nuscenes_load']['report'] == ['extrapolated to v1.0-trainval: 9 s | 0.7 GB'], s['nuscenes_load']
@@ -77,7 +78,7 @@ check "--only runs just that one" exit_code 0 "$scratch/only.txt" "$tbp" bench -
 check "--only count" contains "$scratch/only.txt" "1 programs, 1 met their targets"
 
 check "unknown name is a usage error" exit_code 2 "$scratch/unknown.txt" "$tbp" bench --only graf --out "$scratch/unknown"
-check "unknown name message" contains "$scratch/unknown.txt" "unknown benchmark 'graf' (known: graph nuscenes_load training_hotspots deform_attn paper memory)"
+check "unknown name message" contains "$scratch/unknown.txt" "unknown benchmark 'graf' (known: graph nuscenes_load training_hotspots deform_attn paper memory scaling)"
 rm "$scratch/bin/tbp_bench_deform_attn"
 check "a program not built is a usage error" exit_code 2 "$scratch/missing.txt" "$tbp" bench --bin-dir "$scratch/bin" --out "$scratch/missing"
 check "not-built message names the file" contains "$scratch/missing.txt" "deform_attn: $scratch/bin/tbp_bench_deform_attn is not built"

@@ -319,9 +319,14 @@ TEST(BackboneTest, FrozenStagesAndNormEval) {
                         p.key().rfind("layer1.", 0) == 0;
     EXPECT_EQ(p.value().requires_grad(), !frozen) << p.key();
   }
+  int norms = 0;
   for (const auto& m : model->modules(false)) {
-    if (m->as<torch::nn::BatchNorm2dImpl>()) EXPECT_FALSE(m->is_training());
+    if (m->as<tbp::dist::SyncableBatchNormImpl>()) {
+      EXPECT_FALSE(m->is_training());
+      ++norms;
+    }
   }
+  EXPECT_EQ(norms, 20) << "ResNet-18 has 20 batch norms: the loop must find them";
   EXPECT_TRUE(model->layer2->is_training());
   const torch::Tensor mean = model->layer3->named_buffers()["0.bn1.running_mean"].clone();
   model->forward(torch::randn({2, 3, 64, 64}) * 3 + 1);

@@ -159,7 +159,7 @@ TEST(TinyHeadsTest, EqualsLoopConvolutions) {
   const torch::Tensor x = torch::randn({1, 3, 5, 4});
   const BevHeadOutputs out = heads->forward(x);
   auto conv0 = heads->shared[0]->as<torch::nn::Conv2d>();
-  auto bn = heads->shared[1]->as<torch::nn::BatchNorm2d>();
+  auto bn = heads->shared[1]->as<tbp::dist::SyncableBatchNorm2d>();
   const torch::Tensor hidden = torch::relu(NaiveBnEval(NaiveConv(x[0], conv0->weight), *bn));
   auto head = [&](const torch::nn::Conv2d& c) { return NaiveConv(hidden, c->weight, c->bias); };
   EXPECT_TRUE(torch::allclose(out.segmentation[0], head(heads->segmentation_head), 1e-4, 1e-5));

@@ -65,7 +65,7 @@ TEST(HdMapHeadTest, RandomWeightsEqualLoopConvolutions) {
   const torch::Tensor bev = torch::randn({2, 3, 5, 6});
   const HdMapOutputs out = head->forward(bev);
   auto conv = head->trunk[0]->as<torch::nn::Conv2d>();
-  auto bn = head->trunk[1]->as<torch::nn::BatchNorm2d>();
+  auto bn = head->trunk[1]->as<tbp::dist::SyncableBatchNorm2d>();
   for (int64_t b = 0; b < 2; ++b) {
     const torch::Tensor feat = torch::relu(testing::NaiveBnEval(testing::NaiveConv(bev[b], conv->weight), *bn));
     const torch::Tensor logits = testing::NaiveConv(feat, head->classifier->weight, head->classifier->bias);

@@ -4,6 +4,8 @@
 
 #include <torch/torch.h>
 
+#include "core/distributed/sync_batch_norm.h"
+
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -39,7 +41,7 @@ inline torch::Tensor NaiveConv(const torch::Tensor& x, const torch::Tensor& w, c
 }
 
 // BatchNorm in eval mode with its running statistics.
-inline torch::Tensor NaiveBnEval(const torch::Tensor& x, const torch::nn::BatchNorm2dImpl& bn) {
+inline torch::Tensor NaiveBnEval(const torch::Tensor& x, const tbp::dist::SyncableBatchNormImpl& bn) {
   torch::Tensor out = x.clone();
   const double eps = bn.options.eps();
   for (int64_t c = 0; c < x.size(0); ++c) {

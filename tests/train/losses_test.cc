@@ -48,6 +48,32 @@ TEST(LossesTest, L1WithNoValidPixelIsZeroWithFiniteGradient) {
   EXPECT_EQ(pred.grad().abs().sum().item<float>(), 0.0f);
 }
 
+// Two ranks with half the batch each, dividing by the global valid count / 2 (what the
+// trainer's normaliser returns): the average of their losses and of their gradients is the
+// whole batch's, although the halves have very different numbers of valid pixels.
+TEST(LossesTest, L1NormalisedByTheGlobalCountAveragesToTheWholeBatch) {
+  torch::manual_seed(4);
+  const torch::Tensor pred = torch::randn({2, 3, 2, 4, 4}, torch::requires_grad());
+  torch::Tensor target = torch::randn({2, 3, 2, 4, 4});
+  target.select(0, 0).select(1, 0).slice(1, 0, 3).fill_(255.0f);  // sample 0 loses most pixels
+  const torch::Tensor whole = MaskedL1Loss(pred, target, 0.95);
+  const torch::Tensor whole_grad = torch::autograd::grad({whole}, {pred})[0];
+  const int64_t global = target.select(2, 0).ne(255.0f).sum().item<int64_t>();
+  torch::Tensor mean_loss = torch::zeros({});
+  torch::Tensor mean_grad = torch::zeros_like(pred);
+  for (int64_t r = 0; r < 2; ++r) {
+    const torch::Tensor mine = pred.slice(0, r, r + 1);
+    const torch::Tensor loss = MaskedL1Loss(mine, target.slice(0, r, r + 1), 0.95, [&](int64_t) { return global / 2.0; });
+    mean_loss = mean_loss + loss.detach() / 2;
+    mean_grad = mean_grad + torch::autograd::grad({loss}, {pred})[0] / 2;
+  }
+  EXPECT_NEAR(mean_loss.item<double>(), whole.item<double>(), 1e-6);
+  EXPECT_TRUE(torch::allclose(mean_grad, whole_grad, 1e-6, 1e-7));
+  // Each rank's own count would weight the half with few valid pixels up: not the batch.
+  const auto local = [&](int64_t r) { return MaskedL1Loss(pred.slice(0, r, r + 1), target.slice(0, r, r + 1), 0.95); };
+  EXPECT_GT(std::abs(((local(0) + local(1)) / 2).item<double>() - whole.item<double>()), 1e-3);
+}
+
 TEST(LossesTest, CentreIsDiscountedMeanSquaredError) {
   // 2 frames x 2 pixels: t0 errors 1, 0; t1 errors 0.5, 0 -> (1 + 0.95 * 0.25) / 4.
   const torch::Tensor pred = torch::zeros({1, 2, 1, 1, 2});

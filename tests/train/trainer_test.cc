@@ -87,6 +87,32 @@ class TrainerTest : public ::testing::Test {
 };
 std::string* TrainerTest::root_ = nullptr;
 
+// Data-parallel training splits a batch across ranks: that is only exact when a sample's
+// outputs do not depend on the other samples of its batch (batch norm aside, which the ranks
+// synchronise). Eval mode, so batch norm uses its running statistics.
+TEST_F(TrainerTest, ABatchsOutputsAreItsSamplesOutputsSideBySide) {
+  auto model = TrainableModel::Create(TinyGraph(""));
+  ASSERT_TRUE(model.ok()) << model.status().message();
+  auto source = Source(**model);
+  auto samples = source->SplitSamples("train", 2);
+  ASSERT_TRUE(samples.ok());
+  std::vector<TrainingExample> examples;
+  for (nuscenes::Row row : *samples) examples.push_back(*source->Load(row, AugmentationDraw()));
+  (*model)->Train(false);
+  torch::NoGradGuard no_grad;
+  const ModelOutputs both = (*model)->Forward(Collate(examples).inputs);
+  for (int i = 0; i < 2; ++i) {
+    const ModelOutputs one = (*model)->Forward(Collate({examples[i]}).inputs);
+    for (const auto& [name, a, b] : {std::tuple{"segmentation", both.heads.segmentation, one.heads.segmentation},
+                                     std::tuple{"centerness", both.heads.centerness, one.heads.centerness},
+                                     std::tuple{"offset", both.heads.offset, one.heads.offset},
+                                     std::tuple{"flow", both.heads.flow, one.heads.flow},
+                                     std::tuple{"hdmap", both.hdmap_logits, one.hdmap_logits}}) {
+      EXPECT_LT((a.slice(0, i, i + 1) - b).abs().max().item<double>(), 1e-4) << name << " of sample " << i;
+    }
+  }
+}
+
 TEST_F(TrainerTest, OneOptimizerStepLowersTheLossOnAFixedBatch) {
   auto model = TrainableModel::Create(TinyGraph());
   ASSERT_TRUE(model.ok()) << model.status().message();

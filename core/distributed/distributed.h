@@ -1,0 +1,76 @@
+// The one handle every command uses for torch.distributed: c10d's TCPStore and a Gloo
+// process group, built from the launcher's environment (launch_environment.h). With no
+// launcher it is the single-process handle, whose collectives are the identity, so callers
+// never branch on "distributed or not" for correctness, only for who writes files.
+//
+//   Store      rank 0 hosts the TCPStore on MASTER_ADDR:MASTER_PORT, the others connect;
+//              under torchrun (TORCHELASTIC_USE_AGENT_STORE) the agent hosts it and every
+//              rank connects, with keys under /worker/attempt_<restart>/.
+//   Timeouts   every collective and store wait fails after timeout_seconds with a Status
+//              naming the collective, never a hang.
+//   Lost peers every rank bumps a heartbeat counter in the store from its own thread (and
+//              its own connection). When a collective fails, the counters that stopped
+//              moving name the rank that is gone ("rank 1 stopped responding"); a store that
+//              cannot be reached names its host.
+//   Threads    collectives are called from one thread at a time (the trainer's step, the
+//              autograd engine inside it); the heartbeat thread uses its own connection.
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/distributed/launch_environment.h"
+#include "core/status.h"
+
+namespace tbp::dist {
+
+class Distributed {
+ public:
+  // One process: rank 0 of 1.
+  static std::shared_ptr<Distributed> Single();
+  // Connects to the job `env` describes (Single() when env is not distributed). Fails with
+  // a Status naming the store address when the rendezvous does not complete in time.
+  static StatusOr<std::shared_ptr<Distributed>> Connect(const LaunchEnvironment& env);
+  // Connect(ReadLaunchEnvironment(ProcessEnvironment())).
+  static StatusOr<std::shared_ptr<Distributed>> FromProcessEnvironment();
+
+  ~Distributed();
+  Distributed(const Distributed&) = delete;
+  Distributed& operator=(const Distributed&) = delete;
+
+  int rank() const { return env_.rank; }
+  int world_size() const { return env_.world_size; }
+  bool distributed() const { return env_.world_size > 1; }
+  bool is_main() const { return env_.rank == 0; }  // the rank that writes shared files
+  const LaunchEnvironment& environment() const { return env_; }
+
+  // In-place sum across ranks of same-shaped CPU tensors (float, double or integer). `what`
+  // names the collective in errors ("gradient all-reduce").
+  Status AllReduceSum(std::vector<at::Tensor>& tensors, const std::string& what);
+  Status AllReduceSum(at::Tensor& tensor, const std::string& what);
+  // Overwrites every rank's tensors with `root`'s.
+  Status Broadcast(std::vector<at::Tensor>& tensors, int root, const std::string& what);
+  // Root's bytes on every rank (any size: the length travels first).
+  Status BroadcastBytes(std::string* bytes, int root, const std::string& what);
+  Status Barrier(const std::string& what);
+  // Every rank's `value`, in rank order, exchanged through the store under `key`.
+  StatusOr<std::vector<std::string>> AllGather(const std::string& key, const std::string& value);
+
+ private:
+  struct Connection;
+  explicit Distributed(LaunchEnvironment env);
+  // The Status for a collective that threw: names the lost rank where one can be found.
+  Status Failure(const std::string& what, const std::string& error);
+
+  LaunchEnvironment env_;
+  std::unique_ptr<Connection> connection_;  // null for Single()
+};
+
+// Throws std::runtime_error with the Status message: for code that runs inside LibTorch's
+// autograd engine, where a Status cannot be returned (the trainer catches it at the step).
+void ThrowIfError(const Status& status);
+
+}  // namespace tbp::dist

@@ -1,0 +1,165 @@
+#include "core/shard_outputs.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace tbp {
+namespace fs = std::filesystem;
+
+std::string ShardedName(const std::string& name, const ShardId& shard) {
+  if (!shard.sharded()) return name;
+  const size_t dot = name.rfind('.');
+  const std::string tag = StrCat() << ".shard-" << shard.index << "-of-" << shard.count;
+  return dot == std::string::npos ? name + tag : name.substr(0, dot) + tag + name.substr(dot);
+}
+
+Status WriteFileAtomically(const std::string& path, const std::string& text) {
+  const std::string tmp = StrCat() << path << ".tmp." << ::getpid();
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return NotFoundError("cannot write " + path);
+    out << text;
+    out.flush();
+    if (!out) {
+      out.close();
+      std::error_code ignored;
+      fs::remove(tmp, ignored);
+      return DataLossError("short write to " + path + " (disk full?)");
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return InternalError("cannot rename " + tmp + " to " + path + ": " + ec.message());
+  return OkStatus();
+}
+
+Status WriteShardPlan(const std::string& dir, int shards, const std::vector<PlannedSample>& samples) {
+  nlohmann::json plan = {{"shards", shards}, {"samples", nlohmann::json::array()}};
+  for (const PlannedSample& s : samples) {
+    plan["samples"].push_back({{"sample_token", s.sample_token}, {"scene_token", s.scene_token}, {"shard", s.shard}});
+  }
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  return WriteFileAtomically((fs::path(dir) / "shard_plan.json").string(), plan.dump() + "\n");
+}
+
+std::string ManifestMerge::Summary() const {
+  std::ostringstream s;
+  s << samples << " samples in " << shards << " shards: " << done << " done, " << failed << " failed";
+  if (missing > 0) {
+    s << " (" << missing << " never reported";
+    if (!shards_without_manifest.empty()) {
+      s << ": shard";
+      for (size_t i = 0; i < shards_without_manifest.size(); ++i) s << (i ? ", " : " ") << shards_without_manifest[i];
+      s << " wrote no manifest";
+    }
+    s << ")";
+  }
+  return s.str();
+}
+
+namespace {
+
+StatusOr<nlohmann::json> ReadJsonFile(const fs::path& path) {
+  std::ifstream in(path);
+  TBP_RET_CHECK(in.good(), path.string() << " cannot be read");
+  std::stringstream text;
+  text << in.rdbuf();
+  nlohmann::json j = nlohmann::json::parse(text.str(), nullptr, false);
+  if (j.is_discarded()) return DataLossError(path.string() + " is not valid JSON");
+  return j;
+}
+
+}  // namespace
+
+StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shard_dirs, const std::string& out_dir) {
+  TBP_RET_CHECK(!shard_dirs.empty(), "no shard folders to merge");
+  nlohmann::json plan;
+  std::string plan_path;
+  for (const std::string& dir : shard_dirs) {
+    const fs::path path = fs::path(dir) / "shard_plan.json";
+    if (!fs::exists(path)) continue;
+    TBP_ASSIGN_OR_RETURN(nlohmann::json j, ReadJsonFile(path));
+    if (plan.is_null()) {
+      plan = std::move(j);
+      plan_path = path.string();
+    } else if (j != plan) {
+      return InvalidArgumentError(StrCat() << path.string() << " differs from " << plan_path
+                                           << ": these folders are shards of different runs");
+    }
+  }
+  TBP_RET_CHECK(!plan.is_null(), "none of the folders has a shard_plan.json (was the run sharded?)");
+  TBP_RET_CHECK(plan.contains("shards") && plan["shards"].is_number_integer() && plan.contains("samples") &&
+                    plan["samples"].is_array(),
+                plan_path << ": expected {\"shards\": N, \"samples\": [...]}");
+  ManifestMerge merge;
+  merge.shards = plan["shards"].get<int>();
+  TBP_RET_CHECK(merge.shards >= 1, plan_path << ": shards must be >= 1");
+
+  // Every shard's reported lines, by sample token; a shard may live in any of the folders.
+  std::map<std::string, nlohmann::json> reported;
+  for (int shard = 0; shard < merge.shards; ++shard) {
+    const std::string name = ShardedName("manifest.jsonl", ShardId{shard, merge.shards});
+    bool found = false;
+    for (const std::string& dir : shard_dirs) {
+      const fs::path path = fs::path(dir) / name;
+      std::ifstream in(path);
+      if (!in) continue;
+      found = true;
+      int line_number = 0;
+      for (std::string line; std::getline(in, line);) {
+        ++line_number;
+        if (line.empty()) continue;
+        nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+        TBP_RET_CHECK(!j.is_discarded() && j.contains("sample_token"),
+                      path.string() << ":" << line_number << ": not a manifest line");
+        TBP_RET_CHECK(j["sample_token"].is_string(), path.string() << ":" << line_number << ": sample_token is not a string");
+        j["shard"] = shard;
+        const std::string token = j["sample_token"].get<std::string>();
+        reported[token] = std::move(j);
+      }
+      break;
+    }
+    if (!found) merge.shards_without_manifest.push_back(shard);
+  }
+
+  std::string manifest;
+  int64_t sequence = 0;
+  for (const nlohmann::json& planned : plan["samples"]) {
+    const std::string token = planned.value("sample_token", "");
+    const int shard = planned.value("shard", 0);
+    nlohmann::json line;
+    if (auto it = reported.find(token); it != reported.end()) {
+      line = it->second;
+    } else {
+      const bool shard_lost = std::find(merge.shards_without_manifest.begin(), merge.shards_without_manifest.end(), shard) !=
+                              merge.shards_without_manifest.end();
+      line = {{"sample_token", token},
+              {"scene_token", planned.value("scene_token", "")},
+              {"status", "failed"},
+              {"node", ""},
+              {"reason", shard_lost ? std::string(StrCat() << "shard " << shard << " of " << merge.shards << " did not finish (no "
+                                                           << ShardedName("manifest.jsonl", ShardId{shard, merge.shards}) << ")")
+                                    : std::string(StrCat() << "shard " << shard << " finished without reporting this sample")},
+              {"latency_ms", 0.0},
+              {"shard", shard}};
+      ++merge.missing;
+    }
+    line["sequence"] = sequence++;
+    ++merge.samples;
+    (line.value("status", "") == "done" ? merge.done : merge.failed) += 1;
+    manifest += line.dump() + "\n";
+  }
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(out_dir) / "manifest.jsonl").string(), manifest));
+  return merge;
+}
+
+}  // namespace tbp

@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# Sharded batch runs (issue 16) on a small generated world: `tbp eval` under torchrun (2
+# ranks into one folder) and as two `--shard I/N` jobs merged by `tbp metrics --merge` give
+# the unsharded run's metric counts and a manifest that accounts for every sample; a missing
+# shard's samples are listed as failed; `tbp run` under torchrun writes every sample's outputs.
+# Usage: sharded_run_test.sh <tbp binary> <repo root> <scratch dir>
+set -uo pipefail
+tbp=$1 root=$2 scratch=$3
+py=/usr/bin/python3
+rm -rf "$scratch" && mkdir -p "$scratch"
+source "$root/tests/lib/checks.sh"
+free_port() { "$py" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
+torchrun_2() {
+  /usr/bin/torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port "$(free_port)" \
+    --redirects 1 --tee 1 --log_dir "$scratch/torchrun_logs/$1" --no_python "$tbp" "${@:2}"
+}
+
+world=$scratch/world
+# Scenes of unequal length, so balancing by samples matters.
+check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 5 --samples-per-scene 9 \
+  --image-size 256x144 --seed 3
+eval_args=(--graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$world" --version v1.0-mini --split train)
+
+check "unsharded eval" exit_code 0 "$scratch/single.txt" "$tbp" eval "${eval_args[@]}" --out "$scratch/single"
+check "eval under torchrun" exit_code 0 "$scratch/ddp.txt" torchrun_2 eval eval "${eval_args[@]}" --out "$scratch/ddp"
+check "rank 0 prints the merged manifest" contains "$scratch/ddp.txt" "samples in 2 shards: .* done, 0 failed"
+check "shard 0 job" exit_code 0 "$scratch/s0.txt" "$tbp" eval "${eval_args[@]}" --shard 0/2 --out "$scratch/s0"
+check "shard 1 job" exit_code 0 "$scratch/s1.txt" "$tbp" eval "${eval_args[@]}" --shard 1/2 --out "$scratch/s1"
+check "a shard job says how to merge" contains "$scratch/s1.txt" "tbp metrics --merge"
+check "merge the shard jobs" exit_code 0 "$scratch/merge.txt" "$tbp" metrics --merge "$scratch/s0" "$scratch/s1" \
+  --out "$scratch/merged"
+check "--shard under torchrun is refused" exit_code 0 "$scratch/both.txt" bash -c \
+  "! RANK=0 WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=1 '$tbp' eval ${eval_args[*]} --shard 0/2 --out '$scratch/both' >'$scratch/both_out.txt' 2>&1"
+check "the refusal says why" contains "$scratch/both_out.txt" "the rank already picks the shard"
+
+check "sharded metrics and manifests equal the unsharded run" "$py" - "$scratch" <<'PY'
+import json, math, os, sys
+root = sys.argv[1]
+def load(d):
+    return json.load(open(os.path.join(root, d, "metrics.json")))
+def manifest(d):
+    return [json.loads(l) for l in open(os.path.join(root, d, "manifest.jsonl"))]
+def close(a, b, path=""):
+    if isinstance(a, dict):
+        assert sorted(a) == sorted(b), (path, sorted(a), sorted(b))
+        for k in a: close(a[k], b[k], path + "." + k)
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)): close(x, y, "%s[%d]" % (path, i))
+    elif isinstance(a, float) or isinstance(b, float):
+        assert math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9), (path, a, b)
+    else:
+        assert a == b, (path, a, b)
+single = load("single")
+assert single["num_samples"] > 0
+plan = json.load(open(os.path.join(root, "ddp", "shard_plan.json")))
+per_shard = [sum(1 for s in plan["samples"] if s["shard"] == k) for k in (0, 1)]
+assert min(per_shard) > 0, per_shard
+for d in ("ddp", "merged"):
+    close(single["counts"], load(d)["counts"], d)
+    close(single["iou"], load(d)["iou"], d)
+    m, s = manifest(d), manifest("single")
+    assert [x["sample_token"] for x in m] == [x["sample_token"] for x in s], d + ": manifest order"
+    assert all(x["status"] == "done" for x in m), d
+    assert [x["sequence"] for x in m] == list(range(len(s))), d
+    # each scene stays on one shard
+    by_scene = {}
+    for x in m: by_scene.setdefault(x["scene_token"], set()).add(x["shard"])
+    assert all(len(v) == 1 for v in by_scene.values()), by_scene
+for d in ("ddp", "s0", "s1"):
+    names = os.listdir(os.path.join(root, d))
+    assert not [n for n in names if ".tmp" in n], names
+for k in (0, 1):
+    assert os.path.exists(os.path.join(root, "ddp", "manifest.shard-%d-of-2.jsonl" % k))
+    assert os.path.exists(os.path.join(root, "ddp", "metrics.shard-%d-of-2.json" % k))
+print("equal over %d samples; shards of %s samples" % (single["num_samples"], per_shard))
+PY
+
+check "a missing shard fails the merge" exit_code 1 "$scratch/partial.txt" "$tbp" metrics --merge "$scratch/s0" \
+  --out "$scratch/partial"
+check "the missing shard is named" contains "$scratch/partial.txt" "shard 1 has no metrics file"
+check "its samples are in the manifest as failed" "$py" - "$scratch/partial/manifest.jsonl" <<'PY'
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+lost = [l for l in lines if l["shard"] == 1]
+assert lost and all(l["status"] == "failed" and "shard 1 of 2 did not finish" in l["reason"] for l in lost), lost[:2]
+assert all(l["status"] == "done" for l in lines if l["shard"] == 0)
+PY
+
+check "run under torchrun" exit_code 0 "$scratch/run.txt" torchrun_2 run run --graph "$root/configs/tbp_former_tiny.pbtxt" \
+  --dataroot "$world" --version v1.0-mini --split train --out "$scratch/run"
+check "every sample's outputs, one manifest" "$py" - "$scratch/run" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+lines = [json.loads(l) for l in open(os.path.join(out, "manifest.jsonl"))]
+assert lines and all(l["status"] == "done" for l in lines), lines[:2]
+for l in lines:  # the graph's TensorDump writes <out>/<token>/*.npy
+    d = os.path.join(out, l["sample_token"])
+    assert os.path.isdir(d) and [f for f in os.listdir(d) if f.endswith(".npy")], l["sample_token"]
+assert {l["shard"] for l in lines} == {0, 1}, "both ranks ran"
+PY
+finish
