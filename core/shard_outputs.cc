@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -20,7 +21,11 @@ std::string ShardedName(const std::string& name, const ShardId& shard) {
 }
 
 Status WriteFileAtomically(const std::string& path, const std::string& text) {
-  const std::string tmp = StrCat() << path << ".tmp." << ::getpid();
+  // Host, process and a random draw: ranks on different machines can share a process id.
+  char host[64] = {};
+  ::gethostname(host, sizeof(host) - 1);
+  static thread_local std::mt19937_64 draw(std::random_device{}());
+  const std::string tmp = StrCat() << path << ".tmp." << host << "." << ::getpid() << "." << std::hex << draw();
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return NotFoundError("cannot write " + path);

@@ -48,8 +48,9 @@ struct ManifestMerge {
 // `out_dir`/manifest.jsonl. Fails when no folder has a plan, or the folders' plans differ.
 StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shard_dirs, const std::string& out_dir);
 
-// Writes `text` to a temporary name unique to this process, then renames it over `path`:
-// readers never see half a file, and shards writing the same name never collide.
+// Writes `text` to a temporary name unique to this process (host, pid, a random draw), then
+// renames it over `path`: readers never see half a file, and ranks writing the same file
+// (the shard plan, the resolved config: same content) never collide.
 Status WriteFileAtomically(const std::string& path, const std::string& text);
 
 }  // namespace tbp

@@ -78,7 +78,7 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
   int code = ExecuteRun(who, config, graph_path, out, params, ranks);
   if (launched && !ranks->group->is_main()) return code;
   if (launched) {
-    StatusOr<MetricsMerge> merged = MergeShardMetrics({out}, out);
+    StatusOr<MetricsMerge> merged = MergeShardMetrics({out}, out, ranks->group->world_size());
     if (!merged.ok()) {
       std::cerr << who << ": merging the shards' metrics: " << merged.status().message() << "\n";
       return 1;

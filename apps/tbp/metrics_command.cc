@@ -122,18 +122,22 @@ Status WriteText(const fs::path& path, const std::string& text) {
 
 // --merge: shard folders into one.
 int MergeMain(const MetricsArgs& args) {
-  StatusOr<MetricsMerge> metrics = MergeShardMetrics(args.merge, args.out);
-  if (!metrics.ok()) {
-    std::cerr << "tbp metrics --merge: " << metrics.status().message() << "\n";
-    return 2;
-  }
-  std::cout << "merged metrics of " << metrics->shards - metrics->missing_shards.size() << " of " << metrics->shards
-            << " shards: " << metrics->scored_samples << " samples scored; " << (fs::path(args.out) / "metrics.json").string()
-            << "\n";
   bool has_plan = false;
   for (const std::string& dir : args.merge) has_plan = has_plan || fs::exists(fs::path(dir) / "shard_plan.json");
-  int code = metrics->missing_shards.empty() ? 0 : 1;
-  for (int shard : metrics->missing_shards) std::cerr << "tbp metrics --merge: shard " << shard << " has no metrics file\n";
+  int code = 0;
+  // A sharded tbp run writes manifests only; a sharded tbp eval writes metrics too.
+  if (HasShardMetrics(args.merge) || !has_plan) {
+    StatusOr<MetricsMerge> metrics = MergeShardMetrics(args.merge, args.out);
+    if (!metrics.ok()) {
+      std::cerr << "tbp metrics --merge: " << metrics.status().message() << "\n";
+      return 2;
+    }
+    std::cout << "merged metrics of " << metrics->shards - metrics->missing_shards.size() << " of " << metrics->shards
+              << " shards: " << metrics->scored_samples << " samples scored; " << (fs::path(args.out) / "metrics.json").string()
+              << "\n";
+    if (!metrics->missing_shards.empty()) code = 1;
+    for (int shard : metrics->missing_shards) std::cerr << "tbp metrics --merge: shard " << shard << " has no metrics file\n";
+  }
   if (has_plan) {
     StatusOr<ManifestMerge> manifest = MergeShardManifests(args.merge, args.out);
     if (!manifest.ok()) {

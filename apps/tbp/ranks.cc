@@ -14,8 +14,9 @@ void AddRankOptions(CLI::App* command, RankArgs* args, bool with_shard) {
 
 StatusOr<Ranks> ConnectRanks(const RankArgs& args) {
   TBP_ASSIGN_OR_RETURN(dist::LaunchEnvironment env, dist::ReadLaunchEnvironment(dist::ProcessEnvironment()));
+  TBP_RET_CHECK(args.timeout_seconds >= 0 && args.timeout_seconds <= 1e7,
+                "--dist-timeout must be in (0, 1e7] seconds, got " << args.timeout_seconds);
   if (args.timeout_seconds > 0) env.timeout_seconds = args.timeout_seconds;
-  TBP_RET_CHECK(args.timeout_seconds >= 0, "--dist-timeout must be positive, got " << args.timeout_seconds);
   Ranks ranks;
   if (!args.shard.empty()) {
     TBP_RET_CHECK(!env.distributed(), "--shard " << args.shard << " under a launcher (" << env.Describe()

@@ -7,6 +7,7 @@
 // Sharded (core/shard_outputs.h): under torchrun every rank runs its share of the split's
 // scenes into the same --out and rank 0 merges the manifests; `--shard I/N` runs shard I
 // alone (merge the folders with `tbp metrics --merge`).
+#include <filesystem>
 #include <iostream>
 #include <optional>
 
@@ -64,30 +65,32 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
                const std::string& out, const std::vector<std::string>& param_args, const Ranks* ranks) {
   const ShardId shard = ranks ? ranks->shard : ShardId{};
   const bool prints = !ranks || ranks->prints();
+  // A rank that cannot go on tells the others why and closes its process group, so that they
+  // fail now with its message rather than at their timeout.
+  auto fail = [&](const std::string& message, int code) {
+    std::cerr << who << ": " << message << "\n";
+    if (ranks && ranks->launched()) ranks->group->Abort(message);
+    return code;
+  };
   auto graph = BuildGraph(config);
-  if (!graph.ok()) {
-    std::cerr << who << ": invalid graph " << graph_path << ":\n" << graph.status().message() << "\n";
-    return 2;
-  }
-  if (Status s = WriteResolvedConfig(out, config); !s.ok()) {
-    std::cerr << who << ": " << s.message() << "\n";
-    return 2;
+  if (!graph.ok()) return fail("invalid graph " + graph_path + ":\n" + graph.status().message(), 2);
+  if (Status s = WriteResolvedConfig(out, config); !s.ok()) return fail(s.message(), 2);
+  if (shard.sharded()) {
+    // This shard's files from an earlier run into the same folder must not be merged.
+    std::error_code ignored;
+    for (const char* name : {"manifest.jsonl", "latency.json", "latency.txt", "profile.json", "metrics.json", "metrics.md"}) {
+      std::filesystem::remove(std::filesystem::path(out) / ShardedName(name, shard), ignored);
+    }
   }
   RunParams params;
   params.output_dir = out;
   for (const auto& kv : param_args) {
     const size_t eq = kv.find('=');
-    if (eq == std::string::npos) {
-      std::cerr << who << ": --param '" << kv << "': expected key=value\n";
-      return 2;
-    }
+    if (eq == std::string::npos) return fail("--param '" + kv + "': expected key=value", 2);
     params.values[kv.substr(0, eq)] = kv.substr(eq + 1);
   }
   if (shard.sharded()) {
-    if (Status s = ShardParams(config, shard, &params); !s.ok()) {
-      std::cerr << who << ": " << graph_path << ": " << s.message() << "\n";
-      return 2;
-    }
+    if (Status s = ShardParams(config, shard, &params); !s.ok()) return fail(graph_path + ": " + s.message(), 2);
   }
 
   std::optional<Progress> progress;
@@ -102,10 +105,7 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   RunResult result = RunGraph(*graph, params, hooks);
   if (progress) progress->Finish();
 
-  if (Status s = WriteRunOutputs(out, result, shard); !s.ok()) {
-    std::cerr << who << ": " << s.message() << "\n";
-    return 1;
-  }
+  if (Status s = WriteRunOutputs(out, result, shard); !s.ok()) return fail(s.message(), 1);
   const std::string latency = ShardedName("latency", shard);
   if (result.profile.node_size() > 0 && prints) {
     std::cout << Profiler::FormatTable(result.profile);
@@ -133,8 +133,9 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   }
   if (!(ranks && ranks->launched())) return code;
 
-  // Rank 0 waits for every rank's files, then merges; a lost rank's samples stay accounted for.
-  const Status everyone = ranks->group->Barrier("end-of-run barrier");
+  // Rank 0 waits for every rank's files, however long the slowest shard takes (no deadline
+  // while their heartbeats go on), then merges; a lost rank's samples stay accounted for.
+  const Status everyone = ranks->group->WaitForEveryRank("end of the sharded run");
   if (!everyone.ok()) {
     std::cerr << who << ": " << everyone.message() << "\n";
     code = 1;

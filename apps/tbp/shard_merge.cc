@@ -12,8 +12,26 @@
 namespace tbp::app {
 namespace fs = std::filesystem;
 
-StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_dirs, const std::string& out_dir) {
-  static const std::regex kShardFile(R"(metrics\.shard-(\d+)-of-(\d+)\.json)");
+namespace {
+const std::regex& ShardFilePattern() {
+  static const std::regex pattern(R"(metrics\.shard-(\d+)-of-(\d+)\.json)");
+  return pattern;
+}
+}  // namespace
+
+bool HasShardMetrics(const std::vector<std::string>& shard_dirs) {
+  for (const std::string& dir : shard_dirs) {
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(dir, ec)) {
+      if (std::regex_match(entry.path().filename().string(), ShardFilePattern())) return true;
+    }
+  }
+  return false;
+}
+
+StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_dirs, const std::string& out_dir,
+                                         int shards) {
+  const std::regex& kShardFile = ShardFilePattern();
   std::map<int, fs::path> files;  // shard -> file
   int count = 0;
   for (const std::string& dir : shard_dirs) {
@@ -23,6 +41,7 @@ StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_d
       const std::string name = entry.path().filename().string();
       if (!std::regex_match(name, m, kShardFile)) continue;
       const int index = std::stoi(m[1]), n = std::stoi(m[2]);
+      if (shards > 0 && n != shards) continue;
       TBP_RET_CHECK(count == 0 || n == count, entry.path().string() << " is a shard of " << n << ", others of " << count
                                                                    << ": these folders are shards of different runs");
       count = n;
@@ -33,6 +52,7 @@ StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_d
     TBP_RET_CHECK(!ec, "cannot list " << dir << ": " << ec.message());
   }
   TBP_RET_CHECK(count > 0, "no metrics.shard-I-of-N.json in " << shard_dirs.front() << (shard_dirs.size() > 1 ? " or the other folders" : ""));
+  if (shards > 0) count = shards;
   MetricsMerge merge;
   merge.shards = count;
   eval::MetricCounts total;

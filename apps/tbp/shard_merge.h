@@ -21,6 +21,11 @@ struct MetricsMerge {
 // Sums metrics.shard-I-of-N.json of `shard_dirs` into out_dir/metrics.json and metrics.md.
 // Fails when no folder has shard metrics, or their N disagree; missing shards are reported
 // in the result (and the merged file is still written from the others).
-StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_dirs, const std::string& out_dir);
+// With `shards` > 0 only files of that many shards count (a torchrun job knows its size;
+// files of an earlier run with another N are left alone).
+StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_dirs, const std::string& out_dir,
+                                         int shards = 0);
+// Whether any folder holds a metrics.shard-I-of-N.json (a sharded tbp run writes none).
+bool HasShardMetrics(const std::vector<std::string>& shard_dirs);
 
 }  // namespace tbp::app

@@ -134,6 +134,8 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
   if (started) progress.Finish();
   if (!summary.ok()) {
     std::cerr << who << ": " << job.graph_path << ": " << summary.status().message() << "\n";
+    // The other ranks learn why at their next collective, instead of at its timeout.
+    if (ranks && ranks->launched()) ranks->group->Abort(summary.status().message());
     return summary.status().code() == StatusCode::kInvalidArgument ? 2 : 1;
   }
   if (!prints) return 0;

@@ -18,14 +18,18 @@
 #include <sstream>
 #include <thread>
 
+#include <cmath>
+
 namespace tbp::dist {
 namespace {
 
 using std::chrono::milliseconds;
+using Clock = std::chrono::steady_clock;
 
 constexpr milliseconds kHeartbeatPeriod{500};
-// A rank whose counter did not move over this long, while ours did, is gone.
+// A rank whose counter did not move over this long (five periods) is gone.
 constexpr milliseconds kLostAfter{2500};
+constexpr milliseconds kPollPeriod{100};
 
 milliseconds ToMilliseconds(double seconds) { return milliseconds(static_cast<int64_t>(seconds * 1000.0)); }
 
@@ -49,6 +53,12 @@ c10::intrusive_ptr<c10d::Store> OpenStore(const LaunchEnvironment& env, bool hos
 }
 
 std::string HeartbeatKey(int rank) { return "tbp/heartbeat/" + std::to_string(rank); }
+std::string AbortKey(int rank) { return "tbp/abort/" + std::to_string(rank); }
+
+std::string FirstLine(std::string message) {
+  if (const size_t newline = message.find('\n'); newline != std::string::npos) message.resize(newline);
+  return message.empty() ? "unknown error" : message;
+}
 
 }  // namespace
 
@@ -70,6 +80,7 @@ struct Distributed::Connection {
       try {
         std::lock_guard<std::mutex> guard(heartbeat_mutex);
         heartbeat_store->add(HeartbeatKey(rank), 1);
+        store_lost = false;
       } catch (const std::exception&) {
         store_lost = true;
       }
@@ -138,21 +149,51 @@ StatusOr<std::shared_ptr<Distributed>> Distributed::Connect(const LaunchEnvironm
   return d;
 }
 
+std::vector<int> Distributed::SilentRanks(const std::vector<int>& candidates) {
+  Connection& c = *connection_;
+  auto read = [&](int r) {
+    std::lock_guard<std::mutex> guard(c.heartbeat_mutex);  // per read: our own heartbeat keeps going
+    return c.heartbeat_store->add(HeartbeatKey(r), 0);
+  };
+  std::vector<int64_t> before;
+  for (int r : candidates) before.push_back(read(r));
+  std::this_thread::sleep_for(kLostAfter);
+  std::vector<int> silent;
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    if (read(candidates[i]) == before[i]) silent.push_back(candidates[i]);
+  }
+  return silent;
+}
+
+std::string Distributed::AbortMessages() {
+  std::ostringstream m;
+  try {
+    std::lock_guard<std::mutex> guard(connection_->heartbeat_mutex);
+    for (int r = 0; r < env_.world_size; ++r) {
+      if (r == env_.rank || !connection_->heartbeat_store->check({AbortKey(r)})) continue;
+      m << (m.tellp() > 0 ? "; " : "") << "rank " << r << " failed: " << String(connection_->heartbeat_store->get(AbortKey(r)));
+    }
+  } catch (const std::exception&) {
+  }
+  return m.str();
+}
+
 Status Distributed::Failure(const std::string& what, const std::string& error) {
   std::ostringstream m;
   m << what << " failed on rank " << env_.rank << " of " << env_.world_size << ": ";
-  Connection& c = *connection_;
-  std::vector<int> lost;
-  bool store_reachable = !c.store_lost;
+  // A rank that failed by itself says why before it leaves (Abort); that is the cause.
+  if (const std::string aborted = AbortMessages(); !aborted.empty()) {
+    m << aborted << "; c10d: " << error;
+    return InternalError(m.str());
+  }
+  std::vector<int> others, lost;
+  for (int r = 0; r < env_.world_size; ++r) {
+    if (r != env_.rank) others.push_back(r);
+  }
+  bool store_reachable = !connection_->store_lost;
   if (store_reachable) {
     try {
-      std::lock_guard<std::mutex> guard(c.heartbeat_mutex);
-      std::vector<int64_t> before(env_.world_size);
-      for (int r = 0; r < env_.world_size; ++r) before[r] = c.heartbeat_store->add(HeartbeatKey(r), 0);
-      std::this_thread::sleep_for(kLostAfter);
-      for (int r = 0; r < env_.world_size; ++r) {
-        if (r != env_.rank && c.heartbeat_store->add(HeartbeatKey(r), 0) == before[r]) lost.push_back(r);
-      }
+      lost = SilentRanks(others);
     } catch (const std::exception&) {
       store_reachable = false;
     }
@@ -162,13 +203,105 @@ Status Distributed::Failure(const std::string& what, const std::string& error) {
       << (env_.agent_hosts_store ? "the torchrun agent hosts it" : "rank 0 hosts it: rank 0 stopped responding") << ")";
   } else if (!lost.empty()) {
     for (size_t i = 0; i < lost.size(); ++i) m << (i ? ", " : "") << "rank " << lost[i];
-    m << (lost.size() == 1 ? " stopped" : " stopped") << " responding (no heartbeat for "
-      << std::chrono::duration<double>(kLostAfter).count() << " s)";
+    m << " stopped responding (no heartbeat for " << std::chrono::duration<double>(kLostAfter).count() << " s)";
   } else {
     m << "every rank is still alive";
   }
   m << "; c10d: " << error;
   return InternalError(m.str());
+}
+
+void Distributed::Abort(const std::string& message) {
+  if (!distributed()) return;
+  try {
+    std::lock_guard<std::mutex> guard(connection_->heartbeat_mutex);
+    connection_->heartbeat_store->set(AbortKey(env_.rank), Bytes(message));
+  } catch (const std::exception&) {
+    return;  // the store is gone: nobody is left to tell
+  }
+  // Closing the process group ends the peers' pending collectives now rather than at their
+  // timeout; rank 0 keeps the store up a moment longer so that they can read why.
+  connection_->group.reset();
+  if (!env_.agent_hosts_store && env_.rank == 0) std::this_thread::sleep_for(kLostAfter + kLostAfter);
+}
+
+Status Distributed::WaitForEveryRank(const std::string& what) {
+  if (!distributed()) return OkStatus();
+  const std::string tag = "tbp/wait/" + std::to_string(waits_++) + "/";
+  auto keys = [&](const std::string& phase) {
+    std::vector<std::string> k;
+    for (int r = 0; r < env_.world_size; ++r) k.push_back(tag + phase + std::to_string(r));
+    return k;
+  };
+  // Waits until every key of `phase` is set; only silence (no heartbeat) or an abort ends it early.
+  auto wait_all = [&](const std::string& phase) -> Status {
+    const std::vector<std::string> all = keys(phase);
+    std::vector<int64_t> last(env_.world_size, -1);
+    std::vector<Clock::time_point> moved(env_.world_size, Clock::now());
+    while (true) {
+      std::vector<int> missing;
+      try {
+        for (int r = 0; r < env_.world_size; ++r) {
+          if (!connection_->store->check({all[r]})) missing.push_back(r);
+        }
+        if (missing.empty()) return OkStatus();
+        for (int r : missing) {
+          const int64_t beat = connection_->store->add(HeartbeatKey(r), 0);
+          if (beat != last[r]) last[r] = beat, moved[r] = Clock::now();
+        }
+      } catch (const std::exception& e) {
+        return Failure(what, FirstLine(e.what()));
+      }
+      if (const std::string aborted = AbortMessages(); !aborted.empty()) {
+        return InternalError(StrCat() << what << " failed on rank " << env_.rank << " of " << env_.world_size << ": " << aborted);
+      }
+      std::vector<int> lost;
+      for (int r : missing) {
+        if (Clock::now() - moved[r] > kLostAfter) lost.push_back(r);
+      }
+      if (!lost.empty()) {
+        std::ostringstream m;
+        m << what << " failed on rank " << env_.rank << " of " << env_.world_size << ": ";
+        for (size_t i = 0; i < lost.size(); ++i) m << (i ? ", " : "") << "rank " << lost[i];
+        m << " stopped responding (no heartbeat for " << std::chrono::duration<double>(kLostAfter).count()
+          << " s) before it got here";
+        return InternalError(m.str());
+      }
+      std::this_thread::sleep_for(kPollPeriod);
+    }
+  };
+  try {
+    connection_->store->set(tag + "arrived" + std::to_string(env_.rank), Bytes("1"));
+  } catch (const std::exception& e) {
+    return Failure(what, FirstLine(e.what()));
+  }
+  TBP_RETURN_IF_ERROR(wait_all("arrived"));
+  // Rank 0 hosts the store: it leaves last, once every rank has seen that all arrived.
+  if (env_.rank != 0) {
+    try {
+      connection_->store->set(tag + "left" + std::to_string(env_.rank), Bytes("1"));
+    } catch (const std::exception& e) {
+      return Failure(what, FirstLine(e.what()));
+    }
+    return OkStatus();
+  }
+  const std::vector<std::string> all_left = keys("left");
+  for (int r = 1; r < env_.world_size; ++r) {
+    // Rank r sets its key right after it saw every arrival, so this wait is short.
+    Status s = [&]() -> Status {
+      for (int i = 0; i < 600; ++i) {
+        try {
+          if (connection_->store->check({all_left[r]})) return OkStatus();
+        } catch (const std::exception& e) {
+          return Failure(what, FirstLine(e.what()));
+        }
+        std::this_thread::sleep_for(kPollPeriod);
+      }
+      return InternalError(StrCat() << what << ": rank " << r << " saw every rank arrive but did not confirm within 60 s");
+    }();
+    TBP_RETURN_IF_ERROR(s);
+  }
+  return OkStatus();
 }
 
 namespace {
@@ -179,9 +312,7 @@ std::string WaitFor(const c10::intrusive_ptr<c10d::Work>& work, milliseconds tim
     work->wait(timeout);
     return {};
   } catch (const std::exception& e) {
-    std::string message = e.what();
-    if (const size_t newline = message.find('\n'); newline != std::string::npos) message.resize(newline);
-    return message.empty() ? "unknown error" : message;
+    return FirstLine(e.what());
   }
 }
 
@@ -196,6 +327,7 @@ Status Distributed::AllReduceSum(std::vector<at::Tensor>& tensors, const std::st
     std::vector<at::Tensor> one{t};
     std::string error;
     try {
+      if (!connection_->group) return FailedPreconditionError(what + ": this rank aborted; its process group is closed");
       error = WaitFor(connection_->group->allreduce(one), connection_->timeout);
     } catch (const std::exception& e) {
       error = e.what();
@@ -219,6 +351,7 @@ Status Distributed::Broadcast(std::vector<at::Tensor>& tensors, int root, const 
     options.rootRank = root;
     std::string error;
     try {
+      if (!connection_->group) return FailedPreconditionError(what + ": this rank aborted; its process group is closed");
       error = WaitFor(connection_->group->broadcast(one, options), connection_->timeout);
     } catch (const std::exception& e) {
       error = e.what();
@@ -252,7 +385,7 @@ Status Distributed::Barrier(const std::string& what) {
 StatusOr<std::vector<std::string>> Distributed::AllGather(const std::string& key, const std::string& value) {
   if (!distributed()) return std::vector<std::string>{value};
   std::vector<std::string> values(world_size());
-  const std::string base = "tbp/gather/" + key + "/";
+  const std::string base = "tbp/gather/" + std::to_string(gathers_++) + "/" + key + "/";
   try {
     connection_->store->set(base + std::to_string(rank()), Bytes(value));
     for (int r = 0; r < world_size(); ++r) {
@@ -261,9 +394,7 @@ StatusOr<std::vector<std::string>> Distributed::AllGather(const std::string& key
       values[r] = String(connection_->store->get(k));
     }
   } catch (const std::exception& e) {
-    std::string message = e.what();
-    if (const size_t newline = message.find('\n'); newline != std::string::npos) message.resize(newline);
-    return Failure("exchanging '" + key + "' through the store", message);
+    return Failure("exchanging '" + key + "' through the store", FirstLine(e.what()));
   }
   return values;
 }

@@ -56,17 +56,30 @@ class Distributed {
   // Root's bytes on every rank (any size: the length travels first).
   Status BroadcastBytes(std::string* bytes, int root, const std::string& what);
   Status Barrier(const std::string& what);
-  // Every rank's `value`, in rank order, exchanged through the store under `key`.
+  // A barrier without a deadline, for ranks whose work takes unequal time (the shards of a
+  // batch run): it waits for every rank as long as their heartbeats go on and fails only when
+  // one falls silent or aborts. Rank 0 returns last, so the store it hosts outlives the wait.
+  Status WaitForEveryRank(const std::string& what);
+  // Every rank's `value`, in rank order, exchanged through the store (each call is a new
+  // round; `key` names it in errors).
   StatusOr<std::vector<std::string>> AllGather(const std::string& key, const std::string& value);
+  // This rank failed on its own (a bad sample, a full disk): tells the others why, so their
+  // next collective reports "rank 1 failed: <message>", and closes the process group so that
+  // they stop waiting now. The handle's collectives fail afterwards.
+  void Abort(const std::string& message);
 
  private:
   struct Connection;
   explicit Distributed(LaunchEnvironment env);
-  // The Status for a collective that threw: names the lost rank where one can be found.
+  // The Status for a collective that threw: a peer's abort message, else the ranks whose
+  // heartbeat stopped, else "every rank is still alive" (a timeout).
   Status Failure(const std::string& what, const std::string& error);
+  std::vector<int> SilentRanks(const std::vector<int>& candidates);  // takes kLostAfter
+  std::string AbortMessages();                                       // "" when none
 
   LaunchEnvironment env_;
   std::unique_ptr<Connection> connection_;  // null for Single()
+  int64_t waits_ = 0, gathers_ = 0;         // rounds, the same on every rank
 };
 
 // Throws std::runtime_error with the Status message: for code that runs inside LibTorch's

@@ -39,8 +39,8 @@ StatusOr<LaunchEnvironment> ReadLaunchEnvironment(const EnvLookup& env) {
   if (auto t = env("TBP_DIST_TIMEOUT_S")) {
     char* end = nullptr;
     e.timeout_seconds = std::strtod(t->c_str(), &end);
-    TBP_RET_CHECK(!t->empty() && end && *end == '\0' && e.timeout_seconds > 0,
-                  "TBP_DIST_TIMEOUT_S='" << *t << "' is not a positive number of seconds");
+    TBP_RET_CHECK(!t->empty() && end && *end == '\0' && e.timeout_seconds > 0 && e.timeout_seconds <= 1e7,
+                  "TBP_DIST_TIMEOUT_S='" << *t << "' is not a number of seconds in (0, 1e7]");
   }
   const auto rank = env("RANK"), world = env("WORLD_SIZE");
   TBP_RET_CHECK(rank.has_value() == world.has_value(),

@@ -35,7 +35,9 @@ void WindowTokens(const nuscenes::Database& db, nuscenes::Row sample, const NuSc
 // plan of every shard into the run folder, so that a merge knows what each shard owed.
 Status KeepShard(const nuscenes::Database& db, const dist::ShardSpec& shard, const std::string& output_dir,
                  std::vector<nuscenes::Row>* samples) {
-  std::vector<nuscenes::Row> scenes;  // in order of first appearance
+  // A split lists each scene once and the samples follow it, so a scene's samples are
+  // consecutive here (max_samples only cuts the tail).
+  std::vector<nuscenes::Row> scenes;
   std::vector<int64_t> counts;
   std::vector<int> scene_index(samples->size());
   for (size_t i = 0; i < samples->size(); ++i) {

@@ -179,6 +179,7 @@ class TrainingRun {
   Status BroadcastModelFromRankZero();
   // Sums every parameter's gradient across ranks and divides by the world size.
   Status AverageGradients(const std::vector<torch::Tensor>& params);
+  Status BroadcastBuffersFromRankZero();
   bool writes_files() const { return dist_->is_main(); }
 
   const TrainSettings& s_;
@@ -210,7 +211,8 @@ Status TrainingRun::Setup() {
   TBP_RET_CHECK(!ec, "cannot create " << out_.string() << ": " << ec.message());
 
   TBP_ASSIGN_OR_RETURN(model_, TrainableModel::Create(s_.graph));
-  if (!s_.init_checkpoint.empty() && !s_.resume) TBP_RETURN_IF_ERROR(model_->Load(s_.init_checkpoint));
+  // Across ranks only rank 0 reads the starting weights: the broadcast below gives them to all.
+  if (!s_.init_checkpoint.empty() && !s_.resume && dist_->is_main()) TBP_RETURN_IF_ERROR(model_->Load(s_.init_checkpoint));
   weighting_ = LossWeighting(o_.loss().uncertainty_weighting(), o_.loss().hdmap_weight());
 
   TBP_ASSIGN_OR_RETURN(std::shared_ptr<nuscenes::Database> db, nuscenes::Database::Load(fs::absolute(s_.dataroot).string(), s_.version));
@@ -298,13 +300,24 @@ Status TrainingRun::BroadcastModelFromRankZero() {
 Status TrainingRun::AverageGradients(const std::vector<torch::Tensor>& params) {
   if (!dist_->distributed()) return OkStatus();
   torch::NoGradGuard no_grad;
-  const int64_t bucket_limit = std::max<int64_t>(1, int64_t{o_.gradient_bucket_mb()} * (1 << 20) / 4);
-  std::vector<torch::Tensor> grads;
+  // Frozen parameters (requires_grad off, e.g. the backbone's first stages) take no part. A
+  // trainable one that this step did not reach on some rank contributes zeros there; one no
+  // rank reached keeps an undefined gradient, so that AdamW skips it as on one process.
+  std::vector<torch::Tensor> trainable;
   for (const torch::Tensor& p : params) {
-    // A parameter this step did not reach contributes zeros, so every rank sends the same layout.
-    if (!p.grad().defined()) const_cast<torch::Tensor&>(p).mutable_grad() = torch::zeros_like(p);
-    grads.push_back(p.grad());
+    if (p.requires_grad()) trainable.push_back(p);
   }
+  torch::Tensor reached = torch::zeros({static_cast<int64_t>(trainable.size())}, torch::kLong);
+  for (size_t i = 0; i < trainable.size(); ++i) reached[static_cast<int64_t>(i)] = trainable[i].grad().defined() ? 1 : 0;
+  TBP_RETURN_IF_ERROR(dist_->AllReduceSum(reached, "gradient presence all-reduce"));
+  std::vector<torch::Tensor> owners, grads;
+  for (size_t i = 0; i < trainable.size(); ++i) {
+    if (reached[static_cast<int64_t>(i)].item<int64_t>() == 0) continue;
+    if (!trainable[i].grad().defined()) trainable[i].mutable_grad() = torch::zeros_like(trainable[i]);
+    owners.push_back(trainable[i]);
+    grads.push_back(trainable[i].grad());
+  }
+  const int64_t bucket_limit = std::max<int64_t>(1, int64_t{o_.gradient_bucket_mb()} * (1 << 20) / 4);
   size_t begin = 0;
   while (begin < grads.size()) {
     size_t end = begin;
@@ -324,6 +337,18 @@ Status TrainingRun::AverageGradients(const std::vector<torch::Tensor>& params) {
     begin = end;
   }
   return OkStatus();
+}
+
+Status TrainingRun::BroadcastBuffersFromRankZero() {
+  // Without synchronised batch norm each rank's running statistics follow its own samples;
+  // like DDP (broadcast_buffers), every step starts from rank 0's, the ones that are saved.
+  if (!dist_->distributed() || o_.sync_batch_norm()) return OkStatus();
+  torch::NoGradGuard no_grad;
+  std::vector<torch::Tensor> buffers;
+  for (const auto& [part, module] : model_->Parts()) {
+    for (const torch::Tensor& b : module->buffers()) buffers.push_back(b.detach());
+  }
+  return dist_->Broadcast(buffers, 0, "broadcast of rank 0's buffers");
 }
 
 Status TrainingRun::SaveState() {
@@ -433,6 +458,7 @@ Status TrainingRun::Step(const std::vector<TrainingExample>& examples, int epoch
   // Rank 0 draws what it drew before ranks existed; the others draw their own streams.
   torch::manual_seed(Mix(static_cast<uint64_t>(o_.seed()), static_cast<uint64_t>(step_), 3 + 7 * dist_->rank()) >> 1);
   const Batch batch = Collate(examples);
+  TBP_RETURN_IF_ERROR(BroadcastBuffersFromRankZero());
   model_->Train(true);
   const ModelOutputs outputs = model_->Forward(batch.inputs);
   ValidPixelNormaliser normaliser;
@@ -494,11 +520,14 @@ Status TrainingRun::Step(const std::vector<TrainingExample>& examples, int epoch
 
 Status TrainingRun::EndEpoch(int epoch) {
   TBP_RETURN_IF_ERROR(SaveState());
+  // The epoch-end eval reads rank 0's checkpoint on every rank: it must be on disk first.
+  TBP_RETURN_IF_ERROR(dist_->Barrier("checkpoint barrier"));
   EpochRecord r;
   r.epoch = epoch;
   r.step = step_;
   r.checkpoint = (out_ / "checkpoint.pt").string();
   if (!val_samples_.empty()) {
+    TBP_RETURN_IF_ERROR(BroadcastBuffersFromRankZero());  // validate the model rank 0 saved
     TBP_ASSIGN_OR_RETURN(r.validation, ValidationLoss(*model_, *source_, val_samples_, o_, dist_.get()));
     r.has_validation = true;
     last_validation_ = r.validation;

@@ -6,6 +6,9 @@
 //                batch (a torch archive)
 //   lose_peer    rank 1 kills itself after connecting; rank 0's all-reduce must fail
 //   stall_peer   rank 1 sleeps past the timeout; rank 0's all-reduce must time out
+//   abort_peer   rank 1 aborts with a message; rank 0's all-reduce must report it
+//   uneven_wait  rank 1 reaches WaitForEveryRank 2x the timeout late; both must pass it
+//   lost_in_wait rank 1 dies before WaitForEveryRank; rank 0's wait must name it
 // Usage: tbp_collective_worker SCENARIO OUT
 #include <torch/torch.h>
 
@@ -69,6 +72,16 @@ void SyncBn(Distributed& d, Norm bn, std::vector<int64_t> shape, const std::stri
   archive.write(prefix + "running_var", bn->running_var);
 }
 
+// One all-reduce, its duration and outcome written to `out`; 3 when it failed.
+int TimedAllReduce(Distributed& d, std::ofstream& out) {
+  at::Tensor t = at::ones({4});
+  const auto start = std::chrono::steady_clock::now();
+  const tbp::Status s = d.AllReduceSum(t, "test all-reduce");
+  out << "seconds " << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << "\n";
+  out << "status " << (s.ok() ? "ok" : s.message()) << "\n";
+  return s.ok() ? 0 : 3;
+}
+
 int LosePeer(Distributed& d, std::ofstream& out) {
   if (d.rank() == 1) {
     out << "killing myself\n";
@@ -76,9 +89,28 @@ int LosePeer(Distributed& d, std::ofstream& out) {
     ::kill(::getpid(), SIGKILL);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  at::Tensor t = at::ones({4});
+  return TimedAllReduce(d, out);
+}
+
+// Rank 1 gives up on its own and says why; rank 0's next collective must report that.
+int AbortPeer(Distributed& d, std::ofstream& out) {
+  if (d.rank() == 1) {
+    d.Abort("disk full writing /out/x on rank 1");
+    return 1;
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  return TimedAllReduce(d, out);
+}
+
+// Shards that finish far apart: rank 1 arrives 2x the timeout late, and the wait still holds
+// (it has no deadline while heartbeats go on); with `kill` rank 1 dies instead of arriving.
+int UnevenWait(Distributed& d, std::ofstream& out, bool kill) {
+  if (d.rank() == 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(kill ? 300 : 4500));
+    if (kill) ::kill(::getpid(), SIGKILL);
+  }
   const auto start = std::chrono::steady_clock::now();
-  const tbp::Status s = d.AllReduceSum(t, "test all-reduce");
+  const tbp::Status s = d.WaitForEveryRank("test wait");
   out << "seconds " << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << "\n";
   out << "status " << (s.ok() ? "ok" : s.message()) << "\n";
   return s.ok() ? 0 : 3;
@@ -89,19 +121,14 @@ int StallPeer(Distributed& d, std::ofstream& out) {
     std::this_thread::sleep_for(std::chrono::seconds(8));
     return 0;
   }
-  at::Tensor t = at::ones({4});
-  const auto start = std::chrono::steady_clock::now();
-  const tbp::Status s = d.AllReduceSum(t, "test all-reduce");
-  out << "seconds " << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() << "\n";
-  out << "status " << (s.ok() ? "ok" : s.message()) << "\n";
-  return s.ok() ? 0 : 3;
+  return TimedAllReduce(d, out);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc != 3) {
-    std::cerr << "usage: tbp_collective_worker collectives|sync_bn|lose_peer|stall_peer OUT\n";
+    std::cerr << "usage: tbp_collective_worker collectives|sync_bn|lose_peer|stall_peer|abort_peer|uneven_wait|lost_in_wait OUT\n";
     return 2;
   }
   const std::string scenario = argv[1];
@@ -116,6 +143,11 @@ int main(int argc, char** argv) {
     const int code = LosePeer(**d, out);
     out.close();
     std::_Exit(code);  // the peer is gone: leave without the process group's teardown
+  }
+  if (scenario == "abort_peer" || scenario == "uneven_wait" || scenario == "lost_in_wait") {
+    const int code = scenario == "abort_peer" ? AbortPeer(**d, out) : UnevenWait(**d, out, scenario == "lost_in_wait");
+    out.close();
+    std::_Exit(code);
   }
   if (scenario == "stall_peer") {
     const int code = StallPeer(**d, out);

@@ -131,6 +131,36 @@ TEST(CollectivesTest, APeerThatNeverJoinsTheCollectiveTimesOut) {
   EXPECT_LT(seconds, 7.0) << "the 2 s timeout (plus the liveness probe) bounds the wait";
 }
 
+TEST(CollectivesTest, ARankThatAbortsIsNamedWithItsReason) {
+  const Job job = RunRanks("abort_peer", 2, /*timeout_seconds=*/30);
+  EXPECT_EQ(job.exit_codes[1], 1);
+  EXPECT_EQ(job.exit_codes[0], 3) << job.outputs[0];
+  EXPECT_NE(job.outputs[0].find("test all-reduce failed on rank 0 of 2: rank 1 failed: disk full writing /out/x on rank 1"),
+            std::string::npos)
+      << job.outputs[0];
+  EXPECT_LT(job.seconds, 20.0) << "an abort must not wait for the 30 s timeout";
+}
+
+TEST(CollectivesTest, TheEndOfRunWaitOutlastsTheTimeoutWhileRanksAreAlive) {
+  const Job job = RunRanks("uneven_wait", 2, /*timeout_seconds=*/2);
+  EXPECT_EQ(job.exit_codes, (std::vector<int>{0, 0})) << job.outputs[0];
+  EXPECT_NE(job.outputs[0].find("status ok"), std::string::npos) << job.outputs[0];
+  std::istringstream in(job.outputs[0]);
+  std::string word;
+  double seconds = 0;
+  in >> word >> seconds;
+  EXPECT_GT(seconds, 4.0) << "rank 0 waited for rank 1, longer than the 2 s timeout";
+}
+
+TEST(CollectivesTest, TheEndOfRunWaitNamesARankThatDiedBeforeIt) {
+  const Job job = RunRanks("lost_in_wait", 2, /*timeout_seconds=*/30);
+  EXPECT_EQ(job.exit_codes[1], -SIGKILL);
+  EXPECT_EQ(job.exit_codes[0], 3) << job.outputs[0];
+  EXPECT_NE(job.outputs[0].find("test wait failed on rank 0 of 2: rank 1 stopped responding"), std::string::npos)
+      << job.outputs[0];
+  EXPECT_LT(job.seconds, 20.0);
+}
+
 // Single-process batch norm over the whole batch: what two ranks with half each must equal.
 template <typename Norm>
 void ExpectMatchesWholeBatch(Norm bn, std::vector<int64_t> shape, const std::string& prefix,

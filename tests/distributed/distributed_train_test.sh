@@ -13,11 +13,7 @@ tbp=$1 root=$2 scratch=$3
 py=/usr/bin/python3
 rm -rf "$scratch" && mkdir -p "$scratch"
 source "$root/tests/lib/checks.sh"
-free_port() { "$py" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
-torchrun_2() {  # torchrun with two local workers; Python 3.11 needs --redirects/--tee set
-  /usr/bin/torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port "$(free_port)" \
-    --redirects 1 --tee 1 --log_dir "$scratch/torchrun_logs/$1" --no_python "$tbp" "${@:2}"
-}
+source "$root/tests/lib/torchrun.sh"  # free_port, torchrun_2
 
 world=$scratch/world
 check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 4 --samples-per-scene 8 \

@@ -68,7 +68,8 @@ TEST(LaunchEnvironmentTest, MalformedVariablesAreNamed) {
             "MASTER_PORT='http' is not an integer");
   EXPECT_EQ(ErrorOf({{"RANK", "0"}, {"WORLD_SIZE", "2"}, {"MASTER_ADDR", "h"}, {"MASTER_PORT", "70000"}}),
             "MASTER_PORT=70000 is outside [1, 65535]");
-  EXPECT_EQ(ErrorOf({{"TBP_DIST_TIMEOUT_S", "-1"}}), "TBP_DIST_TIMEOUT_S='-1' is not a positive number of seconds");
+  EXPECT_EQ(ErrorOf({{"TBP_DIST_TIMEOUT_S", "-1"}}), "TBP_DIST_TIMEOUT_S='-1' is not a number of seconds in (0, 1e7]");
+  EXPECT_EQ(ErrorOf({{"TBP_DIST_TIMEOUT_S", "inf"}}), "TBP_DIST_TIMEOUT_S='inf' is not a number of seconds in (0, 1e7]");
   EXPECT_EQ(ErrorOf({{"RANK", "1"}, {"WORLD_SIZE", "2"}, {"LOCAL_RANK", "3"}}), "LOCAL_RANK=3 is outside [0, 1]");
 }
 

@@ -9,11 +9,7 @@ tbp=$1 root=$2 scratch=$3
 py=/usr/bin/python3
 rm -rf "$scratch" && mkdir -p "$scratch"
 source "$root/tests/lib/checks.sh"
-free_port() { "$py" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
-torchrun_2() {
-  /usr/bin/torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port "$(free_port)" \
-    --redirects 1 --tee 1 --log_dir "$scratch/torchrun_logs/$1" --no_python "$tbp" "${@:2}"
-}
+source "$root/tests/lib/torchrun.sh"  # free_port, torchrun_2
 
 world=$scratch/world
 # Scenes of unequal length, so balancing by samples matters.
@@ -98,5 +94,17 @@ for l in lines:  # the graph's TensorDump writes <out>/<token>/*.npy
     d = os.path.join(out, l["sample_token"])
     assert os.path.isdir(d) and [f for f in os.listdir(d) if f.endswith(".npy")], l["sample_token"]
 assert {l["shard"] for l in lines} == {0, 1}, "both ranks ran"
+PY
+# Separate `tbp run --shard` jobs write manifests only; the merge then merges just those.
+run_args=(--graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$world" --version v1.0-mini --split train)
+check "run shard 0" exit_code 0 "$scratch/r0.txt" "$tbp" run "${run_args[@]}" --shard 0/2 --out "$scratch/r0"
+check "run shard 1" exit_code 0 "$scratch/r1.txt" "$tbp" run "${run_args[@]}" --shard 1/2 --out "$scratch/r1"
+check "merge of run shards" exit_code 0 "$scratch/rmerge.txt" "$tbp" metrics --merge "$scratch/r0" "$scratch/r1" \
+  --out "$scratch/rmerged"
+check "the run shards' manifest is whole" "$py" - "$scratch/rmerged/manifest.jsonl" "$scratch/run/manifest.jsonl" <<'PY'
+import json, sys
+a = [json.loads(l) for l in open(sys.argv[1])]
+b = [json.loads(l) for l in open(sys.argv[2])]
+assert [x["sample_token"] for x in a] == [x["sample_token"] for x in b] and all(x["status"] == "done" for x in a)
 PY
 finish
