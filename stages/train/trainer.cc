@@ -252,7 +252,10 @@ Status TrainingRun::Setup() {
 
 Status TrainingRun::AgreeAcrossRanks() {
   std::string graph, options;
-  google::protobuf::TextFormat::PrintToString(s_.graph, &graph);
+  // Plugins by file name: machines may install the same build under different folders.
+  GraphConfig portable = s_.graph;
+  for (auto& plugin : *portable.mutable_plugin()) plugin.set_path(fs::path(plugin.path()).filename().string());
+  google::protobuf::TextFormat::PrintToString(portable, &graph);
   google::protobuf::TextFormat::PrintToString(o_, &options);
   std::string split;
   for (const auto* rows : {&train_samples_, &val_samples_}) {
