@@ -6,6 +6,7 @@
 #     half-written file is left; the killed run resumes under torchrun and still ends equal
 #     to the single process;
 #   - ranks started with different options refuse to start, naming the rank;
+#   - a ResNet backbone's frozen stages stay bit-for-bit unchanged across ranks;
 #   - sharded validation: the validation loss and the epoch-end metrics equal one process's.
 # Usage: distributed_train_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail
@@ -141,6 +142,31 @@ wait "$m1"; c1=$?
 check "mismatched ranks exit 2 (rank 0: $c0, rank 1: $c1)" test "$c0" -eq 2 -a "$c1" -eq 2
 check "the message names the rank and what differs" contains "$scratch/mismatch0.txt" \
   "rank 1's train options differ from rank 0's"
+
+# Frozen parameters stay frozen across ranks: a ResNet-18 backbone (frozen stem and layer1,
+# batch norm in eval mode) after 2 steps under torchrun still holds its initial values there,
+# while layer2 moved. (Zero gradients on frozen layers would let AdamW's weight decay move them.)
+cat > "$scratch/resnet18.pbtxt" <<'PB'
+node {
+  name: "backbone"
+  options { [type.googleapis.com/tbp.BackboneOptions] { kind: RESNET_FPN depth: 18 stage_indices: [1, 2] } }
+}
+PB
+check "seeded ResNet-18 weights" exit_code 0 "$scratch/r18_init.txt" "$tbp" init-checkpoint "${tiny[@]}" \
+  --overlay "$scratch/resnet18.pbtxt" --out "$scratch/r18_init.pt"
+check "2 ranks with a frozen ResNet-18 stem" exit_code 0 "$scratch/r18.txt" torchrun_2 r18 train "${tiny[@]}" \
+  --overlay "$scratch/resnet18.pbtxt" "${data[@]}" "${base[@]}" --train-set max_steps=2 --train-set batch_size=1 \
+  --out "$scratch/r18"
+check "frozen stages unchanged, the rest trained" "$py" - "$scratch/r18_init.pt" "$scratch/r18/checkpoint.pt" <<'PY'
+import sys, torch
+a, b = torch.load(sys.argv[1]), torch.load(sys.argv[2])
+p = "backbone.img_backbone."
+frozen = [k for k in a if k.startswith((p + "conv1.", p + "bn1.", p + "layer1."))]
+assert len(frozen) >= 30, frozen
+changed = [k for k in frozen if not torch.equal(a[k], b[k])]
+assert not changed, changed[:5]
+assert any(not torch.equal(a[k], b[k]) for k in a if k.startswith(p + "layer2.") and k.endswith("weight"))
+PY
 
 # Sharded validation loss and epoch-end eval equal one process's.
 val=(--config "$root/configs/train/tiny_synthetic.pbtxt" --train-set epochs=1 --train-set max_steps=1
