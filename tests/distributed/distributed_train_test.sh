@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `tbp train` data-parallel under torchrun (issue 16), on a small generated world:
 #   - 2 ranks x batch 1 equal 1 process x batch 2 after 4 steps (losses, gradient norms,
-#     parameters and batch-norm statistics), and without synchronised batch norm they do not;
+#     parameters and batch-norm statistics), on one torchrun agent and on two (--nnodes 2),
+#     and without synchronised batch norm they do not;
 #   - rank 1 killed mid-run: rank 0 exits non-zero within the timeout naming rank 1, and no
 #     half-written file is left; the killed run resumes under torchrun and still ends equal
 #     to the single process;
@@ -86,6 +87,20 @@ else:
     print("equal: %d steps, %d tensors, largest difference %.3g (%s)" % (len(la), len(ca), worst[0], worst[1]))
 PY
 check "2 ranks x 1 equal 1 x 2" "$py" "$scratch/compare.py" "$scratch/single" "$scratch/ddp"
+
+# Two "machines": two torchrun agents of one worker each, node 0's agent hosting the store.
+nodes_port=$(free_port)
+for node in 0 1; do
+  /usr/bin/torchrun --nnodes 2 --node_rank "$node" --nproc_per_node 1 --master_addr 127.0.0.1 \
+    --master_port "$nodes_port" --redirects 1 --tee 1 --log_dir "$scratch/torchrun_logs/node$node" --no_python \
+    "$tbp" train "${tiny[@]}" "${data[@]}" "${base[@]}" --train-set batch_size=1 --out "$scratch/nodes" \
+    >"$scratch/node$node.txt" 2>&1 &
+  eval "node${node}_pid=$!"
+done
+wait "$node0_pid"; n0=$?
+wait "$node1_pid"; n1=$?
+check "torchrun --nnodes 2 (node 0: $n0, node 1: $n1)" test "$n0" -eq 0 -a "$n1" -eq 0
+check "2 nodes x 1 equal 1 x 2" "$py" "$scratch/compare.py" "$scratch/single" "$scratch/nodes"
 check "per-rank batch norm is not batch 2" "$py" "$scratch/compare.py" "$scratch/single" "$scratch/nosync" --expect-differ
 check "rank 0 alone writes the run folder" "$py" - "$scratch/ddp" <<'PY'
 import json, os, sys
