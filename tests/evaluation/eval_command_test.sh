@@ -3,7 +3,8 @@
 # metrics in one graph. Checks the metrics.json schema and ranges, that every sample is
 # accounted for (scored, or not scored with a reason), the instance maps in tbp labels'
 # layout, and that the in-graph result equals the independent path `tbp labels` +
-# `tbp metrics` on the written instance maps.
+# `tbp metrics` on the written instance maps. The graph carries the shipped trained model, so
+# the compared IoU and VPQ are far from 0 (an untrained graph scores 0 on both paths alike).
 # Usage: eval_command_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail
 tbp=$1 root=$2 scratch=$3
@@ -13,10 +14,10 @@ source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exi
 
 world=$scratch/world
 check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 2 --samples-per-scene 9 \
-  --image-size 256x128
+  --image-size 256x144
 data=(--dataroot "$world" --version v1.0-mini --split train)
 check "eval" exit_code 0 "$scratch/eval.txt" "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" "${data[@]}" \
-  --out "$scratch/eval"
+  --checkpoint "$root/models/tiny_tbp_former.pt" --out "$scratch/eval"
 check "eval prints the table" contains "$scratch/eval.txt" "VPQ"
 check "metrics.json" "$py" - "$scratch/eval" <<'PY'
 import json, os, sys, numpy as np
@@ -47,6 +48,8 @@ check "in-graph equals tbp labels + tbp metrics" "$py" - "$scratch/eval/metrics.
 import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
 assert a["num_samples"] == b["num_samples"] == 3, (a["num_samples"], b["num_samples"])
+# The trained model finds the vehicles: the equality below compares real scores, not zeros.
+assert a["iou"]["short"] > 0.2 and a["vpq"]["short"] > 0.1, (a["iou"], a["vpq"])
 for k in ("iou", "vpq", "vrq", "vsq"):
     for r in ("short", "long"):
         assert abs(a[k][r] - b[k][r]) < 1e-12, (k, r, a[k][r], b[k][r])
