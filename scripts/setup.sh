@@ -18,6 +18,7 @@ packages=(
   nlohmann-json3-dev      # nuScenes tables, JSON outputs
   libcli11-dev            # the tbp command line
   python3-torch python3-torchvision python3-numpy   # test-only independent references
+  chromium                # test-only: opens the pictures' index.html headless and screenshots it
 )
 
 missing=()

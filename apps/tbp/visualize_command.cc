@@ -6,7 +6,8 @@
 //                           (P/<token>/ or P/samples/<token>/, with instance.npy), present
 //                           dark and future light, HD map underneath, ego in the centre.
 //   DIR/<scene_name>.mp4    with --video, one video per scene at --fps (2 = the key-frame
-//                           rate); .avi (MJPG) where the OpenCV build has no MPEG-4 writer.
+//                           rate), H.264; .avi (MJPG) where the OpenCV build has no MPEG-4 writer.
+//   DIR/index.html          every scene's video and pictures, to open in a browser.
 // Samples of the split without a prediction folder are counted, not listed; samples whose
 // folder cannot be drawn (e.g. raw `tbp run` outputs without instance.npy) are listed with
 // the reason. --cell-pixels 0 picks about 400 pixels per BEV panel; --resolution (metres per
@@ -24,6 +25,7 @@
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
 #include "stages/nuscenes/splits.h"
+#include "stages/visualize/index_page.h"
 #include "stages/visualize/sample_picture.h"
 #include "stages/visualize/scene_video.h"
 
@@ -118,11 +120,13 @@ int VisualizeMain(const VisualizeArgs& args) {
   std::unique_ptr<visualize::SceneVideo> video;
   bool video_failed = false;
   std::string scene_name;
+  std::vector<visualize::IndexScene> index;
   // Closes the current scene's video, if any.
   auto finish_video = [&] {
     if (video && video->frames() > 0) {
       if (Status s = video->Close(); s.ok()) {
         ++videos;
+        if (!index.empty()) index.back().video = fs::path(video->path()).filename().string();
         video_lines.push_back(StrCat() << video->path() << ": " << video->frames() << " frames (" << video->fourcc()
                                        << ")");
       } else {
@@ -138,6 +142,7 @@ int VisualizeMain(const VisualizeArgs& args) {
     if (k == 0 || item.scene != items[k - 1].scene) {
       finish_video();
       scene_name = std::string((*db)->scene(item.scene).name);
+      index.push_back({scene_name, "", {}});
     }
     const nuscenes::Row sample = item.sample;
     const std::string& token = item.token;
@@ -181,6 +186,7 @@ int VisualizeMain(const VisualizeArgs& args) {
       continue;
     }
     ++written;
+    index.back().pictures.push_back(token + ".png");
     progress.Tick(false);
     if (args.video && !video_failed) {
       if (!video) {
@@ -198,6 +204,14 @@ int VisualizeMain(const VisualizeArgs& args) {
   }
   finish_video();
   progress.Finish();
+  index.erase(std::remove_if(index.begin(), index.end(), [](const visualize::IndexScene& scene) { return scene.pictures.empty(); }),
+              index.end());
+  if (written > 0) {
+    if (Status s = visualize::WriteIndexPage(args.out, "tbp visualize: " + args.split, index); !s.ok()) {
+      std::cerr << "tbp visualize: " << s.message() << "\n";
+      return 1;
+    }
+  }
 
   std::cout << "tbp visualize: " << written << " pictures written into " << args.out;
   if (args.video) std::cout << ", " << videos << (videos == 1 ? " video" : " videos");

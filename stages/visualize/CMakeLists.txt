@@ -4,7 +4,8 @@ add_library(tbp_visualize SHARED
   bev_render.cc
   compose.cc
   scene_video.cc
-  sample_picture.cc)
+  sample_picture.cc
+  index_page.cc)
 target_link_libraries(tbp_visualize PUBLIC torch tbp_core ${OpenCV_LIBS})
 target_include_directories(tbp_visualize PUBLIC ${CMAKE_SOURCE_DIR})
 tbp_use_pch(tbp_visualize)

@@ -43,7 +43,7 @@ Status SceneVideo::Open(const std::string& path, double fps, cv::Size size) {
   written_size_ = {size.width + size.width % 2, size.height + size.height % 2};
   std::vector<Attempt> attempts;
   if (fs::path(path).extension() == ".mp4") {
-    attempts = {{path, "mp4v"}, {fs::path(path).replace_extension(".avi").string(), "MJPG"}};
+    attempts = {{path, "avc1"}, {path, "mp4v"}, {fs::path(path).replace_extension(".avi").string(), "MJPG"}};
   } else {
     attempts = {{path, "MJPG"}};
   }
@@ -57,7 +57,7 @@ Status SceneVideo::Open(const std::string& path, double fps, cv::Size size) {
       return OkStatus();
     }
   }
-  return UnimplementedError("SceneVideo: no video writer for " + path + " (tried mp4v .mp4 and MJPG .avi)");
+  return UnimplementedError("SceneVideo: no video writer for " + path + " (tried avc1 and mp4v .mp4, MJPG .avi)");
 }
 
 Status SceneVideo::Add(const cv::Mat& frame) {

@@ -1,10 +1,10 @@
 // SceneVideo: one scene's pictures as a video file (OpenCV VideoWriter).
 //
-// Codec: Debian 12's OpenCV 4.6 writes through FFmpeg, whose MPEG-4 part 2 encoder ('mp4v'
-// into .mp4) plays everywhere and needs no extra package. Open() asks for 'mp4v' when the
-// path ends in .mp4 and, should the writer refuse (an OpenCV built without FFmpeg), falls
-// back to Motion-JPEG ('MJPG') into the same path with .avi, which OpenCV's own AVI writer
-// always has; path() tells which file was written. Other extensions use 'MJPG' as given.
+// Codec: Debian 12's OpenCV 4.6 writes through FFmpeg, which has libx264: H.264 ('avc1' into
+// .mp4) is what browsers and previews play (MPEG-4 part 2, 'mp4v', mostly is not). Open()
+// asks for 'avc1' when the path ends in .mp4, then 'mp4v' (an FFmpeg without x264), then
+// Motion-JPEG ('MJPG') into the same path with .avi, which OpenCV's own AVI writer always
+// has; path() and fourcc() tell what was written. Other extensions use 'MJPG' as given.
 // Frames: BGR or grey CV_8U; a frame of another size than Open's is resized to it (the
 // encoders need one size per file). Odd sizes are padded with white to even ones (4:2:0
 // chroma needs them): the file's frame size is size_written(). Close() (or the destructor)

@@ -51,9 +51,9 @@ TEST_F(SceneVideoTest, Mp4RoundTrip) {
     ASSERT_TRUE(video.Add(cv::Mat(61, 101, CV_8UC3, FrameColour(k))).ok());
   }
   ASSERT_TRUE(video.Close().ok());
-  // Debian 12's OpenCV has FFmpeg: the MPEG-4 writer, not the fallback.
+  // Debian 12's OpenCV has FFmpeg with libx264: H.264, which browsers play, not a fallback.
   EXPECT_EQ(video.path(), (dir_ / "scene.mp4").string());
-  EXPECT_EQ(video.fourcc(), "mp4v");
+  EXPECT_EQ(video.fourcc(), "avc1");
   EXPECT_EQ(ReadBack(video.path(), {102, 62}), 5);
 }
 

@@ -50,7 +50,29 @@ assert (w, h) == (2066, 450), (w, h)"
 done
 video=$(ls "$vis"/*.mp4 "$vis"/*.avi 2>/dev/null | head -1)
 check "a video per scene" test -n "$video" -a -s "$video"
-check "video reported" contains "$scratch/vis.txt" "video .*: 3 frames"
+check "video reported" contains "$scratch/vis.txt" "video .*: 3 frames (avc1)"
+check "the video is H.264 (an avc1 sample entry), what browsers play" grep -q avc1 "$video"
+check "index.html lists every picture and the video" $py -c "
+import sys
+html = open('$vis/index.html').read()
+for t in '${tokens[*]:0:3}'.split():
+    assert 'src=\"%s.png\"' % t in html, t
+assert '<video' in html and 'src=\"$(basename "$video")\"' in html
+"
+# Opened in a real browser (headless Chromium): the page renders the pictures, not a blank page.
+# (Chromium's complaints about the missing D-Bus go to a file of their own.)
+check "headless Chromium renders index.html" exit_code 0 "$scratch/chromium.txt" chromium --headless --no-sandbox \
+  --disable-gpu --hide-scrollbars --virtual-time-budget=5000 --window-size=1200,900 \
+  --screenshot="$scratch/index_screenshot.png" "file://$vis/index.html"
+check "the screenshot is not blank" $py -c "
+import torch, torchvision
+img = torchvision.io.read_image('$scratch/index_screenshot.png').float()
+assert img.shape[1:] == (900, 1200), img.shape
+# A picture's panels: many pixels far from the white page, and more than a few colours.
+dark = (img.mean(0) < 200).float().mean().item()
+assert dark > 0.05, dark
+assert len(torch.unique(img.reshape(img.shape[0], -1), dim=1).T) > 50
+"
 
 # One small picture (1 pixel per cell) with the full GT, decoded here: the prediction copies
 # the GT's ids, flow and (by fallback) map, so both panels are identical; the ego faces up.
