@@ -1,4 +1,4 @@
-# torch.distributed (issue 16): the launcher's variables, scene shards and manifest merges
+# torch.distributed: the launcher's variables, scene shards and manifest merges
 # (no processes), then collectives and synchronised batch norm across real rank processes,
 # and `tbp train` / `tbp run` / `tbp eval` under torchrun.
 add_executable(tbp_launch_tests launch_environment_test.cc shard_outputs_test.cc)

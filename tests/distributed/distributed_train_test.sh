@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `tbp train` data-parallel under torchrun (issue 16), on a small generated world:
+# `tbp train` data-parallel under torchrun, on a small generated world:
 #   - 2 ranks x batch 1 equal 1 process x batch 2 after 4 steps (losses, gradient norms,
 #     parameters and batch-norm statistics), on one torchrun agent and on two (--nnodes 2),
 #     and without synchronised batch norm they do not;

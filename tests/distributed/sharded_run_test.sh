@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Sharded batch runs (issue 16) on a small generated world: `tbp eval` under torchrun (2
+# Sharded batch runs on a small generated world: `tbp eval` under torchrun (2
 # ranks into one folder) and as two `--shard I/N` jobs merged by `tbp metrics --merge` give
 # the unsharded run's metric counts and a manifest that accounts for every sample; a missing
 # shard's samples are listed as failed; `tbp run` under torchrun writes every sample's outputs.
