@@ -14,8 +14,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-Status WriteText(const fs::path& path, const std::string& text) { return WriteFileAtomically(path.string(), text); }
-
 Status EnsureDir(const std::string& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
@@ -31,7 +29,7 @@ Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config) {
   google::protobuf::TextFormat::Printer printer;
   printer.SetExpandAny(true);
   if (!printer.PrintToString(config, &text)) return InternalError("cannot print graph config");
-  return WriteText(fs::path(dir) / "graph.pbtxt",
+  return WriteFileAtomically((fs::path(dir) / "graph.pbtxt").string(),
                    "# Resolved graph of this run (base + overlays + --set).\n" + text);
 }
 
@@ -50,7 +48,7 @@ Status WriteRunOutputs(const std::string& dir, const RunResult& result, const Sh
     }
     manifest += line.dump() + "\n";
   }
-  TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / ShardedName("manifest.jsonl", shard), manifest));
+  TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / ShardedName("manifest.jsonl", shard)).string(), manifest));
   if (result.profile.node_size() > 0) {
     std::string json;
     google::protobuf::util::JsonPrintOptions options;
@@ -60,12 +58,12 @@ Status WriteRunOutputs(const std::string& dir, const RunResult& result, const Sh
     if (!google::protobuf::util::MessageToJsonString(result.profile, &json, options).ok()) {
       return InternalError("cannot print the latency profile as JSON");
     }
-    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / ShardedName("latency.json", shard), json));
+    TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / ShardedName("latency.json", shard)).string(), json));
     TBP_RETURN_IF_ERROR(
-        WriteText(fs::path(dir) / ShardedName("latency.txt", shard), Profiler::FormatTable(result.profile)));
+        WriteFileAtomically((fs::path(dir) / ShardedName("latency.txt", shard)).string(), Profiler::FormatTable(result.profile)));
   }
   if (!result.trace_json.empty()) {
-    TBP_RETURN_IF_ERROR(WriteText(fs::path(dir) / ShardedName("profile.json", shard), result.trace_json));
+    TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / ShardedName("profile.json", shard)).string(), result.trace_json));
   }
   return OkStatus();
 }

@@ -28,6 +28,7 @@
 #include "apps/tbp/commands.h"
 #include "apps/tbp/shard_merge.h"
 #include "core/npy.h"
+#include "core/shard_outputs.h"
 #include "stages/metrics/bev_metrics.h"
 
 namespace tbp::app {
@@ -112,13 +113,6 @@ SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const 
   return r;
 }
 
-Status WriteText(const fs::path& path, const std::string& text) {
-  std::ofstream out(path);
-  out << text;
-  out.close();
-  if (!out) return NotFoundError("cannot write " + path.string());
-  return OkStatus();
-}
 
 // --merge: shard folders into one.
 int MergeMain(const MetricsArgs& args) {
@@ -223,7 +217,7 @@ int MetricsMain(const MetricsArgs& args) {
   const fs::path md = fs::path(out).replace_extension(".md");
   std::error_code ec;
   if (out.has_parent_path()) fs::create_directories(out.parent_path(), ec);
-  for (const Status& s : {WriteText(out, doc.dump(2) + "\n"), WriteText(md, table)}) {
+  for (const Status& s : {WriteFileAtomically(out.string(), doc.dump(2) + "\n"), WriteFileAtomically(md.string(), table)}) {
     if (!s.ok()) {
       std::cerr << "tbp metrics: " << s.message() << "\n";
       return 2;

@@ -55,6 +55,14 @@ c10::intrusive_ptr<c10d::Store> OpenStore(const LaunchEnvironment& env, bool hos
 std::string HeartbeatKey(int rank) { return "tbp/heartbeat/" + std::to_string(rank); }
 std::string AbortKey(int rank) { return "tbp/abort/" + std::to_string(rank); }
 
+// "rank 1, rank 3 stopped responding (no heartbeat for 2.5 s)"
+std::string StoppedResponding(const std::vector<int>& ranks) {
+  std::ostringstream m;
+  for (size_t i = 0; i < ranks.size(); ++i) m << (i ? ", " : "") << "rank " << ranks[i];
+  m << " stopped responding (no heartbeat for " << std::chrono::duration<double>(kLostAfter).count() << " s)";
+  return m.str();
+}
+
 std::string FirstLine(std::string message) {
   if (const size_t newline = message.find('\n'); newline != std::string::npos) message.resize(newline);
   return message.empty() ? "unknown error" : message;
@@ -202,8 +210,7 @@ Status Distributed::Failure(const std::string& what, const std::string& error) {
     m << "the store at " << env_.master_addr << ":" << env_.master_port << " is gone ("
       << (env_.agent_hosts_store ? "the torchrun agent hosts it" : "rank 0 hosts it: rank 0 stopped responding") << ")";
   } else if (!lost.empty()) {
-    for (size_t i = 0; i < lost.size(); ++i) m << (i ? ", " : "") << "rank " << lost[i];
-    m << " stopped responding (no heartbeat for " << std::chrono::duration<double>(kLostAfter).count() << " s)";
+    m << StoppedResponding(lost);
   } else {
     m << "every rank is still alive";
   }
@@ -228,21 +235,22 @@ void Distributed::Abort(const std::string& message) {
 Status Distributed::WaitForEveryRank(const std::string& what) {
   if (!distributed()) return OkStatus();
   const std::string tag = "tbp/wait/" + std::to_string(waits_++) + "/";
-  auto keys = [&](const std::string& phase) {
-    std::vector<std::string> k;
-    for (int r = 0; r < env_.world_size; ++r) k.push_back(tag + phase + std::to_string(r));
-    return k;
-  };
-  // Waits until every key of `phase` is set; only silence (no heartbeat) or an abort ends it early.
-  auto wait_all = [&](const std::string& phase) -> Status {
-    const std::vector<std::string> all = keys(phase);
+  auto key = [&](const std::string& phase, int rank) { return tag + phase + std::to_string(rank); };
+  // Sets this rank's key of `phase`, then waits until every rank's is set. Only silence (a
+  // rank whose key is missing and whose heartbeat stopped) or an abort ends it early.
+  auto mark_and_wait = [&](const std::string& phase) -> Status {
     std::vector<int64_t> last(env_.world_size, -1);
     std::vector<Clock::time_point> moved(env_.world_size, Clock::now());
+    try {
+      connection_->store->set(key(phase, env_.rank), Bytes("1"));
+    } catch (const std::exception& e) {
+      return Failure(what, FirstLine(e.what()));
+    }
     while (true) {
       std::vector<int> missing;
       try {
         for (int r = 0; r < env_.world_size; ++r) {
-          if (!connection_->store->check({all[r]})) missing.push_back(r);
+          if (!connection_->store->check({key(phase, r)})) missing.push_back(r);
         }
         if (missing.empty()) return OkStatus();
         for (int r : missing) {
@@ -260,48 +268,25 @@ Status Distributed::WaitForEveryRank(const std::string& what) {
         if (Clock::now() - moved[r] > kLostAfter) lost.push_back(r);
       }
       if (!lost.empty()) {
-        std::ostringstream m;
-        m << what << " failed on rank " << env_.rank << " of " << env_.world_size << ": ";
-        for (size_t i = 0; i < lost.size(); ++i) m << (i ? ", " : "") << "rank " << lost[i];
-        m << " stopped responding (no heartbeat for " << std::chrono::duration<double>(kLostAfter).count()
-          << " s) before it got here";
-        return InternalError(m.str());
+        return InternalError(StrCat() << what << " failed on rank " << env_.rank << " of " << env_.world_size << ": "
+                                      << StoppedResponding(lost) << " before it got here");
       }
       std::this_thread::sleep_for(kPollPeriod);
     }
   };
-  try {
-    connection_->store->set(tag + "arrived" + std::to_string(env_.rank), Bytes("1"));
-  } catch (const std::exception& e) {
-    return Failure(what, FirstLine(e.what()));
-  }
-  TBP_RETURN_IF_ERROR(wait_all("arrived"));
-  // Rank 0 hosts the store: it leaves last, once every rank has seen that all arrived.
+  TBP_RETURN_IF_ERROR(mark_and_wait("arrived"));
+  // Rank 0 hosts the store, so it leaves last: the others mark that they saw every arrival
+  // and go; rank 0 waits for those marks (a rank that has marked may exit, its heartbeat
+  // no longer matters).
   if (env_.rank != 0) {
     try {
-      connection_->store->set(tag + "left" + std::to_string(env_.rank), Bytes("1"));
+      connection_->store->set(key("left", env_.rank), Bytes("1"));
     } catch (const std::exception& e) {
       return Failure(what, FirstLine(e.what()));
     }
     return OkStatus();
   }
-  const std::vector<std::string> all_left = keys("left");
-  for (int r = 1; r < env_.world_size; ++r) {
-    // Rank r sets its key right after it saw every arrival, so this wait is short.
-    Status s = [&]() -> Status {
-      for (int i = 0; i < 600; ++i) {
-        try {
-          if (connection_->store->check({all_left[r]})) return OkStatus();
-        } catch (const std::exception& e) {
-          return Failure(what, FirstLine(e.what()));
-        }
-        std::this_thread::sleep_for(kPollPeriod);
-      }
-      return InternalError(StrCat() << what << ": rank " << r << " saw every rank arrive but did not confirm within 60 s");
-    }();
-    TBP_RETURN_IF_ERROR(s);
-  }
-  return OkStatus();
+  return mark_and_wait("left");
 }
 
 namespace {
@@ -318,23 +303,28 @@ std::string WaitFor(const c10::intrusive_ptr<c10d::Work>& work, milliseconds tim
 
 }  // namespace
 
-Status Distributed::AllReduceSum(std::vector<at::Tensor>& tensors, const std::string& what) {
+Status Distributed::EachTensor(std::vector<at::Tensor>& tensors, const std::string& what, const char* op,
+                               const std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>&)>& start) {
   if (!distributed() || tensors.empty()) return OkStatus();
   for (const at::Tensor& t : tensors) {
-    TBP_RET_CHECK(t.defined() && t.device().is_cpu() && t.is_contiguous(), what << ": all-reduce needs contiguous CPU tensors");
+    TBP_RET_CHECK(t.defined() && t.device().is_cpu() && t.is_contiguous(), what << ": " << op << " needs contiguous CPU tensors");
   }
+  TBP_RET_CHECK(connection_->group, what << ": this rank aborted; its process group is closed");
   for (at::Tensor& t : tensors) {
     std::vector<at::Tensor> one{t};
     std::string error;
     try {
-      if (!connection_->group) return FailedPreconditionError(what + ": this rank aborted; its process group is closed");
-      error = WaitFor(connection_->group->allreduce(one), connection_->timeout);
+      error = WaitFor(start(one), connection_->timeout);
     } catch (const std::exception& e) {
-      error = e.what();
+      error = FirstLine(e.what());
     }
     if (!error.empty()) return Failure(what, error);
   }
   return OkStatus();
+}
+
+Status Distributed::AllReduceSum(std::vector<at::Tensor>& tensors, const std::string& what) {
+  return EachTensor(tensors, what, "all-reduce", [&](std::vector<at::Tensor>& one) { return connection_->group->allreduce(one); });
 }
 
 Status Distributed::AllReduceSum(at::Tensor& tensor, const std::string& what) {
@@ -343,22 +333,10 @@ Status Distributed::AllReduceSum(at::Tensor& tensor, const std::string& what) {
 }
 
 Status Distributed::Broadcast(std::vector<at::Tensor>& tensors, int root, const std::string& what) {
-  if (!distributed() || tensors.empty()) return OkStatus();
-  for (at::Tensor& t : tensors) {
-    TBP_RET_CHECK(t.defined() && t.device().is_cpu() && t.is_contiguous(), what << ": broadcast needs contiguous CPU tensors");
-    std::vector<at::Tensor> one{t};
-    c10d::BroadcastOptions options;
-    options.rootRank = root;
-    std::string error;
-    try {
-      if (!connection_->group) return FailedPreconditionError(what + ": this rank aborted; its process group is closed");
-      error = WaitFor(connection_->group->broadcast(one, options), connection_->timeout);
-    } catch (const std::exception& e) {
-      error = e.what();
-    }
-    if (!error.empty()) return Failure(what, error);
-  }
-  return OkStatus();
+  c10d::BroadcastOptions options;
+  options.rootRank = root;
+  return EachTensor(tensors, what, "broadcast",
+                    [&](std::vector<at::Tensor>& one) { return connection_->group->broadcast(one, options); });
 }
 
 Status Distributed::BroadcastBytes(std::string* bytes, int root, const std::string& what) {

@@ -18,12 +18,17 @@
 
 #include <ATen/core/Tensor.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "core/distributed/launch_environment.h"
 #include "core/status.h"
+
+namespace c10d {
+class Work;
+}
 
 namespace tbp::dist {
 
@@ -75,6 +80,10 @@ class Distributed {
   // heartbeat stopped, else "every rank is still alive" (a timeout).
   Status Failure(const std::string& what, const std::string& error);
   std::vector<int> SilentRanks(const std::vector<int>& candidates);  // takes kLostAfter
+  // Runs one collective per tensor (`start` begins it on a one-tensor list) and waits for it
+  // within the timeout; `op` names it in the precondition errors.
+  Status EachTensor(std::vector<at::Tensor>& tensors, const std::string& what, const char* op,
+                    const std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>&)>& start);
   std::string AbortMessages();                                       // "" when none
 
   LaunchEnvironment env_;

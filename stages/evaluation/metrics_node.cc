@@ -20,9 +20,6 @@ StatusOr<at::Tensor> Need(const Packet& p, const std::string& port, const std::s
   return t->tensor;
 }
 
-Status WriteText(const std::filesystem::path& path, const std::string& text) {
-  return WriteFileAtomically(path.string(), text);
-}
 
 }  // namespace
 
@@ -81,10 +78,10 @@ Status MetricsNode::Close(CloseContext&) {
   j["not_scored"] = nlohmann::json::array();
   for (const auto& [token, reason] : not_scored_) j["not_scored"].push_back({{"sample_token", token}, {"reason", reason}});
   const std::filesystem::path json_path = std::filesystem::path(out_dir_) / ShardedName(options_.file(), shard_);
-  TBP_RETURN_IF_ERROR(WriteText(json_path, j.dump(2) + "\n"));
+  TBP_RETURN_IF_ERROR(WriteFileAtomically(json_path.string(), j.dump(2) + "\n"));
   std::filesystem::path md = json_path;
   md.replace_extension(".md");
-  return WriteText(md, eval::MetricsMarkdown(eval::Finalize(counts_)));
+  return WriteFileAtomically(md.string(), eval::MetricsMarkdown(eval::Finalize(counts_)));
 }
 
 TBP_REGISTER_NODE(MetricsNode);

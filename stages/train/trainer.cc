@@ -180,6 +180,7 @@ class TrainingRun {
   // Sums every parameter's gradient across ranks and divides by the world size.
   Status AverageGradients(const std::vector<torch::Tensor>& params);
   Status BroadcastBuffersFromRankZero();
+  std::vector<torch::Tensor> ModelBuffers() const;  // every part's buffers, detached
   bool writes_files() const { return dist_->is_main(); }
 
   const TrainSettings& s_;
@@ -288,15 +289,21 @@ Status TrainingRun::AgreeAcrossRanks() {
   return OkStatus();
 }
 
+std::vector<torch::Tensor> TrainingRun::ModelBuffers() const {
+  std::vector<torch::Tensor> buffers;
+  for (const auto& [part, module] : model_->Parts()) {
+    for (const torch::Tensor& b : module->buffers()) buffers.push_back(b.detach());
+  }
+  return buffers;
+}
+
 Status TrainingRun::BroadcastModelFromRankZero() {
   torch::NoGradGuard no_grad;
-  std::vector<torch::Tensor> state;
+  std::vector<torch::Tensor> state = ModelBuffers();
   for (const auto& [part, module] : model_->Parts()) {
     for (const torch::Tensor& p : module->parameters()) state.push_back(p.detach());
-    for (const torch::Tensor& b : module->buffers()) state.push_back(b.detach());
   }
   for (const torch::Tensor& p : weighting_->parameters()) state.push_back(p.detach());
-  for (const torch::Tensor& t : state) TBP_RET_CHECK(t.is_contiguous(), "a model tensor is not contiguous; cannot broadcast it");
   return dist_->Broadcast(state, 0, "broadcast of rank 0's initial weights");
 }
 
@@ -347,10 +354,7 @@ Status TrainingRun::BroadcastBuffersFromRankZero() {
   // like DDP (broadcast_buffers), every step starts from rank 0's, the ones that are saved.
   if (!dist_->distributed() || o_.sync_batch_norm()) return OkStatus();
   torch::NoGradGuard no_grad;
-  std::vector<torch::Tensor> buffers;
-  for (const auto& [part, module] : model_->Parts()) {
-    for (const torch::Tensor& b : module->buffers()) buffers.push_back(b.detach());
-  }
+  std::vector<torch::Tensor> buffers = ModelBuffers();
   return dist_->Broadcast(buffers, 0, "broadcast of rank 0's buffers");
 }
 
