@@ -2,8 +2,10 @@ cmake_minimum_required(VERSION 3.25)
 project(tbp VERSION 0.1.0 LANGUAGES CXX)
 
 # tbp: TBP-Former as a dataflow pipeline on oneTBB flow graphs with a plugin model.
-# Layout (DESIGN.md): core/ never includes stages/ or plugins/; stages/ link into the host
-# (libtbp_stages.so); plugins/ are MODULE libraries loaded at run time.
+# Layout (docs/layout.md): each part includes only the parts below it (scripts/check_layout.py,
+# run by ctest). From the bottom: core/ (the engine), geometry/, model/ (LibTorch modules), data/ (nuScenes, the synthetic world, labels), eval/ (post-processing, metrics,
+# pictures), stages/ (the nodes, linked into the host as libtbp_stages.so), plugins/ (MODULE
+# libraries loaded at run time), train/, apps/ and bench/.
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -18,6 +20,8 @@ set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
 # Binaries and plugins land side by side so `tbp` finds plugins next to itself.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+# Installed binaries find their libraries and plugins in ../lib (cmake/TbpInstall.cmake).
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../lib")
 
 # ccache, made to work with the precompiled header: it must see the PCH in preprocessed
 # output (-fpch-preprocess) and ignore what a PCH legitimately changes (sloppiness).
@@ -56,10 +60,17 @@ set(TBP_PLUGIN_ABI_VERSION 1)
 configure_file(cmake/build_config.h.in ${CMAKE_BINARY_DIR}/gen/tbp_build_config.h @ONLY)
 
 add_subdirectory(core)
+add_subdirectory(geometry)
+add_subdirectory(model)
+add_subdirectory(data)
+add_subdirectory(eval)
 add_subdirectory(stages)
+add_subdirectory(train)
 add_subdirectory(plugins)
 add_subdirectory(apps)
 add_subdirectory(bench)
 
 enable_testing()
 add_subdirectory(tests)
+
+include(cmake/TbpInstall.cmake)

@@ -26,7 +26,7 @@ add_executable(tbp_bench_paper
   paper/part_checks.cc)
 target_include_directories(tbp_bench_paper PRIVATE ${CMAKE_SOURCE_DIR})
 target_compile_definitions(tbp_bench_paper PRIVATE TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_link_libraries(tbp_bench_paper PRIVATE tbp_stages tbp_model tbp_heads tbp_backbone tbp_posesync tbp_temporal
+target_link_libraries(tbp_bench_paper PRIVATE tbp_stages tbp_model tbp_heads tbp_backbone tbp_posesync tbp_options
                       tbp_stpt_model tbp_kernels tbp_attention tbp_core nlohmann_json::nlohmann_json)
 tbp_use_pch(tbp_bench_paper)
 add_dependencies(tbp_bench_paper tbp tbp_temporal_stpt)
@@ -49,3 +49,10 @@ target_compile_definitions(tbp_bench_scaling PRIVATE TBP_SOURCE_DIR="${CMAKE_SOU
 target_link_libraries(tbp_bench_scaling PRIVATE tbp_train tbp_distributed tbp_core nlohmann_json::nlohmann_json)
 tbp_use_pch(tbp_bench_scaling)
 add_dependencies(tbp_bench_scaling tbp tbp_temporal_stpt)
+
+# Deformable attention, reference against fused, forward + backward, paper-like sizes: the
+# speed ratio (tbp bench --only deform_attn).
+add_executable(tbp_bench_deform_attn deform_attn_bench.cc)
+target_include_directories(tbp_bench_deform_attn PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_bench_deform_attn PRIVATE tbp_attention benchmark::benchmark)
+tbp_use_pch(tbp_bench_deform_attn)

@@ -24,7 +24,7 @@
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
 #include "stages/stages.h"
-#include "stages/synthetic/generator.h"
+#include "data/synthetic/generator.h"
 
 namespace tbp::bench {
 namespace {

@@ -14,8 +14,8 @@
 #include <fstream>
 #include <string>
 
-#include "stages/nuscenes/database.h"
-#include "stages/synthetic/generator.h"
+#include "data/nuscenes/database.h"
+#include "data/synthetic/generator.h"
 
 namespace fs = std::filesystem;
 

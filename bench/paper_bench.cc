@@ -42,8 +42,9 @@
 #include "core/blas_threads.h"
 #include "core/caching_cpu_allocator.h"
 #include "core/graph_config.h"
-#include "stages/attention/deformable_attention.h"
-#include "stages/model/model_options.pb.h"
+#include "model/attention/deformable_attention.h"
+#include "proto/model_options.pb.h"
+#include "stages/posesync/posesync_options.pb.h"
 
 namespace tbp::bench {
 namespace {

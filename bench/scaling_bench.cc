@@ -34,7 +34,7 @@
 
 #include "core/distributed/distributed.h"
 #include "core/graph_config.h"
-#include "stages/train/trainable_model.h"
+#include "train/trainable_model.h"
 
 extern char** environ;
 

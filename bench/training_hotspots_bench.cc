@@ -17,7 +17,7 @@
 
 #include "core/blas_threads.h"
 #include "plugins/temporal_stpt/stpt.h"
-#include "stages/posesync/spatial_cross_attention.h"
+#include "model/posesync/spatial_cross_attention.h"
 
 namespace tbp::bench {
 namespace {

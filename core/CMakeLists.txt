@@ -3,7 +3,7 @@
 tbp_generate_protos(TBP_CORE_PROTO_SOURCES
   ${CMAKE_SOURCE_DIR}/proto/tensor.proto ${CMAKE_SOURCE_DIR}/proto/frame.proto
   ${CMAKE_SOURCE_DIR}/proto/packet.proto ${CMAKE_SOURCE_DIR}/proto/graph.proto
-  ${CMAKE_SOURCE_DIR}/proto/profile.proto)
+  ${CMAKE_SOURCE_DIR}/proto/profile.proto ${CMAKE_SOURCE_DIR}/proto/model_options.proto)
 
 # libtbp_util: what torch-free libraries (dataset reader, synthetic world) share with the
 # engine: Status/StatusOr. Kept apart so they build and test without LibTorch.
@@ -14,6 +14,7 @@ target_include_directories(tbp_util PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DI
 # protobuf descriptor pool and one copy of every type they exchange.
 add_library(tbp_core SHARED
   packet.cc
+  input_tensor.cc
   tensor_codec.cc
   contract.cc
   node.cc

@@ -1,6 +1,7 @@
 #include "core/graph_builder.h"
 
 #include <map>
+#include <optional>
 #include <regex>
 #include <set>
 
@@ -105,85 +106,104 @@ Status SortTopologically(const std::vector<BuiltNode>& nodes, std::vector<int>* 
   return InvalidArgumentError("graph has a cycle: " + cycle);
 }
 
-}  // namespace
-
-StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
-  std::vector<std::string> problems;
-  std::vector<BuiltNode> nodes;
-  std::set<std::string> names;
-
-  for (const NodeConfig& nc : config.node()) {
-    if (nc.name().empty()) {
-      problems.push_back(StrCat() << "a node of type '" << nc.node() << "' has no name");
-      continue;
-    }
-    if (!names.insert(nc.name()).second) {
-      problems.push_back(StrCat() << "node name '" << nc.name() << "' is used twice");
-      continue;
-    }
-    const NodeTypeInfo* info = NodeRegistry::Global().Find(nc.node());
-    if (info == nullptr) {
-      std::string known;
-      for (const auto& n : NodeRegistry::Global().Names()) known += (known.empty() ? "" : ", ") + n;
-      problems.push_back(StrCat() << "node '" << nc.name() << "': unknown node type '"
-                                  << nc.node() << "' (registered: " << known << ")");
-      continue;
-    }
-    BuiltNode node;
-    node.name = nc.name();
-    node.type = nc.node();
-    node.contract = info->contract();
-    node.factory = info->factory;
-    const std::string expected = node.contract.options_type();
-    bool options_problem = false;
-    if (nc.has_options()) {
-      const std::string& url = nc.options().type_url();
-      const std::string got = url.substr(url.rfind('/') + 1);
-      if (expected.empty()) {
-        problems.push_back(StrCat() << "node '" << node.name << "' field options: " << node.type
-                                    << " takes no options, got " << got);
-        options_problem = true;
-      } else if (got != expected) {
-        problems.push_back(StrCat() << "node '" << node.name << "' field options: type " << got
-                                    << ", but " << node.type << " takes " << expected);
-        options_problem = true;
-      }
-    }
-    if (node.contract.ordered() && node.contract.gathers_parts()) {
-      problems.push_back(StrCat() << "node '" << node.name << "': " << node.type
-                                  << " is both ordered and gathering parts, which is not supported");
-    }
-    if (node.contract.inputs().size() > 8) {
-      problems.push_back(StrCat() << "node '" << node.name << "': " << node.type << " has "
-                                  << node.contract.inputs().size() << " inputs; at most 8 are supported");
-    }
-    if (!options_problem && !expected.empty()) {
-      auto options = UnpackNodeOptions(nc);
-      if (!options.ok()) problems.push_back(options.status().message());
-      else node.options = std::shared_ptr<const google::protobuf::Message>(std::move(options).value());
-    }
-    // Ordered nodes are serial whatever the contract says afterwards: the sequencer's order
-    // holds only for one body at a time.
-    node.max_concurrency = node.contract.ordered() ? NodeContract::kSerial : node.contract.max_concurrency();
-    if (nc.has_max_concurrency()) {
-      const int want = nc.max_concurrency();
-      if (want < 0) {
-        problems.push_back(StrCat() << "node '" << node.name << "' field max_concurrency: must be >= 0");
-      } else if (node.max_concurrency == NodeContract::kSerial && want != 1) {
-        problems.push_back(StrCat() << "node '" << node.name << "' field max_concurrency: "
-                                    << node.type << " is " << node.contract.ConcurrencyText()
-                                    << " and cannot run " << (want == 0 ? "unlimited" : std::to_string(want))
-                                    << " at once");
-      } else {
-        node.max_concurrency = want;
-      }
-    }
-    BindPorts(nc, /*inputs=*/true, &node, &problems);
-    BindPorts(nc, /*inputs=*/false, &node, &problems);
-    nodes.push_back(std::move(node));
+// Contract combinations the runtime does not support.
+void CheckContract(const BuiltNode& node, std::vector<std::string>* problems) {
+  if (node.contract.ordered() && node.contract.gathers_parts()) {
+    problems->push_back(StrCat() << "node '" << node.name << "': " << node.type
+                                 << " is both ordered and gathering parts, which is not supported");
   }
+  if (node.contract.inputs().size() > 8) {
+    problems->push_back(StrCat() << "node '" << node.name << "': " << node.type << " has "
+                                 << node.contract.inputs().size() << " inputs; at most 8 are supported");
+  }
+}
 
-  // Connect streams.
+// Whether the config's options (if any) are of the type the contract declares.
+bool OptionsTypeMatches(const NodeConfig& nc, const BuiltNode& node, std::vector<std::string>* problems) {
+  if (!nc.has_options()) return true;
+  const std::string expected = node.contract.options_type();
+  const std::string& url = nc.options().type_url();
+  const std::string got = url.substr(url.rfind('/') + 1);
+  if (expected.empty()) {
+    problems->push_back(StrCat() << "node '" << node.name << "' field options: " << node.type
+                                 << " takes no options, got " << got);
+    return false;
+  }
+  if (got != expected) {
+    problems->push_back(StrCat() << "node '" << node.name << "' field options: type " << got << ", but "
+                                 << node.type << " takes " << expected);
+    return false;
+  }
+  return true;
+}
+
+// node.options: the config's, or the declared type's defaults when the config sets none.
+void UnpackOptions(const NodeConfig& nc, BuiltNode* node, std::vector<std::string>* problems) {
+  if (node->contract.options_type().empty()) return;
+  auto options = UnpackNodeOptions(nc);
+  if (!options.ok()) {
+    problems->push_back(options.status().message());
+  } else {
+    node->options = std::shared_ptr<const google::protobuf::Message>(std::move(options).value());
+  }
+}
+
+// node.max_concurrency: the contract's, or the config's where the contract allows it.
+void ResolveConcurrency(const NodeConfig& nc, BuiltNode* node, std::vector<std::string>* problems) {
+  // Ordered nodes are serial whatever the contract says afterwards: the sequencer's order
+  // holds only for one body at a time.
+  node->max_concurrency = node->contract.ordered() ? NodeContract::kSerial : node->contract.max_concurrency();
+  if (!nc.has_max_concurrency()) return;
+  const int want = nc.max_concurrency();
+  if (want < 0) {
+    problems->push_back(StrCat() << "node '" << node->name << "' field max_concurrency: must be >= 0");
+  } else if (node->max_concurrency == NodeContract::kSerial && want != 1) {
+    problems->push_back(StrCat() << "node '" << node->name << "' field max_concurrency: " << node->type << " is "
+                                 << node->contract.ConcurrencyText() << " and cannot run "
+                                 << (want == 0 ? "unlimited" : std::to_string(want)) << " at once");
+  } else {
+    node->max_concurrency = want;
+  }
+}
+
+// The node type, options and concurrency of one config entry; nullopt (with the problem
+// recorded) when the entry cannot become a node at all.
+std::optional<BuiltNode> BuildNode(const NodeConfig& nc, std::set<std::string>* names,
+                                   std::vector<std::string>* problems) {
+  if (nc.name().empty()) {
+    problems->push_back(StrCat() << "a node of type '" << nc.node() << "' has no name");
+    return std::nullopt;
+  }
+  if (!names->insert(nc.name()).second) {
+    problems->push_back(StrCat() << "node name '" << nc.name() << "' is used twice");
+    return std::nullopt;
+  }
+  const NodeTypeInfo* info = NodeRegistry::Global().Find(nc.node());
+  if (info == nullptr) {
+    std::string known;
+    for (const auto& n : NodeRegistry::Global().Names()) known += (known.empty() ? "" : ", ") + n;
+    problems->push_back(StrCat() << "node '" << nc.name() << "': unknown node type '" << nc.node()
+                                 << "' (registered: " << known << ")");
+    return std::nullopt;
+  }
+  BuiltNode node;
+  node.name = nc.name();
+  node.type = nc.node();
+  node.contract = info->contract();
+  node.factory = info->factory;
+  const bool options_typed = OptionsTypeMatches(nc, node, problems);
+  CheckContract(node, problems);
+  if (options_typed) UnpackOptions(nc, &node, problems);
+  ResolveConcurrency(nc, &node, problems);
+  BindPorts(nc, /*inputs=*/true, &node, problems);
+  BindPorts(nc, /*inputs=*/false, &node, problems);
+  return node;
+}
+
+// Links each consumer port to its stream's producer, checking that every stream has exactly
+// one producer, at least one consumer, and matching port types.
+void ConnectStreams(std::vector<BuiltNode>* nodes_ptr, std::vector<std::string>* problems) {
+  std::vector<BuiltNode>& nodes = *nodes_ptr;
   std::map<std::string, StreamEnds> streams;
   for (int i = 0; i < static_cast<int>(nodes.size()); ++i) {
     for (int p = 0; p < static_cast<int>(nodes[i].output_streams.size()); ++p) {
@@ -197,57 +217,58 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
   }
   for (auto& [stream, ends] : streams) {
     if (ends.producers.size() > 1) {
-      problems.push_back(StrCat() << "stream '" << stream << "' is produced by both node '"
-                                  << nodes[ends.producers[0].node].name << "' and node '"
-                                  << nodes[ends.producers[1].node].name << "'");
+      problems->push_back(StrCat() << "stream '" << stream << "' is produced by both node '"
+                                   << nodes[ends.producers[0].node].name << "' and node '"
+                                   << nodes[ends.producers[1].node].name << "'");
       continue;
     }
     if (ends.producers.empty()) {
       for (const PortRef& c : ends.consumers) {
-        problems.push_back(StrCat() << "node '" << nodes[c.node].name << "' input_stream '"
-                                    << nodes[c.node].contract.inputs()[c.port].tag << ":" << stream
-                                    << "': no node produces stream '" << stream << "'");
+        problems->push_back(StrCat() << "node '" << nodes[c.node].name << "' input_stream '"
+                                     << nodes[c.node].contract.inputs()[c.port].tag << ":" << stream
+                                     << "': no node produces stream '" << stream << "'");
       }
       continue;
     }
     const PortRef prod = ends.producers[0];
     if (ends.consumers.empty()) {
-      problems.push_back(StrCat() << "node '" << nodes[prod.node].name << "' output_stream '"
-                                  << nodes[prod.node].contract.outputs()[prod.port].tag << ":"
-                                  << stream << "': no node consumes stream '" << stream << "'");
+      problems->push_back(StrCat() << "node '" << nodes[prod.node].name << "' output_stream '"
+                                   << nodes[prod.node].contract.outputs()[prod.port].tag << ":" << stream
+                                   << "': no node consumes stream '" << stream << "'");
       continue;
     }
     const PortSpec& out = nodes[prod.node].contract.outputs()[prod.port];
     for (const PortRef& c : ends.consumers) {
       const PortSpec& in = nodes[c.node].contract.inputs()[c.port];
       if (in.type != out.type && in.type != kAnyType) {
-        problems.push_back(StrCat() << "stream '" << stream << "': node '" << nodes[prod.node].name
-                                    << "' output " << out.tag << " is " << out.type
-                                    << ", but node '" << nodes[c.node].name << "' input " << in.tag
-                                    << " expects " << in.type);
+        problems->push_back(StrCat() << "stream '" << stream << "': node '" << nodes[prod.node].name << "' output "
+                                     << out.tag << " is " << out.type << ", but node '" << nodes[c.node].name
+                                     << "' input " << in.tag << " expects " << in.type);
         continue;
       }
       nodes[c.node].sources[c.port] = prod;
       nodes[prod.node].consumers[prod.port].push_back(c);
     }
   }
+}
 
+// Exactly one node without inputs (checked only once everything else is consistent, since a
+// broken wiring miscounts sources).
+void CheckOneSource(const std::vector<BuiltNode>& nodes, std::vector<std::string>* problems) {
   std::vector<std::string> source_names;
-  for (const auto& n : nodes) if (n.contract.is_source()) source_names.push_back(n.name);
-  if (problems.empty() && source_names.size() != 1) {
-    std::string list;
-    for (const auto& s : source_names) list += (list.empty() ? "" : ", ") + s;
-    problems.push_back(StrCat() << "graph has " << source_names.size() << " source nodes"
-                                << (list.empty() ? "" : " (" + list + ")")
-                                << "; exactly one node without inputs is required");
+  for (const auto& n : nodes) {
+    if (n.contract.is_source()) source_names.push_back(n.name);
   }
+  if (!problems->empty() || source_names.size() == 1) return;
+  std::string list;
+  for (const auto& s : source_names) list += (list.empty() ? "" : ", ") + s;
+  problems->push_back(StrCat() << "graph has " << source_names.size() << " source nodes"
+                               << (list.empty() ? "" : " (" + list + ")")
+                               << "; exactly one node without inputs is required");
+}
 
-  if (!problems.empty()) {
-    std::string all;
-    for (const auto& p : problems) all += (all.empty() ? "" : "\n") + p;
-    return InvalidArgumentError(all);
-  }
-
+// The nodes in topological order, their port references renumbered to match.
+StatusOr<ValidatedGraph> InTopologicalOrder(const GraphConfig& config, std::vector<BuiltNode> nodes) {
   std::vector<int> order;
   TBP_RETURN_IF_ERROR(SortTopologically(nodes, &order));
   std::vector<int> position(nodes.size());
@@ -258,7 +279,9 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
   for (int old : order) {
     BuiltNode node = std::move(nodes[old]);
     for (PortRef& r : node.sources) r.node = position[r.node];
-    for (auto& list : node.consumers) for (PortRef& r : list) r.node = position[r.node];
+    for (auto& list : node.consumers) {
+      for (PortRef& r : list) r.node = position[r.node];
+    }
     graph.nodes.push_back(std::move(node));
   }
   for (int i = 0; i < static_cast<int>(graph.nodes.size()); ++i) {
@@ -266,6 +289,27 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
     if (graph.nodes[i].contract.is_sink()) graph.sinks.push_back(i);
   }
   return graph;
+}
+
+}  // namespace
+
+// Every problem of the config is collected before failing, so one run of `tbp run` lists them
+// all; the graph is ordered only once it is consistent.
+StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
+  std::vector<std::string> problems;
+  std::vector<BuiltNode> nodes;
+  std::set<std::string> names;
+  for (const NodeConfig& nc : config.node()) {
+    if (std::optional<BuiltNode> node = BuildNode(nc, &names, &problems)) nodes.push_back(std::move(*node));
+  }
+  ConnectStreams(&nodes, &problems);
+  CheckOneSource(nodes, &problems);
+  if (!problems.empty()) {
+    std::string all;
+    for (const auto& p : problems) all += (all.empty() ? "" : "\n") + p;
+    return InvalidArgumentError(all);
+  }
+  return InTopologicalOrder(config, std::move(nodes));
 }
 
 }  // namespace tbp

@@ -1,4 +1,4 @@
-// Runs a ValidatedGraph on a oneTBB flow graph (DESIGN.md §2, §4; style.md §9.4).
+// Runs a ValidatedGraph on a oneTBB flow graph (docs/engine.md).
 //
 // Mapping:
 //   source node        input_node -> limiter_node(max_in_flight) -> dispatch

@@ -1,6 +1,6 @@
 // Node: the unit of work in a graph, and the contexts the runtime hands it.
 //
-// Lifecycle (MediaPipe's, DESIGN.md §2):
+// Lifecycle (MediaPipe's, docs/engine.md):
 //   Open    once per run, before any packet; reads options, loads weights.
 //   Process once per input bundle (one packet per input port, same sample), or, for a
 //           source (no inputs), repeatedly until it returns StopStatus().

@@ -2,7 +2,7 @@
 //
 // A packet is immutable once emitted and is shared, never copied, between consumers
 // (std::shared_ptr<const Packet>). Its tensors are torch::Tensor handles, so a 400 MB
-// tensor costs an edge the same as a 4 KB one (DESIGN.md §3). The same content, with the
+// tensor costs an edge the same as a 4 KB one (docs/engine.md). The same content, with the
 // bytes filled in, serializes to tbp.PacketProto (core/tensor_codec.h).
 //
 // A packet may instead be the *failure record* of its sample: when a node fails on a

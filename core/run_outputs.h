@@ -1,4 +1,4 @@
-// The folder every run writes (DESIGN.md §7):
+// The folder every run writes (docs/engine.md):
 //   graph.pbtxt     the resolved config (base + overlays + --set, plugin paths resolved)
 //   manifest.jsonl  one JSON object per sample, in source order:
 //                   {"sequence", "sample_token", "scene_token", "status": "done"|"failed",

@@ -2,7 +2,7 @@
 //
 // A ~100-line type of absl::Status's shape (code + message), kept in-tree so that the
 // plugin ABI is ours and no extra dependency has to match between host and plugins
-// (DESIGN.md §2, style.md §9.4 option B). Node APIs return Status; exceptions from
+// (docs/engine.md). Node APIs return Status; exceptions from
 // LibTorch, OpenCV or protobuf are converted at the node boundary (core/torch_guard.h).
 #pragma once
 

@@ -1,5 +1,5 @@
 // What every node body runs inside: thread-local LibTorch settings and exception
-// conversion (DESIGN.md §4, style.md §9.4).
+// conversion (docs/engine.md).
 //
 // c10::InferenceMode and OpenMP's thread count are per thread, and TBB runs bodies on
 // whatever worker is free, so the scope is entered inside each task body, never in main.

@@ -16,7 +16,7 @@ With --pred (a `tbp eval` output folder: <token>/segmentation.npy [T'+1, 2, X, Y
 and vehicle scores; only their argmax counts), the same for a model, on the samples it
 predicted:
   model       its prediction (argmax, as FIERY evaluates);
-  model_copy  its present copied to every future frame (the baseline of README "Training");
+  model_copy  its present copied to every future frame (the baseline of docs/results.md);
   model_cv    its present moved by the TRUE motion: each predicted cell on a present vehicle
               moves with that vehicle's centroid step (as cv), other cells stay. What perfect
               constant-velocity motion would add to this model's own perception.

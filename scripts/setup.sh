@@ -13,12 +13,13 @@ packages=(
   libprotobuf-dev protobuf-compiler   # tensor/graph/profile messages, pbtxt configs
   libgtest-dev libgmock-dev           # unit tests
   libbenchmark-dev        # Google Benchmark (tbp bench, bench/)
-  libdnnl-dev             # oneDNN headers: the inference matmuls (stages/kernels/dense.h)
+  libdnnl-dev             # oneDNN headers: the inference matmuls (model/kernels/dense.h)
   libgloo-dev             # Gloo headers for c10d's ProcessGroupGloo (torch.distributed from C++)
   nlohmann-json3-dev      # nuScenes tables, JSON outputs
   libcli11-dev            # the tbp command line
   python3-torch python3-torchvision python3-numpy   # test-only independent references
   chromium                # test-only: opens the pictures' index.html headless and screenshots it
+  clang-format            # scripts/format.sh and the tbp_format test
 )
 
 missing=()

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces models/tiny_tbp_former.pt, models/tiny_warp_conv3d.pt and the README's "Training" table into
+# Reproduces models/tiny_tbp_former.pt, models/tiny_warp_conv3d.pt and the results table of docs/results.md into
 # out/train_tiny (or $1); about an hour on 2 cores:
 #   1. generates the synthetic training world (40 scenes x 40 samples, 256x144 images, seed 11;
 #      scenes 5, 10, ..., 40 are its held-out val split),
@@ -7,7 +7,7 @@
 #      configs/train/tiny_synthetic.pbtxt (6000 steps, ~23 minutes),
 #   3. trains the tiny PoseSync + STPT graph (models/tiny_tbp_former.pt) with the same options for about 30 minutes
 #      (3200 steps, 3 epochs; 1.5-2 steps/s on an unloaded 2-core machine; with 2400 steps the
-#      cosine decay ends sooner and the model scores far lower, VPQ 16.8 against 30.6: README),
+#      cosine decay ends sooner and the model scores far lower, VPQ 16.8 against 30.6: docs/training.md),
 #   4. evaluates on the held-out val split: each graph untrained (seeded), each trained
 #      model's present frame copied to every future frame, and both trained models,
 #   5. writes out/train_tiny/results.md.

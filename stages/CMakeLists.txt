@@ -1,11 +1,29 @@
-# libtbp_stages: the built-in nodes, linked into the host. Shared, so registrations run
-# when it loads and plugins can use the interfaces it defines.
-tbp_generate_protos(TBP_STAGE_PROTO_SOURCES
+# The nodes: one folder per node family, each node with its options proto beside it.
+#
+# libtbp_options: every node's options messages, generated into one small torch-free library.
+# They are the graph configs' schema, and also how the model's modules are configured (a
+# module takes its node's options), so model/, eval/ and train/ may link this library and
+# include its *_options.pb.h headers, but no node header.
+tbp_generate_protos(TBP_STAGE_OPTION_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/common/common_options.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/demo/demo_options.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/dataset/dataset_options.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/image_decode/image_decode_options.proto)
+  ${CMAKE_CURRENT_SOURCE_DIR}/nuscenes_source/nuscenes_source_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/image_decode/image_decode_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/backbone/backbone_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/posesync/posesync_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/lift_splat/lift_splat_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/temporal_buffer/temporal_buffer_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/temporal_model/temporal_model_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/heads/heads_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/postprocess/postprocess_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/labels/labels_options.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/metrics/metrics_options.proto)
+add_library(tbp_options SHARED ${TBP_STAGE_OPTION_SOURCES})
+target_include_directories(tbp_options PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
+target_link_libraries(tbp_options PUBLIC tbp_core protobuf::libprotobuf)
 
+# libtbp_stages: the built-in nodes, linked into the host. Shared, so registrations run
+# when it loads and plugins can use the interfaces it defines.
 add_library(tbp_stages SHARED
   stages.cc
   common/gather_node.cc
@@ -14,31 +32,23 @@ add_library(tbp_stages SHARED
   common/discard_node.cc
   demo/synthetic_tensor_source.cc
   demo/demo_nodes.cc
-  dataset/nuscenes_source_node.cc
+  nuscenes_source/nuscenes_source_node.cc
   image_decode/image_ops.cc
   image_decode/image_decode_node.cc
-  ${TBP_STAGE_PROTO_SOURCES})
-target_link_libraries(tbp_stages PUBLIC tbp_core tbp_nuscenes tbp_launch ${OpenCV_LIBS})
+  backbone/backbone_node.cc
+  posesync/posesync_node.cc
+  lift_splat/lift_splat_node.cc
+  temporal_buffer/frame_window.cc
+  temporal_buffer/temporal_buffer_node.cc
+  temporal_model/temporal_model_node.cc
+  heads/heads_node.cc
+  heads/map_head_node.cc
+  postprocess/postprocess_node.cc
+  labels/labels_node.cc
+  metrics/metrics_node.cc)
+target_link_libraries(tbp_stages PUBLIC
+  tbp_core tbp_launch tbp_options tbp_geometry
+  tbp_model tbp_backbone tbp_posesync tbp_lift_splat tbp_heads
+  tbp_nuscenes tbp_labels tbp_metrics tbp_postprocess
+  ${OpenCV_LIBS})
 tbp_use_pch(tbp_stages)
-
-# Libraries with their own CMakeLists: the nuScenes reader/checker and the synthetic world
-# (torch-free), the label maker, the backbone and deformable attention.
-add_subdirectory(nuscenes)
-add_subdirectory(labels)
-add_subdirectory(synthetic)
-add_subdirectory(backbone)
-add_subdirectory(kernels)
-add_subdirectory(attention)
-add_subdirectory(posesync)
-# Model stages: each folder builds its module library and adds its nodes to tbp_stages
-# (target_sources), so a folder owns everything about its part.
-add_subdirectory(model)
-add_subdirectory(temporal)
-add_subdirectory(warp)
-add_subdirectory(heads)
-add_subdirectory(buffer)
-add_subdirectory(metrics)
-add_subdirectory(postprocess)
-add_subdirectory(visualize)
-add_subdirectory(evaluation)
-add_subdirectory(train)

@@ -38,6 +38,7 @@ add_test(NAME tbp_bench_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/be
 set_tests_properties(tbp_bench_command PROPERTIES TIMEOUT 300)
 
 # Suites with their own CMakeLists: the nuScenes reader/checker, labels, synthetic world.
+add_subdirectory(geometry)
 add_subdirectory(nuscenes)
 add_subdirectory(labels)
 add_subdirectory(synthetic)
@@ -60,3 +61,8 @@ add_subdirectory(evaluation)
 add_subdirectory(train)
 add_subdirectory(distributed)
 add_subdirectory(tools)
+
+# The SDK: install into a scratch prefix, build examples/temporal_plugin against it, run it.
+add_test(NAME tbp_sdk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_test.sh
+         ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sdk_test)
+set_tests_properties(tbp_sdk PROPERTIES TIMEOUT 900)

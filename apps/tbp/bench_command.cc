@@ -1,7 +1,7 @@
 // `tbp bench [--only NAME]... [--list] [--out DIR] [--bin-dir DIR]`: runs the benchmark
 // programs one after another and collects what they report.
 //
-// Each program (bench/ and stages/attention/, Google Benchmark where it times) measures speed
+// Each program (bench/, Google Benchmark where it times) measures speed
 // or memory within its own run and prints what it found; those with targets (graph,
 // training_hotspots, paper, memory) state them as ratios or bounds and exit non-zero when they
 // miss one, the other two report numbers only. `tbp bench` runs them in sequence, never two at once, so

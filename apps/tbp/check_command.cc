@@ -1,5 +1,5 @@
 // `tbp check --dataroot D --version V`: validates a nuScenes root with the project's own
-// format checker (stages/nuscenes/checker.h), which stands in for the devkit's load-time
+// format checker (data/nuscenes/checker.h), which stands in for the devkit's load-time
 // checks. Prints every problem as "<table> <token> <field>: <message>", one per line, then
 // a count. Exit codes: 0 clean; 1 problems found (a missing version folder included);
 // 2 bad command line or a --dataroot that is not a directory.
@@ -9,7 +9,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "stages/nuscenes/checker.h"
+#include "data/nuscenes/checker.h"
 
 namespace tbp::app {
 

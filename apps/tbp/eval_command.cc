@@ -1,6 +1,6 @@
 // `tbp eval --graph G [--overlay O]... [--set k=v]... --dataroot D --version V --split S
 //  [--checkpoint C] --out DIR [--warp fiery|rigid] [--profile]`: `tbp run` of G with the
-// evaluation half added to the same graph (stages/evaluation/evaluation_graph.h):
+// evaluation half added to the same graph (apps/tbp/evaluation_graph.h):
 // post-processing, labels and the metrics sink. Writes the run folder, DIR/instances/<token>/
 // {instance,segmentation}.npy (tbp labels' layout) and DIR/metrics.json + metrics.md, and
 // prints the table; the scored samples' labels go to DIR/labels/<token>/. With --visualize it
@@ -16,7 +16,7 @@
 #include "apps/tbp/commands.h"
 #include "apps/tbp/shard_merge.h"
 #include "core/graph_config.h"
-#include "stages/evaluation/evaluation_graph.h"
+#include "apps/tbp/evaluation_graph.h"
 
 namespace tbp::app {
 namespace {

@@ -1,5 +1,5 @@
 // `tbp generate --out D [--scenes N] [--samples-per-scene K] [--image-size WxH] [--seed S]
-//  [--version v1.0-mini]`: writes a synthetic nuScenes-format dataset (stages/synthetic/
+//  [--version v1.0-mini]`: writes a synthetic nuScenes-format dataset (data/synthetic/
 // generator.h). Prints one line per scene and a summary. Exit codes: 0 done; 2 bad command
 // line; 1 generation failed (the message names the file).
 #include <iomanip>
@@ -7,7 +7,7 @@
 #include <string>
 
 #include "apps/tbp/commands.h"
-#include "stages/synthetic/generator.h"
+#include "data/synthetic/generator.h"
 
 namespace tbp::app {
 namespace {

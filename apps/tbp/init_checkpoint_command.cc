@@ -1,14 +1,14 @@
 // `tbp init-checkpoint --graph G [--overlay O]... [--set k=v]... --out FILE`: builds every
 // model part of the graph as its nodes would (same options and seeds) and writes them as one
-// checkpoint (stages/model/checkpoint.h). A run with `--checkpoint FILE` then reproduces a
+// checkpoint (model/checkpoint.h). A run with `--checkpoint FILE` then reproduces a
 // seeded run bit for bit; the trainer starts from the same file. Exit codes: 0 written,
 // 2 bad command line or config, 1 the model did not build or the file could not be written.
 #include <iostream>
 
 #include "apps/tbp/commands.h"
 #include "core/graph_config.h"
-#include "stages/model/checkpoint.h"
-#include "stages/model/graph_model.h"
+#include "model/checkpoint.h"
+#include "model/graph_model.h"
 
 namespace tbp::app {
 namespace {

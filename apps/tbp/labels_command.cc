@@ -22,8 +22,8 @@
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
 #include "core/npy.h"
-#include "stages/labels/dataset_labels.h"
-#include "stages/nuscenes/splits.h"
+#include "data/labels/dataset_labels.h"
+#include "data/nuscenes/splits.h"
 
 namespace tbp::app {
 namespace {

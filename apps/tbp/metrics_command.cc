@@ -1,10 +1,10 @@
 // `tbp metrics --pred P --gt G --out metrics.json [--resolution 0.5] [--short-range 30]
-//  [--threads N]`: FIERY's BEV metrics (eval-protocol.md §3) of one folder of post-processed
+//  [--threads N]`: FIERY's BEV metrics (docs/evaluation.md) of one folder of post-processed
 // predictions against one of labels, both laid out like `tbp labels` (one folder per sample
 // token with instance.npy int32 [T,X,Y] and segmentation.npy uint8 [T,X,Y]; hdmap.npy
 // [2,X,Y] scored too where both have it). Scores the tokens present in both and names the
 // ones it could not score, so any tool's outputs can be scored against the same labels.
-// Writes metrics.json (values and summable counts, stages/metrics/bev_metrics.h) and a
+// Writes metrics.json (values and summable counts, eval/metrics/bev_metrics.h) and a
 // Markdown table beside it (same name, .md), and prints the table.
 // Exit 0, 1 when no sample could be scored, 2 on a bad command line or missing folder.
 //
@@ -29,7 +29,7 @@
 #include "apps/tbp/shard_merge.h"
 #include "core/npy.h"
 #include "core/shard_outputs.h"
-#include "stages/metrics/bev_metrics.h"
+#include "eval/metrics/bev_metrics.h"
 
 namespace tbp::app {
 namespace {

@@ -7,7 +7,7 @@
 #include <regex>
 #include <sstream>
 
-#include "stages/metrics/bev_metrics.h"
+#include "eval/metrics/bev_metrics.h"
 
 namespace tbp::app {
 namespace fs = std::filesystem;

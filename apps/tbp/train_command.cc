@@ -1,12 +1,12 @@
 // `tbp train --graph G [--overlay O]... [--set k=v]... [--config TRAIN.pbtxt] [--train-set f=v]...
 //  --dataroot D --version V --split S --out DIR [--resume] [--init-checkpoint C] [--no-eval]`:
-// trains the model G describes (stages/train/trainer.h) and writes DIR/checkpoint.pt (loads
+// trains the model G describes (train/trainer.h) and writes DIR/checkpoint.pt (loads
 // into `tbp run/eval --checkpoint`), train_state.pt, train_log.jsonl, val_log.jsonl and, with a
 // validation split, DIR/val/epoch_<e>/ (tbp eval's folder) and the latest DIR/metrics.json.
 // Exit codes: 0 trained; 1 training failed (message names the sample or step); 2 bad
 // command line or config.
 // Data-parallel under torchrun (`torchrun --no_python --nproc_per_node=K tbp train ...`):
-// --config's batch_size is per rank; see stages/train/trainer.h for what the ranks share.
+// --config's batch_size is per rank; see train/trainer.h for what the ranks share.
 #include <iostream>
 
 #include "apps/tbp/commands.h"

@@ -11,7 +11,7 @@
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
 #include "core/run_outputs.h"
-#include "stages/train/trainer.h"
+#include "train/trainer.h"
 
 namespace tbp::app {
 namespace {
@@ -61,7 +61,7 @@ StatusOr<TrainOptions> LoadTrainOptions(const std::string& path, const std::vect
     std::stringstream text;
     text << in.rdbuf();
     TBP_RET_CHECK(google::protobuf::TextFormat::ParseFromString(text.str(), &options),
-                  "train config " << path << " is not a valid tbp.TrainOptions text (see stages/train/train_options.proto)");
+                  "train config " << path << " is not a valid tbp.TrainOptions text (see train/train_options.proto)");
   }
   for (const std::string& set : sets) {
     const size_t eq = set.find('=');
@@ -69,7 +69,7 @@ StatusOr<TrainOptions> LoadTrainOptions(const std::string& path, const std::vect
     TrainOptions patch;
     std::string error;
     TBP_RET_CHECK(ParseOverride(set.substr(0, eq), set.substr(eq + 1), &patch, &error),
-                  "--train-set '" << set << "': " << error << " (fields: stages/train/train_options.proto)");
+                  "--train-set '" << set << "': " << error << " (fields: train/train_options.proto)");
     options.MergeFrom(patch);
   }
   return options;

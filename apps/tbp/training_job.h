@@ -1,5 +1,5 @@
 // One training job as `tbp train` and `tbp ablate` run it: train a resolved graph with the
-// trainer (stages/train/trainer.h), show progress, and at each epoch end evaluate the
+// trainer (train/trainer.h), show progress, and at each epoch end evaluate the
 // checkpoint on the validation split with `tbp eval`'s graph (out/val/epoch_<e>/), copying
 // the latest metrics.json and metrics.md to out/.
 #pragma once
@@ -10,7 +10,7 @@
 #include "apps/tbp/ranks.h"
 #include "core/status.h"
 #include "proto/graph.pb.h"
-#include "stages/train/train_options.pb.h"
+#include "train/train_options.pb.h"
 
 namespace tbp::app {
 

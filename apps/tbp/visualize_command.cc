@@ -1,6 +1,6 @@
 // `tbp visualize --dataroot D --version V --split S --pred P [--gt G] --out DIR
 //  [--max-samples N] [--flow-arrows] [--video] [--cell-pixels K] [--resolution R] [--fps F]`:
-// one picture per predicted sample of the split, in scene order (stages/visualize/):
+// one picture per predicted sample of the split, in scene order (eval/visualize/):
 //   DIR/<sample_token>.png  the six cameras, the GT BEV (from G/<token>/, `tbp labels`
 //                           layout; "no ground truth" when absent) and the predicted BEV
 //                           (P/<token>/ or P/samples/<token>/, with instance.npy), present
@@ -24,10 +24,10 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
-#include "stages/nuscenes/splits.h"
-#include "stages/visualize/index_page.h"
-#include "stages/visualize/sample_picture.h"
-#include "stages/visualize/scene_video.h"
+#include "data/nuscenes/splits.h"
+#include "eval/visualize/index_page.h"
+#include "eval/visualize/sample_picture.h"
+#include "eval/visualize/scene_video.h"
 
 namespace tbp::app {
 namespace {
@@ -56,20 +56,188 @@ std::vector<cv::Mat> ReadCameras(const nuscenes::Database& db, nuscenes::Row sam
   return images;
 }
 
+// The command line's problem, or "" when the numbers make sense and the folders exist.
+std::string ArgumentProblem(const VisualizeArgs& args) {
+  if (args.max_samples < 0 || args.cell_pixels < 0 || !(args.resolution > 0) || !(args.fps > 0)) {
+    return "--max-samples and --cell-pixels must be >= 0, --resolution and --fps positive";
+  }
+  std::error_code ec;
+  if (!fs::is_directory(args.pred, ec)) return "--pred " + args.pred + " is not a folder";
+  if (!args.gt.empty() && !fs::is_directory(args.gt, ec)) return "--gt " + args.gt + " is not a folder";
+  return "";
+}
+
+struct Item {
+  nuscenes::Row scene, sample;
+  std::string token, pred_dir;
+};
+
+// Every sample of `scenes` with a prediction folder, in scene order (first, so that the
+// progress bar knows its length); the others are counted in `without_pred`.
+std::vector<Item> WorkList(const nuscenes::Database& db, const std::vector<nuscenes::Row>& scenes,
+                           const std::string& pred, int* without_pred) {
+  std::vector<Item> items;
+  for (nuscenes::Row scene : scenes) {
+    for (nuscenes::Row sample : db.SceneSamples(scene)) {
+      std::string token(db.Str(db.sample(sample).token));
+      std::string pred_dir = PredictionFolder(pred, token);
+      if (pred_dir.empty()) {
+        ++*without_pred;
+      } else {
+        items.push_back({scene, sample, std::move(token), std::move(pred_dir)});
+      }
+    }
+  }
+  return items;
+}
+
+// Draws the work list: a PNG per sample, with --video one video per scene, and the index page;
+// collects what could not be drawn, for the report.
+class PictureRun {
+ public:
+  PictureRun(const VisualizeArgs& args, const nuscenes::Database& db) : args_(args), db_(db) {}
+
+  void Draw(const std::vector<Item>& items, Progress& progress) {
+    for (size_t k = 0; k < items.size(); ++k) {
+      if (args_.max_samples > 0 && written_ >= args_.max_samples) break;
+      if (k == 0 || items[k].scene != items[k - 1].scene) StartScene(items[k].scene);
+      cv::Mat picture;
+      const bool drawn = DrawSample(items[k], &picture);
+      progress.Tick(!drawn);
+      if (drawn) AddToVideo(picture);
+    }
+    FinishVideo();
+  }
+
+  // The index page of the scenes with pictures; false (after saying why) when it fails.
+  bool WriteIndex() {
+    index_.erase(std::remove_if(index_.begin(), index_.end(),
+                                [](const visualize::IndexScene& scene) { return scene.pictures.empty(); }),
+                 index_.end());
+    if (written_ == 0) return true;
+    if (Status s = visualize::WriteIndexPage(args_.out, "tbp visualize: " + args_.split, index_); !s.ok()) {
+      std::cerr << "tbp visualize: " << s.message() << "\n";
+      return false;
+    }
+    return true;
+  }
+
+  // The summary and every problem on stdout; the exit code.
+  int Report(int without_pred) const {
+    std::cout << "tbp visualize: " << written_ << " pictures written into " << args_.out;
+    if (args_.video) std::cout << ", " << videos_ << (videos_ == 1 ? " video" : " videos");
+    std::cout << "; " << skipped_.size() << " samples skipped, " << without_pred
+              << " samples of the split without a prediction folder";
+    if (written_ > 0 && without_gt_ > 0) std::cout << ", " << without_gt_ << " drawn without ground truth";
+    std::cout << "\n";
+    for (const Skipped& s : skipped_) std::cout << "  skipped " << s.token << ": " << s.reason << "\n";
+    for (const std::string& g : gt_problems_) std::cout << "  ground truth unreadable, drawn without: " << g << "\n";
+    for (const std::string& v : video_lines_) std::cout << "  video " << v << "\n";
+    for (const std::string& e : video_errors_) std::cout << "  video failed " << e << "\n";
+    if (written_ == 0) {
+      std::cerr << "tbp visualize: nothing written (no sample of split " << args_.split
+                << " has a drawable folder in " << args_.pred << ")\n";
+      return 1;
+    }
+    return 0;
+  }
+
+ private:
+  void StartScene(nuscenes::Row scene) {
+    FinishVideo();
+    scene_name_ = std::string(db_.scene(scene).name);
+    index_.push_back({scene_name_, "", {}});
+  }
+
+  // The sample's picture, written as <token>.png; false (recorded in skipped_) when it cannot be.
+  bool DrawSample(const Item& item, cv::Mat* picture) {
+    auto pred = visualize::ReadBevFolder(item.pred_dir, args_.flow_arrows);
+    if (!pred.ok()) return Skip(item.token, pred.status().message());
+    std::optional<visualize::BevSample> gt;
+    if (!args_.gt.empty()) {
+      auto g = visualize::ReadBevFolder((fs::path(args_.gt) / item.token).string(), args_.flow_arrows);
+      if (g.ok()) {
+        gt = std::move(*g);
+      } else if (g.status().code() != StatusCode::kNotFound) {
+        gt_problems_.push_back(item.token + ": " + g.status().message());
+      }
+    }
+    if (!gt) ++without_gt_;
+
+    visualize::BevRenderOptions options;
+    const int64_t cells = std::max(pred->instance.size(1), pred->instance.size(2));
+    options.cell_pixels = args_.cell_pixels > 0 ? args_.cell_pixels
+                                                : std::max<int>(1, static_cast<int>(std::lround(400.0 / cells)));
+    options.resolution_m = args_.resolution;
+    options.flow_arrows = args_.flow_arrows;
+    const std::string title =
+        scene_name_ + "  sample " + std::to_string(db_.PositionInScene(item.sample)) + "  " + item.token;
+    try {
+      *picture = visualize::RenderSamplePicture(ReadCameras(db_, item.sample), gt, *pred, title, options);
+    } catch (const std::exception& e) {
+      return Skip(item.token, e.what());
+    }
+    const std::string png = (fs::path(args_.out) / (item.token + ".png")).string();
+    if (!cv::imwrite(png, *picture)) return Skip(item.token, "cannot write " + png);
+    ++written_;
+    index_.back().pictures.push_back(item.token + ".png");
+    return true;
+  }
+
+  bool Skip(const std::string& token, const std::string& reason) {
+    skipped_.push_back({token, reason});
+    return false;
+  }
+
+  // With --video, the picture as the next frame of the scene's video; a video that cannot be
+  // opened is given up for the rest of its scene.
+  void AddToVideo(const cv::Mat& picture) {
+    if (!args_.video || video_failed_) return;
+    if (!video_) {
+      video_ = std::make_unique<visualize::SceneVideo>();
+      if (Status s = video_->Open((fs::path(args_.out) / (scene_name_ + ".mp4")).string(), args_.fps, picture.size());
+          !s.ok()) {
+        video_errors_.push_back(scene_name_ + ": " + s.message());
+        video_.reset();
+        video_failed_ = true;
+        return;
+      }
+    }
+    if (Status s = video_->Add(picture); !s.ok()) video_errors_.push_back(scene_name_ + ": " + s.message());
+  }
+
+  // Closes the current scene's video, if any.
+  void FinishVideo() {
+    if (video_ && video_->frames() > 0) {
+      if (Status s = video_->Close(); s.ok()) {
+        ++videos_;
+        if (!index_.empty()) index_.back().video = fs::path(video_->path()).filename().string();
+        video_lines_.push_back(StrCat() << video_->path() << ": " << video_->frames() << " frames ("
+                                        << video_->fourcc() << ")");
+      } else {
+        video_errors_.push_back(scene_name_ + ": " + s.message());
+      }
+    }
+    video_.reset();
+    video_failed_ = false;
+  }
+
+  const VisualizeArgs& args_;
+  const nuscenes::Database& db_;
+  int written_ = 0, videos_ = 0, without_gt_ = 0;
+  std::vector<Skipped> skipped_;
+  std::vector<std::string> video_errors_, video_lines_, gt_problems_;
+  std::unique_ptr<visualize::SceneVideo> video_;
+  bool video_failed_ = false;
+  std::string scene_name_;
+  std::vector<visualize::IndexScene> index_;
+};
+
 }  // namespace
 
 int VisualizeMain(const VisualizeArgs& args) {
-  if (args.max_samples < 0 || args.cell_pixels < 0 || !(args.resolution > 0) || !(args.fps > 0)) {
-    std::cerr << "tbp visualize: --max-samples and --cell-pixels must be >= 0, --resolution and --fps positive\n";
-    return 2;
-  }
-  std::error_code ec;
-  if (!fs::is_directory(args.pred, ec)) {
-    std::cerr << "tbp visualize: --pred " << args.pred << " is not a folder\n";
-    return 2;
-  }
-  if (!args.gt.empty() && !fs::is_directory(args.gt, ec)) {
-    std::cerr << "tbp visualize: --gt " << args.gt << " is not a folder\n";
+  if (const std::string problem = ArgumentProblem(args); !problem.empty()) {
+    std::cerr << "tbp visualize: " << problem << "\n";
     return 2;
   }
   auto db = nuscenes::Database::Load(args.dataroot, args.version);
@@ -87,148 +255,22 @@ int VisualizeMain(const VisualizeArgs& args) {
     std::cerr << "tbp visualize: " << scenes.status().message() << "\n";
     return 2;
   }
+  std::error_code ec;
   fs::create_directories(args.out, ec);
   if (ec) {
     std::cerr << "tbp visualize: cannot create " << args.out << ": " << ec.message() << "\n";
     return 2;
   }
 
-  // The work list first, so that the progress bar knows its length.
-  struct Item {
-    nuscenes::Row scene, sample;
-    std::string token, pred_dir;
-  };
-  std::vector<Item> items;
   int without_pred = 0;
-  for (nuscenes::Row scene : *scenes) {
-    for (nuscenes::Row sample : (*db)->SceneSamples(scene)) {
-      std::string token((*db)->Str((*db)->sample(sample).token));
-      std::string pred_dir = PredictionFolder(args.pred, token);
-      if (pred_dir.empty()) {
-        ++without_pred;
-      } else {
-        items.push_back({scene, sample, std::move(token), std::move(pred_dir)});
-      }
-    }
-  }
+  const std::vector<Item> items = WorkList(**db, *scenes, args.pred, &without_pred);
   Progress progress("tbp visualize " + args.split);
   progress.Start(args.max_samples > 0 ? std::min<int64_t>(items.size(), args.max_samples) : items.size());
-
-  int written = 0, videos = 0, without_gt = 0;
-  std::vector<Skipped> skipped;
-  std::vector<std::string> video_errors, video_lines, gt_problems;
-  std::unique_ptr<visualize::SceneVideo> video;
-  bool video_failed = false;
-  std::string scene_name;
-  std::vector<visualize::IndexScene> index;
-  // Closes the current scene's video, if any.
-  auto finish_video = [&] {
-    if (video && video->frames() > 0) {
-      if (Status s = video->Close(); s.ok()) {
-        ++videos;
-        if (!index.empty()) index.back().video = fs::path(video->path()).filename().string();
-        video_lines.push_back(StrCat() << video->path() << ": " << video->frames() << " frames (" << video->fourcc()
-                                       << ")");
-      } else {
-        video_errors.push_back(scene_name + ": " + s.message());
-      }
-    }
-    video.reset();
-    video_failed = false;
-  };
-  for (size_t k = 0; k < items.size(); ++k) {
-    if (args.max_samples > 0 && written >= args.max_samples) break;
-    const Item& item = items[k];
-    if (k == 0 || item.scene != items[k - 1].scene) {
-      finish_video();
-      scene_name = std::string((*db)->scene(item.scene).name);
-      index.push_back({scene_name, "", {}});
-    }
-    const nuscenes::Row sample = item.sample;
-    const std::string& token = item.token;
-    const std::string& pred_dir = item.pred_dir;
-    auto pred = visualize::ReadBevFolder(pred_dir, args.flow_arrows);
-    if (!pred.ok()) {
-      skipped.push_back({token, pred.status().message()});
-      progress.Tick(true);
-      continue;
-    }
-    std::optional<visualize::BevSample> gt;
-    if (!args.gt.empty()) {
-      auto g = visualize::ReadBevFolder((fs::path(args.gt) / token).string(), args.flow_arrows);
-      if (g.ok()) {
-        gt = std::move(*g);
-      } else if (g.status().code() != StatusCode::kNotFound) {
-        gt_problems.push_back(token + ": " + g.status().message());
-      }
-    }
-    if (!gt) ++without_gt;
-
-    visualize::BevRenderOptions options;
-    const int64_t cells = std::max(pred->instance.size(1), pred->instance.size(2));
-    options.cell_pixels = args.cell_pixels > 0 ? args.cell_pixels
-                                               : std::max<int>(1, static_cast<int>(std::lround(400.0 / cells)));
-    options.resolution_m = args.resolution;
-    options.flow_arrows = args.flow_arrows;
-    const std::string title = scene_name + "  sample " + std::to_string((*db)->PositionInScene(sample)) + "  " + token;
-    cv::Mat picture;
-    try {
-      picture = visualize::RenderSamplePicture(ReadCameras(**db, sample), gt, *pred, title, options);
-    } catch (const std::exception& e) {
-      skipped.push_back({token, e.what()});
-      progress.Tick(true);
-      continue;
-    }
-    const std::string png = (fs::path(args.out) / (token + ".png")).string();
-    if (!cv::imwrite(png, picture)) {
-      skipped.push_back({token, "cannot write " + png});
-      progress.Tick(true);
-      continue;
-    }
-    ++written;
-    index.back().pictures.push_back(token + ".png");
-    progress.Tick(false);
-    if (args.video && !video_failed) {
-      if (!video) {
-        video = std::make_unique<visualize::SceneVideo>();
-        if (Status s = video->Open((fs::path(args.out) / (scene_name + ".mp4")).string(), args.fps, picture.size());
-            !s.ok()) {
-          video_errors.push_back(scene_name + ": " + s.message());
-          video.reset();
-          video_failed = true;
-          continue;
-        }
-      }
-      if (Status s = video->Add(picture); !s.ok()) video_errors.push_back(scene_name + ": " + s.message());
-    }
-  }
-  finish_video();
+  PictureRun run(args, **db);
+  run.Draw(items, progress);
   progress.Finish();
-  index.erase(std::remove_if(index.begin(), index.end(), [](const visualize::IndexScene& scene) { return scene.pictures.empty(); }),
-              index.end());
-  if (written > 0) {
-    if (Status s = visualize::WriteIndexPage(args.out, "tbp visualize: " + args.split, index); !s.ok()) {
-      std::cerr << "tbp visualize: " << s.message() << "\n";
-      return 1;
-    }
-  }
-
-  std::cout << "tbp visualize: " << written << " pictures written into " << args.out;
-  if (args.video) std::cout << ", " << videos << (videos == 1 ? " video" : " videos");
-  std::cout << "; " << skipped.size() << " samples skipped, " << without_pred
-            << " samples of the split without a prediction folder";
-  if (written > 0 && without_gt > 0) std::cout << ", " << without_gt << " drawn without ground truth";
-  std::cout << "\n";
-  for (const Skipped& s : skipped) std::cout << "  skipped " << s.token << ": " << s.reason << "\n";
-  for (const std::string& g : gt_problems) std::cout << "  ground truth unreadable, drawn without: " << g << "\n";
-  for (const std::string& v : video_lines) std::cout << "  video " << v << "\n";
-  for (const std::string& e : video_errors) std::cout << "  video failed " << e << "\n";
-  if (written == 0) {
-    std::cerr << "tbp visualize: nothing written (no sample of split " << args.split << " has a drawable folder in "
-              << args.pred << ")\n";
-    return 1;
-  }
-  return 0;
+  if (!run.WriteIndex()) return 1;
+  return run.Report(without_pred);
 }
 
 

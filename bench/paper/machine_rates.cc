@@ -6,8 +6,8 @@
 #include <chrono>
 
 #include "core/blas_threads.h"
-#include "stages/kernels/dense.h"
-#include "stages/kernels/module_kernels.h"
+#include "model/kernels/dense.h"
+#include "model/kernels/module_kernels.h"
 
 namespace tbp::bench {
 namespace {

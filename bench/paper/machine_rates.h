@@ -1,5 +1,5 @@
 // What this machine's arithmetic units give at the paper model's shapes, measured in this run:
-// matrix multiplies (the system BLAS through LibTorch, and oneDNN through stages/kernels/dense.h,
+// matrix multiplies (the system BLAS through LibTorch, and oneDNN through model/kernels/dense.h,
 // each as one call over all rows and as chunks spread over the threads) and convolutions
 // (LibTorch, which sends float convolutions to oneDNN).
 #pragma once

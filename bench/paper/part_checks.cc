@@ -8,13 +8,13 @@
 
 #include "bench/paper/mac_counter.h"
 #include "plugins/temporal_stpt/swin.h"
-#include "stages/backbone/resnet_fpn.h"
-#include "stages/heads/bev_decoder.h"
+#include "model/backbone/resnet_fpn.h"
+#include "model/heads/bev_decoder.h"
 #include "stages/image_decode/image_decode_options.pb.h"
-#include "stages/model/graph_model.h"
-#include "stages/model/model_part.h"
-#include "stages/posesync/posesync_encoder.h"
-#include "stages/temporal/temporal_model_node.h"
+#include "model/graph_model.h"
+#include "model/model_part.h"
+#include "model/posesync/posesync_encoder.h"
+#include "stages/temporal_model/temporal_model_node.h"
 
 namespace tbp::bench {
 namespace {

@@ -1,11 +1,11 @@
-# MotionNet-style temporal model (architecture.md §6.3). The modules and their options live in
+# MotionNet-style temporal model. The modules and their options live in
 # libtbp_conv3d_model (tests link it); the plugin is only the registration + adapter.
 tbp_generate_protos(TBP_CONV3D_PROTO_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/conv3d_options.proto)
 add_library(tbp_conv3d_model SHARED
   stpn.cc
   conv3d_net.cc
   ${TBP_CONV3D_PROTO_SOURCES})
-target_link_libraries(tbp_conv3d_model PUBLIC torch tbp_stages protobuf::libprotobuf)
+target_link_libraries(tbp_conv3d_model PUBLIC torch tbp_stages tbp_layers protobuf::libprotobuf)
 target_include_directories(tbp_conv3d_model PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 tbp_use_pch(tbp_conv3d_model)
 

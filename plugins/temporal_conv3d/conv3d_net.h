@@ -1,4 +1,4 @@
-// Conv3dNet: the whole MotionNet-style temporal model (architecture.md §6.3): the STPN
+// Conv3dNet: the whole MotionNet-style temporal model (docs/model.md): the STPN
 // (stpn.h) followed by a one-shot head that decodes every output time at once.
 //
 //   Input    forward(bev_seq [B, T+1, C_bev, X, Y]), oldest -> present.
@@ -16,7 +16,7 @@
 
 #include "core/status.h"
 #include "plugins/temporal_conv3d/stpn.h"
-#include "stages/temporal/temporal_model.h"
+#include "model/temporal/temporal_model.h"
 
 namespace tbp {
 class Conv3dOptions;

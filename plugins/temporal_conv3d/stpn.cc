@@ -38,14 +38,6 @@ torch::Tensor MaxOverTime(const torch::Tensor& x) {
   return std::get<0>(x.max(2));
 }
 
-ConvBnReluImpl::ConvBnReluImpl(int64_t in, int64_t out, int64_t kernel, std::array<int64_t, 2> stride) {
-  conv = register_module("conv", nn::Conv2d(nn::Conv2dOptions(in, out, kernel)
-                                                .stride({stride[0], stride[1]})
-                                                .padding(kernel / 2)
-                                                .bias(false)));
-  bn = register_module("bn", dist::SyncableBatchNorm2d(out));
-}
-
 TemporalConvImpl::TemporalConvImpl(int64_t channels, int64_t time_padding) {
   conv = register_module("conv", nn::Conv3d(nn::Conv3dOptions(channels, channels, {3, 1, 1})
                                                 .padding({time_padding, 0, 0})
@@ -55,14 +47,14 @@ TemporalConvImpl::TemporalConvImpl(int64_t channels, int64_t time_padding) {
 
 StpnStageImpl::StpnStageImpl(int64_t in, int64_t out, std::array<int64_t, 2> stride, bool is_temporal,
                              int64_t time_padding) {
-  down = register_module("down", ConvBnRelu(in, out, 3, stride));
-  conv = register_module("conv", ConvBnRelu(out, out, 3));
+  down = register_module("down", layers::ConvBnRelu(in, out, 3, stride));
+  conv = register_module("conv", layers::ConvBnRelu(out, out, 3));
   if (is_temporal) temporal = register_module("temporal", TemporalConv(out, time_padding));
 }
 
 StpnUpImpl::StpnUpImpl(int64_t in, int64_t out) {
-  conv1 = register_module("conv1", ConvBnRelu(in, out, 3));
-  conv2 = register_module("conv2", ConvBnRelu(out, out, 3));
+  conv1 = register_module("conv1", layers::ConvBnRelu(in, out, 3));
+  conv2 = register_module("conv2", layers::ConvBnRelu(out, out, 3));
 }
 
 torch::Tensor StpnUpImpl::forward(const torch::Tensor& deeper, const torch::Tensor& skip) {
@@ -93,8 +85,8 @@ StpnImpl::StpnImpl(const StpnOptions& options) : options_(options) {
   TORCH_CHECK(options.min_size >= 1, "Stpn: min_size must be >= 1, got ", options.min_size);
 
   frame = register_module("frame", nn::ModuleList());
-  frame->push_back(ConvBnRelu(options.in_channels, w[0], 3));
-  frame->push_back(ConvBnRelu(w[0], w[0], 3));
+  frame->push_back(layers::ConvBnRelu(options.in_channels, w[0], 3));
+  frame->push_back(layers::ConvBnRelu(w[0], w[0], 3));
 
   stages = register_module("stages", nn::ModuleList());
   const auto sizes = StpnStageSizes(options.rows, options.cols, num_stages, options.min_size);
@@ -120,7 +112,7 @@ StpnImpl::Encoded StpnImpl::encode(const torch::Tensor& x) {
 
   // While time is left, h is [B*t, C, H, W] (frames folded into the batch); afterwards [B, C, H, W].
   torch::Tensor h = x.flatten(0, 1);
-  for (size_t i = 0; i < frame->size(); ++i) h = frame->at<ConvBnReluImpl>(i).forward(h);
+  for (size_t i = 0; i < frame->size(); ++i) h = frame->at<layers::ConvBnReluImpl>(i).forward(h);
   out.skips.push_back(MaxOverTime(FoldedTo3d(h, batch)));
   if (options_.temporal_stages == 0) h = out.skips.back();
 

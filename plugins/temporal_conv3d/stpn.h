@@ -1,4 +1,4 @@
-// Stpn: MotionNet's spatio-temporal pyramid network (architecture.md §6.3), adapted to a short
+// Stpn: MotionNet's spatio-temporal pyramid network (docs/model.md), adapted to a short
 // past (T+1 = 3) and to any grid size. Pure LibTorch; the plugin wraps it (conv3d_net.h).
 //
 //   Input    forward(x [B, T+1, C_in, X, Y]), oldest -> present.
@@ -37,6 +37,7 @@
 #include <torch/torch.h>
 
 #include "core/distributed/sync_batch_norm.h"
+#include "model/layers/conv_bn_relu.h"
 
 #include <array>
 #include <cstdint>
@@ -62,16 +63,6 @@ std::vector<std::array<int64_t, 2>> StpnStageSizes(int64_t rows, int64_t cols, i
 // Max over the time axis of a channels-first 3-D tensor: [B, C, T, H, W] -> [B, C, H, W].
 torch::Tensor MaxOverTime(const torch::Tensor& x);
 
-// conv2d (no bias) -> BatchNorm2d -> ReLU.
-class ConvBnReluImpl : public torch::nn::Module {
- public:
-  ConvBnReluImpl(int64_t in, int64_t out, int64_t kernel, std::array<int64_t, 2> stride = {1, 1});
-  torch::Tensor forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
-  torch::nn::Conv2d conv{nullptr};
-  dist::SyncableBatchNorm2d bn{nullptr};
-};
-TORCH_MODULE(ConvBnRelu);
-
 // Conv3d kernel (3,1,1) over time (no bias) -> BatchNorm3d -> ReLU, on [B, C, T, H, W];
 // time padding 1 keeps T, padding 0 gives T - 2.
 class TemporalConvImpl : public torch::nn::Module {
@@ -88,8 +79,8 @@ class StpnStageImpl : public torch::nn::Module {
  public:
   StpnStageImpl(int64_t in, int64_t out, std::array<int64_t, 2> stride, bool is_temporal,
                 int64_t time_padding);
-  ConvBnRelu down{nullptr};
-  ConvBnRelu conv{nullptr};
+  layers::ConvBnRelu down{nullptr};
+  layers::ConvBnRelu conv{nullptr};
   TemporalConv temporal{nullptr};  // null for a 2-D stage
 };
 TORCH_MODULE(StpnStage);
@@ -99,8 +90,8 @@ class StpnUpImpl : public torch::nn::Module {
  public:
   StpnUpImpl(int64_t in, int64_t out);
   torch::Tensor forward(const torch::Tensor& deeper, const torch::Tensor& skip);
-  ConvBnRelu conv1{nullptr};
-  ConvBnRelu conv2{nullptr};
+  layers::ConvBnRelu conv1{nullptr};
+  layers::ConvBnRelu conv2{nullptr};
 };
 TORCH_MODULE(StpnUp);
 

@@ -1,5 +1,5 @@
-# GruTemporalModel (FIERY's temporal block + spatial-GRU future prediction, architecture.md
-# §6.2). The modules live in a shared library the tests link; the plugin MODULE is only the
+# GruTemporalModel (FIERY's temporal block + spatial-GRU future prediction).
+# The modules live in a shared library the tests link; the plugin MODULE is only the
 # registration and the TemporalModel adapter.
 tbp_generate_protos(TBP_GRU_PROTO_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/gru_options.proto)
 add_library(tbp_gru_model SHARED
@@ -8,7 +8,7 @@ add_library(tbp_gru_model SHARED
   gru_temporal_net.cc
   ${TBP_GRU_PROTO_SOURCES})
 target_include_directories(tbp_gru_model PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
-target_link_libraries(tbp_gru_model PUBLIC tbp_stages)
+target_link_libraries(tbp_gru_model PUBLIC tbp_stages tbp_layers)
 tbp_use_pch(tbp_gru_model)
 
 tbp_add_plugin(tbp_temporal_gru SOURCES plugin.cc LIBS tbp_gru_model)

@@ -1,4 +1,4 @@
-// FIERY's temporal model (architecture.md §6.2 steps 1-2): per-frame 1x1 reduction, then
+// FIERY's temporal model (docs/model.md steps 1-2): per-frame 1x1 reduction, then
 // causal TemporalBlocks over the past frames; the present time is the state s0.
 //
 //   FieryTemporal  forward(bev_seq [B, T+1, C_bev, X, Y] oldest -> present)

@@ -1,4 +1,4 @@
-// The whole GRU temporal model (architecture.md §6.2, deterministic): FIERY's temporal block
+// The whole GRU temporal model (docs/model.md, deterministic): FIERY's temporal block
 // gives the present state s0, a spatial-GRU future prediction rolls it T' steps forward.
 //
 //   forward(bev_seq [B, T+1, C_bev, X, Y] oldest -> present) -> states [B, T'+1, C_state, X, Y]
@@ -23,7 +23,7 @@
 #include "plugins/temporal_gru/fiery_temporal.h"
 #include "plugins/temporal_gru/gru_options.pb.h"
 #include "plugins/temporal_gru/spatial_gru.h"
-#include "stages/temporal/temporal_model.h"
+#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins::gru {
 

@@ -13,19 +13,12 @@ nn::Conv2d Conv(int64_t in, int64_t out, int64_t kernel, bool bias) {
 
 }  // namespace
 
-ConvBnReluImpl::ConvBnReluImpl(int64_t in_channels, int64_t out_channels, int64_t kernel) {
-  conv = register_module("conv", Conv(in_channels, out_channels, kernel, /*bias=*/false));
-  bn = register_module("bn", dist::SyncableBatchNorm2d(out_channels));
-}
-
-torch::Tensor ConvBnReluImpl::forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
-
 SpatialGRUImpl::SpatialGRUImpl(int64_t input_channels, int64_t hidden_channels)
     : input_channels_(input_channels), hidden_channels_(hidden_channels) {
   const int64_t both = input_channels + hidden_channels;
   conv_update = register_module("conv_update", Conv(both, hidden_channels, 3, /*bias=*/true));
   conv_reset = register_module("conv_reset", Conv(both, hidden_channels, 3, /*bias=*/true));
-  conv_state_tilde = register_module("conv_state_tilde", ConvBnRelu(both, hidden_channels, 3));
+  conv_state_tilde = register_module("conv_state_tilde", layers::ConvBnRelu(both, hidden_channels, 3));
 }
 
 torch::Tensor SpatialGRUImpl::Cell(const torch::Tensor& x, const torch::Tensor& h) {

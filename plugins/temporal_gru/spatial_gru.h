@@ -1,4 +1,4 @@
-// FIERY's future prediction (architecture.md §6.2 step 4): spatial-GRU blocks rolling the
+// FIERY's future prediction (docs/model.md step 4): spatial-GRU blocks rolling the
 // present state forward, each followed by Bottleneck residual blocks.
 //
 //   SpatialGRU        forward(x [B, T', C_in, X, Y], h0 [B, C_h, X, Y]) -> [B, T', C_h, X, Y],
@@ -21,21 +21,11 @@
 #include <torch/torch.h>
 
 #include "core/distributed/sync_batch_norm.h"
+#include "model/layers/conv_bn_relu.h"
 
 #include <cstdint>
 
 namespace tbp::plugins::gru {
-
-// Conv2d kxk (no bias, "same" padding) -> BatchNorm2d -> ReLU (FIERY's ConvBlock).
-class ConvBnReluImpl : public torch::nn::Module {
- public:
-  ConvBnReluImpl(int64_t in_channels, int64_t out_channels, int64_t kernel = 3);
-  torch::Tensor forward(const torch::Tensor& x);
-
-  torch::nn::Conv2d conv{nullptr};
-  dist::SyncableBatchNorm2d bn{nullptr};
-};
-TORCH_MODULE(ConvBnRelu);
 
 class SpatialGRUImpl : public torch::nn::Module {
  public:
@@ -46,7 +36,7 @@ class SpatialGRUImpl : public torch::nn::Module {
 
   torch::nn::Conv2d conv_update{nullptr};
   torch::nn::Conv2d conv_reset{nullptr};
-  ConvBnRelu conv_state_tilde{nullptr};
+  layers::ConvBnRelu conv_state_tilde{nullptr};
 
  private:
   int64_t input_channels_, hidden_channels_;

@@ -1,4 +1,4 @@
-# STPT temporal model (issue 5): the modules in a SHARED library (linked by the tests), the
+# STPT temporal model: the modules in a SHARED library (linked by the tests), the
 # registration + TemporalModel adapter in the run-time plugin.
 tbp_generate_protos(STPT_PROTO_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/stpt_options.proto)
 add_library(tbp_stpt_model SHARED

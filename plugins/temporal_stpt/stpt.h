@@ -1,4 +1,4 @@
-// StptModel: TBP-Former's spatial-temporal pyramid transformer (architecture.md §4, §6.1).
+// StptModel: TBP-Former's spatial-temporal pyramid transformer (docs/model.md).
 //
 //   Contract  forward(bev_seq [B, T+1, C_bev, X, Y] oldest -> present; map_feat [B, C_map, X, Y],
 //             required when the map prior is on, ignored otherwise) -> states
@@ -47,7 +47,7 @@
 #include "core/status.h"
 #include "plugins/temporal_stpt/stpt_options.pb.h"
 #include "plugins/temporal_stpt/swin.h"
-#include "stages/temporal/temporal_model.h"
+#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins::stpt {
 

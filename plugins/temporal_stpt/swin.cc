@@ -1,7 +1,7 @@
 #include "plugins/temporal_stpt/swin.h"
 
 #include "plugins/temporal_stpt/swin_inference.h"
-#include "stages/kernels/vector_kernels.h"
+#include "model/kernels/vector_kernels.h"
 
 #include <cmath>
 

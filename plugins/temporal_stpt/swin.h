@@ -1,4 +1,4 @@
-// Swin Transformer pieces for STPT (architecture.md §3): window partition, relative position
+// Swin Transformer pieces for STPT (docs/model.md): window partition, relative position
 // bias, (shifted-)window self- and cross-attention with padding, Swin blocks and stages.
 //
 //   Layout     Swin code works on channels-last maps [B, H, W, C]; STPT's convs convert.

@@ -6,8 +6,8 @@
 #include <memory>
 #include <vector>
 
-#include "stages/kernels/module_kernels.h"
-#include "stages/kernels/vector_kernels.h"
+#include "model/kernels/module_kernels.h"
+#include "model/kernels/vector_kernels.h"
 
 namespace tbp::plugins::stpt {
 namespace {

@@ -2,11 +2,12 @@
 
 #include <torch/torch.h>
 
+#include "core/input_tensor.h"
 #include "core/registry.h"
-#include "stages/backbone/resnet_fpn.h"
-#include "stages/backbone/state_dict_io.h"
-#include "stages/backbone/tiny_backbone.h"
-#include "stages/model/model_part.h"
+#include "model/backbone/resnet_fpn.h"
+#include "model/backbone/state_dict_io.h"
+#include "model/backbone/tiny_backbone.h"
+#include "model/model_part.h"
 
 namespace tbp::stages {
 namespace {
@@ -33,8 +34,8 @@ StatusOr<ModulePtr> BuildBackbone(const google::protobuf::Message& message) {
 
 NodeContract BackboneNode::Contract() {
   return NodeContract("Image backbone + neck on one camera image: multi-level features.")
-      .Input("IMAGES", kTensorsType, "one camera: image [3, H, W] and its calibration")
-      .Output("FEATURES", kTensorsType, "feat0..feat{L-1} [C, h_l, w_l] plus the calibration")
+      .Input(kImages, kTensorsType, "one camera: image [3, H, W] and its calibration")
+      .Output(kFeatures, kTensorsType, "feat0..feat{L-1} [C, h_l, w_l] plus the calibration")
       .Options<BackboneOptions>()
       .Unlimited();
 }
@@ -60,12 +61,10 @@ Status BackboneNode::Open(OpenContext& ctx) {
 }
 
 Status BackboneNode::Process(ProcessContext& ctx) {
-  const PacketPtr in = ctx.InputPtr("IMAGES");
-  const NamedTensor* image = in->Find("image");
-  TBP_RET_CHECK(image != nullptr, "camera packet has no tensor 'image'");
-  TBP_RET_CHECK(image->tensor.dim() == 3 && image->tensor.size(0) == 3,
-                "tensor 'image' must be [3, H, W], got " << image->tensor.sizes());
-  const torch::Tensor batch = image->tensor.unsqueeze(0);
+  const PacketPtr in = ctx.InputPtr(kImages);
+  TBP_ASSIGN_OR_RETURN(const at::Tensor image, InputTensor(*in, kImages, "image", kAnyDtype, {{"C", 3}, {"H"}, {"W"}}));
+  const TensorSpec& image_spec = in->Find("image")->spec;  // the features keep its metadata
+  const torch::Tensor batch = image.unsqueeze(0);
   const std::vector<torch::Tensor> levels = tiny_ ? tiny_->forward(batch) : resnet_fpn_->forward(batch);
   Packet out = ctx.NewPacket();
   out.message = in->message;
@@ -74,13 +73,13 @@ Status BackboneNode::Process(ProcessContext& ctx) {
   }
   for (size_t l = 0; l < levels.size(); ++l) {
     NamedTensor feat;
-    feat.spec = image->spec;
+    feat.spec = image_spec;
     feat.spec.set_name("feat" + std::to_string(l));
     feat.spec.set_layout("CHW");
     feat.tensor = levels[l].squeeze(0).contiguous();
     out.Add(std::move(feat));
   }
-  return ctx.Emit("FEATURES", std::move(out));
+  return ctx.Emit(kFeatures, std::move(out));
 }
 
 TBP_REGISTER_NODE(BackboneNode);

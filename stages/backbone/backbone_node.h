@@ -1,4 +1,4 @@
-// BackboneNode: image backbone + neck on one camera image (architecture.md §1, §7.2).
+// BackboneNode: image backbone + neck on one camera image (docs/model.md).
 //
 //   Inputs   IMAGES    Tensors  one camera's packet from ImageDecodeNode: image float32
 //                               [3, H, W] plus its calibration tensors
@@ -7,8 +7,8 @@
 //                               the SampleRef message pass through, so a GatherNode after it
 //                               gives the per-sample [N, ...] camera packet.
 //   Options  BackboneOptions: RESNET_FPN (torchvision ResNet-18/34/50/101 + FPN, the paper's
-//            R101 C3..C5 -> 4 levels) or TINY (stages/backbone/tiny_backbone.h).
-//   Weights  model part "backbone" (stages/model/model_part.h): the run's --checkpoint, else
+//            R101 C3..C5 -> 4 levels) or TINY (model/backbone/tiny_backbone.h).
+//   Weights  model part "backbone" (model/model_part.h): the run's --checkpoint, else
 //            `torchvision_weights` into the ResNet when set, else seeded.
 //   Concurrency: unlimited (eval-mode forward is stateless). In a streaming run each frame's
 //   images pass once; the temporal buffer keeps the features for the later windows.
@@ -17,7 +17,8 @@
 #include <memory>
 
 #include "core/node.h"
-#include "stages/model/model_options.pb.h"
+#include "proto/model_options.pb.h"
+#include "stages/backbone/backbone_options.pb.h"
 
 namespace tbp::stages {
 
@@ -26,6 +27,10 @@ class TinyBackboneImpl;
 
 class BackboneNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kImages = "IMAGES";
+  static constexpr const char* kFeatures = "FEATURES";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

@@ -6,7 +6,7 @@ namespace tbp::stages {
 
 NodeContract DiscardNode::Contract() {
   return NodeContract("Drops every packet (a sink for benchmarks and dry runs).")
-      .Input("IN", kAnyType)
+      .Input(kIn, kAnyType)
       .Unlimited();
 }
 

@@ -12,6 +12,9 @@ namespace tbp::stages {
 
 class DiscardNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kIn = "IN";
+
   static NodeContract Contract();
   Status Process(ProcessContext& ctx) override;
 };

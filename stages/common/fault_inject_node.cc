@@ -11,8 +11,8 @@ namespace tbp::stages {
 
 NodeContract FaultInjectNode::Contract() {
   return NodeContract("Passes packets through; can delay them randomly and fail one sample.")
-      .Input("IN", kTensorsType)
-      .Output("OUT", kTensorsType)
+      .Input(kIn, kTensorsType)
+      .Output(kOut, kTensorsType)
       .Options<FaultInjectOptions>()
       .Unlimited();
 }
@@ -34,7 +34,7 @@ Status FaultInjectNode::Process(ProcessContext& ctx) {
     if (options_.throw_exception()) throw std::runtime_error(options_.message());
     return InternalError(options_.message());
   }
-  return ctx.Emit("OUT", ctx.InputPtr("IN"));
+  return ctx.Emit(kOut, ctx.InputPtr(kIn));
 }
 
 TBP_REGISTER_NODE(FaultInjectNode);

@@ -19,6 +19,10 @@ namespace tbp::stages {
 
 class FaultInjectNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kIn = "IN";
+  static constexpr const char* kOut = "OUT";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

@@ -8,8 +8,8 @@ namespace tbp::stages {
 
 NodeContract GatherNode::Contract() {
   return NodeContract("Stacks the tensors of every part of a fan-out into one packet.")
-      .Input("PARTS", kTensorsType, "the parts of one sample")
-      .Output("TENSORS", kTensorsType, "one packet, tensors stacked over parts")
+      .Input(kParts, kTensorsType, "the parts of one sample")
+      .Output(kTensors, kTensorsType, "one packet, tensors stacked over parts")
       .Options<GatherOptions>()
       .GatherParts()
       .Unlimited();
@@ -21,7 +21,7 @@ Status GatherNode::Open(OpenContext& ctx) {
 }
 
 Status GatherNode::Process(ProcessContext& ctx) {
-  const std::vector<PacketPtr>& parts = ctx.InputParts("PARTS");
+  const std::vector<PacketPtr>& parts = ctx.InputParts(kParts);
   Packet out = ctx.NewPacket();
   // Parts of one sample share its message (e.g. the SampleRef); keep it for what follows.
   out.message = parts.front()->message;
@@ -44,7 +44,7 @@ Status GatherNode::Process(ProcessContext& ctx) {
     stacked.tensor = at::stack(slices, options_.stack_dim());
     out.Add(std::move(stacked));
   }
-  return ctx.Emit("TENSORS", std::move(out));
+  return ctx.Emit(kTensors, std::move(out));
 }
 
 TBP_REGISTER_NODE(GatherNode);

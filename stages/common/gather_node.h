@@ -18,6 +18,10 @@ namespace tbp::stages {
 
 class GatherNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kParts = "PARTS";
+  static constexpr const char* kTensors = "TENSORS";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

@@ -38,7 +38,7 @@ StatusOr<at::Tensor> Encode(const NamedTensor& t, TensorDumpOptions::Encoding en
 
 NodeContract TensorDumpNode::Contract() {
   return NodeContract("Writes every tensor of each sample as <out>/<subdir>/<token>/<name>.npy.")
-      .Input("TENSORS", kTensorsType, "tensors to write")
+      .Input(kTensors, kTensorsType, "tensors to write")
       .Options<TensorDumpOptions>()
       .Unlimited();
 }
@@ -58,7 +58,7 @@ Status TensorDumpNode::Open(OpenContext& ctx) {
 }
 
 Status TensorDumpNode::Process(ProcessContext& ctx) {
-  const Packet& in = ctx.Input("TENSORS");
+  const Packet& in = ctx.Input(kTensors);
   TBP_RET_CHECK(!in.meta.sample_token().empty(), "packet has no sample token to name its folder");
   TBP_RET_CHECK(in.meta.sample_token().find('/') == std::string::npos &&
                     in.meta.sample_token().find("..") == std::string::npos,

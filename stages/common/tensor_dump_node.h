@@ -17,6 +17,9 @@ namespace tbp::stages {
 
 class TensorDumpNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kTensors = "TENSORS";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

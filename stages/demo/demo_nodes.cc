@@ -10,8 +10,8 @@ namespace tbp::stages {
 
 NodeContract ScaleNode::Contract() {
   return NodeContract("Multiplies every tensor by a factor.")
-      .Input("TENSOR", kTensorsType)
-      .Output("TENSOR", kTensorsType)
+      .Input(kTensor, kTensorsType)
+      .Output(kTensor, kTensorsType)
       .Options<ScaleOptions>()
       .Unlimited();
 }
@@ -23,18 +23,18 @@ Status ScaleNode::Open(OpenContext& ctx) {
 
 Status ScaleNode::Process(ProcessContext& ctx) {
   Packet out = ctx.NewPacket();
-  for (const NamedTensor& t : ctx.Input("TENSOR").tensors) {
+  for (const NamedTensor& t : ctx.Input(kTensor).tensors) {
     out.Add(NamedTensor{t.spec, t.tensor * factor_});
   }
-  return ctx.Emit("TENSOR", std::move(out));
+  return ctx.Emit(kTensor, std::move(out));
 }
 
 // --- SplitNode -------------------------------------------------------------------------
 
 NodeContract SplitNode::Contract() {
   return NodeContract("Fan-out: one packet per slice of every tensor along a dimension.")
-      .Input("TENSOR", kTensorsType)
-      .Output("PARTS", kTensorsType, "n packets, part k holds slice k")
+      .Input(kTensor, kTensorsType)
+      .Output(kParts, kTensorsType, "n packets, part k holds slice k")
       .Options<SplitOptions>()
       .Unlimited();
 }
@@ -45,7 +45,7 @@ Status SplitNode::Open(OpenContext& ctx) {
 }
 
 Status SplitNode::Process(ProcessContext& ctx) {
-  const Packet& in = ctx.Input("TENSOR");
+  const Packet& in = ctx.Input(kTensor);
   TBP_RET_CHECK(!in.tensors.empty(), "packet has no tensors to split");
   const int64_t n = in.tensors.front().tensor.size(dim_);
   for (int64_t k = 0; k < n; ++k) {
@@ -55,7 +55,7 @@ Status SplitNode::Process(ProcessContext& ctx) {
                                                          << t.tensor.size(dim_) << " slices, not " << n);
       part.Add(NamedTensor{t.spec, t.tensor.select(dim_, k)});
     }
-    TBP_RETURN_IF_ERROR(ctx.Emit("PARTS", std::move(part)));
+    TBP_RETURN_IF_ERROR(ctx.Emit(kParts, std::move(part)));
   }
   return OkStatus();
 }
@@ -64,29 +64,29 @@ Status SplitNode::Process(ProcessContext& ctx) {
 
 NodeContract AddNode::Contract() {
   return NodeContract("Elementwise sum of the same-named tensors of two packets.")
-      .Input("A", kTensorsType)
-      .Input("B", kTensorsType)
-      .Output("SUM", kTensorsType)
+      .Input(kA, kTensorsType)
+      .Input(kB, kTensorsType)
+      .Output(kSum, kTensorsType)
       .Unlimited();
 }
 
 Status AddNode::Process(ProcessContext& ctx) {
-  const Packet& a = ctx.Input("A");
-  const Packet& b = ctx.Input("B");
+  const Packet& a = ctx.Input(kA);
+  const Packet& b = ctx.Input(kB);
   Packet out = ctx.NewPacket();
   for (const NamedTensor& t : a.tensors) {
     TBP_ASSIGN_OR_RETURN(at::Tensor other, b.Get(t.spec.name()));
     out.Add(NamedTensor{t.spec, t.tensor + other});
   }
-  return ctx.Emit("SUM", std::move(out));
+  return ctx.Emit(kSum, std::move(out));
 }
 
 // --- RunningMeanNode -------------------------------------------------------------------
 
 NodeContract RunningMeanNode::Contract() {
   return NodeContract("Mean of each tensor over the samples of the current scene so far.")
-      .Input("TENSOR", kTensorsType)
-      .Output("MEAN", kTensorsType)
+      .Input(kTensor, kTensorsType)
+      .Output(kMean, kTensorsType)
       .Ordered();
 }
 
@@ -99,20 +99,20 @@ Status RunningMeanNode::Reset() {
 Status RunningMeanNode::Process(ProcessContext& ctx) {
   ++count_;
   Packet out = ctx.NewPacket();
-  for (const NamedTensor& t : ctx.Input("TENSOR").tensors) {
+  for (const NamedTensor& t : ctx.Input(kTensor).tensors) {
     at::Tensor& sum = sums_[t.spec.name()];
     sum = sum.defined() ? sum + t.tensor : t.tensor.clone();
     out.Add(NamedTensor{t.spec, sum / static_cast<double>(count_)});
   }
-  return ctx.Emit("MEAN", std::move(out));
+  return ctx.Emit(kMean, std::move(out));
 }
 
 // --- TensorOpNode ----------------------------------------------------------------------
 
 NodeContract TensorOpNode::Contract() {
   return NodeContract("Applies the TensorOp implementation named by `impl` to every tensor.")
-      .Input("TENSOR", kTensorsType)
-      .Output("TENSOR", kTensorsType)
+      .Input(kTensor, kTensorsType)
+      .Output(kTensor, kTensorsType)
       .Options<TensorOpOptions>()
       .Unlimited();
 }
@@ -127,8 +127,8 @@ Status TensorOpNode::Open(OpenContext& ctx) {
 
 Status TensorOpNode::Process(ProcessContext& ctx) {
   Packet out = ctx.NewPacket();
-  for (const NamedTensor& t : ctx.Input("TENSOR").tensors) out.Add(NamedTensor{t.spec, op_->Apply(t.tensor)});
-  return ctx.Emit("TENSOR", std::move(out));
+  for (const NamedTensor& t : ctx.Input(kTensor).tensors) out.Add(NamedTensor{t.spec, op_->Apply(t.tensor)});
+  return ctx.Emit(kTensor, std::move(out));
 }
 
 // --- built-in TensorOps ----------------------------------------------------------------

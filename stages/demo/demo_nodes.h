@@ -27,6 +27,9 @@ namespace tbp::stages {
 
 class ScaleNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kTensor = "TENSOR";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
@@ -37,6 +40,10 @@ class ScaleNode final : public Node {
 
 class SplitNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kTensor = "TENSOR";
+  static constexpr const char* kParts = "PARTS";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
@@ -47,12 +54,21 @@ class SplitNode final : public Node {
 
 class AddNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kA = "A";
+  static constexpr const char* kB = "B";
+  static constexpr const char* kSum = "SUM";
+
   static NodeContract Contract();
   Status Process(ProcessContext& ctx) override;
 };
 
 class RunningMeanNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kTensor = "TENSOR";
+  static constexpr const char* kMean = "MEAN";
+
   static NodeContract Contract();
   Status Process(ProcessContext& ctx) override;
   Status Reset() override;
@@ -64,6 +80,9 @@ class RunningMeanNode final : public Node {
 
 class TensorOpNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kTensor = "TENSOR";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

@@ -8,7 +8,7 @@ namespace tbp::stages {
 
 NodeContract SyntheticTensorSource::Contract() {
   return NodeContract("Emits num_samples random tensors 'x', grouped into scenes.")
-      .Output("TENSORS", kTensorsType, "tensor 'x' per sample")
+      .Output(kTensors, kTensorsType, "tensor 'x' per sample")
       .Options<SyntheticTensorSourceOptions>()
       .Serial();
 }
@@ -39,7 +39,7 @@ Status SyntheticTensorSource::Process(ProcessContext& ctx) {
   Packet packet = ctx.NewPacket();
   packet.Add("x", at::randn(shape_, gen, at::kFloat), layout_);
   ++next_;
-  return ctx.Emit("TENSORS", std::move(packet));
+  return ctx.Emit(kTensors, std::move(packet));
 }
 
 TBP_REGISTER_NODE(SyntheticTensorSource);

@@ -1,8 +1,8 @@
 #include "stages/heads/heads_node.h"
 
 #include "core/registry.h"
-#include "stages/heads/tensor_checks.h"
-#include "stages/model/model_part.h"
+#include "core/input_tensor.h"
+#include "model/model_part.h"
 
 namespace tbp::stages {
 namespace {
@@ -34,9 +34,9 @@ BevHeadOutputs CopyPresent(const BevHeadOutputs& raw) {
 
 NodeContract HeadsNode::Contract() {
   return NodeContract("Decoder + heads per state: segmentation, centerness, offset, flow; forwards the HD map.")
-      .Input("STATES", kTensorsType, "states [T'+1, C_state, X, Y], present first")
-      .Input("MAP", kTensorsType, "hdmap [n_map, X, Y] from MapHeadNode")
-      .Output("OUTPUTS", kTensorsType, "segmentation, centerness, offset, flow [T'+1, k, X, Y]; hdmap")
+      .Input(kStates, kTensorsType, "states [T'+1, C_state, X, Y], present first")
+      .Input(kMap, kTensorsType, "hdmap [n_map, X, Y] from MapHeadNode")
+      .Output(kOutputs, kTensorsType, "segmentation, centerness, offset, flow [T'+1, k, X, Y]; hdmap")
       .Options<HeadsOptions>()
       .Unlimited();
 }
@@ -50,13 +50,13 @@ Status HeadsNode::Open(OpenContext& ctx) {
 }
 
 Status HeadsNode::Process(ProcessContext& ctx) {
-  const PacketPtr states_in = ctx.InputPtr("STATES");
-  const PacketPtr map_in = ctx.InputPtr("MAP");
+  const PacketPtr states_in = ctx.InputPtr(kStates);
+  const PacketPtr map_in = ctx.InputPtr(kMap);
   TBP_ASSIGN_OR_RETURN(
       at::Tensor states,
-      CheckedTensor(*states_in, "STATES", "states", {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
+      InputTensor(*states_in, kStates, "states", at::kFloat, {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
   TBP_ASSIGN_OR_RETURN(at::Tensor hdmap,
-                       CheckedTensor(*map_in, "MAP", "hdmap", {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
+                       InputTensor(*map_in, kMap, "hdmap", at::kFloat, {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
 
   // Modules take a batch axis; packets carry one sample.
   BevHeadOutputs raw = heads_->forward(states.unsqueeze(0));
@@ -68,7 +68,7 @@ Status HeadsNode::Process(ProcessContext& ctx) {
   out.Add("offset", raw.offset.squeeze(0), "TCXY");
   out.Add("flow", raw.flow.squeeze(0), "TCXY");
   out.Add(*map_in->Find("hdmap"));
-  return ctx.Emit("OUTPUTS", std::move(out));
+  return ctx.Emit(kOutputs, std::move(out));
 }
 
 TBP_REGISTER_NODE(HeadsNode);

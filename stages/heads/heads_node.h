@@ -11,7 +11,7 @@
 //                              hdmap        float32 [n_map, X, Y]    MAP's tensor, unchanged
 //                     STATES' message (SampleRef) rides along
 //   Options  HeadsOptions (kind FIERY | TINY, in_channels = C_state, hidden, init)
-//   Model    part "heads" (BevHeads, stages/heads/bev_decoder.h), seeded or from --checkpoint
+//   Model    part "heads" (BevHeads, model/heads/bev_decoder.h), seeded or from --checkpoint
 //   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
 //   tensor fails the sample with the tensor's name and its expected and actual shapes.
 // Example:
@@ -23,13 +23,18 @@
 #include <memory>
 
 #include "core/node.h"
-#include "stages/heads/bev_decoder.h"
+#include "model/heads/bev_decoder.h"
 #include "stages/heads/heads_options.pb.h"
 
 namespace tbp::stages {
 
 class HeadsNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kStates = "STATES";
+  static constexpr const char* kMap = "MAP";
+  static constexpr const char* kOutputs = "OUTPUTS";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

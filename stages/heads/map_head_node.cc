@@ -1,8 +1,8 @@
 #include "stages/heads/map_head_node.h"
 
 #include "core/registry.h"
-#include "stages/heads/tensor_checks.h"
-#include "stages/model/model_part.h"
+#include "core/input_tensor.h"
+#include "model/model_part.h"
 
 namespace tbp::stages {
 namespace {
@@ -20,8 +20,8 @@ StatusOr<ModulePtr> BuildMapHead(const google::protobuf::Message& message) {
 
 NodeContract MapHeadNode::Contract() {
   return NodeContract("HD-map head on the present BEV frame: the map prior and drivable/lane probabilities.")
-      .Input("BEV", kTensorsType, "bev [T+1, C_bev, X, Y], present last")
-      .Output("MAP", kTensorsType, "map_feat [C_map, X, Y], hdmap [n_map, X, Y] (sigmoid)")
+      .Input(kBev, kTensorsType, "bev [T+1, C_bev, X, Y], present last")
+      .Output(kMap, kTensorsType, "map_feat [C_map, X, Y], hdmap [n_map, X, Y] (sigmoid)")
       .Options<MapHeadOptions>()
       .Unlimited();
 }
@@ -35,16 +35,16 @@ Status MapHeadNode::Open(OpenContext& ctx) {
 }
 
 Status MapHeadNode::Process(ProcessContext& ctx) {
-  const PacketPtr in = ctx.InputPtr("BEV");
+  const PacketPtr in = ctx.InputPtr(kBev);
   TBP_ASSIGN_OR_RETURN(at::Tensor bev,
-                       CheckedTensor(*in, "BEV", "bev", {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
+                       InputTensor(*in, kBev, "bev", at::kFloat, {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
   // The map describes the present, so only the last frame feeds it.
   const HdMapOutputs out = head_->forward(bev.select(0, bev.size(0) - 1).unsqueeze(0));
   Packet packet = ctx.NewPacket();
   packet.message = in->message;
   packet.Add("map_feat", out.map_feat.squeeze(0), "CXY");
   packet.Add("hdmap", torch::sigmoid(out.logits).squeeze(0), "CXY");
-  return ctx.Emit("MAP", std::move(packet));
+  return ctx.Emit(kMap, std::move(packet));
 }
 
 TBP_REGISTER_NODE(MapHeadNode);

@@ -7,7 +7,7 @@
 //                                       (independent layers: drivable area, lane)
 //                     the input's message (SampleRef) rides along
 //   Options  MapHeadOptions (in_channels = C_bev, channels = C_map, classes = n_map, init)
-//   Model    part "map_head" (HdMapHead, stages/heads/bev_decoder.h), seeded or from --checkpoint
+//   Model    part "map_head" (HdMapHead, model/heads/bev_decoder.h), seeded or from --checkpoint
 //   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
 //   tensor fails the sample with the tensor's name and its expected and actual shapes.
 // Example:
@@ -18,13 +18,17 @@
 #include <memory>
 
 #include "core/node.h"
-#include "stages/heads/bev_decoder.h"
+#include "model/heads/bev_decoder.h"
 #include "stages/heads/heads_options.pb.h"
 
 namespace tbp::stages {
 
 class MapHeadNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kBev = "BEV";
+  static constexpr const char* kMap = "MAP";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

@@ -7,31 +7,14 @@
 #include "core/registry.h"
 #include "proto/frame.pb.h"
 #include "stages/image_decode/image_ops.h"
-#include "stages/labels/matrix_tensor.h"
-#include "stages/nuscenes/pose.h"
+#include "geometry/rigid_transform.h"
 
 namespace tbp::stages {
-namespace {
-
-// Through the project's one quaternion parser (nuScenes order w, x, y, z).
-at::Tensor RigidMatrix(const RigidTransform& t) {
-  const nuscenes::Rigid rigid = nuscenes::MakeRigid({t.translation(0), t.translation(1), t.translation(2)},
-                                                    {t.rotation(0), t.rotation(1), t.rotation(2), t.rotation(3)});
-  return labels::Matrix4dToTensor(rigid.Matrix(), at::kFloat);
-}
-
-Status CheckTransform(const RigidTransform& t, const std::string& what) {
-  TBP_RET_CHECK(t.translation_size() == 3 && t.rotation_size() == 4,
-                what << " needs 3 translation and 4 rotation values");
-  return OkStatus();
-}
-
-}  // namespace
 
 NodeContract ImageDecodeNode::Contract() {
   return NodeContract("Decodes, resizes, crops and normalises each camera image of a sample (fan-out per camera).")
-      .Input("SAMPLE", "tbp.SampleRef")
-      .Output("IMAGES", kTensorsType, "one packet per camera: image, intrinsics, sensor_to_ego, ego_to_global")
+      .Input(kSample, "tbp.SampleRef")
+      .Output(kImages, kTensorsType, "one packet per camera: image, intrinsics, sensor_to_ego, ego_to_global")
       .Options<ImageDecodeOptions>()
       .Unlimited();
 }
@@ -49,7 +32,7 @@ Status ImageDecodeNode::Open(OpenContext& ctx) {
 }
 
 Status ImageDecodeNode::Process(ProcessContext& ctx) {
-  const PacketPtr in = ctx.InputPtr("SAMPLE");
+  const PacketPtr in = ctx.InputPtr(kSample);
   const SampleRef* ref = in->MessageAs<SampleRef>();
   TBP_RET_CHECK(ref != nullptr, "input packet carries no tbp.SampleRef");
   TBP_RET_CHECK(ref->camera_size() > 0, "sample '" << ref->sample_token() << "' has no cameras");
@@ -59,8 +42,8 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
     TBP_ASSIGN_OR_RETURN(cv::Mat image, ReadCameraImage(path));
     TBP_ASSIGN_OR_RETURN(ResizeCrop plan, PlanResizeCrop(image.cols, image.rows, options_.width(), options_.height()));
     TBP_RET_CHECK(calib.intrinsic_size() == 9, calib.camera() << " has " << calib.intrinsic_size() << " intrinsic values, not 9");
-    TBP_RETURN_IF_ERROR(CheckTransform(calib.sensor_to_ego(), calib.camera() + " sensor_to_ego"));
-    TBP_RETURN_IF_ERROR(CheckTransform(calib.ego_to_global(), calib.camera() + " ego_to_global"));
+    TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(calib.sensor_to_ego(), calib.camera() + " sensor_to_ego"));
+    TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(calib.ego_to_global(), calib.camera() + " ego_to_global"));
     std::array<double, 9> k;
     for (int i = 0; i < 9; ++i) k[i] = calib.intrinsic(i);
     const std::array<double, 9> adjusted = PreparedIntrinsics(k, calib.image_width(), image.cols, plan);
@@ -71,8 +54,8 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
     out.message = in->message;
     for (auto [name, tensor, layout] : {std::make_tuple("image", PrepareImage(image, plan, mean_, std_), "CHW"),
                                         std::make_tuple("intrinsics", intrinsics, ""),
-                                        std::make_tuple("sensor_to_ego", RigidMatrix(calib.sensor_to_ego()), ""),
-                                        std::make_tuple("ego_to_global", RigidMatrix(calib.ego_to_global()), "")}) {
+                                        std::make_tuple("sensor_to_ego", geometry::RigidTransformTensor(calib.sensor_to_ego(), at::kFloat), ""),
+                                        std::make_tuple("ego_to_global", geometry::RigidTransformTensor(calib.ego_to_global(), at::kFloat), "")}) {
       NamedTensor t;
       t.spec.set_name(name);
       t.spec.set_layout(layout);
@@ -81,7 +64,7 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
       t.tensor = tensor;
       out.Add(std::move(t));
     }
-    TBP_RETURN_IF_ERROR(ctx.Emit("IMAGES", std::move(out)));
+    TBP_RETURN_IF_ERROR(ctx.Emit(kImages, std::move(out)));
   }
   return OkStatus();
 }

@@ -27,6 +27,10 @@ namespace tbp::stages {
 
 class ImageDecodeNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kSample = "SAMPLE";
+  static constexpr const char* kImages = "IMAGES";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

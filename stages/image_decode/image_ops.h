@@ -1,6 +1,6 @@
 // Image preparation for the model, independent of the graph: reading a camera image,
 // FIERY's resize-and-crop generalised to any input size, intrinsics that follow it, and
-// normalisation (architecture.md "Notation and timing": 900x1600 -> x0.3 -> 270x480 ->
+// normalisation (docs/model.md "Notation and timing": 900x1600 -> x0.3 -> 270x480 ->
 // top 46 rows cropped -> 224x480; fx, fy, cx scale by 0.3 and cy becomes 0.3 cy - 46).
 #pragma once
 

@@ -2,11 +2,12 @@
 
 #include <torch/torch.h>
 
+#include "core/input_tensor.h"
 #include "core/registry.h"
-#include "stages/model/bev_grid_options.h"
-#include "stages/model/model_part.h"
-#include "stages/posesync/posesync_encoder.h"
-#include "stages/posesync/posesync_ops.h"
+#include "geometry/bev_grid_options.h"
+#include "model/model_part.h"
+#include "model/posesync/posesync_encoder.h"
+#include "model/posesync/posesync_ops.h"
 
 namespace tbp::stages {
 namespace {
@@ -16,18 +17,10 @@ StatusOr<ModulePtr> BuildEncoder(const google::protobuf::Message& message) {
   return ModulePtr(std::make_shared<PoseSyncEncoderImpl>(config));
 }
 
-StatusOr<at::Tensor> Need(const Packet& packet, const std::string& name, int dims) {
-  const NamedTensor* t = packet.Find(name);
-  TBP_RET_CHECK(t != nullptr, "window frame has no tensor '" << name << "'");
-  TBP_RET_CHECK(t->tensor.dim() == dims, "tensor '" << name << "' must have " << dims << " dims, got "
-                                                    << t->tensor.sizes());
-  return t->tensor;
-}
-
 }  // namespace
 
 StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
-  const labels::BevGrid grid = BevGridFrom(o.grid());
+  const geometry::BevGrid grid = geometry::BevGridFrom(o.grid());
   TBP_RET_CHECK(grid.rows() > 0 && grid.cols() > 0, "PoseSyncOptions.grid has no cells");
   TBP_RET_CHECK(o.embed_dims() > 0 && o.heads() > 0 && o.embed_dims() % o.heads() == 0,
                 "PoseSyncOptions.embed_dims (" << o.embed_dims() << ") must be a positive multiple of heads ("
@@ -59,8 +52,8 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
 
 NodeContract PoseSyncNode::Contract() {
   return NodeContract("PoseSync BEV encoder: one window frame's cameras sampled from the present BEV grid.")
-      .Input("FRAME", kTensorsType, "one frame of the window: features, calibration, poses, bev_to_global")
-      .Output("BEV", kTensorsType, "bev [C, X, Y] in the present ego frame, frame_valid")
+      .Input(kFrame, kTensorsType, "one frame of the window: features, calibration, poses, bev_to_global")
+      .Output(kBev, kTensorsType, "bev [C, X, Y] in the present ego frame, frame_valid")
       .Options<PoseSyncOptions>()
       .Unlimited();
 }
@@ -70,7 +63,7 @@ Status PoseSyncNode::Open(OpenContext& ctx) {
   TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "PoseSyncNode", options_, options_.init().seed()));
   encoder_ = std::dynamic_pointer_cast<PoseSyncEncoderImpl>(module);
   PillarOptions pillars;
-  pillars.grid = BevGridFrom(options_.grid());
+  pillars.grid = geometry::BevGridFrom(options_.grid());
   pillars.z_min = options_.z_min();
   pillars.z_max = options_.z_max();
   pillars.anchors = options_.anchors();
@@ -79,17 +72,17 @@ Status PoseSyncNode::Open(OpenContext& ctx) {
 }
 
 Status PoseSyncNode::Process(ProcessContext& ctx) {
-  const PacketPtr in = ctx.InputPtr("FRAME");
+  const PacketPtr in = ctx.InputPtr(kFrame);
   const PoseSyncEncoderConfig& config = encoder_->config();
-  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, Need(*in, "intrinsics", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, Need(*in, "sensor_to_ego", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, Need(*in, "ego_to_global", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, Need(*in, "bev_to_global", 2));
+  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, InputTensor(*in, kFrame, "intrinsics", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, InputTensor(*in, kFrame, "sensor_to_ego", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, InputTensor(*in, kFrame, "ego_to_global", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, InputTensor(*in, kFrame, "bev_to_global", kAnyDtype, {{"R", 4}, {"C", 4}}));
   TBP_RET_CHECK(intrinsics.size(0) == config.cameras,
                 "frame has " << intrinsics.size(0) << " cameras, the encoder is built for " << config.cameras);
   std::vector<torch::Tensor> feats;
   for (int64_t l = 0; l < config.cross.levels; ++l) {
-    TBP_ASSIGN_OR_RETURN(at::Tensor f, Need(*in, "feat" + std::to_string(l), 4));
+    TBP_ASSIGN_OR_RETURN(at::Tensor f, InputTensor(*in, kFrame, "feat" + std::to_string(l), kAnyDtype, {{"N"}, {"C"}, {"H"}, {"W"}}));
     TBP_RET_CHECK(f.size(0) == config.cameras && f.size(1) == config.cross.embed_dims,
                   "tensor 'feat" << l << "' must be [" << config.cameras << ", " << config.cross.embed_dims
                                  << ", h, w], got " << f.sizes());
@@ -103,7 +96,7 @@ Status PoseSyncNode::Process(ProcessContext& ctx) {
   out.message = in->message;
   out.Add("bev", bev.squeeze(0).contiguous(), "CXY");
   if (const NamedTensor* valid = in->Find("frame_valid")) out.Add(*valid);
-  return ctx.Emit("BEV", std::move(out));
+  return ctx.Emit(kBev, std::move(out));
 }
 
 TBP_REGISTER_NODE(PoseSyncNode);

@@ -1,4 +1,4 @@
-// PoseSyncNode: one frame of the window encoded into the PRESENT BEV grid (architecture.md §2).
+// PoseSyncNode: one frame of the window encoded into the PRESENT BEV grid (docs/model.md).
 //
 //   Inputs   FRAME  Tensors  one part of TemporalBufferNode's POSESYNC window: feat0..feat{L-1}
 //                            float32 [N, C, h_l, w_l], intrinsics [N, 3, 3], sensor_to_ego
@@ -21,7 +21,8 @@
 #include <memory>
 
 #include "core/node.h"
-#include "stages/model/model_options.pb.h"
+#include "proto/model_options.pb.h"
+#include "stages/posesync/posesync_options.pb.h"
 
 namespace tbp::stages {
 
@@ -33,6 +34,10 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& options
 
 class PoseSyncNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kFrame = "FRAME";
+  static constexpr const char* kBev = "BEV";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

@@ -1,14 +1,14 @@
 #include "stages/postprocess/postprocess_node.h"
 
 #include "core/registry.h"
-#include "stages/heads/tensor_checks.h"
+#include "core/input_tensor.h"
 
 namespace tbp::stages {
 
 NodeContract PostprocessNode::Contract() {
   return NodeContract("FIERY post-processing: temporally consistent instance ids and the argmax segmentation.")
-      .Input("OUTPUTS", kTensorsType, "segmentation [T,2,X,Y], centerness [T,1,X,Y], offset, flow [T,2,X,Y]")
-      .Output("INSTANCES", kTensorsType, "the input tensors plus instance int32 and segmentation_argmax uint8 [T,X,Y]")
+      .Input(kOutputs, kTensorsType, "segmentation [T,2,X,Y], centerness [T,1,X,Y], offset, flow [T,2,X,Y]")
+      .Output(kInstances, kTensorsType, "the input tensors plus instance int32 and segmentation_argmax uint8 [T,X,Y]")
       .Options<PostprocessOptions>()
       .Unlimited();
 }
@@ -27,14 +27,14 @@ Status PostprocessNode::Open(OpenContext& ctx) {
 }
 
 Status PostprocessNode::Process(ProcessContext& ctx) {
-  const PacketPtr in = ctx.InputPtr("OUTPUTS");
-  TBP_ASSIGN_OR_RETURN(at::Tensor seg, CheckedTensor(*in, "OUTPUTS", "segmentation", {{"T"}, {"C", 2}, {"X"}, {"Y"}}));
+  const PacketPtr in = ctx.InputPtr(kOutputs);
+  TBP_ASSIGN_OR_RETURN(at::Tensor seg, InputTensor(*in, kOutputs, "segmentation", at::kFloat, {{"T"}, {"C", 2}, {"X"}, {"Y"}}));
   const int64_t t = seg.size(0), x = seg.size(2), y = seg.size(3);
   TBP_ASSIGN_OR_RETURN(at::Tensor centerness,
-                       CheckedTensor(*in, "OUTPUTS", "centerness", {{"T", t}, {"C", 1}, {"X", x}, {"Y", y}}));
+                       InputTensor(*in, kOutputs, "centerness", at::kFloat, {{"T", t}, {"C", 1}, {"X", x}, {"Y", y}}));
   TBP_ASSIGN_OR_RETURN(at::Tensor offset,
-                       CheckedTensor(*in, "OUTPUTS", "offset", {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor flow, CheckedTensor(*in, "OUTPUTS", "flow", {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
+                       InputTensor(*in, kOutputs, "offset", at::kFloat, {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor flow, InputTensor(*in, kOutputs, "flow", at::kFloat, {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
   for (const char* name : {"instance", "segmentation_argmax"}) {
     TBP_RET_CHECK(in->Find(name) == nullptr, "input OUTPUTS already has a tensor '" << name << "'");
   }
@@ -45,7 +45,7 @@ Status PostprocessNode::Process(ProcessContext& ctx) {
   for (const NamedTensor& tensor : in->tensors) out.Add(tensor);
   out.Add("instance", result.instance, "TXY");
   out.Add("segmentation_argmax", result.segmentation, "TXY");
-  return ctx.Emit("INSTANCES", std::move(out));
+  return ctx.Emit(kInstances, std::move(out));
 }
 
 TBP_REGISTER_NODE(PostprocessNode);

@@ -1,5 +1,5 @@
 // PostprocessNode: the heads' outputs of one sample -> temporally consistent instance ids
-// and the argmax segmentation (eval-protocol.md §2; stages/postprocess/instance_postprocess.h).
+// and the argmax segmentation (docs/evaluation.md; eval/postprocess/instance_postprocess.h).
 //
 //   Inputs   OUTPUTS    Tensors  segmentation  float32 [T, 2, X, Y]  softmax or logits (HeadsNode)
 //                                centerness    float32 [T, 1, X, Y]  sigmoid
@@ -22,13 +22,17 @@
 #pragma once
 
 #include "core/node.h"
-#include "stages/postprocess/instance_postprocess.h"
+#include "eval/postprocess/instance_postprocess.h"
 #include "stages/postprocess/postprocess_options.pb.h"
 
 namespace tbp::stages {
 
 class PostprocessNode final : public Node {
  public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kOutputs = "OUTPUTS";
+  static constexpr const char* kInstances = "INSTANCES";
+
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;

@@ -1,6 +1,6 @@
 // MsDeformAttn: the three implementations agree with each other and with hand-computed
 // values; the fused backward matches autograd through grid_sample and finite differences.
-#include "stages/attention/deformable_attention.h"
+#include "model/attention/deformable_attention.h"
 
 #include <gtest/gtest.h>
 

@@ -10,10 +10,10 @@
 #include <string>
 
 #include "core/npy.h"
-#include "stages/backbone/fpn.h"
-#include "stages/backbone/resnet.h"
-#include "stages/backbone/resnet_fpn.h"
-#include "stages/backbone/state_dict_io.h"
+#include "model/backbone/fpn.h"
+#include "model/backbone/resnet.h"
+#include "model/backbone/resnet_fpn.h"
+#include "model/backbone/state_dict_io.h"
 
 namespace tbp::stages {
 namespace {
@@ -288,7 +288,7 @@ TEST(BackboneTest, PaperShapesR101At224x480) {
   EXPECT_EQ(p[3].sizes(), (std::vector<int64_t>{1, 256, 4, 8}));
   int64_t tokens = 0;
   for (const auto& t : p) tokens += t.size(2) * t.size(3);
-  EXPECT_EQ(tokens, 2237);  // architecture.md §1
+  EXPECT_EQ(tokens, 2237);  // docs/model.md
 }
 
 TEST(BackboneTest, TinyShapesR18At64x128) {

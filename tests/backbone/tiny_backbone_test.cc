@@ -1,9 +1,9 @@
-// The `tiny` backbone (architecture.md §7.2): level sizes, names, and that each level is the
+// The `tiny` backbone (docs/model.md): level sizes, names, and that each level is the
 // neck's 1x1 conv of the stage it names.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include "stages/backbone/tiny_backbone.h"
+#include "model/backbone/tiny_backbone.h"
 
 namespace tbp::stages {
 namespace {

@@ -1,6 +1,6 @@
 // FrameWindow: streaming windows equal windows rebuilt from scratch for every sample, the
 // first-frames rule, and restarts at scene changes and gaps.
-#include "stages/buffer/frame_window.h"
+#include "stages/temporal_buffer/frame_window.h"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // TemporalBufferNode: POSESYNC through the real runtime (parts, order, poses, shared
 // tensors, resets and gaps) and WARP against hand-worked cell positions.
-#include "stages/buffer/temporal_buffer_node.h"
+#include "stages/temporal_buffer/temporal_buffer_node.h"
 
 #include <gtest/gtest.h>
 

@@ -10,7 +10,7 @@
 #include <numeric>
 #include <random>
 
-#include "stages/nuscenes/shards.h"
+#include "data/nuscenes/shards.h"
 
 namespace tbp {
 namespace {

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `tbp eval` end to end (issue 6): the tiny TBP-Former graph plus post-processing, labels and
+# `tbp eval` end to end: the tiny TBP-Former graph plus post-processing, labels and
 # metrics in one graph. Checks the metrics.json schema and ranges, that every sample is
 # accounted for (scored, or not scored with a reason), the instance maps in tbp labels'
 # layout, and that the in-graph result equals the independent path `tbp labels` +

@@ -8,7 +8,7 @@
 #include <map>
 #include <string>
 
-#include "stages/heads/bev_decoder.h"
+#include "model/heads/bev_decoder.h"
 #include "tests/heads/naive_ops.h"
 
 namespace tbp::stages {
@@ -76,7 +76,7 @@ TEST(FieryDecoderTest, ParameterCountIsFieryS) {
                            + HeadP(c, 2) + HeadP(c, 1) + HeadP(c, 2) + HeadP(c, 2);
   EXPECT_EQ(expected, 3168071);
   EXPECT_EQ(CountParameters(*decoder), expected);
-  // architecture.md §5 quotes "~2.9 M" for FIERY's decoder.
+  // docs/model.md quotes "~2.9 M" for FIERY's decoder.
   EXPECT_NEAR(static_cast<double>(CountParameters(*decoder)), 2.9e6, 0.1 * 2.9e6);
 }
 

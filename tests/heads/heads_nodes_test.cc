@@ -9,11 +9,11 @@
 
 #include "core/registry.h"
 #include "proto/packet.pb.h"
-#include "stages/heads/bev_decoder.h"
+#include "model/heads/bev_decoder.h"
 #include "stages/heads/heads_node.h"
 #include "stages/heads/map_head_node.h"
-#include "stages/model/checkpoint.h"
-#include "stages/model/model_part.h"
+#include "model/checkpoint.h"
+#include "model/model_part.h"
 
 namespace tbp::stages {
 namespace {

@@ -6,7 +6,7 @@
 
 #include <cmath>
 
-#include "stages/heads/bev_decoder.h"
+#include "model/heads/bev_decoder.h"
 #include "tests/heads/naive_ops.h"
 
 namespace tbp::stages {

@@ -1,4 +1,4 @@
-# The inference kernels (stages/kernels) against LibTorch and the naive deformable attention.
+# The inference kernels (model/kernels) against LibTorch and the naive deformable attention.
 add_executable(tbp_kernels_tests kernels_test.cc)
 target_include_directories(tbp_kernels_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_kernels_tests PRIVATE tbp_kernels tbp_attention GTest::gtest GTest::gtest_main)

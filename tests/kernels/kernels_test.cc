@@ -1,4 +1,4 @@
-// The inference kernels (stages/kernels) against LibTorch computing the same thing: oneDNN
+// The inference kernels (model/kernels) against LibTorch computing the same thing: oneDNN
 // dense layers (strides, activations, fused residual, inside a parallel region), LayerNorm,
 // softmax (including logits far below the maximum), deformable sampling against the naive
 // MsDeformAttn loop, and window attention against a masked softmax written with tensors.
@@ -9,10 +9,10 @@
 #include <cmath>
 #include <limits>
 
-#include "stages/attention/deformable_attention.h"
-#include "stages/kernels/dense.h"
-#include "stages/kernels/module_kernels.h"
-#include "stages/kernels/vector_kernels.h"
+#include "model/attention/deformable_attention.h"
+#include "model/kernels/dense.h"
+#include "model/kernels/module_kernels.h"
+#include "model/kernels/vector_kernels.h"
 
 namespace tbp::kernels {
 namespace {

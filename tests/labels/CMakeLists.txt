@@ -1,4 +1,4 @@
-add_executable(tbp_labels_tests labels_test.cc warp_test.cc dataset_labels_test.cc matrix_tensor_test.cc)
+add_executable(tbp_labels_tests labels_test.cc warp_test.cc dataset_labels_test.cc)
 target_include_directories(tbp_labels_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_labels_tests PRIVATE tbp_labels tbp_nuscenes_fixture GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_labels_tests)

@@ -7,10 +7,10 @@
 #include <cmath>
 #include <fstream>
 
-#include "stages/labels/dataset_labels.h"
-#include "stages/labels/ego_motion.h"
-#include "stages/nuscenes/pose.h"
-#include "stages/nuscenes/splits.h"
+#include "data/labels/dataset_labels.h"
+#include "data/labels/ego_motion.h"
+#include "data/nuscenes/pose.h"
+#include "data/nuscenes/splits.h"
 #include "tests/nuscenes/fixture.h"
 
 namespace tbp::labels {
@@ -71,7 +71,7 @@ TEST(DatasetLabelsTest, MapCacheRasterisesTheLocationsExpansion) {
   // Key frame 0: LIDAR ego at the origin with yaw 0.06; ego origin is inside the square.
   const auto& pose = (*db)->LidarEgoPose(sample);
   const Eigen::Matrix4d m = nuscenes::EgoToGlobal(pose).Matrix();
-  at::Tensor hd = RasterizeMap(**map, m, BevGrid{});
+  at::Tensor hd = RasterizeMap(**map, m, geometry::BevGrid{});
   EXPECT_EQ(hd.sizes(), (std::vector<int64_t>{2, 200, 200}));
   EXPECT_EQ(hd[0][110][100].item<int>(), 1) << "5 m ahead is drivable";
   EXPECT_EQ(hd[0][90][100].item<int>(), 0) << "5 m behind is not";

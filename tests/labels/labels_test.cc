@@ -1,4 +1,4 @@
-// Label generation: the protocol's numeric cases (eval-protocol.md TC14, TC14b, TC15) and
+// Label generation: the protocol's numeric cases (docs/evaluation.md TC14, TC14b, TC15) and
 // whole windows built from boxes and poses with hand-computed outcomes.
 #include <gtest/gtest.h>
 
@@ -6,10 +6,11 @@
 
 #include <cmath>
 
-#include "stages/labels/box_raster.h"
-#include "stages/labels/ego_motion.h"
-#include "stages/labels/instance_targets.h"
-#include "stages/labels/label_builder.h"
+#include "data/labels/box_raster.h"
+#include "data/labels/ego_motion.h"
+#include "data/labels/instance_targets.h"
+#include "data/labels/label_builder.h"
+#include "geometry/rigid.h"
 
 namespace tbp::labels {
 namespace {
@@ -36,7 +37,7 @@ TEST(TargetsTest, TC14CentreHeatmapAndOffset) {
   EXPECT_EQ(offset[1][0][0].item<float>(), 255);
 }
 
-TEST(TargetsTest, TC14bRoundsHalfUpWhenEven) {
+TEST(TargetsTest, TC14bRoundsHalfToEvenUpwardsFromOdd) {
   Centres c = InstanceCentres(Instance(7, 7, 3, 4, 3, 3));
   EXPECT_EQ(c[1], std::make_pair(4.0, 3.0)) << "mean row 3.5 rounds half-to-even to 4";
 }
@@ -65,14 +66,14 @@ LabelBox Car(const std::string& token, double x, double y, double length = 4, do
 }
 
 Eigen::Matrix4d EgoAt(double x, double y, double yaw = 0) {
-  return PoseMatrix({x, y, 0}, Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())));
+  return geometry::PoseMatrix({x, y, 0}, Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())));
 }
 
 TEST(RasterTest, ABoxFromZeroToFourMetresFillsNineRows) {
   LabelFrame frame;
   frame.boxes = {Car("a", 2.0, 0.0, /*length=*/4, /*width=*/2)};
   InstanceIds ids;
-  cv::Mat m = RasterizeInstances(frame, BevGrid{}, true, &ids);
+  cv::Mat m = RasterizeInstances(frame, geometry::BevGrid{}, true, &ids);
   int rows_hit = 0, cols_hit = 0;
   for (int r = 0; r < m.rows; ++r) rows_hit += m.at<int>(r, 100) > 0;
   for (int c = 0; c < m.cols; ++c) cols_hit += m.at<int>(104, c) > 0;
@@ -88,14 +89,14 @@ TEST(RasterTest, OnlyVisibleVehiclesCountAndIdsFollowFirstAppearance) {
   frame.boxes = {Car("ped", 10, 0, 1, 1, "human.pedestrian.adult"), Car("hidden", -10, 0, 4, 2, "vehicle.car", 1),
                  Car("truck", 0, 10, 8, 3, "vehicle.truck"), Car("car", 0, -10)};
   InstanceIds ids;
-  cv::Mat m = RasterizeInstances(frame, BevGrid{}, /*filter_invisible=*/true, &ids);
+  cv::Mat m = RasterizeInstances(frame, geometry::BevGrid{}, /*filter_invisible=*/true, &ids);
   EXPECT_EQ(ids.size(), 2u);
   EXPECT_EQ(ids["truck"], 1);
   EXPECT_EQ(ids["car"], 2);
   EXPECT_EQ(m.at<int>(120, 100), 0) << "pedestrians are not labelled";
   EXPECT_EQ(m.at<int>(80, 100), 0) << "visibility 1 is filtered";
   InstanceIds all;
-  cv::Mat unfiltered = RasterizeInstances(frame, BevGrid{}, /*filter_invisible=*/false, &all);
+  cv::Mat unfiltered = RasterizeInstances(frame, geometry::BevGrid{}, /*filter_invisible=*/false, &all);
   EXPECT_EQ(unfiltered.at<int>(80, 100), 1) << "kept without the filter, and then first in order";
 }
 
@@ -105,7 +106,7 @@ TEST(RasterTest, BoxesAreRasterisedInTheYawOnlyEgoFrame) {
   frame.ego_pose = EgoAt(100, 50, M_PI / 2);
   frame.boxes = {Car("a", 100, 60, 2, 2)};
   InstanceIds ids;
-  cv::Mat m = RasterizeInstances(frame, BevGrid{}, true, &ids);
+  cv::Mat m = RasterizeInstances(frame, geometry::BevGrid{}, true, &ids);
   EXPECT_EQ(m.at<int>(120, 100), 1) << "10 m forward = lattice row 120";
   EXPECT_EQ(m.at<int>(100, 100), 0);
 }

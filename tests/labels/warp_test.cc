@@ -1,4 +1,4 @@
-// Ego motion and BEV warps against hand-worked values (eval-protocol.md TC17) and against
+// Ego motion and BEV warps against hand-worked values (docs/evaluation.md TC17) and against
 // FIERY's formula evaluated independently by Python's torch (Debian python3-torch).
 #include <gtest/gtest.h>
 
@@ -9,8 +9,9 @@
 #include <fstream>
 
 #include "core/npy.h"
-#include "stages/labels/bev_warp.h"
-#include "stages/labels/ego_motion.h"
+#include "data/labels/bev_warp.h"
+#include "data/labels/ego_motion.h"
+#include "geometry/rigid.h"
 
 namespace tbp::labels {
 namespace {
@@ -30,7 +31,7 @@ at::Tensor OneHot(int r, int c) {
 }
 
 TEST(WarpTest, FieryWarpMatchesTC17) {
-  const BevGrid grid;
+  const geometry::BevGrid grid;
   auto warped = [&](Pose6 m) {
     return ArgMax2d(WarpBev(OneHot(120, 100), m, grid, WarpMode::kFieryExact, WarpSampling::kNearest)[0]);
   };
@@ -42,7 +43,7 @@ TEST(WarpTest, FieryWarpMatchesTC17) {
 TEST(WarpTest, RigidWarpMovesContentAsTheRigidTransformSays) {
   // motion maps input points into the output frame: p_out = R p_in + t. A point 10 m ahead
   // (row 120 = 10 m / 0.5 + 100 lattice, cell centre 10.25 m) ...
-  const BevGrid grid;
+  const geometry::BevGrid grid;
   auto warped = [&](Pose6 m) {
     return ArgMax2d(WarpBev(OneHot(120, 100), m, grid, WarpMode::kRigid, WarpSampling::kNearest)[0]);
   };
@@ -56,7 +57,7 @@ TEST(WarpTest, RigidWarpMovesContentAsTheRigidTransformSays) {
 
 TEST(WarpTest, FieryWarpEqualsPythonTorchOnARandomMap) {
   const std::string dir = ::testing::TempDir();
-  const BevGrid grid;
+  const geometry::BevGrid grid;
   at::Tensor x = at::rand({3, 200, 200});
   const Pose6 m{1.7, -2.3, 0, 0, 0, 0.3};
   ASSERT_TRUE(WriteNpy(dir + "/warp_in.npy", x).ok());
@@ -85,15 +86,15 @@ TEST(EgoMotionTest, Pose6RoundTripAndEulerConvention) {
   const Pose6 back = MatrixToPose6(Pose6ToMatrix(v));
   for (int k = 0; k < 6; ++k) EXPECT_NEAR(back[k], v[k], 1e-12) << k;
   // Pure yaw: rz = atan2(-R01, R00) recovers it.
-  Eigen::Matrix4d yaw = PoseMatrix({0, 0, 0}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())));
+  Eigen::Matrix4d yaw = geometry::PoseMatrix({0, 0, 0}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())));
   EXPECT_NEAR(MatrixToPose6(yaw)[5], 0.4, 1e-12);
 }
 
 TEST(EgoMotionTest, FutureMotionOfAnEgoDrivingForward) {
   // Ego at x = 0 facing +x, then at x = 2: a static point 10 m ahead at t is 8 m ahead at
   // t+1, so E_t translates by -2 m in x.
-  const Eigen::Matrix4d p0 = PoseMatrix({0, 0, 0}, Eigen::Quaterniond::Identity());
-  const Eigen::Matrix4d p1 = PoseMatrix({2, 0, 0}, Eigen::Quaterniond::Identity());
+  const Eigen::Matrix4d p0 = geometry::PoseMatrix({0, 0, 0}, Eigen::Quaterniond::Identity());
+  const Eigen::Matrix4d p1 = geometry::PoseMatrix({2, 0, 0}, Eigen::Quaterniond::Identity());
   const Pose6 e = FutureEgoMotion(p0, &p1);
   EXPECT_NEAR(e[0], -2.0, 1e-12);
   EXPECT_NEAR(e[1], 0.0, 1e-12);
@@ -110,7 +111,7 @@ TEST(EgoMotionTest, YawOnlyDropsPitchAndRoll) {
   const Eigen::Quaterniond q = Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()) *
                                Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitY()) *
                                Eigen::AngleAxisd(-0.05, Eigen::Vector3d::UnitX());
-  const Eigen::Matrix4d flat = YawOnly(PoseMatrix({3, 4, 5}, q));
+  const Eigen::Matrix4d flat = geometry::YawOnly(geometry::PoseMatrix({3, 4, 5}, q));
   EXPECT_NEAR(flat(2, 2), 1.0, 1e-12);
   EXPECT_NEAR(std::atan2(flat(1, 0), flat(0, 0)), 0.5, 1e-12);
   EXPECT_EQ(flat(0, 3), 3);

@@ -1,6 +1,6 @@
-// The metric test cases of eval-protocol.md §7 (TC1..TC11) with their expected values,
+// The metric test cases of docs/evaluation.md (TC1..TC11) with their expected values,
 // plus properties: shards sum to the union, a perfect prediction scores 1, an identity
-// switch costs what §3.2 says, and random maps agree with a naive pixel-loop reference.
+// switch costs what VPQ's rule says (docs/evaluation.md), and random maps agree with a naive pixel-loop reference.
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -9,7 +9,7 @@
 #include <random>
 #include <set>
 
-#include "stages/metrics/bev_metrics.h"
+#include "eval/metrics/bev_metrics.h"
 
 namespace tbp::eval {
 namespace {
@@ -23,7 +23,7 @@ void Box(at::Tensor& m, int64_t t, int64_t r0, int64_t r1, int64_t c0, int64_t c
 
 at::Tensor SegOf(const at::Tensor& inst) { return (inst > 0).to(at::kByte); }
 
-// The §7 convention: the IoU metric is fed the `inst > 0` maps.
+// The protocol's convention: the IoU metric is fed the `inst > 0` maps.
 MetricCounts Score(const at::Tensor& pred, const at::Tensor& gt, double resolution = 0.5) {
   MetricOptions options;
   options.resolution = resolution;
@@ -282,7 +282,7 @@ Sample RandomSample(std::mt19937* rng, bool perfect = false) {
   return {pred, gt};
 }
 
-// §3.1 and §3.2 written as plain loops over the window [lo, hi) of rows and columns,
+// IoU and VPQ written as plain loops over the window [lo, hi) of rows and columns,
 // pairs tested by their float IoU against 0.5.
 RangeCounts NaiveRange(const at::Tensor& pred_t, const at::Tensor& gt_t, int64_t lo, int64_t hi) {
   auto pred = pred_t.accessor<int32_t, 3>();

@@ -1,13 +1,13 @@
-// The one-file checkpoint and seeded model parts (stages/model/).
+// The one-file checkpoint and seeded model parts (model/).
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include <filesystem>
 #include <unistd.h>
 
-#include "stages/model/checkpoint.h"
-#include "stages/model/model_options.pb.h"
-#include "stages/model/model_part.h"
+#include "model/checkpoint.h"
+#include "proto/model_options.pb.h"
+#include "model/model_part.h"
 
 namespace tbp::stages {
 namespace {

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The TBP-Former graphs end to end through the `tbp` tool on a generated world (issue 4):
+# The TBP-Former graphs end to end through the `tbp` tool on a generated world:
 # per-sample outputs and their shapes, seeded vs checkpointed runs bit for bit, a checkpoint
 # Python's torch.load reads, checkpoint errors naming tensors, the paper-size graph's shapes
 # (paper channels, levels and layers on a reduced grid and image) and the Warp mode.

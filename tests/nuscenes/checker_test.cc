@@ -1,14 +1,14 @@
 // The format checker: clean on the fixture, and each seeded corruption is reported with
 // its table, token and field.
-#include "stages/nuscenes/checker.h"
+#include "data/nuscenes/checker.h"
 
 #include <filesystem>
 #include <fstream>
 
 #include <gtest/gtest.h>
 
-#include "stages/nuscenes/database.h"
-#include "stages/nuscenes/file_checks.h"
+#include "data/nuscenes/database.h"
+#include "data/nuscenes/file_checks.h"
 #include "tests/nuscenes/fixture.h"
 
 namespace tbp::nuscenes {

@@ -1,6 +1,6 @@
 // Database::Load on the fixture: counts, chain order, camera order, views, windows, and
 // the errors Load gives for bad roots.
-#include "stages/nuscenes/database.h"
+#include "data/nuscenes/database.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -8,8 +8,8 @@
 
 #include <gtest/gtest.h>
 
-#include "stages/nuscenes/pose.h"
-#include "stages/nuscenes/windows.h"
+#include "data/nuscenes/pose.h"
+#include "data/nuscenes/windows.h"
 #include "tests/nuscenes/fixture.h"
 
 namespace tbp::nuscenes {

@@ -1,5 +1,5 @@
 // Streaming table reader: record hand-over, malformed JSON positions, non-array files.
-#include "stages/nuscenes/json_reader.h"
+#include "data/nuscenes/json_reader.h"
 
 #include <fstream>
 

@@ -1,5 +1,5 @@
-// Standard split lists (reference appendix) and custom splits from splits.json.
-#include "stages/nuscenes/splits.h"
+// Standard split lists (docs/data.md) and custom splits from splits.json.
+#include "data/nuscenes/splits.h"
 
 #include <algorithm>
 #include <fstream>

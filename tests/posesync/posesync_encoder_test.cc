@@ -1,13 +1,13 @@
-// PoseSync encoder layers (architecture.md §2.5-2.8) against hand-worked cases.
+// PoseSync encoder layers (docs/model.md) against hand-worked cases.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include <cmath>
 
-#include "stages/posesync/bev_self_attention.h"
-#include "stages/posesync/posesync_encoder.h"
+#include "model/posesync/bev_self_attention.h"
+#include "model/posesync/posesync_encoder.h"
 #include "stages/posesync/posesync_node.h"
-#include "stages/posesync/spatial_cross_attention.h"
+#include "model/posesync/spatial_cross_attention.h"
 
 namespace tbp::stages {
 namespace {

@@ -6,7 +6,7 @@
 
 #include <thread>
 
-#include "stages/posesync/posesync_encoder.h"
+#include "model/posesync/posesync_encoder.h"
 
 namespace tbp::stages {
 namespace {

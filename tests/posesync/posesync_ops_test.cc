@@ -7,7 +7,7 @@
 
 #include <cmath>
 
-#include "stages/posesync/posesync_ops.h"
+#include "model/posesync/posesync_ops.h"
 
 namespace tbp::stages {
 namespace {

@@ -9,7 +9,7 @@
 #include <set>
 #include <stdexcept>
 
-#include "stages/postprocess/hungarian.h"
+#include "eval/postprocess/hungarian.h"
 
 namespace tbp::eval {
 namespace {

@@ -1,9 +1,9 @@
-// Per-frame instance extraction (eval-protocol.md §2.1): TC12 and TC12b, the strict centre
+// Per-frame instance extraction (docs/evaluation.md): TC12 and TC12b, the strict centre
 // threshold, the 100-centre cap (first in raster order), ties to the lowest centre, centres
 // without foreground, the degenerate relabelling and the empty frame. Expected maps are by hand.
 #include <gtest/gtest.h>
 
-#include "stages/postprocess/instance_postprocess.h"
+#include "eval/postprocess/instance_postprocess.h"
 #include "tests/postprocess/postprocess_test_util.h"
 
 namespace tbp::eval {

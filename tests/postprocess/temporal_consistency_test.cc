@@ -1,9 +1,9 @@
-// Temporal consistency (eval-protocol.md §2.2): TC13 with its distance of exactly 3.0, matching
+// Temporal consistency (docs/evaluation.md): TC13 with its distance of exactly 3.0, matching
 // one frame back only, FIERY's quirks (empty frames copy raw ids and leave `largest` alone; the
 // first unique id is taken for background) and the whole Postprocess on a hand case.
 #include <gtest/gtest.h>
 
-#include "stages/postprocess/instance_postprocess.h"
+#include "eval/postprocess/instance_postprocess.h"
 #include "tests/postprocess/postprocess_test_util.h"
 
 namespace tbp::eval {

@@ -16,7 +16,7 @@
 #include "core/graph_runtime.h"
 #include "core/registry.h"
 #include "stages/image_decode/image_ops.h"
-#include "stages/synthetic/generator.h"
+#include "data/synthetic/generator.h"
 
 namespace tbp::stages {
 namespace {

@@ -9,12 +9,12 @@
 
 #include <filesystem>
 
-#include "stages/labels/dataset_labels.h"
-#include "stages/nuscenes/checker.h"
-#include "stages/nuscenes/database.h"
-#include "stages/nuscenes/splits.h"
-#include "stages/nuscenes/windows.h"
-#include "stages/synthetic/generator.h"
+#include "data/labels/dataset_labels.h"
+#include "data/nuscenes/checker.h"
+#include "data/nuscenes/database.h"
+#include "data/nuscenes/splits.h"
+#include "data/nuscenes/windows.h"
+#include "data/synthetic/generator.h"
 
 namespace tbp::synthetic {
 namespace {

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "stages/synthetic/generator.h"
+#include "data/synthetic/generator.h"
 
 namespace tbp::synthetic {
 namespace {

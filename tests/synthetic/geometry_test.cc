@@ -4,13 +4,13 @@
 
 #include <gtest/gtest.h>
 
-#include "stages/synthetic/camera_rig.h"
-#include "stages/synthetic/geometry.h"
-#include "stages/synthetic/map_writer.h"
-#include "stages/synthetic/road_network.h"
-#include "stages/synthetic/route.h"
-#include "stages/synthetic/splits.h"
-#include "stages/synthetic/tokens.h"
+#include "data/synthetic/camera_rig.h"
+#include "data/synthetic/geometry.h"
+#include "data/synthetic/map_writer.h"
+#include "data/synthetic/road_network.h"
+#include "data/synthetic/route.h"
+#include "data/synthetic/splits.h"
+#include "data/synthetic/tokens.h"
 
 namespace tbp::synthetic {
 namespace {

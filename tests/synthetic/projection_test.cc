@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "stages/synthetic/renderer.h"
+#include "data/synthetic/renderer.h"
 
 namespace tbp::synthetic {
 namespace {

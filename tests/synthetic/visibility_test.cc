@@ -1,7 +1,7 @@
 // Visibility levels from rendered id buffers over all six cameras.
 #include <gtest/gtest.h>
 
-#include "stages/synthetic/visibility.h"
+#include "data/synthetic/visibility.h"
 
 namespace tbp::synthetic {
 namespace {

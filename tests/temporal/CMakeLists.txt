@@ -1,14 +1,27 @@
-# The conformance suite every TemporalModel implementation (built-in or plugin) must pass.
-add_executable(tbp_temporal_conformance_tests conformance_test.cc)
-target_include_directories(tbp_temporal_conformance_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_temporal_conformance_tests PRIVATE tbp_stages tbp_core GTest::gtest GTest::gtest_main)
-target_compile_definitions(tbp_temporal_conformance_tests PRIVATE TBP_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
-tbp_use_pch(tbp_temporal_conformance_tests)
-add_dependencies(tbp_temporal_conformance_tests tbp_temporal_identity tbp_temporal_stpt tbp_temporal_gru
-                 tbp_temporal_conv3d)
-gtest_discover_tests(tbp_temporal_conformance_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
+# The conformance suite every TemporalModel implementation must pass (the installed program
+# apps/temporal_conformance), run on each temporal plugin of plugins/CMakeLists.txt's list: one
+# ctest entry per plugin, as a plugin's author runs it.
+get_property(temporal_plugins GLOBAL PROPERTY TBP_TEMPORAL_PLUGINS)
+foreach(name ${temporal_plugins})
+  add_dependencies(tbp_temporal_conformance tbp_temporal_${name})
+  # The identity baseline repeats the present by design.
+  set(extra)
+  if(name STREQUAL "identity")
+    set(extra --constant-future IdentityTemporalModel)
+  endif()
+  add_test(NAME tbp_temporal_conformance_${name}
+           COMMAND $<TARGET_FILE:tbp_temporal_conformance> --plugin $<TARGET_FILE:tbp_temporal_${name}> ${extra})
+  set_tests_properties(tbp_temporal_conformance_${name} PROPERTIES TIMEOUT 300)
+endforeach()
+
+# The program itself: refuses to run without a plugin, and on a library that registers no
+# temporal model, naming it.
+add_test(NAME tbp_temporal_conformance_usage COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/conformance_usage_test.sh
+         $<TARGET_FILE:tbp_temporal_conformance> ${CMAKE_BINARY_DIR}/lib)
+set_tests_properties(tbp_temporal_conformance_usage PROPERTIES TIMEOUT 120)
 
 # The ablation overlays through the tool.
+string(REPLACE ";" "," temporal_plugin_list "${temporal_plugins}")
 add_test(NAME tbp_temporal_ablation_configs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/ablation_configs_test.sh
-         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/ablation_configs_test)
+         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/ablation_configs_test "${temporal_plugin_list}")
 set_tests_properties(tbp_temporal_ablation_configs PROPERTIES TIMEOUT 600)

@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# The temporal-model ablation overlays through the tool (issue 5): each overlay swaps the
-# temporal plugin of the tiny TBP-Former graph without a rebuild and the run writes outputs;
-# `tbp list` shows every implementation with its options; an unregistered implementation, a
-# missing plugin file and a plugin of another ABI fail before any sample runs, naming it.
-# Usage: ablation_configs_test.sh <tbp binary> <repo root> <scratch dir>
+# The temporal-model ablation overlays through the tool: each overlay swaps the temporal
+# plugin of the tiny TBP-Former graph without a rebuild and the run writes outputs; every
+# shipped temporal plugin (the list in plugins/CMakeLists.txt) has its overlay
+# configs/ablations/temporal_<name>.pbtxt, and `tbp list` shows its implementation with its
+# options; an unregistered implementation, a missing plugin file and a plugin of another ABI
+# fail before any sample runs, naming it.
+# Usage: ablation_configs_test.sh <tbp binary> <repo root> <scratch dir> <plugin names, comma-separated>
 set -uo pipefail
 tbp=$1 root=$2 scratch=$3
+IFS=',' read -ra plugin_names <<<"$4"
 py=/usr/bin/python3
 rm -rf "$scratch" && mkdir -p "$scratch"
 source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exit_code
@@ -34,11 +37,15 @@ done
 check "no-time-embedding overlay reaches STPT" contains "$scratch/temporal_stpt_no_time_embedding/graph.pbtxt" \
   "decoder_time_embedding: false"
 
+check "the build names its temporal plugins" test "${#plugin_names[@]}" -ge 4
 plugins=()
-for p in identity stpt gru conv3d; do plugins+=(--plugin "libtbp_temporal_$p.so"); done
+for p in "${plugin_names[@]}"; do plugins+=(--plugin "libtbp_temporal_$p.so"); done
 check "list" exit_code 0 "$scratch/list.txt" "$tbp" list "${plugins[@]}"
-for impl in IdentityTemporalModel StptTemporalModel GruTemporalModel Conv3dTemporalModel; do
-  check "list shows $impl" contains "$scratch/list.txt" "TemporalModel / $impl"
+for p in "${plugin_names[@]}"; do
+  overlay=$root/configs/ablations/temporal_$p.pbtxt
+  check "plugin $p has its ablation overlay" test -f "$overlay"
+  impl=$(grep -o 'impl: "[A-Za-z0-9]*"' "$overlay" 2>/dev/null | head -1 | cut -d'"' -f2)
+  check "list shows $p's ${impl:-implementation}" contains "$scratch/list.txt" "TemporalModel / ${impl:-?}"
 done
 check "list shows STPT options" contains "$scratch/list.txt" "bool separate_queries = true"
 check "list shows GRU options" contains "$scratch/list.txt" "impl_options tbp.GruOptions"

@@ -10,7 +10,7 @@
 #include "core/registry.h"
 #include "plugins/temporal_conv3d/conv3d_net.h"
 #include "plugins/temporal_conv3d/conv3d_options.pb.h"
-#include "stages/temporal/temporal_model.h"
+#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins {
 namespace {

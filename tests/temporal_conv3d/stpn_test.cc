@@ -108,7 +108,7 @@ TEST(Conv3dStpn, SkipsAreTheTimeMaxOfEachStage) {
 
   std::vector<torch::Tensor> f0(frames);
   for (int64_t t = 0; t < frames; ++t) {
-    f0[t] = stpn->frame->at<ConvBnReluImpl>(1).forward(stpn->frame->at<ConvBnReluImpl>(0).forward(x.select(1, t)));
+    f0[t] = stpn->frame->at<layers::ConvBnReluImpl>(1).forward(stpn->frame->at<layers::ConvBnReluImpl>(0).forward(x.select(1, t)));
   }
   torch::Tensor max0 = f0[0];
   for (int64_t t = 1; t < frames; ++t) max0 = torch::max(max0, f0[t]);
@@ -152,7 +152,7 @@ TEST(Conv3dStpn, ValidTimeConvIsMotionNetsCollapse) {
   std::vector<torch::Tensor> f1;
   auto& stage1 = stpn->stages->at<StpnStageImpl>(0);
   for (int64_t t = 0; t < 5; ++t) {
-    const auto f0 = stpn->frame->at<ConvBnReluImpl>(1).forward(stpn->frame->at<ConvBnReluImpl>(0).forward(x.select(1, t)));
+    const auto f0 = stpn->frame->at<layers::ConvBnReluImpl>(1).forward(stpn->frame->at<layers::ConvBnReluImpl>(0).forward(x.select(1, t)));
     f1.push_back(stage1.conv(stage1.down(f0)));
   }
   const torch::Tensor t1 = stage1.temporal(torch::stack(f1, 2));

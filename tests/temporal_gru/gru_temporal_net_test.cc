@@ -12,12 +12,12 @@
 #include "core/plugin_loader.h"
 #include "core/registry.h"
 #include "plugins/temporal_gru/gru_temporal_net.h"
-#include "stages/temporal/temporal_model.h"
+#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins::gru {
 namespace {
 
-// The tiny config's temporal widths (architecture.md §7.2): C_bev = C_state = 32, T+1 = 3, T' = 4.
+// The tiny config's temporal widths (docs/model.md): C_bev = C_state = 32, T+1 = 3, T' = 4.
 stages::TemporalShape TinyShape(int64_t rows, int64_t cols) {
   stages::TemporalShape s;
   s.bev_channels = 32;

@@ -7,7 +7,7 @@
 #include "core/plugin_loader.h"
 #include "core/registry.h"
 #include "plugins/temporal_stpt/stpt_options.pb.h"
-#include "stages/temporal/temporal_model.h"
+#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins::stpt {
 namespace {

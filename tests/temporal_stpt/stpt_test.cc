@@ -79,7 +79,7 @@ torch::Tensor HandUNet(StptModel& model, const torch::Tensor& bev, const std::fu
 TEST(StptConfig, DefaultsDeriveFromTheShape) {
   StatusOr<StptConfig> c = StptConfigFromOptions(StptOptions(), Shape(32, 50, 50));
   ASSERT_TRUE(c.ok()) << c.status().message();
-  // C_state 32 gives the tiny config of architecture.md §7.2.
+  // C_state 32 gives the tiny config of docs/model.md.
   EXPECT_EQ(c->dims, (std::vector<int64_t>{32, 32, 64, 64}));
   EXPECT_EQ(c->heads, (std::vector<int64_t>{2, 2, 4, 4}));
   EXPECT_EQ(c->encoder_depths, (std::vector<int64_t>{2, 2, 2, 2}));

@@ -1,4 +1,4 @@
-# The trainer (issue 7): losses on hand-built tensors, the trainer on a generated world, and
+# The trainer: losses on hand-built tensors, the trainer on a generated world, and
 # `tbp train` / `tbp ablate` end to end.
 add_executable(tbp_losses_tests losses_test.cc)
 target_include_directories(tbp_losses_tests PRIVATE ${CMAKE_SOURCE_DIR})

@@ -18,10 +18,10 @@
 
 #include "core/graph_config.h"
 #include "plugins/temporal_stpt/stpt_options.pb.h"
-#include "stages/model/model_options.pb.h"
-#include "stages/temporal/temporal_options.pb.h"
-#include "stages/synthetic/camera_rig.h"
-#include "stages/train/trainable_model.h"
+#include "proto/model_options.pb.h"
+#include "stages/temporal_model/temporal_model_options.pb.h"
+#include "data/synthetic/camera_rig.h"
+#include "train/trainable_model.h"
 
 namespace tbp::train {
 namespace {

@@ -1,4 +1,4 @@
-// The protocol's losses (eval-protocol.md §4) on hand-built tensors: TC16's expected values,
+// The protocol's losses (docs/evaluation.md) on hand-built tensors: TC16's expected values,
 // hand-worked centre and HD-map cases, the uncertainty weighting written out by hand, and the
 // top-k against a naive sort.
 #include <gtest/gtest.h>
@@ -8,7 +8,7 @@
 #include <cmath>
 #include <vector>
 
-#include "stages/train/losses.h"
+#include "train/losses.h"
 
 namespace tbp::train {
 namespace {

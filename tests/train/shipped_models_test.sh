@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The shipped checkpoints (models/) still load into their graphs and still see vehicles: each
 # is evaluated on a small generated world no model trained on (seed 5) and must reach a
-# vehicle IoU (short range) of at least 0.15, where an untrained graph scores about 0 (README,
-# "Training"). A change to a model's architecture or options that breaks its weights fails
+# vehicle IoU (short range) of at least 0.15, where an untrained graph scores about 0
+# (docs/results.md). A change to a model's architecture or options that breaks its weights fails
 # here, not in the README's main command.
 # Usage: shipped_models_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail

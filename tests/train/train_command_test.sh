@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `tbp train` and `tbp ablate` end to end (issue 7) on a small generated world: the files a
+# `tbp train` and `tbp ablate` end to end on a small generated world: the files a
 # run writes (checkpoint, state, JSON-lines log, validation loss and metrics), the trained
 # checkpoint loading into `tbp eval`, resuming, option errors, and an ablation table.
 # Usage: train_command_test.sh <tbp binary> <repo root> <scratch dir>

@@ -14,10 +14,10 @@
 #include <nlohmann/json.hpp>
 
 #include "core/graph_config.h"
-#include "stages/backbone/state_dict_io.h"
+#include "model/backbone/state_dict_io.h"
 #include "stages/stages.h"
-#include "stages/synthetic/generator.h"
-#include "stages/train/trainer.h"
+#include "data/synthetic/generator.h"
+#include "train/trainer.h"
 
 namespace tbp::train {
 namespace {

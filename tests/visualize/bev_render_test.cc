@@ -11,7 +11,7 @@
 
 #include <unistd.h>
 
-#include "stages/visualize/bev_render.h"
+#include "eval/visualize/bev_render.h"
 
 namespace tbp::visualize {
 namespace {

@@ -4,8 +4,8 @@
 
 #include <opencv2/core.hpp>
 
-#include "stages/visualize/bev_render.h"
-#include "stages/visualize/compose.h"
+#include "eval/visualize/bev_render.h"
+#include "eval/visualize/compose.h"
 
 namespace tbp::visualize {
 namespace {

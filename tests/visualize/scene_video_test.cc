@@ -9,7 +9,7 @@
 
 #include <unistd.h>
 
-#include "stages/visualize/scene_video.h"
+#include "eval/visualize/scene_video.h"
 
 namespace tbp::visualize {
 namespace {

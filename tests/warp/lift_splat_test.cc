@@ -1,4 +1,4 @@
-// LiftSplat (stages/warp/lift_splat.h) against a hand-worked frustum and a naive
+// LiftSplat (model/lift_splat/lift_splat.h) against a hand-worked frustum and a naive
 // per-pixel, per-bin, per-channel loop; LiftSplatNode on a hand-built frame packet.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -9,9 +9,9 @@
 #include <vector>
 
 #include "core/node.h"
-#include "stages/model/model_part.h"
-#include "stages/warp/lift_splat.h"
-#include "stages/warp/lift_splat_node.h"
+#include "model/model_part.h"
+#include "model/lift_splat/lift_splat.h"
+#include "stages/lift_splat/lift_splat_node.h"
 
 namespace tbp::stages {
 namespace {

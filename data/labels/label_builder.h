@@ -1,0 +1,43 @@
+// FIERY-protocol labels for one sample (docs/evaluation.md): the present frame and the
+// future frames of its window, all expressed in the present LIDAR_TOP ego frame.
+//
+// Instance ids are assigned over the whole window (past frames too) by first appearance;
+// each frame is rasterised in its own ego frame, gets its centre heatmap, offset and flow
+// there, and frames after the present are then warped into the present frame with the
+// cumulative inverse ego motion (nearest sampling; vector targets resampled, not rotated).
+// The warp is FIERY's by default (`WarpMode::kFieryExact`, so numbers compare with the
+// paper) or the corrected rigid one; they differ when the ego turns (bev_warp.h).
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+#include <vector>
+
+#include "core/status.h"
+#include "geometry/bev_grid.h"
+#include "data/labels/bev_warp.h"
+#include "data/labels/label_types.h"
+
+namespace tbp::labels {
+
+struct LabelOptions {
+  geometry::BevGrid grid;
+  WarpMode warp = WarpMode::kFieryExact;
+  bool filter_invisible = true;
+  double centre_sigma = 3.0;  // pixels
+};
+
+struct SampleLabels {
+  at::Tensor segmentation;  // uint8  [F, rows, cols]   1 = vehicle
+  at::Tensor instance;      // int32  [F, rows, cols]   0 = background
+  at::Tensor centerness;    // float32 [F, 1, rows, cols]
+  at::Tensor offset;        // float32 [F, 2, rows, cols] 255 = ignore
+  at::Tensor flow;          // float32 [F, 2, rows, cols] 255 = ignore
+};
+
+// `frames` is the whole window, oldest first; `present` indexes the present frame; the
+// labels cover frames present .. end (F = frames.size() - present).
+StatusOr<SampleLabels> BuildLabels(const std::vector<LabelFrame>& frames, int present,
+                                   const LabelOptions& options);
+
+}  // namespace tbp::labels

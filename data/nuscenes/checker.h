@@ -1,0 +1,20 @@
+// CheckDataset: the format checker behind `tbp check`, replacing the devkit's
+// load-time checks (docs/data.md), which cannot run here.
+//
+// Contract: returns every problem found, in this order: table files and field types
+// (table_loader.h), empty/duplicate tokens (table_index.h), table consistency
+// (consistency_checks.h), referenced files (file_checks.h). An empty result means the root
+// is clean. It never stops at the first problem and works on roots that Database::Load
+// rejects: it checks the tolerant typed rows, not the Database.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "data/nuscenes/problem.h"
+
+namespace tbp::nuscenes {
+
+std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version);
+
+}  // namespace tbp::nuscenes

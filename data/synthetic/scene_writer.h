@@ -1,0 +1,51 @@
+// SceneWriter: simulates one scene and writes its records and sensor files.
+//
+// Contract: WriteScene() spawns and simulates the scene's agents, and for each of its
+// keyframes (2 Hz, timestamps in microseconds) renders the six cameras to
+// samples/<CAM>/<logfile>__<CAM>__<ts>.jpg, scans LIDAR_TOP to
+// samples/LIDAR_TOP/<logfile>__LIDAR_TOP__<ts>.pcd.bin, and adds to `tables`: the scene's log,
+// its 7 calibrated_sensor rows, sample, sample_data and ego_pose (one per sample_data, z = 0,
+// yaw-only) rows with prev/next chains, and the instance / sample_annotation rows of every
+// non-ego agent whose centre lies within kAnnotationRange of the ego in both ego x and y (the
+// BEV grid's square, with a margin), with visibility from the rendered id buffers,
+// num_lidar_pts from the scan and attributes from the motion state. Tokens depend only on
+// (seed, scene index, record position). Errors name the file that failed.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/status.h"
+#include "data/synthetic/camera_rig.h"
+#include "data/synthetic/location.h"
+#include "data/synthetic/tables.h"
+
+namespace tbp::synthetic {
+
+constexpr double kAnnotationRange = 55.0;  // metres, |x| and |y| in the ego frame
+constexpr int64_t kKeyframeIntervalUs = 500000;  // 2 Hz
+
+struct SceneSpec {
+  int index = 0;
+  std::string name;
+  const Location* location = nullptr;
+  int num_samples = 10;
+  int64_t start_timestamp_us = 0;
+  uint64_t seed = 0;  // the dataset seed; the scene derives its own streams from it
+  int jpeg_quality = 90;
+};
+
+struct SceneResult {
+  std::string scene_token;
+  std::string log_token;
+  int samples = 0, annotations = 0, instances = 0;
+  nlohmann::ordered_json manifest;  // per-sample ground truth for the expected-output manifest
+};
+
+StatusOr<SceneResult> WriteScene(const SceneSpec& spec, const std::vector<CameraModel>& rig,
+                                 const std::string& dataroot, const TokenFactory& tokens,
+                                 NuScenesTables& tables);
+
+}  // namespace tbp::synthetic

@@ -1,0 +1,8 @@
+# libtbp_postprocess: FIERY's instance post-processing (per-frame centres and grouping,
+# temporally consistent ids, its own Hungarian) as plain LibTorch / C++.
+add_library(tbp_postprocess SHARED
+  hungarian.cc
+  instance_postprocess.cc)
+target_link_libraries(tbp_postprocess PUBLIC torch tbp_core tbp_options)
+target_include_directories(tbp_postprocess PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
+tbp_use_pch(tbp_postprocess)

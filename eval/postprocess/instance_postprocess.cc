@@ -1,0 +1,262 @@
+#include "eval/postprocess/instance_postprocess.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+
+#include "eval/postprocess/hungarian.h"
+
+namespace tbp::eval {
+namespace {
+
+at::Tensor AsFloat(const at::Tensor& t) { return t.to(at::kFloat).contiguous(); }
+
+bool IsFloating(const at::Tensor& t) { return t.defined() && at::isFloatingType(t.scalar_type()); }
+
+// Sorted unique values -> 0..K (FIERY's make_instance_seg_consecutive). ids: int32 [X, Y].
+void RelabelConsecutive(at::Tensor& ids) {
+  int32_t* p = ids.data_ptr<int32_t>();
+  const int64_t n = ids.numel();
+  std::vector<int32_t> values(p, p + n);
+  std::sort(values.begin(), values.end());
+  values.erase(std::unique(values.begin(), values.end()), values.end());
+  for (int64_t i = 0; i < n; ++i) {
+    p[i] = static_cast<int32_t>(std::lower_bound(values.begin(), values.end(), p[i]) - values.begin());
+  }
+}
+
+}  // namespace
+
+std::vector<Centre> FindCentres(const at::Tensor& centerness, const PostprocessParams& params) {
+  TORCH_CHECK(IsFloating(centerness), "FindCentres: centerness must be a floating tensor");
+  TORCH_CHECK(centerness.dim() == 2 || (centerness.dim() == 3 && centerness.size(0) == 1),
+              "FindCentres: centerness must be [X, Y] or [1, X, Y], got ", centerness.sizes());
+  TORCH_CHECK(params.nms_kernel >= 1 && params.nms_kernel % 2 == 1, "FindCentres: nms_kernel must be odd, got ",
+              params.nms_kernel);
+  TORCH_CHECK(params.max_centres >= 0, "FindCentres: max_centres must be >= 0");
+  const at::Tensor heat_in = AsFloat(centerness.dim() == 3 ? centerness[0] : centerness);
+  const int64_t rows = heat_in.size(0), cols = heat_in.size(1);
+  const float* src = heat_in.data_ptr<float>();
+
+  // F.threshold(x, 0.1, -1): x > threshold stays, everything else (0.1f itself too) is -1.
+  // The threshold is a float32 scalar, as torch casts it to the tensor's dtype.
+  const float threshold = static_cast<float>(params.centre_threshold);
+  std::vector<float> heat(rows * cols);
+  for (int64_t i = 0; i < rows * cols; ++i) heat[i] = src[i] > threshold ? src[i] : -1.0f;
+
+  // Max-pool, stride 1, padding (k-1)/2: padded cells never win (-inf), so the window is
+  // simply clipped to the grid. A pixel equal to its window's maximum survives, so equal
+  // neighbouring maxima (plateaus) all do.
+  const int64_t r = (params.nms_kernel - 1) / 2;
+  std::vector<Centre> centres;
+  for (int64_t x = 0; x < rows; ++x) {
+    for (int64_t y = 0; y < cols; ++y) {
+      const float v = heat[x * cols + y];
+      if (!(v > 0.0f)) continue;
+      float pooled = -std::numeric_limits<float>::infinity();
+      for (int64_t i = std::max<int64_t>(0, x - r); i <= std::min(rows - 1, x + r); ++i) {
+        for (int64_t j = std::max<int64_t>(0, y - r); j <= std::min(cols - 1, y + r); ++j) {
+          pooled = std::max(pooled, heat[i * cols + j]);
+        }
+      }
+      if (v == pooled) centres.emplace_back(x, y);
+    }
+  }
+  // Raster order already; FIERY truncates to the first max_centres, not the strongest.
+  if (static_cast<int64_t>(centres.size()) > params.max_centres) centres.resize(params.max_centres);
+  return centres;
+}
+
+at::Tensor ExtractInstances(const at::Tensor& segmentation, const at::Tensor& centerness, const at::Tensor& offset,
+                            const PostprocessParams& params) {
+  TORCH_CHECK(IsFloating(segmentation) && segmentation.dim() == 3 && segmentation.size(0) == 2,
+              "ExtractInstances: segmentation must be floating [2, X, Y], got ", segmentation.sizes());
+  const int64_t rows = segmentation.size(1), cols = segmentation.size(2);
+  TORCH_CHECK(IsFloating(offset) && offset.sizes() == at::IntArrayRef({2, rows, cols}),
+              "ExtractInstances: offset must be floating [2, ", rows, ", ", cols, "], got ", offset.sizes());
+  TORCH_CHECK(centerness.defined() && centerness.dim() >= 2 && centerness.size(-2) == rows &&
+                  centerness.size(-1) == cols,
+              "ExtractInstances: centerness ",
+              centerness.sizes(), " does not match the grid ", rows, " x ", cols);
+
+  at::Tensor ids = at::zeros({rows, cols}, at::kInt);
+  const std::vector<Centre> centres = FindCentres(centerness, params);
+  if (centres.empty()) return ids;  // FIERY: no centre, the whole frame is background
+
+  const at::Tensor seg = AsFloat(segmentation);
+  const at::Tensor off = AsFloat(offset);
+  const float* bg_score = seg.data_ptr<float>();
+  const float* fg_score = bg_score + rows * cols;
+  const float* off_row = off.data_ptr<float>();
+  const float* off_col = off_row + rows * cols;
+  int32_t* out = ids.data_ptr<int32_t>();
+  std::vector<float> cr(centres.size()), cc(centres.size());
+  for (size_t k = 0; k < centres.size(); ++k) {
+    cr[k] = static_cast<float>(centres[k].first);
+    cc[k] = static_cast<float>(centres[k].second);
+  }
+  for (int64_t x = 0; x < rows; ++x) {
+    for (int64_t y = 0; y < cols; ++y) {
+      const int64_t p = x * cols + y;
+      // argmax over the two classes returns the first maximum: a tie is background.
+      if (!(fg_score[p] > bg_score[p])) continue;
+      // Where p votes, in float32 like FIERY's pixel grid + offset; the norm as torch.norm
+      // computes it, so ties (to the lowest index, argmin's first) fall the same way.
+      const float vr = static_cast<float>(x) + off_row[p];
+      const float vc = static_cast<float>(y) + off_col[p];
+      size_t best = 0;
+      float best_d = std::numeric_limits<float>::infinity();
+      for (size_t k = 0; k < centres.size(); ++k) {
+        const float dr = cr[k] - vr, dc = cc[k] - vc;
+        const float d = std::sqrt(dr * dr + dc * dc);
+        if (d < best_d) {
+          best_d = d;
+          best = k;
+        }
+      }
+      out[p] = static_cast<int32_t>(best + 1);
+    }
+  }
+  RelabelConsecutive(ids);
+  return ids;
+}
+
+at::Tensor MakeTemporallyConsistent(const at::Tensor& raw, const at::Tensor& flow, double match_threshold_px) {
+  TORCH_CHECK(raw.defined() && raw.dim() == 3 && !at::isFloatingType(raw.scalar_type()),
+              "MakeTemporallyConsistent: raw must be an integer [T, X, Y] tensor, got ", raw.sizes());
+  const int64_t steps = raw.size(0), rows = raw.size(1), cols = raw.size(2);
+  TORCH_CHECK(IsFloating(flow) && flow.sizes() == at::IntArrayRef({steps, 2, rows, cols}),
+              "MakeTemporallyConsistent: flow must be floating [", steps, ", 2, ", rows, ", ", cols, "], got ",
+              flow.sizes());
+  const at::Tensor raw_ids = raw.to(at::kInt).contiguous();
+  const at::Tensor fl = AsFloat(flow);
+  at::Tensor cons = raw_ids.clone();
+  if (steps == 0) return cons;
+  const int64_t plane = rows * cols;
+  const int32_t* raw_p = raw_ids.data_ptr<int32_t>();
+  const float* flow_p = fl.data_ptr<float>();
+  int32_t* cons_p = cons.data_ptr<int32_t>();
+  // The strict threshold compares float32 distances, as FIERY's numpy array holds them.
+  const float threshold = static_cast<float>(match_threshold_px);
+
+  // cons[0] = raw[0]; largest = max(raw[0]).
+  int64_t largest = *std::max_element(raw_p, raw_p + plane);
+  for (int64_t t = 0; t + 1 < steps; ++t) {
+    const int32_t* prev = cons_p + t * plane;
+    const int32_t* next_raw = raw_p + (t + 1) * plane;
+    int32_t* next = cons_p + (t + 1) * plane;  // already a copy of raw[t+1]
+
+    // P: sorted unique ids of cons[t] without the first one (assumed to be background).
+    std::map<int32_t, size_t> index_of;
+    for (int64_t p = 0; p < plane; ++p) index_of.emplace(prev[p], 0);
+    if (!index_of.empty()) index_of.erase(index_of.begin());
+    // Quirk: nothing to track, so raw[t+1] stays verbatim and `largest` does not move.
+    if (index_of.empty()) continue;
+    std::vector<int32_t> tracked;
+    for (auto& [id, index] : index_of) {
+      index = tracked.size();
+      tracked.push_back(id);
+    }
+
+    // Where each tracked instance goes: the mean of pixel + flow_t over its pixels.
+    const float* flow_row = flow_p + t * 2 * plane;
+    const float* flow_col = flow_row + plane;
+    std::vector<double> wr(tracked.size(), 0.0), wc(tracked.size(), 0.0), wn(tracked.size(), 0.0);
+    for (int64_t p = 0; p < plane; ++p) {
+      auto it = index_of.find(prev[p]);
+      if (it == index_of.end()) continue;
+      wr[it->second] += static_cast<double>(p / cols) + flow_row[p];
+      wc[it->second] += static_cast<double>(p % cols) + flow_col[p];
+      wn[it->second] += 1.0;
+    }
+
+    // The next frame's instances 1..K and their (un-rounded) mean positions.
+    const int32_t k_max = *std::max_element(next_raw, next_raw + plane);
+    if (k_max <= 0) continue;  // quirk: nothing to match, raw[t+1] stays verbatim
+    std::vector<double> mr(k_max + 1, 0.0), mc(k_max + 1, 0.0), mn(k_max + 1, 0.0);
+    for (int64_t p = 0; p < plane; ++p) {
+      const int32_t j = next_raw[p];
+      if (j < 1) continue;
+      mr[j] += static_cast<double>(p / cols);
+      mc[j] += static_cast<double>(p % cols);
+      mn[j] += 1.0;
+    }
+    std::vector<int32_t> present;  // ids 1..K that have pixels (all of them after ExtractInstances)
+    for (int32_t j = 1; j <= k_max; ++j) {
+      if (mn[j] > 0) present.push_back(j);
+    }
+
+    std::vector<double> cost(tracked.size() * present.size());
+    for (size_t i = 0; i < tracked.size(); ++i) {
+      const double ir = wr[i] / wn[i], ic = wc[i] / wn[i];
+      for (size_t c = 0; c < present.size(); ++c) {
+        const int32_t j = present[c];
+        cost[i * present.size() + c] = std::hypot(mr[j] / mn[j] - ir, mc[j] / mn[j] - ic);
+      }
+    }
+    const auto pairs =
+        MinCostAssignment(cost, static_cast<int>(tracked.size()), static_cast<int>(present.size()));
+
+    // Matched (and close enough) ids take the tracked id; the rest, ascending, new ids
+    // (FIERY walks a Python set, ascending for small ids; only which fresh id goes to which
+    // new instance could differ, and fresh ids are unseen, so the metrics cannot tell).
+    std::vector<int32_t> new_id(k_max + 1, 0);
+    std::vector<char> matched(k_max + 1, 0);
+    for (const auto& [i, c] : pairs) {
+      if (static_cast<float>(cost[i * present.size() + c]) < threshold) {
+        new_id[present[c]] = tracked[i];
+        matched[present[c]] = 1;
+      }
+    }
+    for (int32_t j : present) {
+      if (!matched[j]) new_id[j] = static_cast<int32_t>(++largest);
+    }
+    for (int64_t p = 0; p < plane; ++p) {
+      if (next_raw[p] >= 1) next[p] = new_id[next_raw[p]];
+    }
+  }
+  return cons;
+}
+
+at::Tensor SegmentationArgmax(const at::Tensor& segmentation) {
+  TORCH_CHECK(IsFloating(segmentation) && segmentation.dim() == 4 && segmentation.size(1) >= 1 &&
+                  segmentation.size(1) <= 256,
+              "SegmentationArgmax: segmentation must be floating [T, C, X, Y], got ", segmentation.sizes());
+  const at::Tensor seg = AsFloat(segmentation);
+  const int64_t steps = seg.size(0), classes = seg.size(1), plane = seg.size(2) * seg.size(3);
+  at::Tensor out = at::zeros({steps, seg.size(2), seg.size(3)}, at::kByte);
+  const float* s = seg.data_ptr<float>();
+  uint8_t* o = out.data_ptr<uint8_t>();
+  for (int64_t t = 0; t < steps; ++t) {
+    const float* frame = s + t * classes * plane;
+    for (int64_t p = 0; p < plane; ++p) {
+      int64_t best = 0;
+      for (int64_t c = 1; c < classes; ++c) {
+        if (frame[c * plane + p] > frame[best * plane + p]) best = c;  // strict: first maximum wins
+      }
+      o[t * plane + p] = static_cast<uint8_t>(best);
+    }
+  }
+  return out;
+}
+
+PostprocessResult Postprocess(const at::Tensor& segmentation, const at::Tensor& centerness, const at::Tensor& offset,
+                              const at::Tensor& flow, const PostprocessParams& params) {
+  TORCH_CHECK(segmentation.defined() && segmentation.dim() == 4 && segmentation.size(1) == 2,
+              "Postprocess: segmentation must be [T, 2, X, Y], got ", segmentation.sizes());
+  const int64_t steps = segmentation.size(0), rows = segmentation.size(2), cols = segmentation.size(3);
+  TORCH_CHECK(centerness.defined() && centerness.sizes() == at::IntArrayRef({steps, 1, rows, cols}),
+              "Postprocess: centerness must be [", steps, ", 1, ", rows, ", ", cols, "], got ", centerness.sizes());
+  TORCH_CHECK(offset.defined() && offset.sizes() == at::IntArrayRef({steps, 2, rows, cols}),
+              "Postprocess: offset must be [", steps, ", 2, ", rows, ", ", cols, "], got ", offset.sizes());
+  TORCH_CHECK(flow.defined() && flow.sizes() == at::IntArrayRef({steps, 2, rows, cols}),
+              "Postprocess: flow must be [", steps, ", 2, ", rows, ", ", cols, "], got ", flow.sizes());
+  at::Tensor raw = at::zeros({steps, rows, cols}, at::kInt);
+  for (int64_t t = 0; t < steps; ++t) {
+    raw[t].copy_(ExtractInstances(segmentation[t], centerness[t], offset[t], params));
+  }
+  return {MakeTemporallyConsistent(raw, flow, params.match_threshold_px), SegmentationArgmax(segmentation)};
+}
+
+}  // namespace tbp::eval

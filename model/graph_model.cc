@@ -1,0 +1,44 @@
+#include "model/graph_model.h"
+
+#include <google/protobuf/descriptor.h>
+#include <google/protobuf/message.h>
+
+#include <algorithm>
+
+#include "core/graph_config.h"
+
+namespace tbp::stages {
+
+int64_t InitSeedOf(const google::protobuf::Message& options) {
+  const google::protobuf::FieldDescriptor* init = options.GetDescriptor()->FindFieldByName("init");
+  if (init == nullptr || init->type() != google::protobuf::FieldDescriptor::TYPE_MESSAGE) return 1;
+  const google::protobuf::Message& init_message = options.GetReflection()->GetMessage(options, init);
+  const google::protobuf::FieldDescriptor* seed = init_message.GetDescriptor()->FindFieldByName("seed");
+  if (seed == nullptr || seed->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_INT64) return 1;
+  return init_message.GetReflection()->GetInt64(init_message, seed);
+}
+
+StatusOr<std::vector<GraphModelPart>> BuildGraphModel(const GraphConfig& config) {
+  std::vector<GraphModelPart> parts;
+  for (const NodeConfig& node : config.node()) {
+    const ModelPartInfo* info = ModelPartRegistry::Global().Find(node.node());
+    if (info == nullptr) continue;
+    for (const GraphModelPart& p : parts) {
+      TBP_RET_CHECK(p.part != info->part, "nodes '" << p.node_name << "' and '" << node.name()
+                                                    << "' both own model part '" << info->part << "'");
+    }
+    TBP_ASSIGN_OR_RETURN(std::unique_ptr<google::protobuf::Message> options, UnpackNodeOptions(node));
+    StatusOr<ModulePtr> module = BuildSeededPart(*info, *options, InitSeedOf(*options));
+    if (!module.ok()) {
+      return Status(module.status().code(), StrCat() << "node '" << node.name() << "': " << module.status().message());
+    }
+    parts.push_back({node.name(), info->part, *module});
+  }
+  const auto& order = ModelPartNames();
+  std::sort(parts.begin(), parts.end(), [&](const GraphModelPart& a, const GraphModelPart& b) {
+    return std::find(order.begin(), order.end(), a.part) < std::find(order.begin(), order.end(), b.part);
+  });
+  return parts;
+}
+
+}  // namespace tbp::stages

@@ -1,0 +1,83 @@
+// Model parts: the LibTorch modules that graph nodes run, built the same way by the node
+// (in Open) and by whole-model tools (`tbp init-checkpoint`, the trainer).
+//
+//   Parts      One module per model node, named by the part prefix it has in a checkpoint:
+//              backbone, encoder (PoseSync or lift-splat), map_head, temporal, heads.
+//   Registry   A node type that owns a part registers a builder with
+//              TBP_REGISTER_MODEL_PART(NodeClass, "part", BuildFn); BuildFn gets the node's
+//              options message (its contract's type) and returns the module.
+//   Seeding    BuildSeededPart seeds LibTorch's generator with seed + hash(part) before the
+//              builder runs (under one process-wide lock), so a part's initial weights depend
+//              on its options and seed only, not on which node opened first.
+//   Loading    PrepareModelPart (for a node's Open): build seeded; with the run's
+//              --checkpoint load the part's tensors from it (the rules of
+//              model/checkpoint.h), else log that the weights are seeded. The module is returned in
+//              eval mode.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/node.h"
+#include "core/status.h"
+
+namespace google::protobuf {
+class Message;
+}
+
+namespace tbp::stages {
+
+using ModulePtr = std::shared_ptr<torch::nn::Module>;
+using ModelPartBuilder = std::function<StatusOr<ModulePtr>(const google::protobuf::Message& options)>;
+
+// Checkpoint prefixes, in model order.
+inline const std::vector<std::string>& ModelPartNames() {
+  static const std::vector<std::string> names = {"backbone", "encoder", "map_head", "temporal", "heads"};
+  return names;
+}
+
+struct ModelPartInfo {
+  std::string node_type;  // e.g. "BackboneNode"
+  std::string part;       // e.g. "backbone"
+  ModelPartBuilder build;
+};
+
+class ModelPartRegistry {
+ public:
+  static ModelPartRegistry& Global();
+  bool Register(ModelPartInfo info);
+  const ModelPartInfo* Find(const std::string& node_type) const;  // null when not a model node
+ private:
+  std::vector<ModelPartInfo> parts_;
+};
+
+// Builds `info`'s module with LibTorch's generator seeded from `seed` and the part name.
+StatusOr<ModulePtr> BuildSeededPart(const ModelPartInfo& info, const google::protobuf::Message& options,
+                                    int64_t seed);
+
+// Runs `build` with LibTorch's generator seeded from `seed` and `part`, under the process-wide
+// lock (for nodes that must keep more than the module, e.g. a temporal-model implementation).
+Status RunSeeded(const std::string& part, int64_t seed, const std::function<Status()>& build);
+
+// The loading half of PrepareModelPart: from the run's `checkpoint` parameter when set (errors
+// name the node and the file), else a log line that the weights are seeded; then eval mode.
+Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, const std::string& part,
+                            int64_t seed);
+
+// For a node's Open: the registered part of `node_type`, seeded with `seed`, loaded from the
+// run's `checkpoint` parameter when set; eval mode. Errors name the node and the file.
+StatusOr<ModulePtr> PrepareModelPart(const OpenContext& ctx, const std::string& node_type,
+                                     const google::protobuf::Message& options, int64_t seed);
+
+}  // namespace tbp::stages
+
+#define TBP_MODEL_PART_CONCAT_(a, b) a##b
+#define TBP_REGISTER_MODEL_PART(Class, part, build_fn)                                   \
+  [[maybe_unused]] static const bool TBP_MODEL_PART_CONCAT_(tbp_model_part_, Class) =    \
+      ::tbp::stages::ModelPartRegistry::Global().Register(                               \
+          ::tbp::stages::ModelPartInfo{#Class, part, build_fn})

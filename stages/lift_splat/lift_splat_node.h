@@ -1,0 +1,58 @@
+// LiftSplatNode: the 'Warp' ablation's encoder; one frame's cameras lifted and splatted
+// into a BEV in that frame's OWN BEV frame (docs/model.md). The temporal buffer warps
+// past BEVs into the present afterwards.
+//
+//   Inputs   FRAME  Tensors   one sample's cameras (decode -> backbone -> GatherNode):
+//                               feat<l>        float32 [N, C_in, h_l, w_l]  FPN levels
+//                               intrinsics     float32 [N, 3, 3]  of the model input image
+//                               sensor_to_ego  float32 [N, 4, 4]  camera -> ego
+//                               ego_to_global  float32 [N, 4, 4]  ego -> global at each image time
+//                             message: the tbp.SampleRef (its lidar_ego_to_global defines the
+//                             frame's BEV frame)
+//   Outputs  BEV    Tensors   bev float32 [C, X, Y] (layout "CXY"); the SampleRef rides along
+//   Options  LiftSplatOptions (grid, depth bins, level, image size, init seed)
+//   Weights  model part "encoder" (LiftSplat: depth_net.{weight,bias}).
+//   Concurrency: unlimited (stateless after Open).
+//   Geometry: cam_to_bev[n] = inv(YawOnly(lidar_ego_to_global)) * ego_to_global[n] *
+//   sensor_to_ego[n], in float64 (CameraToBevMatrices), so each image's own ego pose is used.
+// Example:
+//   node { name: "bev" node: "LiftSplatNode" input_stream: "FRAME:frame" output_stream: "BEV:frame_bev"
+//          options { [type.googleapis.com/tbp.LiftSplatOptions] {
+//            grid { x_min: -50 x_max: 50 y_min: -50 y_max: 50 resolution: 0.5 } in_channels: 256 } } }
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+#include <memory>
+
+#include "core/node.h"
+#include "proto/frame.pb.h"
+#include "model/lift_splat/lift_splat.h"
+#include "stages/lift_splat/lift_splat_options.pb.h"
+
+namespace tbp::stages {
+
+// The module configuration LiftSplatOptions describe (validated).
+StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& options);
+
+// Camera -> the sample's BEV frame (its LIDAR_TOP ego pose reduced to yaw), for N cameras:
+// sensor_to_ego, ego_to_global [N, 4, 4] -> float32 [N, 4, 4], composed in float64.
+StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor& sensor_to_ego,
+                                         const at::Tensor& ego_to_global);
+
+class LiftSplatNode final : public Node {
+ public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kFrame = "FRAME";
+  static constexpr const char* kBev = "BEV";
+
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  LiftSplatOptions options_;
+  std::shared_ptr<LiftSplatImpl> module_;
+};
+
+}  // namespace tbp::stages

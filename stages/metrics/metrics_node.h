@@ -1,0 +1,48 @@
+// MetricsNode: the evaluation sink: accumulates IoU / VPQ counts over the run and writes
+// metrics.json and metrics.md when the run closes (for `tbp eval`).
+//
+//   Inputs   PRED  Tensors  instance int32 [F, X, Y] and segmentation_argmax uint8 [F, X, Y]
+//                           (PostprocessNode)
+//            GT    Tensors  gt_instance int32 [F, X, Y], gt_segmentation uint8 [F, X, Y]
+//                           (LabelsNode); a packet without them = a sample not scored
+//   Output   none (a sink)
+//   Files    <out>/metrics.json: stages/metrics' schema ({"iou": {"short", "long"}, "vpq",
+//            "vrq", "vsq", "num_samples", "counts"}) plus "not_scored": [{sample_token,
+//            reason}]; <out>/metrics.md: the paper-layout table.
+//   Options  MetricsNodeOptions (resolution, short-range side, file name).
+//   Shards   with the run parameter shard=I/N the files are metrics.shard-I-of-N.json/.md
+//            (core/shard_outputs.h); their counts add up to the unsharded run's.
+//   Concurrency: serial (one accumulator; scoring a sample is cheap next to the model).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/node.h"
+#include "core/shard_outputs.h"
+#include "stages/labels/labels_options.pb.h"
+#include "stages/metrics/metrics_options.pb.h"
+#include "eval/metrics/bev_metrics.h"
+
+namespace tbp::stages {
+
+class MetricsNode final : public Node {
+ public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kPred = "PRED";
+  static constexpr const char* kGt = "GT";
+
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+  Status Close(CloseContext& ctx) override;
+
+ private:
+  MetricsNodeOptions options_;
+  std::string out_dir_;
+  ShardId shard_;
+  eval::MetricCounts counts_;
+  std::vector<std::pair<std::string, std::string>> not_scored_;  // token, reason
+};
+
+}  // namespace tbp::stages

@@ -1,0 +1,147 @@
+#include "stages/nuscenes_source/nuscenes_source_node.h"
+
+#include <filesystem>
+
+#include "core/distributed/launch_environment.h"
+#include "core/registry.h"
+#include "core/shard_outputs.h"
+#include "proto/frame.pb.h"
+#include "data/nuscenes/pose.h"
+#include "geometry/rigid_transform.h"
+#include "data/nuscenes/shards.h"
+#include "data/nuscenes/splits.h"
+
+namespace tbp::stages {
+namespace {
+
+// The tokens of the window around `sample`, cut at the scene's ends.
+void WindowTokens(const nuscenes::Database& db, nuscenes::Row sample, const NuScenesSourceOptions& o,
+                  SampleRef* ref) {
+  const auto& scene = db.SceneSamples(db.SceneOf(sample));
+  const int at = db.PositionInScene(sample);
+  for (int k = std::max(0, at - o.past_frames() + 1); k <= at; ++k) {
+    ref->add_past_sample_token(std::string(db.Str(db.sample(scene[k]).token)));
+  }
+  for (int k = at + 1; k <= at + o.future_frames() && k < static_cast<int>(scene.size()); ++k) {
+    ref->add_future_sample_token(std::string(db.Str(db.sample(scene[k]).token)));
+  }
+}
+
+// Keeps the samples of shard `shard` (whole scenes, balanced by sample count) and writes the
+// plan of every shard into the run folder, so that a merge knows what each shard owed.
+Status KeepShard(const nuscenes::Database& db, const dist::ShardSpec& shard, const std::string& output_dir,
+                 std::vector<nuscenes::Row>* samples) {
+  // A split lists each scene once and the samples follow it, so a scene's samples are
+  // consecutive here (max_samples only cuts the tail).
+  std::vector<nuscenes::Row> scenes;
+  std::vector<int64_t> counts;
+  std::vector<int> scene_index(samples->size());
+  for (size_t i = 0; i < samples->size(); ++i) {
+    const nuscenes::Row scene = db.SceneOf((*samples)[i]);
+    if (scenes.empty() || scenes.back() != scene) {
+      scenes.push_back(scene);
+      counts.push_back(0);
+    }
+    scene_index[i] = static_cast<int>(scenes.size()) - 1;
+    ++counts.back();
+  }
+  const std::vector<int> shard_of = nuscenes::AssignScenesToShards(counts, shard.count);
+  std::vector<PlannedSample> plan;
+  std::vector<nuscenes::Row> kept;
+  for (size_t i = 0; i < samples->size(); ++i) {
+    const int owner = shard_of[scene_index[i]];
+    plan.push_back({std::string(db.Str(db.sample((*samples)[i]).token)), std::string(db.Str(db.scene(scenes[scene_index[i]]).token)),
+                    owner});
+    if (owner == shard.index) kept.push_back((*samples)[i]);
+  }
+  if (!output_dir.empty()) TBP_RETURN_IF_ERROR(WriteShardPlan(output_dir, shard.count, plan));
+  *samples = std::move(kept);
+  return OkStatus();
+}
+
+}  // namespace
+
+NodeContract NuScenesSourceNode::Contract() {
+  return NodeContract("Emits the samples of a nuScenes split in scene order, with their window.")
+      .Output(kSample, kSampleRefType, "cameras, calibration, poses and window tokens")
+      .Options<NuScenesSourceOptions>()
+      .Serial();
+}
+
+Status NuScenesSourceNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<NuScenesSourceOptions>();
+  if (options_.dataroot().empty()) options_.set_dataroot(ctx.params().Get("dataroot"));
+  if (options_.version().empty()) options_.set_version(ctx.params().Get("version", "v1.0-trainval"));
+  if (options_.split().empty()) options_.set_split(ctx.params().Get("split"));
+  TBP_RET_CHECK(!options_.dataroot().empty(), "no dataroot: set the node's dataroot option or --dataroot");
+  TBP_RET_CHECK(!options_.split().empty(), "no split: set the node's split option or --split");
+  TBP_RET_CHECK(options_.past_frames() >= 1 && options_.future_frames() >= 0, "window sizes must be past >= 1, future >= 0");
+  options_.set_dataroot(std::filesystem::absolute(options_.dataroot()).string());
+
+  TBP_ASSIGN_OR_RETURN(db_, nuscenes::Database::Load(options_.dataroot(), options_.version()));
+  TBP_ASSIGN_OR_RETURN(nuscenes::Splits splits, nuscenes::Splits::Load(options_.dataroot(), options_.version()));
+  TBP_ASSIGN_OR_RETURN(std::vector<nuscenes::Row> scenes, nuscenes::SplitSceneRows(*db_, splits, options_.split()));
+  samples_.clear();
+  if (options_.require_full_window()) {
+    nuscenes::WindowSpec spec{options_.past_frames(), options_.future_frames()};
+    samples_ = nuscenes::SamplesWithFullWindow(*db_, scenes, spec).samples;
+  } else {
+    for (nuscenes::Row scene : scenes) {
+      for (nuscenes::Row s : db_->SceneSamples(scene)) samples_.push_back(s);
+    }
+  }
+  if (options_.max_samples() > 0 && static_cast<int>(samples_.size()) > options_.max_samples()) {
+    samples_.resize(options_.max_samples());
+  }
+  // A sharded run (tbp run/eval under torchrun, or --shard I/N) keeps its share of scenes.
+  if (const std::string shard = ctx.params().Get("shard"); !shard.empty()) {
+    TBP_ASSIGN_OR_RETURN(const dist::ShardSpec spec, dist::ParseShard(shard));
+    TBP_RETURN_IF_ERROR(KeepShard(*db_, spec, ctx.params().output_dir, &samples_));
+  }
+  next_ = 0;
+  return OkStatus();
+}
+
+Status NuScenesSourceNode::Process(ProcessContext& ctx) {
+  if (next_ >= samples_.size()) return StopStatus();
+  const nuscenes::Row row = samples_[next_++];
+  const nuscenes::Sample& sample = db_->sample(row);
+  const nuscenes::Scene& scene = db_->scene(db_->SceneOf(row));
+
+  auto ref = std::make_shared<SampleRef>();
+  ref->set_sample_token(std::string(db_->Str(sample.token)));
+  ref->set_scene_token(std::string(db_->Str(scene.token)));
+  ref->set_scene_name(std::string(scene.name));
+  ref->set_timestamp_us(sample.timestamp);
+  ref->set_index_in_scene(db_->PositionInScene(row));
+  ref->set_dataroot(options_.dataroot());
+  for (int c = 0; c < nuscenes::kNumCameras; ++c) {
+    const nuscenes::CameraFrame cam = db_->Camera(row, c);
+    CameraFrame* out = ref->add_camera();
+    CameraCalibration* calib = out->mutable_calibration();
+    calib->set_camera(std::string(cam.channel));
+    for (double v : cam.calibrated_sensor->camera_intrinsic) calib->add_intrinsic(v);
+    geometry::RigidToProto(cam.calibrated_sensor->translation, cam.calibrated_sensor->rotation, calib->mutable_sensor_to_ego());
+    geometry::RigidToProto(cam.ego_pose->translation, cam.ego_pose->rotation, calib->mutable_ego_to_global());
+    calib->set_image_width(cam.sample_data->width);
+    calib->set_image_height(cam.sample_data->height);
+    out->set_image_path(std::string(cam.sample_data->filename));
+    out->set_sample_data_token(std::string(db_->Str(cam.sample_data->token)));
+    out->set_timestamp_us(cam.sample_data->timestamp);
+  }
+  const nuscenes::EgoPose& lidar_pose = db_->LidarEgoPose(row);
+  geometry::RigidToProto(lidar_pose.translation, lidar_pose.rotation, ref->mutable_lidar_ego_to_global());
+  WindowTokens(*db_, row, options_, ref.get());
+
+  PacketMeta& meta = ctx.mutable_meta();
+  meta.set_sample_token(ref->sample_token());
+  meta.set_scene_token(ref->scene_token());
+  meta.set_index_in_scene(ref->index_in_scene());
+  Packet packet = ctx.NewPacket();
+  packet.message = std::move(ref);
+  return ctx.Emit(kSample, std::move(packet));
+}
+
+TBP_REGISTER_NODE(NuScenesSourceNode);
+
+}  // namespace tbp::stages

@@ -1,0 +1,164 @@
+#include "stages/temporal_buffer/temporal_buffer_node.h"
+
+#include <ATen/ATen.h>
+
+#include <cmath>
+#include <map>
+
+#include "core/input_tensor.h"
+#include "core/registry.h"
+#include "proto/frame.pb.h"
+#include "geometry/bev_grid_options.h"
+#include "data/labels/bev_warp.h"
+#include "data/labels/ego_motion.h"
+#include "geometry/matrix_tensor.h"
+#include "geometry/rigid_transform.h"
+
+namespace tbp::stages {
+namespace {
+
+// Names the buffer adds to each POSESYNC frame packet; an input must not carry them.
+constexpr const char* kBevToGlobal = "bev_to_global";
+constexpr const char* kFrameValid = "frame_valid";
+constexpr const char* kFrameOffset = "frame_offset";
+
+// G = YawOnly(lidar ego -> global): the frame's flat BEV frame, as the labels use it.
+StatusOr<Eigen::Matrix4d> BevPose(const SampleRef& ref) {
+  const RigidTransform& t = ref.lidar_ego_to_global();
+  TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(
+      t, StrCat() << "sample '" << ref.sample_token() << "' lidar_ego_to_global", /*unit_rotation=*/true));
+  return geometry::YawOnly(geometry::RigidFromProto(t).Matrix());
+}
+
+}  // namespace
+
+NodeContract TemporalBufferNode::Contract() {
+  return NodeContract("Keeps the last T+1 frames of the scene and emits the window per sample "
+                      "(POSESYNC: a fan-out of frame packets; WARP: past BEVs warped to the present).")
+      .Input(kFrame, kTensorsType, "one frame: FPN features + calibration (POSESYNC) or bev (WARP)")
+      .Output(kWindow, kTensorsType, "POSESYNC: T+1 frame packets, oldest first; WARP: bev [T+1,C,X,Y]")
+      .Options<TemporalBufferOptions>()
+      .Ordered();
+}
+
+Status TemporalBufferNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<TemporalBufferOptions>();
+  TBP_RET_CHECK(options_.frames() >= 1, "frames (T+1) must be >= 1, got " << options_.frames());
+  if (options_.mode() == TemporalBufferOptions::WARP) {
+    const BevGridOptions& g = options_.grid();
+    TBP_RET_CHECK(g.resolution() > 0 && g.x_max() > g.x_min() && g.y_max() > g.y_min(),
+                  "grid needs positive resolution and max > min");
+    // labels::WarpBev rotates in normalised grid coordinates about the grid centre, which is
+    // the metric rotation about the ego only for a square grid centred on it.
+    const double eps = 1e-9 * (g.x_max() - g.x_min());
+    TBP_RET_CHECK(std::abs(g.x_min() + g.x_max()) < eps && std::abs(g.y_min() + g.y_max()) < eps &&
+                      std::abs((g.x_max() - g.x_min()) - (g.y_max() - g.y_min())) < eps,
+                  "WARP mode needs a square grid centred on the ego (x_min = -x_max = y_min = -y_max)");
+    grid_ = geometry::BevGridFrom(g);
+  }
+  window_ = FrameWindow<CachedFrame>(options_.frames());
+  return OkStatus();
+}
+
+Status TemporalBufferNode::Reset() {
+  window_.Clear();
+  return OkStatus();
+}
+
+Status TemporalBufferNode::Close(CloseContext&) {
+  window_.Clear();  // drop the cached tensors with the run
+  return OkStatus();
+}
+
+Status TemporalBufferNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr(kFrame);
+  const SampleRef* ref = in->MessageAs<SampleRef>();
+  TBP_RET_CHECK(ref != nullptr, "FRAME packet carries no tbp.SampleRef message (keep `out.message = "
+                                "in->message` upstream, e.g. through GatherNode)");
+  TBP_ASSIGN_OR_RETURN(Eigen::Matrix4d pose, BevPose(*ref));
+  if (options_.mode() == TemporalBufferOptions::WARP) {
+    TBP_ASSIGN_OR_RETURN(const at::Tensor bev, InputTensor(*in, kFrame, "bev", at::kFloat, {{"C"}, {"X"}, {"Y"}}));
+    TBP_RET_CHECK(bev.size(1) == grid_.rows() && bev.size(2) == grid_.cols(),
+                  "input " << kFrame << ": 'bev' is " << bev.sizes() << " but the grid has " << grid_.rows() << " x "
+                           << grid_.cols() << " cells");
+  } else {
+    for (const char* name : {kBevToGlobal, kFrameValid, kFrameOffset}) {
+      TBP_RET_CHECK(in->Find(name) == nullptr,
+                    "FRAME packet already has a tensor '" << name << "', which the buffer adds");
+    }
+  }
+  // The buffer's own adjacency check backs up the runtime's Reset: a sample that failed
+  // upstream never reaches Process, so the next one arrives with a gap and restarts.
+  const Window window = window_.Push({ref->scene_token(), ref->index_in_scene()}, CachedFrame{in, pose});
+  return options_.mode() == TemporalBufferOptions::WARP ? EmitWarp(ctx, in, window)
+                                                        : EmitPoseSync(ctx, in, window);
+}
+
+Status TemporalBufferNode::EmitPoseSync(ProcessContext& ctx, const PacketPtr& present,
+                                        const Window& window) {
+  // One tensor for all parts: every frame is projected into the present grid.
+  const at::Tensor bev_to_global = geometry::Matrix4dToTensor(window.back().frame.bev_to_global);
+  for (int s = 0; s < static_cast<int>(window.size()); ++s) {
+    const WindowSlot<CachedFrame>& slot = window[s];
+    Packet out = ctx.NewPacket();
+    out.message = present->message;  // meta and SampleRef stay the present's
+    for (const NamedTensor& t : slot.frame.packet->tensors) {
+      NamedTensor entry = t;  // the spec is copied, the tensor handle shared
+      entry.spec.set_frame_index(s);
+      out.Add(std::move(entry));
+    }
+    auto add = [&](const char* name, at::Tensor tensor) {
+      out.Add(name, std::move(tensor));
+      out.tensors.back().spec.set_frame_index(s);
+    };
+    add(kBevToGlobal, bev_to_global);
+    add(kFrameValid, at::scalar_tensor(slot.valid ? 1 : 0, at::kByte));
+    add(kFrameOffset, at::scalar_tensor(static_cast<int64_t>(slot.offset), at::kLong));
+    TBP_RETURN_IF_ERROR(ctx.Emit(kWindow, std::move(out)));
+  }
+  return OkStatus();
+}
+
+Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& present,
+                                    const Window& window) {
+  const Eigen::Matrix4d& g_present = window.back().frame.bev_to_global;
+  const Eigen::Matrix4d present_inv = g_present.inverse();
+  const labels::WarpSampling sampling = options_.sampling() == TemporalBufferOptions::NEAREST
+                                            ? labels::WarpSampling::kNearest
+                                            : labels::WarpSampling::kBilinear;
+  const at::Tensor present_bev = present->Find("bev")->tensor;
+  // A repeated slot holds the same frame as the oldest real one: warp each frame once.
+  std::map<const Packet*, at::Tensor> warped;
+  std::vector<at::Tensor> maps;
+  at::Tensor valid = at::empty({static_cast<int64_t>(window.size())}, at::kByte);
+  for (size_t s = 0; s < window.size(); ++s) {
+    const CachedFrame& f = window[s].frame;
+    valid.data_ptr<uint8_t>()[s] = window[s].valid ? 1 : 0;
+    if (f.packet == present) {
+      maps.push_back(present_bev);  // the present frame is the target: no resampling
+      continue;
+    }
+    auto it = warped.find(f.packet.get());
+    if (it == warped.end()) {
+      const at::Tensor past = f.packet->Find("bev")->tensor;
+      TBP_RET_CHECK(past.size(0) == present_bev.size(0),
+                    "'bev' has " << past.size(0) << " channels in a past frame but "
+                                 << present_bev.size(0) << " in the present");
+      // Maps past-frame points into the present frame: p_present = inv(G_present) G_past p_past.
+      const labels::Pose6 motion = labels::MatrixToPose6(present_inv * f.bev_to_global);
+      it = warped.emplace(f.packet.get(),
+                          labels::WarpBev(past, motion, grid_, labels::WarpMode::kRigid, sampling)).first;
+    }
+    maps.push_back(it->second);
+  }
+  Packet out = ctx.NewPacket();
+  out.message = present->message;
+  out.Add("bev", at::stack(maps, 0), "TCXY");
+  out.Add(kFrameValid, valid, "T");
+  out.Add(kBevToGlobal, geometry::Matrix4dToTensor(g_present));
+  return ctx.Emit(kWindow, std::move(out));
+}
+
+TBP_REGISTER_NODE(TemporalBufferNode);
+
+}  // namespace tbp::stages

@@ -1,0 +1,86 @@
+#include "stages/temporal_model/temporal_model_node.h"
+
+#include "core/input_tensor.h"
+#include "core/registry.h"
+#include "geometry/bev_grid_options.h"
+#include "model/model_part.h"
+
+namespace tbp::stages {
+namespace {
+
+StatusOr<ModulePtr> BuildTemporal(const google::protobuf::Message& message) {
+  TBP_ASSIGN_OR_RETURN(std::unique_ptr<TemporalModel> model,
+                       CreateTemporalModel(dynamic_cast<const TemporalModelOptions&>(message)));
+  return model->module();
+}
+
+}  // namespace
+
+StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModelOptions& o) {
+  TBP_ASSIGN_OR_RETURN(std::unique_ptr<TemporalModel> model,
+                       CreateImplementationAs<TemporalModel>(kTemporalModelInterface, o.impl(),
+                                                             o.has_impl_options() ? &o.impl_options() : nullptr));
+  TemporalShape shape;
+  shape.bev_channels = o.bev_channels();
+  shape.map_channels = o.map_channels();
+  shape.state_channels = o.state_channels();
+  shape.past_frames = o.past_frames();
+  shape.future_frames = o.future_frames();
+  const geometry::BevGrid grid = geometry::BevGridFrom(o.grid());
+  shape.rows = grid.rows();
+  shape.cols = grid.cols();
+  TBP_RET_CHECK(shape.bev_channels > 0 && shape.state_channels > 0 && shape.past_frames > 0 && shape.future_frames >= 0,
+                "TemporalModelOptions: bev_channels, state_channels and past_frames must be positive");
+  Status built = model->Build(shape);
+  if (!built.ok()) {
+    return Status(built.code(), StrCat() << "TemporalModel '" << o.impl() << "': " << built.message());
+  }
+  TBP_RET_CHECK(model->module() != nullptr, "TemporalModel '" << o.impl() << "' built no module");
+  return model;
+}
+
+NodeContract TemporalModelNode::Contract() {
+  return NodeContract("Temporal model (swappable implementation): past BEV maps -> present + future states.")
+      .Input(kBev, kTensorsType, "bev [T+1, C_bev, X, Y], oldest first")
+      .Input(kMap, kTensorsType, "map_feat [C_map, X, Y]")
+      .Output(kStates, kTensorsType, "states [T'+1, C_state, X, Y], 0 = present")
+      .Options<TemporalModelOptions>()
+      .Unlimited();
+}
+
+Status TemporalModelNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<TemporalModelOptions>();
+  const int64_t seed = options_.init().seed();
+  TBP_RETURN_IF_ERROR(RunSeeded("temporal", seed, [&]() -> Status {
+    TBP_ASSIGN_OR_RETURN(model_, CreateTemporalModel(options_));
+    return OkStatus();
+  }));
+  return LoadPartOrKeepSeeded(ctx, *model_->module(), "temporal", seed);
+}
+
+Status TemporalModelNode::Process(ProcessContext& ctx) {
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev,
+                       InputTensor(ctx.Input(kBev), kBev, "bev", at::kFloat,
+                                   {{"T+1", options_.past_frames()}, {"C_bev", options_.bev_channels()}, {"X"}, {"Y"}}));
+  torch::Tensor map_feat;
+  if (options_.map_channels() > 0) {
+    TBP_ASSIGN_OR_RETURN(const at::Tensor map, InputTensor(ctx.Input(kMap), kMap, "map_feat", at::kFloat,
+                                                           {{"C_map", options_.map_channels()}, {"X"}, {"Y"}}));
+    map_feat = map.unsqueeze(0);
+  }
+  const torch::Tensor states = model_->Forward(bev.unsqueeze(0), map_feat);
+  const int64_t expected = options_.future_frames() + 1;
+  TBP_RET_CHECK(states.dim() == 5 && states.size(0) == 1 && states.size(1) == expected &&
+                    states.size(2) == options_.state_channels(),
+                "TemporalModel '" << options_.impl() << "' returned " << states.sizes() << ", expected [1, "
+                                  << expected << ", " << options_.state_channels() << ", X, Y]");
+  Packet out = ctx.NewPacket();
+  out.message = ctx.Input(kBev).message;
+  out.Add("states", states.squeeze(0).contiguous(), "TCXY");
+  return ctx.Emit(kStates, std::move(out));
+}
+
+TBP_REGISTER_NODE(TemporalModelNode);
+TBP_REGISTER_MODEL_PART(TemporalModelNode, "temporal", BuildTemporal);
+
+}  // namespace tbp::stages

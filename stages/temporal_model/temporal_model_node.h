@@ -1,0 +1,40 @@
+// TemporalModelNode: the swappable temporal model between the BEV encoder and the heads.
+//
+//   Inputs   BEV     Tensors  bev float32 [T+1, C_bev, X, Y], oldest first, present ego frame
+//            MAP     Tensors  map_feat float32 [C_map, X, Y] (the HD-map head's prior)
+//   Outputs  STATES  Tensors  states float32 [T'+1, C_state, X, Y], 0 = present
+//   Options  TemporalModelOptions: `impl` names a "TemporalModel" implementation (built in
+//            or from a plugin, model/temporal/temporal_model.h) with its `impl_options`, so
+//            an ablation is an overlay, never a rebuild.
+//   Weights  model part "temporal" (the implementation's module()).
+//   Concurrency: unlimited (implementations are stateless in eval mode).
+#pragma once
+
+#include <memory>
+
+#include "core/node.h"
+#include "model/temporal/temporal_model.h"
+#include "stages/temporal_model/temporal_model_options.pb.h"
+
+namespace tbp::stages {
+
+// Creates and builds the implementation the options name (no seeding; see model_part.h).
+StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModelOptions& options);
+
+class TemporalModelNode final : public Node {
+ public:
+  // Ports, as the contract names them (configs write these tags).
+  static constexpr const char* kBev = "BEV";
+  static constexpr const char* kMap = "MAP";
+  static constexpr const char* kStates = "STATES";
+
+  static NodeContract Contract();
+  Status Open(OpenContext& ctx) override;
+  Status Process(ProcessContext& ctx) override;
+
+ private:
+  TemporalModelOptions options_;
+  std::unique_ptr<TemporalModel> model_;
+};
+
+}  // namespace tbp::stages

@@ -1,0 +1,5 @@
+add_executable(tbp_geometry_tests matrix_tensor_test.cc rigid_transform_test.cc)
+target_include_directories(tbp_geometry_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_geometry_tests PRIVATE tbp_geometry GTest::gtest GTest::gtest_main)
+tbp_use_pch(tbp_geometry_tests)
+gtest_discover_tests(tbp_geometry_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

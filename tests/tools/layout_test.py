@@ -1,0 +1,77 @@
+"""scripts/check_layout.py: the repository obeys docs/layout.md's rules, and each rule really
+fails on a tree that breaks it (an upward include, a folder cycle, a torch-free file that
+reaches LibTorch through a project header, an include of a missing file)."""
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+CHECK = os.path.join(ROOT, "scripts", "check_layout.py")
+
+
+def run(root):
+    p = subprocess.run([sys.executable, CHECK, root], capture_output=True, text=True)
+    return p.returncode, p.stdout + p.stderr
+
+
+def tree(files):
+    root = tempfile.mkdtemp()
+    for path, text in files.items():
+        full = os.path.join(root, path)
+        os.makedirs(os.path.dirname(full), exist_ok=True)
+        with open(full, "w") as f:
+            f.write(text)
+    return root
+
+
+class LayoutTest(unittest.TestCase):
+    def test_repository_obeys_the_rules(self):
+        code, out = run(ROOT)
+        self.assertEqual(code, 0, out)
+        self.assertIn(" 0 problems", out)
+
+    def test_a_clean_tree_passes(self):
+        code, out = run(tree({
+            "core/status.h": "#pragma once\n",
+            "geometry/rigid.h": '#include "core/status.h"\n',
+            "stages/heads/heads_node.h": '#include "model/heads/bev_decoder.h"\n',
+            "model/heads/bev_decoder.h": '#include "stages/heads/heads_options.pb.h"\n#include <torch/torch.h>\n',
+        }))
+        self.assertEqual(code, 0, out)
+
+    def test_upward_include_fails_naming_both_parts(self):
+        code, out = run(tree({
+            "stages/heads/heads_node.h": "#pragma once\n",
+            "model/heads/bev_decoder.h": '#include "stages/heads/heads_node.h"\n',
+        }))
+        self.assertEqual(code, 1, out)
+        self.assertIn("model/heads/bev_decoder.h: model/ may not include stages/", out)
+
+    def test_folder_cycle_fails(self):
+        code, out = run(tree({
+            "model/a/x.h": '#include "model/b/y.h"\n',
+            "model/b/y.h": '#include "model/a/z.h"\n',
+            "model/a/z.h": "#pragma once\n",
+        }))
+        self.assertEqual(code, 1, out)
+        self.assertIn("folder cycle: model/a -> model/b -> model/a", out)
+
+    def test_torch_reached_through_a_project_header_fails(self):
+        code, out = run(tree({
+            "data/nuscenes/database.h": '#include "geometry/matrix_tensor.h"\n',
+            "geometry/matrix_tensor.h": "#include <ATen/core/Tensor.h>\n",
+        }))
+        self.assertEqual(code, 1, out)
+        self.assertIn("data/nuscenes/database.h: torch-free, but reaches LibTorch: data/nuscenes/database.h -> "
+                      "geometry/matrix_tensor.h -> ATen/core/Tensor.h", out)
+
+    def test_missing_include_fails(self):
+        code, out = run(tree({"core/node.h": '#include "core/gone.h"\n'}))
+        self.assertEqual(code, 1, out)
+        self.assertIn('core/node.h: includes "core/gone.h", which does not exist', out)
+
+
+if __name__ == "__main__":
+    unittest.main()
