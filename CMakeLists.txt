@@ -22,6 +22,8 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 # Installed binaries find their libraries and plugins in ../lib (cmake/TbpInstall.cmake).
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../lib")
+# ... and LibTorch, TBB or OpenCV where this build found them, if that is off the system path.
+set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 
 # ccache, made to work with the precompiled header: it must see the PCH in preprocessed
 # output (-fpch-preprocess) and ignore what a PCH legitimately changes (sloppiness).

@@ -9,6 +9,9 @@
 #   P/share/tbp/configs, P/share/tbp/models
 #   P/lib/cmake/tbp/tbpConfig.cmake     find_package(tbp): tbp::core, tbp::stages,
 #                                       tbp_add_temporal_plugin()
+# lib/, not the platform's lib64 or lib/<triplet>: the installed binaries find their libraries
+# and plugins through $ORIGIN/../lib.
+set(CMAKE_INSTALL_LIBDIR lib)
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 

@@ -1,6 +1,6 @@
 # The nodes: one folder per node family, each node with its options proto beside it.
 #
-# libtbp_options: every node's options messages, generated into one small torch-free library.
+# libtbp_options: every node's options messages, generated into one small library of their own.
 # They are the graph configs' schema, and also how the model's modules are configured (a
 # module takes its node's options), so model/, eval/ and train/ may link this library and
 # include its *_options.pb.h headers, but no node header.
@@ -33,7 +33,6 @@ add_library(tbp_stages SHARED
   demo/synthetic_tensor_source.cc
   demo/demo_nodes.cc
   nuscenes_source/nuscenes_source_node.cc
-  image_decode/image_ops.cc
   image_decode/image_decode_node.cc
   backbone/backbone_node.cc
   posesync/posesync_node.cc
@@ -49,6 +48,6 @@ add_library(tbp_stages SHARED
 target_link_libraries(tbp_stages PUBLIC
   tbp_core tbp_launch tbp_options tbp_geometry
   tbp_model tbp_backbone tbp_posesync tbp_lift_splat tbp_heads
-  tbp_nuscenes tbp_labels tbp_metrics tbp_postprocess
+  tbp_nuscenes tbp_images tbp_labels tbp_metrics tbp_postprocess
   ${OpenCV_LIBS})
 tbp_use_pch(tbp_stages)

@@ -8,7 +8,7 @@
 #include "stages/temporal_buffer/temporal_buffer_options.pb.h"
 #include "stages/heads/heads_options.pb.h"
 #include "stages/image_decode/image_decode_options.pb.h"
-#include "stages/image_decode/image_ops.h"
+#include "data/images/image_ops.h"
 #include "data/labels/bev_warp.h"
 #include "data/labels/ego_motion.h"
 #include "geometry/bev_grid_options.h"

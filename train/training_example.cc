@@ -4,7 +4,7 @@
 #include <cmath>
 #include <random>
 
-#include "stages/image_decode/image_ops.h"
+#include "data/images/image_ops.h"
 #include "data/labels/ego_motion.h"
 #include "data/labels/label_builder.h"
 #include "data/labels/map_expansion.h"

@@ -10,7 +10,7 @@
 //  - each scene's chain starts at first_sample_token (prev ""), ends at last_sample_token,
 //    has nbr_samples samples, all of that scene, and reaches every sample of the scene;
 //    likewise each instance's annotation chain (first/last/nbr_annotations);
-//  - quaternions finite and unit-norm (pose.h), translations and sizes finite, sizes > 0,
+//  - quaternions finite and unit-norm (geometry/rigid.h), translations and sizes finite, sizes > 0,
 //    cameras with a 3x3 intrinsic and positive image size, known modality and location;
 //  - scene names are unique (splits select scenes by name);
 //  - each sample has exactly one key frame of each of the 6 cameras and of LIDAR_TOP.

@@ -5,7 +5,8 @@
 #   cmake --build build-example
 #   /opt/tbp/bin/tbp_temporal_conformance --plugin build-example/libtbp_example_temporal.so
 #   /opt/tbp/bin/tbp run --graph /opt/tbp/share/tbp/configs/tbp_former_tiny.pbtxt \
-#       --overlay build-example/temporal_small_conv.pbtxt --dataroot WORLD --out OUT
+#       --overlay build-example/temporal_small_conv.pbtxt --dataroot WORLD --version v1.0-mini \
+#       --split train --out OUT
 cmake_minimum_required(VERSION 3.25)
 project(tbp_example_temporal_plugin LANGUAGES CXX)
 

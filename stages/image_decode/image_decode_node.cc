@@ -6,7 +6,7 @@
 
 #include "core/registry.h"
 #include "proto/frame.pb.h"
-#include "stages/image_decode/image_ops.h"
+#include "data/images/image_ops.h"
 #include "geometry/rigid_transform.h"
 
 namespace tbp::stages {

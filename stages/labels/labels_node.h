@@ -7,7 +7,7 @@
 //                                   future key frames in its scene, no tensors at all (such
 //                                   samples are predicted but not scored, as in FIERY).
 //   Options  LabelsNodeOptions (grid, warp, visibility filter, window).
-//   The labels are tbp labels' (stages/labels/): the same frames, boxes, warp and rasteriser.
+//   The labels are tbp labels' (data/labels/): the same frames, boxes, warp and rasteriser.
 //   Concurrency: unlimited (the database is read-only after Open; map layers are cached
 //   under a lock).
 #pragma once

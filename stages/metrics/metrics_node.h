@@ -6,7 +6,7 @@
 //            GT    Tensors  gt_instance int32 [F, X, Y], gt_segmentation uint8 [F, X, Y]
 //                           (LabelsNode); a packet without them = a sample not scored
 //   Output   none (a sink)
-//   Files    <out>/metrics.json: stages/metrics' schema ({"iou": {"short", "long"}, "vpq",
+//   Files    <out>/metrics.json: eval/metrics/bev_metrics.h's schema ({"iou": {"short", "long"}, "vpq",
 //            "vrq", "vsq", "num_samples", "counts"}) plus "not_scored": [{sample_token,
 //            reason}]; <out>/metrics.md: the paper-layout table.
 //   Options  MetricsNodeOptions (resolution, short-range side, file name).

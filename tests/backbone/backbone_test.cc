@@ -1,4 +1,4 @@
-// Tests of stages/backbone: torchvision parity (builds torchvision ResNets with Debian's
+// Tests of model/backbone: torchvision parity (builds torchvision ResNets with Debian's
 // /usr/bin/python3), FPN parity against a functional Python reference, load errors, shapes,
 // freezing.
 #include <gtest/gtest.h>

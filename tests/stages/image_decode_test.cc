@@ -15,7 +15,7 @@
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
 #include "core/registry.h"
-#include "stages/image_decode/image_ops.h"
+#include "data/images/image_ops.h"
 #include "data/synthetic/generator.h"
 
 namespace tbp::stages {

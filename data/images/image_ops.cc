@@ -1,4 +1,4 @@
-#include "stages/image_decode/image_ops.h"
+#include "data/images/image_ops.h"
 
 #include <ATen/ATen.h>
 #include <opencv2/imgcodecs.hpp>
