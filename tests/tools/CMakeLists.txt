@@ -5,3 +5,7 @@ foreach(tool results_table motion_headroom layout references)
   add_test(NAME tbp_tool_${tool} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/${tool}_test.py)
   set_tests_properties(tbp_tool_${tool} PROPERTIES TIMEOUT 120)
 endforeach()
+
+# The tree is formatted with .clang-format (scripts/format.sh applies it).
+add_test(NAME tbp_format COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/format.sh --check)
+set_tests_properties(tbp_format PROPERTIES TIMEOUT 300)
