@@ -31,13 +31,11 @@ void BM_DeformAttnFwdBwd(benchmark::State& state, MsDeformAttnImpl impl) {
   const auto opts = torch::TensorOptions().dtype(torch::kFloat);
   const at::Tensor value = torch::randn({bv, nv, hh, cd}, opts).requires_grad_();
   // Mostly inside the image, some outside, as projected camera points are.
-  const at::Tensor loc = (torch::rand({bv, nq, hh, levels, p, 2}, opts) * 1.2 - 0.1)
-                             .requires_grad_();
-  const at::Tensor attn =
-      torch::softmax(torch::randn({bv, nq, hh, levels * p}, opts), -1)
-          .view({bv, nq, hh, levels, p})
-          .detach()
-          .requires_grad_();
+  const at::Tensor loc = (torch::rand({bv, nq, hh, levels, p, 2}, opts) * 1.2 - 0.1).requires_grad_();
+  const at::Tensor attn = torch::softmax(torch::randn({bv, nq, hh, levels * p}, opts), -1)
+                              .view({bv, nq, hh, levels, p})
+                              .detach()
+                              .requires_grad_();
   const at::Tensor grad_out = torch::randn({bv, nq, hh * cd}, opts);
   tbp::stages::MsDeformAttnOptions options;
   options.impl = impl;
@@ -73,16 +71,14 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
-  std::printf("\nforward+backward speed ratio (reference / fused), %d threads:\n",
-              at::get_num_threads());
+  std::printf("\nforward+backward speed ratio (reference / fused), %d threads:\n", at::get_num_threads());
   for (int64_t l = 1; l <= 4; ++l) {
     const auto& t = Timings();
     const auto r = t.find({static_cast<int>(MsDeformAttnImpl::kReference), l});
     const auto f = t.find({static_cast<int>(MsDeformAttnImpl::kFused), l});
     if (r == t.end() || f == t.end()) continue;  // filtered out by --benchmark_filter
-    std::printf("  L=%lld: reference %.1f ms, fused %.1f ms, ratio %.2fx\n",
-                static_cast<long long>(l), r->second * 1e3, f->second * 1e3,
-                r->second / f->second);
+    std::printf("  L=%lld: reference %.1f ms, fused %.1f ms, ratio %.2fx\n", static_cast<long long>(l), r->second * 1e3,
+                f->second * 1e3, r->second / f->second);
   }
   return 0;
 }

@@ -93,9 +93,10 @@ int main(int argc, char** argv) {
   auto& m = tbp::bench::us_per_packet;
   if (m.count("4KB") && m.count("400MB")) {
     const double ratio = m["400MB"] / m["4KB"];
-    std::printf("\nper-packet cost, 5-node pass-through graph: 4 KB %.2f us, 400 MB %.2f us; "
-                "ratio %.2f (target < 2: %s)\n",
-                m["4KB"], m["400MB"], ratio, ratio < 2.0 ? "PASS" : "FAIL");
+    std::printf(
+        "\nper-packet cost, 5-node pass-through graph: 4 KB %.2f us, 400 MB %.2f us; "
+        "ratio %.2f (target < 2: %s)\n",
+        m["4KB"], m["400MB"], ratio, ratio < 2.0 ? "PASS" : "FAIL");
     return ratio < 2.0 ? 0 : 1;
   }
   return 0;

@@ -23,8 +23,8 @@
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
-#include "stages/stages.h"
 #include "data/synthetic/generator.h"
+#include "stages/stages.h"
 
 namespace tbp::bench {
 namespace {
@@ -143,7 +143,8 @@ int main(int argc, char** argv) {
     }
   }
   if (samples < tbp::bench::kBaselineAt + tbp::bench::kEvery) {
-    std::cerr << "tbp_bench_memory: --samples must be at least " << tbp::bench::kBaselineAt + tbp::bench::kEvery << "\n";
+    std::cerr << "tbp_bench_memory: --samples must be at least " << tbp::bench::kBaselineAt + tbp::bench::kEvery
+              << "\n";
     return 2;
   }
   return tbp::bench::Main(samples, work, graph);

@@ -45,9 +45,12 @@ int main(int argc, char** argv) {
   int scenes = 100, samples = 40;
   std::string root = (fs::temp_directory_path() / "tbp_bench_nuscenes").string();
   for (int i = 1; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--scenes")) scenes = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--samples")) samples = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--root")) root = argv[i + 1];
+    if (!std::strcmp(argv[i], "--scenes"))
+      scenes = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--samples"))
+      samples = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--root"))
+      root = argv[i + 1];
   }
   const fs::path tables = fs::path(root) / "v1.0-mini";
   if (!fs::exists(tables / "sample_data.json")) {

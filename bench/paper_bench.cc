@@ -177,8 +177,8 @@ int Main(const Args& args) {
     tokens += posesync->cameras() * h * w;
   }
   std::cout << "1. machine: matmul GFLOP/s at PoseSync's linear shapes, " << args.threads << " threads\n";
-  std::printf("   %-20s %7s %5s %5s %13s %15s %12s %14s\n", "linear", "rows", "in", "out", "BLAS whole",
-              "BLAS chunks", "oneDNN whole", "oneDNN chunks");
+  std::printf("   %-20s %7s %5s %5s %13s %15s %12s %14s\n", "linear", "rows", "in", "out", "BLAS whole", "BLAS chunks",
+              "oneDNN whole", "oneDNN chunks");
   const std::vector<MatmulRate> rates =
       MeasureMatmuls(PoseSyncShapes(*posesync, tokens), args.threads, posesync->inference_chunk());
   for (const MatmulRate& r : rates) {
@@ -209,19 +209,19 @@ int Main(const Args& args) {
   fs::remove_all(run, ec);
   StatusOr<ChildResult> generated =
       RunChild(tbp.string(),
-               {"generate", "--out", world.string(), "--scenes", "1", "--samples-per-scene", std::to_string(args.samples),
-                "--image-size", "1600x900", "--seed", "1"},
+               {"generate", "--out", world.string(), "--scenes", "1", "--samples-per-scene",
+                std::to_string(args.samples), "--image-size", "1600x900", "--seed", "1"},
                (fs::path(args.work) / "generate.log").string());
   if (!generated.ok() || generated->exit_code != 0) {
     std::cerr << "tbp_bench_paper: tbp generate failed (" << args.work << "/generate.log)\n";
     return 2;
   }
   std::cout << "\n2. the graph: tbp run --graph " << args.graph << " --profile (log: " << args.work << "/run.log)\n";
-  StatusOr<ChildResult> ran =
-      RunChild(tbp.string(),
-               {"run", "--graph", args.graph, "--dataroot", world.string(), "--version", "v1.0-mini", "--split", "train",
-                "--out", run.string(), "--profile", "--set", "executor.num_threads=" + std::to_string(args.threads)},
-               (fs::path(args.work) / "run.log").string());
+  StatusOr<ChildResult> ran = RunChild(
+      tbp.string(),
+      {"run", "--graph", args.graph, "--dataroot", world.string(), "--version", "v1.0-mini", "--split", "train",
+       "--out", run.string(), "--profile", "--set", "executor.num_threads=" + std::to_string(args.threads)},
+      (fs::path(args.work) / "run.log").string());
   if (!ran.ok() || ran->exit_code != 0) {
     std::cerr << "tbp_bench_paper: tbp run failed (exit " << (ran.ok() ? ran->exit_code : -1) << ", " << args.work
               << "/run.log)\n";
@@ -281,7 +281,8 @@ int Main(const Args& args) {
   const double peak_gb = ran->peak_rss_kb / 1024.0 / 1024.0;
   std::cout << "   end to end: " << done << " samples in " << Fixed(wall_s, 1) << " s: " << Fixed(per_sample, 2)
             << " s per sample, " << Fixed(per_sample > 0 ? 3600 / per_sample : 0, 0) << " samples per hour; peak RSS "
-            << Fixed(peak_gb, 2) << " GB (the whole tbp run process, " << Fixed(ran->wall_s, 1) << " s with start-up)\n";
+            << Fixed(peak_gb, 2) << " GB (the whole tbp run process, " << Fixed(ran->wall_s, 1)
+            << " s with start-up)\n";
 
   // 4. and 5.
   std::cout << "\n4. ";
@@ -314,18 +315,18 @@ int Main(const Args& args) {
   if (torchvision_s > 0) std::cout << "; torchvision ResNet-101: " << Fixed(torchvision_s, 3) << " s";
   std::cout << "\n\n";
 
-  verdicts.Check(per_sample > 0 && per_sample <= kTargetSecondsPerSample,
-                 "end to end " + Fixed(per_sample, 2) + " s per sample (target <= " + Fixed(kTargetSecondsPerSample, 0) +
-                     ")");
+  verdicts.Check(
+      per_sample > 0 && per_sample <= kTargetSecondsPerSample,
+      "end to end " + Fixed(per_sample, 2) + " s per sample (target <= " + Fixed(kTargetSecondsPerSample, 0) + ")");
   verdicts.Check(posesync_gflops >= kTargetPoseSyncFraction * matmul_rate,
-                 "PoseSync " + Fixed(posesync_gflops, 1) + " GFLOP/s = " + Fixed(100 * posesync_gflops / matmul_rate, 0) +
-                     "% of the best matmul rate " + Fixed(matmul_rate, 1) + " (target >= " +
-                     Fixed(100 * kTargetPoseSyncFraction, 0) + "%)");
+                 "PoseSync " + Fixed(posesync_gflops, 1) +
+                     " GFLOP/s = " + Fixed(100 * posesync_gflops / matmul_rate, 0) + "% of the best matmul rate " +
+                     Fixed(matmul_rate, 1) + " (target >= " + Fixed(100 * kTargetPoseSyncFraction, 0) + "%)");
   verdicts.Check(peak_gb <= kTargetPeakRssGb,
                  "peak RSS " + Fixed(peak_gb, 2) + " GB (target <= " + Fixed(kTargetPeakRssGb, 0) + ")");
-  verdicts.Check(deform_ratio >= kTargetDeformRatio, "deformable attention ratio " + Fixed(deform_ratio, 1) +
-                                                         "x, fused over grid_sample (target >= " +
-                                                         Fixed(kTargetDeformRatio, 0) + "x)");
+  verdicts.Check(deform_ratio >= kTargetDeformRatio,
+                 "deformable attention ratio " + Fixed(deform_ratio, 1) +
+                     "x, fused over grid_sample (target >= " + Fixed(kTargetDeformRatio, 0) + "x)");
   if (torchvision_s > 0) {
     verdicts.Check(torchvision_s / *cpp_backbone >= kTargetBackboneRatio,
                    "backbone ratio " + Fixed(torchvision_s / *cpp_backbone, 2) +
@@ -335,8 +336,8 @@ int Main(const Args& args) {
     std::cout << "backbone ratio: not measured, /usr/bin/python3 has no torchvision (" << torchvision_log.string()
               << ")\n";
   }
-  std::cout << "tbp_bench_paper: " << (verdicts.missed == 0 ? "every target met" : std::to_string(verdicts.missed) +
-                                                                                      " target(s) missed")
+  std::cout << "tbp_bench_paper: "
+            << (verdicts.missed == 0 ? "every target met" : std::to_string(verdicts.missed) + " target(s) missed")
             << "\n";
   return verdicts.missed == 0 ? 0 : 1;
 }
@@ -367,8 +368,7 @@ int main(int argc, char** argv) {
     } else if (a == "--threads") {
       args.threads = std::atoi(value().c_str());
     } else {
-      std::cerr << "tbp_bench_paper: unknown option " << a
-                << " (--samples N --work DIR --graph G --threads T)\n";
+      std::cerr << "tbp_bench_paper: unknown option " << a << " (--samples N --work DIR --graph G --threads T)\n";
       return 2;
     }
   }

@@ -96,7 +96,7 @@ int Wait(pid_t pid) {
 
 std::vector<std::string> RankEnv(int rank, int world, int port) {
   return {"RANK=" + std::to_string(rank), "WORLD_SIZE=" + std::to_string(world), "LOCAL_RANK=" + std::to_string(rank),
-          "MASTER_ADDR=127.0.0.1", "MASTER_PORT=" + std::to_string(port), "TBP_DIST_TIMEOUT_S=300"};
+          "MASTER_ADDR=127.0.0.1",        "MASTER_PORT=" + std::to_string(port), "TBP_DIST_TIMEOUT_S=300"};
 }
 
 // --- 1. gradient bytes ------------------------------------------------------------------
@@ -155,7 +155,8 @@ StatusOr<std::vector<double>> MeasureAllReduce(const std::vector<int64_t>& sizes
     env.push_back("TBP_SCALING_RANK=1");
     pids.push_back(Spawn(argv, env, (work / ("allreduce_rank" + std::to_string(rank) + ".log")).string()));
   }
-  for (pid_t pid : pids) TBP_RET_CHECK(Wait(pid) == 0, "an all-reduce rank failed; see " << work.string() << "/allreduce_rank*.log");
+  for (pid_t pid : pids)
+    TBP_RET_CHECK(Wait(pid) == 0, "an all-reduce rank failed; see " << work.string() << "/allreduce_rank*.log");
   std::ifstream in(out);
   std::vector<double> seconds;
   int64_t elements = 0;
@@ -238,15 +239,35 @@ int Main(const Args& args) {
     return 1;
   }
   auto train_args = [&](const fs::path& out, int batch, int threads) {
-    return std::vector<std::string>{tbp.string(), "train", "--graph", (source / "configs/tbp_former_tiny.pbtxt").string(),
-                                    "--config", (source / "configs/train/tiny_synthetic.pbtxt").string(), "--dataroot",
-                                    world.string(), "--version", "v1.0-mini", "--split", "train", "--no-eval",
-                                    "--train-set", "val_split=", "--train-set", "max_steps=" + std::to_string(args.steps),
-                                    "--train-set", "epochs=10", "--train-set", "batch_size=" + std::to_string(batch),
-                                    "--train-set", "threads=" + std::to_string(threads), "--out", out.string()};
+    return std::vector<std::string>{tbp.string(),
+                                    "train",
+                                    "--graph",
+                                    (source / "configs/tbp_former_tiny.pbtxt").string(),
+                                    "--config",
+                                    (source / "configs/train/tiny_synthetic.pbtxt").string(),
+                                    "--dataroot",
+                                    world.string(),
+                                    "--version",
+                                    "v1.0-mini",
+                                    "--split",
+                                    "train",
+                                    "--no-eval",
+                                    "--train-set",
+                                    "val_split=",
+                                    "--train-set",
+                                    "max_steps=" + std::to_string(args.steps),
+                                    "--train-set",
+                                    "epochs=10",
+                                    "--train-set",
+                                    "batch_size=" + std::to_string(batch),
+                                    "--train-set",
+                                    "threads=" + std::to_string(threads),
+                                    "--out",
+                                    out.string()};
   };
   if (Wait(Spawn(train_args(args.work / "one_process", 2, 2), {}, (args.work / "one_process.log").string())) != 0) {
-    std::cerr << "tbp_bench_scaling: the one-process run failed; see " << (args.work / "one_process.log").string() << "\n";
+    std::cerr << "tbp_bench_scaling: the one-process run failed; see " << (args.work / "one_process.log").string()
+              << "\n";
     return 1;
   }
   const int port = FreePort();
@@ -258,7 +279,8 @@ int Main(const Args& args) {
   bool ranks_ok = true;
   for (pid_t pid : ranks) ranks_ok = Wait(pid) == 0 && ranks_ok;
   if (!ranks_ok) {
-    std::cerr << "tbp_bench_scaling: the 2-rank run failed; see " << (args.work / "two_ranks_rank0.log").string() << "\n";
+    std::cerr << "tbp_bench_scaling: the 2-rank run failed; see " << (args.work / "two_ranks_rank0.log").string()
+              << "\n";
     return 1;
   }
   StatusOr<TrainRate> one = ReadRate(args.work / "one_process/train_log.jsonl", 2);
@@ -268,10 +290,11 @@ int Main(const Args& args) {
     return 1;
   }
   std::cout << "tiny training, global batch 2, median of steps 3-" << args.steps << ": 1 process x 2 threads "
-            << Fixed(one->samples_per_s, 2) << " samples/s (step " << Fixed(one->step_s, 2) << " s); 2 ranks x 1 thread "
-            << Fixed(two->samples_per_s, 2) << " samples/s (step " << Fixed(two->step_s, 2) << " s, all-reduce "
-            << Fixed(two->allreduce_s * 1e3, 1) << " ms = " << Fixed(100 * two->allreduce_s / two->step_s, 1)
-            << "% of it); ratio 2 ranks / 1 process " << Fixed(two->samples_per_s / one->samples_per_s, 2) << "x\n";
+            << Fixed(one->samples_per_s, 2) << " samples/s (step " << Fixed(one->step_s, 2)
+            << " s); 2 ranks x 1 thread " << Fixed(two->samples_per_s, 2) << " samples/s (step "
+            << Fixed(two->step_s, 2) << " s, all-reduce " << Fixed(two->allreduce_s * 1e3, 1)
+            << " ms = " << Fixed(100 * two->allreduce_s / two->step_s, 1) << "% of it); ratio 2 ranks / 1 process "
+            << Fixed(two->samples_per_s / one->samples_per_s, 2) << "x\n";
 
   // 4.
   double step = args.paper_step_seconds;

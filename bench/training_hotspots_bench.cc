@@ -16,8 +16,8 @@
 #include <string>
 
 #include "core/blas_threads.h"
-#include "plugins/temporal_stpt/stpt.h"
 #include "model/posesync/spatial_cross_attention.h"
+#include "plugins/temporal_stpt/stpt.h"
 
 namespace tbp::bench {
 namespace {
@@ -61,8 +61,8 @@ torch::Tensor DenseSca(stages::SpatialCrossAttentionImpl& sca, const ScaInputs& 
   torch::Tensor slots = torch::zeros({1, q, 32});
   for (int64_t cam = 0; cam < 6; ++cam) {
     const torch::Tensor loc = (in.ref.select(1, cam).view({1, q, 1, 1, 1, 4, 2}) + offsets).view({1, q, 4, 2, 4, 2});
-    slots = slots + stages::MsDeformAttn(values.select(1, cam), in.shapes, {}, loc, weights) *
-                        hit.select(1, cam).unsqueeze(-1);
+    slots = slots +
+            stages::MsDeformAttn(values.select(1, cam), in.shapes, {}, loc, weights) * hit.select(1, cam).unsqueeze(-1);
   }
   return in.query + sca.output_proj(slots / hit.sum(1).clamp_min(1.0).unsqueeze(-1));
 }
@@ -74,8 +74,8 @@ void BM_SpatialCrossAttention(benchmark::State& state, bool rebatched, const cha
   double total_ms = 0;
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
-    const torch::Tensor out = rebatched ? sca->forward(in.query, in.value, in.shapes, in.ref, in.mask)
-                                        : DenseSca(*sca, in);
+    const torch::Tensor out =
+        rebatched ? sca->forward(in.query, in.value, in.shapes, in.ref, in.mask) : DenseSca(*sca, in);
     out.square().mean().backward();
     total_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   }
@@ -108,7 +108,9 @@ void BM_StptForwardBackward(benchmark::State& state, int blas_threads, const cha
   SetBlasThreads(1);
 }
 
-BENCHMARK_CAPTURE(BM_SpatialCrossAttention, rebatched, true, "sca_rebatched")->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK_CAPTURE(BM_SpatialCrossAttention, rebatched, true, "sca_rebatched")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 BENCHMARK_CAPTURE(BM_SpatialCrossAttention, dense, false, "sca_dense")->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK_CAPTURE(BM_StptForwardBackward, blas_1_thread, 1, "stpt_blas1")->Unit(benchmark::kMillisecond)->MinTime(3.0);
 BENCHMARK_CAPTURE(BM_StptForwardBackward, blas_2_threads, 2, "stpt_blas2")->Unit(benchmark::kMillisecond)->MinTime(3.0);
@@ -132,7 +134,8 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
   std::printf("\n");
-  const bool sca = tbp::bench::Report("SpatialCrossAttention fwd+bwd, rebatched vs dense", "sca_dense", "sca_rebatched", 1.2);
+  const bool sca =
+      tbp::bench::Report("SpatialCrossAttention fwd+bwd, rebatched vs dense", "sca_dense", "sca_rebatched", 1.2);
   const bool blas = tbp::bench::Report("STPT fwd+bwd, OpenBLAS 1 vs 2 threads", "stpt_blas2", "stpt_blas1", 1.2);
   return sca && blas ? 0 : 1;
 }

@@ -1,9 +1,9 @@
 // The precompiled header every target reuses (cmake/TbpHelpers.cmake).
 #pragma once
-#include <torch/torch.h>
 #include <google/protobuf/message.h>
 #include <google/protobuf/text_format.h>
 #include <tbb/flow_graph.h>
+#include <torch/torch.h>
 
 #include <algorithm>
 #include <atomic>

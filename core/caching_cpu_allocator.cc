@@ -16,9 +16,9 @@
 namespace tbp {
 namespace {
 
-constexpr size_t kHeader = 64;             // bytes before the data: the block's size; keeps 64-byte alignment
-constexpr size_t kMinCached = 256 << 10;   // smaller requests go straight to malloc and free
-constexpr size_t kGranule = 64 << 10;      // large sizes are rounded up to this
+constexpr size_t kHeader = 64;            // bytes before the data: the block's size; keeps 64-byte alignment
+constexpr size_t kMinCached = 256 << 10;  // smaller requests go straight to malloc and free
+constexpr size_t kGranule = 64 << 10;     // large sizes are rounded up to this
 
 struct Block {
   size_t size;  // bytes, header included

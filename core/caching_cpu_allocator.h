@@ -24,10 +24,10 @@
 namespace tbp {
 
 struct CpuCacheStats {
-  int64_t hits = 0;            // large requests served from the cache
-  int64_t misses = 0;          // large requests that allocated
-  int64_t cached_bytes = 0;    // free blocks held now
-  int64_t in_use_bytes = 0;    // large blocks handed out and not yet freed
+  int64_t hits = 0;          // large requests served from the cache
+  int64_t misses = 0;        // large requests that allocated
+  int64_t cached_bytes = 0;  // free blocks held now
+  int64_t in_use_bytes = 0;  // large blocks handed out and not yet freed
 };
 
 // TBP_CPU_CACHE_MB when set (0 turns the cache off), else 1024 MB; a value that is not a

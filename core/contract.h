@@ -56,17 +56,33 @@ class NodeContract {
     options_prototype_ = prototype;
     return *this;
   }
-  NodeContract& Serial() { max_concurrency_ = kSerial; return *this; }
-  NodeContract& Unlimited() { max_concurrency_ = kUnlimited; return *this; }
-  NodeContract& MaxConcurrency(int n) { max_concurrency_ = n; return *this; }
+  NodeContract& Serial() {
+    max_concurrency_ = kSerial;
+    return *this;
+  }
+  NodeContract& Unlimited() {
+    max_concurrency_ = kUnlimited;
+    return *this;
+  }
+  NodeContract& MaxConcurrency(int n) {
+    max_concurrency_ = n;
+    return *this;
+  }
   // Inputs arrive in source order (a sequencer is inserted); implies serial. The node's
   // Reset() runs whenever the scene changes between two consecutive samples.
-  NodeContract& Ordered() { ordered_ = true; max_concurrency_ = kSerial; return *this; }
+  NodeContract& Ordered() {
+    ordered_ = true;
+    max_concurrency_ = kSerial;
+    return *this;
+  }
   // The node merges a fan-out: the runtime collects all parts of a sample (e.g. the six
   // cameras) and calls Process once with every part (ProcessContext::InputParts); the
   // outputs are whole-sample packets. If any part failed, the sample's failure is
   // forwarded instead and Process is not called.
-  NodeContract& GatherParts() { gathers_parts_ = true; return *this; }
+  NodeContract& GatherParts() {
+    gathers_parts_ = true;
+    return *this;
+  }
 
   const std::string& doc() const { return doc_; }
   const std::vector<PortSpec>& inputs() const { return inputs_; }

@@ -31,8 +31,7 @@ std::string Tags(const std::vector<PortSpec>& ports) {
 }
 
 // Fills node.input_streams / output_streams from the config entries.
-void BindPorts(const NodeConfig& config, bool inputs, BuiltNode* node,
-               std::vector<std::string>* problems) {
+void BindPorts(const NodeConfig& config, bool inputs, BuiltNode* node, std::vector<std::string>* problems) {
   const auto& ports = inputs ? node->contract.inputs() : node->contract.outputs();
   const auto& entries = inputs ? config.input_stream() : config.output_stream();
   const char* field = inputs ? "input_stream" : "output_stream";
@@ -47,9 +46,9 @@ void BindPorts(const NodeConfig& config, bool inputs, BuiltNode* node,
     }
     const int index = inputs ? node->contract.InputIndex(tag) : node->contract.OutputIndex(tag);
     if (index < 0) {
-      problems->push_back(StrCat() << "node '" << node->name << "' " << field << " '" << entry
-                                   << "': " << node->type << " has no " << (inputs ? "input" : "output")
-                                   << " port " << tag << " (ports: " << Tags(ports) << ")");
+      problems->push_back(StrCat() << "node '" << node->name << "' " << field << " '" << entry << "': " << node->type
+                                   << " has no " << (inputs ? "input" : "output") << " port " << tag
+                                   << " (ports: " << Tags(ports) << ")");
       continue;
     }
     if (!bound[index].empty()) {
@@ -61,9 +60,8 @@ void BindPorts(const NodeConfig& config, bool inputs, BuiltNode* node,
   }
   for (size_t i = 0; i < ports.size(); ++i) {
     if (bound[i].empty()) {
-      problems->push_back(StrCat() << "node '" << node->name << "' " << field << ": port "
-                                   << ports[i].tag << " (" << ports[i].type
-                                   << ") is not connected");
+      problems->push_back(StrCat() << "node '" << node->name << "' " << field << ": port " << ports[i].tag << " ("
+                                   << ports[i].type << ") is not connected");
     }
   }
 }
@@ -79,12 +77,14 @@ Status SortTopologically(const std::vector<BuiltNode>& nodes, std::vector<int>* 
     }
   }
   std::vector<int> ready;
-  for (int i = n - 1; i >= 0; --i) if (indegree[i] == 0) ready.push_back(i);
+  for (int i = n - 1; i >= 0; --i)
+    if (indegree[i] == 0) ready.push_back(i);
   while (!ready.empty()) {
     const int i = ready.back();
     ready.pop_back();
     order->push_back(i);
-    for (int s : successors[i]) if (--indegree[s] == 0) ready.push_back(s);
+    for (int s : successors[i])
+      if (--indegree[s] == 0) ready.push_back(s);
   }
   if (static_cast<int>(order->size()) == n) return OkStatus();
   // Walk back from any node left on the cycle until a node repeats.
@@ -97,7 +97,10 @@ Status SortTopologically(const std::vector<BuiltNode>& nodes, std::vector<int>* 
     seen[cur] = path.size();
     path.push_back(cur);
     for (const PortRef& src : nodes[cur].sources) {
-      if (src.node >= 0 && indegree[src.node] > 0) { cur = src.node; break; }
+      if (src.node >= 0 && indegree[src.node] > 0) {
+        cur = src.node;
+        break;
+      }
     }
   }
   std::string cycle;
@@ -130,8 +133,8 @@ bool OptionsTypeMatches(const NodeConfig& nc, const BuiltNode& node, std::vector
     return false;
   }
   if (got != expected) {
-    problems->push_back(StrCat() << "node '" << node.name << "' field options: type " << got << ", but "
-                                 << node.type << " takes " << expected);
+    problems->push_back(StrCat() << "node '" << node.name << "' field options: type " << got << ", but " << node.type
+                                 << " takes " << expected);
     return false;
   }
   return true;

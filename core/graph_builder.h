@@ -30,11 +30,11 @@ struct BuiltNode {
   NodeContract contract;
   NodeFactory factory;
   std::shared_ptr<const google::protobuf::Message> options;  // null when the type takes none
-  int max_concurrency = 1;  // resolved: contract, then config override (0 = unlimited)
-  std::vector<std::string> input_streams;   // per contract input port
-  std::vector<std::string> output_streams;  // per contract output port
-  std::vector<PortRef> sources;                  // producer of each input port
-  std::vector<std::vector<PortRef>> consumers;   // consumers of each output port
+  int max_concurrency = 1;                                   // resolved: contract, then config override (0 = unlimited)
+  std::vector<std::string> input_streams;                    // per contract input port
+  std::vector<std::string> output_streams;                   // per contract output port
+  std::vector<PortRef> sources;                              // producer of each input port
+  std::vector<std::vector<PortRef>> consumers;               // consumers of each output port
 };
 
 struct ValidatedGraph {

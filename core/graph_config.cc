@@ -36,7 +36,10 @@ std::vector<NodeSpan> FindNodeSpans(const std::string& text) {
   NodeSpan current;
   for (size_t i = 0; i < text.size(); ++i) {
     const char c = text[i];
-    if (c == '\n') { ++line; continue; }
+    if (c == '\n') {
+      ++line;
+      continue;
+    }
     if (c == '#') {  // comment to end of line
       while (i + 1 < text.size() && text[i + 1] != '\n') ++i;
       continue;
@@ -60,7 +63,10 @@ std::vector<NodeSpan> FindNodeSpans(const std::string& text) {
       i = j - 1;
       continue;
     }
-    if (c == ':' && in_node && depth == 1 && last_ident == "name") { expect_name_value = true; continue; }
+    if (c == ':' && in_node && depth == 1 && last_ident == "name") {
+      expect_name_value = true;
+      continue;
+    }
     if (c == '{' || c == '<') {
       if (depth == 0 && last_ident == "node") {
         in_node = true;
@@ -96,8 +102,7 @@ class CollectingErrors : public google::protobuf::io::ErrorCollector {
   std::vector<Entry> errors;
 };
 
-std::string DescribeParseErrors(const CollectingErrors& errors, const std::string& text,
-                                const std::string& filename) {
+std::string DescribeParseErrors(const CollectingErrors& errors, const std::string& text, const std::string& filename) {
   const auto spans = FindNodeSpans(text);
   std::string out;
   for (const auto& e : errors.errors) {
@@ -107,8 +112,8 @@ std::string DescribeParseErrors(const CollectingErrors& errors, const std::strin
         where = "node '" + (span.name.empty() ? "<unnamed>" : span.name) + "': ";
       }
     }
-    out += StrCat() << (out.empty() ? "" : "\n") << filename << ":" << e.line + 1 << ":"
-                    << e.column + 1 << ": " << where << e.message;
+    out += StrCat() << (out.empty() ? "" : "\n") << filename << ":" << e.line + 1 << ":" << e.column + 1 << ": "
+                    << where << e.message;
   }
   return out;
 }
@@ -182,15 +187,14 @@ Status SetField(Message* message, const std::vector<std::string>& path, const st
     const Descriptor* d = target->GetDescriptor();
     const FieldDescriptor* f = d->FindFieldByName(path[k]);
     if (f == nullptr) {
-      return InvalidArgumentError(StrCat() << context << ": " << d->full_name()
-                                           << " has no field '" << path[k]
+      return InvalidArgumentError(StrCat() << context << ": " << d->full_name() << " has no field '" << path[k]
                                            << "' (fields: " << FieldNames(d) << ")");
     }
     if (k + 1 < path.size()) {
       if (f->cpp_type() != FieldDescriptor::CPPTYPE_MESSAGE || f->is_repeated()) {
-        return InvalidArgumentError(StrCat() << context << ": field '" << path[k]
-                                             << "' is not a single message, cannot set '"
-                                             << path[k + 1] << "' inside it");
+        return InvalidArgumentError(StrCat()
+                                    << context << ": field '" << path[k] << "' is not a single message, cannot set '"
+                                    << path[k + 1] << "' inside it");
       }
       target = target->GetReflection()->MutableMessage(target, f);
       continue;
@@ -212,9 +216,8 @@ Status SetField(Message* message, const std::vector<std::string>& path, const st
     parser.RecordErrorsTo(&errors);
     if (!parser.MergeFromString(f->name() + ": " + text, target)) {
       std::string why = errors.errors.empty() ? "does not parse" : errors.errors[0].message;
-      return InvalidArgumentError(StrCat() << context << ": value '" << value
-                                           << "' is not valid for field '" << f->name()
-                                           << "' (" << f->type_name() << "): " << why);
+      return InvalidArgumentError(StrCat() << context << ": value '" << value << "' is not valid for field '"
+                                           << f->name() << "' (" << f->type_name() << "): " << why);
     }
   }
   return OkStatus();
@@ -224,7 +227,12 @@ std::vector<std::string> Split(const std::string& s, char sep) {
   std::vector<std::string> parts;
   std::string cur;
   for (char c : s) {
-    if (c == sep) { parts.push_back(cur); cur.clear(); } else { cur += c; }
+    if (c == sep) {
+      parts.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
   }
   parts.push_back(cur);
   return parts;
@@ -248,8 +256,7 @@ StatusOr<GraphConfig> LoadGraphFile(const std::string& path) {
   return ParseGraphText(text, path);
 }
 
-StatusOr<std::vector<std::string>> ScanPluginPaths(const std::string& text,
-                                                   const std::string& filename) {
+StatusOr<std::vector<std::string>> ScanPluginPaths(const std::string& text, const std::string& filename) {
   // Cut out the top-level `plugin { ... }` blocks and parse only those: the rest may hold
   // option blocks of types that no plugin has registered yet.
   std::string kept;
@@ -299,8 +306,8 @@ StatusOr<std::unique_ptr<Message>> UnpackNodeOptions(const NodeConfig& node) {
   if (node.has_options()) {
     prototype = PrototypeForTypeUrl(node.options().type_url());
     if (prototype == nullptr) {
-      return NotFoundError(StrCat() << "node '" << node.name() << "': options type '"
-                                    << node.options().type_url() << "' is not known");
+      return NotFoundError(StrCat() << "node '" << node.name() << "': options type '" << node.options().type_url()
+                                    << "' is not known");
     }
   } else {
     prototype = OptionsPrototypeFor(node.node());
@@ -309,8 +316,7 @@ StatusOr<std::unique_ptr<Message>> UnpackNodeOptions(const NodeConfig& node) {
   std::unique_ptr<Message> message(prototype->New());
   if (node.has_options() && !node.options().UnpackTo(message.get())) {
     return InvalidArgumentError(StrCat() << "node '" << node.name() << "': options of type "
-                                         << prototype->GetDescriptor()->full_name()
-                                         << " do not parse");
+                                         << prototype->GetDescriptor()->full_name() << " do not parse");
   }
   return message;
 }
@@ -385,18 +391,17 @@ Status ApplySet(GraphConfig* config, const std::string& assignment) {
     }
     TBP_ASSIGN_OR_RETURN(auto options, UnpackNodeOptions(node));
     if (!options) {
-      return InvalidArgumentError(StrCat() << context << ": node '" << node.name() << "' ("
-                                           << node.node() << ") takes no options");
+      return InvalidArgumentError(StrCat() << context << ": node '" << node.name() << "' (" << node.node()
+                                           << ") takes no options");
     }
-    TBP_RETURN_IF_ERROR(SetField(options.get(), field_path, value,
-                                 context + ": node '" + node.name() + "'"));
+    TBP_RETURN_IF_ERROR(SetField(options.get(), field_path, value, context + ": node '" + node.name() + "'"));
     node.mutable_options()->PackFrom(*options);
     return OkStatus();
   }
   std::string names;
   for (const auto& n : config->node()) names += (names.empty() ? "" : ", ") + n.name();
-  return NotFoundError(StrCat() << context << ": no node named '" << path[0]
-                                << "' (nodes: " << names << "; or executor, profiler)");
+  return NotFoundError(StrCat() << context << ": no node named '" << path[0] << "' (nodes: " << names
+                                << "; or executor, profiler)");
 }
 
 std::vector<std::string> DefaultPluginDirs() {

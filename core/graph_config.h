@@ -30,8 +30,7 @@ StatusOr<GraphConfig> LoadGraphFile(const std::string& path);
 
 // The `plugin { path: ... }` entries of a config, read without resolving option types,
 // so plugins can be loaded before the options they define are parsed.
-StatusOr<std::vector<std::string>> ScanPluginPaths(const std::string& text,
-                                                   const std::string& filename);
+StatusOr<std::vector<std::string>> ScanPluginPaths(const std::string& text, const std::string& filename);
 
 Status MergeOverlay(GraphConfig* base, const GraphConfig& overlay);
 Status ApplySet(GraphConfig* config, const std::string& assignment);

@@ -36,8 +36,7 @@ using EmissionPtr = std::shared_ptr<Emission>;
 
 struct JoinKey {
   uint64_t operator()(const Token& t) const {
-    return (static_cast<uint64_t>(t.packet->meta.sequence()) << 20) |
-           static_cast<uint32_t>(t.packet->meta.part());
+    return (static_cast<uint64_t>(t.packet->meta.sequence()) << 20) | static_cast<uint32_t>(t.packet->meta.part());
   }
 };
 
@@ -60,8 +59,7 @@ class CompletionTracker {
   }
 
   // Returns the finished record when this arrival completes the sample.
-  std::optional<SampleRecord> Arrive(int64_t sequence, int sink, int num_parts,
-                                     const PacketFailure* failure) {
+  std::optional<SampleRecord> Arrive(int64_t sequence, int sink, int num_parts, const PacketFailure* failure) {
     std::lock_guard<std::mutex> lock(mutex_);
     auto it = in_flight_.find(sequence);
     if (it == in_flight_.end()) return std::nullopt;
@@ -152,8 +150,8 @@ class Execution {
         hooks_(hooks),
         exec_(graph.config.executor()),
         tracker_(static_cast<int>(graph.sinks.size())),
-        profiler_(graph.config.profiler().enabled(), graph.config.profiler().trace(),
-                  Names(graph, false), Names(graph, true)),
+        profiler_(graph.config.profiler().enabled(), graph.config.profiler().trace(), Names(graph, false),
+                  Names(graph, true)),
         is_sink_(graph.nodes.size(), -1),
         collectors_(graph.nodes.size()),
         last_scene_(graph.nodes.size()) {
@@ -161,8 +159,8 @@ class Execution {
     num_threads_ = exec_.num_threads() > 0 ? exec_.num_threads()
                                            : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     max_in_flight_ = std::max(1, exec_.max_in_flight());
-    intra_op_threads_ = exec_.intra_op_threads() > 0 ? exec_.intra_op_threads()
-                                                     : std::max(1, num_threads_ / max_in_flight_);
+    intra_op_threads_ =
+        exec_.intra_op_threads() > 0 ? exec_.intra_op_threads() : std::max(1, num_threads_ / max_in_flight_);
     for (size_t i = 0; i < graph.nodes.size(); ++i) {
       if (graph.nodes[i].contract.gathers_parts()) collectors_[i] = std::make_unique<PartCollector>();
     }
@@ -202,9 +200,10 @@ class Execution {
       if (cancelled_) {
         tracker_.AbandonInFlight(first_error_node_, "cancelled: " + first_error_.message());
       } else {
-        const int64_t stuck = tracker_.AbandonInFlight(
-            "", "sample did not reach every sink: a join got fan-out parts on one input and "
-                "whole samples on another");
+        const int64_t stuck =
+            tracker_.AbandonInFlight("",
+                                     "sample did not reach every sink: a join got fan-out parts on one input and "
+                                     "whole samples on another");
         if (!source_exhausted_) {
           stalled = InternalError(StrCat() << "run stalled with " << stuck
                                            << " samples stuck in flight before the source ended "
@@ -235,9 +234,7 @@ class Execution {
     return out;
   }
 
-  std::string Label(int i) const {
-    return "node '" + graph_.nodes[i].name + "' (" + graph_.nodes[i].type + ")";
-  }
+  std::string Label(int i) const { return "node '" + graph_.nodes[i].name + "' (" + graph_.nodes[i].type + ")"; }
 
   Status OpenAll() {
     for (size_t i = 0; i < graph_.nodes.size(); ++i) {
@@ -325,11 +322,11 @@ class Execution {
       }
       if (i == graph_.source) continue;
       const size_t concurrency = b.max_concurrency == 0 ? flow::unlimited : b.max_concurrency;
-      auto worker = std::make_unique<flow::function_node<Bundle, flow::continue_msg>>(
-          g, concurrency, [this, i](const Bundle& bundle) {
-            Body(i, bundle);
-            return flow::continue_msg();
-          });
+      auto worker = std::make_unique<flow::function_node<Bundle, flow::continue_msg>>(g, concurrency,
+                                                                                      [this, i](const Bundle& bundle) {
+                                                                                        Body(i, bundle);
+                                                                                        return flow::continue_msg();
+                                                                                      });
       flow::receiver<Bundle>* entry = worker.get();
       if (b.contract.ordered()) {
         auto sequencer = std::make_unique<flow::sequencer_node<Bundle>>(
@@ -338,8 +335,8 @@ class Execution {
         // A sequencer holds one message per sequence number, so the parts of a fan-out
         // cannot pass it: part 0 becomes the sample's failure, the other parts end here.
         using Gate = flow::multifunction_node<Bundle, std::tuple<Bundle>, flow::lightweight>;
-        auto gate = std::make_unique<Gate>(
-            g, flow::unlimited, [this, i](const Bundle& bundle, Gate::output_ports_type& out) {
+        auto gate =
+            std::make_unique<Gate>(g, flow::unlimited, [this, i](const Bundle& bundle, Gate::output_ports_type& out) {
               const PacketMeta& meta = bundle[0].packet->meta;
               if (meta.num_parts() <= 1) {
                 std::get<0>(out).try_put(bundle);
@@ -362,8 +359,8 @@ class Execution {
         }
       }
     }
-    source_ = std::make_unique<flow::input_node<EmissionPtr>>(
-        g, [this](tbb::flow_control& fc) { return SourceBody(fc); });
+    source_ =
+        std::make_unique<flow::input_node<EmissionPtr>>(g, [this](tbb::flow_control& fc) { return SourceBody(fc); });
     limiter_ = std::make_unique<flow::limiter_node<EmissionPtr>>(g, max_in_flight_);
     auto dispatch = std::make_unique<flow::function_node<EmissionPtr, flow::continue_msg>>(
         g, flow::unlimited, [this](const EmissionPtr& e) {
@@ -410,8 +407,7 @@ class Execution {
     } else {
       s = s.WithPrefix(SampleLabel(i, ctx.meta()));
       if (++consecutive_source_failures_ >= kMaxConsecutiveSourceFailures) {
-        s = s.WithPrefix(StrCat() << "source failed " << kMaxConsecutiveSourceFailures
-                                  << " times in a row; stopping");
+        s = s.WithPrefix(StrCat() << "source failed " << kMaxConsecutiveSourceFailures << " times in a row; stopping");
       }
       if (exec_.on_error() == CANCEL || consecutive_source_failures_ >= kMaxConsecutiveSourceFailures) {
         Cancel(i, s);
@@ -492,9 +488,10 @@ class Execution {
     PacketMeta meta = bundle[0].packet->meta;
     meta.set_part(0);
     meta.set_num_parts(1);
-    const Status s = FailedPreconditionError(
-        "ordered node received a fan-out of " + std::to_string(bundle[0].packet->meta.num_parts()) +
-        " parts; gather the parts first (e.g. GatherNode)").WithPrefix(SampleLabel(i, meta));
+    const Status s = FailedPreconditionError("ordered node received a fan-out of " +
+                                             std::to_string(bundle[0].packet->meta.num_parts()) +
+                                             " parts; gather the parts first (e.g. GatherNode)")
+                         .WithPrefix(SampleLabel(i, meta));
     auto failed = std::make_shared<Packet>();
     failed->meta = meta;
     failed->failure = std::make_shared<const PacketFailure>(PacketFailure{graph_.nodes[i].name, s.ToString()});
@@ -505,8 +502,8 @@ class Execution {
   }
 
   // Runs the node's Process (and Reset at a scene change) and checks what it emitted.
-  Status Invoke(int i, const Bundle& bundle, const std::vector<Bundle>& parts,
-                const PacketMeta& meta, std::vector<std::vector<PacketPtr>>* outputs) {
+  Status Invoke(int i, const Bundle& bundle, const std::vector<Bundle>& parts, const PacketMeta& meta,
+                std::vector<std::vector<PacketPtr>>* outputs) {
     const BuiltNode& b = graph_.nodes[i];
     if (b.contract.ordered() && !last_scene_[i].empty() && last_scene_[i] != meta.scene_token()) {
       TBP_RETURN_IF_ERROR(RunGuarded(Label(i) + " Reset", exec_.inference_mode(), intra_op_threads_,
@@ -541,8 +538,7 @@ class Execution {
       }
       const int n = static_cast<int>(packets.size());
       if (n > 1 && meta.num_parts() > 1) {
-        return FailedPreconditionError("fan-out of " + std::to_string(n) + " on output " +
-                                       b.contract.outputs()[p].tag +
+        return FailedPreconditionError("fan-out of " + std::to_string(n) + " on output " + b.contract.outputs()[p].tag +
                                        " inside an existing fan-out (nested fan-outs are not supported)");
       }
       for (int k = 0; k < n; ++k) {
@@ -568,8 +564,7 @@ class Execution {
     return ForwardFailure(i, meta, PacketFailure{graph_.nodes[i].name, s.ToString()});
   }
 
-  std::vector<std::vector<PacketPtr>> ForwardFailure(int i, const PacketMeta& meta,
-                                                     const PacketFailure& failure) {
+  std::vector<std::vector<PacketPtr>> ForwardFailure(int i, const PacketMeta& meta, const PacketFailure& failure) {
     auto shared = std::make_shared<const PacketFailure>(failure);
     std::vector<std::vector<PacketPtr>> out(graph_.nodes[i].contract.outputs().size());
     for (auto& port : out) {
@@ -598,8 +593,8 @@ class Execution {
   }
 
   std::string SampleLabel(int i, const PacketMeta& meta) const {
-    return StrCat() << Label(i) << " failed on sample '" << meta.sample_token() << "' (sequence "
-                    << meta.sequence() << ")";
+    return StrCat() << Label(i) << " failed on sample '" << meta.sample_token() << "' (sequence " << meta.sequence()
+                    << ")";
   }
 
   void Cancel(int i, const Status& s) {

@@ -51,7 +51,6 @@ struct RunHooks {
   std::function<void(const SampleRecord&)> on_sample_done;
 };
 
-RunResult RunGraph(const ValidatedGraph& graph, const RunParams& params,
-                   const RunHooks& hooks = {});
+RunResult RunGraph(const ValidatedGraph& graph, const RunParams& params, const RunHooks& hooks = {});
 
 }  // namespace tbp

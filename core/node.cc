@@ -29,8 +29,7 @@ ProcessContext::ProcessContext(const std::string* node_name, const NodeContract*
 }
 
 namespace {
-int CheckedIndex(const NodeContract& contract, const std::string& node, const std::string& tag,
-                 size_t size) {
+int CheckedIndex(const NodeContract& contract, const std::string& node, const std::string& tag, size_t size) {
   const int index = contract.InputIndex(tag);
   if (index < 0 || index >= static_cast<int>(size)) {
     // A node asking for a port it did not declare is a programming error in the node.
@@ -62,8 +61,7 @@ Status ProcessContext::Emit(const std::string& tag, Packet packet) {
 Status ProcessContext::Emit(const std::string& tag, PacketPtr packet) {
   const int index = contract_->OutputIndex(tag);
   if (index < 0) {
-    return InternalError(StrCat() << "node '" << *node_name_
-                                  << "' emitted on undeclared output port '" << tag << "'");
+    return InternalError(StrCat() << "node '" << *node_name_ << "' emitted on undeclared output port '" << tag << "'");
   }
   emitted_[index].push_back(std::move(packet));
   return OkStatus();

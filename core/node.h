@@ -37,8 +37,7 @@ struct RunParams {
 
 class OpenContext {
  public:
-  OpenContext(std::string node_name, const google::protobuf::Message* options,
-              const RunParams* params)
+  OpenContext(std::string node_name, const google::protobuf::Message* options, const RunParams* params)
       : node_name_(std::move(node_name)), options_(options), params_(params) {}
 
   const std::string& node_name() const { return node_name_; }
@@ -60,11 +59,11 @@ class OpenContext {
 class ProcessContext {
  public:
   // Built by the runtime. `inputs` holds one packet per input port, in contract order.
-  ProcessContext(const std::string* node_name, const NodeContract* contract,
-                 std::vector<PacketPtr> inputs, PacketMeta meta);
+  ProcessContext(const std::string* node_name, const NodeContract* contract, std::vector<PacketPtr> inputs,
+                 PacketMeta meta);
   // For nodes whose contract GatherParts(): every part of the sample, per input port.
-  ProcessContext(const std::string* node_name, const NodeContract* contract,
-                 std::vector<std::vector<PacketPtr>> parts, PacketMeta meta);
+  ProcessContext(const std::string* node_name, const NodeContract* contract, std::vector<std::vector<PacketPtr>> parts,
+                 PacketMeta meta);
 
   const std::string& node_name() const { return *node_name_; }
 

@@ -16,9 +16,8 @@ struct NpyType {
 };
 
 constexpr NpyType kNpyTypes[] = {
-    {c10::kFloat, "<f4"}, {c10::kDouble, "<f8"}, {c10::kHalf, "<f2"},  {c10::kByte, "|u1"},
-    {c10::kChar, "|i1"},  {c10::kShort, "<i2"},  {c10::kInt, "<i4"},   {c10::kLong, "<i8"},
-    {c10::kBool, "|b1"},
+    {c10::kFloat, "<f4"}, {c10::kDouble, "<f8"}, {c10::kHalf, "<f2"}, {c10::kByte, "|u1"}, {c10::kChar, "|i1"},
+    {c10::kShort, "<i2"}, {c10::kInt, "<i4"},    {c10::kLong, "<i8"}, {c10::kBool, "|b1"},
 };
 
 }  // namespace
@@ -29,8 +28,7 @@ Status WriteNpy(const std::string& path, const at::Tensor& tensor) {
     if (t.scalar == tensor.scalar_type()) descr = t.descr;
   }
   if (descr == nullptr) {
-    return InvalidArgumentError(StrCat() << "cannot write " << path << ": dtype "
-                                         << c10::toString(tensor.scalar_type())
+    return InvalidArgumentError(StrCat() << "cannot write " << path << ": dtype " << c10::toString(tensor.scalar_type())
                                          << " has no NumPy equivalent");
   }
   std::string shape = "(";
@@ -38,8 +36,7 @@ Status WriteNpy(const std::string& path, const at::Tensor& tensor) {
   if (tensor.dim() > 1) shape.resize(shape.size() - 2);
   if (tensor.dim() == 1) shape.resize(shape.size() - 1);  // "(n,)"
   shape += ")";
-  std::string header = std::string("{'descr': '") + descr +
-                       "', 'fortran_order': False, 'shape': " + shape + ", }";
+  std::string header = std::string("{'descr': '") + descr + "', 'fortran_order': False, 'shape': " + shape + ", }";
   // Magic (6) + version (2) + header length (2) + header, padded to 64 bytes with '\n' last.
   const size_t unpadded = 10 + header.size() + 1;
   header.append((64 - unpadded % 64) % 64, ' ');
@@ -100,8 +97,7 @@ StatusOr<at::Tensor> ReadNpy(const std::string& path) {
   std::optional<c10::ScalarType> scalar;
   for (const auto& t : kNpyTypes) {
     // NumPy writes '|u1' or '<u1' depending on version; compare the kind and size.
-    if (descr.substr(1) == std::string(t.descr).substr(1) &&
-        (descr[0] == '<' || descr[0] == '|' || descr[0] == '=')) {
+    if (descr.substr(1) == std::string(t.descr).substr(1) && (descr[0] == '<' || descr[0] == '|' || descr[0] == '=')) {
       scalar = t.scalar;
     }
   }

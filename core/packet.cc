@@ -29,9 +29,8 @@ StatusOr<at::Tensor> Packet::Get(const std::string& name) const {
   if (const NamedTensor* t = Find(name)) return t->tensor;
   std::string names;
   for (const auto& t : tensors) names += (names.empty() ? "" : ", ") + t.spec.name();
-  return NotFoundError(StrCat() << "packet of sample '" << meta.sample_token()
-                                << "' has no tensor '" << name << "' (has: "
-                                << (names.empty() ? "none" : names) << ")");
+  return NotFoundError(StrCat() << "packet of sample '" << meta.sample_token() << "' has no tensor '" << name
+                                << "' (has: " << (names.empty() ? "none" : names) << ")");
 }
 
 }  // namespace tbp

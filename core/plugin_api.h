@@ -45,13 +45,10 @@ class PluginRegistrar {
 
 }  // namespace tbp
 
-#define TBP_PLUGIN_ENTRY(registrar_name)                                               \
-  static void tbp_plugin_register_impl(::tbp::PluginRegistrar& registrar_name);        \
-  extern "C" __attribute__((visibility("default"))) int tbp_plugin_abi_version() {     \
-    return TBP_PLUGIN_ABI_VERSION;                                                     \
-  }                                                                                    \
-  extern "C" __attribute__((visibility("default"))) void tbp_plugin_register(          \
-      ::tbp::PluginRegistrar* registrar) {                                             \
-    tbp_plugin_register_impl(*registrar);                                              \
-  }                                                                                    \
+#define TBP_PLUGIN_ENTRY(registrar_name)                                                                            \
+  static void tbp_plugin_register_impl(::tbp::PluginRegistrar& registrar_name);                                     \
+  extern "C" __attribute__((visibility("default"))) int tbp_plugin_abi_version() { return TBP_PLUGIN_ABI_VERSION; } \
+  extern "C" __attribute__((visibility("default"))) void tbp_plugin_register(::tbp::PluginRegistrar* registrar) {   \
+    tbp_plugin_register_impl(*registrar);                                                                           \
+  }                                                                                                                 \
   static void tbp_plugin_register_impl(::tbp::PluginRegistrar& registrar_name)

@@ -15,16 +15,20 @@ void PluginRegistrar::AddNode(NodeTypeInfo info) {
   info.origin = "plugin " + origin_;
   const std::string name = info.name;
   Status s = NodeRegistry::Global().Register(std::move(info));
-  if (s.ok()) registered_.push_back("node " + name);
-  else if (status_.ok()) status_ = s;
+  if (s.ok())
+    registered_.push_back("node " + name);
+  else if (status_.ok())
+    status_ = s;
 }
 
 void PluginRegistrar::AddImplementation(ImplementationInfo info) {
   info.origin = "plugin " + origin_;
   const std::string label = info.interface + " " + info.name;
   Status s = ImplementationRegistry::Global().Register(std::move(info));
-  if (s.ok()) registered_.push_back(label);
-  else if (status_.ok()) status_ = s;
+  if (s.ok())
+    registered_.push_back(label);
+  else if (status_.ok())
+    status_ = s;
 }
 
 namespace {
@@ -54,22 +58,19 @@ StatusOr<std::string> Resolve(const std::string& path, const std::vector<std::st
     if (fs::is_regular_file(c, ec)) return fs::canonical(c).string();
     searched += (searched.empty() ? "" : ", ") + c.string();
   }
-  return NotFoundError(StrCat() << "plugin library '" << path << "' not found (searched: "
-                                << searched << ")");
+  return NotFoundError(StrCat() << "plugin library '" << path << "' not found (searched: " << searched << ")");
 }
 
 }  // namespace
 
-StatusOr<LoadedPlugin> LoadPlugin(const std::string& path,
-                                  const std::vector<std::string>& search_dirs) {
+StatusOr<LoadedPlugin> LoadPlugin(const std::string& path, const std::vector<std::string>& search_dirs) {
   TBP_ASSIGN_OR_RETURN(const std::string resolved, Resolve(path, search_dirs));
   std::lock_guard<std::mutex> lock(LoaderMutex());
   if (auto it = Loaded().find(resolved); it != Loaded().end()) return it->second;
 
   void* handle = dlopen(resolved.c_str(), RTLD_NOW | RTLD_LOCAL);
   if (handle == nullptr) {
-    return FailedPreconditionError(StrCat() << "plugin library '" << resolved
-                                            << "' cannot be loaded: " << dlerror());
+    return FailedPreconditionError(StrCat() << "plugin library '" << resolved << "' cannot be loaded: " << dlerror());
   }
   using AbiFn = int (*)();
   using RegisterFn = void (*)(PluginRegistrar*);
@@ -77,17 +78,16 @@ StatusOr<LoadedPlugin> LoadPlugin(const std::string& path,
   auto reg = reinterpret_cast<RegisterFn>(dlsym(handle, "tbp_plugin_register"));
   if (abi == nullptr || reg == nullptr) {
     dlclose(handle);
-    return FailedPreconditionError(
-        StrCat() << "plugin library '" << resolved << "' is not a tbp plugin: missing symbol "
-                 << (abi == nullptr ? "tbp_plugin_abi_version" : "tbp_plugin_register")
-                 << " (define it with TBP_PLUGIN_ENTRY)");
+    return FailedPreconditionError(StrCat()
+                                   << "plugin library '" << resolved << "' is not a tbp plugin: missing symbol "
+                                   << (abi == nullptr ? "tbp_plugin_abi_version" : "tbp_plugin_register")
+                                   << " (define it with TBP_PLUGIN_ENTRY)");
   }
   const int version = abi();
   if (version != kPluginAbiVersion) {
     dlclose(handle);
-    return FailedPreconditionError(StrCat() << "plugin library '" << resolved
-                                            << "' was built for plugin ABI " << version
-                                            << ", this tbp has ABI " << kPluginAbiVersion
+    return FailedPreconditionError(StrCat() << "plugin library '" << resolved << "' was built for plugin ABI "
+                                            << version << ", this tbp has ABI " << kPluginAbiVersion
                                             << ": rebuild the plugin against this tbp");
   }
   PluginRegistrar registrar(resolved);

@@ -19,8 +19,7 @@ struct LoadedPlugin {
 // then the working directory. Errors name the library: file not found (with the places
 // searched), dlopen failure (with dlerror), missing entry symbols, ABI mismatch, or a
 // failed registration.
-StatusOr<LoadedPlugin> LoadPlugin(const std::string& path,
-                                  const std::vector<std::string>& search_dirs = {});
+StatusOr<LoadedPlugin> LoadPlugin(const std::string& path, const std::vector<std::string>& search_dirs = {});
 
 // Every plugin loaded so far in this process.
 std::vector<LoadedPlugin> LoadedPlugins();

@@ -11,8 +11,7 @@
 namespace tbp {
 
 int64_t SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
 
@@ -55,16 +54,15 @@ DurationStats ComputeStats(std::vector<double> v) {
   return s;
 }
 
-Profiler::Profiler(bool enabled, bool trace, std::vector<std::string> node_names,
-                   std::vector<std::string> node_types)
+Profiler::Profiler(bool enabled, bool trace, std::vector<std::string> node_names, std::vector<std::string> node_types)
     : enabled_(enabled),
       trace_(enabled && trace),
       names_(std::move(node_names)),
       types_(std::move(node_types)),
       nodes_(names_.size()) {}
 
-void Profiler::RecordProcess(int node, int64_t start_ns, int64_t end_ns, int64_t ready_ns,
-                             int64_t sequence, const std::string& sample_token) {
+void Profiler::RecordProcess(int node, int64_t start_ns, int64_t end_ns, int64_t ready_ns, int64_t sequence,
+                             const std::string& sample_token) {
   if (!enabled_) return;
   const int tid = CurrentThreadTraceId();
   std::lock_guard<std::mutex> lock(mutex_);
@@ -117,11 +115,10 @@ std::string Profiler::TraceJson() const {
   nlohmann::json events = nlohmann::json::array();
   for (size_t tid = 0; tid < thread_names_.size(); ++tid) {
     if (thread_names_[tid].empty()) continue;
-    events.push_back({{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", tid},
-                      {"args", {{"name", thread_names_[tid]}}}});
+    events.push_back(
+        {{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", tid}, {"args", {{"name", thread_names_[tid]}}}});
   }
-  events.push_back({{"name", "process_name"}, {"ph", "M"}, {"pid", 1}, {"tid", 0},
-                    {"args", {{"name", "tbp"}}}});
+  events.push_back({{"name", "process_name"}, {"ph", "M"}, {"pid", 1}, {"tid", 0}, {"args", {{"name", "tbp"}}}});
   for (const Event& e : events_) {
     events.push_back({{"name", names_[e.node]},
                       {"cat", types_[e.node]},
@@ -139,27 +136,23 @@ std::string Profiler::TraceJson() const {
 std::string Profiler::FormatTable(const GraphProfile& p) {
   std::string out;
   char line[512];
-  std::snprintf(line, sizeof(line), "%-20s %-24s %7s %10s %10s %10s %10s %10s %10s %7s\n",
-                "node", "type", "count", "mean ms", "p50 ms", "p90 ms", "p99 ms", "wait ms",
-                "wait p99", "%wall");
+  std::snprintf(line, sizeof(line), "%-20s %-24s %7s %10s %10s %10s %10s %10s %10s %7s\n", "node", "type", "count",
+                "mean ms", "p50 ms", "p90 ms", "p99 ms", "wait ms", "wait p99", "%wall");
   out += line;
   for (const NodeProfile& n : p.node()) {
-    std::snprintf(line, sizeof(line),
-                  "%-20s %-24s %7lld %10.3f %10.3f %10.3f %10.3f %10.3f %10.3f %6.1f%%\n",
-                  n.name().c_str(), n.node_type().c_str(),
-                  static_cast<long long>(n.service().count()), n.service().mean_us() / 1e3,
-                  n.service().p50_us() / 1e3, n.service().p90_us() / 1e3,
-                  n.service().p99_us() / 1e3, n.queue_wait().mean_us() / 1e3,
-                  n.queue_wait().p99_us() / 1e3, 100.0 * n.share_of_wall());
+    std::snprintf(line, sizeof(line), "%-20s %-24s %7lld %10.3f %10.3f %10.3f %10.3f %10.3f %10.3f %6.1f%%\n",
+                  n.name().c_str(), n.node_type().c_str(), static_cast<long long>(n.service().count()),
+                  n.service().mean_us() / 1e3, n.service().p50_us() / 1e3, n.service().p90_us() / 1e3,
+                  n.service().p99_us() / 1e3, n.queue_wait().mean_us() / 1e3, n.queue_wait().p99_us() / 1e3,
+                  100.0 * n.share_of_wall());
     out += line;
   }
   const DurationStats& e = p.end_to_end();
   std::snprintf(line, sizeof(line),
                 "end-to-end per sample: count %lld  mean %.3f ms  p50 %.3f  p90 %.3f  p99 %.3f"
                 "  | wall %.3f s, %lld done, %lld failed\n",
-                static_cast<long long>(e.count()), e.mean_us() / 1e3, e.p50_us() / 1e3,
-                e.p90_us() / 1e3, e.p99_us() / 1e3, p.wall_us() / 1e6,
-                static_cast<long long>(p.samples_done()),
+                static_cast<long long>(e.count()), e.mean_us() / 1e3, e.p50_us() / 1e3, e.p90_us() / 1e3,
+                e.p99_us() / 1e3, p.wall_us() / 1e6, static_cast<long long>(p.samples_done()),
                 static_cast<long long>(p.samples_failed()));
   out += line;
   out += "(%wall = time inside the node / wall time; above 100% the node ran concurrently)\n";

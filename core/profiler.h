@@ -22,20 +22,22 @@ int64_t SteadyNowNs();
 
 class Profiler {
  public:
-  Profiler(bool enabled, bool trace, std::vector<std::string> node_names,
-           std::vector<std::string> node_types);
+  Profiler(bool enabled, bool trace, std::vector<std::string> node_names, std::vector<std::string> node_types);
 
   bool enabled() const { return enabled_; }
 
   // One body invocation of node `node`: [start_ns, end_ns), inputs ready at ready_ns.
-  void RecordProcess(int node, int64_t start_ns, int64_t end_ns, int64_t ready_ns,
-                     int64_t sequence, const std::string& sample_token);
+  void RecordProcess(int node, int64_t start_ns, int64_t end_ns, int64_t ready_ns, int64_t sequence,
+                     const std::string& sample_token);
   void RecordOpen(int node, int64_t duration_ns);
   void RecordClose(int node, int64_t duration_ns);
   void RecordSampleLatency(int64_t latency_ns);
 
   // Call once when the run ends.
-  void SetRunSpan(int64_t start_ns, int64_t end_ns) { run_start_ns_ = start_ns; run_end_ns_ = end_ns; }
+  void SetRunSpan(int64_t start_ns, int64_t end_ns) {
+    run_start_ns_ = start_ns;
+    run_end_ns_ = end_ns;
+  }
 
   GraphProfile Summarize() const;
   // Chrome trace event format, object form: {"traceEvents": [...], "displayTimeUnit": "ms"}.

@@ -18,7 +18,7 @@
 namespace google::protobuf {
 class Any;
 class Message;
-}
+}  // namespace google::protobuf
 
 namespace tbp {
 
@@ -80,8 +80,7 @@ class ImplementationRegistry {
   Status Register(ImplementationInfo info);
   // Null when absent; see Lookup for an error that lists what exists.
   const ImplementationInfo* Find(const std::string& interface, const std::string& name) const;
-  StatusOr<const ImplementationInfo*> Lookup(const std::string& interface,
-                                             const std::string& name) const;
+  StatusOr<const ImplementationInfo*> Lookup(const std::string& interface, const std::string& name) const;
   std::vector<const ImplementationInfo*> List(const std::string& interface = "") const;
 
  private:
@@ -92,17 +91,14 @@ class ImplementationRegistry {
 // Looks up implementation `name` of `interface`, checks that `options` (the config's
 // `impl_options`, may be null) has the type the implementation declares, creates it and
 // calls Configure. Errors name the interface, the implementation and the options type.
-StatusOr<std::unique_ptr<Implementation>> CreateImplementation(
-    const std::string& interface, const std::string& name,
-    const google::protobuf::Any* options);
+StatusOr<std::unique_ptr<Implementation>> CreateImplementation(const std::string& interface, const std::string& name,
+                                                               const google::protobuf::Any* options);
 
 // The same, cast to the interface type T.
 template <typename T>
-StatusOr<std::unique_ptr<T>> CreateImplementationAs(const std::string& interface,
-                                                    const std::string& name,
+StatusOr<std::unique_ptr<T>> CreateImplementationAs(const std::string& interface, const std::string& name,
                                                     const google::protobuf::Any* options) {
-  TBP_ASSIGN_OR_RETURN(std::unique_ptr<Implementation> impl,
-                       CreateImplementation(interface, name, options));
+  TBP_ASSIGN_OR_RETURN(std::unique_ptr<Implementation> impl, CreateImplementation(interface, name, options));
   T* typed = dynamic_cast<T*>(impl.get());
   if (typed == nullptr) {
     return InternalError(StrCat() << interface << " implementation '" << name
@@ -116,9 +112,8 @@ StatusOr<std::unique_ptr<T>> CreateImplementationAs(const std::string& interface
 
 // Registers node class `Class` under its class name. The class must define
 // `static tbp::NodeContract Contract()` and be default-constructible.
-#define TBP_REGISTER_NODE(Class)                                                         \
-  static_assert(std::is_same_v<decltype(Class::Contract()), ::tbp::NodeContract>,        \
-                #Class " must define static tbp::NodeContract Contract()");              \
-  [[maybe_unused]] static const bool tbp_registered_##Class =                            \
-      ::tbp::NodeRegistry::Global().RegisterAtStartup(::tbp::NodeTypeInfo{               \
-          #Class, &Class::Contract, [] { return std::make_unique<Class>(); }, "built-in"})
+#define TBP_REGISTER_NODE(Class)                                                                               \
+  static_assert(std::is_same_v<decltype(Class::Contract()), ::tbp::NodeContract>,                              \
+                #Class " must define static tbp::NodeContract Contract()");                                    \
+  [[maybe_unused]] static const bool tbp_registered_##Class = ::tbp::NodeRegistry::Global().RegisterAtStartup( \
+      ::tbp::NodeTypeInfo{#Class, &Class::Contract, [] { return std::make_unique<Class>(); }, "built-in"})

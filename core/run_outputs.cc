@@ -30,7 +30,7 @@ Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config) {
   printer.SetExpandAny(true);
   if (!printer.PrintToString(config, &text)) return InternalError("cannot print graph config");
   return WriteFileAtomically((fs::path(dir) / "graph.pbtxt").string(),
-                   "# Resolved graph of this run (base + overlays + --set).\n" + text);
+                             "# Resolved graph of this run (base + overlays + --set).\n" + text);
 }
 
 Status WriteRunOutputs(const std::string& dir, const RunResult& result, const ShardId& shard) {
@@ -59,20 +59,20 @@ Status WriteRunOutputs(const std::string& dir, const RunResult& result, const Sh
       return InternalError("cannot print the latency profile as JSON");
     }
     TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / ShardedName("latency.json", shard)).string(), json));
-    TBP_RETURN_IF_ERROR(
-        WriteFileAtomically((fs::path(dir) / ShardedName("latency.txt", shard)).string(), Profiler::FormatTable(result.profile)));
+    TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / ShardedName("latency.txt", shard)).string(),
+                                            Profiler::FormatTable(result.profile)));
   }
   if (!result.trace_json.empty()) {
-    TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / ShardedName("profile.json", shard)).string(), result.trace_json));
+    TBP_RETURN_IF_ERROR(
+        WriteFileAtomically((fs::path(dir) / ShardedName("profile.json", shard)).string(), result.trace_json));
   }
   return OkStatus();
 }
 
 std::string SummarizeRun(const RunResult& result, int max_failures_listed) {
   const int64_t failed = result.failed_count();
-  std::string out = StrCat() << result.samples.size() << " samples: "
-                             << result.samples.size() - failed << " done, " << failed
-                             << " failed";
+  std::string out = StrCat() << result.samples.size() << " samples: " << result.samples.size() - failed << " done, "
+                             << failed << " failed";
   int listed = 0;
   for (const SampleRecord& s : result.samples) {
     if (s.done) continue;
@@ -80,8 +80,7 @@ std::string SummarizeRun(const RunResult& result, int max_failures_listed) {
       out += "\n  ... (see manifest.jsonl)";
       break;
     }
-    out += StrCat() << "\n  sample '" << s.sample_token << "' (sequence " << s.sequence
-                    << "): " << s.reason;
+    out += StrCat() << "\n  sample '" << s.sample_token << "' (sequence " << s.sequence << "): " << s.reason;
   }
   return out;
 }

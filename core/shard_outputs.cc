@@ -6,8 +6,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <random>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <sstream>
 
 namespace tbp {
@@ -124,7 +124,8 @@ StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shar
         nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
         TBP_RET_CHECK(!j.is_discarded() && j.contains("sample_token"),
                       path.string() << ":" << line_number << ": not a manifest line");
-        TBP_RET_CHECK(j["sample_token"].is_string(), path.string() << ":" << line_number << ": sample_token is not a string");
+        TBP_RET_CHECK(j["sample_token"].is_string(), path.string()
+                                                         << ":" << line_number << ": sample_token is not a string");
         j["shard"] = shard;
         const std::string token = j["sample_token"].get<std::string>();
         reported[token] = std::move(j);
@@ -143,17 +144,19 @@ StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shar
     if (auto it = reported.find(token); it != reported.end()) {
       line = it->second;
     } else {
-      const bool shard_lost = std::find(merge.shards_without_manifest.begin(), merge.shards_without_manifest.end(), shard) !=
-                              merge.shards_without_manifest.end();
-      line = {{"sample_token", token},
-              {"scene_token", planned.value("scene_token", "")},
-              {"status", "failed"},
-              {"node", ""},
-              {"reason", shard_lost ? std::string(StrCat() << "shard " << shard << " of " << merge.shards << " did not finish (no "
-                                                           << ShardedName("manifest.jsonl", ShardId{shard, merge.shards}) << ")")
-                                    : std::string(StrCat() << "shard " << shard << " finished without reporting this sample")},
-              {"latency_ms", 0.0},
-              {"shard", shard}};
+      const bool shard_lost = std::find(merge.shards_without_manifest.begin(), merge.shards_without_manifest.end(),
+                                        shard) != merge.shards_without_manifest.end();
+      line = {
+          {"sample_token", token},
+          {"scene_token", planned.value("scene_token", "")},
+          {"status", "failed"},
+          {"node", ""},
+          {"reason", shard_lost
+                         ? std::string(StrCat() << "shard " << shard << " of " << merge.shards << " did not finish (no "
+                                                << ShardedName("manifest.jsonl", ShardId{shard, merge.shards}) << ")")
+                         : std::string(StrCat() << "shard " << shard << " finished without reporting this sample")},
+          {"latency_ms", 0.0},
+          {"shard", shard}};
       ++merge.missing;
     }
     line["sequence"] = sequence++;

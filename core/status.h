@@ -16,15 +16,15 @@ namespace tbp {
 
 enum class StatusCode {
   kOk = 0,
-  kInvalidArgument,   // bad config, bad option value, malformed input file
-  kNotFound,          // missing file, unknown node type, unknown stream
-  kAlreadyExists,     // duplicate registry name, duplicate node name
-  kFailedPrecondition,// e.g. plugin ABI mismatch, Process before Open
-  kOutOfRange,        // a source has no more packets (normal end of stream)
-  kDataLoss,          // truncated or corrupt data
-  kCancelled,         // the graph was cancelled after another node's error
+  kInvalidArgument,     // bad config, bad option value, malformed input file
+  kNotFound,            // missing file, unknown node type, unknown stream
+  kAlreadyExists,       // duplicate registry name, duplicate node name
+  kFailedPrecondition,  // e.g. plugin ABI mismatch, Process before Open
+  kOutOfRange,          // a source has no more packets (normal end of stream)
+  kDataLoss,            // truncated or corrupt data
+  kCancelled,           // the graph was cancelled after another node's error
   kUnimplemented,
-  kInternal,          // a library threw, or an invariant broke
+  kInternal,  // a library threw, or an invariant broke
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -73,7 +73,7 @@ std::ostream& operator<<(std::ostream& os, const Status& s);
 template <typename T>
 class [[nodiscard]] StatusOr {
  public:
-  StatusOr(T value) : value_(std::move(value)) {}  // NOLINT: implicit like absl
+  StatusOr(T value) : value_(std::move(value)) {}         // NOLINT: implicit like absl
   StatusOr(Status status) : status_(std::move(status)) {  // NOLINT
     if (status_.ok()) status_ = InternalError("StatusOr constructed from an OK Status");
   }
@@ -114,15 +114,14 @@ class StrCat {
 #define TBP_STATUS_CONCAT(a, b) TBP_STATUS_CONCAT_INNER(a, b)
 
 // Returns from the enclosing function if `expr` (a Status) is not OK.
-#define TBP_RETURN_IF_ERROR(expr)                  \
-  do {                                             \
-    ::tbp::Status tbp_status_ = (expr);            \
-    if (!tbp_status_.ok()) return tbp_status_;     \
+#define TBP_RETURN_IF_ERROR(expr)              \
+  do {                                         \
+    ::tbp::Status tbp_status_ = (expr);        \
+    if (!tbp_status_.ok()) return tbp_status_; \
   } while (0)
 
 // `lhs = value of expr` (a StatusOr), or returns its error.
-#define TBP_ASSIGN_OR_RETURN(lhs, expr) \
-  TBP_ASSIGN_OR_RETURN_IMPL(TBP_STATUS_CONCAT(tbp_statusor_, __LINE__), lhs, expr)
+#define TBP_ASSIGN_OR_RETURN(lhs, expr) TBP_ASSIGN_OR_RETURN_IMPL(TBP_STATUS_CONCAT(tbp_statusor_, __LINE__), lhs, expr)
 #define TBP_ASSIGN_OR_RETURN_IMPL(tmp, lhs, expr) \
   auto tmp = (expr);                              \
   if (!tmp.ok()) return tmp.status();             \
@@ -130,7 +129,7 @@ class StrCat {
 
 // Returns InvalidArgument with a message if `cond` is false:
 //   TBP_RET_CHECK(x > 0, "x must be positive, got " << x);
-#define TBP_RET_CHECK(cond, msg)                                                     \
-  do {                                                                               \
-    if (!(cond)) return ::tbp::InvalidArgumentError(::tbp::StrCat() << msg);         \
+#define TBP_RET_CHECK(cond, msg)                                             \
+  do {                                                                       \
+    if (!(cond)) return ::tbp::InvalidArgumentError(::tbp::StrCat() << msg); \
   } while (0)

@@ -17,10 +17,9 @@ struct DTypeEntry {
 };
 
 constexpr DTypeEntry kDTypes[] = {
-    {FLOAT32, c10::kFloat, 4}, {FLOAT64, c10::kDouble, 8}, {FLOAT16, c10::kHalf, 2},
-    {BFLOAT16, c10::kBFloat16, 2}, {UINT8, c10::kByte, 1},   {INT8, c10::kChar, 1},
-    {INT16, c10::kShort, 2},   {INT32, c10::kInt, 4},      {INT64, c10::kLong, 8},
-    {BOOL, c10::kBool, 1},
+    {FLOAT32, c10::kFloat, 4}, {FLOAT64, c10::kDouble, 8}, {FLOAT16, c10::kHalf, 2}, {BFLOAT16, c10::kBFloat16, 2},
+    {UINT8, c10::kByte, 1},    {INT8, c10::kChar, 1},      {INT16, c10::kShort, 2},  {INT32, c10::kInt, 4},
+    {INT64, c10::kLong, 8},    {BOOL, c10::kBool, 1},
 };
 
 bool HostIsLittleEndian() {
@@ -36,8 +35,7 @@ StatusOr<DType> DTypeFromTorch(c10::ScalarType type) {
   for (const auto& e : kDTypes) {
     if (e.scalar == type) return e.dtype;
   }
-  return InvalidArgumentError(StrCat() << "tensor dtype " << c10::toString(type)
-                                       << " has no tbp.DType");
+  return InvalidArgumentError(StrCat() << "tensor dtype " << c10::toString(type) << " has no tbp.DType");
 }
 
 StatusOr<c10::ScalarType> DTypeToTorch(DType dtype) {
@@ -80,8 +78,7 @@ StatusOr<NamedTensor> TensorFromProto(const TensorProto& proto) {
   int64_t numel = 1;
   for (int64_t s : shape) {
     if (s < 0) {
-      return InvalidArgumentError(StrCat() << "tensor '" << spec.name() << "' has negative dim "
-                                           << s);
+      return InvalidArgumentError(StrCat() << "tensor '" << spec.name() << "' has negative dim " << s);
     }
     numel *= s;
   }
@@ -121,23 +118,19 @@ StatusOr<Packet> PacketFromProto(const PacketProto& proto) {
   if (proto.has_message()) {
     const std::string& url = proto.message().type_url();
     const std::string type_name = url.substr(url.rfind('/') + 1);
-    const auto* descriptor =
-        google::protobuf::DescriptorPool::generated_pool()->FindMessageTypeByName(type_name);
+    const auto* descriptor = google::protobuf::DescriptorPool::generated_pool()->FindMessageTypeByName(type_name);
     if (descriptor == nullptr) {
-      return NotFoundError(StrCat() << "packet message type '" << type_name
-                                    << "' is not linked into this process");
+      return NotFoundError(StrCat() << "packet message type '" << type_name << "' is not linked into this process");
     }
     std::shared_ptr<google::protobuf::Message> message(
         google::protobuf::MessageFactory::generated_factory()->GetPrototype(descriptor)->New());
     if (!proto.message().UnpackTo(message.get())) {
-      return DataLossError(StrCat() << "packet message of type '" << type_name
-                                    << "' does not parse");
+      return DataLossError(StrCat() << "packet message of type '" << type_name << "' does not parse");
     }
     packet.message = std::move(message);
   }
   if (proto.has_error()) {
-    packet.failure = std::make_shared<PacketFailure>(
-        PacketFailure{proto.error_node(), proto.error()});
+    packet.failure = std::make_shared<PacketFailure>(PacketFailure{proto.error_node(), proto.error()});
   }
   return packet;
 }

@@ -22,8 +22,7 @@ std::optional<std::string> QuaternionProblem(const QuatWxyz& q) {
   const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
   if (norm == 0.0) return std::string("quaternion has zero norm");
   if (std::abs(norm - 1.0) > kUnitNormTolerance) {
-    return std::string(StrCat() << "quaternion norm " << norm << " is not 1 (tolerance "
-                                << kUnitNormTolerance << ")");
+    return std::string(StrCat() << "quaternion norm " << norm << " is not 1 (tolerance " << kUnitNormTolerance << ")");
   }
   return std::nullopt;
 }

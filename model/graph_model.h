@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "core/status.h"
-#include "proto/graph.pb.h"
 #include "model/model_part.h"
+#include "proto/graph.pb.h"
 
 namespace tbp::stages {
 

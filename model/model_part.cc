@@ -49,8 +49,7 @@ Status RunSeeded(const std::string& part, int64_t seed, const std::function<Stat
   return build();
 }
 
-StatusOr<ModulePtr> BuildSeededPart(const ModelPartInfo& info, const google::protobuf::Message& options,
-                                    int64_t seed) {
+StatusOr<ModulePtr> BuildSeededPart(const ModelPartInfo& info, const google::protobuf::Message& options, int64_t seed) {
   ModulePtr module;
   TBP_RETURN_IF_ERROR(RunSeeded(info.part, seed, [&]() -> Status {
     TBP_ASSIGN_OR_RETURN(module, info.build(options));
@@ -60,8 +59,7 @@ StatusOr<ModulePtr> BuildSeededPart(const ModelPartInfo& info, const google::pro
   return module;
 }
 
-Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, const std::string& part,
-                            int64_t seed) {
+Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, const std::string& part, int64_t seed) {
   const std::string checkpoint = ctx.params().Get("checkpoint");
   if (checkpoint.empty()) {
     std::cerr << "tbp: node '" << ctx.node_name() << "': no --checkpoint, " << part << " weights are seeded (seed "

@@ -57,8 +57,7 @@ class ModelPartRegistry {
 };
 
 // Builds `info`'s module with LibTorch's generator seeded from `seed` and the part name.
-StatusOr<ModulePtr> BuildSeededPart(const ModelPartInfo& info, const google::protobuf::Message& options,
-                                    int64_t seed);
+StatusOr<ModulePtr> BuildSeededPart(const ModelPartInfo& info, const google::protobuf::Message& options, int64_t seed);
 
 // Runs `build` with LibTorch's generator seeded from `seed` and `part`, under the process-wide
 // lock (for nodes that must keep more than the module, e.g. a temporal-model implementation).
@@ -66,8 +65,7 @@ Status RunSeeded(const std::string& part, int64_t seed, const std::function<Stat
 
 // The loading half of PrepareModelPart: from the run's `checkpoint` parameter when set (errors
 // name the node and the file), else a log line that the weights are seeded; then eval mode.
-Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, const std::string& part,
-                            int64_t seed);
+Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, const std::string& part, int64_t seed);
 
 // For a node's Open: the registered part of `node_type`, seeded with `seed`, loaded from the
 // run's `checkpoint` parameter when set; eval mode. Errors name the node and the file.
@@ -77,7 +75,6 @@ StatusOr<ModulePtr> PrepareModelPart(const OpenContext& ctx, const std::string& 
 }  // namespace tbp::stages
 
 #define TBP_MODEL_PART_CONCAT_(a, b) a##b
-#define TBP_REGISTER_MODEL_PART(Class, part, build_fn)                                   \
-  [[maybe_unused]] static const bool TBP_MODEL_PART_CONCAT_(tbp_model_part_, Class) =    \
-      ::tbp::stages::ModelPartRegistry::Global().Register(                               \
-          ::tbp::stages::ModelPartInfo{#Class, part, build_fn})
+#define TBP_REGISTER_MODEL_PART(Class, part, build_fn)                                \
+  [[maybe_unused]] static const bool TBP_MODEL_PART_CONCAT_(tbp_model_part_, Class) = \
+      ::tbp::stages::ModelPartRegistry::Global().Register(::tbp::stages::ModelPartInfo{#Class, part, build_fn})

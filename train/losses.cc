@@ -14,8 +14,8 @@ torch::Tensor DiscountWeights(int64_t frames, double discount, int64_t dims, con
 }
 
 void CheckSameShape(const torch::Tensor& pred, const torch::Tensor& target, const char* what) {
-  TORCH_CHECK(pred.dim() == 5 && pred.sizes() == target.sizes(), what, ": pred and target must be the same [B, S, K, X, Y], got ",
-              pred.sizes(), " and ", target.sizes());
+  TORCH_CHECK(pred.dim() == 5 && pred.sizes() == target.sizes(), what,
+              ": pred and target must be the same [B, S, K, X, Y], got ", pred.sizes(), " and ", target.sizes());
 }
 
 }  // namespace
@@ -25,7 +25,8 @@ torch::Tensor TopKSegmentationLoss(const torch::Tensor& logits, const torch::Ten
   TORCH_CHECK(logits.dim() == 5, "segmentation loss: logits must be [B, S, C, X, Y], got ", logits.sizes());
   const int64_t b = logits.size(0), s = logits.size(1), c = logits.size(2), x = logits.size(3), y = logits.size(4);
   TORCH_CHECK(target.sizes() == torch::IntArrayRef({b, s, x, y}),
-              "segmentation loss: target must be [B, S, X, Y] = ", torch::IntArrayRef({b, s, x, y}), ", got ", target.sizes());
+              "segmentation loss: target must be [B, S, X, Y] = ", torch::IntArrayRef({b, s, x, y}), ", got ",
+              target.sizes());
   TORCH_CHECK(static_cast<int64_t>(class_weights.size()) == c, "segmentation loss: ", class_weights.size(),
               " class weights for ", c, " classes");
   const torch::Tensor weight = torch::tensor(class_weights, logits.options().dtype(torch::kDouble)).to(logits.dtype());
@@ -48,7 +49,8 @@ torch::Tensor MaskedL1Loss(const torch::Tensor& pred, const torch::Tensor& targe
                            const ValidPixelNormaliser& normaliser) {
   CheckSameShape(pred, target, "L1 loss");
   const torch::Tensor valid = target.select(2, 0).ne(kIgnoreValue);  // [B, S, X, Y]
-  const torch::Tensor per_pixel = (pred - target).abs().sum(2) * DiscountWeights(pred.size(1), discount, 4, pred.options());
+  const torch::Tensor per_pixel =
+      (pred - target).abs().sum(2) * DiscountWeights(pred.size(1), discount, 4, pred.options());
   const int64_t count = valid.sum().item<int64_t>();
   const double divisor = normaliser ? normaliser(count) : static_cast<double>(count);
   // where() keeps the ignored pixels' 255s out of the sum and out of the gradient.
@@ -57,8 +59,9 @@ torch::Tensor MaskedL1Loss(const torch::Tensor& pred, const torch::Tensor& targe
 }
 
 torch::Tensor HdMapLoss(const torch::Tensor& logits, const torch::Tensor& target) {
-  TORCH_CHECK(logits.dim() == 4 && logits.sizes() == target.sizes(), "HD-map loss: logits and target must be the same [B, M, X, Y], got ",
-              logits.sizes(), " and ", target.sizes());
+  TORCH_CHECK(logits.dim() == 4 && logits.sizes() == target.sizes(),
+              "HD-map loss: logits and target must be the same [B, M, X, Y], got ", logits.sizes(), " and ",
+              target.sizes());
   return torch::nn::functional::binary_cross_entropy_with_logits(logits, target.to(logits.dtype()));
 }
 
@@ -77,7 +80,8 @@ torch::Tensor LossWeightingImpl::forward(const LossTerms& t) {
   if (uncertainty_) {
     // Segmentation is a classification term (factor e^-s); the regressions take half of it.
     total = torch::exp(-s_segmentation) * t.segmentation + 0.5 * s_segmentation;
-    for (auto [s, term] : {std::pair{s_centerness, t.centerness}, std::pair{s_offset, t.offset}, std::pair{s_flow, t.flow}}) {
+    for (auto [s, term] :
+         {std::pair{s_centerness, t.centerness}, std::pair{s_offset, t.offset}, std::pair{s_flow, t.flow}}) {
       total = total + 0.5 * torch::exp(-s) * term + 0.5 * s;
     }
   } else {

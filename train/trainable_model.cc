@@ -3,25 +3,25 @@
 #include <google/protobuf/message.h>
 
 #include "core/graph_config.h"
-#include "model/backbone/resnet_fpn.h"
-#include "model/backbone/tiny_backbone.h"
-#include "stages/temporal_buffer/temporal_buffer_options.pb.h"
-#include "stages/heads/heads_options.pb.h"
-#include "stages/image_decode/image_decode_options.pb.h"
 #include "data/images/image_ops.h"
 #include "data/labels/bev_warp.h"
 #include "data/labels/ego_motion.h"
 #include "geometry/bev_grid_options.h"
+#include "geometry/matrix_tensor.h"
+#include "model/backbone/resnet_fpn.h"
+#include "model/backbone/tiny_backbone.h"
 #include "model/graph_model.h"
+#include "model/lift_splat/lift_splat.h"
 #include "model/model_part.h"
 #include "model/posesync/posesync_encoder.h"
-#include "stages/posesync/posesync_node.h"
 #include "model/posesync/posesync_ops.h"
-#include "stages/temporal_model/temporal_model_node.h"
-#include "model/lift_splat/lift_splat.h"
+#include "stages/heads/heads_options.pb.h"
+#include "stages/image_decode/image_decode_options.pb.h"
 #include "stages/lift_splat/lift_splat_node.h"
 #include "stages/lift_splat/lift_splat_options.pb.h"
-#include "geometry/matrix_tensor.h"
+#include "stages/posesync/posesync_node.h"
+#include "stages/temporal_buffer/temporal_buffer_options.pb.h"
+#include "stages/temporal_model/temporal_model_node.h"
 
 namespace tbp::train {
 namespace {
@@ -69,8 +69,9 @@ StatusOr<std::unique_ptr<TrainableModel>> TrainableModel::Create(const GraphConf
   TBP_ASSIGN_OR_RETURN(auto temporal, OptionsOfOnly<TemporalModelOptions>(config, "TemporalModelNode", true, nullptr));
   spec.future_frames = temporal.future_frames();
   spec.grid = geometry::BevGridFrom(temporal.grid());
-  TBP_RET_CHECK(temporal.past_frames() == spec.frames, "TemporalModelNode past_frames (" << temporal.past_frames()
-                                                           << ") differs from the buffer's frames (" << spec.frames << ")");
+  TBP_RET_CHECK(temporal.past_frames() == spec.frames,
+                "TemporalModelNode past_frames (" << temporal.past_frames() << ") differs from the buffer's frames ("
+                                                  << spec.frames << ")");
 
   // Every part as its node builds it; the temporal model again through its implementation
   // (same seed, same weights) because training calls its Forward.
@@ -90,9 +91,10 @@ StatusOr<std::unique_ptr<TrainableModel>> TrainableModel::Create(const GraphConf
     if (p.part == "map_head") model->map_head_ = p.module;
     if (p.part == "heads") model->heads_ = p.module;
   }
-  for (auto [name, present] : {std::pair{"backbone", model->backbone_ != nullptr}, std::pair{"encoder", model->encoder_ != nullptr},
-                               std::pair{"map_head", model->map_head_ != nullptr}, std::pair{"temporal", model->temporal_ != nullptr},
-                               std::pair{"heads", model->heads_ != nullptr}}) {
+  for (auto [name, present] :
+       {std::pair{"backbone", model->backbone_ != nullptr}, std::pair{"encoder", model->encoder_ != nullptr},
+        std::pair{"map_head", model->map_head_ != nullptr}, std::pair{"temporal", model->temporal_ != nullptr},
+        std::pair{"heads", model->heads_ != nullptr}}) {
     TBP_RET_CHECK(present, "graph '" << config.name() << "' has no node owning model part '" << name << "'");
   }
   model->tiny_backbone_ = std::dynamic_pointer_cast<stages::TinyBackboneImpl>(model->backbone_) != nullptr;
@@ -113,7 +115,8 @@ StatusOr<std::unique_ptr<TrainableModel>> TrainableModel::Create(const GraphConf
     model->pillars_ = stages::PillarPoints(pillars);
     TBP_RET_CHECK(posesync.image_height() == spec.image_height && posesync.image_width() == spec.image_width,
                   "PoseSyncNode image size " << posesync.image_height() << "x" << posesync.image_width()
-                                             << " differs from the decode size " << spec.image_height << "x" << spec.image_width);
+                                             << " differs from the decode size " << spec.image_height << "x"
+                                             << spec.image_width);
   }
   model->Train(true);
   return model;
@@ -146,8 +149,8 @@ Status TrainableModel::Load(const std::string& checkpoint) {
 }
 
 ModelOutputs TrainableModel::Forward(const ModelInputs& in) {
-  TORCH_CHECK(in.images.dim() == 6 && in.images.size(1) == spec_.frames, "TrainableModel: images must be [B, ", spec_.frames,
-              ", N, 3, H, W], got ", in.images.sizes());
+  TORCH_CHECK(in.images.dim() == 6 && in.images.size(1) == spec_.frames, "TrainableModel: images must be [B, ",
+              spec_.frames, ", N, 3, H, W], got ", in.images.sizes());
   const int64_t b = in.images.size(0), f = in.images.size(1), n = in.images.size(2);
   const torch::Tensor flat = in.images.reshape({b * f * n, 3, in.images.size(4), in.images.size(5)});
   const std::vector<torch::Tensor> levels =
@@ -156,7 +159,8 @@ ModelOutputs TrainableModel::Forward(const ModelInputs& in) {
   const torch::Tensor bev = spec_.warp ? EncodeWarp(levels, in) : EncodePoseSync(levels, in);  // [B, F, C, X, Y]
 
   ModelOutputs out;
-  const stages::HdMapOutputs map = std::dynamic_pointer_cast<stages::HdMapHeadImpl>(map_head_)->forward(bev.select(1, f - 1));
+  const stages::HdMapOutputs map =
+      std::dynamic_pointer_cast<stages::HdMapHeadImpl>(map_head_)->forward(bev.select(1, f - 1));
   out.hdmap_logits = map.logits;
   const torch::Tensor states = temporal_->Forward(bev, map.map_feat);
   out.heads = std::dynamic_pointer_cast<stages::BevHeadsImpl>(heads_)->forward(states);
@@ -176,7 +180,8 @@ torch::Tensor TrainableModel::EncodePoseSync(const std::vector<torch::Tensor>& l
     projections.push_back(stages::ProjectionMatrices(in.intrinsics[i], in.sensor_to_ego[i], in.ego_to_global[i],
                                                      in.bev_to_global[i][f - 1]));
   }
-  auto [locations, mask] = stages::ProjectPillars(torch::cat(projections, 0), pillars_, spec_.image_height, spec_.image_width);
+  auto [locations, mask] =
+      stages::ProjectPillars(torch::cat(projections, 0), pillars_, spec_.image_height, spec_.image_width);
   const torch::Tensor bev = encoder->forward(feats, locations, mask);  // [B*F, C, X, Y]
   return bev.view({b, f, bev.size(1), bev.size(2), bev.size(3)});
 }
@@ -188,10 +193,11 @@ torch::Tensor TrainableModel::EncodeWarp(const std::vector<torch::Tensor>& level
   const torch::Tensor feats = level.view({b * f, n, level.size(1), level.size(2), level.size(3)});
   // cam -> own BEV frame = inv(G_frame) * ego_to_global * sensor_to_ego, per camera.
   const torch::Tensor bev_from_global = torch::linalg_inv(in.bev_to_global.to(torch::kDouble));  // [B, F, 4, 4]
-  const torch::Tensor cam_to_bev = torch::matmul(torch::matmul(bev_from_global.unsqueeze(2), in.ego_to_global.to(torch::kDouble)),
-                                                 in.sensor_to_ego.to(torch::kDouble))
-                                       .to(torch::kFloat)
-                                       .reshape({b * f, n, 4, 4});
+  const torch::Tensor cam_to_bev =
+      torch::matmul(torch::matmul(bev_from_global.unsqueeze(2), in.ego_to_global.to(torch::kDouble)),
+                    in.sensor_to_ego.to(torch::kDouble))
+          .to(torch::kFloat)
+          .reshape({b * f, n, 4, 4});
   const torch::Tensor own = lift->forward(feats, in.intrinsics.reshape({b * f, n, 3, 3}), cam_to_bev);
   const torch::Tensor per_frame = own.view({b, f, own.size(1), own.size(2), own.size(3)});
   // Past frames move into the present by the rigid warp the buffer's WARP mode applies.
@@ -204,9 +210,11 @@ torch::Tensor TrainableModel::EncodeWarp(const std::vector<torch::Tensor>& level
         frames.push_back(per_frame[i][t]);
         continue;
       }
-      const labels::Pose6 motion = labels::MatrixToPose6(present_inv * geometry::TensorToMatrix4d(in.bev_to_global[i][t]));
-      frames.push_back(labels::WarpBev(per_frame[i][t], motion, spec_.grid, labels::WarpMode::kRigid,
-                                       warp_nearest_ ? labels::WarpSampling::kNearest : labels::WarpSampling::kBilinear));
+      const labels::Pose6 motion =
+          labels::MatrixToPose6(present_inv * geometry::TensorToMatrix4d(in.bev_to_global[i][t]));
+      frames.push_back(
+          labels::WarpBev(per_frame[i][t], motion, spec_.grid, labels::WarpMode::kRigid,
+                          warp_nearest_ ? labels::WarpSampling::kNearest : labels::WarpSampling::kBilinear));
     }
     samples.push_back(torch::stack(frames, 0));
   }

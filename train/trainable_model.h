@@ -22,12 +22,12 @@
 #include <vector>
 
 #include "core/status.h"
-#include "proto/graph.pb.h"
-#include "model/heads/bev_decoder.h"
 #include "geometry/bev_grid.h"
 #include "model/checkpoint.h"
+#include "model/heads/bev_decoder.h"
 #include "model/model_part.h"
 #include "model/temporal/temporal_model.h"
+#include "proto/graph.pb.h"
 
 namespace tbp::train {
 

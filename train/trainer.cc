@@ -71,8 +71,9 @@ LossValues Mean(LossValues sum) {
 
 // The loss values as one tensor (for all-reduce) and back.
 torch::Tensor PackLosses(const LossValues& l) {
-  return torch::tensor({l.total, l.segmentation, l.centerness, l.offset, l.flow, l.hdmap, static_cast<double>(l.samples)},
-                       torch::kDouble);
+  return torch::tensor(
+      {l.total, l.segmentation, l.centerness, l.offset, l.flow, l.hdmap, static_cast<double>(l.samples)},
+      torch::kDouble);
 }
 LossValues UnpackLosses(const torch::Tensor& t) {
   const auto v = t.accessor<double, 1>();
@@ -92,8 +93,12 @@ std::string Fingerprint(const std::string& text) {
 }
 
 nlohmann::json LossJson(const LossValues& l) {
-  return {{"loss", l.total},  {"segmentation", l.segmentation}, {"centerness", l.centerness},
-          {"offset", l.offset}, {"flow", l.flow},                {"hdmap", l.hdmap}};
+  return {{"loss", l.total},
+          {"segmentation", l.segmentation},
+          {"centerness", l.centerness},
+          {"offset", l.offset},
+          {"flow", l.flow},
+          {"hdmap", l.hdmap}};
 }
 
 // One loaded sample on its way through the pipeline.
@@ -114,34 +119,30 @@ void LoadInOrder(const ExampleSource& source, std::vector<Item> items, bool augm
   std::atomic<bool> stop{false};
   tbb::parallel_pipeline(
       static_cast<size_t>(std::max(1, prefetch)),
-      tbb::make_filter<void, Item*>(tbb::filter_mode::serial_in_order,
-                                    [&](tbb::flow_control& fc) -> Item* {
-                                      if (stop.load() || next >= items.size()) {
-                                        fc.stop();
-                                        return nullptr;
-                                      }
-                                      return &items[next++];
-                                    }) &
-          tbb::make_filter<Item*, Item*>(tbb::filter_mode::parallel,
-                                         [&](Item* item) -> Item* {
-                                           if (stop.load()) return item;
-                                           try {
-                                             StatusOr<TrainingExample> ex = source.Load(item->row, augment, item->augment_seed);
-                                             if (ex.ok()) {
-                                               item->example = std::move(*ex);
-                                             } else {
-                                               item->status = ex.status();
-                                             }
-                                           } catch (const std::exception& e) {
-                                             item->status = InternalError(e.what());
-                                           }
-                                           return item;
-                                         }) &
-          tbb::make_filter<Item*, void>(tbb::filter_mode::serial_in_order, [&](Item* item) {
-            if (stop.load()) return;
-            if (!consume(*item)) stop.store(true);
-            item->example = TrainingExample();  // release the tensors as soon as they are used
-          }));
+      tbb::make_filter<void, Item*>(tbb::filter_mode::serial_in_order, [&](tbb::flow_control& fc) -> Item* {
+        if (stop.load() || next >= items.size()) {
+          fc.stop();
+          return nullptr;
+        }
+        return &items[next++];
+      }) & tbb::make_filter<Item*, Item*>(tbb::filter_mode::parallel, [&](Item* item) -> Item* {
+        if (stop.load()) return item;
+        try {
+          StatusOr<TrainingExample> ex = source.Load(item->row, augment, item->augment_seed);
+          if (ex.ok()) {
+            item->example = std::move(*ex);
+          } else {
+            item->status = ex.status();
+          }
+        } catch (const std::exception& e) {
+          item->status = InternalError(e.what());
+        }
+        return item;
+      }) & tbb::make_filter<Item*, void>(tbb::filter_mode::serial_in_order, [&](Item* item) {
+        if (stop.load()) return;
+        if (!consume(*item)) stop.store(true);
+        item->example = TrainingExample();  // release the tensors as soon as they are used
+      }));
 }
 
 Status SampleError(const ExampleSource& source, const Item& item) {
@@ -192,8 +193,8 @@ class TrainingRun {
   std::unique_ptr<ExampleSource> source_;
   std::vector<nuscenes::Row> train_samples_, val_samples_;
   int64_t step_ = 0, total_steps_ = 0, steps_per_epoch_ = 0, resumed_from_ = 0;
-  int batch_size_ = 1;          // per rank
-  int64_t global_batch_ = 1;    // batch_size_ x ranks
+  int batch_size_ = 1;        // per rank
+  int64_t global_batch_ = 1;  // batch_size_ x ranks
   std::ofstream log_;
   Clock::time_point last_step_end_;
   LossValues last_validation_;
@@ -205,7 +206,8 @@ Status TrainingRun::Setup() {
   TBP_RET_CHECK(o_.epochs() >= 1 || o_.max_steps() > 0, "epochs must be >= 1 (or max_steps > 0)");
   batch_size_ = o_.batch_size();
   global_batch_ = static_cast<int64_t>(batch_size_) * dist_->world_size();
-  at::set_num_threads(o_.threads() > 0 ? o_.threads() : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  at::set_num_threads(o_.threads() > 0 ? o_.threads()
+                                       : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
   out_ = s_.out;
   std::error_code ec;
   fs::create_directories(out_, ec);
@@ -213,10 +215,12 @@ Status TrainingRun::Setup() {
 
   TBP_ASSIGN_OR_RETURN(model_, TrainableModel::Create(s_.graph));
   // Across ranks only rank 0 reads the starting weights: the broadcast below gives them to all.
-  if (!s_.init_checkpoint.empty() && !s_.resume && dist_->is_main()) TBP_RETURN_IF_ERROR(model_->Load(s_.init_checkpoint));
+  if (!s_.init_checkpoint.empty() && !s_.resume && dist_->is_main())
+    TBP_RETURN_IF_ERROR(model_->Load(s_.init_checkpoint));
   weighting_ = LossWeighting(o_.loss().uncertainty_weighting(), o_.loss().hdmap_weight());
 
-  TBP_ASSIGN_OR_RETURN(std::shared_ptr<nuscenes::Database> db, nuscenes::Database::Load(fs::absolute(s_.dataroot).string(), s_.version));
+  TBP_ASSIGN_OR_RETURN(std::shared_ptr<nuscenes::Database> db,
+                       nuscenes::Database::Load(fs::absolute(s_.dataroot).string(), s_.version));
   source_ = std::make_unique<ExampleSource>(db, model_->spec(), o_.augmentation());
   TBP_ASSIGN_OR_RETURN(train_samples_, source_->SplitSamples(s_.split, o_.max_samples()));
   TBP_RET_CHECK(static_cast<int64_t>(train_samples_.size()) >= global_batch_,
@@ -230,7 +234,8 @@ Status TrainingRun::Setup() {
 
   steps_per_epoch_ = static_cast<int64_t>(train_samples_.size()) / global_batch_;
   total_steps_ = steps_per_epoch_ * std::max(1, o_.epochs());
-  if (o_.max_steps() > 0) total_steps_ = o_.epochs() >= 1 ? std::min<int64_t>(total_steps_, o_.max_steps()) : o_.max_steps();
+  if (o_.max_steps() > 0)
+    total_steps_ = o_.epochs() >= 1 ? std::min<int64_t>(total_steps_, o_.max_steps()) : o_.max_steps();
 
   const OptimizerOptions& opt = o_.optimizer();
   auto group_options = [&](double lr) {
@@ -276,13 +281,14 @@ Status TrainingRun::AgreeAcrossRanks() {
       const std::string key = name + "=";
       auto value_in = [&](const std::string& s) {
         const size_t at = s.find(key);
-        return at == std::string::npos ? std::string("?") : s.substr(at + key.size(), s.find(';', at) - at - key.size());
+        return at == std::string::npos ? std::string("?")
+                                       : s.substr(at + key.size(), s.find(';', at) - at - key.size());
       };
       if (value_in(all[r]) != value_in(all[0])) {
-        return InvalidArgumentError(StrCat() << "rank " << r << "'s " << name << (name == "train options" ? " differ" : " differs")
-                                             << " from rank 0's (hash " << value_in(all[r])
-                                             << " vs " << value_in(all[0])
-                                             << "): every rank must run the same command on the same data");
+        return InvalidArgumentError(
+            StrCat() << "rank " << r << "'s " << name << (name == "train options" ? " differ" : " differs")
+                     << " from rank 0's (hash " << value_in(all[r]) << " vs " << value_in(all[0])
+                     << "): every rank must run the same command on the same data");
       }
     }
   }
@@ -318,7 +324,8 @@ Status TrainingRun::AverageGradients(const std::vector<torch::Tensor>& params) {
     if (p.requires_grad()) trainable.push_back(p);
   }
   torch::Tensor reached = torch::zeros({static_cast<int64_t>(trainable.size())}, torch::kLong);
-  for (size_t i = 0; i < trainable.size(); ++i) reached[static_cast<int64_t>(i)] = trainable[i].grad().defined() ? 1 : 0;
+  for (size_t i = 0; i < trainable.size(); ++i)
+    reached[static_cast<int64_t>(i)] = trainable[i].grad().defined() ? 1 : 0;
   TBP_RETURN_IF_ERROR(dist_->AllReduceSum(reached, "gradient presence all-reduce"));
   std::vector<torch::Tensor> owners, grads;
   for (size_t i = 0; i < trainable.size(); ++i) {
@@ -332,7 +339,8 @@ Status TrainingRun::AverageGradients(const std::vector<torch::Tensor>& params) {
   while (begin < grads.size()) {
     size_t end = begin;
     int64_t elements = 0;
-    while (end < grads.size() && (end == begin || elements + grads[end].numel() <= bucket_limit)) elements += grads[end++].numel();
+    while (end < grads.size() && (end == begin || elements + grads[end].numel() <= bucket_limit))
+      elements += grads[end++].numel();
     std::vector<torch::Tensor> flat_parts;
     for (size_t i = begin; i < end; ++i) flat_parts.push_back(grads[i].reshape({-1}));
     torch::Tensor bucket = torch::cat(flat_parts);
@@ -388,9 +396,11 @@ Status TrainingRun::Resume() {
   std::string state;
   if (dist_->is_main()) {
     if (!fs::exists(path)) {
-      state = StrCat() << "-" << "--resume: " << path << " does not exist (no earlier run in " << out_.string() << ")";
+      state = StrCat() << "-"
+                       << "--resume: " << path << " does not exist (no earlier run in " << out_.string() << ")";
     } else if (std::ifstream in(path, std::ios::binary); !in) {
-      state = StrCat() << "-" << "--resume: cannot read " << path;
+      state = StrCat() << "-"
+                       << "--resume: cannot read " << path;
     } else {
       std::ostringstream bytes;
       bytes << in.rdbuf();
@@ -398,7 +408,8 @@ Status TrainingRun::Resume() {
     }
   }
   TBP_RETURN_IF_ERROR(dist_->BroadcastBytes(&state, 0, "broadcast of rank 0's train_state.pt"));
-  TBP_RET_CHECK(!state.empty() && state[0] == '+', (state.empty() ? std::string("--resume: rank 0 sent no state") : state.substr(1)));
+  TBP_RET_CHECK(!state.empty() && state[0] == '+',
+                (state.empty() ? std::string("--resume: rank 0 sent no state") : state.substr(1)));
   try {
     torch::serialize::InputArchive archive;
     archive.load_from(state.data() + 1, state.size() - 1);
@@ -411,8 +422,9 @@ Status TrainingRun::Resume() {
                                  std::pair{"samples", static_cast<int64_t>(train_samples_.size())}}) {
       const int64_t saved = read_int(key);
       const std::string what = std::string(key) == "batch_size" ? "global batch (batch_size x ranks)" : key;
-      TBP_RET_CHECK(saved == expected, "--resume: " << path << " was written with " << what << " " << saved << ", this run has "
-                                                    << expected << "; a resumed run must use the same options");
+      TBP_RET_CHECK(saved == expected, "--resume: " << path << " was written with " << what << " " << saved
+                                                    << ", this run has " << expected
+                                                    << "; a resumed run must use the same options");
     }
     for (const auto& [part, module] : model_->Parts()) {
       torch::serialize::InputArchive sub;
@@ -497,11 +509,13 @@ Status TrainingRun::Step(const std::vector<TrainingExample>& examples, int epoch
   TBP_RETURN_IF_ERROR(AverageGradients(params));
   const double allreduce_seconds = dist_->distributed() ? Seconds(reduce_start) : 0.0;
   const double clip = o_.optimizer().grad_clip_norm();
-  const double grad_norm = torch::nn::utils::clip_grad_norm_(params, clip > 0 ? clip : std::numeric_limits<double>::infinity());
+  const double grad_norm =
+      torch::nn::utils::clip_grad_norm_(params, clip > 0 ? clip : std::numeric_limits<double>::infinity());
   const double factor = LearningRateFactor(o_.optimizer(), step_, total_steps_);
   const double base = o_.optimizer().learning_rate();
   auto& groups = optimizer_->param_groups();
-  static_cast<torch::optim::AdamWOptions&>(groups[0].options()).lr(base * o_.optimizer().backbone_lr_multiplier() * factor);
+  static_cast<torch::optim::AdamWOptions&>(groups[0].options())
+      .lr(base * o_.optimizer().backbone_lr_multiplier() * factor);
   static_cast<torch::optim::AdamWOptions&>(groups[1].options()).lr(base * factor);
   optimizer_->step();
   ++step_;
@@ -575,7 +589,8 @@ StatusOr<TrainSummary> TrainingRun::Run() {
     item.epoch = epoch;
     item.position = position;
     item.row = order.second[position];
-    item.augment_seed = Mix(static_cast<uint64_t>(o_.seed()), static_cast<uint64_t>(epoch), static_cast<uint64_t>(position));
+    item.augment_seed =
+        Mix(static_cast<uint64_t>(o_.seed()), static_cast<uint64_t>(epoch), static_cast<uint64_t>(position));
     items.push_back(std::move(item));
   }
   const bool augment = o_.augmentation().max_zoom() > 0 || o_.augmentation().max_bev_rotation_deg() > 0;
@@ -667,7 +682,8 @@ StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& 
       const LossTerms terms = ComputeLossTerms(model.Forward(batch.inputs), batch, options.loss());
       Accumulate(&sum, terms, plain->forward(terms), 1);
     } catch (const c10::Error& e) {
-      failure = InternalError(StrCat() << "validation on sample '" << item.example.token << "': " << e.what_without_backtrace());
+      failure = InternalError(StrCat() << "validation on sample '" << item.example.token
+                                       << "': " << e.what_without_backtrace());
     }
     return failure.ok();
   });

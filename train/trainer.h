@@ -53,7 +53,7 @@ struct LossValues {
 struct StepRecord {
   int64_t step = 0;  // 1-based: the number of optimiser steps taken
   int64_t total_steps = 0;
-  int epoch = 0;     // 0-based epoch of the step
+  int epoch = 0;  // 0-based epoch of the step
   LossValues loss;
   double learning_rate = 0, grad_norm = 0, step_seconds = 0, samples_per_second = 0, data_wait_seconds = 0;
   double allreduce_seconds = 0;  // of step_seconds: the gradient all-reduce (0 on one process)

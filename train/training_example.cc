@@ -1,7 +1,6 @@
 #include "train/training_example.h"
 
 #include <cmath>
-#include <cmath>
 #include <random>
 
 #include "data/images/image_ops.h"
@@ -60,7 +59,8 @@ Batch Collate(const std::vector<TrainingExample>& examples) {
   return batch;
 }
 
-ExampleSource::ExampleSource(std::shared_ptr<const nuscenes::Database> db, ModelSpec spec, AugmentationOptions augmentation)
+ExampleSource::ExampleSource(std::shared_ptr<const nuscenes::Database> db, ModelSpec spec,
+                             AugmentationOptions augmentation)
     : db_(std::move(db)), spec_(std::move(spec)), augmentation_(std::move(augmentation)), maps_(db_->dataroot()) {}
 
 StatusOr<std::vector<nuscenes::Row>> ExampleSource::SplitSamples(const std::string& split, int max_samples) const {
@@ -119,14 +119,15 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
       TBP_ASSIGN_OR_RETURN(cv::Mat image, stages::ReadCameraImage(path));
       TBP_ASSIGN_OR_RETURN(stages::ResizeCrop plan,
                            PlanFor(image.cols, image.rows, spec_.image_width, spec_.image_height, crops[c]));
-      const std::array<double, 9> adjusted = stages::PreparedIntrinsics(cam.calibrated_sensor->camera_intrinsic,
-                                                                        cam.sample_data->width, image.cols, plan);
+      const std::array<double, 9> adjusted =
+          stages::PreparedIntrinsics(cam.calibrated_sensor->camera_intrinsic, cam.sample_data->width, image.cols, plan);
       ex.images[f][c] = stages::PrepareImage(image, plan, spec_.mean, spec_.std);
       for (int i = 0; i < 9; ++i) ex.intrinsics[f][c][i / 3][i % 3] = adjusted[i];
       ex.sensor_to_ego[f][c] = geometry::Matrix4dToTensor(
-          geometry::MakeRigid(cam.calibrated_sensor->translation, cam.calibrated_sensor->rotation).Matrix(), torch::kFloat);
-      ex.ego_to_global[f][c] =
-          geometry::Matrix4dToTensor(geometry::MakeRigid(cam.ego_pose->translation, cam.ego_pose->rotation).Matrix(), torch::kFloat);
+          geometry::MakeRigid(cam.calibrated_sensor->translation, cam.calibrated_sensor->rotation).Matrix(),
+          torch::kFloat);
+      ex.ego_to_global[f][c] = geometry::Matrix4dToTensor(
+          geometry::MakeRigid(cam.ego_pose->translation, cam.ego_pose->rotation).Matrix(), torch::kFloat);
     }
   }
 

@@ -39,8 +39,10 @@ struct Variant {
 };
 
 // What a row shows, from the variant's files.
-nlohmann::json VariantRow(const Variant& v, const GraphConfig& config, const fs::path& dir, double train_seconds, int code) {
-  nlohmann::json row = {{"variant", v.name}, {"overlay", v.overlay}, {"exit_code", code}, {"train_seconds", train_seconds}};
+nlohmann::json VariantRow(const Variant& v, const GraphConfig& config, const fs::path& dir, double train_seconds,
+                          int code) {
+  nlohmann::json row = {
+      {"variant", v.name}, {"overlay", v.overlay}, {"exit_code", code}, {"train_seconds", train_seconds}};
   for (const NodeConfig& node : config.node()) {
     if (node.node() == "PoseSyncNode") row["bev"] = "PoseSync";
     if (node.node() == "LiftSplatNode") row["bev"] = "Warp";
@@ -90,15 +92,17 @@ std::string MapPercent(const nlohmann::json& row, const char* layer) {
 
 std::string Markdown(const nlohmann::json& rows, const std::string& val_split) {
   std::ostringstream md;
-  md << "Evaluated on split `" << val_split << "` (vehicle IoU and VPQ x100, short = central 30 m, long = the whole "
+  md << "Evaluated on split `" << val_split
+     << "` (vehicle IoU and VPQ x100, short = central 30 m, long = the whole "
         "grid; HD-map IoU x100 of drivable area and lanes over the whole grid).\n\n";
-  md << "| Variant | BEV | Temporal | IoU Short | IoU Long | VPQ Short | VPQ Long | Drivable | Lane | Steps | Train min |\n";
+  md << "| Variant | BEV | Temporal | IoU Short | IoU Long | VPQ Short | VPQ Long | Drivable | Lane | Steps | Train "
+        "min |\n";
   md << "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   for (const auto& row : rows) {
-    md << "| " << row.value("variant", "") << " | " << row.value("bev", "-") << " | " << row.value("temporal", "-") << " | "
-       << Percent(row, "iou", "short") << " | " << Percent(row, "iou", "long") << " | " << Percent(row, "vpq", "short")
-       << " | " << Percent(row, "vpq", "long") << " | " << MapPercent(row, "drivable") << " | " << MapPercent(row, "lane")
-       << " | " << row.value("steps", 0) << " | " << std::fixed
+    md << "| " << row.value("variant", "") << " | " << row.value("bev", "-") << " | " << row.value("temporal", "-")
+       << " | " << Percent(row, "iou", "short") << " | " << Percent(row, "iou", "long") << " | "
+       << Percent(row, "vpq", "short") << " | " << Percent(row, "vpq", "long") << " | " << MapPercent(row, "drivable")
+       << " | " << MapPercent(row, "lane") << " | " << row.value("steps", 0) << " | " << std::fixed
        << std::setprecision(1) << row.value("train_seconds", 0.0) / 60.0 << " |";
     if (row.value("exit_code", 0) != 0) md << " failed (exit " << row.value("exit_code", 0) << ")";
     md << "\n";
@@ -184,10 +188,12 @@ int AblateMain(AblateArgs args) {
 }  // namespace
 
 void AddAblateCommand(CLI::App& app, int* exit_code) {
-  auto* cmd = app.add_subcommand("ablate", "Train and evaluate graph variants with one budget; write the ablation table");
+  auto* cmd =
+      app.add_subcommand("ablate", "Train and evaluate graph variants with one budget; write the ablation table");
   static AblateArgs args;
   cmd->add_option("--base", args.base.graph_path, "Base graph (.pbtxt); its own row unless --no-base")->required();
-  cmd->add_option("--overlay", args.overlays, "One variant per overlay, merged into the base (e.g. configs/ablations/*.pbtxt)");
+  cmd->add_option("--overlay", args.overlays,
+                  "One variant per overlay, merged into the base (e.g. configs/ablations/*.pbtxt)");
   cmd->add_option("--set", args.base.sets, "Override one graph field in every variant: node.field=value");
   cmd->add_option("--config", args.config, "Training options (tbp.TrainOptions text), the same for every variant");
   cmd->add_option("--train-set", args.train_sets, "Override one training option: field.sub=value");

@@ -63,8 +63,7 @@ const std::vector<Benchmark>& Benchmarks() {
        "matmul rate, <= 3 GB, >= 10x, >= 1.3x)",
        false},
       {"memory", "tbp_bench_memory",
-       "the tiny graph over 1000 generated samples, RSS every 100 (target: the last <= 105% of the one at 200)",
-       false},
+       "the tiny graph over 1000 generated samples, RSS every 100 (target: the last <= 105% of the one at 200)", false},
       {"scaling", "tbp_bench_scaling",
        "data-parallel training: gradient bytes per step, Gloo all-reduce between 2 local ranks, tiny training "
        "1 process x 2 threads vs 2 ranks x 1 thread, the paper model extrapolated to N machines (numbers only)",
@@ -170,16 +169,17 @@ bool WriteSummaries(const fs::path& out, const std::vector<Outcome>& outcomes) {
     for (size_t i = 0; i < o.report.size(); ++i) report << (i ? "<br>" : "") << TableCell(o.report[i]);
     md << "| " << o.bench->name << " | " << o.bench->what << " | " << Verdict(o) << " | " << std::fixed
        << std::setprecision(1) << o.wall_s << " | " << report.str() << " |\n";
-    items.push_back({{"name", o.bench->name},
-                     {"program", o.bench->program},
-                     {"measures", o.bench->what},
-                     {"passed", o.exit_code == 0},
-                     {"verdict", Verdict(o)},
-                     {"exit_code", o.exit_code},
-                     {"wall_s", o.wall_s},
-                     {"report", o.report},
-                     {"log", std::string(o.bench->name) + ".log"},
-                     {"timings", o.has_json ? nlohmann::json(std::string(o.bench->name) + ".json") : nlohmann::json()}});
+    items.push_back(
+        {{"name", o.bench->name},
+         {"program", o.bench->program},
+         {"measures", o.bench->what},
+         {"passed", o.exit_code == 0},
+         {"verdict", Verdict(o)},
+         {"exit_code", o.exit_code},
+         {"wall_s", o.wall_s},
+         {"report", o.report},
+         {"log", std::string(o.bench->name) + ".log"},
+         {"timings", o.has_json ? nlohmann::json(std::string(o.bench->name) + ".json") : nlohmann::json()}});
   }
   std::ofstream json(out / "summary.json");
   json << nlohmann::json{{"benchmarks", items}}.dump(2) << "\n";
@@ -193,7 +193,8 @@ int BenchMain(const BenchArgs& args) {
   }
   std::vector<const Benchmark*> selected;
   for (const auto& name : args.only) {
-    auto it = std::find_if(Benchmarks().begin(), Benchmarks().end(), [&](const Benchmark& b) { return name == b.name; });
+    auto it =
+        std::find_if(Benchmarks().begin(), Benchmarks().end(), [&](const Benchmark& b) { return name == b.name; });
     if (it == Benchmarks().end()) {
       std::cerr << "tbp bench: unknown benchmark '" << name << "' (known:";
       for (const auto& b : Benchmarks()) std::cerr << " " << b.name;
@@ -208,8 +209,8 @@ int BenchMain(const BenchArgs& args) {
   const fs::path bin = args.bin_dir.empty() ? OwnDirectory() : fs::path(args.bin_dir);
   for (const Benchmark* b : selected) {
     if (!fs::is_regular_file(bin / b->program)) {
-      std::cerr << "tbp bench: " << b->name << ": " << (bin / b->program).string()
-                << " is not built (ninja -C build " << b->program << ")\n";
+      std::cerr << "tbp bench: " << b->name << ": " << (bin / b->program).string() << " is not built (ninja -C build "
+                << b->program << ")\n";
       return 2;
     }
   }
@@ -248,7 +249,8 @@ int BenchMain(const BenchArgs& args) {
     std::cerr << "tbp bench: cannot write " << (out / "summary.md").string() << "\n";
     return 2;
   }
-  const auto failed = std::count_if(outcomes.begin(), outcomes.end(), [](const Outcome& o) { return o.exit_code != 0; });
+  const auto failed =
+      std::count_if(outcomes.begin(), outcomes.end(), [](const Outcome& o) { return o.exit_code != 0; });
   std::cout << "tbp bench: " << outcomes.size() << " programs, " << (outcomes.size() - failed) << " met their targets, "
             << failed << " did not; " << (out / "summary.md").string() << std::endl;
   return failed == 0 ? 0 : 1;
@@ -257,8 +259,9 @@ int BenchMain(const BenchArgs& args) {
 }  // namespace
 
 void AddBenchCommand(CLI::App& app, int* exit_code) {
-  auto* cmd = app.add_subcommand("bench", "Run the benchmark programs (speed and memory targets as ratios) and "
-                                          "collect their verdicts");
+  auto* cmd = app.add_subcommand("bench",
+                                 "Run the benchmark programs (speed and memory targets as ratios) and "
+                                 "collect their verdicts");
   static BenchArgs args;
   cmd->add_option("--only", args.only, "Run only these benchmarks (names as --list prints them)");
   cmd->add_flag("--list", args.list, "List the benchmarks and what each measures");

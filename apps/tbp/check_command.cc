@@ -18,8 +18,7 @@ void AddCheckCommand(CLI::App& app, int* exit_code) {
   static std::string dataroot;
   static std::string version = "v1.0-mini";
   cmd->add_option("--dataroot", dataroot, "Dataset root (holds <version>/, samples/, maps/)")->required();
-  cmd->add_option("--version", version, "Version folder, e.g. v1.0-mini or v1.0-trainval")
-      ->capture_default_str();
+  cmd->add_option("--version", version, "Version folder, e.g. v1.0-mini or v1.0-trainval")->capture_default_str();
   cmd->callback([exit_code] {
     std::error_code ec;
     if (!std::filesystem::is_directory(dataroot, ec)) {
@@ -33,8 +32,7 @@ void AddCheckCommand(CLI::App& app, int* exit_code) {
       std::cout << "tbp check: " << dataroot << "/" << version << ": no problems\n";
       *exit_code = 0;
     } else {
-      std::cerr << "tbp check: " << dataroot << "/" << version << ": " << problems.size()
-                << " problem(s)\n";
+      std::cerr << "tbp check: " << dataroot << "/" << version << ": " << problems.size() << " problem(s)\n";
       *exit_code = 1;
     }
   });

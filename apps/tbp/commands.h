@@ -41,8 +41,8 @@ int VisualizeMain(const VisualizeArgs& args);
 // resolving its configs); `who` prefixes messages. Returns the exit code of `tbp run`.
 // With `ranks` sharded, this process runs its shard of the split into `out` under shard
 // names; under a launcher rank 0 then waits for every rank and merges the manifests.
-int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,
-               const std::string& out, const std::vector<std::string>& param_args, const Ranks* ranks = nullptr);
+int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path, const std::string& out,
+               const std::vector<std::string>& param_args, const Ranks* ranks = nullptr);
 
 struct EvalOptions {
   bool rigid_warp = false;  // future labels into the present by the rigid warp, not FIERY's

@@ -14,9 +14,9 @@
 #include <sstream>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/evaluation_graph.h"
 #include "apps/tbp/shard_merge.h"
 #include "core/graph_config.h"
-#include "apps/tbp/evaluation_graph.h"
 
 namespace tbp::app {
 namespace {
@@ -60,7 +60,8 @@ int EvalMain(EvalArgs args) {
     std::cerr << "tbp eval: " << ranks.status().message() << "\n";
     return 2;
   }
-  return ExecuteEval(Who("tbp eval", *ranks), *config, args.sources.graph_path, args.out, args.params, options, &*ranks);
+  return ExecuteEval(Who("tbp eval", *ranks), *config, args.sources.graph_path, args.out, args.params, options,
+                     &*ranks);
 }
 
 }  // namespace
@@ -99,15 +100,18 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
     if (const int drawn = VisualizeMain(pictures); drawn != 0) return drawn;
   }
   // After a merge rank 0 holds the whole metrics.md; a --shard job its own shard's.
-  const std::filesystem::path md = std::filesystem::path(out) / (launched ? "metrics.md" : ShardedName("metrics.md", shard));
+  const std::filesystem::path md =
+      std::filesystem::path(out) / (launched ? "metrics.md" : ShardedName("metrics.md", shard));
   if (std::ifstream table(md); table) {
     if (options.print_table) {
       std::stringstream text;
       text << table.rdbuf();
       std::cout << text.str();
     }
-    std::cout << "metrics: " << (std::filesystem::path(out) / (launched ? "metrics.json" : ShardedName("metrics.json", shard))).string()
-              << ", " << md.string() << "\n";
+    std::cout
+        << "metrics: "
+        << (std::filesystem::path(out) / (launched ? "metrics.json" : ShardedName("metrics.json", shard))).string()
+        << ", " << md.string() << "\n";
   } else if (code == 0) {
     std::cerr << who << ": the run wrote no " << md.string() << "\n";
     return 1;
@@ -122,7 +126,8 @@ void AddEvalCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
   cmd->add_option("--set", args.sources.sets, "Override one field: node.field=value");
   cmd->add_option("--out", args.out, "Output folder")->required();
-  cmd->add_option("--warp", args.warp, "Future labels into the present: fiery (protocol) or rigid")->capture_default_str();
+  cmd->add_option("--warp", args.warp, "Future labels into the present: fiery (protocol) or rigid")
+      ->capture_default_str();
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency");
   cmd->add_flag("--visualize", args.visualize, "Also draw DIR/pictures/<token>.png and a video per scene");
   cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");

@@ -22,7 +22,7 @@ StatusOr<const NodeConfig*> OnlyNodeOfType(const GraphConfig& config, const std:
   for (const NodeConfig& n : config.node()) {
     if (n.node() != type) continue;
     TBP_RET_CHECK(found == nullptr, "tbp eval needs exactly one " << type << "; the graph has '" << found->name()
-                                                                 << "' and '" << n.name() << "'");
+                                                                  << "' and '" << n.name() << "'");
     found = &n;
   }
   TBP_RET_CHECK(found != nullptr, "tbp eval needs a " << type << " in the graph; '" << config.name() << "' has none");
@@ -48,7 +48,8 @@ Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings) {
   TBP_ASSIGN_OR_RETURN(const NodeConfig* temporal, OnlyNodeOfType(*config, "TemporalModelNode"));
   const std::string sample = StreamOf(source->output_stream(), "SAMPLE");
   const std::string outputs = StreamOf(heads->output_stream(), "OUTPUTS");
-  TBP_RET_CHECK(!sample.empty() && !outputs.empty(), "the source's SAMPLE or the heads' OUTPUTS stream is not connected");
+  TBP_RET_CHECK(!sample.empty() && !outputs.empty(),
+                "the source's SAMPLE or the heads' OUTPUTS stream is not connected");
   TBP_ASSIGN_OR_RETURN(std::unique_ptr<google::protobuf::Message> temporal_options, UnpackNodeOptions(*temporal));
   const auto* t = dynamic_cast<const TemporalModelOptions*>(temporal_options.get());
   TBP_RET_CHECK(t != nullptr, "node '" << temporal->name() << "' has no TemporalModelOptions");

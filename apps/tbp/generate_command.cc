@@ -29,24 +29,21 @@ int GenerateMain(GenerateArgs& args) {
     return 2;
   }
   const auto& o = args.options;
-  std::cout << "tbp generate: " << o.num_scenes << " scenes x " << o.samples_per_scene
-            << " samples, " << o.image_width << "x" << o.image_height << ", seed " << o.seed
-            << ", into " << o.out_dir << "/" << o.version << std::endl;
+  std::cout << "tbp generate: " << o.num_scenes << " scenes x " << o.samples_per_scene << " samples, " << o.image_width
+            << "x" << o.image_height << ", seed " << o.seed << ", into " << o.out_dir << "/" << o.version << std::endl;
   auto on_scene = [](const synthetic::SceneReport& r) {
-    std::cout << "  scene " << (r.index + 1) << "/" << r.total << " " << r.name << " ("
-              << r.location << "): " << r.samples << " samples, " << r.instances
-              << " instances, " << r.annotations << " annotations, " << std::fixed
-              << std::setprecision(2) << r.seconds << " s" << std::endl;
+    std::cout << "  scene " << (r.index + 1) << "/" << r.total << " " << r.name << " (" << r.location
+              << "): " << r.samples << " samples, " << r.instances << " instances, " << r.annotations
+              << " annotations, " << std::fixed << std::setprecision(2) << r.seconds << " s" << std::endl;
   };
   auto summary = synthetic::GenerateDataset(o, on_scene);
   if (!summary.ok()) {
     std::cerr << "tbp generate: " << summary.status().message() << "\n";
     return 1;
   }
-  std::cout << "tbp generate: done: " << summary->scenes << " scenes, " << summary->samples
-            << " samples, " << summary->annotations << " annotations (" << summary->instances
-            << " instances), " << summary->images << " images in " << std::fixed
-            << std::setprecision(2) << summary->seconds << " s" << std::endl;
+  std::cout << "tbp generate: done: " << summary->scenes << " scenes, " << summary->samples << " samples, "
+            << summary->annotations << " annotations (" << summary->instances << " instances), " << summary->images
+            << " images in " << std::fixed << std::setprecision(2) << summary->seconds << " s" << std::endl;
   return 0;
 }
 
@@ -57,14 +54,11 @@ void AddGenerateCommand(CLI::App& app, int* exit_code) {
   static GenerateArgs args;
   cmd->add_option("--out", args.options.out_dir, "Output dataroot")->required();
   cmd->add_option("--scenes", args.options.num_scenes, "Number of scenes")->capture_default_str();
-  cmd->add_option("--samples-per-scene", args.options.samples_per_scene,
-                  "Keyframes (2 Hz) per scene")->capture_default_str();
-  cmd->add_option("--image-size", args.image_size, "Camera image size WIDTHxHEIGHT")
+  cmd->add_option("--samples-per-scene", args.options.samples_per_scene, "Keyframes (2 Hz) per scene")
       ->capture_default_str();
-  cmd->add_option("--seed", args.options.seed, "Random seed (same seed => identical files)")
-      ->capture_default_str();
-  cmd->add_option("--version", args.options.version, "Version folder (table root)")
-      ->capture_default_str();
+  cmd->add_option("--image-size", args.image_size, "Camera image size WIDTHxHEIGHT")->capture_default_str();
+  cmd->add_option("--seed", args.options.seed, "Random seed (same seed => identical files)")->capture_default_str();
+  cmd->add_option("--version", args.options.version, "Version folder (table root)")->capture_default_str();
   cmd->callback([exit_code] { *exit_code = GenerateMain(args); });
 }
 

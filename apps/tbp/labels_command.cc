@@ -1,5 +1,6 @@
 // `tbp labels --dataroot D --version V --split S --out DIR [--warp fiery|rigid]
-//  [--keep-invisible] [--fail-fast] [--threads N] [--range M --resolution R]`: FIERY-protocol labels for every sample of a split
+//  [--keep-invisible] [--fail-fast] [--threads N] [--range M --resolution R]`: FIERY-protocol labels for every sample
+//  of a split
 // whose full window (3 past + 4 future key frames) exists, one folder per sample token
 // (shapes for the default grid, --range 50 --resolution 0.5):
 //   segmentation.npy uint8 [5,200,200]   instance.npy int32 [5,200,200] (0 = background)
@@ -119,9 +120,8 @@ int LabelsMain(const LabelsArgs& args) {
   for (const auto& s : windowed.skipped) {
     manifest << nlohmann::json{{"sample_token", s.token}, {"status", "skipped"}, {"reason", s.reason}}.dump() << "\n";
   }
-  std::cout << windowed.samples.size() << " samples labelled into " << args.out << " ("
-            << failed << " failed), " << windowed.skipped.size()
-            << " skipped without a full window (see manifest.jsonl)\n";
+  std::cout << windowed.samples.size() << " samples labelled into " << args.out << " (" << failed << " failed), "
+            << windowed.skipped.size() << " skipped without a full window (see manifest.jsonl)\n";
   return failed > 0 ? 3 : 0;
 }
 
@@ -134,11 +134,13 @@ void AddLabelsCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--version", args.version, "Version folder, e.g. v1.0-mini")->capture_default_str();
   cmd->add_option("--split", args.split, "Split: mini_train, mini_val, train, val or a splits.json name")->required();
   cmd->add_option("--out", args.out, "Output folder")->required();
-  cmd->add_option("--warp", args.warp, "Future frames into the present: fiery (protocol) or rigid")->capture_default_str();
+  cmd->add_option("--warp", args.warp, "Future frames into the present: fiery (protocol) or rigid")
+      ->capture_default_str();
   cmd->add_flag("--keep-invisible", args.keep_invisible, "Keep vehicles of visibility 0-40 %");
   cmd->add_flag("--fail-fast", args.fail_fast, "Stop labelling at the first failed sample");
   cmd->add_option("--threads", args.threads, "Worker threads (0 = all cores)");
-  cmd->add_option("--range", args.range, "BEV half-extent in metres (square grid centred on the ego)")->capture_default_str();
+  cmd->add_option("--range", args.range, "BEV half-extent in metres (square grid centred on the ego)")
+      ->capture_default_str();
   cmd->add_option("--resolution", args.resolution, "BEV cell size in metres")->capture_default_str();
   cmd->callback([exit_code] { *exit_code = LabelsMain(args); });
 }

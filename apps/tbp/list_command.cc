@@ -27,12 +27,18 @@ void PrintOptionFields(const google::protobuf::Message* prototype, const std::st
         case google::protobuf::FieldDescriptor::CPPTYPE_STRING: value = "\"" + f->default_value_string() + "\""; break;
         case google::protobuf::FieldDescriptor::CPPTYPE_ENUM: value = f->default_value_enum()->name(); break;
         case google::protobuf::FieldDescriptor::CPPTYPE_BOOL: value = f->default_value_bool() ? "true" : "false"; break;
-        case google::protobuf::FieldDescriptor::CPPTYPE_DOUBLE: value = std::to_string(f->default_value_double()); break;
+        case google::protobuf::FieldDescriptor::CPPTYPE_DOUBLE:
+          value = std::to_string(f->default_value_double());
+          break;
         case google::protobuf::FieldDescriptor::CPPTYPE_FLOAT: value = std::to_string(f->default_value_float()); break;
         case google::protobuf::FieldDescriptor::CPPTYPE_INT32: value = std::to_string(f->default_value_int32()); break;
         case google::protobuf::FieldDescriptor::CPPTYPE_INT64: value = std::to_string(f->default_value_int64()); break;
-        case google::protobuf::FieldDescriptor::CPPTYPE_UINT32: value = std::to_string(f->default_value_uint32()); break;
-        case google::protobuf::FieldDescriptor::CPPTYPE_UINT64: value = std::to_string(f->default_value_uint64()); break;
+        case google::protobuf::FieldDescriptor::CPPTYPE_UINT32:
+          value = std::to_string(f->default_value_uint32());
+          break;
+        case google::protobuf::FieldDescriptor::CPPTYPE_UINT64:
+          value = std::to_string(f->default_value_uint64());
+          break;
         default: break;
       }
       if (!value.empty()) std::cout << " = " << value;
@@ -68,8 +74,8 @@ void AddListCommand(CLI::App& app, int* exit_code) {
     for (const auto& name : NodeRegistry::Global().Names()) {
       const NodeTypeInfo* info = NodeRegistry::Global().Find(name);
       const NodeContract c = info->contract();
-      std::cout << "  " << name << "  [" << c.ConcurrencyText()
-                << (c.gathers_parts() ? ", gathers parts" : "") << "; " << info->origin << "]\n";
+      std::cout << "  " << name << "  [" << c.ConcurrencyText() << (c.gathers_parts() ? ", gathers parts" : "") << "; "
+                << info->origin << "]\n";
       if (!c.doc().empty()) std::cout << "    " << c.doc() << "\n";
       PrintPorts("in ", c.inputs());
       PrintPorts("out", c.outputs());

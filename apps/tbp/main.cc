@@ -10,7 +10,7 @@
 #include "tbp_build_config.h"
 
 int main(int argc, char** argv) {
-  tbp::ApplyDefaultBlasThreads();  // OpenBLAS's own pool would fight TBB and OpenMP (core/blas_threads.h)
+  tbp::ApplyDefaultBlasThreads();     // OpenBLAS's own pool would fight TBB and OpenMP (core/blas_threads.h)
   tbp::InstallCachingCpuAllocator();  // large tensors reused, not page-faulted in again (core/caching_cpu_allocator.h)
   tbp::stages::LinkBuiltinStages();
   if (tbp::Status s = tbp::NodeRegistry::Global().StartupStatus(); !s.ok()) {
@@ -18,8 +18,8 @@ int main(int argc, char** argv) {
     return 70;
   }
   CLI::App app("tbp: TBP-Former (CVPR 2023) as a dataflow pipeline on oneTBB flow graphs");
-  app.set_version_flag("--version", std::string("tbp ") + TBP_VERSION + " (plugin ABI " +
-                                        std::to_string(TBP_PLUGIN_ABI_VERSION) + ")");
+  app.set_version_flag(
+      "--version", std::string("tbp ") + TBP_VERSION + " (plugin ABI " + std::to_string(TBP_PLUGIN_ABI_VERSION) + ")");
   app.require_subcommand(1);
   int exit_code = 0;
   tbp::app::AddListCommand(app, &exit_code);

@@ -85,7 +85,7 @@ SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const 
       want << gt_inst.sizes();
       TBP_RET_CHECK(gt_inst.dim() == 3, path.string() << ": shape " << shape.str() << ", expected [T, X, Y]");
       TBP_RET_CHECK(t->sizes() == gt_inst.sizes(), path.string() << ": shape " << shape.str() << ", expected "
-                                                               << want.str() << " (as gt instance.npy)");
+                                                                 << want.str() << " (as gt instance.npy)");
       TBP_RET_CHECK(at::isIntegralType(t->scalar_type(), true),
                     path.string() << ": dtype " << t->scalar_type() << ", expected an integer type");
     }
@@ -113,7 +113,6 @@ SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const 
   return r;
 }
 
-
 // --merge: shard folders into one.
 int MergeMain(const MetricsArgs& args) {
   bool has_plan = false;
@@ -127,10 +126,11 @@ int MergeMain(const MetricsArgs& args) {
       return 2;
     }
     std::cout << "merged metrics of " << metrics->shards - metrics->missing_shards.size() << " of " << metrics->shards
-              << " shards: " << metrics->scored_samples << " samples scored; " << (fs::path(args.out) / "metrics.json").string()
-              << "\n";
+              << " shards: " << metrics->scored_samples << " samples scored; "
+              << (fs::path(args.out) / "metrics.json").string() << "\n";
     if (!metrics->missing_shards.empty()) code = 1;
-    for (int shard : metrics->missing_shards) std::cerr << "tbp metrics --merge: shard " << shard << " has no metrics file\n";
+    for (int shard : metrics->missing_shards)
+      std::cerr << "tbp metrics --merge: shard " << shard << " has no metrics file\n";
   }
   if (has_plan) {
     StatusOr<ManifestMerge> manifest = MergeShardManifests(args.merge, args.out);
@@ -138,7 +138,8 @@ int MergeMain(const MetricsArgs& args) {
       std::cerr << "tbp metrics --merge: " << manifest.status().message() << "\n";
       return 2;
     }
-    std::cout << "manifest: " << manifest->Summary() << "; " << (fs::path(args.out) / "manifest.jsonl").string() << "\n";
+    std::cout << "manifest: " << manifest->Summary() << "; " << (fs::path(args.out) / "manifest.jsonl").string()
+              << "\n";
     if (manifest->missing > 0) code = 1;
   }
   return code;
@@ -217,7 +218,8 @@ int MetricsMain(const MetricsArgs& args) {
   const fs::path md = fs::path(out).replace_extension(".md");
   std::error_code ec;
   if (out.has_parent_path()) fs::create_directories(out.parent_path(), ec);
-  for (const Status& s : {WriteFileAtomically(out.string(), doc.dump(2) + "\n"), WriteFileAtomically(md.string(), table)}) {
+  for (const Status& s :
+       {WriteFileAtomically(out.string(), doc.dump(2) + "\n"), WriteFileAtomically(md.string(), table)}) {
     if (!s.ok()) {
       std::cerr << "tbp metrics: " << s.message() << "\n";
       return 2;
@@ -236,9 +238,11 @@ void AddMetricsCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--pred", args.pred,
                   "Prediction folder laid out like `tbp labels`: <token>/instance.npy, segmentation.npy");
   cmd->add_option("--gt", args.gt, "Label folder written by `tbp labels`");
-  cmd->add_option("--out", args.out, "metrics.json to write (the Markdown table goes beside it as .md); with --merge, a folder")
+  cmd->add_option("--out", args.out,
+                  "metrics.json to write (the Markdown table goes beside it as .md); with --merge, a folder")
       ->required();
-  cmd->add_option("--merge", args.merge, "Merge the shard folders of a sharded tbp eval (metrics counts, manifests) into --out");
+  cmd->add_option("--merge", args.merge,
+                  "Merge the shard folders of a sharded tbp eval (metrics counts, manifests) into --out");
   cmd->add_option("--resolution", args.resolution,
                   "BEV cell size in metres; label folders do not record it, so give the one they were made with")
       ->capture_default_str();

@@ -26,9 +26,7 @@ std::string FormatDuration(double seconds) {
 std::string FormatRate(int64_t done, int64_t expected, double elapsed, double first, const std::string& unit) {
   // After the first sample: (done - 1) samples in (elapsed - first) seconds. With only one done,
   // its own time is all there is.
-  const double seconds_each = done >= 2 && elapsed > first ? (elapsed - first) / (done - 1)
-                              : done == 1                  ? first
-                                                           : 0;
+  const double seconds_each = done >= 2 && elapsed > first ? (elapsed - first) / (done - 1) : done == 1 ? first : 0;
   if (seconds_each <= 0) return "";
   char rate[48];
   if (seconds_each > 1) {

@@ -8,8 +8,9 @@ void AddRankOptions(CLI::App* command, RankArgs* args, bool with_shard) {
                         "Process shard I of N (whole scenes, balanced by samples): for N separate jobs into one --out; "
                         "under torchrun the rank decides");
   }
-  command->add_option("--dist-timeout", args->timeout_seconds,
-                      "Seconds any collective may wait under torchrun before the run fails (default TBP_DIST_TIMEOUT_S or 300)");
+  command->add_option(
+      "--dist-timeout", args->timeout_seconds,
+      "Seconds any collective may wait under torchrun before the run fails (default TBP_DIST_TIMEOUT_S or 300)");
 }
 
 StatusOr<Ranks> ConnectRanks(const RankArgs& args) {

@@ -15,7 +15,7 @@ namespace tbp::app {
 
 // The command-line half: --shard and --dist-timeout.
 struct RankArgs {
-  std::string shard;          // "I/N": this process is shard I of N separate jobs
+  std::string shard;           // "I/N": this process is shard I of N separate jobs
   double timeout_seconds = 0;  // 0 = TBP_DIST_TIMEOUT_S or its default
 };
 void AddRankOptions(CLI::App* command, RankArgs* args, bool with_shard);

@@ -54,15 +54,16 @@ int RunMain(const RunArgs& args) {
 Status ShardParams(const GraphConfig& config, const ShardId& shard, RunParams* params) {
   bool shardable = false;
   for (const auto& node : config.node()) shardable = shardable || node.node() == "NuScenesSourceNode";
-  TBP_RET_CHECK(shardable, "a sharded run needs a NuScenesSourceNode source (it splits the split by scene); this graph has none");
+  TBP_RET_CHECK(shardable,
+                "a sharded run needs a NuScenesSourceNode source (it splits the split by scene); this graph has none");
   params->values["shard"] = StrCat() << shard.index << "/" << shard.count;
   return OkStatus();
 }
 
 }  // namespace
 
-int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path,
-               const std::string& out, const std::vector<std::string>& param_args, const Ranks* ranks) {
+int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path, const std::string& out,
+               const std::vector<std::string>& param_args, const Ranks* ranks) {
   const ShardId shard = ranks ? ranks->shard : ShardId{};
   const bool prints = !ranks || ranks->prints();
   // A rank that cannot go on tells the others why and closes its process group, so that they
@@ -78,7 +79,8 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   if (shard.sharded()) {
     // This shard's files from an earlier run into the same folder must not be merged.
     std::error_code ignored;
-    for (const char* name : {"manifest.jsonl", "latency.json", "latency.txt", "profile.json", "metrics.json", "metrics.md"}) {
+    for (const char* name :
+         {"manifest.jsonl", "latency.json", "latency.txt", "profile.json", "metrics.json", "metrics.md"}) {
       std::filesystem::remove(std::filesystem::path(out) / ShardedName(name, shard), ignored);
     }
   }
@@ -110,11 +112,13 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   if (result.profile.node_size() > 0 && prints) {
     std::cout << Profiler::FormatTable(result.profile);
     std::cout << "profile: " << out << "/" << latency << ".json, " << out << "/" << latency << ".txt"
-              << (result.trace_json.empty() ? "" : ", " + out + "/" + ShardedName("profile.json", shard) + " (Chrome trace)")
+              << (result.trace_json.empty() ? ""
+                                            : ", " + out + "/" + ShardedName("profile.json", shard) + " (Chrome trace)")
               << "\n";
   }
   // Every rank names its own failed samples; the summary is rank 0's (or the merge's).
-  if (prints || result.failed_count() > 0) (prints ? std::cout : std::cerr) << (prints ? "" : who + ": ") << SummarizeRun(result) << "\n";
+  if (prints || result.failed_count() > 0)
+    (prints ? std::cout : std::cerr) << (prints ? "" : who + ": ") << SummarizeRun(result) << "\n";
   if (prints) {
     std::cout << "threads: " << result.num_threads << " TBB, " << result.intra_op_threads
               << " LibTorch intra-op per body; outputs in " << out << "\n";
@@ -150,7 +154,6 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   if (code == 0 && merged->failed > 0) code = 3;
   return code;
 }
-
 
 void AddRunCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("run", "Run a graph over its source, writing a run folder");

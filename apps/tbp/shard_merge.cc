@@ -43,7 +43,7 @@ StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_d
       const int index = std::stoi(m[1]), n = std::stoi(m[2]);
       if (shards > 0 && n != shards) continue;
       TBP_RET_CHECK(count == 0 || n == count, entry.path().string() << " is a shard of " << n << ", others of " << count
-                                                                   << ": these folders are shards of different runs");
+                                                                    << ": these folders are shards of different runs");
       count = n;
       auto [it, inserted] = files.emplace(index, entry.path());
       TBP_RET_CHECK(inserted, "shard " << index << " has two metrics files: " << it->second.string() << " and "
@@ -51,7 +51,8 @@ StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_d
     }
     TBP_RET_CHECK(!ec, "cannot list " << dir << ": " << ec.message());
   }
-  TBP_RET_CHECK(count > 0, "no metrics.shard-I-of-N.json in " << shard_dirs.front() << (shard_dirs.size() > 1 ? " or the other folders" : ""));
+  TBP_RET_CHECK(count > 0, "no metrics.shard-I-of-N.json in "
+                               << shard_dirs.front() << (shard_dirs.size() > 1 ? " or the other folders" : ""));
   if (shards > 0) count = shards;
   MetricsMerge merge;
   merge.shards = count;
@@ -80,7 +81,8 @@ StatusOr<MetricsMerge> MergeShardMetrics(const std::vector<std::string>& shard_d
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(out_dir) / "metrics.json").string(), merged.dump(2) + "\n"));
-  TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(out_dir) / "metrics.md").string(), eval::MetricsMarkdown(eval::Finalize(total))));
+  TBP_RETURN_IF_ERROR(
+      WriteFileAtomically((fs::path(out_dir) / "metrics.md").string(), eval::MetricsMarkdown(eval::Finalize(total))));
   merge.scored_samples = merged.value("num_samples", int64_t{0});
   return merge;
 }

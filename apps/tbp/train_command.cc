@@ -58,16 +58,20 @@ void AddTrainCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--graph", args.sources.graph_path, "TBP-Former graph config (.pbtxt)")->required();
   cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
   cmd->add_option("--set", args.sources.sets, "Override one graph field: node.field=value");
-  cmd->add_option("--config", args.config, "Training options (tbp.TrainOptions text, e.g. configs/train/tiny_synthetic.pbtxt)");
-  cmd->add_option("--train-set", args.train_sets, "Override one training option: field.sub=value (e.g. optimizer.learning_rate=1e-3)");
+  cmd->add_option("--config", args.config,
+                  "Training options (tbp.TrainOptions text, e.g. configs/train/tiny_synthetic.pbtxt)");
+  cmd->add_option("--train-set", args.train_sets,
+                  "Override one training option: field.sub=value (e.g. optimizer.learning_rate=1e-3)");
   cmd->add_option("--dataroot", args.job.dataroot, "nuScenes root")->required();
   cmd->add_option("--version", args.job.version, "nuScenes version folder")->capture_default_str();
   cmd->add_option("--split", args.job.split, "Training split")->required();
   cmd->add_option("--out", args.job.out, "Output folder")->required();
   cmd->add_flag("--resume", args.job.resume, "Continue the run in --out from its train_state.pt");
-  cmd->add_option("--init-checkpoint", args.job.init_checkpoint, "Start from this model checkpoint instead of seeded weights");
+  cmd->add_option("--init-checkpoint", args.job.init_checkpoint,
+                  "Start from this model checkpoint instead of seeded weights");
   AddRankOptions(cmd, &args.rank_args, /*with_shard=*/false);
-  cmd->add_flag("--no-eval", args.no_eval, "Skip the metrics (tbp eval) at epoch ends; the validation loss is still computed");
+  cmd->add_flag("--no-eval", args.no_eval,
+                "Skip the metrics (tbp eval) at epoch ends; the validation loss is still computed");
   cmd->callback([exit_code] { *exit_code = TrainMain(args); });
 }
 

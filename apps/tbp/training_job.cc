@@ -119,8 +119,8 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
     EvalOptions eval;
     eval.print_table = false;
     const int code = ExecuteEval(who, job.graph, job.graph_path, dir.string(),
-                                 {"dataroot=" + job.dataroot, "version=" + job.version, "split=" + job.options.val_split(),
-                                  "checkpoint=" + r.checkpoint},
+                                 {"dataroot=" + job.dataroot, "version=" + job.version,
+                                  "split=" + job.options.val_split(), "checkpoint=" + r.checkpoint},
                                  eval, ranks);
     if (code != 0) return InternalError(StrCat() << "validation eval of epoch " << r.epoch + 1 << " exited " << code);
     if (!prints) return OkStatus();

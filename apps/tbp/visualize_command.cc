@@ -135,8 +135,8 @@ class PictureRun {
     for (const std::string& v : video_lines_) std::cout << "  video " << v << "\n";
     for (const std::string& e : video_errors_) std::cout << "  video failed " << e << "\n";
     if (written_ == 0) {
-      std::cerr << "tbp visualize: nothing written (no sample of split " << args_.split
-                << " has a drawable folder in " << args_.pred << ")\n";
+      std::cerr << "tbp visualize: nothing written (no sample of split " << args_.split << " has a drawable folder in "
+                << args_.pred << ")\n";
       return 1;
     }
     return 0;
@@ -166,8 +166,8 @@ class PictureRun {
 
     visualize::BevRenderOptions options;
     const int64_t cells = std::max(pred->instance.size(1), pred->instance.size(2));
-    options.cell_pixels = args_.cell_pixels > 0 ? args_.cell_pixels
-                                                : std::max<int>(1, static_cast<int>(std::lround(400.0 / cells)));
+    options.cell_pixels =
+        args_.cell_pixels > 0 ? args_.cell_pixels : std::max<int>(1, static_cast<int>(std::lround(400.0 / cells)));
     options.resolution_m = args_.resolution;
     options.flow_arrows = args_.flow_arrows;
     const std::string title =
@@ -212,8 +212,8 @@ class PictureRun {
       if (Status s = video_->Close(); s.ok()) {
         ++videos_;
         if (!index_.empty()) index_.back().video = fs::path(video_->path()).filename().string();
-        video_lines_.push_back(StrCat() << video_->path() << ": " << video_->frames() << " frames ("
-                                        << video_->fourcc() << ")");
+        video_lines_.push_back(StrCat() << video_->path() << ": " << video_->frames() << " frames (" << video_->fourcc()
+                                        << ")");
       } else {
         video_errors_.push_back(scene_name_ + ": " + s.message());
       }
@@ -272,7 +272,6 @@ int VisualizeMain(const VisualizeArgs& args) {
   if (!run.WriteIndex()) return 1;
   return run.Report(without_pred);
 }
-
 
 void AddVisualizeCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("visualize", "Draw cameras, ground truth and prediction per sample (PNG, MP4)");

@@ -71,7 +71,8 @@ struct Batch {
   torch::Tensor bev, map;
 };
 Batch RandomBatch(const TemporalShape& s, int64_t b) {
-  return {torch::randn({b, s.past_frames, s.bev_channels, s.rows, s.cols}), torch::randn({b, s.map_channels, s.rows, s.cols})};
+  return {torch::randn({b, s.past_frames, s.bev_channels, s.rows, s.cols}),
+          torch::randn({b, s.map_channels, s.rows, s.cols})};
 }
 
 class Conformance : public ::testing::TestWithParam<std::string> {
@@ -85,17 +86,18 @@ class Conformance : public ::testing::TestWithParam<std::string> {
 
 TEST_P(Conformance, OutputShapeOnGridsNotDivisibleByTheWindow) {
   for (TemporalShape shape : {SmallShape(), [] {
-         TemporalShape s = SmallShape();
-         s.rows = 7;
-         s.cols = 5;
-         s.future_frames = 2;
-         return s;
-       }()}) {
+                                TemporalShape s = SmallShape();
+                                s.rows = 7;
+                                s.cols = 5;
+                                s.future_frames = 2;
+                                return s;
+                              }()}) {
     auto model = Make(GetParam(), shape);
     model->module()->eval();
     const Batch in = RandomBatch(shape, 2);
     const torch::Tensor out = model->Forward(in.bev, in.map);
-    EXPECT_EQ(out.sizes(), torch::IntArrayRef({2, shape.future_frames + 1, shape.state_channels, shape.rows, shape.cols}))
+    EXPECT_EQ(out.sizes(),
+              torch::IntArrayRef({2, shape.future_frames + 1, shape.state_channels, shape.rows, shape.cols}))
         << GetParam();
     EXPECT_TRUE(torch::isfinite(out).all().item<bool>()) << GetParam();
   }

@@ -10,7 +10,7 @@
 namespace tbp::bench {
 
 struct ChildResult {
-  int exit_code = -1;       // -1: killed by a signal
+  int exit_code = -1;  // -1: killed by a signal
   double wall_s = 0;
   int64_t peak_rss_kb = 0;  // ru_maxrss of the child
 };

@@ -72,8 +72,8 @@ std::unique_ptr<at::ObserverContext> OnStart(const at::RecordFunction& fn) {
 
 MacCounter::MacCounter() {
   g_macs = 0;
-  handle_ = at::addGlobalCallback(
-      at::RecordFunctionCallback(&OnStart).needsInputs(true).scopes({at::RecordScope::FUNCTION}));
+  handle_ =
+      at::addGlobalCallback(at::RecordFunctionCallback(&OnStart).needsInputs(true).scopes({at::RecordScope::FUNCTION}));
 }
 
 MacCounter::~MacCounter() { at::removeCallback(handle_); }

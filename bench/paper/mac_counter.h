@@ -12,7 +12,7 @@ namespace tbp::bench {
 
 class MacCounter {
  public:
-  MacCounter();   // one counter alive at a time
+  MacCounter();  // one counter alive at a time
   ~MacCounter();
   MacCounter(const MacCounter&) = delete;
   MacCounter& operator=(const MacCounter&) = delete;

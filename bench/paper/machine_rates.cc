@@ -47,23 +47,23 @@ std::vector<MatmulRate> MeasureMatmuls(const std::vector<MatmulShape>& shapes, i
     r.blas_whole = gflop / SecondsPerCall([&] { at::addmm_out(y, b, x, w.t()); });
     SetBlasThreads(1);
     r.blas_chunks = gflop / SecondsPerCall([&] {
-      kernels::ForEachItem(chunks, threads, [&](int64_t c, int64_t) {
-        const int64_t n = std::min(chunk, s.rows - c * chunk);
-        at::Tensor out = y.narrow(0, c * chunk, n);
-        at::addmm_out(out, b, x.narrow(0, c * chunk, n), w.t());
-      });
-    });
+                      kernels::ForEachItem(chunks, threads, [&](int64_t c, int64_t) {
+                        const int64_t n = std::min(chunk, s.rows - c * chunk);
+                        at::Tensor out = y.narrow(0, c * chunk, n);
+                        at::addmm_out(out, b, x.narrow(0, c * chunk, n), w.t());
+                      });
+                    });
     r.onednn_whole = gflop / SecondsPerCall([&] {
-      kernels::Dense(x.data_ptr<float>(), s.rows, s.in, s.in, w.data_ptr<float>(), b.data_ptr<float>(), s.out,
-                     y.data_ptr<float>(), s.out);
-    });
+                       kernels::Dense(x.data_ptr<float>(), s.rows, s.in, s.in, w.data_ptr<float>(), b.data_ptr<float>(),
+                                      s.out, y.data_ptr<float>(), s.out);
+                     });
     r.onednn_chunks = gflop / SecondsPerCall([&] {
-      kernels::ForEachItem(chunks, threads, [&](int64_t c, int64_t) {
-        const int64_t n = std::min(chunk, s.rows - c * chunk);
-        kernels::Dense(x.data_ptr<float>() + c * chunk * s.in, n, s.in, s.in, w.data_ptr<float>(),
-                       b.data_ptr<float>(), s.out, y.data_ptr<float>() + c * chunk * s.out, s.out);
-      });
-    });
+                        kernels::ForEachItem(chunks, threads, [&](int64_t c, int64_t) {
+                          const int64_t n = std::min(chunk, s.rows - c * chunk);
+                          kernels::Dense(x.data_ptr<float>() + c * chunk * s.in, n, s.in, s.in, w.data_ptr<float>(),
+                                         b.data_ptr<float>(), s.out, y.data_ptr<float>() + c * chunk * s.out, s.out);
+                        });
+                      });
     rates.push_back(r);
   }
   return rates;

@@ -2,18 +2,18 @@
 
 #include <torch/torch.h>
 
-#include <chrono>
 #include <algorithm>
+#include <chrono>
 #include <functional>
 
 #include "bench/paper/mac_counter.h"
-#include "plugins/temporal_stpt/swin.h"
 #include "model/backbone/resnet_fpn.h"
-#include "model/heads/bev_decoder.h"
-#include "stages/image_decode/image_decode_options.pb.h"
 #include "model/graph_model.h"
+#include "model/heads/bev_decoder.h"
 #include "model/model_part.h"
 #include "model/posesync/posesync_encoder.h"
+#include "plugins/temporal_stpt/swin.h"
+#include "stages/image_decode/image_decode_options.pb.h"
 #include "stages/temporal_model/temporal_model_node.h"
 
 namespace tbp::bench {
@@ -93,7 +93,8 @@ StatusOr<std::vector<PartCheck>> CheckParts(const GraphConfig& config) {
   auto* posesync = dynamic_cast<stages::PoseSyncEncoderImpl*>(encoder.get());
   auto* hd = dynamic_cast<stages::HdMapHeadImpl*>(map_head.get());
   auto* bev_heads = dynamic_cast<stages::BevHeadsImpl*>(heads.get());
-  TBP_RET_CHECK(resnet && posesync && hd && bev_heads, "the graph is not the paper TBP-Former (ResNet-FPN backbone, "
+  TBP_RET_CHECK(resnet && posesync && hd && bev_heads,
+                "the graph is not the paper TBP-Former (ResNet-FPN backbone, "
                 "PoseSync encoder, HD-map head, heads)");
   const stages::PoseSyncEncoderConfig& pc = posesync->config();
   const int64_t state_channels = bev_heads->in_channels(), future = temporal_options.future_frames();

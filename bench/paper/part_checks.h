@@ -15,13 +15,13 @@
 namespace tbp::bench {
 
 struct PartCheck {
-  std::string node;          // the graph node whose one call this is
-  std::string call;          // what one call is: "one camera image", "one frame", "one sample"
-  double gmac = 0;           // per call
-  double reference_s = 0;    // the module's forward, seconds
-  double fused_s = 0;        // the inference path (0: the part has none)
-  double max_abs_diff = 0;   // fused against reference
-  double max_abs = 0;        // largest reference output, for scale
+  std::string node;         // the graph node whose one call this is
+  std::string call;         // what one call is: "one camera image", "one frame", "one sample"
+  double gmac = 0;          // per call
+  double reference_s = 0;   // the module's forward, seconds
+  double fused_s = 0;       // the inference path (0: the part has none)
+  double max_abs_diff = 0;  // fused against reference
+  double max_abs = 0;       // largest reference output, for scale
 };
 
 // The options of the graph's first node of `type` (e.g. "PoseSyncNode"), as Options.

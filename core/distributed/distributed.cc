@@ -71,7 +71,7 @@ std::string FirstLine(std::string message) {
 }  // namespace
 
 struct Distributed::Connection {
-  c10::intrusive_ptr<c10d::Store> store;      // the collectives' thread
+  c10::intrusive_ptr<c10d::Store> store;  // the collectives' thread
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
   c10::intrusive_ptr<c10d::Store> heartbeat_store;  // the heartbeat thread's own connection
   std::mutex heartbeat_mutex;                       // guards heartbeat_store
@@ -109,7 +109,9 @@ struct Distributed::Connection {
 Distributed::Distributed(LaunchEnvironment env) : env_(std::move(env)) {}
 Distributed::~Distributed() = default;
 
-std::shared_ptr<Distributed> Distributed::Single() { return std::shared_ptr<Distributed>(new Distributed(LaunchEnvironment{})); }
+std::shared_ptr<Distributed> Distributed::Single() {
+  return std::shared_ptr<Distributed>(new Distributed(LaunchEnvironment{}));
+}
 
 StatusOr<std::shared_ptr<Distributed>> Distributed::FromProcessEnvironment() {
   TBP_ASSIGN_OR_RETURN(LaunchEnvironment env, ReadLaunchEnvironment(ProcessEnvironment()));
@@ -130,7 +132,8 @@ StatusOr<std::shared_ptr<Distributed>> Distributed::Connect(const LaunchEnvironm
     c->store = OpenStore(env, host, c->timeout);
     c->heartbeat_store = OpenStore(env, /*host=*/false, std::min(c->timeout, milliseconds(10000)));
   } catch (const std::exception& e) {
-    return FailedPreconditionError(StrCat() << env.Describe() << ": cannot reach the store at " << where << ": " << e.what());
+    return FailedPreconditionError(StrCat()
+                                   << env.Describe() << ": cannot reach the store at " << where << ": " << e.what());
   }
   try {
     auto options = c10d::ProcessGroupGloo::Options::create(c->timeout);
@@ -147,8 +150,8 @@ StatusOr<std::shared_ptr<Distributed>> Distributed::Connect(const LaunchEnvironm
     auto group_store = c10::make_intrusive<c10d::PrefixStore>("tbp/gloo", c->store);
     c->group = c10::make_intrusive<c10d::ProcessGroupGloo>(group_store, env.rank, env.world_size, options);
   } catch (const std::exception& e) {
-    return InternalError(StrCat() << env.Describe() << ": the process group did not form within "
-                                          << env.timeout_seconds << " s (store " << where << "): " << e.what());
+    return InternalError(StrCat() << env.Describe() << ": the process group did not form within " << env.timeout_seconds
+                                  << " s (store " << where << "): " << e.what());
   }
   Connection* raw = c.get();
   const int rank = env.rank;
@@ -179,7 +182,8 @@ std::string Distributed::AbortMessages() {
     std::lock_guard<std::mutex> guard(connection_->heartbeat_mutex);
     for (int r = 0; r < env_.world_size; ++r) {
       if (r == env_.rank || !connection_->heartbeat_store->check({AbortKey(r)})) continue;
-      m << (m.tellp() > 0 ? "; " : "") << "rank " << r << " failed: " << String(connection_->heartbeat_store->get(AbortKey(r)));
+      m << (m.tellp() > 0 ? "; " : "") << "rank " << r
+        << " failed: " << String(connection_->heartbeat_store->get(AbortKey(r)));
     }
   } catch (const std::exception&) {
   }
@@ -261,7 +265,8 @@ Status Distributed::WaitForEveryRank(const std::string& what) {
         return Failure(what, FirstLine(e.what()));
       }
       if (const std::string aborted = AbortMessages(); !aborted.empty()) {
-        return InternalError(StrCat() << what << " failed on rank " << env_.rank << " of " << env_.world_size << ": " << aborted);
+        return InternalError(StrCat() << what << " failed on rank " << env_.rank << " of " << env_.world_size << ": "
+                                      << aborted);
       }
       std::vector<int> lost;
       for (int r : missing) {
@@ -307,7 +312,8 @@ Status Distributed::EachTensor(std::vector<at::Tensor>& tensors, const std::stri
                                const std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>&)>& start) {
   if (!distributed() || tensors.empty()) return OkStatus();
   for (const at::Tensor& t : tensors) {
-    TBP_RET_CHECK(t.defined() && t.device().is_cpu() && t.is_contiguous(), what << ": " << op << " needs contiguous CPU tensors");
+    TBP_RET_CHECK(t.defined() && t.device().is_cpu() && t.is_contiguous(),
+                  what << ": " << op << " needs contiguous CPU tensors");
   }
   TBP_RET_CHECK(connection_->group, what << ": this rank aborted; its process group is closed");
   for (at::Tensor& t : tensors) {
@@ -324,7 +330,8 @@ Status Distributed::EachTensor(std::vector<at::Tensor>& tensors, const std::stri
 }
 
 Status Distributed::AllReduceSum(std::vector<at::Tensor>& tensors, const std::string& what) {
-  return EachTensor(tensors, what, "all-reduce", [&](std::vector<at::Tensor>& one) { return connection_->group->allreduce(one); });
+  return EachTensor(tensors, what, "all-reduce",
+                    [&](std::vector<at::Tensor>& one) { return connection_->group->allreduce(one); });
 }
 
 Status Distributed::AllReduceSum(at::Tensor& tensor, const std::string& what) {

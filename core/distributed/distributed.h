@@ -84,7 +84,7 @@ class Distributed {
   // within the timeout; `op` names it in the precondition errors.
   Status EachTensor(std::vector<at::Tensor>& tensors, const std::string& what, const char* op,
                     const std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>&)>& start);
-  std::string AbortMessages();                                       // "" when none
+  std::string AbortMessages();  // "" when none
 
   LaunchEnvironment env_;
   std::unique_ptr<Connection> connection_;  // null for Single()

@@ -11,8 +11,7 @@ StatusOr<long> ParseInteger(const std::string& name, const std::string& value, l
   char* end = nullptr;
   errno = 0;
   const long v = std::strtol(value.c_str(), &end, 10);
-  TBP_RET_CHECK(!value.empty() && end && *end == '\0' && errno == 0,
-                name << "='" << value << "' is not an integer");
+  TBP_RET_CHECK(!value.empty() && end && *end == '\0' && errno == 0, name << "='" << value << "' is not an integer");
   TBP_RET_CHECK(v >= min && v <= max, name << "=" << v << " is outside [" << min << ", " << max << "]");
   return v;
 }
@@ -22,7 +21,8 @@ StatusOr<long> ParseInteger(const std::string& name, const std::string& value, l
 std::string LaunchEnvironment::Describe() const {
   std::ostringstream s;
   s << "rank " << rank << " of " << world_size << " (local " << local_rank << " of " << local_world_size << ")";
-  if (distributed()) s << ", store " << master_addr << ":" << master_port << (agent_hosts_store ? " (torchrun agent)" : "");
+  if (distributed())
+    s << ", store " << master_addr << ":" << master_port << (agent_hosts_store ? " (torchrun agent)" : "");
   return s.str();
 }
 
@@ -63,12 +63,14 @@ StatusOr<LaunchEnvironment> ReadLaunchEnvironment(const EnvLookup& env) {
   }
   if (!e.distributed()) return e;
   const auto addr = env("MASTER_ADDR"), port = env("MASTER_PORT");
-  TBP_RET_CHECK(addr && !addr->empty(), "WORLD_SIZE=" << w << " but MASTER_ADDR is not set: the ranks need the store's address");
+  TBP_RET_CHECK(addr && !addr->empty(),
+                "WORLD_SIZE=" << w << " but MASTER_ADDR is not set: the ranks need the store's address");
   TBP_RET_CHECK(port.has_value(), "WORLD_SIZE=" << w << " but MASTER_PORT is not set: the ranks need the store's port");
   TBP_ASSIGN_OR_RETURN(const long p, ParseInteger("MASTER_PORT", *port, 1, 65535));
   e.master_addr = *addr;
   e.master_port = static_cast<int>(p);
-  if (auto agent = env("TORCHELASTIC_USE_AGENT_STORE")) e.agent_hosts_store = *agent == "True" || *agent == "true" || *agent == "1";
+  if (auto agent = env("TORCHELASTIC_USE_AGENT_STORE"))
+    e.agent_hosts_store = *agent == "True" || *agent == "true" || *agent == "1";
   if (auto restarts = env("TORCHELASTIC_RESTART_COUNT")) {
     TBP_ASSIGN_OR_RETURN(const long v, ParseInteger("TORCHELASTIC_RESTART_COUNT", *restarts, 0, 1 << 20));
     e.restart_count = static_cast<int>(v);
@@ -78,7 +80,8 @@ StatusOr<LaunchEnvironment> ReadLaunchEnvironment(const EnvLookup& env) {
 
 StatusOr<ShardSpec> ParseShard(const std::string& text) {
   const size_t slash = text.find('/');
-  TBP_RET_CHECK(slash != std::string::npos, "--shard '" << text << "': expected I/N, e.g. 0/4 for the first of 4 shards");
+  TBP_RET_CHECK(slash != std::string::npos,
+                "--shard '" << text << "': expected I/N, e.g. 0/4 for the first of 4 shards");
   TBP_ASSIGN_OR_RETURN(const long n, ParseInteger("--shard's N", text.substr(slash + 1), 1, 1 << 20));
   TBP_ASSIGN_OR_RETURN(const long i, ParseInteger("--shard's I", text.substr(0, slash), 0, n - 1));
   return ShardSpec{static_cast<int>(i), static_cast<int>(n)};

@@ -28,9 +28,9 @@ class SyncBatchNormFunction : public torch::autograd::Function<SyncBatchNormFunc
  public:
   // Returns y; saves what backward needs. `group` travels as an address: the trainer's
   // scope outlives the step's backward.
-  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& x, const torch::Tensor& weight,
-                               const torch::Tensor& bias, torch::Tensor running_mean, torch::Tensor running_var,
-                               double average_factor, double eps, Distributed* group) {
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& x,
+                               const torch::Tensor& weight, const torch::Tensor& bias, torch::Tensor running_mean,
+                               torch::Tensor running_var, double average_factor, double eps, Distributed* group) {
     const int64_t channels = x.size(1);
     const std::vector<int64_t> dims = ReduceDims(x);
     const torch::Tensor xd = x.to(torch::kDouble);
@@ -72,14 +72,21 @@ class SyncBatchNormFunction : public torch::autograd::Function<SyncBatchNormFunc
     const torch::Tensor sum_dy = global.slice(0, 0, channels).to(x.dtype()) / count;
     const torch::Tensor sum_dy_xmu = global.slice(0, channels, 2 * channels).to(x.dtype()) / count;
     const torch::Tensor scale = weight.defined() ? invstd * weight : invstd;
-    const torch::Tensor dx = PerChannel(scale, x) * (dy - PerChannel(sum_dy, x) -
-                                                    xmu * PerChannel(invstd * invstd * sum_dy_xmu, x));
+    const torch::Tensor dx =
+        PerChannel(scale, x) * (dy - PerChannel(sum_dy, x) - xmu * PerChannel(invstd * invstd * sum_dy_xmu, x));
     torch::Tensor grad_weight, grad_bias;
     if (weight.defined()) {
       grad_weight = (local.slice(0, channels, 2 * channels).to(x.dtype()) * invstd);
       grad_bias = local.slice(0, 0, channels).to(x.dtype());
     }
-    return {dx, grad_weight, grad_bias, torch::Tensor(), torch::Tensor(), torch::Tensor(), torch::Tensor(), torch::Tensor()};
+    return {dx,
+            grad_weight,
+            grad_bias,
+            torch::Tensor(),
+            torch::Tensor(),
+            torch::Tensor(),
+            torch::Tensor(),
+            torch::Tensor()};
   }
 };
 
@@ -102,10 +109,11 @@ std::shared_ptr<Distributed> BatchNormSyncGroup() {
 }
 
 torch::Tensor SyncBatchNormTrain(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias,
-                                 torch::Tensor running_mean, torch::Tensor running_var, double average_factor, double eps,
-                                 Distributed& group) {
+                                 torch::Tensor running_mean, torch::Tensor running_var, double average_factor,
+                                 double eps, Distributed& group) {
   TORCH_CHECK(x.dim() >= 2, "synchronised batch norm: input must be [N, C, ...], got ", x.sizes());
-  return SyncBatchNormFunction::apply(x.contiguous(), weight, bias, running_mean, running_var, average_factor, eps, &group);
+  return SyncBatchNormFunction::apply(x.contiguous(), weight, bias, running_mean, running_var, average_factor, eps,
+                                      &group);
 }
 
 SyncableBatchNormImpl::SyncableBatchNormImpl(int64_t input_dims, const torch::nn::BatchNormOptions& options)
@@ -159,14 +167,15 @@ torch::Tensor SyncableBatchNormImpl::forward(const torch::Tensor& input) {
   // The stock module's check: batch statistics of one value per channel are meaningless.
   TORCH_CHECK(!is_training() || input.numel() / input.size(1) > 1,
               "Expected more than 1 value per channel when training, got input size ", input.sizes());
-  return torch::batch_norm(input, weight, bias, running_mean, running_var, is_training() || !options.track_running_stats(),
-                           factor, options.eps(), /*cudnn_enabled=*/false);
+  return torch::batch_norm(input, weight, bias, running_mean, running_var,
+                           is_training() || !options.track_running_stats(), factor, options.eps(),
+                           /*cudnn_enabled=*/false);
 }
 
 void SyncableBatchNormImpl::pretty_print(std::ostream& stream) const {
-  stream << "tbp::dist::SyncableBatchNorm" << input_dims_ - 2 << "d(" << options.num_features() << ", eps=" << options.eps()
-         << ", momentum=" << options.momentum().value_or(-1) << ", affine=" << options.affine()
-         << ", track_running_stats=" << options.track_running_stats() << ")";
+  stream << "tbp::dist::SyncableBatchNorm" << input_dims_ - 2 << "d(" << options.num_features()
+         << ", eps=" << options.eps() << ", momentum=" << options.momentum().value_or(-1)
+         << ", affine=" << options.affine() << ", track_running_stats=" << options.track_running_stats() << ")";
 }
 
 }  // namespace tbp::dist

@@ -18,8 +18,8 @@ StatusOr<ResizeCrop> PlanResizeCrop(int image_width, int image_height, int width
   p.resized_width = width;
   p.resized_height = static_cast<int>(std::lround(image_height * p.scale));
   TBP_RET_CHECK(p.resized_height >= height, "a " << image_width << "x" << image_height << " image scaled to width "
-                                                 << width << " is " << p.resized_height
-                                                 << " rows high, fewer than the " << height << " the model takes");
+                                                 << width << " is " << p.resized_height << " rows high, fewer than the "
+                                                 << height << " the model takes");
   p.crop_top = p.resized_height - height;
   p.crop_left = 0;
   p.width = width;

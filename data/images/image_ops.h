@@ -16,7 +16,7 @@
 namespace tbp::stages {
 
 struct ResizeCrop {
-  double scale = 1.0;          // applied to both axes
+  double scale = 1.0;  // applied to both axes
   int resized_width = 0, resized_height = 0;
   int crop_left = 0, crop_top = 0;  // removed after resizing
   int width = 0, height = 0;        // final size

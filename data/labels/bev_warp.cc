@@ -24,8 +24,8 @@ at::Tensor Theta(const Pose6& m, const geometry::BevGrid& grid, WarpMode mode) {
     tv = -tx / ex;
   }
   // FIERY's theta in float32, as it builds it.
-  return at::tensor({static_cast<float>(c), static_cast<float>(-s), static_cast<float>(tu),
-                     static_cast<float>(s), static_cast<float>(c), static_cast<float>(tv)})
+  return at::tensor({static_cast<float>(c), static_cast<float>(-s), static_cast<float>(tu), static_cast<float>(s),
+                     static_cast<float>(c), static_cast<float>(tv)})
       .reshape({1, 2, 3});
 }
 

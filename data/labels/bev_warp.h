@@ -15,8 +15,8 @@
 
 #include <ATen/core/Tensor.h>
 
-#include "geometry/bev_grid.h"
 #include "data/labels/ego_motion.h"
+#include "geometry/bev_grid.h"
 
 namespace tbp::labels {
 

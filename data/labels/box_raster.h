@@ -12,8 +12,8 @@
 
 #include <opencv2/core.hpp>
 
-#include "geometry/bev_grid.h"
 #include "data/labels/label_types.h"
+#include "geometry/bev_grid.h"
 
 namespace tbp::labels {
 

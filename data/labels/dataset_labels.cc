@@ -39,16 +39,14 @@ std::vector<LabelFrame> WindowFrames(const nuscenes::Database& db, const nuscene
   return frames;
 }
 
-StatusOr<std::shared_ptr<const MapLayers>> MapCache::ForSample(const nuscenes::Database& db,
-                                                                nuscenes::Row sample) {
+StatusOr<std::shared_ptr<const MapLayers>> MapCache::ForSample(const nuscenes::Database& db, nuscenes::Row sample) {
   const nuscenes::Scene& scene = db.scene(db.SceneOf(sample));
   const nuscenes::Row log = db.Find(nuscenes::Table::kLog, db.Str(scene.log_token));
   if (log == nuscenes::kNoRow) return NotFoundError("scene " + std::string(scene.name) + " has no log");
   const std::string location(db.tables().log[log].location);
   std::lock_guard<std::mutex> lock(mutex_);
   if (auto it = loaded_.find(location); it != loaded_.end()) return it->second;
-  const std::string path =
-      (std::filesystem::path(dataroot_) / "maps" / "expansion" / (location + ".json")).string();
+  const std::string path = (std::filesystem::path(dataroot_) / "maps" / "expansion" / (location + ".json")).string();
   TBP_ASSIGN_OR_RETURN(MapLayers layers, LoadMapExpansion(path));
   layers.location = location;
   auto shared = std::make_shared<const MapLayers>(std::move(layers));

@@ -14,10 +14,10 @@ Pose6 MatrixToPose6(const Eigen::Matrix4d& m) {
 }
 
 Eigen::Matrix4d Pose6ToMatrix(const Pose6& v) {
-  const Eigen::Matrix3d r = (Eigen::AngleAxisd(v[3], Eigen::Vector3d::UnitX()) *
-                             Eigen::AngleAxisd(v[4], Eigen::Vector3d::UnitY()) *
-                             Eigen::AngleAxisd(v[5], Eigen::Vector3d::UnitZ()))
-                                .toRotationMatrix();
+  const Eigen::Matrix3d r =
+      (Eigen::AngleAxisd(v[3], Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(v[4], Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(v[5], Eigen::Vector3d::UnitZ()))
+          .toRotationMatrix();
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
   m.topLeftCorner<3, 3>() = r;
   m.topRightCorner<3, 1>() = Eigen::Vector3d(v[0], v[1], v[2]);

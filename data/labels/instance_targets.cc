@@ -62,8 +62,7 @@ at::Tensor OffsetTarget(const at::Tensor& instance, const Centres& centres) {
   return offset;
 }
 
-at::Tensor FlowTarget(const at::Tensor& instance_t, const Centres& centres_t,
-                      const at::Tensor& instance_next_in_t) {
+at::Tensor FlowTarget(const at::Tensor& instance_t, const Centres& centres_t, const at::Tensor& instance_next_in_t) {
   const at::Tensor map = instance_t.to(at::kInt).contiguous();
   const int64_t rows = map.size(0), cols = map.size(1);
   const Centres next = InstanceCentres(instance_next_in_t);

@@ -26,7 +26,6 @@ at::Tensor CentreHeatmap(const at::Tensor& instance, const Centres& centres, dou
 // float32 [2, rows, cols].
 at::Tensor OffsetTarget(const at::Tensor& instance, const Centres& centres);
 // instance_next_in_t: frame t+1's instance map warped into frame t (int32). float32 [2, rows, cols].
-at::Tensor FlowTarget(const at::Tensor& instance_t, const Centres& centres_t,
-                      const at::Tensor& instance_next_in_t);
+at::Tensor FlowTarget(const at::Tensor& instance_t, const Centres& centres_t, const at::Tensor& instance_next_in_t);
 
 }  // namespace tbp::labels

@@ -15,13 +15,14 @@ at::Tensor FromMat(const cv::Mat& m) {
 // Warps an int map like a float map with nearest sampling (ids stay exact below 2^24).
 at::Tensor WarpIds(const at::Tensor& ids, const Pose6& motion, const geometry::BevGrid& grid, WarpMode mode) {
   return WarpBev(ids.to(at::kFloat).unsqueeze(0), motion, grid, mode, WarpSampling::kNearest)
-      .squeeze(0).round().to(at::kInt);
+      .squeeze(0)
+      .round()
+      .to(at::kInt);
 }
 
 }  // namespace
 
-StatusOr<SampleLabels> BuildLabels(const std::vector<LabelFrame>& frames, int present,
-                                   const LabelOptions& options) {
+StatusOr<SampleLabels> BuildLabels(const std::vector<LabelFrame>& frames, int present, const LabelOptions& options) {
   TBP_RET_CHECK(present >= 0 && present < static_cast<int>(frames.size()),
                 "present frame " << present << " outside a window of " << frames.size());
   TBP_RET_CHECK(options.grid.rows() > 0 && options.grid.cols() > 0, "empty BEV grid");

@@ -14,9 +14,9 @@
 #include <vector>
 
 #include "core/status.h"
-#include "geometry/bev_grid.h"
 #include "data/labels/bev_warp.h"
 #include "data/labels/label_types.h"
+#include "geometry/bev_grid.h"
 
 namespace tbp::labels {
 
@@ -37,7 +37,6 @@ struct SampleLabels {
 
 // `frames` is the whole window, oldest first; `present` indexes the present frame; the
 // labels cover frames present .. end (F = frames.size() - present).
-StatusOr<SampleLabels> BuildLabels(const std::vector<LabelFrame>& frames, int present,
-                                   const LabelOptions& options);
+StatusOr<SampleLabels> BuildLabels(const std::vector<LabelFrame>& frames, int present, const LabelOptions& options);
 
 }  // namespace tbp::labels

@@ -11,8 +11,8 @@ namespace tbp::labels {
 
 struct LabelBox {
   std::string instance_token;
-  std::string category;  // nuScenes category name, e.g. "vehicle.car"
-  int visibility = 4;    // nuScenes visibility level 1..4 (1 = 0-40 % visible)
+  std::string category;                              // nuScenes category name, e.g. "vehicle.car"
+  int visibility = 4;                                // nuScenes visibility level 1..4 (1 = 0-40 % visible)
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // global frame, metres
   Eigen::Vector3d wlh = Eigen::Vector3d::Ones();     // width (y), length (x), height
   Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();

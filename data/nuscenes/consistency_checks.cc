@@ -27,8 +27,7 @@ class Checker {
   }
 
   // Reports when `ref` does not resolve in `to`; "" is fine only if `optional`.
-  Row Ref(Table from, TokenId token, size_t row, const char* field, TokenId ref, Table to,
-          bool optional = false) {
+  Row Ref(Table from, TokenId token, size_t row, const char* field, TokenId ref, Table to, bool optional = false) {
     if (ref == kEmptyToken) {
       if (!optional) Add(from, token, row, field, StrCat() << "empty, expected a " << TableName(to) << " token");
       return kNoRow;
@@ -48,10 +47,8 @@ class Checker {
     for (size_t i = 0; i < t_.instance.size(); ++i) {
       const auto& r = t_.instance[i];
       Ref(Table::kInstance, r.token, i, "category_token", r.category_token, Table::kCategory);
-      Ref(Table::kInstance, r.token, i, "first_annotation_token", r.first_annotation_token,
-          Table::kSampleAnnotation);
-      Ref(Table::kInstance, r.token, i, "last_annotation_token", r.last_annotation_token,
-          Table::kSampleAnnotation);
+      Ref(Table::kInstance, r.token, i, "first_annotation_token", r.first_annotation_token, Table::kSampleAnnotation);
+      Ref(Table::kInstance, r.token, i, "last_annotation_token", r.last_annotation_token, Table::kSampleAnnotation);
     }
     for (size_t i = 0; i < t_.map.size(); ++i) {
       const auto& r = t_.map[i];
@@ -112,8 +109,7 @@ class Checker {
 
   // Symmetric prev/next, same group, increasing timestamps.
   template <typename RowT, typename GroupFn, typename TimeFn>
-  void Chain(Table table, const std::vector<RowT>& rows, const char* group_name, GroupFn group,
-             TimeFn timestamp) {
+  void Chain(Table table, const std::vector<RowT>& rows, const char* group_name, GroupFn group, TimeFn timestamp) {
     for (size_t i = 0; i < rows.size(); ++i) {
       const RowT& a = rows[i];
       if (a.token == kEmptyToken) continue;
@@ -142,28 +138,30 @@ class Checker {
   }
 
   void Chains() {
-    Chain(Table::kSample, t_.sample, "scene", [](const Sample& s) { return s.scene_token; },
-          [](const Sample& s) { return s.timestamp; });
-    Chain(Table::kSampleData, t_.sample_data, "sensor",
-          [this](const SampleData& sd) {
-            const Row cs = index_.Find(Table::kCalibratedSensor, sd.calibrated_sensor_token);
-            return cs == kNoRow ? kEmptyToken : t_.calibrated_sensor[cs].sensor_token;
-          },
-          [](const SampleData& sd) { return sd.timestamp; });
-    Chain(Table::kSampleAnnotation, t_.sample_annotation, "instance",
-          [](const SampleAnnotation& a) { return a.instance_token; },
-          [this](const SampleAnnotation& a) {
-            const Row s = index_.Find(Table::kSample, a.sample_token);
-            return s == kNoRow ? kUnknownTime : t_.sample[s].timestamp;
-          });
+    Chain(
+        Table::kSample, t_.sample, "scene", [](const Sample& s) { return s.scene_token; },
+        [](const Sample& s) { return s.timestamp; });
+    Chain(
+        Table::kSampleData, t_.sample_data, "sensor",
+        [this](const SampleData& sd) {
+          const Row cs = index_.Find(Table::kCalibratedSensor, sd.calibrated_sensor_token);
+          return cs == kNoRow ? kEmptyToken : t_.calibrated_sensor[cs].sensor_token;
+        },
+        [](const SampleData& sd) { return sd.timestamp; });
+    Chain(
+        Table::kSampleAnnotation, t_.sample_annotation, "instance",
+        [](const SampleAnnotation& a) { return a.instance_token; },
+        [this](const SampleAnnotation& a) {
+          const Row s = index_.Find(Table::kSample, a.sample_token);
+          return s == kNoRow ? kUnknownTime : t_.sample[s].timestamp;
+        });
   }
 
   // Walks a first -> next chain as the devkit's users do; Owner(row) must be `owner`.
   template <typename RowT, typename OwnerFn>
-  void Walk(Table owner_table, TokenId owner_token, size_t owner_row, Table table,
-            const std::vector<RowT>& rows, TokenId first, TokenId last, int64_t expected_count,
-            const char* count_field, const char* first_field, const char* last_field,
-            const char* owner_field, OwnerFn owner_of, std::vector<bool>* reached) {
+  void Walk(Table owner_table, TokenId owner_token, size_t owner_row, Table table, const std::vector<RowT>& rows,
+            TokenId first, TokenId last, int64_t expected_count, const char* count_field, const char* first_field,
+            const char* last_field, const char* owner_field, OwnerFn owner_of, std::vector<bool>* reached) {
     Row row = index_.Find(table, first);
     if (row == kNoRow) return;  // reported as a foreign key
     if (rows[row].prev != kEmptyToken) {
@@ -203,23 +201,24 @@ class Checker {
     std::vector<bool> reached(t_.sample.size(), false);
     for (size_t i = 0; i < t_.scene.size(); ++i) {
       const Scene& s = t_.scene[i];
-      Walk(Table::kScene, s.token, i, Table::kSample, t_.sample, s.first_sample_token,
-           s.last_sample_token, s.nbr_samples, "nbr_samples", "first_sample_token",
-           "last_sample_token", "scene_token", [](const Sample& x) { return x.scene_token; }, &reached);
+      Walk(
+          Table::kScene, s.token, i, Table::kSample, t_.sample, s.first_sample_token, s.last_sample_token,
+          s.nbr_samples, "nbr_samples", "first_sample_token", "last_sample_token", "scene_token",
+          [](const Sample& x) { return x.scene_token; }, &reached);
     }
     for (size_t i = 0; i < t_.sample.size(); ++i) {
       if (!reached[i] && index_.Find(Table::kScene, t_.sample[i].scene_token) != kNoRow) {
-        Add(Table::kSample, t_.sample[i].token, i, "scene_token",
-            "not reachable from its scene's first_sample_token");
+        Add(Table::kSample, t_.sample[i].token, i, "scene_token", "not reachable from its scene's first_sample_token");
       }
     }
     std::vector<bool> reached_ann(t_.sample_annotation.size(), false);
     for (size_t i = 0; i < t_.instance.size(); ++i) {
       const Instance& s = t_.instance[i];
-      Walk(Table::kInstance, s.token, i, Table::kSampleAnnotation, t_.sample_annotation,
-           s.first_annotation_token, s.last_annotation_token, s.nbr_annotations,
-           "nbr_annotations", "first_annotation_token", "last_annotation_token", "instance_token",
-           [](const SampleAnnotation& x) { return x.instance_token; }, &reached_ann);
+      Walk(
+          Table::kInstance, s.token, i, Table::kSampleAnnotation, t_.sample_annotation, s.first_annotation_token,
+          s.last_annotation_token, s.nbr_annotations, "nbr_annotations", "first_annotation_token",
+          "last_annotation_token", "instance_token", [](const SampleAnnotation& x) { return x.instance_token; },
+          &reached_ann);
     }
     for (size_t i = 0; i < t_.sample_annotation.size(); ++i) {
       if (!reached_ann[i] && index_.Find(Table::kInstance, t_.sample_annotation[i].instance_token) != kNoRow) {
@@ -288,8 +287,8 @@ class Checker {
             StrCat() << "'" << m << "' is not camera, lidar or radar");
       }
     }
-    static constexpr std::array<std::string_view, 4> kLocations = {
-        "singapore-onenorth", "singapore-hollandvillage", "singapore-queenstown", "boston-seaport"};
+    static constexpr std::array<std::string_view, 4> kLocations = {"singapore-onenorth", "singapore-hollandvillage",
+                                                                   "singapore-queenstown", "boston-seaport"};
     for (size_t i = 0; i < t_.log.size(); ++i) {
       const auto& loc = t_.log[i].location;
       if (std::find(kLocations.begin(), kLocations.end(), loc) == kLocations.end()) {
@@ -308,7 +307,8 @@ class Checker {
       auto [it, inserted] = first.emplace(s.name, i);
       if (!inserted) {
         Add(Table::kScene, s.token, i, "name",
-            StrCat() << "'" << s.name << "' is also the name of scene " << RowName(t_, t_.scene[it->second].token, it->second));
+            StrCat() << "'" << s.name << "' is also the name of scene "
+                     << RowName(t_, t_.scene[it->second].token, it->second));
       }
     }
   }
@@ -323,8 +323,7 @@ class Checker {
 
 }  // namespace
 
-std::vector<SampleSensors> CheckConsistency(const Tables& t, const TableIndex& index,
-                                            std::vector<Problem>* problems) {
+std::vector<SampleSensors> CheckConsistency(const Tables& t, const TableIndex& index, std::vector<Problem>* problems) {
   Checker c(t, index, problems);
   c.ForeignKeys();
   c.Maps();

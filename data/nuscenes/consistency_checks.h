@@ -27,7 +27,6 @@
 namespace tbp::nuscenes {
 
 // Returns the per-sample key frames it collected (so the loader does not redo the work).
-std::vector<SampleSensors> CheckConsistency(const Tables& t, const TableIndex& index,
-                                            std::vector<Problem>* problems);
+std::vector<SampleSensors> CheckConsistency(const Tables& t, const TableIndex& index, std::vector<Problem>* problems);
 
 }  // namespace tbp::nuscenes

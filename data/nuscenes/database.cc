@@ -11,15 +11,13 @@ namespace {
 constexpr size_t kProblemsShown = 20;
 
 Status ProblemsError(const std::string& root, const std::vector<Problem>& problems) {
-  return InvalidArgumentError(StrCat() << "cannot load nuScenes " << root << ": " << problems.size()
-                                       << " problem(s):\n" << FormatProblems(problems, kProblemsShown)
-                                       << "\n(`tbp check` lists them all)");
+  return InvalidArgumentError(StrCat() << "cannot load nuScenes " << root << ": " << problems.size() << " problem(s):\n"
+                                       << FormatProblems(problems, kProblemsShown) << "\n(`tbp check` lists them all)");
 }
 
 }  // namespace
 
-StatusOr<std::unique_ptr<Database>> Database::Load(const std::string& dataroot,
-                                                   const std::string& version) {
+StatusOr<std::unique_ptr<Database>> Database::Load(const std::string& dataroot, const std::string& version) {
   std::unique_ptr<Database> db(new Database());
   db->dataroot_ = dataroot;
   db->version_ = version;
@@ -47,9 +45,8 @@ Status Database::Build() {
   for (size_t s = 0; s < t.scene.size(); ++s) {
     auto [it, inserted] = scene_by_name_.emplace(t.scene[s].name, static_cast<Row>(s));
     if (!inserted) {
-      return InvalidArgumentError(StrCat() << "scene " << t.Str(t.scene[s].token) << " name: '"
-                                           << t.scene[s].name << "' is also the name of scene "
-                                           << t.Str(t.scene[it->second].token));
+      return InvalidArgumentError(StrCat() << "scene " << t.Str(t.scene[s].token) << " name: '" << t.scene[s].name
+                                           << "' is also the name of scene " << t.Str(t.scene[it->second].token));
     }
     std::vector<Row>& order = scene_samples_[s];
     order.reserve(t.scene[s].nbr_samples);

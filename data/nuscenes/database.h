@@ -45,8 +45,7 @@ struct AnnotationView {
 
 class Database {
  public:
-  static StatusOr<std::unique_ptr<Database>> Load(const std::string& dataroot,
-                                                  const std::string& version);
+  static StatusOr<std::unique_ptr<Database>> Load(const std::string& dataroot, const std::string& version);
 
   const std::string& dataroot() const { return dataroot_; }
   const std::string& version() const { return version_; }

@@ -28,8 +28,8 @@ std::optional<std::string> RelativePathProblem(std::string_view filename) {
 namespace {
 
 // Reports a problem for `filename` of row `token`; returns nothing.
-void CheckOne(const fs::path& root, const char* table, const std::string& token,
-              std::string_view filename, bool must_be_non_empty, std::vector<Problem>* problems) {
+void CheckOne(const fs::path& root, const char* table, const std::string& token, std::string_view filename,
+              bool must_be_non_empty, std::vector<Problem>* problems) {
   if (auto p = RelativePathProblem(filename)) {
     problems->push_back({table, token, "filename", StrCat() << *p << ": '" << filename << "'"});
     return;
@@ -48,8 +48,8 @@ void CheckOne(const fs::path& root, const char* table, const std::string& token,
 
 }  // namespace
 
-void CheckFiles(const std::string& dataroot, const std::string& version, const Tables& t,
-                const TableIndex& index, std::vector<Problem>* problems) {
+void CheckFiles(const std::string& dataroot, const std::string& version, const Tables& t, const TableIndex& index,
+                std::vector<Problem>* problems) {
   const fs::path root(dataroot);
   for (const Map& m : t.map) {
     CheckOne(root, "map", std::string(t.Str(m.token)), m.filename, false, problems);

@@ -24,7 +24,7 @@ namespace tbp::nuscenes {
 
 std::optional<std::string> RelativePathProblem(std::string_view filename);
 
-void CheckFiles(const std::string& dataroot, const std::string& version, const Tables& t,
-                const TableIndex& index, std::vector<Problem>* problems);
+void CheckFiles(const std::string& dataroot, const std::string& version, const Tables& t, const TableIndex& index,
+                std::vector<Problem>* problems);
 
 }  // namespace tbp::nuscenes

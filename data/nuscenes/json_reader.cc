@@ -28,8 +28,7 @@ Status OpenError(const std::string& path) {
 
 Status ParseErrorStatus(const std::string& path, const json::parse_error& e) {
   const LineColumn at = LineColumnAt(path, e.byte);
-  return InvalidArgumentError(StrCat() << path << ":" << at.line << ":" << at.column << ": "
-                                       << ParseReason(e.what()));
+  return InvalidArgumentError(StrCat() << path << ":" << at.line << ":" << at.column << ": " << ParseReason(e.what()));
 }
 
 }  // namespace
@@ -52,8 +51,7 @@ LineColumn LineColumnAt(const std::string& path, size_t byte) {
   return at;
 }
 
-Status ForEachRecord(const std::string& path,
-                     const std::function<void(const json& record, size_t index)>& on_record) {
+Status ForEachRecord(const std::string& path, const std::function<void(const json& record, size_t index)>& on_record) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return OpenError(path);
   bool top_is_array = false;
@@ -80,8 +78,7 @@ Status ForEachRecord(const std::string& path,
     return InvalidArgumentError(StrCat() << path << ": " << ParseReason(e.what()));
   }
   if (!top_is_array) {
-    return InvalidArgumentError(StrCat() << path << ": expected a JSON array of records, got "
-                                         << top.type_name());
+    return InvalidArgumentError(StrCat() << path << ": expected a JSON array of records, got " << top.type_name());
   }
   return OkStatus();
 }

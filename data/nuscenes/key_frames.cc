@@ -12,8 +12,7 @@ std::string_view ChannelOf(const Tables& t, const TableIndex& index, const Sampl
   return t.sensor[sensor].channel;
 }
 
-std::vector<SampleSensors> CollectKeyFrames(const Tables& t, const TableIndex& index,
-                                            std::vector<Problem>* problems) {
+std::vector<SampleSensors> CollectKeyFrames(const Tables& t, const TableIndex& index, std::vector<Problem>* problems) {
   std::vector<SampleSensors> out(t.sample.size());
   for (size_t i = 0; i < t.sample_data.size(); ++i) {
     const SampleData& sd = t.sample_data[i];
@@ -22,14 +21,12 @@ std::vector<SampleSensors> CollectKeyFrames(const Tables& t, const TableIndex& i
     const std::string_view channel = ChannelOf(t, index, sd);
     if (sample == kNoRow || channel.empty()) continue;
     const int cam = CameraIndex(channel);
-    Row* slot = cam >= 0 ? &out[sample].cameras[cam]
-                         : (channel == kLidarChannel ? &out[sample].lidar : nullptr);
+    Row* slot = cam >= 0 ? &out[sample].cameras[cam] : (channel == kLidarChannel ? &out[sample].lidar : nullptr);
     if (slot == nullptr) continue;  // radars and other channels are not used
     if (*slot != kNoRow) {
       problems->push_back({"sample_data", std::string(t.Str(sd.token)), "is_key_frame",
-                           StrCat() << "second key frame of " << channel << " for sample "
-                                    << t.Str(sd.sample_token) << " (the first is "
-                                    << t.Str(t.sample_data[*slot].token) << ")"});
+                           StrCat() << "second key frame of " << channel << " for sample " << t.Str(sd.sample_token)
+                                    << " (the first is " << t.Str(t.sample_data[*slot].token) << ")"});
       continue;
     }
     *slot = static_cast<Row>(i);
@@ -43,9 +40,9 @@ std::vector<SampleSensors> CollectKeyFrames(const Tables& t, const TableIndex& i
       }
     }
     if (out[s].lidar == kNoRow) {
-      problems->push_back({"sample", token, StrCat() << "data[" << kLidarChannel << "]",
-                           StrCat() << "no key-frame sample_data for " << kLidarChannel
-                                    << " (its ego pose defines the BEV frame)"});
+      problems->push_back(
+          {"sample", token, StrCat() << "data[" << kLidarChannel << "]",
+           StrCat() << "no key-frame sample_data for " << kLidarChannel << " (its ego pose defines the BEV frame)"});
     }
   }
   return out;

@@ -25,8 +25,7 @@ struct SampleSensors {
   SampleSensors() { cameras.fill(kNoRow); }
 };
 
-std::vector<SampleSensors> CollectKeyFrames(const Tables& t, const TableIndex& index,
-                                            std::vector<Problem>* problems);
+std::vector<SampleSensors> CollectKeyFrames(const Tables& t, const TableIndex& index, std::vector<Problem>* problems);
 
 // The channel of a sample_data row ("" when its calibrated_sensor or sensor dangles).
 std::string_view ChannelOf(const Tables& t, const TableIndex& index, const SampleData& sd);

@@ -8,10 +8,9 @@ namespace tbp::nuscenes {
 
 using json = nlohmann::json;
 
-RecordReader::RecordReader(const json& record, const char* table, size_t index, StringPool* pool,
-                           StringArena* text, std::vector<Problem>* problems)
-    : record_(record), table_(table), name_(StrCat() << "#" << index), pool_(pool), text_(text),
-      problems_(problems) {
+RecordReader::RecordReader(const json& record, const char* table, size_t index, StringPool* pool, StringArena* text,
+                           std::vector<Problem>* problems)
+    : record_(record), table_(table), name_(StrCat() << "#" << index), pool_(pool), text_(text), problems_(problems) {
   if (!record_.is_object()) {
     Report("", StrCat() << "expected a JSON object, got " << record_.type_name());
   }
@@ -21,9 +20,7 @@ void RecordReader::Report(const char* field, std::string message) {
   problems_->push_back({table_, name_, field, std::move(message)});
 }
 
-bool RecordReader::Has(const char* field) const {
-  return record_.is_object() && record_.contains(field);
-}
+bool RecordReader::Has(const char* field) const { return record_.is_object() && record_.contains(field); }
 
 const json* RecordReader::Get(const char* field) {
   if (!record_.is_object()) return nullptr;  // already reported once

@@ -22,8 +22,8 @@ namespace tbp::nuscenes {
 class RecordReader {
  public:
   // `record` must outlive the reader. Reports "row is not an object" if it is not one.
-  RecordReader(const nlohmann::json& record, const char* table, size_t index, StringPool* pool,
-               StringArena* text, std::vector<Problem>* problems);
+  RecordReader(const nlohmann::json& record, const char* table, size_t index, StringPool* pool, StringArena* text,
+               std::vector<Problem>* problems);
 
   bool is_object() const { return record_.is_object(); }
 

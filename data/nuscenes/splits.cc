@@ -92,8 +92,7 @@ StatusOr<Splits> Splits::Load(const std::string& dataroot, const std::string& ve
       if (ok) names.push_back(scenes[i].get<std::string>());
     }
     if (!ok) {
-      return InvalidArgumentError(StrCat() << path << ": split '" << name
-                                           << "': expected a list of scene names");
+      return InvalidArgumentError(StrCat() << path << ": split '" << name << "': expected a list of scene names");
     }
     splits.custom_[name] = std::move(names);
   }

@@ -42,7 +42,6 @@ class Splits {
   std::map<std::string, std::vector<std::string>> custom_;
 };
 
-StatusOr<std::vector<Row>> SplitSceneRows(const Database& db, const Splits& splits,
-                                          std::string_view split);
+StatusOr<std::vector<Row>> SplitSceneRows(const Database& db, const Splits& splits, std::string_view split);
 
 }  // namespace tbp::nuscenes

@@ -6,8 +6,8 @@ namespace tbp::nuscenes {
 namespace {
 
 template <typename RowT>
-void IndexRows(const Tables& t, Table table, const std::vector<RowT>& rows,
-               std::unordered_map<TokenId, Row>* map, std::vector<Problem>* problems) {
+void IndexRows(const Tables& t, Table table, const std::vector<RowT>& rows, std::unordered_map<TokenId, Row>* map,
+               std::vector<Problem>* problems) {
   map->reserve(rows.size());
   for (size_t i = 0; i < rows.size(); ++i) {
     const TokenId token = rows[i].token;

@@ -124,8 +124,8 @@ void ParseRow(RecordReader& r, Visibility* row) {
 }
 
 template <typename RowT>
-void LoadOne(const std::string& dataroot, const std::string& version, Table table,
-             std::vector<RowT>* rows, Tables* tables, std::vector<Problem>* problems) {
+void LoadOne(const std::string& dataroot, const std::string& version, Table table, std::vector<RowT>* rows,
+             Tables* tables, std::vector<Problem>* problems) {
   const std::string path = TablePath(dataroot, version, table);
   const char* name = TableName(table);
   Status s = ForEachRecord(path, [&](const json& record, size_t index) {
@@ -136,8 +136,7 @@ void LoadOne(const std::string& dataroot, const std::string& version, Table tabl
   });
   if (!s.ok()) {
     const std::string what =
-        s.code() == StatusCode::kNotFound ? std::string(StrCat() << "missing table file " << path)
-                                          : s.message();
+        s.code() == StatusCode::kNotFound ? std::string(StrCat() << "missing table file " << path) : s.message();
     problems->push_back({name, "", "", what});
   }
   rows->shrink_to_fit();
@@ -146,12 +145,10 @@ void LoadOne(const std::string& dataroot, const std::string& version, Table tabl
 }  // namespace
 
 std::string TablePath(const std::string& dataroot, const std::string& version, Table table) {
-  return (std::filesystem::path(dataroot) / version / (std::string(TableName(table)) + ".json"))
-      .string();
+  return (std::filesystem::path(dataroot) / version / (std::string(TableName(table)) + ".json")).string();
 }
 
-bool LoadTables(const std::string& dataroot, const std::string& version, Tables* t,
-                std::vector<Problem>* problems) {
+bool LoadTables(const std::string& dataroot, const std::string& version, Tables* t, std::vector<Problem>* problems) {
   const std::filesystem::path dir = std::filesystem::path(dataroot) / version;
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec)) {

@@ -30,9 +30,9 @@ struct Attribute {
 struct CalibratedSensor {
   TokenId token = kEmptyToken;
   TokenId sensor_token = kEmptyToken;
-  Vec3 translation{};  // sensor origin in the ego body frame, metres
-  QuatWxyz rotation{};  // sensor -> ego
-  bool has_intrinsic = false;  // false for the empty list [] that non-cameras carry
+  Vec3 translation{};                        // sensor origin in the ego body frame, metres
+  QuatWxyz rotation{};                       // sensor -> ego
+  bool has_intrinsic = false;                // false for the empty list [] that non-cameras carry
   std::array<double, 9> camera_intrinsic{};  // row-major 3x3
 };
 
@@ -45,8 +45,8 @@ struct Category {
 
 struct EgoPose {
   TokenId token = kEmptyToken;
-  Vec3 translation{};  // global frame
-  QuatWxyz rotation{};  // ego -> global
+  Vec3 translation{};     // global frame
+  QuatWxyz rotation{};    // ego -> global
   int64_t timestamp = 0;  // µs
 };
 
@@ -123,8 +123,19 @@ struct Visibility {
 
 // The 13 tables, in the order the devkit lists them.
 enum class Table : int {
-  kAttribute, kCalibratedSensor, kCategory, kEgoPose, kInstance, kLog, kMap, kSample,
-  kSampleAnnotation, kSampleData, kScene, kSensor, kVisibility,
+  kAttribute,
+  kCalibratedSensor,
+  kCategory,
+  kEgoPose,
+  kInstance,
+  kLog,
+  kMap,
+  kSample,
+  kSampleAnnotation,
+  kSampleData,
+  kScene,
+  kSensor,
+  kVisibility,
 };
 inline constexpr int kNumTables = 13;
 // "sample_data" etc.: the JSON file stem and the name problems report.

@@ -33,8 +33,8 @@ StatusOr<Window> WindowOf(const Database& db, Row sample, const WindowSpec& spec
     return InvalidArgumentError(StrCat() << "sample row " << sample << " out of range");
   }
   if (spec.past < 1 || spec.future < 0) {
-    return InvalidArgumentError(StrCat() << "window needs past >= 1 and future >= 0, got "
-                                         << spec.past << " and " << spec.future);
+    return InvalidArgumentError(StrCat() << "window needs past >= 1 and future >= 0, got " << spec.past << " and "
+                                         << spec.future);
   }
   const std::string reason = MissingReason(db, sample, spec);
   if (!reason.empty()) {
@@ -48,8 +48,7 @@ StatusOr<Window> WindowOf(const Database& db, Row sample, const WindowSpec& spec
   return w;
 }
 
-WindowedSamples SamplesWithFullWindow(const Database& db, const std::vector<Row>& scenes,
-                                      const WindowSpec& spec) {
+WindowedSamples SamplesWithFullWindow(const Database& db, const std::vector<Row>& scenes, const WindowSpec& spec) {
   WindowedSamples out;
   for (Row scene : scenes) {
     for (Row s : db.SceneSamples(scene)) {

@@ -39,7 +39,6 @@ struct WindowedSamples {
   std::vector<SkippedSample> skipped;
 };
 
-WindowedSamples SamplesWithFullWindow(const Database& db, const std::vector<Row>& scenes,
-                                      const WindowSpec& spec = {});
+WindowedSamples SamplesWithFullWindow(const Database& db, const std::vector<Row>& scenes, const WindowSpec& spec = {});
 
 }  // namespace tbp::nuscenes

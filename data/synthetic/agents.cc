@@ -8,9 +8,9 @@ namespace {
 
 struct VehicleType {
   const char* category;
-  double weight;       // share among driving vehicles
+  double weight;  // share among driving vehicles
   double parked_weight;
-  Vec3 wlh;            // nuScenes-like mean size
+  Vec3 wlh;  // nuScenes-like mean size
   BodyStyle style;
   double v_min, v_max;
 };
@@ -27,13 +27,11 @@ const VehicleType kVehicles[] = {
 };
 
 // Car paints (BGR): white, black, silver, grey, red, blue, dark blue, green, beige, yellow.
-const std::array<uint8_t, 3> kPaints[] = {{225, 225, 222}, {35, 33, 30},   {175, 172, 168},
-                                          {110, 108, 105}, {40, 35, 170},  {150, 80, 30},
-                                          {90, 40, 25},    {60, 95, 45},   {150, 185, 200},
-                                          {40, 190, 230}};
-const std::array<uint8_t, 3> kClothes[] = {{40, 40, 40},  {140, 60, 30},  {50, 50, 160},
-                                           {180, 180, 180}, {60, 120, 60}, {30, 90, 140},
-                                           {120, 40, 120}};
+const std::array<uint8_t, 3> kPaints[] = {{225, 225, 222}, {35, 33, 30},  {175, 172, 168}, {110, 108, 105},
+                                          {40, 35, 170},   {150, 80, 30}, {90, 40, 25},    {60, 95, 45},
+                                          {150, 185, 200}, {40, 190, 230}};
+const std::array<uint8_t, 3> kClothes[] = {{40, 40, 40},  {140, 60, 30}, {50, 50, 160}, {180, 180, 180},
+                                           {60, 120, 60}, {30, 90, 140}, {120, 40, 120}};
 
 std::array<uint8_t, 3> Jitter(const std::array<uint8_t, 3>& c, Rng& rng) {
   std::array<uint8_t, 3> out;
@@ -59,8 +57,7 @@ Agent MakeVehicle(const VehicleType& t, AgentKind kind, Rng& rng) {
   a.v_min = t.v_min;
   a.v_max = t.v_max;
   if (t.style == BodyStyle::kBus) {
-    a.bgr = Jitter(rng.Bernoulli(0.5) ? std::array<uint8_t, 3>{40, 40, 190}
-                                      : std::array<uint8_t, 3>{90, 150, 60}, rng);
+    a.bgr = Jitter(rng.Bernoulli(0.5) ? std::array<uint8_t, 3>{40, 40, 190} : std::array<uint8_t, 3>{90, 150, 60}, rng);
   } else if (std::string(t.category) == "vehicle.construction") {
     a.bgr = Jitter({20, 150, 230}, rng);
   } else if (std::string(t.category) == "vehicle.emergency.police") {
@@ -232,8 +229,7 @@ void SpawnPedestrians(const RoadNetwork& net, const SpawnParams& params, Rng& rn
   const double walk_centre = RoadNetwork::kHalfRoad + RoadNetwork::kSidewalkWidth / 2;
   for (int j = 0; j + 1 < net.grid(); ++j) {
     for (int i = 0; i + 1 < net.grid(); ++i) {
-      const int n = rng.UniformInt(std::max(0, params.pedestrians_per_block - 2),
-                                   params.pedestrians_per_block + 2);
+      const int n = rng.UniformInt(std::max(0, params.pedestrians_per_block - 2), params.pedestrians_per_block + 2);
       for (int k = 0; k < n; ++k) agents.push_back(MakePedestrian(net, params, i, j, walk_centre, rng));
     }
   }

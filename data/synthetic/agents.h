@@ -23,7 +23,7 @@ enum class BodyStyle { kCar, kTruck, kBus, kCycle, kPedestrian, kCone, kBarrier 
 
 struct Agent {
   AgentKind kind = AgentKind::kDriving;
-  std::string category;            // nuScenes category name
+  std::string category;  // nuScenes category name
   BodyStyle style = BodyStyle::kCar;
   Vec3 wlh = Vec3::Ones();
   std::array<uint8_t, 3> bgr = {128, 128, 128};
@@ -34,9 +34,9 @@ struct Agent {
 
   // Moving agents: the route and behaviour.
   Route route;
-  double s0 = 0;                   // start arc length on the route
-  double v0 = 0;                   // start speed, m/s
-  double v_min = 0, v_max = 0;     // range of desired speeds
+  double s0 = 0;                          // start arc length on the route
+  double v0 = 0;                          // start speed, m/s
+  double v_min = 0, v_max = 0;            // range of desired speeds
   double stop_start = -1, stop_end = -1;  // a planned stop (vehicles) or standing (pedestrians)
 };
 

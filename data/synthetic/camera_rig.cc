@@ -7,9 +7,9 @@ namespace {
 
 struct RigEntry {
   const char* channel;
-  double f, cx, cy;      // at 1600 x 900
-  double yaw_deg;        // optical axis in the ego frame
-  double x, y, z;        // position in the ego frame (m)
+  double f, cx, cy;  // at 1600 x 900
+  double yaw_deg;    // optical axis in the ego frame
+  double x, y, z;    // position in the ego frame (m)
 };
 
 // Intrinsics: the published v1.0 values; positions close to the real calibrated_sensor rows.
@@ -27,9 +27,7 @@ const RigEntry kRig[] = {
 Eigen::Matrix3d CameraRotation(double yaw) {
   Eigen::Matrix3d base;
   // Columns: the camera's x, y, z axes in ego coordinates.
-  base << 0, 0, 1,
-         -1, 0, 0,
-          0, -1, 0;
+  base << 0, 0, 1, -1, 0, 0, 0, -1, 0;
   return Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * base;
 }
 
@@ -41,9 +39,7 @@ std::vector<CameraModel> MakeNuScenesRig(int width, int height) {
     cam.channel = e.channel;
     cam.width = width;
     cam.height = height;
-    cam.K << e.f * sx, 0, (e.cx + 0.5) * sx - 0.5,
-             0, e.f * sy, (e.cy + 0.5) * sy - 0.5,
-             0, 0, 1;
+    cam.K << e.f * sx, 0, (e.cx + 0.5) * sx - 0.5, 0, e.f * sy, (e.cy + 0.5) * sy - 0.5, 0, 0, 1;
     cam.sensor_to_ego.linear() = CameraRotation(e.yaw_deg * M_PI / 180.0);
     cam.sensor_to_ego.translation() = Eigen::Vector3d(e.x, e.y, e.z);
     rig.push_back(cam);

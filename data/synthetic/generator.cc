@@ -21,17 +21,13 @@ using Json = nlohmann::ordered_json;
 
 Status ValidateOptions(const GeneratorOptions& o) {
   TBP_RET_CHECK(!o.out_dir.empty(), "--out: an output folder is required");
-  TBP_RET_CHECK(!o.version.empty() && o.version.find('/') == std::string::npos &&
-                    o.version != "." && o.version != "..",
+  TBP_RET_CHECK(!o.version.empty() && o.version.find('/') == std::string::npos && o.version != "." && o.version != "..",
                 "--version: '" << o.version << "' is not a folder name (e.g. v1.0-mini)");
-  TBP_RET_CHECK(o.num_scenes >= 1 && o.num_scenes <= 9999,
-                "--scenes: must be in [1, 9999], got " << o.num_scenes);
+  TBP_RET_CHECK(o.num_scenes >= 1 && o.num_scenes <= 9999, "--scenes: must be in [1, 9999], got " << o.num_scenes);
   TBP_RET_CHECK(o.samples_per_scene >= 1 && o.samples_per_scene <= 1000,
                 "--samples-per-scene: must be in [1, 1000], got " << o.samples_per_scene);
-  TBP_RET_CHECK(o.image_width >= 16 && o.image_height >= 16 && o.image_width <= 8192 &&
-                    o.image_height <= 8192,
-                "--image-size: width and height must be in [16, 8192], got "
-                    << o.image_width << "x" << o.image_height);
+  TBP_RET_CHECK(o.image_width >= 16 && o.image_height >= 16 && o.image_width <= 8192 && o.image_height <= 8192,
+                "--image-size: width and height must be in [16, 8192], got " << o.image_width << "x" << o.image_height);
   TBP_RET_CHECK(o.jpeg_quality >= 1 && o.jpeg_quality <= 100,
                 "jpeg quality must be in [1, 100], got " << o.jpeg_quality);
   return OkStatus();
@@ -44,8 +40,8 @@ Status ParseImageSize(const std::string& text, const std::string& option, int* w
     *out = std::stoi(s);
     return true;
   };
-  if (x == std::string::npos || !parse(text.substr(0, x), width) || !parse(text.substr(x + 1), height) ||
-      *width < 16 || *height < 16) {
+  if (x == std::string::npos || !parse(text.substr(0, x), width) || !parse(text.substr(x + 1), height) || *width < 16 ||
+      *height < 16) {
     return InvalidArgumentError(StrCat() << option << ": expected WIDTHxHEIGHT with both >= 16 (e.g. "
                                          << "1600x900), got '" << text << "'");
   }
@@ -81,8 +77,7 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
   const std::vector<ScenePlan> plan = PlanScenes(options.num_scenes, options.version);
   // Scenes an hour apart (or more for long scenes), from a seed-dependent start in 2018.
   const int64_t base_us = 1533110400LL * 1000000 + static_cast<int64_t>(Mix64(options.seed) % 86400) * 1000000;
-  const int64_t gap_us = std::max<int64_t>(3600LL * 1000000,
-                                           (options.samples_per_scene + 120) * kKeyframeIntervalUs);
+  const int64_t gap_us = std::max<int64_t>(3600LL * 1000000, (options.samples_per_scene + 120) * kKeyframeIntervalUs);
 
   GenerateSummary summary;
   Json manifest_scenes = Json::array();
@@ -133,8 +128,8 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
   for (int i = 0; i < num_locations; ++i) {
     const Location& loc = locations[i];
     TBP_RETURN_IF_ERROR(WriteMapMask(*loc.net, root + "/" + loc.map_filename));
-    TBP_RETURN_IF_ERROR(WriteJsonFile(root + "/maps/expansion/" + loc.name + ".json",
-                                      BuildMapExpansion(*loc.net, loc.name, tokens)));
+    TBP_RETURN_IF_ERROR(
+        WriteJsonFile(root + "/maps/expansion/" + loc.name + ".json", BuildMapExpansion(*loc.net, loc.name, tokens)));
     tables.Add("map", {{"token", tokens.Make("map", i)},
                        {"log_tokens", logs_by_location[i]},
                        {"category", "semantic_prior"},

@@ -45,9 +45,8 @@ struct GenerateSummary {
 
 Status ValidateOptions(const GeneratorOptions& options);
 
-StatusOr<GenerateSummary> GenerateDataset(
-    const GeneratorOptions& options,
-    const std::function<void(const SceneReport&)>& on_scene = nullptr);
+StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
+                                          const std::function<void(const SceneReport&)>& on_scene = nullptr);
 
 // "WxH" -> width, height (both >= 16); the error names `option`.
 Status ParseImageSize(const std::string& text, const std::string& option, int* width, int* height);

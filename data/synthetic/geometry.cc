@@ -11,13 +11,9 @@ std::array<double, 4> ToWxyz(const Eigen::Quaterniond& q) {
   return {n.w(), n.x(), n.y(), n.z()};
 }
 
-Eigen::Quaterniond YawQuaternion(double yaw) {
-  return Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Vec3::UnitZ()));
-}
+Eigen::Quaterniond YawQuaternion(double yaw) { return Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Vec3::UnitZ())); }
 
-std::array<double, 4> YawToWxyz(double yaw) {
-  return {std::cos(yaw / 2), 0.0, 0.0, std::sin(yaw / 2)};
-}
+std::array<double, 4> YawToWxyz(double yaw) { return {std::cos(yaw / 2), 0.0, 0.0, std::sin(yaw / 2)}; }
 
 double WrapAngle(double a) {
   a = std::fmod(a + M_PI, 2 * M_PI);
@@ -25,16 +21,13 @@ double WrapAngle(double a) {
   return a - M_PI;
 }
 
-Eigen::Matrix3d Box3::Rotation() const {
-  return Eigen::AngleAxisd(yaw, Vec3::UnitZ()).toRotationMatrix();
-}
+Eigen::Matrix3d Box3::Rotation() const { return Eigen::AngleAxisd(yaw, Vec3::UnitZ()).toRotationMatrix(); }
 
 std::array<Vec3, 8> Box3::Corners() const {
   const Eigen::Matrix3d r = Rotation();
   std::array<Vec3, 8> out;
   for (int i = 0; i < 8; ++i) {
-    const Vec3 local((i & 1 ? 0.5 : -0.5) * wlh.y(), (i & 2 ? 0.5 : -0.5) * wlh.x(),
-                     (i & 4 ? 0.5 : -0.5) * wlh.z());
+    const Vec3 local((i & 1 ? 0.5 : -0.5) * wlh.y(), (i & 2 ? 0.5 : -0.5) * wlh.x(), (i & 4 ? 0.5 : -0.5) * wlh.z());
     out[i] = center + r * local;
   }
   return out;

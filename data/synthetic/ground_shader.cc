@@ -12,8 +12,7 @@ namespace {
 double CellNoise(double x, double y) {
   const int64_t cx = static_cast<int64_t>(std::floor(x * 4.0));
   const int64_t cy = static_cast<int64_t>(std::floor(y * 4.0));
-  const uint64_t h = Mix64(static_cast<uint64_t>(cx) * 0x9e3779b97f4a7c15ULL ^
-                           static_cast<uint64_t>(cy));
+  const uint64_t h = Mix64(static_cast<uint64_t>(cx) * 0x9e3779b97f4a7c15ULL ^ static_cast<uint64_t>(cy));
   return static_cast<double>(h >> 11) * (2.0 / 9007199254740992.0) - 1.0;
 }
 
@@ -26,8 +25,14 @@ cv::Vec3b GroundShader::GroundColor(double x, double y, double dist) const {
   switch (g) {
     case GroundClass::kRoad: c = {78, 77, 75}; break;
     case GroundClass::kParking: c = {92, 92, 90}; break;
-    case GroundClass::kWhiteLine: c = {225, 228, 228}; grain = 3; break;
-    case GroundClass::kYellowLine: c = {40, 185, 225}; grain = 3; break;
+    case GroundClass::kWhiteLine:
+      c = {225, 228, 228};
+      grain = 3;
+      break;
+    case GroundClass::kYellowLine:
+      c = {40, 185, 225};
+      grain = 3;
+      break;
     case GroundClass::kCurb: c = {125, 128, 130}; break;
     case GroundClass::kSidewalk: {
       c = {160, 166, 170};
@@ -36,7 +41,10 @@ cv::Vec3b GroundShader::GroundColor(double x, double y, double dist) const {
       if (fx < 0.03 || fy < 0.03) c = {120, 124, 128};
       break;
     }
-    case GroundClass::kGrass: c = {55, 120, 75}; grain = 14; break;
+    case GroundClass::kGrass:
+      c = {55, 120, 75};
+      grain = 14;
+      break;
   }
   const double amp = grain * std::exp(-dist / 40.0);
   const float n = static_cast<float>(amp * CellNoise(x, y));

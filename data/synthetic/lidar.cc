@@ -57,8 +57,7 @@ LidarScan ScanLidar(const Eigen::Isometry3d& sensor_to_global, const std::vector
     const double elev = (-30.67 + ring * (41.34 / (kRings - 1))) * M_PI / 180.0;
     for (int a = 0; a < azimuths; ++a) {
       const double az = 2 * M_PI * a / azimuths;
-      const Vec3 d = R * Vec3(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
-                              std::sin(elev));
+      const Vec3 d = R * Vec3(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az), std::sin(elev));
       double best = kLidarMaxRange;
       int best_id = -1;
       if (d.z() < -1e-9) {
@@ -74,8 +73,7 @@ LidarScan ScanLidar(const Eigen::Isometry3d& sensor_to_global, const std::vector
       const Vec3 ps = global_to_sensor * p;
       const float intensity = best_id >= 0 ? 30.f : GroundIntensity(net, p.x(), p.y());
       scan.points.insert(scan.points.end(), {static_cast<float>(ps.x()), static_cast<float>(ps.y()),
-                                             static_cast<float>(ps.z()), intensity,
-                                             static_cast<float>(ring)});
+                                             static_cast<float>(ps.z()), intensity, static_cast<float>(ring)});
       if (best_id >= 0) ++scan.hits[best_id];
     }
   }

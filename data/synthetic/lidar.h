@@ -18,7 +18,7 @@
 namespace tbp::synthetic {
 
 struct LidarScan {
-  std::vector<float> points;  // 5 floats per point
+  std::vector<float> points;          // 5 floats per point
   std::unordered_map<int, int> hits;  // box id -> points on it
   size_t size() const { return points.size() / 5; }
 };

@@ -52,8 +52,7 @@ class MapBuilder {
     lines.push_back({{"token", t}, {"node_tokens", n}});
     return t;
   }
-  std::string Polygon(const std::vector<Vec2>& exterior,
-                      const std::vector<std::vector<Vec2>>& holes = {}) {
+  std::string Polygon(const std::vector<Vec2>& exterior, const std::vector<std::vector<Vec2>>& holes = {}) {
     Json ext = Json::array();
     for (const Vec2& p : exterior) ext.push_back(Node(p));
     Json hs = Json::array();
@@ -68,10 +67,9 @@ class MapBuilder {
   }
   // Rectangle spanning `along` [a0, a1] from `origin` in direction `u`, and [c0, c1] across
   // (along `n`).
-  std::string Rect(const Vec2& origin, const Vec2& u, const Vec2& n, double a0, double a1,
-                   double c0, double c1) {
-    return Polygon({origin + u * a0 + n * c0, origin + u * a1 + n * c0, origin + u * a1 + n * c1,
-                    origin + u * a0 + n * c1});
+  std::string Rect(const Vec2& origin, const Vec2& u, const Vec2& n, double a0, double a1, double c0, double c1) {
+    return Polygon(
+        {origin + u * a0 + n * c0, origin + u * a1 + n * c0, origin + u * a1 + n * c1, origin + u * a0 + n * c1});
   }
 
   Json nodes = Json::array(), lines = Json::array(), polygons = Json::array();
@@ -104,8 +102,7 @@ std::string AddDrivableArea(const RoadNetwork& net, MapBuilder& b, MapLayers& la
   std::vector<std::vector<Vec2>> holes;
   for (int j = 0; j + 1 < g; ++j) {
     for (int i = 0; i + 1 < g; ++i) {
-      holes.push_back(Square(net.AxisX(i) + H, net.AxisY(j) + H, net.AxisX(i + 1) - H,
-                             net.AxisY(j + 1) - H));
+      holes.push_back(Square(net.AxisX(i) + H, net.AxisY(j) + H, net.AxisX(i + 1) - H, net.AxisY(j + 1) - H));
     }
   }
   const std::string drivable = b.Token("map_drivable_area");
@@ -138,22 +135,22 @@ void AddRoad(const RoadNetwork& net, const Lane& lane, const std::string& drivab
                                  {"polygon_token", b.Rect(a, u, n, H, len - H, -H, H)},
                                  {"is_intersection", false},
                                  {"drivable_area_token", drivable}});
-  layers.road_divider.push_back({{"token", b.Token("map_road_divider")},
-                                 {"line_token", b.Line(a + u * (RoadNetwork::kStopLine + 0.4),
-                                                       e - u * (RoadNetwork::kStopLine + 0.4))},
-                                 {"road_segment_token", seg}});
+  layers.road_divider.push_back(
+      {{"token", b.Token("map_road_divider")},
+       {"line_token", b.Line(a + u * (RoadNetwork::kStopLine + 0.4), e - u * (RoadNetwork::kStopLine + 0.4))},
+       {"road_segment_token", seg}});
   for (double s : {-1.0, 1.0}) {
-    layers.walkway.push_back({{"token", b.Token("map_walkway")},
-                              {"polygon_token", b.Rect(a, u, n, H, len - H, s * H,
-                                                       s * (H + RoadNetwork::kSidewalkWidth))}});
+    layers.walkway.push_back(
+        {{"token", b.Token("map_walkway")},
+         {"polygon_token", b.Rect(a, u, n, H, len - H, s * H, s * (H + RoadNetwork::kSidewalkWidth))}});
   }
   // Crosswalks at both ends of this road.
   for (const auto& [origin, dir] : {std::pair<Vec2, Vec2>{a, u}, {e, Vec2(-u)}}) {
     const Vec2 across(-dir.y(), dir.x());
-    layers.ped_crossing.push_back({{"token", b.Token("map_ped_crossing")},
-                                   {"polygon_token", b.Rect(origin, dir, across, RoadNetwork::kCrosswalkNear,
-                                                            RoadNetwork::kCrosswalkFar, -L, L)},
-                                   {"road_segment_token", seg}});
+    layers.ped_crossing.push_back(
+        {{"token", b.Token("map_ped_crossing")},
+         {"polygon_token", b.Rect(origin, dir, across, RoadNetwork::kCrosswalkNear, RoadNetwork::kCrosswalkFar, -L, L)},
+         {"road_segment_token", seg}});
   }
 }
 
@@ -161,13 +158,13 @@ void AddRoad(const RoadNetwork& net, const Lane& lane, const std::string& drivab
 void AddStopLine(const RoadNetwork& net, const Lane& lane, const Vec2& out, MapBuilder& b, MapLayers& layers) {
   const Vec2 node = net.NodePos(lane.to_node);
   const Vec2 back = -lane.dir;
-  layers.stop_line.push_back({{"token", b.Token("map_stop_line")},
-                              {"polygon_token", b.Rect(node, back, out, RoadNetwork::kStopLine,
-                                                       RoadNetwork::kStopLine + 0.4, 0, L)},
-                              {"stop_line_type", "TRAFFIC_LIGHT"},
-                              {"ped_crossing_tokens", Json::array()},
-                              {"traffic_light_tokens", Json::array()},
-                              {"road_block_token", ""}});
+  layers.stop_line.push_back(
+      {{"token", b.Token("map_stop_line")},
+       {"polygon_token", b.Rect(node, back, out, RoadNetwork::kStopLine, RoadNetwork::kStopLine + 0.4, 0, L)},
+       {"stop_line_type", "TRAFFIC_LIGHT"},
+       {"ped_crossing_tokens", Json::array()},
+       {"traffic_light_tokens", Json::array()},
+       {"road_block_token", ""}});
 }
 
 // Lane li (whose token is `token`): its polygon, its edge lines and dividers, and a stop line
@@ -194,9 +191,8 @@ void AddLane(const RoadNetwork& net, size_t li, const std::string& token, MapBui
                          {"to_edge_line_token", to_edge},
                          {"left_lane_divider_segments", net.right_hand() ? centre_segs : edge_segs},
                          {"right_lane_divider_segments", net.right_hand() ? edge_segs : centre_segs}});
-  layers.lane_divider.push_back({{"token", b.Token("map_lane_divider")},
-                                 {"line_token", edge_line},
-                                 {"lane_divider_segments", edge_segs}});
+  layers.lane_divider.push_back(
+      {{"token", b.Token("map_lane_divider")}, {"line_token", edge_line}, {"lane_divider_segments", edge_segs}});
   if (net.NodeDegree(lane.to_node) >= 3) AddStopLine(net, lane, out, b, layers);
 }
 
@@ -243,8 +239,7 @@ Json AssembleDocument(const RoadNetwork& net, MapBuilder& b, MapLayers& layers) 
 
 }  // namespace
 
-Json BuildMapExpansion(const RoadNetwork& net, const std::string& location,
-                       const TokenFactory& tokens) {
+Json BuildMapExpansion(const RoadNetwork& net, const std::string& location, const TokenFactory& tokens) {
   // Tokens come from one counter, so the steps must run in this order.
   MapBuilder b(tokens, HashString(location));
   MapLayers layers;

@@ -16,9 +16,8 @@ struct Face {
   Vec3 normal_local;
 };
 const Face kFaces[6] = {
-    {{1, 3, 7, 5}, Vec3(1, 0, 0)},  {{0, 2, 6, 4}, Vec3(-1, 0, 0)},
-    {{2, 3, 7, 6}, Vec3(0, 1, 0)},  {{0, 1, 5, 4}, Vec3(0, -1, 0)},
-    {{4, 5, 7, 6}, Vec3(0, 0, 1)},  {{0, 1, 3, 2}, Vec3(0, 0, -1)},
+    {{1, 3, 7, 5}, Vec3(1, 0, 0)},  {{0, 2, 6, 4}, Vec3(-1, 0, 0)}, {{2, 3, 7, 6}, Vec3(0, 1, 0)},
+    {{0, 1, 5, 4}, Vec3(0, -1, 0)}, {{4, 5, 7, 6}, Vec3(0, 0, 1)},  {{0, 1, 3, 2}, Vec3(0, 0, -1)},
 };
 
 const cv::Vec3b kGlass(70, 58, 48);
@@ -47,16 +46,13 @@ cv::Vec3b DetailColor(BodyStyle style, int face, double h, const cv::Vec3b& body
       if (h < 0.1) return kDark;
       if (face == kFront ? (h > 0.35 && h < 0.9) : (h > 0.45 && h < 0.85)) return kGlass;
       return body;
-    case BodyStyle::kCycle:
-      return h < 0.45 ? kDark : body;
+    case BodyStyle::kCycle: return h < 0.45 ? kDark : body;
     case BodyStyle::kPedestrian:
       if (h < 0.45) return kTrousers;
       if (h > 0.86) return kSkin;
       return body;
-    case BodyStyle::kCone:
-      return (h > 0.5 && h < 0.65) ? kWhite : body;
-    case BodyStyle::kBarrier:
-      return (side && static_cast<int>(h * 4) % 2 == 1) ? kRed : body;
+    case BodyStyle::kCone: return (h > 0.5 && h < 0.65) ? kWhite : body;
+    case BodyStyle::kBarrier: return (side && static_cast<int>(h * 4) % 2 == 1) ? kRed : body;
   }
   return body;
 }
@@ -79,8 +75,7 @@ std::vector<Vec3> ClipNear(const std::vector<Vec3>& poly, double near) {
 
 }  // namespace
 
-CameraRenderer::CameraRenderer(CameraModel camera, const RoadNetwork* net)
-    : cam_(std::move(camera)), shader_(net) {
+CameraRenderer::CameraRenderer(CameraModel camera, const RoadNetwork* net) : cam_(std::move(camera)), shader_(net) {
   const Eigen::Matrix3d& K = cam_.K;
   yn_.resize(cam_.height);
   xn_.resize(cam_.width);
@@ -91,13 +86,11 @@ CameraRenderer::CameraRenderer(CameraModel camera, const RoadNetwork* net)
 cv::Vec3b CameraRenderer::Shade(const cv::Vec3b& bgr, const Vec3& normal_global) {
   static const Vec3 kSun = Vec3(0.35, 0.5, 0.8).normalized();
   const double light = 0.45 + 0.55 * std::max(0.0, normal_global.dot(kSun));
-  return cv::Vec3b(cv::saturate_cast<uint8_t>(bgr[0] * light),
-                   cv::saturate_cast<uint8_t>(bgr[1] * light),
+  return cv::Vec3b(cv::saturate_cast<uint8_t>(bgr[0] * light), cv::saturate_cast<uint8_t>(bgr[1] * light),
                    cv::saturate_cast<uint8_t>(bgr[2] * light));
 }
 
-bool CameraRenderer::Project(const Eigen::Isometry3d& ego_to_global, const Vec3& p_global,
-                             Vec2* uv) const {
+bool CameraRenderer::Project(const Eigen::Isometry3d& ego_to_global, const Vec3& p_global, Vec2* uv) const {
   const Vec3 p = (ego_to_global * cam_.sensor_to_ego).inverse() * p_global;
   if (p.z() < kNear) return false;
   const Vec3 q = cam_.K * p;
@@ -132,8 +125,8 @@ void CameraRenderer::DrawGround(const Eigen::Isometry3d& cam_to_global, cv::Mat&
   });
 }
 
-void CameraRenderer::DrawBox(const Eigen::Isometry3d& global_to_cam, const SceneBox& sb,
-                             cv::Mat& image, cv::Mat& ids, cv::Mat& zbuf, int* silhouette) const {
+void CameraRenderer::DrawBox(const Eigen::Isometry3d& global_to_cam, const SceneBox& sb, cv::Mat& image, cv::Mat& ids,
+                             cv::Mat& zbuf, int* silhouette) const {
   *silhouette = 0;
   const std::array<Vec3, 8> cg = sb.box.Corners();
   std::array<Vec3, 8> cc;
@@ -152,8 +145,8 @@ void CameraRenderer::DrawBox(const Eigen::Isometry3d& global_to_cam, const Scene
 
   struct Visible {
     int kind;
-    Vec3 n;         // camera frame
-    double plane;   // n . X for points X on the face
+    Vec3 n;             // camera frame
+    double plane;       // n . X for points X on the face
     double zmin, zmax;  // depth range of the clipped face
     std::vector<cv::Point2d> uv;
   };
@@ -236,8 +229,7 @@ void CameraRenderer::DrawBox(const Eigen::Isometry3d& global_to_cam, const Scene
   *silhouette = cv::countNonZero(union_mask);
 }
 
-RenderOutput CameraRenderer::Render(const Eigen::Isometry3d& ego_to_global,
-                                    const std::vector<SceneBox>& boxes) const {
+RenderOutput CameraRenderer::Render(const Eigen::Isometry3d& ego_to_global, const std::vector<SceneBox>& boxes) const {
   RenderOutput out;
   out.image.create(cam_.height, cam_.width, CV_8UC3);
   out.ids = cv::Mat(cam_.height, cam_.width, CV_32SC1, cv::Scalar(-1));

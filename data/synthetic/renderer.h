@@ -31,8 +31,8 @@ struct SceneBox {
 };
 
 struct RenderOutput {
-  cv::Mat image;  // CV_8UC3, BGR
-  cv::Mat ids;    // CV_32SC1, -1 = no box
+  cv::Mat image;                                   // CV_8UC3, BGR
+  cv::Mat ids;                                     // CV_32SC1, -1 = no box
   std::unordered_map<int, int> silhouette_pixels;  // id -> pixels covered if nothing occluded it
 };
 
@@ -43,8 +43,7 @@ class CameraRenderer {
   CameraRenderer(CameraModel camera, const RoadNetwork* net);
   const CameraModel& camera() const { return cam_; }
 
-  RenderOutput Render(const Eigen::Isometry3d& ego_to_global,
-                      const std::vector<SceneBox>& boxes) const;
+  RenderOutput Render(const Eigen::Isometry3d& ego_to_global, const std::vector<SceneBox>& boxes) const;
 
   // Pixel (u, v) of a global point; false when it is behind the near plane.
   bool Project(const Eigen::Isometry3d& ego_to_global, const Vec3& p_global, Vec2* uv) const;
@@ -54,8 +53,8 @@ class CameraRenderer {
 
  private:
   void DrawGround(const Eigen::Isometry3d& cam_to_global, cv::Mat& image) const;
-  void DrawBox(const Eigen::Isometry3d& global_to_cam, const SceneBox& box, cv::Mat& image,
-               cv::Mat& ids, cv::Mat& zbuf, int* silhouette) const;
+  void DrawBox(const Eigen::Isometry3d& global_to_cam, const SceneBox& box, cv::Mat& image, cv::Mat& ids, cv::Mat& zbuf,
+               int* silhouette) const;
 
   CameraModel cam_;
   GroundShader shader_;

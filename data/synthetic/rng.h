@@ -28,9 +28,9 @@ class Rng {
   Rng Derive(std::string_view name, uint64_t index = 0) const;
 
   uint64_t NextU64() { return engine_(); }
-  double Uniform();                        // [0, 1)
-  double Uniform(double lo, double hi);    // [lo, hi)
-  int UniformInt(int lo, int hi);          // [lo, hi] inclusive
+  double Uniform();                      // [0, 1)
+  double Uniform(double lo, double hi);  // [lo, hi)
+  int UniformInt(int lo, int hi);        // [lo, hi] inclusive
   bool Bernoulli(double p) { return Uniform() < p; }
   double Normal(double mean, double stddev);  // Box-Muller, no cached second value
   // Index drawn with probability proportional to weights (all >= 0, sum > 0).

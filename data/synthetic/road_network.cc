@@ -33,9 +33,7 @@ RoadNetwork::RoadNetwork(Params params) : p_(std::move(params)) {
   }
 }
 
-Vec2 RoadNetwork::NodePos(int node) const {
-  return Vec2(AxisX(node % p_.grid), AxisY(node / p_.grid));
-}
+Vec2 RoadNetwork::NodePos(int node) const { return Vec2(AxisX(node % p_.grid), AxisY(node / p_.grid)); }
 
 int RoadNetwork::NodeDegree(int node) const { return static_cast<int>(outgoing_[node].size()); }
 
@@ -93,10 +91,8 @@ bool RoadNetwork::IsDrivable(double x, double y) const {
     case GroundClass::kRoad:
     case GroundClass::kParking:
     case GroundClass::kWhiteLine:
-    case GroundClass::kYellowLine:
-      return true;
-    default:
-      return false;
+    case GroundClass::kYellowLine: return true;
+    default: return false;
   }
 }
 
@@ -120,8 +116,7 @@ std::vector<ParkingSlot> RoadNetwork::ParkingSlots() const {
   for (size_t li = 0; li < lanes_.size(); ++li) {
     const Lane& lane = lanes_[li];
     for (double o = clear + kSlot / 2; o <= lane.length - clear - kSlot / 2; o += kSlot) {
-      const Vec2 c = lane.start + lane.dir * o +
-                     side * lane.right * (kLaneWidth / 2 + kParkingWidth / 2);
+      const Vec2 c = lane.start + lane.dir * o + side * lane.right * (kLaneWidth / 2 + kParkingWidth / 2);
       slots.push_back({c, std::atan2(lane.dir.y(), lane.dir.x()), static_cast<int>(li)});
     }
   }

@@ -21,10 +21,10 @@ enum class GroundClass : uint8_t {
   kGrass,
   kSidewalk,
   kCurb,
-  kRoad,          // lane asphalt and intersection squares
-  kParking,       // parking strip asphalt (drivable, not a lane)
-  kWhiteLine,     // lane edge lines, crosswalk stripes, stop lines
-  kYellowLine,    // the centre double line
+  kRoad,        // lane asphalt and intersection squares
+  kParking,     // parking strip asphalt (drivable, not a lane)
+  kWhiteLine,   // lane edge lines, crosswalk stripes, stop lines
+  kYellowLine,  // the centre double line
 };
 
 // One directed lane between two neighbouring nodes; its centreline runs from the edge of the
@@ -49,16 +49,16 @@ class RoadNetwork {
   static constexpr double kParkingWidth = 2.5;
   static constexpr double kSidewalkWidth = 3.0;
   static constexpr double kHalfRoad = kLaneWidth + kParkingWidth;  // axis to curb: 6 m
-  static constexpr double kCrosswalkNear = 6.5;  // crosswalk band, measured from a node's axis
+  static constexpr double kCrosswalkNear = 6.5;                    // crosswalk band, measured from a node's axis
   static constexpr double kCrosswalkFar = 9.5;
-  static constexpr double kStopLine = 10.0;      // stop line distance from the node's axis
-  static constexpr double kLightCycle = 20.0;    // seconds
+  static constexpr double kStopLine = 10.0;    // stop line distance from the node's axis
+  static constexpr double kLightCycle = 20.0;  // seconds
 
   struct Params {
-    int grid = 4;            // nodes per side
-    double spacing = 70.0;   // metres between neighbouring nodes
-    double margin = 40.0;    // metres from the map origin to the first node
-    bool right_hand = true;  // right-hand traffic
+    int grid = 4;                       // nodes per side
+    double spacing = 70.0;              // metres between neighbouring nodes
+    double margin = 40.0;               // metres from the map origin to the first node
+    bool right_hand = true;             // right-hand traffic
     std::vector<double> light_offsets;  // per node, seconds; empty = all 0
   };
 

@@ -8,8 +8,7 @@ namespace {
 double Cross(const Vec2& a, const Vec2& b) { return a.x() * b.y() - a.y() * b.x(); }
 
 // The next lane after `lane` at its end node: straight more often than turning.
-int ChooseNext(const RoadNetwork& net, const Lane& lane, double turn_share, Rng& rng,
-               bool* turned) {
+int ChooseNext(const RoadNetwork& net, const Lane& lane, double turn_share, Rng& rng, bool* turned) {
   std::vector<int> options;
   std::vector<double> weights;
   for (int next : net.OutgoingLanes(lane.to_node)) {
@@ -25,8 +24,7 @@ int ChooseNext(const RoadNetwork& net, const Lane& lane, double turn_share, Rng&
 
 }  // namespace
 
-Route BuildLaneRoute(const RoadNetwork& net, int first_lane, double min_length, Rng& rng,
-                     double turn_share) {
+Route BuildLaneRoute(const RoadNetwork& net, int first_lane, double min_length, Rng& rng, double turn_share) {
   Route route;
   int li = first_lane;
   route.path.Append(net.lanes()[li].start);
@@ -58,8 +56,7 @@ Route BuildLaneRoute(const RoadNetwork& net, int first_lane, double min_length, 
   return route;
 }
 
-Route BuildLoopRoute(const std::vector<Vec2>& loop, bool reverse, double start_fraction,
-                     double min_length) {
+Route BuildLoopRoute(const std::vector<Vec2>& loop, bool reverse, double start_fraction, double min_length) {
   std::vector<Vec2> pts = loop;
   if (reverse) pts.assign(loop.rbegin(), loop.rend());
   Polyline once;

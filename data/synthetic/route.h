@@ -16,9 +16,9 @@
 namespace tbp::synthetic {
 
 struct RouteGate {
-  double s = 0;     // arc length where the route leaves the lane and enters the intersection
+  double s = 0;  // arc length where the route leaves the lane and enters the intersection
   int node = 0;
-  Vec2 dir;         // direction of arrival
+  Vec2 dir;  // direction of arrival
 };
 
 struct Route {
@@ -28,9 +28,7 @@ struct Route {
 };
 
 // `turn_share`: probability of turning at an intersection where going straight is possible.
-Route BuildLaneRoute(const RoadNetwork& net, int first_lane, double min_length, Rng& rng,
-                     double turn_share = 0.45);
-Route BuildLoopRoute(const std::vector<Vec2>& loop, bool reverse, double start_fraction,
-                     double min_length);
+Route BuildLaneRoute(const RoadNetwork& net, int first_lane, double min_length, Rng& rng, double turn_share = 0.45);
+Route BuildLoopRoute(const std::vector<Vec2>& loop, bool reverse, double start_fraction, double min_length);
 
 }  // namespace tbp::synthetic

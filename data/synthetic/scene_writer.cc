@@ -27,9 +27,9 @@ std::string LogfileName(const Location& loc, int64_t ts_us, std::string* date) {
   std::tm tm{};
   gmtime_r(&local, &tm);
   char buf[64], day[16];
-  std::snprintf(buf, sizeof(buf), "%s-%04d-%02d-%02d-%02d-%02d-%02d%c%02d00", loc.vehicle.c_str(),
-                tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec,
-                loc.utc_offset_hours < 0 ? '-' : '+', std::abs(loc.utc_offset_hours));
+  std::snprintf(buf, sizeof(buf), "%s-%04d-%02d-%02d-%02d-%02d-%02d%c%02d00", loc.vehicle.c_str(), tm.tm_year + 1900,
+                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, loc.utc_offset_hours < 0 ? '-' : '+',
+                std::abs(loc.utc_offset_hours));
   std::snprintf(day, sizeof(day), "%04d-%02d-%02d", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday);
   *date = day;
   return buf;
@@ -38,15 +38,12 @@ std::string LogfileName(const Location& loc, int64_t ts_us, std::string* date) {
 std::vector<std::string> AttributesFor(const Agent& a, double speed) {
   const bool cycle = a.category == "vehicle.bicycle" || a.category == "vehicle.motorcycle";
   switch (a.kind) {
-    case AgentKind::kParked:
-      return {cycle ? "cycle.without_rider" : "vehicle.parked"};
+    case AgentKind::kParked: return {cycle ? "cycle.without_rider" : "vehicle.parked"};
     case AgentKind::kDriving:
       if (cycle) return {"cycle.with_rider"};
       return {speed < 0.3 ? "vehicle.stopped" : "vehicle.moving"};
-    case AgentKind::kPedestrian:
-      return {speed < 0.3 ? "pedestrian.standing" : "pedestrian.moving"};
-    default:
-      return {};
+    case AgentKind::kPedestrian: return {speed < 0.3 ? "pedestrian.standing" : "pedestrian.moving"};
+    default: return {};
   }
 }
 
@@ -165,12 +162,11 @@ void AddCalibratedSensors(const SceneContext& ctx, SensorSet* sensors) {
     if (c < rig.size()) {
       for (int r = 0; r < 3; ++r) intrinsic.push_back(Json::array({rig[c].K(r, 0), rig[c].K(r, 1), rig[c].K(r, 2)}));
     }
-    ctx.tables.Add("calibrated_sensor",
-                   {{"token", sensors->calib_tokens[c]},
-                    {"sensor_token", ctx.tables.SensorToken(channels[c])},
-                    {"translation", Arr3(sensor_to_ego[c].translation())},
-                    {"rotation", Quat(ToWxyz(Eigen::Quaterniond(sensor_to_ego[c].linear())))},
-                    {"camera_intrinsic", intrinsic}});
+    ctx.tables.Add("calibrated_sensor", {{"token", sensors->calib_tokens[c]},
+                                         {"sensor_token", ctx.tables.SensorToken(channels[c])},
+                                         {"translation", Arr3(sensor_to_ego[c].translation())},
+                                         {"rotation", Quat(ToWxyz(Eigen::Quaterniond(sensor_to_ego[c].linear())))},
+                                         {"camera_intrinsic", intrinsic}});
   }
   for (const std::string& ch : channels) {
     std::filesystem::create_directories(ctx.dataroot + "/samples/" + ch);
@@ -284,8 +280,12 @@ AnnotationCounts AddAnnotationRows(const World& world, const Keyframe& kf, const
     const Agent& agent = world.agents[b.id];
     const auto hit = scan.hits.find(b.id);
     const int lidar_pts = hit == scan.hits.end() ? 0 : hit->second;
-    AnnotationRow row{b.id, kf.k, b.box, AttributesFor(agent, world.states[kf.k][b.id].speed),
-                      visibility.Token(b.id), lidar_pts,
+    AnnotationRow row{b.id,
+                      kf.k,
+                      b.box,
+                      AttributesFor(agent, world.states[kf.k][b.id].speed),
+                      visibility.Token(b.id),
+                      lidar_pts,
                       RadarPoints(agent, lidar_pts, local.head<2>().norm())};
     if (agent.category.rfind("vehicle", 0) == 0 && row.visibility != "1") ++counts.visible_vehicles;
     rows->push_back(std::move(row));
@@ -323,19 +323,18 @@ void AddSampleAnnotation(const SceneContext& ctx, const std::vector<AnnotationRo
   const AnnotationRow& r = rows[idx[n]];
   Json attrs = Json::array();
   for (const std::string& a : r.attributes) attrs.push_back(ctx.tables.AttributeToken(a));
-  ctx.tables.Add("sample_annotation",
-                 {{"token", AnnotationToken(ctx, r)},
-                  {"sample_token", SampleToken(ctx, r.sample)},
-                  {"instance_token", inst},
-                  {"visibility_token", r.visibility},
-                  {"attribute_tokens", attrs},
-                  {"translation", Arr3(r.box.center)},
-                  {"size", Arr3(r.box.wlh)},
-                  {"rotation", Quat(YawToWxyz(r.box.yaw))},
-                  {"prev", n > 0 ? AnnotationToken(ctx, rows[idx[n - 1]]) : ""},
-                  {"next", n + 1 < idx.size() ? AnnotationToken(ctx, rows[idx[n + 1]]) : ""},
-                  {"num_lidar_pts", r.lidar_pts},
-                  {"num_radar_pts", r.radar_pts}});
+  ctx.tables.Add("sample_annotation", {{"token", AnnotationToken(ctx, r)},
+                                       {"sample_token", SampleToken(ctx, r.sample)},
+                                       {"instance_token", inst},
+                                       {"visibility_token", r.visibility},
+                                       {"attribute_tokens", attrs},
+                                       {"translation", Arr3(r.box.center)},
+                                       {"size", Arr3(r.box.wlh)},
+                                       {"rotation", Quat(YawToWxyz(r.box.yaw))},
+                                       {"prev", n > 0 ? AnnotationToken(ctx, rows[idx[n - 1]]) : ""},
+                                       {"next", n + 1 < idx.size() ? AnnotationToken(ctx, rows[idx[n + 1]]) : ""},
+                                       {"num_lidar_pts", r.lidar_pts},
+                                       {"num_radar_pts", r.radar_pts}});
 }
 
 // Instances and their annotation chains, in agent index order; returns the number of instances.
@@ -363,25 +362,25 @@ std::string AddSceneRecord(const SceneContext& ctx, const std::vector<Agent>& ag
     n_peds += a.kind == AgentKind::kPedestrian;
   }
   const std::string token = ctx.tokens.Make("scene", ctx.si);
-  ctx.tables.Add("scene", {{"token", token},
-                           {"name", ctx.spec.name},
-                           {"description", (StrCat() << "Synthetic " << loc.name << " drive, "
-                                                    << (ctx.net.right_hand() ? "right" : "left")
-                                                    << "-hand traffic, " << n_vehicles << " vehicles, "
-                                                    << n_peds << " pedestrians, ego turns "
-                                                    << agents[0].route.turns << "x on its route").str()},
-                           {"log_token", log_token},
-                           {"nbr_samples", ctx.spec.num_samples},
-                           {"first_sample_token", SampleToken(ctx, 0)},
-                           {"last_sample_token", SampleToken(ctx, ctx.spec.num_samples - 1)}});
+  ctx.tables.Add(
+      "scene",
+      {{"token", token},
+       {"name", ctx.spec.name},
+       {"description", (StrCat() << "Synthetic " << loc.name << " drive, " << (ctx.net.right_hand() ? "right" : "left")
+                                 << "-hand traffic, " << n_vehicles << " vehicles, " << n_peds
+                                 << " pedestrians, ego turns " << agents[0].route.turns << "x on its route")
+                           .str()},
+       {"log_token", log_token},
+       {"nbr_samples", ctx.spec.num_samples},
+       {"first_sample_token", SampleToken(ctx, 0)},
+       {"last_sample_token", SampleToken(ctx, ctx.spec.num_samples - 1)}});
   return token;
 }
 
 }  // namespace
 
 StatusOr<SceneResult> WriteScene(const SceneSpec& spec, const std::vector<CameraModel>& rig,
-                                 const std::string& dataroot, const TokenFactory& tokens,
-                                 NuScenesTables& tables) {
+                                 const std::string& dataroot, const TokenFactory& tokens, NuScenesTables& tables) {
   const RoadNetwork& net = *spec.location->net;
   const SceneContext ctx{spec, rig, dataroot, tokens, tables, net, static_cast<uint64_t>(spec.index)};
   Rng rng = Rng(spec.seed).Derive("scene", ctx.si);

@@ -24,7 +24,7 @@
 
 namespace tbp::synthetic {
 
-constexpr double kAnnotationRange = 55.0;  // metres, |x| and |y| in the ego frame
+constexpr double kAnnotationRange = 55.0;        // metres, |x| and |y| in the ego frame
 constexpr int64_t kKeyframeIntervalUs = 500000;  // 2 Hz
 
 struct SceneSpec {
@@ -45,7 +45,6 @@ struct SceneResult {
 };
 
 StatusOr<SceneResult> WriteScene(const SceneSpec& spec, const std::vector<CameraModel>& rig,
-                                 const std::string& dataroot, const TokenFactory& tokens,
-                                 NuScenesTables& tables);
+                                 const std::string& dataroot, const TokenFactory& tokens, NuScenesTables& tables);
 
 }  // namespace tbp::synthetic

@@ -6,10 +6,9 @@
 
 namespace tbp::synthetic {
 
-const char* const kTableNames[13] = {"attribute", "calibrated_sensor", "category", "ego_pose",
-                                     "instance",  "log",               "map",      "sample",
-                                     "sample_annotation", "sample_data", "scene",  "sensor",
-                                     "visibility"};
+const char* const kTableNames[13] = {
+    "attribute", "calibrated_sensor", "category",    "ego_pose", "instance", "log",       "map",
+    "sample",    "sample_annotation", "sample_data", "scene",    "sensor",   "visibility"};
 
 namespace {
 

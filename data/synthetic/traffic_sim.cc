@@ -8,14 +8,13 @@ namespace tbp::synthetic {
 namespace {
 
 constexpr double kDt = 0.1;
-constexpr double kAccel = 2.0;        // m/s^2, comfortable acceleration
+constexpr double kAccel = 2.0;         // m/s^2, comfortable acceleration
 constexpr double kComfortBrake = 3.0;  // m/s^2, used to plan stops
 constexpr double kMaxBrake = 8.0;      // m/s^2, what the model may apply
 constexpr double kMinGap = 2.5;        // m between bumpers when queued
 
 bool Moves(const Agent& a) {
-  return a.kind == AgentKind::kEgo || a.kind == AgentKind::kDriving ||
-         a.kind == AgentKind::kPedestrian;
+  return a.kind == AgentKind::kEgo || a.kind == AgentKind::kDriving || a.kind == AgentKind::kPedestrian;
 }
 bool IsVehicle(const Agent& a) { return a.kind == AgentKind::kEgo || a.kind == AgentKind::kDriving; }
 
@@ -30,8 +29,8 @@ struct Live {
 
 }  // namespace
 
-KeyframeStates Simulate(const RoadNetwork& net, const std::vector<Agent>& agents,
-                        int num_keyframes, double keyframe_dt, Rng& rng) {
+KeyframeStates Simulate(const RoadNetwork& net, const std::vector<Agent>& agents, int num_keyframes, double keyframe_dt,
+                        Rng& rng) {
   const size_t n = agents.size();
   std::vector<Live> live(n);
   for (size_t i = 0; i < n; ++i) {

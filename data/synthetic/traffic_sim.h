@@ -23,7 +23,7 @@ struct AgentState {
 // States[k][a]: agent a at keyframe k (time k * keyframe_dt).
 using KeyframeStates = std::vector<std::vector<AgentState>>;
 
-KeyframeStates Simulate(const RoadNetwork& net, const std::vector<Agent>& agents,
-                        int num_keyframes, double keyframe_dt, Rng& rng);
+KeyframeStates Simulate(const RoadNetwork& net, const std::vector<Agent>& agents, int num_keyframes, double keyframe_dt,
+                        Rng& rng);
 
 }  // namespace tbp::synthetic

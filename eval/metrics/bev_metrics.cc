@@ -17,9 +17,7 @@ namespace {
 using Json = nlohmann::json;
 using OrderedJson = nlohmann::ordered_json;  // output keys in the schema's order
 
-bool IsIntegral(const at::Tensor& t) {
-  return at::isIntegralType(t.scalar_type(), /*includeBool=*/true);
-}
+bool IsIntegral(const at::Tensor& t) { return at::isIntegralType(t.scalar_type(), /*includeBool=*/true); }
 
 std::string ShapeOf(const at::Tensor& t) {
   std::ostringstream os;
@@ -60,7 +58,10 @@ void CountPanopticFrame(const int32_t* pred, const int32_t* gt, int64_t n,
   }
   // Segments are disjoint, so each GT and each pred id is in at most one match; sorting
   // only makes the order of IoU additions reproducible.
-  struct Match { int32_t g, p; int64_t inter, uni; };
+  struct Match {
+    int32_t g, p;
+    int64_t inter, uni;
+  };
   std::vector<Match> matches;
   for (const auto& [key, in] : inter) {
     const auto g = static_cast<int32_t>(key >> 32);
@@ -112,14 +113,12 @@ SemanticCounts CountBinary(const at::Tensor& p, const at::Tensor& g) {
   return c;
 }
 
-at::Tensor OnCells(const at::Tensor& map) {
-  return at::isFloatingType(map.scalar_type()) ? map > 0.5 : map != 0;
-}
+at::Tensor OnCells(const at::Tensor& map) { return at::isFloatingType(map.scalar_type()) ? map > 0.5 : map != 0; }
 
 // --- JSON -----------------------------------------------------------------------------
 
 OrderedJson CountsToJson(const Counts& c) {
-  return {{"iou_tp", c.iou_tp}, {"iou_fp", c.iou_fp}, {"iou_fn", c.iou_fn}, {"pq_tp", c.pq_tp},
+  return {{"iou_tp", c.iou_tp}, {"iou_fp", c.iou_fp}, {"iou_fn", c.iou_fn},        {"pq_tp", c.pq_tp},
           {"pq_fp", c.pq_fp},   {"pq_fn", c.pq_fn},   {"pq_iou_sum", c.pq_iou_sum}};
 }
 
@@ -261,8 +260,8 @@ MetricCounts ScoreSample(const at::Tensor& pred_instance, const at::Tensor& pred
   counts.num_samples = 1;
   counts.long_range = ScoreRange(pred_instance, pred_segmentation, gt_instance, gt_segmentation);
   const CropWindow w = ShortRangeCrop(gt_instance.size(1), gt_instance.size(2), options);
-  counts.short_range = ScoreRange(Crop(pred_instance, w), Crop(pred_segmentation, w), Crop(gt_instance, w),
-                                  Crop(gt_segmentation, w));
+  counts.short_range =
+      ScoreRange(Crop(pred_instance, w), Crop(pred_segmentation, w), Crop(gt_instance, w), Crop(gt_segmentation, w));
   return counts;
 }
 
@@ -292,9 +291,8 @@ double IoUOf(int64_t tp, int64_t fp, int64_t fn) {
 
 namespace {
 double PqDen(const Counts& c) {
-  return std::max(static_cast<double>(c.pq_tp) + 0.5 * static_cast<double>(c.pq_fp) +
-                      0.5 * static_cast<double>(c.pq_fn),
-                  1.0);
+  return std::max(
+      static_cast<double>(c.pq_tp) + 0.5 * static_cast<double>(c.pq_fp) + 0.5 * static_cast<double>(c.pq_fn), 1.0);
 }
 }  // namespace
 

@@ -66,8 +66,8 @@ struct MetricCounts {
 };
 
 struct MetricOptions {
-  double resolution = 0.5;     // metres per cell of the maps
-  double short_range_m = 30.0; // side of the central square of the short range
+  double resolution = 0.5;      // metres per cell of the maps
+  double short_range_m = 30.0;  // side of the central square of the short range
 };
 
 // A window of rows and columns of the grid.
@@ -93,8 +93,7 @@ MetricCounts ScoreSample(const at::Tensor& pred_instance, const at::Tensor& pred
 // HD-map counts of one sample (hdmap_samples = 1, num_samples = 0): [2, X, Y] maps
 // (drivable, lane); a cell is "on" where the value is nonzero, or > 0.5 for floating maps
 // (so raw probabilities can be scored). Throws c10::Error on mismatched shapes.
-MetricCounts ScoreHdMap(const at::Tensor& pred_hdmap, const at::Tensor& gt_hdmap,
-                        const MetricOptions& options);
+MetricCounts ScoreHdMap(const at::Tensor& pred_hdmap, const at::Tensor& gt_hdmap, const MetricOptions& options);
 
 struct MetricValues {
   double iou_short = 0, iou_long = 0;

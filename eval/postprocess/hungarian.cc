@@ -28,8 +28,8 @@ std::vector<std::pair<int, int>> MinCostAssignment(const std::vector<double>& co
   // 1-based; column 0 is a virtual column holding the row being inserted.
   const double kInf = std::numeric_limits<double>::infinity();
   std::vector<double> u(n + 1, 0.0), v(m + 1, 0.0);  // row and column potentials
-  std::vector<int> row_of(m + 1, 0);                  // row matched to column j, 0 = free
-  std::vector<int> prev(m + 1, 0);                    // previous column on the shortest path
+  std::vector<int> row_of(m + 1, 0);                 // row matched to column j, 0 = free
+  std::vector<int> prev(m + 1, 0);                   // previous column on the shortest path
   std::vector<double> dist(m + 1);
   std::vector<char> done(m + 1);
   for (int i = 1; i <= n; ++i) {

@@ -75,10 +75,9 @@ at::Tensor ExtractInstances(const at::Tensor& segmentation, const at::Tensor& ce
   const int64_t rows = segmentation.size(1), cols = segmentation.size(2);
   TORCH_CHECK(IsFloating(offset) && offset.sizes() == at::IntArrayRef({2, rows, cols}),
               "ExtractInstances: offset must be floating [2, ", rows, ", ", cols, "], got ", offset.sizes());
-  TORCH_CHECK(centerness.defined() && centerness.dim() >= 2 && centerness.size(-2) == rows &&
-                  centerness.size(-1) == cols,
-              "ExtractInstances: centerness ",
-              centerness.sizes(), " does not match the grid ", rows, " x ", cols);
+  TORCH_CHECK(
+      centerness.defined() && centerness.dim() >= 2 && centerness.size(-2) == rows && centerness.size(-1) == cols,
+      "ExtractInstances: centerness ", centerness.sizes(), " does not match the grid ", rows, " x ", cols);
 
   at::Tensor ids = at::zeros({rows, cols}, at::kInt);
   const std::vector<Centre> centres = FindCentres(centerness, params);
@@ -195,8 +194,7 @@ at::Tensor MakeTemporallyConsistent(const at::Tensor& raw, const at::Tensor& flo
         cost[i * present.size() + c] = std::hypot(mr[j] / mn[j] - ir, mc[j] / mn[j] - ic);
       }
     }
-    const auto pairs =
-        MinCostAssignment(cost, static_cast<int>(tracked.size()), static_cast<int>(present.size()));
+    const auto pairs = MinCostAssignment(cost, static_cast<int>(tracked.size()), static_cast<int>(present.size()));
 
     // Matched (and close enough) ids take the tracked id; the rest, ascending, new ids
     // (FIERY walks a Python set, ascending for small ids; only which fresh id goes to which
@@ -220,9 +218,9 @@ at::Tensor MakeTemporallyConsistent(const at::Tensor& raw, const at::Tensor& flo
 }
 
 at::Tensor SegmentationArgmax(const at::Tensor& segmentation) {
-  TORCH_CHECK(IsFloating(segmentation) && segmentation.dim() == 4 && segmentation.size(1) >= 1 &&
-                  segmentation.size(1) <= 256,
-              "SegmentationArgmax: segmentation must be floating [T, C, X, Y], got ", segmentation.sizes());
+  TORCH_CHECK(
+      IsFloating(segmentation) && segmentation.dim() == 4 && segmentation.size(1) >= 1 && segmentation.size(1) <= 256,
+      "SegmentationArgmax: segmentation must be floating [T, C, X, Y], got ", segmentation.sizes());
   const at::Tensor seg = AsFloat(segmentation);
   const int64_t steps = seg.size(0), classes = seg.size(1), plane = seg.size(2) * seg.size(3);
   at::Tensor out = at::zeros({steps, seg.size(2), seg.size(3)}, at::kByte);
@@ -250,8 +248,8 @@ PostprocessResult Postprocess(const at::Tensor& segmentation, const at::Tensor& 
               "Postprocess: centerness must be [", steps, ", 1, ", rows, ", ", cols, "], got ", centerness.sizes());
   TORCH_CHECK(offset.defined() && offset.sizes() == at::IntArrayRef({steps, 2, rows, cols}),
               "Postprocess: offset must be [", steps, ", 2, ", rows, ", ", cols, "], got ", offset.sizes());
-  TORCH_CHECK(flow.defined() && flow.sizes() == at::IntArrayRef({steps, 2, rows, cols}),
-              "Postprocess: flow must be [", steps, ", 2, ", rows, ", ", cols, "], got ", flow.sizes());
+  TORCH_CHECK(flow.defined() && flow.sizes() == at::IntArrayRef({steps, 2, rows, cols}), "Postprocess: flow must be [",
+              steps, ", 2, ", rows, ", ", cols, "], got ", flow.sizes());
   at::Tensor raw = at::zeros({steps, rows, cols}, at::kInt);
   for (int64_t t = 0; t < steps; ++t) {
     raw[t].copy_(ExtractInstances(segmentation[t], centerness[t], offset[t], params));

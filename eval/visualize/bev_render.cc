@@ -110,8 +110,8 @@ void DrawFlowArrows(const at::TensorAccessor<int64_t, 3>& inst, const at::Tensor
       constexpr int kShift = 4;  // sub-pixel end points
       auto fixed = [](double v) { return static_cast<int>(std::lround(v * (1 << kShift))); };
       const cv::Vec3b c = InstanceColour(id);
-      cv::arrowedLine(out, {fixed(x0), fixed(y0)}, {fixed(x1), fixed(y1)},
-                      cv::Scalar(c[0] / 2, c[1] / 2, c[2] / 2), std::max(1, cp / 3), cv::LINE_8, kShift, 0.3);
+      cv::arrowedLine(out, {fixed(x0), fixed(y0)}, {fixed(x1), fixed(y1)}, cv::Scalar(c[0] / 2, c[1] / 2, c[2] / 2),
+                      std::max(1, cp / 3), cv::LINE_8, kShift, 0.3);
     }
   }
 }
@@ -141,9 +141,7 @@ cv::Vec3b InstanceColour(int64_t id) {
   return {c[0], c[1], c[2]};
 }
 
-double FadeAlpha(int t, int frames, double future_fade) {
-  return frames <= 1 ? 0.0 : future_fade * t / (frames - 1);
-}
+double FadeAlpha(int t, int frames, double future_fade) { return frames <= 1 ? 0.0 : future_fade * t / (frames - 1); }
 
 cv::Vec3b FadeTowardWhite(const cv::Vec3b& colour, double alpha) {
   return Blend(colour, cv::Vec3b(255, 255, 255), alpha);
@@ -160,7 +158,8 @@ cv::Mat RenderBev(const at::Tensor& instance, const at::Tensor& hdmap, const at:
   const int64_t T = inst.size(0), X = inst.size(1), Y = inst.size(2);
   Require(X > 0 && Y > 0, "empty grid");
 
-  cv::Mat cells(static_cast<int>(X), static_cast<int>(Y), CV_8UC3, cv::Scalar(kBackground[0], kBackground[1], kBackground[2]));
+  cv::Mat cells(static_cast<int>(X), static_cast<int>(Y), CV_8UC3,
+                cv::Scalar(kBackground[0], kBackground[1], kBackground[2]));
   if (hdmap.defined()) PaintMap(hdmap, cells);
   // Later frames first, so that the present ends up on top where instances overlap.
   for (int64_t t = T - 1; t >= 0; --t) {

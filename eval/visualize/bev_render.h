@@ -41,12 +41,12 @@ inline const cv::Vec3b kEgoBody{50, 50, 50};
 inline const cv::Vec3b kEgoFront{40, 40, 220};
 
 struct BevRenderOptions {
-  int cell_pixels = 2;            // picture pixels per grid cell (>= 1)
-  double resolution_m = 0.5;      // metres per cell, sizes the ego box
+  int cell_pixels = 2;        // picture pixels per grid cell (>= 1)
+  double resolution_m = 0.5;  // metres per cell, sizes the ego box
   bool draw_ego = true;
-  bool flow_arrows = false;       // needs a defined flow tensor
-  double future_fade = 0.65;      // blend toward white of the last frame, in [0, 1]
-  double ego_length_m = 4.084;    // nuScenes ego (Renault Zoe)
+  bool flow_arrows = false;     // needs a defined flow tensor
+  double future_fade = 0.65;    // blend toward white of the last frame, in [0, 1]
+  double ego_length_m = 4.084;  // nuScenes ego (Renault Zoe)
   double ego_width_m = 1.73;
   double ego_front_fraction = 0.25;
 };

@@ -17,8 +17,7 @@ const cv::Scalar kBand(245, 245, 245);
 void Label(cv::Mat& band, const std::string& text, double scale) {
   int baseline = 0;
   const cv::Size size = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, scale, 1, &baseline);
-  cv::putText(band, text, {6, (band.rows + size.height) / 2}, cv::FONT_HERSHEY_SIMPLEX, scale, kText, 1,
-              cv::LINE_AA);
+  cv::putText(band, text, {6, (band.rows + size.height) / 2}, cv::FONT_HERSHEY_SIMPLEX, scale, kText, 1, cv::LINE_AA);
 }
 
 cv::Mat CameraTile(const cv::Mat& image, cv::Size tile, std::string_view channel) {
@@ -48,7 +47,8 @@ cv::Mat CameraTile(const cv::Mat& image, cv::Size tile, std::string_view channel
 TileSlot CameraSlot(int camera) {
   // kCameraChannels: FRONT, FRONT_RIGHT, BACK_RIGHT, BACK, BACK_LEFT, FRONT_LEFT.
   static constexpr TileSlot kSlots[nuscenes::kNumCameras] = {{0, 1}, {0, 2}, {1, 2}, {1, 1}, {1, 0}, {0, 0}};
-  if (camera < 0 || camera >= nuscenes::kNumCameras) throw std::invalid_argument("CameraSlot: no camera " + std::to_string(camera));
+  if (camera < 0 || camera >= nuscenes::kNumCameras)
+    throw std::invalid_argument("CameraSlot: no camera " + std::to_string(camera));
   return kSlots[camera];
 }
 

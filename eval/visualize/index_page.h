@@ -12,7 +12,7 @@ namespace tbp::visualize {
 
 struct IndexScene {
   std::string name;
-  std::string video;                 // file name in the folder; empty when none was written
+  std::string video;                  // file name in the folder; empty when none was written
   std::vector<std::string> pictures;  // file names in the folder, in sample order
 };
 

@@ -48,10 +48,9 @@ StatusOr<BevSample> ReadBevFolder(const std::string& dir, bool with_flow) {
   }
   if (with_flow && fs::exists(root / "flow.npy", ec)) {
     TBP_ASSIGN_OR_RETURN(s.flow, ReadNpy((root / "flow.npy").string()));
-    if (s.flow.dim() != 4 || s.flow.size(0) != T || s.flow.size(1) != 2 || s.flow.size(2) != X ||
-        s.flow.size(3) != Y) {
-      return InvalidArgumentError(StrCat() << (root / "flow.npy").string() << ": expected [" << T << ",2," << X
-                                           << "," << Y << "], got " << ShapeOf(s.flow));
+    if (s.flow.dim() != 4 || s.flow.size(0) != T || s.flow.size(1) != 2 || s.flow.size(2) != X || s.flow.size(3) != Y) {
+      return InvalidArgumentError(StrCat() << (root / "flow.npy").string() << ": expected [" << T << ",2," << X << ","
+                                           << Y << "], got " << ShapeOf(s.flow));
     }
   }
   return s;

@@ -19,7 +19,8 @@ struct Attempt {
 // (and prints warnings) for plain file names.
 bool TryOpen(cv::VideoWriter& writer, const Attempt& a, double fps, cv::Size size) {
   const int code = cv::VideoWriter::fourcc(a.fourcc[0], a.fourcc[1], a.fourcc[2], a.fourcc[3]);
-  for (int api : {static_cast<int>(cv::CAP_FFMPEG), static_cast<int>(cv::CAP_OPENCV_MJPEG), static_cast<int>(cv::CAP_ANY)}) {
+  for (int api :
+       {static_cast<int>(cv::CAP_FFMPEG), static_cast<int>(cv::CAP_OPENCV_MJPEG), static_cast<int>(cv::CAP_ANY)}) {
     try {
       if (writer.open(a.path, api, code, fps, size, true) && writer.isOpened()) return true;
     } catch (const cv::Exception&) {
@@ -37,7 +38,8 @@ SceneVideo::~SceneVideo() { Close().IgnoreError(); }
 Status SceneVideo::Open(const std::string& path, double fps, cv::Size size) {
   if (writer_) return FailedPreconditionError("SceneVideo: " + path_ + " is already open");
   if (!(fps > 0) || size.width <= 0 || size.height <= 0) {
-    return InvalidArgumentError(StrCat() << "SceneVideo: bad fps " << fps << " or size " << size.width << "x" << size.height);
+    return InvalidArgumentError(StrCat() << "SceneVideo: bad fps " << fps << " or size " << size.width << "x"
+                                         << size.height);
   }
   size_ = size;
   written_size_ = {size.width + size.width % 2, size.height + size.height % 2};

@@ -21,72 +21,57 @@ std::string ShapeString(const SpatialShapes& shapes) {
 }  // namespace
 
 void CheckMsDeformAttnArgs(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                           const std::vector<int64_t>& level_start_index,
-                           const at::Tensor& sampling_locations,
+                           const std::vector<int64_t>& level_start_index, const at::Tensor& sampling_locations,
                            const at::Tensor& attention_weights) {
   TORCH_CHECK(value.defined() && sampling_locations.defined() && attention_weights.defined(),
               "MsDeformAttn: value, sampling_locations and attention_weights must be defined");
-  TORCH_CHECK(value.dim() == 4, "MsDeformAttn: value must be [Bv, Nv, Hh, Cd], got ",
-              value.sizes());
+  TORCH_CHECK(value.dim() == 4, "MsDeformAttn: value must be [Bv, Nv, Hh, Cd], got ", value.sizes());
   TORCH_CHECK(sampling_locations.dim() == 6 && sampling_locations.size(5) == 2,
-              "MsDeformAttn: sampling_locations must be [Bv, Nq, Hh, L, P, 2], got ",
-              sampling_locations.sizes());
-  TORCH_CHECK(attention_weights.dim() == 5,
-              "MsDeformAttn: attention_weights must be [Bv, Nq, Hh, L, P], got ",
+              "MsDeformAttn: sampling_locations must be [Bv, Nq, Hh, L, P, 2], got ", sampling_locations.sizes());
+  TORCH_CHECK(attention_weights.dim() == 5, "MsDeformAttn: attention_weights must be [Bv, Nq, Hh, L, P], got ",
               attention_weights.sizes());
-  TORCH_CHECK(value.device().is_cpu() && sampling_locations.device().is_cpu() &&
-                  attention_weights.device().is_cpu(),
+  TORCH_CHECK(value.device().is_cpu() && sampling_locations.device().is_cpu() && attention_weights.device().is_cpu(),
               "MsDeformAttn: CPU tensors only");
   const auto dtype = value.scalar_type();
-  TORCH_CHECK(dtype == at::kFloat || dtype == at::kDouble,
-              "MsDeformAttn: value must be float32 or float64, got ", dtype);
-  TORCH_CHECK(sampling_locations.scalar_type() == dtype &&
-                  attention_weights.scalar_type() == dtype,
-              "MsDeformAttn: dtype mismatch: value ", dtype, ", sampling_locations ",
-              sampling_locations.scalar_type(), ", attention_weights ",
-              attention_weights.scalar_type());
+  TORCH_CHECK(dtype == at::kFloat || dtype == at::kDouble, "MsDeformAttn: value must be float32 or float64, got ",
+              dtype);
+  TORCH_CHECK(sampling_locations.scalar_type() == dtype && attention_weights.scalar_type() == dtype,
+              "MsDeformAttn: dtype mismatch: value ", dtype, ", sampling_locations ", sampling_locations.scalar_type(),
+              ", attention_weights ", attention_weights.scalar_type());
 
   const int64_t bv = value.size(0), nv = value.size(1), hh = value.size(2);
   const int64_t levels = static_cast<int64_t>(spatial_shapes.size());
   TORCH_CHECK(levels > 0, "MsDeformAttn: spatial_shapes is empty");
-  TORCH_CHECK(sampling_locations.size(0) == bv && sampling_locations.size(2) == hh,
-              "MsDeformAttn: sampling_locations ", sampling_locations.sizes(),
-              " disagrees with value ", value.sizes(), " in Bv (dim 0) or Hh (dim 2)");
-  TORCH_CHECK(sampling_locations.size(3) == levels, "MsDeformAttn: sampling_locations has ",
-              sampling_locations.size(3), " levels (dim 3) but spatial_shapes has ", levels,
-              " ", ShapeString(spatial_shapes));
-  TORCH_CHECK(attention_weights.sizes() == sampling_locations.sizes().slice(0, 5),
-              "MsDeformAttn: attention_weights ", attention_weights.sizes(),
-              " must equal sampling_locations ", sampling_locations.sizes(),
+  TORCH_CHECK(sampling_locations.size(0) == bv && sampling_locations.size(2) == hh, "MsDeformAttn: sampling_locations ",
+              sampling_locations.sizes(), " disagrees with value ", value.sizes(), " in Bv (dim 0) or Hh (dim 2)");
+  TORCH_CHECK(sampling_locations.size(3) == levels, "MsDeformAttn: sampling_locations has ", sampling_locations.size(3),
+              " levels (dim 3) but spatial_shapes has ", levels, " ", ShapeString(spatial_shapes));
+  TORCH_CHECK(attention_weights.sizes() == sampling_locations.sizes().slice(0, 5), "MsDeformAttn: attention_weights ",
+              attention_weights.sizes(), " must equal sampling_locations ", sampling_locations.sizes(),
               " without its last dim");
 
   int64_t total = 0;
   for (int64_t l = 0; l < levels; ++l) {
     const auto [h, w] = spatial_shapes[l];
-    TORCH_CHECK(h > 0 && w > 0, "MsDeformAttn: level ", l, " has non-positive shape ",
-                ShapeString(spatial_shapes));
+    TORCH_CHECK(h > 0 && w > 0, "MsDeformAttn: level ", l, " has non-positive shape ", ShapeString(spatial_shapes));
     if (!level_start_index.empty()) {
-      TORCH_CHECK(static_cast<int64_t>(level_start_index.size()) == levels &&
-                      level_start_index[l] == total,
+      TORCH_CHECK(static_cast<int64_t>(level_start_index.size()) == levels && level_start_index[l] == total,
                   "MsDeformAttn: level_start_index must be the exclusive cumsum of h*w over ",
                   ShapeString(spatial_shapes), "; entry ", l, " should be ", total);
     }
     total += h * w;
   }
-  TORCH_CHECK(total == nv, "MsDeformAttn: value has Nv = ", nv,
-              " tokens but spatial_shapes ", ShapeString(spatial_shapes), " sum to ", total);
+  TORCH_CHECK(total == nv, "MsDeformAttn: value has Nv = ", nv, " tokens but spatial_shapes ",
+              ShapeString(spatial_shapes), " sum to ", total);
 }
 
 at::Tensor MsDeformAttn(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                        const std::vector<int64_t>& level_start_index,
-                        const at::Tensor& sampling_locations, const at::Tensor& attention_weights,
-                        const MsDeformAttnOptions& options) {
-  CheckMsDeformAttnArgs(value, spatial_shapes, level_start_index, sampling_locations,
-                        attention_weights);
+                        const std::vector<int64_t>& level_start_index, const at::Tensor& sampling_locations,
+                        const at::Tensor& attention_weights, const MsDeformAttnOptions& options) {
+  CheckMsDeformAttnArgs(value, spatial_shapes, level_start_index, sampling_locations, attention_weights);
   switch (options.impl) {
     case MsDeformAttnImpl::kReference:
-      return MsDeformAttnReference(value, spatial_shapes, sampling_locations, attention_weights,
-                                   options.query_chunk);
+      return MsDeformAttnReference(value, spatial_shapes, sampling_locations, attention_weights, options.query_chunk);
     case MsDeformAttnImpl::kFused:
       return MsDeformAttnFused(value, spatial_shapes, sampling_locations, attention_weights);
     case MsDeformAttnImpl::kNaive:
@@ -95,11 +80,11 @@ at::Tensor MsDeformAttn(const at::Tensor& value, const SpatialShapes& spatial_sh
   TORCH_CHECK(false, "MsDeformAttn: unknown implementation");
 }
 
-at::Tensor MsDeformAttn(const at::Tensor& value, const at::Tensor& spatial_shapes,
-                        const at::Tensor& level_start_index, const at::Tensor& sampling_locations,
-                        const at::Tensor& attention_weights, const MsDeformAttnOptions& options) {
-  TORCH_CHECK(spatial_shapes.defined() && spatial_shapes.dim() == 2 &&
-                  spatial_shapes.size(1) == 2 && spatial_shapes.scalar_type() == at::kLong,
+at::Tensor MsDeformAttn(const at::Tensor& value, const at::Tensor& spatial_shapes, const at::Tensor& level_start_index,
+                        const at::Tensor& sampling_locations, const at::Tensor& attention_weights,
+                        const MsDeformAttnOptions& options) {
+  TORCH_CHECK(spatial_shapes.defined() && spatial_shapes.dim() == 2 && spatial_shapes.size(1) == 2 &&
+                  spatial_shapes.scalar_type() == at::kLong,
               "MsDeformAttn: spatial_shapes must be an int64 tensor [L, 2]");
   const auto shapes_cpu = spatial_shapes.to(at::kCPU).contiguous();
   SpatialShapes shapes;
@@ -110,8 +95,7 @@ at::Tensor MsDeformAttn(const at::Tensor& value, const at::Tensor& spatial_shape
     TORCH_CHECK(level_start_index.dim() == 1 && level_start_index.scalar_type() == at::kLong,
                 "MsDeformAttn: level_start_index must be an int64 tensor [L]");
     const auto starts_cpu = level_start_index.to(at::kCPU).contiguous();
-    starts.assign(starts_cpu.data_ptr<int64_t>(),
-                  starts_cpu.data_ptr<int64_t>() + starts_cpu.numel());
+    starts.assign(starts_cpu.data_ptr<int64_t>(), starts_cpu.data_ptr<int64_t>() + starts_cpu.numel());
     // An explicit but empty tensor must not silently mean "compute it".
     TORCH_CHECK(!starts.empty() || shapes.empty(),
                 "MsDeformAttn: level_start_index is empty but spatial_shapes is not");
@@ -122,8 +106,8 @@ at::Tensor MsDeformAttn(const at::Tensor& value, const at::Tensor& spatial_shape
 // grid_sample form of the reference. Levels are accumulated one at a time and queries processed in
 // chunks, so the largest temporary is [Bv·Hh, Cd, chunk, P] rather than [.., Nq, L·P].
 at::Tensor MsDeformAttnReference(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                                 const at::Tensor& sampling_locations,
-                                 const at::Tensor& attention_weights, int64_t query_chunk) {
+                                 const at::Tensor& sampling_locations, const at::Tensor& attention_weights,
+                                 int64_t query_chunk) {
   CheckMsDeformAttnArgs(value, spatial_shapes, {}, sampling_locations, attention_weights);
   namespace F = torch::nn::functional;
   const int64_t bv = value.size(0), hh = value.size(2), cd = value.size(3);
@@ -135,20 +119,15 @@ at::Tensor MsDeformAttnReference(const at::Tensor& value, const SpatialShapes& s
   std::vector<at::Tensor> maps;
   int64_t start = 0;
   for (const auto& [h, w] : spatial_shapes) {
-    maps.push_back(value.narrow(1, start, h * w)
-                       .flatten(2)
-                       .transpose(1, 2)
-                       .reshape({bv * hh, cd, h, w}));
+    maps.push_back(value.narrow(1, start, h * w).flatten(2).transpose(1, 2).reshape({bv * hh, cd, h, w}));
     start += h * w;
   }
   // nan_to_num first: clamp would pass NaN through to grid_sample's integer arithmetic.
-  const at::Tensor grid =
-      sampling_locations.nan_to_num(kLocationClampMin, kLocationClampMax, kLocationClampMin)
-          .clamp(kLocationClampMin, kLocationClampMax) * 2.0 - 1.0;
-  const auto opts = F::GridSampleFuncOptions()
-                        .mode(torch::kBilinear)
-                        .padding_mode(torch::kZeros)
-                        .align_corners(false);
+  const at::Tensor grid = sampling_locations.nan_to_num(kLocationClampMin, kLocationClampMax, kLocationClampMin)
+                                  .clamp(kLocationClampMin, kLocationClampMax) *
+                              2.0 -
+                          1.0;
+  const auto opts = F::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kZeros).align_corners(false);
 
   const int64_t chunk = query_chunk > 0 ? query_chunk : std::max<int64_t>(nq, 1);
   std::vector<at::Tensor> outs;
@@ -182,8 +161,8 @@ T Hat(T d) {
 }
 
 template <typename T>
-void NaiveLoop(const at::Tensor& value, const SpatialShapes& shapes, const at::Tensor& loc,
-               const at::Tensor& attn, at::Tensor& out) {
+void NaiveLoop(const at::Tensor& value, const SpatialShapes& shapes, const at::Tensor& loc, const at::Tensor& attn,
+               at::Tensor& out) {
   const auto v = value.accessor<T, 4>();
   const auto s = loc.accessor<T, 6>();
   const auto a = attn.accessor<T, 5>();
@@ -226,8 +205,7 @@ void NaiveLoop(const at::Tensor& value, const SpatialShapes& shapes, const at::T
 }  // namespace
 
 at::Tensor MsDeformAttnNaive(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                             const at::Tensor& sampling_locations,
-                             const at::Tensor& attention_weights) {
+                             const at::Tensor& sampling_locations, const at::Tensor& attention_weights) {
   CheckMsDeformAttnArgs(value, spatial_shapes, {}, sampling_locations, attention_weights);
   at::NoGradGuard no_grad;  // documented: no autograd history
   const at::Tensor v = value.detach().contiguous();

@@ -61,33 +61,28 @@ struct MsDeformAttnOptions {
 using SpatialShapes = std::vector<std::pair<int64_t, int64_t>>;  // (h_l, w_l)
 
 at::Tensor MsDeformAttn(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                        const std::vector<int64_t>& level_start_index,
-                        const at::Tensor& sampling_locations, const at::Tensor& attention_weights,
-                        const MsDeformAttnOptions& options = {});
+                        const std::vector<int64_t>& level_start_index, const at::Tensor& sampling_locations,
+                        const at::Tensor& attention_weights, const MsDeformAttnOptions& options = {});
 
 // Tensor form of the level table, as BEVFormer passes it: spatial_shapes int64 [L, 2],
 // level_start_index int64 [L] (an undefined tensor means "compute it").
-at::Tensor MsDeformAttn(const at::Tensor& value, const at::Tensor& spatial_shapes,
-                        const at::Tensor& level_start_index, const at::Tensor& sampling_locations,
-                        const at::Tensor& attention_weights,
+at::Tensor MsDeformAttn(const at::Tensor& value, const at::Tensor& spatial_shapes, const at::Tensor& level_start_index,
+                        const at::Tensor& sampling_locations, const at::Tensor& attention_weights,
                         const MsDeformAttnOptions& options = {});
 
 // The three implementations, callable directly (same arguments and checks as MsDeformAttn).
 at::Tensor MsDeformAttnReference(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                                 const at::Tensor& sampling_locations,
-                                 const at::Tensor& attention_weights, int64_t query_chunk);
+                                 const at::Tensor& sampling_locations, const at::Tensor& attention_weights,
+                                 int64_t query_chunk);
 at::Tensor MsDeformAttnFused(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                             const at::Tensor& sampling_locations,
-                             const at::Tensor& attention_weights);
+                             const at::Tensor& sampling_locations, const at::Tensor& attention_weights);
 at::Tensor MsDeformAttnNaive(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                             const at::Tensor& sampling_locations,
-                             const at::Tensor& attention_weights);
+                             const at::Tensor& sampling_locations, const at::Tensor& attention_weights);
 
 // Throws c10::Error unless the arguments agree (see the contract above). The per-impl entry
 // points call it; exposed so callers can validate once up front.
 void CheckMsDeformAttnArgs(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                           const std::vector<int64_t>& level_start_index,
-                           const at::Tensor& sampling_locations,
+                           const std::vector<int64_t>& level_start_index, const at::Tensor& sampling_locations,
                            const at::Tensor& attention_weights);
 
 }  // namespace tbp::stages

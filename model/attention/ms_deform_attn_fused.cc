@@ -74,17 +74,15 @@ void ForwardFloat(const Dims& d, const Levels& lv, const float* value, const flo
         levels[l] = {value + (b * d.nv + lv.start[l]) * d.hh * d.cd, lv.h[l], lv.w[l]};
       }
       kernels::DeformableSample(levels.data(), d.levels, d.hh, d.np, d.cd, d.hh * d.cd, last - bq,
-                                loc + bq * samples_per_query * 2, samples_per_query * 2,
-                                attn + bq * samples_per_query, samples_per_query, out + bq * d.hh * d.cd,
-                                d.hh * d.cd);
+                                loc + bq * samples_per_query * 2, samples_per_query * 2, attn + bq * samples_per_query,
+                                samples_per_query, out + bq * d.hh * d.cd, d.hh * d.cd);
       bq = last;
     }
   });
 }
 
 template <typename T>
-void Forward(const Dims& d, const Levels& lv, const T* value, const T* loc, const T* attn,
-             T* out) {
+void Forward(const Dims& d, const Levels& lv, const T* value, const T* loc, const T* attn, T* out) {
   const int64_t samples_per_query = d.hh * d.levels * d.np;
   const int64_t pixel_stride = d.hh * d.cd;  // value[b, k, h, c]: next pixel k
   // Grain: a query costs Hh·L·P·4·Cd multiply-adds, so a few dozen queries amortise a task.
@@ -130,8 +128,8 @@ void Forward(const Dims& d, const Levels& lv, const T* value, const T* loc, cons
 // location/weight gradients of head h) is private to it, so the scatter-add needs no atomics
 // and no per-thread buffers.
 template <typename T>
-void Backward(const Dims& d, const Levels& lv, const T* value, const T* loc, const T* attn,
-              const T* grad_out, T* grad_value, T* grad_loc, T* grad_attn) {
+void Backward(const Dims& d, const Levels& lv, const T* value, const T* loc, const T* attn, const T* grad_out,
+              T* grad_value, T* grad_loc, T* grad_attn) {
   const int64_t samples_per_query = d.hh * d.levels * d.np;
   const int64_t pixel_stride = d.hh * d.cd;
   at::parallel_for(0, d.bv * d.hh, 1, [&](int64_t begin, int64_t end) {
@@ -187,8 +185,7 @@ void Backward(const Dims& d, const Levels& lv, const T* value, const T* loc, con
 }
 
 Dims DimsOf(const at::Tensor& value, const at::Tensor& loc) {
-  return {value.size(0), value.size(1), value.size(2), value.size(3),
-          loc.size(1),   loc.size(3),   loc.size(4)};
+  return {value.size(0), value.size(1), value.size(2), value.size(3), loc.size(1), loc.size(3), loc.size(4)};
 }
 
 SpatialShapes ShapesFromCtx(torch::autograd::AutogradContext* ctx) {
@@ -200,9 +197,8 @@ SpatialShapes ShapesFromCtx(torch::autograd::AutogradContext* ctx) {
 
 class MsDeformAttnFunction : public torch::autograd::Function<MsDeformAttnFunction> {
  public:
-  static at::Tensor forward(torch::autograd::AutogradContext* ctx, const at::Tensor& value,
-                            const at::Tensor& loc, const at::Tensor& attn,
-                            std::vector<int64_t> flat_shapes) {
+  static at::Tensor forward(torch::autograd::AutogradContext* ctx, const at::Tensor& value, const at::Tensor& loc,
+                            const at::Tensor& attn, std::vector<int64_t> flat_shapes) {
     const at::Tensor v = value.contiguous(), s = loc.contiguous(), a = attn.contiguous();
     ctx->saved_data["shapes"] = flat_shapes;
     ctx->save_for_backward({v, s, a});
@@ -217,8 +213,8 @@ class MsDeformAttnFunction : public torch::autograd::Function<MsDeformAttnFuncti
       ForwardFloat(d, lv, v.data_ptr<float>(), s.data_ptr<float>(), a.data_ptr<float>(), out.data_ptr<float>());
     } else {
       AT_DISPATCH_FLOATING_TYPES(v.scalar_type(), "ms_deform_attn_fused_fwd", [&] {
-        Forward<scalar_t>(d, lv, v.data_ptr<scalar_t>(), s.data_ptr<scalar_t>(),
-                          a.data_ptr<scalar_t>(), out.data_ptr<scalar_t>());
+        Forward<scalar_t>(d, lv, v.data_ptr<scalar_t>(), s.data_ptr<scalar_t>(), a.data_ptr<scalar_t>(),
+                          out.data_ptr<scalar_t>());
       });
     }
     return out;
@@ -235,9 +231,8 @@ class MsDeformAttnFunction : public torch::autograd::Function<MsDeformAttnFuncti
     at::Tensor gs = at::empty_like(s);  // every element written by the kernel
     at::Tensor ga = at::empty_like(a);
     AT_DISPATCH_FLOATING_TYPES(v.scalar_type(), "ms_deform_attn_fused_bwd", [&] {
-      Backward<scalar_t>(d, lv, v.data_ptr<scalar_t>(), s.data_ptr<scalar_t>(),
-                         a.data_ptr<scalar_t>(), go.data_ptr<scalar_t>(),
-                         gv.data_ptr<scalar_t>(), gs.data_ptr<scalar_t>(),
+      Backward<scalar_t>(d, lv, v.data_ptr<scalar_t>(), s.data_ptr<scalar_t>(), a.data_ptr<scalar_t>(),
+                         go.data_ptr<scalar_t>(), gv.data_ptr<scalar_t>(), gs.data_ptr<scalar_t>(),
                          ga.data_ptr<scalar_t>());
     });
     return {gv, gs, ga, at::Tensor()};
@@ -247,8 +242,7 @@ class MsDeformAttnFunction : public torch::autograd::Function<MsDeformAttnFuncti
 }  // namespace
 
 at::Tensor MsDeformAttnFused(const at::Tensor& value, const SpatialShapes& spatial_shapes,
-                             const at::Tensor& sampling_locations,
-                             const at::Tensor& attention_weights) {
+                             const at::Tensor& sampling_locations, const at::Tensor& attention_weights) {
   CheckMsDeformAttnArgs(value, spatial_shapes, {}, sampling_locations, attention_weights);
   std::vector<int64_t> flat;
   for (const auto& [h, w] : spatial_shapes) {

@@ -12,7 +12,7 @@
 //            BEVFormer-base's 3 inputs and num_outs 4 the ReLU flag therefore changes
 //            nothing). With extra_convs_on_output = false the extra levels are
 //            max_pool2d(kernel 1, stride 2) of the previous level, with no parameters.
-//   Names    mmdet's ConvModule layout, so BEVFormer's img_neck.* keys load: 
+//   Names    mmdet's ConvModule layout, so BEVFormer's img_neck.* keys load:
 //            lateral_convs.<i>.conv.{weight,bias}, fpn_convs.<j>.conv.{weight,bias}; the
 //            extra convs continue fpn_convs after the per-input ones. All convs have a bias
 //            and no norm / activation (mmdet's FPN defaults), default LibTorch init.
@@ -28,9 +28,9 @@ namespace tbp::stages {
 struct FpnOptions {
   std::vector<int64_t> in_channels;  // per input level, finest first
   int64_t out_channels = 256;
-  int num_outs = 4;                    // >= in_channels.size()
-  bool extra_convs_on_output = true;   // false: extra levels by stride-2 max pooling
-  bool relu_before_extra_convs = true; // mmdet meaning: before the 2nd and later extras
+  int num_outs = 4;                     // >= in_channels.size()
+  bool extra_convs_on_output = true;    // false: extra levels by stride-2 max pooling
+  bool relu_before_extra_convs = true;  // mmdet meaning: before the 2nd and later extras
 };
 
 // mmdet's ConvModule without norm/activation: one member `conv`, so keys read "...conv.weight".

@@ -33,13 +33,11 @@ dist::SyncableBatchNorm2d Bn(int c) { return dist::SyncableBatchNorm2d(nn::Batch
 }  // namespace
 
 int ResNetStageChannels(int depth, int stage_index) {
-  TORCH_CHECK(stage_index >= 0 && stage_index < 4, "ResNet stage index must be 0..3, got ",
-              stage_index);
+  TORCH_CHECK(stage_index >= 0 && stage_index < 4, "ResNet stage index must be 0..3, got ", stage_index);
   return (64 << stage_index) * (SpecFor(depth).bottleneck ? 4 : 1);
 }
 
-ResNetBlockImpl::ResNetBlockImpl(bool bottleneck, int in_channels, int planes, int stride,
-                                 bool stride_in_1x1)
+ResNetBlockImpl::ResNetBlockImpl(bool bottleneck, int in_channels, int planes, int stride, bool stride_in_1x1)
     : bottleneck_(bottleneck) {
   const int expansion = bottleneck ? 4 : 1;
   const int out_channels = planes * expansion;
@@ -59,9 +57,8 @@ ResNetBlockImpl::ResNetBlockImpl(bool bottleneck, int in_channels, int planes, i
     bn2 = register_module("bn2", Bn(planes));
   }
   if (stride != 1 || in_channels != out_channels) {
-    downsample = register_module(
-        "downsample", nn::Sequential(Conv(in_channels, out_channels, 1, stride, 0),
-                                     Bn(out_channels)));
+    downsample =
+        register_module("downsample", nn::Sequential(Conv(in_channels, out_channels, 1, stride, 0), Bn(out_channels)));
   }
 }
 
@@ -83,8 +80,8 @@ ResNetImpl::ResNetImpl(const ResNetOptions& options) : options_(options) {
   for (int i : options.out_indices) {
     TORCH_CHECK(i >= 0 && i < 4, "ResNet out_indices entries must be 0..3, got ", i);
   }
-  TORCH_CHECK(options.frozen_stages >= -1 && options.frozen_stages <= 4,
-              "ResNet frozen_stages must be -1..4, got ", options.frozen_stages);
+  TORCH_CHECK(options.frozen_stages >= -1 && options.frozen_stages <= 4, "ResNet frozen_stages must be -1..4, got ",
+              options.frozen_stages);
 
   conv1 = register_module("conv1", Conv(3, 64, 7, 2, 3));
   bn1 = register_module("bn1", Bn(64));
@@ -96,8 +93,7 @@ ResNetImpl::ResNetImpl(const ResNetOptions& options) : options_(options) {
     nn::Sequential layer;
     for (int b = 0; b < spec.blocks[s]; ++b) {
       const int stride = (b == 0 && s > 0) ? 2 : 1;
-      layer->push_back(ResNetBlock(spec.bottleneck, in_channels, planes, stride,
-                                   options.stride_in_1x1));
+      layer->push_back(ResNetBlock(spec.bottleneck, in_channels, planes, stride, options.stride_in_1x1));
       in_channels = planes * expansion;
     }
     *layers[s] = register_module("layer" + std::to_string(s + 1), layer);
@@ -106,8 +102,7 @@ ResNetImpl::ResNetImpl(const ResNetOptions& options) : options_(options) {
 }
 
 std::vector<torch::Tensor> ResNetImpl::ForwardAllStages(const torch::Tensor& images) {
-  TORCH_CHECK(images.dim() == 4 && images.size(1) == 3,
-              "ResNet expects [N,3,H,W] images, got ", images.sizes());
+  TORCH_CHECK(images.dim() == 4 && images.size(1) == 3, "ResNet expects [N,3,H,W] images, got ", images.sizes());
   torch::Tensor x = torch::relu(bn1(conv1(images)));
   x = torch::max_pool2d(x, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
   std::vector<torch::Tensor> stages;
@@ -124,8 +119,7 @@ std::vector<torch::Tensor> ResNetImpl::forward(const torch::Tensor& images) {
   // but {0,1} skips layer3/layer4).
   int last = 0;
   for (int i : options_.out_indices) last = std::max(last, i);
-  TORCH_CHECK(images.dim() == 4 && images.size(1) == 3,
-              "ResNet expects [N,3,H,W] images, got ", images.sizes());
+  TORCH_CHECK(images.dim() == 4 && images.size(1) == 3, "ResNet expects [N,3,H,W] images, got ", images.sizes());
   torch::Tensor x = torch::relu(bn1(conv1(images)));
   x = torch::max_pool2d(x, 3, 2, 1);
   std::array<torch::Tensor, 4> stages;

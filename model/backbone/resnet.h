@@ -28,11 +28,11 @@
 namespace tbp::stages {
 
 struct ResNetOptions {
-  int depth = 50;                         // 18, 34, 50 or 101
+  int depth = 50;                            // 18, 34, 50 or 101
   std::vector<int> out_indices = {1, 2, 3};  // stages returned by forward(): 1,2,3 = C3,C4,C5
-  int frozen_stages = -1;                 // -1: nothing frozen; 0: stem; k: stem + layer1..k
-  bool norm_eval = false;                 // BatchNorm stays in eval mode in train()
-  bool stride_in_1x1 = false;             // caffe-style bottleneck (ignored for 18/34)
+  int frozen_stages = -1;                    // -1: nothing frozen; 0: stem; k: stem + layer1..k
+  bool norm_eval = false;                    // BatchNorm stays in eval mode in train()
+  bool stride_in_1x1 = false;                // caffe-style bottleneck (ignored for 18/34)
 };
 
 // Output channels of stage i (0..3) for a depth: 64/128/256/512 (18, 34), x4 for 50, 101.
@@ -43,8 +43,7 @@ int ResNetStageChannels(int depth, int stage_index);
 // Members registered under their own names: conv1 bn1 conv2 bn2 [conv3 bn3] [downsample].
 class ResNetBlockImpl : public torch::nn::Module {
  public:
-  ResNetBlockImpl(bool bottleneck, int in_channels, int planes, int stride,
-                  bool stride_in_1x1);
+  ResNetBlockImpl(bool bottleneck, int in_channels, int planes, int stride, bool stride_in_1x1);
   torch::Tensor forward(const torch::Tensor& x);
 
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};

@@ -19,13 +19,13 @@
 namespace tbp::stages {
 
 struct ResNetFpnOptions {
-  int depth = 101;                           // 18, 34, 50, 101
+  int depth = 101;                             // 18, 34, 50, 101
   std::vector<int> stage_indices = {1, 2, 3};  // ResNet stages feeding the FPN (1,2,3 = C3..C5)
   int64_t out_channels = 256;
-  int num_levels = 4;                        // FPN outputs; extras are 3x3 s2 convs on P_last
-  int frozen_stages = 1;                     // BEVFormer: stem + layer1 frozen
-  bool norm_eval = true;                     // BEVFormer: frozen BN
-  bool stride_in_1x1 = false;                // true: caffe-style bottlenecks
+  int num_levels = 4;          // FPN outputs; extras are 3x3 s2 convs on P_last
+  int frozen_stages = 1;       // BEVFormer: stem + layer1 frozen
+  bool norm_eval = true;       // BEVFormer: frozen BN
+  bool stride_in_1x1 = false;  // true: caffe-style bottlenecks
   bool relu_before_extra_convs = true;
 };
 

@@ -30,10 +30,9 @@ std::string ShapeString(const torch::Tensor& t) {
 StatusOr<NamedTensors> ParseStateDict(const std::vector<char>& bytes, const std::string& what) {
   // A zip archive starts with "PK\x03\x04"; the legacy torch.save format is a bare pickle.
   if (bytes.size() < 4 || bytes[0] != 'P' || bytes[1] != 'K') {
-    return InvalidArgumentError(
-        StrCat() << what << ": not a zip-format torch.save file (save it from Python with "
-                 << "torch.save(dict(model.state_dict()), path), without "
-                 << "_use_new_zipfile_serialization=False)");
+    return InvalidArgumentError(StrCat() << what << ": not a zip-format torch.save file (save it from Python with "
+                                         << "torch.save(dict(model.state_dict()), path), without "
+                                         << "_use_new_zipfile_serialization=False)");
   }
   c10::IValue root;
   try {
@@ -60,19 +59,18 @@ StatusOr<NamedTensors> ParseStateDict(const std::vector<char>& bytes, const std:
     if (!unwrapped) break;
   }
   if (!root.isGenericDict()) {
-    return InvalidArgumentError(StrCat() << what << ": top-level object is "
-                                         << root.tagKind() << ", not a dict of tensors");
+    return InvalidArgumentError(StrCat() << what << ": top-level object is " << root.tagKind()
+                                         << ", not a dict of tensors");
   }
   NamedTensors out;
   for (const auto& entry : root.toGenericDict()) {
     if (!entry.key().isString()) {
-      return InvalidArgumentError(StrCat() << what << ": a key is " << entry.key().tagKind()
-                                           << ", not a string");
+      return InvalidArgumentError(StrCat() << what << ": a key is " << entry.key().tagKind() << ", not a string");
     }
     const std::string name = entry.key().toStringRef();
     if (!entry.value().isTensor()) {
-      return InvalidArgumentError(StrCat() << what << ": entry '" << name << "' is "
-                                           << entry.value().tagKind() << ", not a tensor");
+      return InvalidArgumentError(StrCat() << what << ": entry '" << name << "' is " << entry.value().tagKind()
+                                           << ", not a tensor");
     }
     out.emplace_back(name, entry.value().toTensor());
   }
@@ -116,8 +114,7 @@ NamedTensors ModuleStateDict(const torch::nn::Module& module) {
   return out;
 }
 
-Status LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors,
-                     const LoadStateDictOptions& options) {
+Status LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors, const LoadStateDictOptions& options) {
   std::map<std::string, torch::Tensor> file;
   std::vector<std::string> unexpected, duplicate;
   for (const auto& [raw, t] : tensors) {
@@ -137,11 +134,10 @@ Status LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors,
     used[name] = true;
     const torch::Tensor& src = it->second;
     if (!src.sizes().equals(dst.sizes())) {
-      mismatched.push_back(name + " (file " + ShapeString(src) + " vs module " +
-                           ShapeString(dst) + ")");
+      mismatched.push_back(name + " (file " + ShapeString(src) + " vs module " + ShapeString(dst) + ")");
     } else if (src.scalar_type() != dst.scalar_type()) {
-      mismatched.push_back(name + " (file dtype " + std::string(c10::toString(src.scalar_type())) +
-                           " vs module " + std::string(c10::toString(dst.scalar_type())) + ")");
+      mismatched.push_back(name + " (file dtype " + std::string(c10::toString(src.scalar_type())) + " vs module " +
+                           std::string(c10::toString(dst.scalar_type())) + ")");
     }
   }
   for (const auto& [name, t] : file) {

@@ -41,8 +41,7 @@ struct LoadStateDictOptions {
 };
 
 // Parses the bytes of a torch.save'd (zip) file holding a dict of tensors.
-StatusOr<NamedTensors> ParseStateDict(const std::vector<char>& bytes,
-                                      const std::string& what = "state_dict");
+StatusOr<NamedTensors> ParseStateDict(const std::vector<char>& bytes, const std::string& what = "state_dict");
 StatusOr<NamedTensors> ReadStateDictFile(const std::string& path);
 
 // Writes a dict of tensors that Python's torch.load and ReadStateDictFile read.
@@ -53,8 +52,7 @@ NamedTensors ModuleStateDict(const torch::nn::Module& module);
 
 // Copies `tensors` into `module` (see the contract above). Errors: InvalidArgument whose
 // message lists "missing: a, b; unexpected: c; shape mismatch: d (file [..] vs module [..])".
-Status LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors,
-                     const LoadStateDictOptions& options = {});
+Status LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors, const LoadStateDictOptions& options = {});
 
 // Reads a torchvision ResNet state_dict file (torch.save(dict(resnet.state_dict()), path)) into a
 // tbp ResNet (or any module with torchvision names); the classifier's fc.* is skipped.

@@ -7,8 +7,9 @@ namespace tbp::stages {
 namespace nn = torch::nn;
 
 TinyBackboneImpl::TinyBackboneImpl(int64_t out_channels) {
-  stem = register_module("stem", nn::Sequential(nn::Conv2d(nn::Conv2dOptions(3, 16, 3).stride(2).padding(1).bias(false)),
-                                                dist::SyncableBatchNorm2d(16), nn::ReLU()));
+  stem =
+      register_module("stem", nn::Sequential(nn::Conv2d(nn::Conv2dOptions(3, 16, 3).stride(2).padding(1).bias(false)),
+                                             dist::SyncableBatchNorm2d(16), nn::ReLU()));
   stage1 = register_module("stage1", ResNetBlock(false, 16, 32, 2, false));
   stage2 = register_module("stage2", ResNetBlock(false, 32, 64, 2, false));
   stage3 = register_module("stage3", ResNetBlock(false, 64, 64, 2, false));

@@ -78,8 +78,8 @@ class FieryDecoderImpl : public torch::nn::Module {
   dist::SyncableBatchNorm2d bn1{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr};
   UpsamplingAdd up3_skip{nullptr}, up2_skip{nullptr}, up1_skip{nullptr};
-  torch::nn::Sequential segmentation_head{nullptr}, instance_center_head{nullptr},
-      instance_offset_head{nullptr}, instance_future_head{nullptr};
+  torch::nn::Sequential segmentation_head{nullptr}, instance_center_head{nullptr}, instance_offset_head{nullptr},
+      instance_future_head{nullptr};
 
  private:
   int64_t in_channels_;
@@ -93,8 +93,8 @@ class TinyHeadsImpl : public torch::nn::Module {
   BevHeadOutputs forward(const torch::Tensor& x);
 
   torch::nn::Sequential shared{nullptr};
-  torch::nn::Conv2d segmentation_head{nullptr}, instance_center_head{nullptr},
-      instance_offset_head{nullptr}, instance_future_head{nullptr};
+  torch::nn::Conv2d segmentation_head{nullptr}, instance_center_head{nullptr}, instance_offset_head{nullptr},
+      instance_future_head{nullptr};
 
  private:
   int64_t in_channels_;

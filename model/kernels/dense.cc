@@ -62,8 +62,8 @@ Primitive Build(const Key& k) {
   dnnl::primitive_attr attr;
   attr.set_post_ops(ops);
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
-  const dnnl::matmul::desc desc = k.bias ? dnnl::matmul::desc(src, weights, bias, dst)
-                                         : dnnl::matmul::desc(src, weights, dst);
+  const dnnl::matmul::desc desc =
+      k.bias ? dnnl::matmul::desc(src, weights, bias, dst) : dnnl::matmul::desc(src, weights, dst);
   Primitive p;
   p.pd = dnnl::matmul::primitive_desc(desc, attr, Engine());
   p.matmul = dnnl::matmul(p.pd);
@@ -83,9 +83,8 @@ std::shared_ptr<const Primitive> Lookup(const Key& key) {
     return cache.emplace(key, std::make_shared<const Primitive>(Build(key))).first->second;
   } catch (const dnnl::error& e) {
     std::ostringstream os;
-    os << "Dense: oneDNN rejects a matmul of " << key.rows << " rows, " << key.in_features << " -> "
-       << key.out_features << " features (strides " << key.in_stride << ", " << key.out_stride
-       << "): " << e.what();
+    os << "Dense: oneDNN rejects a matmul of " << key.rows << " rows, " << key.in_features << " -> " << key.out_features
+       << " features (strides " << key.in_stride << ", " << key.out_stride << "): " << e.what();
     throw std::runtime_error(os.str());
   }
 }
@@ -103,8 +102,8 @@ void Dense(const float* in, int64_t rows, int64_t in_features, int64_t in_stride
     throw std::invalid_argument(os.str());
   }
   const int threads = omp_in_parallel() ? 1 : omp_get_max_threads();
-  const Key key{rows, in_features, in_stride, out_features, out_stride, bias != nullptr, accumulate, activation,
-                threads};
+  const Key key{rows,       in_features, in_stride, out_features, out_stride, bias != nullptr,
+                accumulate, activation,  threads};
   const std::shared_ptr<const Primitive> primitive = Lookup(key);
   const Primitive& p = *primitive;
   thread_local dnnl::stream stream(Engine());

@@ -29,8 +29,7 @@ LayerNormWeights::LayerNormWeights(const torch::nn::LayerNormImpl& norm)
       beta(Float32(norm.bias, "a LayerNorm's bias")),
       dim(norm.weight.numel()),
       eps(static_cast<float>(norm.options.eps())) {
-  TORCH_CHECK(norm.options.normalized_shape().size() == 1,
-              "inference kernels: LayerNorm over the last dimension only");
+  TORCH_CHECK(norm.options.normalized_shape().size() == 1, "inference kernels: LayerNorm over the last dimension only");
 }
 
 void LayerNormWeights::Apply(float* x, int64_t rows) const {

@@ -63,8 +63,8 @@ TBP_INLINE float ClampLocation(float x) {
 // The four bilinear taps at normalised (u, v) of one head's map: their row pointers and
 // weights (times `weight`). An out-of-map corner gets the zero row and weight 0, so that the
 // channel loops that read the taps have no branches.
-TBP_INLINE void Footprint(const float* head_base, int64_t height, int64_t width, int64_t pixel_stride, float u,
-                          float v, float weight, const float** p, float* w) {
+TBP_INLINE void Footprint(const float* head_base, int64_t height, int64_t width, int64_t pixel_stride, float u, float v,
+                          float weight, const float** p, float* w) {
   const float x = ClampLocation(u) * static_cast<float>(width) - 0.5f;
   const float y = ClampLocation(v) * static_cast<float>(height) - 0.5f;
   const float xf = std::floor(x), yf = std::floor(y);
@@ -207,9 +207,9 @@ TBP_INLINE void DeformableSampleImpl(const SampleLevel* levels, int64_t num_leve
 }
 
 template <int64_t kN>
-TBP_INLINE void WindowAttentionImpl(const float* q, int64_t q_stride, const float* k, const float* v,
-                                    int64_t kv_stride, int64_t tokens, int64_t head_dim, float scale,
-                                    const float* bias, const uint8_t* allowed, float* out, int64_t out_stride) {
+TBP_INLINE void WindowAttentionImpl(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
+                                    int64_t tokens, int64_t head_dim, float scale, const float* bias,
+                                    const uint8_t* allowed, float* out, int64_t out_stride) {
   const int64_t n = kN > 0 ? kN : tokens;
   // Keys transposed, [head_dim, n], so each query's logits are one vector accumulation.
   alignas(64) float kt[kWindowMaxHeadDim * kWindowMaxTokens];
@@ -304,25 +304,25 @@ void SoftmaxGroups(float* x, int64_t groups, int64_t n, float scale) {
 }
 
 TBP_VECTOR_CLONES
-void DeformableSample(const SampleLevel* levels, int64_t num_levels, int64_t heads, int64_t points,
-                      int64_t channels, int64_t pixel_stride, int64_t queries, const float* loc, int64_t loc_stride,
-                      const float* weight, int64_t weight_stride, float* out, int64_t out_stride) {
+void DeformableSample(const SampleLevel* levels, int64_t num_levels, int64_t heads, int64_t points, int64_t channels,
+                      int64_t pixel_stride, int64_t queries, const float* loc, int64_t loc_stride, const float* weight,
+                      int64_t weight_stride, float* out, int64_t out_stride) {
   if (channels == 32) {
     DeformableSampleImpl<32>(levels, num_levels, heads, points, channels, pixel_stride, queries, loc, loc_stride,
                              weight, weight_stride, out, out_stride);
   } else if (channels == 8) {
-    DeformableSampleImpl<8>(levels, num_levels, heads, points, channels, pixel_stride, queries, loc, loc_stride,
-                            weight, weight_stride, out, out_stride);
+    DeformableSampleImpl<8>(levels, num_levels, heads, points, channels, pixel_stride, queries, loc, loc_stride, weight,
+                            weight_stride, out, out_stride);
   } else {
-    DeformableSampleImpl<0>(levels, num_levels, heads, points, channels, pixel_stride, queries, loc, loc_stride,
-                            weight, weight_stride, out, out_stride);
+    DeformableSampleImpl<0>(levels, num_levels, heads, points, channels, pixel_stride, queries, loc, loc_stride, weight,
+                            weight_stride, out, out_stride);
   }
 }
 
 TBP_VECTOR_CLONES
-void WindowAttentionHead(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
-                         int64_t n, int64_t head_dim, float scale, const float* bias, const uint8_t* allowed,
-                         float* out, int64_t out_stride) {
+void WindowAttentionHead(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride, int64_t n,
+                         int64_t head_dim, float scale, const float* bias, const uint8_t* allowed, float* out,
+                         int64_t out_stride) {
   if (n == 16 && head_dim == 32) {
     WindowAttention16<32>(q, q_stride, k, v, kv_stride, scale, bias, allowed, out, out_stride);
   } else if (n == 16 && head_dim == 16) {

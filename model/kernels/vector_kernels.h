@@ -26,8 +26,8 @@ inline constexpr float kForbiddenLogit = -1e9f;
 
 // out[r, :] = (x[r, :] - mean_r) / sqrt(var_r + eps) * gamma + beta for `rows` rows of `dim`
 // floats (biased variance, as torch.nn.LayerNorm). x and out may be the same buffer.
-void LayerNormRows(const float* x, int64_t x_stride, int64_t rows, int64_t dim, const float* gamma,
-                   const float* beta, float eps, float* out, int64_t out_stride);
+void LayerNormRows(const float* x, int64_t x_stride, int64_t rows, int64_t dim, const float* gamma, const float* beta,
+                   float eps, float* out, int64_t out_stride);
 
 // In place: each of `groups` consecutive groups of n floats becomes softmax(group) * scale.
 void SoftmaxGroups(float* x, int64_t groups, int64_t n, float scale);
@@ -46,10 +46,9 @@ struct SampleLevel {
 // grid_sample with align_corners = false), clamped as kSampleClampMin/Max say first; samples
 // outside the map read zeros. loc rows are loc_stride floats apart, weight rows weight_stride,
 // out rows out_stride. Zero weights are skipped.
-void DeformableSample(const SampleLevel* levels, int64_t num_levels, int64_t heads, int64_t points,
-                      int64_t channels, int64_t pixel_stride, int64_t queries, const float* loc,
-                      int64_t loc_stride, const float* weight, int64_t weight_stride, float* out,
-                      int64_t out_stride);
+void DeformableSample(const SampleLevel* levels, int64_t num_levels, int64_t heads, int64_t points, int64_t channels,
+                      int64_t pixel_stride, int64_t queries, const float* loc, int64_t loc_stride, const float* weight,
+                      int64_t weight_stride, float* out, int64_t out_stride);
 
 // Attention of one head inside one window of n tokens:
 //   logits[i, j] = sum_d (q[i, d] * scale) * k[j, d] + bias[i * n + j]   (bias may be null)
@@ -59,8 +58,8 @@ void DeformableSample(const SampleLevel* levels, int64_t num_levels, int64_t hea
 // n <= kWindowMaxTokens and head_dim <= kWindowMaxHeadDim (the kernel's stack buffers).
 inline constexpr int64_t kWindowMaxTokens = 64;
 inline constexpr int64_t kWindowMaxHeadDim = 256;
-void WindowAttentionHead(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride,
-                         int64_t n, int64_t head_dim, float scale, const float* bias, const uint8_t* allowed,
-                         float* out, int64_t out_stride);
+void WindowAttentionHead(const float* q, int64_t q_stride, const float* k, const float* v, int64_t kv_stride, int64_t n,
+                         int64_t head_dim, float scale, const float* bias, const uint8_t* allowed, float* out,
+                         int64_t out_stride);
 
 }  // namespace tbp::kernels

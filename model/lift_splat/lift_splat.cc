@@ -16,8 +16,8 @@ Status ValidateLiftSplatConfig(const LiftSplatConfig& c) {
   TBP_RET_CHECK(c.depth_step > 0, "lift-splat depth_step must be positive, got " << c.depth_step);
   // Depth 0 would put every bin's points on the camera centre.
   TBP_RET_CHECK(c.depth_min > 0, "lift-splat depth_min must be positive, got " << c.depth_min);
-  TBP_RET_CHECK(c.depth_bins() >= 1, "lift-splat depth range [" << c.depth_min << ", " << c.depth_max
-                                                                << ") with step " << c.depth_step << " has no bins");
+  TBP_RET_CHECK(c.depth_bins() >= 1, "lift-splat depth range [" << c.depth_min << ", " << c.depth_max << ") with step "
+                                                                << c.depth_step << " has no bins");
   TBP_RET_CHECK(c.grid.x.resolution > 0 && c.grid.y.resolution > 0 && c.grid.rows() > 0 && c.grid.cols() > 0,
                 "lift-splat BEV grid is empty (" << c.grid.rows() << " x " << c.grid.cols() << " cells)");
   TBP_RET_CHECK(c.z_max > c.z_min, "lift-splat z range [" << c.z_min << ", " << c.z_max << ") is empty");
@@ -29,9 +29,8 @@ Status ValidateLiftSplatConfig(const LiftSplatConfig& c) {
 LiftSplatImpl::LiftSplatImpl(const LiftSplatConfig& config) : config_(config) {
   const Status valid = ValidateLiftSplatConfig(config);
   TORCH_CHECK(valid.ok(), valid.message());
-  depth_net = register_module(
-      "depth_net",
-      torch::nn::Conv2d(torch::nn::Conv2dOptions(config.in_channels, config.depth_bins() + config.context_channels, 1)));
+  depth_net = register_module("depth_net", torch::nn::Conv2d(torch::nn::Conv2dOptions(
+                                               config.in_channels, config.depth_bins() + config.context_channels, 1)));
 }
 
 torch::Tensor LiftSplatImpl::DepthCentres() const {
@@ -81,14 +80,14 @@ torch::Tensor LiftSplatImpl::forward(const torch::Tensor& feats, const torch::Te
         (ix >= 0) & (ix < rows) & (iy >= 0) & (iy < cols) & (z >= config_.z_min) & (z < config_.z_max);
     const torch::Tensor kept = keep.nonzero().squeeze(1);  // into [B * P], ordered (b, bin, row, column)
 
-    const torch::Tensor out = depth_net(feats.select(1, cam));                       // [B, D + C, h, w]
-    const torch::Tensor depth = out.slice(1, 0, d).softmax(1).reshape(-1);           // [B * P]
+    const torch::Tensor out = depth_net(feats.select(1, cam));              // [B, D + C, h, w]
+    const torch::Tensor depth = out.slice(1, 0, d).softmax(1).reshape(-1);  // [B * P]
     const torch::Tensor context = out.slice(1, d, d + c).permute({0, 2, 3, 1}).reshape({b * hw, c});
     if (kept.numel() == 0) continue;
     const torch::Tensor batch = torch::div(kept, p, "floor");
     const torch::Tensor pixel = batch * hw + torch::remainder(kept, hw);
-    const torch::Tensor cell = batch * (rows * cols) + (ix.index_select(0, kept) * cols + iy.index_select(0, kept))
-                                                           .to(torch::kLong);
+    const torch::Tensor cell =
+        batch * (rows * cols) + (ix.index_select(0, kept) * cols + iy.index_select(0, kept)).to(torch::kLong);
     // The outer product depth x context, formed for the kept points only.
     const torch::Tensor values = depth.index_select(0, kept).unsqueeze(1) * context.index_select(0, pixel);
     bev.index_add_(0, cell, values);

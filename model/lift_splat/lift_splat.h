@@ -62,8 +62,7 @@ class LiftSplatImpl : public torch::nn::Module {
   // `config` must pass ValidateLiftSplatConfig (checked again; throws c10::Error).
   explicit LiftSplatImpl(const LiftSplatConfig& config);
 
-  torch::Tensor forward(const torch::Tensor& feats, const torch::Tensor& intrinsics,
-                        const torch::Tensor& cam_to_bev);
+  torch::Tensor forward(const torch::Tensor& feats, const torch::Tensor& intrinsics, const torch::Tensor& cam_to_bev);
 
   // The bin depths d_k, float64 [D].
   torch::Tensor DepthCentres() const;

@@ -41,20 +41,19 @@ torch::Tensor BevSelfAttentionImpl::forward(const torch::Tensor& query, const to
   const int64_t b = query.size(0), q = query.size(1), c = config_.embed_dims;
   const int64_t hh = config_.heads, p = config_.points;
   TORCH_CHECK(q == rows * cols && query.size(2) == c && pos.sizes() == query.sizes(),
-              "BevSelfAttention: query and pos must be [B, ", rows * cols, ", ", c, "], got ", query.sizes(),
-              " and ", pos.sizes());
+              "BevSelfAttention: query and pos must be [B, ", rows * cols, ", ", c, "], got ", query.sizes(), " and ",
+              pos.sizes());
   const torch::Tensor joint = torch::cat({query, query + pos}, -1);
   // Head-major, as BEVFormer views its Linear output: [Hh, queue * levels(1), P, 2].
   const torch::Tensor offsets = sampling_offsets(joint).view({b, q, hh, kQueue, p, 2}) /
-                                torch::tensor({static_cast<double>(cols), static_cast<double>(rows)},
-                                              query.options());
+                                torch::tensor({static_cast<double>(cols), static_cast<double>(rows)}, query.options());
   const torch::Tensor weights =
       torch::softmax(attention_weights(joint).view({b, q, hh, kQueue, p}), -1) * (1.0 / kQueue);
   const torch::Tensor ref = BevReferencePoints(rows, cols, query.options()).view({1, q, 1, 1, 1, 2});
   const torch::Tensor locations = (ref + offsets).view({b, q, hh, 1, kQueue * p, 2});
   const torch::Tensor values = value_proj(query).view({b, q, hh, c / hh});
-  const torch::Tensor sampled = MsDeformAttn(values, {{rows, cols}}, {}, locations,
-                                             weights.view({b, q, hh, 1, kQueue * p}), config_.kernel);
+  const torch::Tensor sampled =
+      MsDeformAttn(values, {{rows, cols}}, {}, locations, weights.view({b, q, hh, 1, kQueue * p}), config_.kernel);
   return query + dropout(output_proj(sampled));
 }
 

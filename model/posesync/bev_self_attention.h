@@ -24,8 +24,7 @@ class BevSelfAttentionImpl : public torch::nn::Module {
   explicit BevSelfAttentionImpl(const DeformableAttentionConfig& config);  // levels must be 1
   torch::Tensor forward(const torch::Tensor& query, const torch::Tensor& pos, int64_t rows, int64_t cols);
 
-  torch::nn::Linear sampling_offsets{nullptr}, attention_weights{nullptr}, value_proj{nullptr},
-      output_proj{nullptr};
+  torch::nn::Linear sampling_offsets{nullptr}, attention_weights{nullptr}, value_proj{nullptr}, output_proj{nullptr};
   torch::nn::Dropout dropout{nullptr};
 
  private:

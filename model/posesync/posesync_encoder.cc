@@ -48,7 +48,8 @@ PoseSyncEncoderImpl::PoseSyncEncoderImpl(const PoseSyncEncoderConfig& c) : confi
   inference_ = std::make_unique<PoseSyncInference>(*this, c.inference_chunk);
 }
 
-std::pair<torch::Tensor, SpatialShapes> PoseSyncEncoderImpl::ValueTokens(const std::vector<torch::Tensor>& feats) const {
+std::pair<torch::Tensor, SpatialShapes> PoseSyncEncoderImpl::ValueTokens(
+    const std::vector<torch::Tensor>& feats) const {
   const int64_t levels = config_.cross.levels, dims = config_.cross.embed_dims, n = config_.cameras;
   TORCH_CHECK(static_cast<int64_t>(feats.size()) == levels, "PoseSyncEncoder: ", feats.size(),
               " feature levels given, the encoder is built for ", levels);
@@ -57,8 +58,8 @@ std::pair<torch::Tensor, SpatialShapes> PoseSyncEncoderImpl::ValueTokens(const s
   std::vector<torch::Tensor> tokens;
   for (int64_t l = 0; l < levels; ++l) {
     const torch::Tensor& f = feats[l];
-    TORCH_CHECK(f.dim() == 5 && f.size(0) == b && f.size(1) == n && f.size(2) == dims,
-                "PoseSyncEncoder: feats[", l, "] must be [", b, ", ", n, ", ", dims, ", h, w], got ", f.sizes());
+    TORCH_CHECK(f.dim() == 5 && f.size(0) == b && f.size(1) == n && f.size(2) == dims, "PoseSyncEncoder: feats[", l,
+                "] must be [", b, ", ", n, ", ", dims, ", h, w], got ", f.sizes());
     shapes.emplace_back(f.size(3), f.size(4));
     // [B, N, C, h, w] -> [B, N, h*w, C], plus which camera and which level it is.
     tokens.push_back(f.flatten(3).transpose(2, 3) + cams_embeds.view({1, n, 1, dims}) +

@@ -26,7 +26,7 @@ namespace tbp::stages {
 struct PoseSyncEncoderConfig {
   int64_t rows = 200, cols = 200;  // X, Y
   int64_t cameras = 6;
-  int64_t anchors = 4;             // D
+  int64_t anchors = 4;  // D
   int64_t layers = 6;
   int64_t ffn_dims = 512;
   bool self_attention = true;

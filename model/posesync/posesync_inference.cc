@@ -67,12 +67,12 @@ struct ChunkScratch {
 }  // namespace
 
 struct PoseSyncInference::Workspace {
-  std::vector<float> state[2];  // the queries before and after a layer, [Q, C]
+  std::vector<float> state[2];    // the queries before and after a layer, [Q, C]
   std::vector<float> self_value;  // the self-attention's values, [Q, C]
   // The cross-attention's values head-major, [N, Hh, Nv, C / Hh]: one head of one camera is a
   // contiguous map small enough for L2, which the head's samples of a whole chunk then hit.
   std::vector<float> cam_value;
-  std::vector<uint8_t> hit;       // [N, Q]: camera n sees query q (any anchor)
+  std::vector<uint8_t> hit;           // [N, Q]: camera n sees query q (any anchor)
   std::vector<ChunkScratch> scratch;  // one per intra-op thread
 
   void Size(const Dims& d, int64_t chunk, int64_t workers) {
@@ -104,12 +104,12 @@ struct LayerRun {
   const Dims& d;
   const LayerWeights& w;
   const PoseSyncEncoderImpl& encoder;
-  const float* in;            // [Q, C]
-  float* out;                 // [Q, C]
-  const float* self_value;    // [Q, C]
-  const float* cam_value;     // [N, Hh, Nv, C / Hh]
-  const uint8_t* hit;         // [N, Q]
-  const float* ref_cam;       // [N, Q, D, 2]
+  const float* in;          // [Q, C]
+  float* out;               // [Q, C]
+  const float* self_value;  // [Q, C]
+  const float* cam_value;   // [N, Hh, Nv, C / Hh]
+  const uint8_t* hit;       // [N, Q]
+  const float* ref_cam;     // [N, Q, D, 2]
   const SpatialShapes& shapes;
   const std::vector<int64_t>& level_start;
 
@@ -288,8 +288,8 @@ torch::Tensor PoseSyncInference::Forward(const std::vector<torch::Tensor>& feats
                   ref_cam.scalar_type() == at::kFloat,
               "PoseSyncInference: ref_cam must be float32 [", b, ", ", d.cameras, ", ", d.queries, ", ", d.anchors,
               ", 2], got ", ref_cam.scalar_type(), " ", ref_cam.sizes());
-  TORCH_CHECK(value.scalar_type() == at::kFloat && value.is_cpu(),
-              "PoseSyncInference: float32 CPU features only, got ", value.scalar_type(), " on ", value.device());
+  TORCH_CHECK(value.scalar_type() == at::kFloat && value.is_cpu(), "PoseSyncInference: float32 CPU features only, got ",
+              value.scalar_type(), " on ", value.device());
   TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors}),
               "PoseSyncInference: mask must be [B, N, Q, D], got ", mask.sizes());
   std::vector<int64_t> level_start;
@@ -336,8 +336,17 @@ torch::Tensor PoseSyncInference::Forward(const std::vector<torch::Tensor>& feats
           w.sa_value->Apply(in + q0 * d.c, n, d.c, ws->self_value.data() + q0 * d.c, d.c);
         }
       });
-      const LayerRun run{d, w, encoder_, in, ws->state[1 - cur].data(), ws->self_value.data(),
-                         ws->cam_value.data(), ws->hit.data(), refs[bi].data_ptr<float>(), shapes, level_start};
+      const LayerRun run{d,
+                         w,
+                         encoder_,
+                         in,
+                         ws->state[1 - cur].data(),
+                         ws->self_value.data(),
+                         ws->cam_value.data(),
+                         ws->hit.data(),
+                         refs[bi].data_ptr<float>(),
+                         shapes,
+                         level_start};
       ForEachItem(chunks, workers, [&](int64_t item, int64_t worker) {
         const int64_t q0 = item * chunk;
         run.Chunk(q0, std::min(chunk, d.queries - q0), ws->scratch[worker]);

@@ -48,7 +48,8 @@ std::pair<at::Tensor, at::Tensor> ProjectPillars(const at::Tensor& projection, c
                                                  int image_height, int image_width, double eps) {
   TORCH_CHECK(projection.dim() == 4 && projection.size(2) == 4 && projection.size(3) == 4,
               "ProjectPillars: projection must be [T, N, 4, 4], got ", projection.sizes());
-  TORCH_CHECK(points.dim() == 3 && points.size(2) == 3, "ProjectPillars: points must be [D, Q, 3], got ", points.sizes());
+  TORCH_CHECK(points.dim() == 3 && points.size(2) == 3, "ProjectPillars: points must be [D, Q, 3], got ",
+              points.sizes());
   TORCH_CHECK(image_height > 0 && image_width > 0, "ProjectPillars: image size must be positive");
   const int64_t d = points.size(0), q = points.size(1);
   // Homogeneous points [Q, D, 4] so the result comes out as [T, N, Q, D, 4].

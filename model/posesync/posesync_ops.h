@@ -27,7 +27,7 @@ struct PillarOptions {
   geometry::BevGrid grid;
   double z_min = -3.2;  // ego frame; docs/model.md (BEVFormer's lidar range moved to the ego origin)
   double z_max = 4.8;
-  int anchors = 4;      // D
+  int anchors = 4;  // D
 };
 
 // float32 [D, X*Y, 3].

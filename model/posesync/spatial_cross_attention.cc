@@ -44,17 +44,17 @@ torch::Tensor SpatialCrossAttentionImpl::forward(const torch::Tensor& query, con
                                                  const torch::Tensor& mask) {
   const int64_t b = query.size(0), q = query.size(1), c = config_.embed_dims;
   const int64_t hh = config_.heads, l = config_.levels, p = config_.points, d = anchors_;
-  TORCH_CHECK(query.dim() == 3 && query.size(2) == c, "SpatialCrossAttention: query must be [B, Q, ", c,
-              "], got ", query.sizes());
+  TORCH_CHECK(query.dim() == 3 && query.size(2) == c, "SpatialCrossAttention: query must be [B, Q, ", c, "], got ",
+              query.sizes());
   TORCH_CHECK(value.dim() == 4 && value.size(0) == b && value.size(3) == c,
               "SpatialCrossAttention: value must be [B, N, Nv, C], got ", value.sizes());
   const int64_t n = value.size(1);
   TORCH_CHECK(static_cast<int64_t>(shapes.size()) == l, "SpatialCrossAttention: ", shapes.size(),
               " feature levels given, the layer has ", l);
-  TORCH_CHECK(ref_cam.sizes() == torch::IntArrayRef({b, n, q, d, 2}), "SpatialCrossAttention: ref_cam must be [",
-              b, ", ", n, ", ", q, ", ", d, ", 2], got ", ref_cam.sizes());
-  TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, n, q, d}), "SpatialCrossAttention: mask must be [B, N, Q, D], got ",
-              mask.sizes());
+  TORCH_CHECK(ref_cam.sizes() == torch::IntArrayRef({b, n, q, d, 2}), "SpatialCrossAttention: ref_cam must be [", b,
+              ", ", n, ", ", q, ", ", d, ", 2], got ", ref_cam.sizes());
+  TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, n, q, d}),
+              "SpatialCrossAttention: mask must be [B, N, Q, D], got ", mask.sizes());
 
   // Per query, shared by every camera.
   torch::Tensor level_wh = torch::empty({l, 2}, query.options());
@@ -64,9 +64,9 @@ torch::Tensor SpatialCrossAttentionImpl::forward(const torch::Tensor& query, con
   }
   const torch::Tensor offsets =
       sampling_offsets(query).view({b, q, hh, l, p / d, d, 2}) / level_wh.view({1, 1, 1, l, 1, 1, 2});
-  const torch::Tensor weights = torch::softmax(attention_weights(query).view({b, q, hh, l * p}), -1)
-                                    .view({b, q, hh, l, p});
-  const torch::Tensor hit_mask = mask.any(-1);                    // [B, N, Q] bool
+  const torch::Tensor weights =
+      torch::softmax(attention_weights(query).view({b, q, hh, l * p}), -1).view({b, q, hh, l, p});
+  const torch::Tensor hit_mask = mask.any(-1);  // [B, N, Q] bool
   const torch::Tensor hit = hit_mask.to(query.scalar_type());
   const torch::Tensor values = value_proj(value).view({b, n, value.size(2), hh, c / hh});
 
@@ -89,7 +89,7 @@ torch::Tensor SpatialCrossAttentionImpl::forward(const torch::Tensor& query, con
     }
     slots_per_sample.push_back(slots);
   }
-  const torch::Tensor slots = torch::stack(slots_per_sample);  // [B, Q, C]
+  const torch::Tensor slots = torch::stack(slots_per_sample);           // [B, Q, C]
   const torch::Tensor count = hit.sum(1).clamp_min(1.0).unsqueeze(-1);  // [B, Q, 1]
   return query + dropout(output_proj(slots / count));
 }

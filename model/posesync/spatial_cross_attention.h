@@ -49,8 +49,7 @@ class SpatialCrossAttentionImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& query, const torch::Tensor& value, const SpatialShapes& shapes,
                         const torch::Tensor& ref_cam, const torch::Tensor& mask);
 
-  torch::nn::Linear sampling_offsets{nullptr}, attention_weights{nullptr}, value_proj{nullptr},
-      output_proj{nullptr};
+  torch::nn::Linear sampling_offsets{nullptr}, attention_weights{nullptr}, value_proj{nullptr}, output_proj{nullptr};
   torch::nn::Dropout dropout{nullptr};
 
  private:

@@ -85,8 +85,7 @@ class TemporalModelAdapter final : public TemporalModel {
 // Registers TemporalModelAdapter<Model> under the TemporalModel interface as Model::kName.
 template <typename Model>
 void RegisterTemporalModel(PluginRegistrar& registrar) {
-  registrar.AddImplementation({kTemporalModelInterface, Model::kName, Model::kDoc,
-                               &Model::Options::default_instance(),
+  registrar.AddImplementation({kTemporalModelInterface, Model::kName, Model::kDoc, &Model::Options::default_instance(),
                                [] { return std::make_unique<TemporalModelAdapter<Model>>(); }, ""});
 }
 

@@ -30,9 +30,9 @@ StatusOr<Conv3dNetOptions> MakeConv3dNetOptions(const Conv3dOptions& options, co
   TBP_RET_CHECK(stpn.temporal_stages >= 0 && stpn.temporal_stages <= num_stages,
                 "Conv3dOptions.temporal_stages must be in [0, " << num_stages << "], got " << stpn.temporal_stages);
   TBP_RET_CHECK(!stpn.valid_time_conv || stpn.time_steps >= 2 * stpn.temporal_stages + 1,
-                "Conv3dOptions.valid_time_conv with " << stpn.temporal_stages << " temporal stages needs T+1 >= "
-                                                      << 2 * stpn.temporal_stages + 1 << " past frames, got "
-                                                      << stpn.time_steps);
+                "Conv3dOptions.valid_time_conv with "
+                    << stpn.temporal_stages << " temporal stages needs T+1 >= " << 2 * stpn.temporal_stages + 1
+                    << " past frames, got " << stpn.time_steps);
   TBP_RET_CHECK(stpn.min_size >= 1, "Conv3dOptions.min_size must be >= 1, got " << stpn.min_size);
   return out;
 }
@@ -47,9 +47,9 @@ Conv3dNetImpl::Conv3dNetImpl(const Conv3dNetOptions& options) : options_(options
 
 torch::Tensor Conv3dNetImpl::forward(const torch::Tensor& bev_seq) {
   const torch::Tensor present = stpn->forward(bev_seq);  // [B, w0, X, Y]
-  const torch::Tensor states = head(present);           // [B, (T'+1)*C_state, X, Y]
-  return states.view({states.size(0), options_.future_frames + 1, options_.state_channels, states.size(2),
-                      states.size(3)});
+  const torch::Tensor states = head(present);            // [B, (T'+1)*C_state, X, Y]
+  return states.view(
+      {states.size(0), options_.future_frames + 1, options_.state_channels, states.size(2), states.size(3)});
 }
 
 }  // namespace tbp::plugins

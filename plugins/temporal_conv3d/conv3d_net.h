@@ -15,8 +15,8 @@
 #include <torch/torch.h>
 
 #include "core/status.h"
-#include "plugins/temporal_conv3d/stpn.h"
 #include "model/temporal/temporal_model.h"
+#include "plugins/temporal_conv3d/stpn.h"
 
 namespace tbp {
 class Conv3dOptions;

@@ -13,14 +13,11 @@ namespace {
 torch::Tensor FoldedTo3d(const torch::Tensor& x, int64_t batch) {
   return x.view({batch, x.size(0) / batch, x.size(1), x.size(2), x.size(3)}).permute({0, 2, 1, 3, 4});
 }
-torch::Tensor ThreeDToFolded(const torch::Tensor& x) {
-  return x.permute({0, 2, 1, 3, 4}).flatten(0, 1);
-}
+torch::Tensor ThreeDToFolded(const torch::Tensor& x) { return x.permute({0, 2, 1, 3, 4}).flatten(0, 1); }
 
 }  // namespace
 
-std::vector<std::array<int64_t, 2>> StpnStageSizes(int64_t rows, int64_t cols, int64_t stages,
-                                                    int64_t min_size) {
+std::vector<std::array<int64_t, 2>> StpnStageSizes(int64_t rows, int64_t cols, int64_t stages, int64_t min_size) {
   std::vector<std::array<int64_t, 2>> sizes;
   std::array<int64_t, 2> size = {rows, cols};
   for (int64_t s = 0; s < stages; ++s) {
@@ -39,9 +36,8 @@ torch::Tensor MaxOverTime(const torch::Tensor& x) {
 }
 
 TemporalConvImpl::TemporalConvImpl(int64_t channels, int64_t time_padding) {
-  conv = register_module("conv", nn::Conv3d(nn::Conv3dOptions(channels, channels, {3, 1, 1})
-                                                .padding({time_padding, 0, 0})
-                                                .bias(false)));
+  conv = register_module(
+      "conv", nn::Conv3d(nn::Conv3dOptions(channels, channels, {3, 1, 1}).padding({time_padding, 0, 0}).bias(false)));
   bn = register_module("bn", dist::SyncableBatchNorm3d(channels));
 }
 
@@ -60,9 +56,7 @@ StpnUpImpl::StpnUpImpl(int64_t in, int64_t out) {
 torch::Tensor StpnUpImpl::forward(const torch::Tensor& deeper, const torch::Tensor& skip) {
   // To the skip's exact size: equal to x2 where the stage halved, a copy where it clamped.
   const torch::Tensor up = F::interpolate(
-      deeper, F::InterpolateFuncOptions()
-                  .size(std::vector<int64_t>{skip.size(2), skip.size(3)})
-                  .mode(torch::kNearest));
+      deeper, F::InterpolateFuncOptions().size(std::vector<int64_t>{skip.size(2), skip.size(3)}).mode(torch::kNearest));
   return conv2(conv1(torch::cat({up, skip}, 1)));
 }
 
@@ -70,18 +64,17 @@ StpnImpl::StpnImpl(const StpnOptions& options) : options_(options) {
   const auto& w = options.widths;
   const int64_t num_stages = static_cast<int64_t>(w.size()) - 1;
   TORCH_CHECK(options.in_channels > 0, "Stpn: in_channels must be positive, got ", options.in_channels);
-  TORCH_CHECK(num_stages >= 1, "Stpn: widths needs at least 2 entries (per-frame width + one stage), got ",
-              w.size());
+  TORCH_CHECK(num_stages >= 1, "Stpn: widths needs at least 2 entries (per-frame width + one stage), got ", w.size());
   for (int64_t c : w) TORCH_CHECK(c > 0, "Stpn: every width must be positive, got ", c);
   TORCH_CHECK(options.temporal_stages >= 0 && options.temporal_stages <= num_stages,
               "Stpn: temporal_stages must be in [0, ", num_stages, "] (the number of stages), got ",
               options.temporal_stages);
   TORCH_CHECK(options.time_steps >= 1, "Stpn: time_steps must be positive, got ", options.time_steps);
   TORCH_CHECK(!options.valid_time_conv || options.time_steps >= 2 * options.temporal_stages + 1,
-              "Stpn: valid_time_conv with ", options.temporal_stages, " temporal stages needs T+1 >= ",
-              2 * options.temporal_stages + 1, " frames, got ", options.time_steps);
-  TORCH_CHECK(options.rows > 0 && options.cols > 0, "Stpn: rows and cols must be positive, got ",
-              options.rows, "x", options.cols);
+              "Stpn: valid_time_conv with ", options.temporal_stages,
+              " temporal stages needs T+1 >= ", 2 * options.temporal_stages + 1, " frames, got ", options.time_steps);
+  TORCH_CHECK(options.rows > 0 && options.cols > 0, "Stpn: rows and cols must be positive, got ", options.rows, "x",
+              options.cols);
   TORCH_CHECK(options.min_size >= 1, "Stpn: min_size must be >= 1, got ", options.min_size);
 
   frame = register_module("frame", nn::ModuleList());
@@ -104,8 +97,8 @@ StpnImpl::StpnImpl(const StpnOptions& options) : options_(options) {
 }
 
 StpnImpl::Encoded StpnImpl::encode(const torch::Tensor& x) {
-  TORCH_CHECK(x.dim() == 5 && x.size(2) == options_.in_channels, "Stpn: input must be [B, T+1, ",
-              options_.in_channels, ", X, Y], got ", x.sizes());
+  TORCH_CHECK(x.dim() == 5 && x.size(2) == options_.in_channels, "Stpn: input must be [B, T+1, ", options_.in_channels,
+              ", X, Y], got ", x.sizes());
   const int64_t batch = x.size(0);
   const int64_t num_stages = static_cast<int64_t>(stages->size());
   Encoded out;

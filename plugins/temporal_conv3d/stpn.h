@@ -46,19 +46,18 @@
 namespace tbp::plugins {
 
 struct StpnOptions {
-  int64_t in_channels = 0;                       // C_in (the BEV channels)
+  int64_t in_channels = 0;                           // C_in (the BEV channels)
   std::vector<int64_t> widths = {32, 64, 128, 256};  // w0 (per frame) then one per stage
-  int64_t temporal_stages = 2;                   // how many of the stages are temporal
-  bool valid_time_conv = false;                  // MotionNet's unpadded temporal convs
-  int64_t time_steps = 3;                        // T+1 (checked for valid_time_conv)
-  int64_t rows = 0, cols = 0;                    // the grid the strides are chosen for
-  int64_t min_size = 2;                          // smallest downsampled axis (clamp)
+  int64_t temporal_stages = 2;                       // how many of the stages are temporal
+  bool valid_time_conv = false;                      // MotionNet's unpadded temporal convs
+  int64_t time_steps = 3;                            // T+1 (checked for valid_time_conv)
+  int64_t rows = 0, cols = 0;                        // the grid the strides are chosen for
+  int64_t min_size = 2;                              // smallest downsampled axis (clamp)
 };
 
 // Per-stage (rows, cols) after each stride-2 conv of the clamp rule above; entry s-1 is
 // stage s's output size. Public for the tests and for callers that size things.
-std::vector<std::array<int64_t, 2>> StpnStageSizes(int64_t rows, int64_t cols, int64_t stages,
-                                                    int64_t min_size);
+std::vector<std::array<int64_t, 2>> StpnStageSizes(int64_t rows, int64_t cols, int64_t stages, int64_t min_size);
 
 // Max over the time axis of a channels-first 3-D tensor: [B, C, T, H, W] -> [B, C, H, W].
 torch::Tensor MaxOverTime(const torch::Tensor& x);
@@ -77,8 +76,7 @@ TORCH_MODULE(TemporalConv);
 // One encoder stage: stride-2 conv, conv, and (temporal stages only) the temporal conv.
 class StpnStageImpl : public torch::nn::Module {
  public:
-  StpnStageImpl(int64_t in, int64_t out, std::array<int64_t, 2> stride, bool is_temporal,
-                int64_t time_padding);
+  StpnStageImpl(int64_t in, int64_t out, std::array<int64_t, 2> stride, bool is_temporal, int64_t time_padding);
   layers::ConvBnRelu down{nullptr};
   layers::ConvBnRelu conv{nullptr};
   TemporalConv temporal{nullptr};  // null for a 2-D stage

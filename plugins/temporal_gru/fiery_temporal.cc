@@ -21,8 +21,7 @@ Conv1x1x1NormActImpl::Conv1x1x1NormActImpl(int64_t in_channels, int64_t out_chan
 
 torch::Tensor Conv1x1x1NormActImpl::forward(const torch::Tensor& x) { return torch::relu(bn(conv(x))); }
 
-CausalConv3dImpl::CausalConv3dImpl(int64_t in_channels, int64_t out_channels,
-                                   std::array<int64_t, 3> kernel)
+CausalConv3dImpl::CausalConv3dImpl(int64_t in_channels, int64_t out_channels, std::array<int64_t, 3> kernel)
     : kernel_(kernel) {
   TORCH_CHECK(kernel[1] % 2 == 1 && kernel[2] % 2 == 1, "CausalConv3d: spatial kernel must be odd");
   conv = register_module("conv", Conv3dNoBias(in_channels, out_channels, kernel));
@@ -47,8 +46,7 @@ torch::Tensor CausalSpatioTemporalMean(const torch::Tensor& x) {
   return pooled.slice(2, 0, x.size(2));
 }
 
-SpatioTemporalPyramidPoolingImpl::SpatioTemporalPyramidPoolingImpl(int64_t in_channels,
-                                                                   int64_t reduction_channels) {
+SpatioTemporalPyramidPoolingImpl::SpatioTemporalPyramidPoolingImpl(int64_t in_channels, int64_t reduction_channels) {
   conv = register_module("conv", Conv1x1x1NormAct(in_channels, reduction_channels));
 }
 
@@ -58,8 +56,8 @@ torch::Tensor SpatioTemporalPyramidPoolingImpl::forward(const torch::Tensor& x) 
 }
 
 TemporalBlockImpl::TemporalBlockImpl(int64_t in_channels, int64_t out_channels, bool pyramid_pooling) {
-  TORCH_CHECK(in_channels >= 2 && out_channels >= 1, "TemporalBlock: needs in_channels >= 2, got ",
-              in_channels, " -> ", out_channels);
+  TORCH_CHECK(in_channels >= 2 && out_channels >= 1, "TemporalBlock: needs in_channels >= 2, got ", in_channels, " -> ",
+              out_channels);
   const int64_t half = in_channels / 2;
   paths = register_module("paths", nn::ModuleList());
   for (const std::array<int64_t, 3> kernel : {std::array<int64_t, 3>{2, 3, 3}, std::array<int64_t, 3>{1, 3, 3}}) {
@@ -75,8 +73,8 @@ TemporalBlockImpl::TemporalBlockImpl(int64_t in_channels, int64_t out_channels, 
   }
   aggregation = register_module("aggregation", Conv1x1x1NormAct(aggregated, out_channels));
   if (in_channels != out_channels) {
-    projection = register_module(
-        "projection", nn::Sequential(Conv3dNoBias(in_channels, out_channels, {1, 1, 1}), dist::SyncableBatchNorm3d(out_channels)));
+    projection = register_module("projection", nn::Sequential(Conv3dNoBias(in_channels, out_channels, {1, 1, 1}),
+                                                              dist::SyncableBatchNorm3d(out_channels)));
   }
 }
 
@@ -94,7 +92,8 @@ FieryTemporalImpl::FieryTemporalImpl(int64_t bev_channels, int64_t state_channel
   TORCH_CHECK(num_blocks >= 0, "FieryTemporal: num_blocks must be >= 0, got ", num_blocks);
   reduce = register_module("reduce", nn::Conv2d(nn::Conv2dOptions(bev_channels, state_channels, 1)));
   blocks = register_module("blocks", nn::ModuleList());
-  for (int64_t i = 0; i < num_blocks; ++i) blocks->push_back(TemporalBlock(state_channels, state_channels, pyramid_pooling));
+  for (int64_t i = 0; i < num_blocks; ++i)
+    blocks->push_back(TemporalBlock(state_channels, state_channels, pyramid_pooling));
 }
 
 torch::Tensor FieryTemporalImpl::ForwardAllTimes(const torch::Tensor& bev_seq) {

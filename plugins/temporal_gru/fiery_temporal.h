@@ -81,7 +81,7 @@ class TemporalBlockImpl : public torch::nn::Module {
   TemporalBlockImpl(int64_t in_channels, int64_t out_channels, bool pyramid_pooling);
   torch::Tensor forward(const torch::Tensor& x);
 
-  torch::nn::ModuleList paths{nullptr};  // three Sequentials: causal (2,3,3), causal (1,3,3), 1x1x1
+  torch::nn::ModuleList paths{nullptr};           // three Sequentials: causal (2,3,3), causal (1,3,3), 1x1x1
   SpatioTemporalPyramidPooling pyramid{nullptr};  // null when pyramid pooling is off
   Conv1x1x1NormAct aggregation{nullptr};
   torch::nn::Sequential projection{nullptr};  // 0: Conv3d 1x1x1, 1: BatchNorm3d; null if C_in == C_out
@@ -92,8 +92,7 @@ class FieryTemporalImpl : public torch::nn::Module {
  public:
   // num_blocks >= 0 TemporalBlocks of state_channels -> state_channels (FIERY:
   // receptive_field - 1 = T of them).
-  FieryTemporalImpl(int64_t bev_channels, int64_t state_channels, int64_t num_blocks,
-                    bool pyramid_pooling);
+  FieryTemporalImpl(int64_t bev_channels, int64_t state_channels, int64_t num_blocks, bool pyramid_pooling);
   torch::Tensor forward(const torch::Tensor& bev_seq);
   torch::Tensor ForwardAllTimes(const torch::Tensor& bev_seq);
 

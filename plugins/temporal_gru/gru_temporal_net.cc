@@ -30,8 +30,8 @@ StatusOr<GruNetOptions> ResolveGruNetOptions(const GruOptions& options, const st
 GruTemporalNetImpl::GruTemporalNetImpl(const GruNetOptions& options) : options_(options) {
   temporal = register_module("temporal", FieryTemporal(options.bev_channels, options.state_channels,
                                                        options.temporal_blocks, options.pyramid_pooling));
-  future_input = register_parameter("future_input",
-                                    torch::randn({options.future_frames, options.latent_channels, 1, 1}));
+  future_input =
+      register_parameter("future_input", torch::randn({options.future_frames, options.latent_channels, 1, 1}));
   future = register_module("future", FuturePrediction(options.latent_channels, options.state_channels,
                                                       options.gru_blocks, options.res_layers));
 }
@@ -43,7 +43,7 @@ torch::Tensor GruTemporalNetImpl::FutureInputs(int64_t batch, int64_t rows, int6
 torch::Tensor GruTemporalNetImpl::Present(const torch::Tensor& bev_seq) { return temporal(bev_seq); }
 
 torch::Tensor GruTemporalNetImpl::forward(const torch::Tensor& bev_seq) {
-  const torch::Tensor s0 = Present(bev_seq);  // [B, C, X, Y]
+  const torch::Tensor s0 = Present(bev_seq);                                                   // [B, C, X, Y]
   const torch::Tensor futures = future(FutureInputs(s0.size(0), s0.size(2), s0.size(3)), s0);  // [B, T', C, X, Y]
   return torch::cat({s0.unsqueeze(1), futures}, 1);
 }

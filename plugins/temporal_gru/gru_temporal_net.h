@@ -20,17 +20,17 @@
 #include <cstdint>
 
 #include "core/status.h"
+#include "model/temporal/temporal_model.h"
 #include "plugins/temporal_gru/fiery_temporal.h"
 #include "plugins/temporal_gru/gru_options.pb.h"
 #include "plugins/temporal_gru/spatial_gru.h"
-#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins::gru {
 
 struct GruNetOptions {
-  int64_t bev_channels = 0;     // C_bev
-  int64_t state_channels = 0;   // C_state (>= 2)
-  int64_t future_frames = 4;    // T' (>= 1)
+  int64_t bev_channels = 0;    // C_bev
+  int64_t state_channels = 0;  // C_state (>= 2)
+  int64_t future_frames = 4;   // T' (>= 1)
   int64_t latent_channels = 32;
   int64_t temporal_blocks = 2;  // resolved (no "0 = auto" here)
   int64_t gru_blocks = 3;

@@ -32,8 +32,8 @@ torch::Tensor SpatialGRUImpl::Cell(const torch::Tensor& x, const torch::Tensor& 
 torch::Tensor SpatialGRUImpl::forward(const torch::Tensor& x, const torch::Tensor& h0) {
   TORCH_CHECK(x.dim() == 5 && x.size(2) == input_channels_, "SpatialGRU: x must be [B, T', ", input_channels_,
               ", X, Y], got ", x.sizes());
-  TORCH_CHECK(h0.dim() == 4 && h0.size(1) == hidden_channels_ && h0.size(0) == x.size(0) &&
-                  h0.size(2) == x.size(3) && h0.size(3) == x.size(4),
+  TORCH_CHECK(h0.dim() == 4 && h0.size(1) == hidden_channels_ && h0.size(0) == x.size(0) && h0.size(2) == x.size(3) &&
+                  h0.size(3) == x.size(4),
               "SpatialGRU: h0 must be [B, ", hidden_channels_, ", X, Y] matching x ", x.sizes(), ", got ", h0.sizes());
   std::vector<torch::Tensor> outputs;
   torch::Tensor h = h0;

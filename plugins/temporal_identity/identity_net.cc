@@ -3,8 +3,8 @@
 namespace tbp::plugins {
 
 IdentityNetImpl::IdentityNetImpl(const stages::TemporalShape& shape) : shape_(shape) {
-  reduce_ = register_module(
-      "reduce", torch::nn::Conv2d(torch::nn::Conv2dOptions(shape.bev_channels, shape.state_channels, 1)));
+  reduce_ = register_module("reduce",
+                            torch::nn::Conv2d(torch::nn::Conv2dOptions(shape.bev_channels, shape.state_channels, 1)));
 }
 
 torch::Tensor IdentityNetImpl::forward(const torch::Tensor& bev_seq) {

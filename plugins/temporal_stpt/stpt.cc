@@ -36,10 +36,9 @@ torch::Tensor AddOverSamplesAndTimes(const torch::Tensor& z, const torch::Tensor
 StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::TemporalShape& shape) {
   TBP_RET_CHECK(shape.bev_channels > 0 && shape.state_channels > 0 && shape.past_frames > 0 &&
                     shape.future_frames >= 0 && shape.rows > 0 && shape.cols > 0 && shape.map_channels >= 0,
-                "StptTemporalModel: bad shape (C_bev " << shape.bev_channels << ", C_state " << shape.state_channels
-                                                       << ", T+1 " << shape.past_frames << ", T' "
-                                                       << shape.future_frames << ", " << shape.rows << "x"
-                                                       << shape.cols << ")");
+                "StptTemporalModel: bad shape (C_bev "
+                    << shape.bev_channels << ", C_state " << shape.state_channels << ", T+1 " << shape.past_frames
+                    << ", T' " << shape.future_frames << ", " << shape.rows << "x" << shape.cols << ")");
   StptConfig c;
   c.shape = shape;
   const int64_t s = shape.state_channels;
@@ -58,12 +57,12 @@ StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::T
   c.decoder_depths = o.decoder_depths_size() > 0 ? ToVector(o.decoder_depths()) : std::vector<int64_t>(levels, 2);
   TBP_RET_CHECK(c.heads.size() == levels && c.encoder_depths.size() == levels && c.decoder_depths.size() == levels,
                 "StptOptions: dims (" << levels << "), heads (" << c.heads.size() << "), encoder_depths ("
-                                      << c.encoder_depths.size() << ") and decoder_depths ("
-                                      << c.decoder_depths.size() << ") must have one entry per level");
+                                      << c.encoder_depths.size() << ") and decoder_depths (" << c.decoder_depths.size()
+                                      << ") must have one entry per level");
   for (size_t l = 0; l < levels; ++l) {
-    TBP_RET_CHECK(c.dims[l] > 0 && c.heads[l] > 0 && c.dims[l] % c.heads[l] == 0,
-                  "StptOptions: level " << l << ": dims " << c.dims[l] << " must be a positive multiple of heads "
-                                        << c.heads[l]);
+    TBP_RET_CHECK(
+        c.dims[l] > 0 && c.heads[l] > 0 && c.dims[l] % c.heads[l] == 0,
+        "StptOptions: level " << l << ": dims " << c.dims[l] << " must be a positive multiple of heads " << c.heads[l]);
     TBP_RET_CHECK(c.encoder_depths[l] >= 0 && c.decoder_depths[l] >= 0,
                   "StptOptions: level " << l << ": depths must be >= 0");
   }
@@ -114,11 +113,12 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
   const int64_t d_top = config.dims.back();
 
   stem = register_module(
-      "stem", nn::Sequential({{"conv", nn::Conv2d(nn::Conv2dOptions(sh.past_frames * sh.bev_channels, config.dims[0], 3)
-                                                      .padding(1)
-                                                      .bias(false))},
-                              {"bn", dist::SyncableBatchNorm2d(config.dims[0])},
-                              {"relu", nn::ReLU()}}));
+      "stem",
+      nn::Sequential(
+          {{"conv",
+            nn::Conv2d(nn::Conv2dOptions(sh.past_frames * sh.bev_channels, config.dims[0], 3).padding(1).bias(false))},
+           {"bn", dist::SyncableBatchNorm2d(config.dims[0])},
+           {"relu", nn::ReLU()}}));
 
   int64_t enc_total = 0, dec_total = 0;
   for (int64_t l = 0; l < levels; ++l) {
@@ -133,8 +133,7 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
   int64_t enc_at = 0;
   for (int64_t l = 0; l < levels; ++l) {
     if (l > 0) {
-      downsample->push_back(
-          nn::Conv2d(nn::Conv2dOptions(config.dims[l - 1], config.dims[l], 3).stride(2).padding(1)));
+      downsample->push_back(nn::Conv2d(nn::Conv2dOptions(config.dims[l - 1], config.dims[l], 3).stride(2).padding(1)));
     }
     SwinBlockOptions b;
     b.dim = config.dims[l];

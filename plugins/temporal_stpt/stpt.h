@@ -45,15 +45,15 @@
 #include <vector>
 
 #include "core/status.h"
+#include "model/temporal/temporal_model.h"
 #include "plugins/temporal_stpt/stpt_options.pb.h"
 #include "plugins/temporal_stpt/swin.h"
-#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins::stpt {
 
 struct StptConfig {
   stages::TemporalShape shape;
-  std::vector<int64_t> dims;            // per level, finest first
+  std::vector<int64_t> dims;  // per level, finest first
   std::vector<int64_t> heads;
   std::vector<int64_t> encoder_depths;
   std::vector<int64_t> decoder_depths;

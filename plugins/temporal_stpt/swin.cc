@@ -1,7 +1,7 @@
 #include "plugins/temporal_stpt/swin.h"
 
-#include "plugins/temporal_stpt/swin_inference.h"
 #include "model/kernels/vector_kernels.h"
+#include "plugins/temporal_stpt/swin_inference.h"
 
 #include <cmath>
 
@@ -144,8 +144,8 @@ torch::Tensor WindowAttentionImpl::forward(const torch::Tensor& xq, const torch:
     vh = t[2];
   }
   const int64_t bwk = kh.size(0);
-  TORCH_CHECK(num_windows > 0 && bwk % num_windows == 0 && bwq % bwk == 0,
-              "WindowAttention: ", bwq, " query and ", bwk, " key windows do not fit ", num_windows,
+  TORCH_CHECK(num_windows > 0 && bwk % num_windows == 0 && bwq % bwk == 0, "WindowAttention: ", bwq, " query and ", bwk,
+              " key windows do not fit ", num_windows,
               " windows per map with a query batch a multiple of the memory batch");
   const int64_t bk = bwk / num_windows, r = bwq / bwk;
   // [Bk, R, nW, heads, N, hd]: every query map of a group of R reads the same memory map.
@@ -154,8 +154,8 @@ torch::Tensor WindowAttentionImpl::forward(const torch::Tensor& xq, const torch:
   const torch::Tensor v6 = vh.reshape({bk, 1, num_windows, heads_, N, hd});
   torch::Tensor logits = torch::matmul(q6, k6.transpose(-2, -1)) + RelativeBias();
   if (allowed.defined()) {
-    TORCH_CHECK(allowed.sizes() == torch::IntArrayRef({num_windows, N, N}), "WindowAttention: mask must be [", num_windows,
-                ", ", N, ", ", N, "], got ", allowed.sizes());
+    TORCH_CHECK(allowed.sizes() == torch::IntArrayRef({num_windows, N, N}), "WindowAttention: mask must be [",
+                num_windows, ", ", N, ", ", N, "], got ", allowed.sizes());
     logits = logits.masked_fill(allowed.logical_not().view({1, 1, num_windows, 1, N, N}), kMaskedLogit);
   }
   const torch::Tensor out = torch::matmul(torch::softmax(logits, -1), v6);  // [Bk, R, nW, heads, N, hd]
@@ -168,7 +168,8 @@ torch::Tensor ShiftedWindowAttention(WindowAttentionImpl& attn, const torch::Ten
               "ShiftedWindowAttention: query must be [B, ", g.H, ", ", g.W, ", C], got ", query.sizes());
   TORCH_CHECK(g.ws == attn.window(), "ShiftedWindowAttention: geometry window ", g.ws, " != attention window ",
               attn.window());
-  TORCH_CHECK(attn.cross() == memory.defined(), "ShiftedWindowAttention: cross-attention needs a memory map and "
+  TORCH_CHECK(attn.cross() == memory.defined(),
+              "ShiftedWindowAttention: cross-attention needs a memory map and "
               "self-attention takes none");
   const bool shifted = g.shift_h != 0 || g.shift_w != 0;
   auto to_windows = [&](const torch::Tensor& x) {
@@ -180,7 +181,8 @@ torch::Tensor ShiftedWindowAttention(WindowAttentionImpl& attn, const torch::Ten
     return WindowPartition(p, g.ws);
   };
   const torch::Tensor kv_windows = memory.defined() ? to_windows(memory) : torch::Tensor();
-  torch::Tensor out = WindowReverse(attn.forward(to_windows(query), kv_windows, g.allowed, g.num_windows), g.ws, g.Hp, g.Wp);
+  torch::Tensor out =
+      WindowReverse(attn.forward(to_windows(query), kv_windows, g.allowed, g.num_windows), g.ws, g.Hp, g.Wp);
   if (shifted) out = torch::roll(out, {g.shift_h, g.shift_w}, {1, 2});
   if (g.Hp != g.H || g.Wp != g.W) out = out.narrow(1, 0, g.H).narrow(2, 0, g.W);
   return out;
@@ -209,14 +211,15 @@ SwinBlockImpl::SwinBlockImpl(const SwinBlockOptions& o) : options_(o) {
     cross_attn = register_module("cross_attn", WindowAttention(o.dim, o.heads, o.window, /*cross=*/true));
     norm3 = register_module("norm3", nn::LayerNorm(nn::LayerNormOptions({o.dim})));
   }
-  mlp = register_module("mlp", nn::Sequential({{"fc1", nn::Linear(o.dim, hidden)},
-                                               {"act", nn::GELU()},
-                                               {"fc2", nn::Linear(hidden, o.dim)}}));
+  mlp = register_module(
+      "mlp",
+      nn::Sequential({{"fc1", nn::Linear(o.dim, hidden)}, {"act", nn::GELU()}, {"fc2", nn::Linear(hidden, o.dim)}}));
 }
 
 torch::Tensor SwinBlockImpl::forward(const torch::Tensor& x, const WindowGeometry& geometry,
                                      const torch::Tensor& memory) {
-  TORCH_CHECK(options_.cross_attention == memory.defined(), "SwinBlock: a decoder block needs the encoder memory and "
+  TORCH_CHECK(options_.cross_attention == memory.defined(),
+              "SwinBlock: a decoder block needs the encoder memory and "
               "an encoder block takes none");
   const bool train = is_training();
   if (options_.fused_inference && !train && !at::GradMode::is_enabled() && SwinBlockInferenceSupports(*this) &&
@@ -235,9 +238,10 @@ torch::Tensor SwinBlockImpl::forward(const torch::Tensor& x, const WindowGeometr
 
 // --- SwinStage -------------------------------------------------------------------------------
 
-SwinStageImpl::SwinStageImpl(const SwinBlockOptions& block_options, int64_t depth, const std::vector<double>& drop_path) {
-  TORCH_CHECK(static_cast<int64_t>(drop_path.size()) == depth, "SwinStage: ", drop_path.size(),
-              " drop_path rates for ", depth, " blocks");
+SwinStageImpl::SwinStageImpl(const SwinBlockOptions& block_options, int64_t depth,
+                             const std::vector<double>& drop_path) {
+  TORCH_CHECK(static_cast<int64_t>(drop_path.size()) == depth, "SwinStage: ", drop_path.size(), " drop_path rates for ",
+              depth, " blocks");
   blocks = register_module("blocks", nn::ModuleList());
   for (int64_t i = 0; i < depth; ++i) {
     SwinBlockOptions o = block_options;

@@ -48,11 +48,11 @@ torch::Tensor RelativePositionIndex(int64_t ws);
 
 // Where the windows of an H x W map fall and which token pairs may attend.
 struct WindowGeometry {
-  int64_t H = 0, W = 0;      // real size
-  int64_t Hp = 0, Wp = 0;    // padded to multiples of ws
+  int64_t H = 0, W = 0;    // real size
+  int64_t Hp = 0, Wp = 0;  // padded to multiples of ws
   int64_t ws = 0;
   int64_t shift_h = 0, shift_w = 0;  // applied roll (0 on an axis with a single window)
-  int64_t num_windows = 0;   // per batch element: (Hp/ws) * (Wp/ws)
+  int64_t num_windows = 0;           // per batch element: (Hp/ws) * (Wp/ws)
   // [nW, N, N] bool, true = query i may attend key j; undefined when everything is allowed
   // (no padding, no shift).
   torch::Tensor allowed;
@@ -94,9 +94,8 @@ TORCH_MODULE(WindowAttention);
 // crop. query [Bq, H, W, C]; memory [Bk, H, W, C] for cross-attention (undefined for self).
 // pad_value fills the padded positions; it cannot change the real tokens' outputs (the tests
 // vary it to show that), so the blocks use 0.
-torch::Tensor ShiftedWindowAttention(WindowAttentionImpl& attn, const torch::Tensor& query,
-                                     const torch::Tensor& memory, const WindowGeometry& geometry,
-                                     double pad_value = 0.0);
+torch::Tensor ShiftedWindowAttention(WindowAttentionImpl& attn, const torch::Tensor& query, const torch::Tensor& memory,
+                                     const WindowGeometry& geometry, double pad_value = 0.0);
 
 // Stochastic depth: in training, zeroes the whole residual branch of a sample with probability p
 // and scales the kept ones by 1/(1-p); identity otherwise.
@@ -106,7 +105,7 @@ struct SwinBlockOptions {
   int64_t dim = 32;
   int64_t heads = 2;
   int64_t window = 4;
-  int64_t shift = 0;         // 0 (W-MSA) or window/2 (SW-MSA)
+  int64_t shift = 0;  // 0 (W-MSA) or window/2 (SW-MSA)
   double mlp_ratio = 4.0;
   double drop_path = 0.0;
   bool cross_attention = false;  // decoder block: self-attention, then cross-attention to memory
@@ -125,8 +124,7 @@ class SwinBlockImpl : public torch::nn::Module {
   // must be built with this block's shift. In eval mode without autograd, on float32 CPU
   // tensors, this is SwinBlockInference when options().fused_inference and it supports the
   // block's sizes.
-  torch::Tensor forward(const torch::Tensor& x, const WindowGeometry& geometry,
-                        const torch::Tensor& memory = {});
+  torch::Tensor forward(const torch::Tensor& x, const WindowGeometry& geometry, const torch::Tensor& memory = {});
   const SwinBlockOptions& options() const { return options_; }
   void set_fused_inference(bool on) { options_.fused_inference = on; }
 

@@ -71,8 +71,8 @@ struct AttentionWeights {
       for (int64_t h = 0; h < heads; ++h) {
         const int64_t col = h * head_dim;
         kernels::WindowAttentionHead(q_rows + row * q_stride + col, q_stride, k_rows + row * kv_stride + col,
-                                     v_rows + row * kv_stride + col, kv_stride, n, head_dim, scale, b + h * n * n,
-                                     mask, out + row * dim + col, dim);
+                                     v_rows + row * kv_stride + col, kv_stride, n, head_dim, scale, b + h * n * n, mask,
+                                     out + row * dim + col, dim);
       }
     }
   }
@@ -107,8 +107,8 @@ struct Scratch {
   at::Tensor storage;
   float *x, *xn, *qkv, *attended, *hidden, *memory, *kv;
   Scratch(int64_t rows, int64_t tokens, int64_t dim, int64_t hidden_dim) {
-    const int64_t sizes[] = {rows * dim, rows * dim, rows * 3 * dim, rows * dim, rows * hidden_dim, tokens * dim,
-                             tokens * 2 * dim};
+    const int64_t sizes[] = {rows * dim,        rows * dim,   rows * 3 * dim,  rows * dim,
+                             rows * hidden_dim, tokens * dim, tokens * 2 * dim};
     int64_t total = 0;
     for (int64_t n : sizes) total += n;
     storage = at::empty({total}, at::kFloat);
@@ -135,15 +135,16 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
               o.dim / o.heads, " too large");
   TORCH_CHECK(x_in.dim() == 4 && x_in.size(1) == g.H && x_in.size(2) == g.W && x_in.size(3) == o.dim &&
                   x_in.scalar_type() == at::kFloat,
-              "SwinBlockInference: x must be float32 [B, ", g.H, ", ", g.W, ", ", o.dim, "], got ",
-              x_in.scalar_type(), " ", x_in.sizes());
-  TORCH_CHECK(o.cross_attention == memory_in.defined(), "SwinBlockInference: a decoder block needs the encoder "
+              "SwinBlockInference: x must be float32 [B, ", g.H, ", ", g.W, ", ", o.dim, "], got ", x_in.scalar_type(),
+              " ", x_in.sizes());
+  TORCH_CHECK(o.cross_attention == memory_in.defined(),
+              "SwinBlockInference: a decoder block needs the encoder "
               "memory and an encoder block takes none");
   TORCH_CHECK(g.ws == o.window, "SwinBlockInference: geometry window ", g.ws, " != the block's window ", o.window);
-  TORCH_CHECK(!g.allowed.defined() ||
-                  g.allowed.sizes() == torch::IntArrayRef({g.num_windows, g.ws * g.ws, g.ws * g.ws}),
-              "SwinBlockInference: mask must be [", g.num_windows, ", ", g.ws * g.ws, ", ", g.ws * g.ws, "], got ",
-              g.allowed.sizes());
+  TORCH_CHECK(
+      !g.allowed.defined() || g.allowed.sizes() == torch::IntArrayRef({g.num_windows, g.ws * g.ws, g.ws * g.ws}),
+      "SwinBlockInference: mask must be [", g.num_windows, ", ", g.ws * g.ws, ", ", g.ws * g.ws, "], got ",
+      g.allowed.sizes());
   if (x_in.size(0) == 0) return torch::empty_like(x_in);
   const torch::Tensor x = x_in.contiguous();
   const torch::Tensor memory = memory_in.defined() ? memory_in.contiguous() : torch::Tensor();
@@ -197,8 +198,8 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
     w.self.qkv->Apply(s.xn, rows, dim, s.qkv, 3 * dim);
     for (int64_t r = 0; r < per_map; ++r) {
       const float* qkv = s.qkv + r * tokens * 3 * dim;
-      w.self.Attend(qkv, 3 * dim, qkv + dim, qkv + 2 * dim, 3 * dim, windows, n, mask,
-                    s.attended + r * tokens * dim, dim);
+      w.self.Attend(qkv, 3 * dim, qkv + dim, qkv + 2 * dim, 3 * dim, windows, n, mask, s.attended + r * tokens * dim,
+                    dim);
     }
     w.self.proj.Apply(s.attended, rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
 
@@ -211,8 +212,8 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
       w.norm_cross->Apply(s.xn, rows);
       w.cross->q->Apply(s.xn, rows, dim, s.qkv, dim);
       for (int64_t r = 0; r < per_map; ++r) {
-        w.cross->Attend(s.qkv + r * tokens * dim, dim, s.kv, s.kv + dim, 2 * dim, windows, n,
-                        mask, s.attended + r * tokens * dim, dim);
+        w.cross->Attend(s.qkv + r * tokens * dim, dim, s.kv, s.kv + dim, 2 * dim, windows, n, mask,
+                        s.attended + r * tokens * dim, dim);
       }
       w.cross->proj.Apply(s.attended, rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
     }

@@ -5,9 +5,7 @@
 namespace tbp::stages {
 
 NodeContract DiscardNode::Contract() {
-  return NodeContract("Drops every packet (a sink for benchmarks and dry runs).")
-      .Input(kIn, kAnyType)
-      .Unlimited();
+  return NodeContract("Drops every packet (a sink for benchmarks and dry runs).").Input(kIn, kAnyType).Unlimited();
 }
 
 Status DiscardNode::Process(ProcessContext&) { return OkStatus(); }

@@ -29,12 +29,11 @@ Status GatherNode::Process(ProcessContext& ctx) {
     std::vector<at::Tensor> slices;
     for (const PacketPtr& part : parts) {
       const NamedTensor* t = part->Find(first.spec.name());
-      TBP_RET_CHECK(t != nullptr, "part " << part->meta.part() << " has no tensor '"
-                                          << first.spec.name() << "' that part 0 has");
+      TBP_RET_CHECK(t != nullptr,
+                    "part " << part->meta.part() << " has no tensor '" << first.spec.name() << "' that part 0 has");
       TBP_RET_CHECK(t->tensor.sizes() == first.tensor.sizes(),
-                    "tensor '" << first.spec.name() << "' has shape " << t->tensor.sizes()
-                               << " in part " << part->meta.part() << " but "
-                               << first.tensor.sizes() << " in part 0");
+                    "tensor '" << first.spec.name() << "' has shape " << t->tensor.sizes() << " in part "
+                               << part->meta.part() << " but " << first.tensor.sizes() << " in part 0");
       slices.push_back(t->tensor);
     }
     NamedTensor stacked;

@@ -13,8 +13,7 @@ namespace {
 StatusOr<at::Tensor> Encode(const NamedTensor& t, TensorDumpOptions::Encoding encoding) {
   const std::string& name = t.spec.name();
   switch (encoding) {
-    case TensorDumpOptions::AS_IS:
-      return t.tensor;
+    case TensorDumpOptions::AS_IS: return t.tensor;
     case TensorDumpOptions::FLOAT16:
       TBP_RET_CHECK(at::isFloatingType(t.tensor.scalar_type()),
                     "tensor '" << name << "' is " << t.tensor.scalar_type() << ", FLOAT16 stores floating tensors");
@@ -47,25 +46,24 @@ Status TensorDumpNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<TensorDumpOptions>();
   TBP_RET_CHECK(!ctx.params().output_dir.empty(), "TensorDumpNode needs an output folder (--out)");
   root_ = (fs::path(ctx.params().output_dir) / options_.subdir()).string();
-  TBP_RET_CHECK(options_.file_name_size() == 0 || options_.file_name_size() == options_.tensor_size(),
-                "file_name needs one entry per tensor (" << options_.tensor_size() << "), got "
-                                                         << options_.file_name_size());
+  TBP_RET_CHECK(
+      options_.file_name_size() == 0 || options_.file_name_size() == options_.tensor_size(),
+      "file_name needs one entry per tensor (" << options_.tensor_size() << "), got " << options_.file_name_size());
   TBP_RET_CHECK(options_.encoding_size() <= 1 ||
                     (options_.tensor_size() > 0 && options_.encoding_size() == options_.tensor_size()),
                 "encoding needs one entry, or one per listed tensor (" << options_.tensor_size() << "), got "
-                                                                      << options_.encoding_size());
+                                                                       << options_.encoding_size());
   return OkStatus();
 }
 
 Status TensorDumpNode::Process(ProcessContext& ctx) {
   const Packet& in = ctx.Input(kTensors);
   TBP_RET_CHECK(!in.meta.sample_token().empty(), "packet has no sample token to name its folder");
-  TBP_RET_CHECK(in.meta.sample_token().find('/') == std::string::npos &&
-                    in.meta.sample_token().find("..") == std::string::npos,
-                "sample token '" << in.meta.sample_token() << "' is not a safe folder name");
-  if (options_.skip_empty() &&
-      std::none_of(options_.tensor().begin(), options_.tensor().end(),
-                   [&](const std::string& name) { return in.Find(name) != nullptr; })) {
+  TBP_RET_CHECK(
+      in.meta.sample_token().find('/') == std::string::npos && in.meta.sample_token().find("..") == std::string::npos,
+      "sample token '" << in.meta.sample_token() << "' is not a safe folder name");
+  if (options_.skip_empty() && std::none_of(options_.tensor().begin(), options_.tensor().end(),
+                                            [&](const std::string& name) { return in.Find(name) != nullptr; })) {
     return OkStatus();
   }
   const fs::path dir = fs::path(root_) / in.meta.sample_token();
@@ -73,7 +71,8 @@ Status TensorDumpNode::Process(ProcessContext& ctx) {
   fs::create_directories(dir, ec);
   TBP_RET_CHECK(!ec, "cannot create " << dir.string() << ": " << ec.message());
   const auto encoding = [&](int i) {
-    return options_.encoding_size() == 0 ? TensorDumpOptions::AS_IS : options_.encoding(options_.encoding_size() == 1 ? 0 : i);
+    return options_.encoding_size() == 0 ? TensorDumpOptions::AS_IS
+                                         : options_.encoding(options_.encoding_size() == 1 ? 0 : i);
   };
   if (options_.tensor_size() == 0) {
     for (const NamedTensor& t : in.tensors) {

@@ -51,8 +51,8 @@ Status SplitNode::Process(ProcessContext& ctx) {
   for (int64_t k = 0; k < n; ++k) {
     Packet part = ctx.NewPacket();
     for (const NamedTensor& t : in.tensors) {
-      TBP_RET_CHECK(t.tensor.size(dim_) == n, "tensor '" << t.spec.name() << "' has "
-                                                         << t.tensor.size(dim_) << " slices, not " << n);
+      TBP_RET_CHECK(t.tensor.size(dim_) == n,
+                    "tensor '" << t.spec.name() << "' has " << t.tensor.size(dim_) << " slices, not " << n);
       part.Add(NamedTensor{t.spec, t.tensor.select(dim_, k)});
     }
     TBP_RETURN_IF_ERROR(ctx.Emit(kParts, std::move(part)));
@@ -119,9 +119,9 @@ NodeContract TensorOpNode::Contract() {
 
 Status TensorOpNode::Open(OpenContext& ctx) {
   const auto& options = ctx.Options<TensorOpOptions>();
-  TBP_ASSIGN_OR_RETURN(op_, CreateImplementationAs<TensorOp>(
-                                kTensorOpInterface, options.impl(),
-                                options.has_impl_options() ? &options.impl_options() : nullptr));
+  TBP_ASSIGN_OR_RETURN(
+      op_, CreateImplementationAs<TensorOp>(kTensorOpInterface, options.impl(),
+                                            options.has_impl_options() ? &options.impl_options() : nullptr));
   return OkStatus();
 }
 
@@ -168,8 +168,7 @@ bool RegisterOp(const char* name, const char* doc, const google::protobuf::Messa
 }
 
 [[maybe_unused]] const bool kOpsRegistered =
-    RegisterOp<ReluOp>("relu", "max(x, 0)", nullptr) &&
-    RegisterOp<TanhOp>("tanh", "tanh(x)", nullptr) &&
+    RegisterOp<ReluOp>("relu", "max(x, 0)", nullptr) && RegisterOp<TanhOp>("tanh", "tanh(x)", nullptr) &&
     RegisterOp<ClampOp>("clamp", "clamp(x, min, max)", &ClampOpOptions::default_instance());
 
 }  // namespace

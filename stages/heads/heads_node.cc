@@ -1,7 +1,7 @@
 #include "stages/heads/heads_node.h"
 
-#include "core/registry.h"
 #include "core/input_tensor.h"
+#include "core/registry.h"
 #include "model/model_part.h"
 
 namespace tbp::stages {
@@ -10,16 +10,15 @@ namespace {
 StatusOr<ModulePtr> BuildHeads(const google::protobuf::Message& message) {
   const auto* options = dynamic_cast<const HeadsOptions*>(&message);
   TBP_RET_CHECK(options != nullptr, "heads needs tbp.HeadsOptions, got " << message.GetTypeName());
-  TBP_RET_CHECK(options->in_channels() > 0, "HeadsOptions.in_channels must be positive, got " << options->in_channels());
+  TBP_RET_CHECK(options->in_channels() > 0,
+                "HeadsOptions.in_channels must be positive, got " << options->in_channels());
   TBP_RET_CHECK(options->kind() != HeadsOptions::TINY || options->hidden() > 0,
                 "HeadsOptions.hidden must be positive, got " << options->hidden());
   return ModulePtr(std::make_shared<BevHeadsImpl>(*options));
 }
 
 // [B, T, k, X, Y] -> frame 0 repeated T times.
-torch::Tensor RepeatPresent(const torch::Tensor& x) {
-  return x.narrow(1, 0, 1).expand_as(x).contiguous();
-}
+torch::Tensor RepeatPresent(const torch::Tensor& x) { return x.narrow(1, 0, 1).expand_as(x).contiguous(); }
 
 BevHeadOutputs CopyPresent(const BevHeadOutputs& raw) {
   BevHeadOutputs out;
@@ -52,11 +51,10 @@ Status HeadsNode::Open(OpenContext& ctx) {
 Status HeadsNode::Process(ProcessContext& ctx) {
   const PacketPtr states_in = ctx.InputPtr(kStates);
   const PacketPtr map_in = ctx.InputPtr(kMap);
-  TBP_ASSIGN_OR_RETURN(
-      at::Tensor states,
-      InputTensor(*states_in, kStates, "states", at::kFloat, {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor hdmap,
-                       InputTensor(*map_in, kMap, "hdmap", at::kFloat, {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor states, InputTensor(*states_in, kStates, "states", at::kFloat,
+                                                      {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor hdmap, InputTensor(*map_in, kMap, "hdmap", at::kFloat,
+                                                     {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
 
   // Modules take a batch axis; packets carry one sample.
   BevHeadOutputs raw = heads_->forward(states.unsqueeze(0));

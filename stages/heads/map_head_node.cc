@@ -1,7 +1,7 @@
 #include "stages/heads/map_head_node.h"
 
-#include "core/registry.h"
 #include "core/input_tensor.h"
+#include "core/registry.h"
 #include "model/model_part.h"
 
 namespace tbp::stages {
@@ -36,8 +36,8 @@ Status MapHeadNode::Open(OpenContext& ctx) {
 
 Status MapHeadNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kBev);
-  TBP_ASSIGN_OR_RETURN(at::Tensor bev,
-                       InputTensor(*in, kBev, "bev", at::kFloat, {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor bev, InputTensor(*in, kBev, "bev", at::kFloat,
+                                                   {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
   // The map describes the present, so only the last frame feeds it.
   const HdMapOutputs out = head_->forward(bev.select(0, bev.size(0) - 1).unsqueeze(0));
   Packet packet = ctx.NewPacket();

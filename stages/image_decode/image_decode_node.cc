@@ -5,9 +5,9 @@
 #include <filesystem>
 
 #include "core/registry.h"
-#include "proto/frame.pb.h"
 #include "data/images/image_ops.h"
 #include "geometry/rigid_transform.h"
+#include "proto/frame.pb.h"
 
 namespace tbp::stages {
 
@@ -41,7 +41,8 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
     const std::string path = (std::filesystem::path(ref->dataroot()) / cam.image_path()).string();
     TBP_ASSIGN_OR_RETURN(cv::Mat image, ReadCameraImage(path));
     TBP_ASSIGN_OR_RETURN(ResizeCrop plan, PlanResizeCrop(image.cols, image.rows, options_.width(), options_.height()));
-    TBP_RET_CHECK(calib.intrinsic_size() == 9, calib.camera() << " has " << calib.intrinsic_size() << " intrinsic values, not 9");
+    TBP_RET_CHECK(calib.intrinsic_size() == 9, calib.camera()
+                                                   << " has " << calib.intrinsic_size() << " intrinsic values, not 9");
     TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(calib.sensor_to_ego(), calib.camera() + " sensor_to_ego"));
     TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(calib.ego_to_global(), calib.camera() + " ego_to_global"));
     std::array<double, 9> k;
@@ -52,10 +53,11 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
 
     Packet out = ctx.NewPacket();
     out.message = in->message;
-    for (auto [name, tensor, layout] : {std::make_tuple("image", PrepareImage(image, plan, mean_, std_), "CHW"),
-                                        std::make_tuple("intrinsics", intrinsics, ""),
-                                        std::make_tuple("sensor_to_ego", geometry::RigidTransformTensor(calib.sensor_to_ego(), at::kFloat), ""),
-                                        std::make_tuple("ego_to_global", geometry::RigidTransformTensor(calib.ego_to_global(), at::kFloat), "")}) {
+    for (auto [name, tensor, layout] :
+         {std::make_tuple("image", PrepareImage(image, plan, mean_, std_), "CHW"),
+          std::make_tuple("intrinsics", intrinsics, ""),
+          std::make_tuple("sensor_to_ego", geometry::RigidTransformTensor(calib.sensor_to_ego(), at::kFloat), ""),
+          std::make_tuple("ego_to_global", geometry::RigidTransformTensor(calib.ego_to_global(), at::kFloat), "")}) {
       NamedTensor t;
       t.spec.set_name(name);
       t.spec.set_layout(layout);

@@ -3,9 +3,9 @@
 #include <filesystem>
 
 #include "core/registry.h"
-#include "proto/frame.pb.h"
-#include "geometry/bev_grid_options.h"
 #include "data/nuscenes/windows.h"
+#include "geometry/bev_grid_options.h"
+#include "proto/frame.pb.h"
 
 namespace tbp::stages {
 
@@ -26,8 +26,10 @@ Status LabelsNode::Open(OpenContext& ctx) {
   TBP_ASSIGN_OR_RETURN(db_, nuscenes::Database::Load(options_.dataroot(), options_.version()));
   maps_ = std::make_unique<labels::MapCache>(options_.dataroot());
   label_options_.grid = geometry::BevGridFrom(options_.grid());
-  TBP_RET_CHECK(label_options_.grid.rows() > 0 && label_options_.grid.cols() > 0, "LabelsNodeOptions.grid has no cells");
-  label_options_.warp = options_.warp() == LabelsNodeOptions::RIGID ? labels::WarpMode::kRigid : labels::WarpMode::kFieryExact;
+  TBP_RET_CHECK(label_options_.grid.rows() > 0 && label_options_.grid.cols() > 0,
+                "LabelsNodeOptions.grid has no cells");
+  label_options_.warp =
+      options_.warp() == LabelsNodeOptions::RIGID ? labels::WarpMode::kRigid : labels::WarpMode::kFieryExact;
   label_options_.filter_invisible = !options_.keep_invisible();
   return OkStatus();
 }

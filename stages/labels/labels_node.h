@@ -15,8 +15,8 @@
 #include <memory>
 
 #include "core/node.h"
-#include "stages/labels/labels_options.pb.h"
 #include "data/labels/dataset_labels.h"
+#include "stages/labels/labels_options.pb.h"
 
 namespace tbp::stages {
 

@@ -7,17 +7,17 @@
 #include "core/input_tensor.h"
 #include "core/registry.h"
 #include "geometry/bev_grid_options.h"
-#include "model/model_part.h"
 #include "geometry/matrix_tensor.h"
 #include "geometry/rigid_transform.h"
+#include "model/model_part.h"
 
 namespace tbp::stages {
 namespace {
 
 StatusOr<ModulePtr> BuildLiftSplat(const google::protobuf::Message& message) {
   const auto* options = dynamic_cast<const LiftSplatOptions*>(&message);
-  TBP_RET_CHECK(options != nullptr, "lift-splat encoder needs tbp.LiftSplatOptions, got "
-                                        << message.GetDescriptor()->full_name());
+  TBP_RET_CHECK(options != nullptr,
+                "lift-splat encoder needs tbp.LiftSplatOptions, got " << message.GetDescriptor()->full_name());
   TBP_ASSIGN_OR_RETURN(LiftSplatConfig config, LiftSplatConfigFromOptions(*options));
   return ModulePtr(std::make_shared<LiftSplatImpl>(config));
 }
@@ -84,16 +84,18 @@ Status LiftSplatNode::Process(ProcessContext& ctx) {
   const std::string feat_name = "feat" + std::to_string(options_.level());
   TBP_ASSIGN_OR_RETURN(at::Tensor feats, InputTensor(*in, kFrame, feat_name, kAnyDtype, {{"N"}, {"C"}, {"H"}, {"W"}}));
   TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, InputTensor(*in, kFrame, "intrinsics", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, InputTensor(*in, kFrame, "sensor_to_ego", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, InputTensor(*in, kFrame, "ego_to_global", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego,
+                       InputTensor(*in, kFrame, "sensor_to_ego", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global,
+                       InputTensor(*in, kFrame, "ego_to_global", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
   const int64_t n = feats.size(0);
-  TBP_RET_CHECK(feats.size(1) == module_->config().in_channels,
-                "tensor '" << feat_name << "' has " << feats.size(1) << " channels, the encoder expects "
-                           << module_->config().in_channels);
+  TBP_RET_CHECK(feats.size(1) == module_->config().in_channels, "tensor '" << feat_name << "' has " << feats.size(1)
+                                                                           << " channels, the encoder expects "
+                                                                           << module_->config().in_channels);
   TBP_RET_CHECK(intrinsics.size(0) == n && intrinsics.size(1) == 3 && intrinsics.size(2) == 3,
                 "intrinsics must be [" << n << ", 3, 3], got " << intrinsics.sizes());
-  TBP_RET_CHECK(sensor_to_ego.size(0) == n, "sensor_to_ego has " << sensor_to_ego.size(0) << " cameras, '"
-                                                                  << feat_name << "' has " << n);
+  TBP_RET_CHECK(sensor_to_ego.size(0) == n,
+                "sensor_to_ego has " << sensor_to_ego.size(0) << " cameras, '" << feat_name << "' has " << n);
   TBP_ASSIGN_OR_RETURN(at::Tensor cam_to_bev, CameraToBevMatrices(*ref, sensor_to_ego, ego_to_global));
   const torch::Tensor bev = module_->forward(feats.unsqueeze(0), intrinsics.unsqueeze(0), cam_to_bev.unsqueeze(0));
   Packet out = ctx.NewPacket();

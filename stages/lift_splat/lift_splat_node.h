@@ -26,8 +26,8 @@
 #include <memory>
 
 #include "core/node.h"
-#include "proto/frame.pb.h"
 #include "model/lift_splat/lift_splat.h"
+#include "proto/frame.pb.h"
 #include "stages/lift_splat/lift_splat_options.pb.h"
 
 namespace tbp::stages {

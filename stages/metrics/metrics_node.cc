@@ -22,7 +22,8 @@ NodeContract MetricsNode::Contract() {
 
 Status MetricsNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<MetricsNodeOptions>();
-  TBP_RET_CHECK(options_.resolution() > 0 && options_.short_range_m() > 0, "resolution and short_range_m must be positive");
+  TBP_RET_CHECK(options_.resolution() > 0 && options_.short_range_m() > 0,
+                "resolution and short_range_m must be positive");
   out_dir_ = ctx.params().output_dir;
   shard_ = ShardId{};
   if (const std::string shard = ctx.params().Get("shard"); !shard.empty()) {
@@ -40,9 +41,11 @@ Status MetricsNode::Process(ProcessContext& ctx) {
   }
   const Packet& pred = ctx.Input(kPred);
   TBP_ASSIGN_OR_RETURN(at::Tensor pred_instance, InputTensor(pred, kPred, "instance", at::kInt, {{"F"}, {"X"}, {"Y"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor pred_segmentation, InputTensor(pred, kPred, "segmentation_argmax", at::kByte, {{"F"}, {"X"}, {"Y"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor pred_segmentation,
+                       InputTensor(pred, kPred, "segmentation_argmax", at::kByte, {{"F"}, {"X"}, {"Y"}}));
   TBP_ASSIGN_OR_RETURN(at::Tensor gt_instance, InputTensor(gt, kGt, "gt_instance", at::kInt, {{"F"}, {"X"}, {"Y"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor gt_segmentation, InputTensor(gt, kGt, "gt_segmentation", at::kByte, {{"F"}, {"X"}, {"Y"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor gt_segmentation,
+                       InputTensor(gt, kGt, "gt_segmentation", at::kByte, {{"F"}, {"X"}, {"Y"}}));
   TBP_RET_CHECK(pred_instance.sizes() == gt_instance.sizes(),
                 "prediction " << pred_instance.sizes() << " and labels " << gt_instance.sizes()
                               << " differ in shape (same grid and number of future frames in both?)");
@@ -68,7 +71,8 @@ Status MetricsNode::Close(CloseContext&) {
   // Samples arrive in any order when the graph runs several at once; sorted by token (as
   // `tbp metrics` writes them), the file is the same on every run.
   std::sort(not_scored_.begin(), not_scored_.end());
-  for (const auto& [token, reason] : not_scored_) j["not_scored"].push_back({{"sample_token", token}, {"reason", reason}});
+  for (const auto& [token, reason] : not_scored_)
+    j["not_scored"].push_back({{"sample_token", token}, {"reason", reason}});
   const std::filesystem::path json_path = std::filesystem::path(out_dir_) / ShardedName(options_.file(), shard_);
   TBP_RETURN_IF_ERROR(WriteFileAtomically(json_path.string(), j.dump(2) + "\n"));
   std::filesystem::path md = json_path;

@@ -20,9 +20,9 @@
 
 #include "core/node.h"
 #include "core/shard_outputs.h"
+#include "eval/metrics/bev_metrics.h"
 #include "stages/labels/labels_options.pb.h"
 #include "stages/metrics/metrics_options.pb.h"
-#include "eval/metrics/bev_metrics.h"
 
 namespace tbp::stages {
 

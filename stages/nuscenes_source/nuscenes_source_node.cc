@@ -5,18 +5,17 @@
 #include "core/distributed/launch_environment.h"
 #include "core/registry.h"
 #include "core/shard_outputs.h"
-#include "proto/frame.pb.h"
 #include "data/nuscenes/pose.h"
-#include "geometry/rigid_transform.h"
 #include "data/nuscenes/shards.h"
 #include "data/nuscenes/splits.h"
+#include "geometry/rigid_transform.h"
+#include "proto/frame.pb.h"
 
 namespace tbp::stages {
 namespace {
 
 // The tokens of the window around `sample`, cut at the scene's ends.
-void WindowTokens(const nuscenes::Database& db, nuscenes::Row sample, const NuScenesSourceOptions& o,
-                  SampleRef* ref) {
+void WindowTokens(const nuscenes::Database& db, nuscenes::Row sample, const NuScenesSourceOptions& o, SampleRef* ref) {
   const auto& scene = db.SceneSamples(db.SceneOf(sample));
   const int at = db.PositionInScene(sample);
   for (int k = std::max(0, at - o.past_frames() + 1); k <= at; ++k) {
@@ -50,8 +49,8 @@ Status KeepShard(const nuscenes::Database& db, const dist::ShardSpec& shard, con
   std::vector<nuscenes::Row> kept;
   for (size_t i = 0; i < samples->size(); ++i) {
     const int owner = shard_of[scene_index[i]];
-    plan.push_back({std::string(db.Str(db.sample((*samples)[i]).token)), std::string(db.Str(db.scene(scenes[scene_index[i]]).token)),
-                    owner});
+    plan.push_back({std::string(db.Str(db.sample((*samples)[i]).token)),
+                    std::string(db.Str(db.scene(scenes[scene_index[i]]).token)), owner});
     if (owner == shard.index) kept.push_back((*samples)[i]);
   }
   if (!output_dir.empty()) TBP_RETURN_IF_ERROR(WriteShardPlan(output_dir, shard.count, plan));
@@ -75,7 +74,8 @@ Status NuScenesSourceNode::Open(OpenContext& ctx) {
   if (options_.split().empty()) options_.set_split(ctx.params().Get("split"));
   TBP_RET_CHECK(!options_.dataroot().empty(), "no dataroot: set the node's dataroot option or --dataroot");
   TBP_RET_CHECK(!options_.split().empty(), "no split: set the node's split option or --split");
-  TBP_RET_CHECK(options_.past_frames() >= 1 && options_.future_frames() >= 0, "window sizes must be past >= 1, future >= 0");
+  TBP_RET_CHECK(options_.past_frames() >= 1 && options_.future_frames() >= 0,
+                "window sizes must be past >= 1, future >= 0");
   options_.set_dataroot(std::filesystem::absolute(options_.dataroot()).string());
 
   TBP_ASSIGN_OR_RETURN(db_, nuscenes::Database::Load(options_.dataroot(), options_.version()));
@@ -121,7 +121,8 @@ Status NuScenesSourceNode::Process(ProcessContext& ctx) {
     CameraCalibration* calib = out->mutable_calibration();
     calib->set_camera(std::string(cam.channel));
     for (double v : cam.calibrated_sensor->camera_intrinsic) calib->add_intrinsic(v);
-    geometry::RigidToProto(cam.calibrated_sensor->translation, cam.calibrated_sensor->rotation, calib->mutable_sensor_to_ego());
+    geometry::RigidToProto(cam.calibrated_sensor->translation, cam.calibrated_sensor->rotation,
+                           calib->mutable_sensor_to_ego());
     geometry::RigidToProto(cam.ego_pose->translation, cam.ego_pose->rotation, calib->mutable_ego_to_global());
     calib->set_image_width(cam.sample_data->width);
     calib->set_image_height(cam.sample_data->height);

@@ -22,9 +22,9 @@
 #include <vector>
 
 #include "core/node.h"
-#include "stages/nuscenes_source/nuscenes_source_options.pb.h"
 #include "data/nuscenes/database.h"
 #include "data/nuscenes/windows.h"
+#include "stages/nuscenes_source/nuscenes_source_options.pb.h"
 
 namespace tbp::stages {
 

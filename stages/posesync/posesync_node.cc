@@ -27,8 +27,10 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
                                                << o.heads() << ")");
   TBP_RET_CHECK(o.anchors() >= 1 && o.points() % o.anchors() == 0,
                 "PoseSyncOptions.points (" << o.points() << ") must be a multiple of anchors (" << o.anchors() << ")");
-  TBP_RET_CHECK(o.layers() >= 1 && o.levels() >= 1 && o.cameras() >= 1, "PoseSyncOptions: layers, levels and cameras must be >= 1");
-  TBP_RET_CHECK(o.cross_offset_init_pixels() >= 0, "PoseSyncOptions.cross_offset_init_pixels must be >= 0, got " << o.cross_offset_init_pixels());
+  TBP_RET_CHECK(o.layers() >= 1 && o.levels() >= 1 && o.cameras() >= 1,
+                "PoseSyncOptions: layers, levels and cameras must be >= 1");
+  TBP_RET_CHECK(o.cross_offset_init_pixels() >= 0,
+                "PoseSyncOptions.cross_offset_init_pixels must be >= 0, got " << o.cross_offset_init_pixels());
   PoseSyncEncoderConfig c;
   c.rows = grid.rows();
   c.cols = grid.cols();
@@ -75,14 +77,18 @@ Status PoseSyncNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kFrame);
   const PoseSyncEncoderConfig& config = encoder_->config();
   TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, InputTensor(*in, kFrame, "intrinsics", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, InputTensor(*in, kFrame, "sensor_to_ego", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, InputTensor(*in, kFrame, "ego_to_global", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, InputTensor(*in, kFrame, "bev_to_global", kAnyDtype, {{"R", 4}, {"C", 4}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego,
+                       InputTensor(*in, kFrame, "sensor_to_ego", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global,
+                       InputTensor(*in, kFrame, "ego_to_global", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global,
+                       InputTensor(*in, kFrame, "bev_to_global", kAnyDtype, {{"R", 4}, {"C", 4}}));
   TBP_RET_CHECK(intrinsics.size(0) == config.cameras,
                 "frame has " << intrinsics.size(0) << " cameras, the encoder is built for " << config.cameras);
   std::vector<torch::Tensor> feats;
   for (int64_t l = 0; l < config.cross.levels; ++l) {
-    TBP_ASSIGN_OR_RETURN(at::Tensor f, InputTensor(*in, kFrame, "feat" + std::to_string(l), kAnyDtype, {{"N"}, {"C"}, {"H"}, {"W"}}));
+    TBP_ASSIGN_OR_RETURN(at::Tensor f,
+                         InputTensor(*in, kFrame, "feat" + std::to_string(l), kAnyDtype, {{"N"}, {"C"}, {"H"}, {"W"}}));
     TBP_RET_CHECK(f.size(0) == config.cameras && f.size(1) == config.cross.embed_dims,
                   "tensor 'feat" << l << "' must be [" << config.cameras << ", " << config.cross.embed_dims
                                  << ", h, w], got " << f.sizes());

@@ -1,7 +1,7 @@
 #include "stages/postprocess/postprocess_node.h"
 
-#include "core/registry.h"
 #include "core/input_tensor.h"
+#include "core/registry.h"
 
 namespace tbp::stages {
 
@@ -17,8 +17,8 @@ Status PostprocessNode::Open(OpenContext& ctx) {
   const PostprocessOptions& options = ctx.Options<PostprocessOptions>();
   TBP_RET_CHECK(options.nms_kernel() >= 1 && options.nms_kernel() % 2 == 1,
                 "PostprocessOptions.nms_kernel must be odd and positive, got " << options.nms_kernel());
-  TBP_RET_CHECK(options.max_centres() >= 1, "PostprocessOptions.max_centres must be positive, got "
-                                                << options.max_centres());
+  TBP_RET_CHECK(options.max_centres() >= 1,
+                "PostprocessOptions.max_centres must be positive, got " << options.max_centres());
   params_.centre_threshold = options.centre_threshold();
   params_.nms_kernel = options.nms_kernel();
   params_.max_centres = options.max_centres();
@@ -28,13 +28,15 @@ Status PostprocessNode::Open(OpenContext& ctx) {
 
 Status PostprocessNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kOutputs);
-  TBP_ASSIGN_OR_RETURN(at::Tensor seg, InputTensor(*in, kOutputs, "segmentation", at::kFloat, {{"T"}, {"C", 2}, {"X"}, {"Y"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor seg,
+                       InputTensor(*in, kOutputs, "segmentation", at::kFloat, {{"T"}, {"C", 2}, {"X"}, {"Y"}}));
   const int64_t t = seg.size(0), x = seg.size(2), y = seg.size(3);
   TBP_ASSIGN_OR_RETURN(at::Tensor centerness,
                        InputTensor(*in, kOutputs, "centerness", at::kFloat, {{"T", t}, {"C", 1}, {"X", x}, {"Y", y}}));
   TBP_ASSIGN_OR_RETURN(at::Tensor offset,
                        InputTensor(*in, kOutputs, "offset", at::kFloat, {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor flow, InputTensor(*in, kOutputs, "flow", at::kFloat, {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor flow,
+                       InputTensor(*in, kOutputs, "flow", at::kFloat, {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
   for (const char* name : {"instance", "segmentation_argmax"}) {
     TBP_RET_CHECK(in->Find(name) == nullptr, "input OUTPUTS already has a tensor '" << name << "'");
   }

@@ -5,8 +5,7 @@
 namespace tbp::stages {
 
 bool FollowsDirectly(const FrameKey& previous, const FrameKey& next) {
-  return previous.scene_token == next.scene_token &&
-         next.index_in_scene == previous.index_in_scene + 1;
+  return previous.scene_token == next.scene_token && next.index_in_scene == previous.index_in_scene + 1;
 }
 
 std::vector<SlotSource> WindowLayout(int size, int held) {

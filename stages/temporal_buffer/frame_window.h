@@ -43,7 +43,7 @@ std::vector<SlotSource> WindowLayout(int size, int held);
 
 template <typename Frame>
 struct WindowSlot {
-  FrameKey key;        // of the frame in the slot (the oldest real one for a repeat)
+  FrameKey key;  // of the frame in the slot (the oldest real one for a repeat)
   Frame frame;
   bool valid = false;  // false when the slot repeats the oldest real frame
   int offset = 0;      // slot's nominal time relative to the present: -T .. 0

@@ -7,12 +7,12 @@
 
 #include "core/input_tensor.h"
 #include "core/registry.h"
-#include "proto/frame.pb.h"
-#include "geometry/bev_grid_options.h"
 #include "data/labels/bev_warp.h"
 #include "data/labels/ego_motion.h"
+#include "geometry/bev_grid_options.h"
 #include "geometry/matrix_tensor.h"
 #include "geometry/rigid_transform.h"
+#include "proto/frame.pb.h"
 
 namespace tbp::stages {
 namespace {
@@ -33,8 +33,9 @@ StatusOr<Eigen::Matrix4d> BevPose(const SampleRef& ref) {
 }  // namespace
 
 NodeContract TemporalBufferNode::Contract() {
-  return NodeContract("Keeps the last T+1 frames of the scene and emits the window per sample "
-                      "(POSESYNC: a fan-out of frame packets; WARP: past BEVs warped to the present).")
+  return NodeContract(
+             "Keeps the last T+1 frames of the scene and emits the window per sample "
+             "(POSESYNC: a fan-out of frame packets; WARP: past BEVs warped to the present).")
       .Input(kFrame, kTensorsType, "one frame: FPN features + calibration (POSESYNC) or bev (WARP)")
       .Output(kWindow, kTensorsType, "POSESYNC: T+1 frame packets, oldest first; WARP: bev [T+1,C,X,Y]")
       .Options<TemporalBufferOptions>()
@@ -73,8 +74,9 @@ Status TemporalBufferNode::Close(CloseContext&) {
 Status TemporalBufferNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kFrame);
   const SampleRef* ref = in->MessageAs<SampleRef>();
-  TBP_RET_CHECK(ref != nullptr, "FRAME packet carries no tbp.SampleRef message (keep `out.message = "
-                                "in->message` upstream, e.g. through GatherNode)");
+  TBP_RET_CHECK(ref != nullptr,
+                "FRAME packet carries no tbp.SampleRef message (keep `out.message = "
+                "in->message` upstream, e.g. through GatherNode)");
   TBP_ASSIGN_OR_RETURN(Eigen::Matrix4d pose, BevPose(*ref));
   if (options_.mode() == TemporalBufferOptions::WARP) {
     TBP_ASSIGN_OR_RETURN(const at::Tensor bev, InputTensor(*in, kFrame, "bev", at::kFloat, {{"C"}, {"X"}, {"Y"}}));
@@ -90,12 +92,10 @@ Status TemporalBufferNode::Process(ProcessContext& ctx) {
   // The buffer's own adjacency check backs up the runtime's Reset: a sample that failed
   // upstream never reaches Process, so the next one arrives with a gap and restarts.
   const Window window = window_.Push({ref->scene_token(), ref->index_in_scene()}, CachedFrame{in, pose});
-  return options_.mode() == TemporalBufferOptions::WARP ? EmitWarp(ctx, in, window)
-                                                        : EmitPoseSync(ctx, in, window);
+  return options_.mode() == TemporalBufferOptions::WARP ? EmitWarp(ctx, in, window) : EmitPoseSync(ctx, in, window);
 }
 
-Status TemporalBufferNode::EmitPoseSync(ProcessContext& ctx, const PacketPtr& present,
-                                        const Window& window) {
+Status TemporalBufferNode::EmitPoseSync(ProcessContext& ctx, const PacketPtr& present, const Window& window) {
   // One tensor for all parts: every frame is projected into the present grid.
   const at::Tensor bev_to_global = geometry::Matrix4dToTensor(window.back().frame.bev_to_global);
   for (int s = 0; s < static_cast<int>(window.size()); ++s) {
@@ -119,8 +119,7 @@ Status TemporalBufferNode::EmitPoseSync(ProcessContext& ctx, const PacketPtr& pr
   return OkStatus();
 }
 
-Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& present,
-                                    const Window& window) {
+Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& present, const Window& window) {
   const Eigen::Matrix4d& g_present = window.back().frame.bev_to_global;
   const Eigen::Matrix4d present_inv = g_present.inverse();
   const labels::WarpSampling sampling = options_.sampling() == TemporalBufferOptions::NEAREST
@@ -141,13 +140,13 @@ Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& presen
     auto it = warped.find(f.packet.get());
     if (it == warped.end()) {
       const at::Tensor past = f.packet->Find("bev")->tensor;
-      TBP_RET_CHECK(past.size(0) == present_bev.size(0),
-                    "'bev' has " << past.size(0) << " channels in a past frame but "
-                                 << present_bev.size(0) << " in the present");
+      TBP_RET_CHECK(past.size(0) == present_bev.size(0), "'bev' has " << past.size(0)
+                                                                      << " channels in a past frame but "
+                                                                      << present_bev.size(0) << " in the present");
       // Maps past-frame points into the present frame: p_present = inv(G_present) G_past p_past.
       const labels::Pose6 motion = labels::MatrixToPose6(present_inv * f.bev_to_global);
-      it = warped.emplace(f.packet.get(),
-                          labels::WarpBev(past, motion, grid_, labels::WarpMode::kRigid, sampling)).first;
+      it = warped.emplace(f.packet.get(), labels::WarpBev(past, motion, grid_, labels::WarpMode::kRigid, sampling))
+               .first;
     }
     maps.push_back(it->second);
   }

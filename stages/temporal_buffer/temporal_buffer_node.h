@@ -40,9 +40,9 @@
 #include <Eigen/Core>
 
 #include "core/node.h"
-#include "stages/temporal_buffer/temporal_buffer_options.pb.h"
-#include "stages/temporal_buffer/frame_window.h"
 #include "geometry/bev_grid.h"
+#include "stages/temporal_buffer/frame_window.h"
+#include "stages/temporal_buffer/temporal_buffer_options.pb.h"
 
 namespace tbp::stages {
 

@@ -59,9 +59,10 @@ Status TemporalModelNode::Open(OpenContext& ctx) {
 }
 
 Status TemporalModelNode::Process(ProcessContext& ctx) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev,
-                       InputTensor(ctx.Input(kBev), kBev, "bev", at::kFloat,
-                                   {{"T+1", options_.past_frames()}, {"C_bev", options_.bev_channels()}, {"X"}, {"Y"}}));
+  TBP_ASSIGN_OR_RETURN(
+      const at::Tensor bev,
+      InputTensor(ctx.Input(kBev), kBev, "bev", at::kFloat,
+                  {{"T+1", options_.past_frames()}, {"C_bev", options_.bev_channels()}, {"X"}, {"Y"}}));
   torch::Tensor map_feat;
   if (options_.map_channels() > 0) {
     TBP_ASSIGN_OR_RETURN(const at::Tensor map, InputTensor(ctx.Input(kMap), kMap, "map_feat", at::kFloat,
@@ -72,8 +73,8 @@ Status TemporalModelNode::Process(ProcessContext& ctx) {
   const int64_t expected = options_.future_frames() + 1;
   TBP_RET_CHECK(states.dim() == 5 && states.size(0) == 1 && states.size(1) == expected &&
                     states.size(2) == options_.state_channels(),
-                "TemporalModel '" << options_.impl() << "' returned " << states.sizes() << ", expected [1, "
-                                  << expected << ", " << options_.state_channels() << ", X, Y]");
+                "TemporalModel '" << options_.impl() << "' returned " << states.sizes() << ", expected [1, " << expected
+                                  << ", " << options_.state_channels() << ", X, Y]");
   Packet out = ctx.NewPacket();
   out.message = ctx.Input(kBev).message;
   out.Add("states", states.squeeze(0).contiguous(), "TCXY");

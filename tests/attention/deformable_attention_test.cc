@@ -29,8 +29,7 @@ int64_t TotalPixels(const SpatialShapes& shapes) {
 
 // Locations drawn from [lo, hi]: the default range reaches past the image on every side, so
 // some samples are partly or fully in the zero padding.
-Inputs MakeInputs(const Case& c, at::ScalarType dtype, uint64_t seed, double lo = -0.2,
-                  double hi = 1.2) {
+Inputs MakeInputs(const Case& c, at::ScalarType dtype, uint64_t seed, double lo = -0.2, double hi = 1.2) {
   torch::manual_seed(seed);
   const auto opts = torch::TensorOptions().dtype(dtype);
   const int64_t levels = static_cast<int64_t>(c.shapes.size());
@@ -38,8 +37,8 @@ Inputs MakeInputs(const Case& c, at::ScalarType dtype, uint64_t seed, double lo 
   in.shapes = c.shapes;
   in.value = torch::randn({c.bv, TotalPixels(c.shapes), c.hh, c.cd}, opts);
   in.loc = torch::rand({c.bv, c.nq, c.hh, levels, c.p, 2}, opts) * (hi - lo) + lo;
-  in.attn = torch::softmax(torch::randn({c.bv, c.nq, c.hh, levels * c.p}, opts), -1)
-                .view({c.bv, c.nq, c.hh, levels, c.p});
+  in.attn =
+      torch::softmax(torch::randn({c.bv, c.nq, c.hh, levels * c.p}, opts), -1).view({c.bv, c.nq, c.hh, levels, c.p});
   return in;
 }
 
@@ -57,10 +56,10 @@ double MaxAbsDiff(const at::Tensor& a, const at::Tensor& b) {
 
 const std::vector<Case>& Cases() {
   static const std::vector<Case> cases = {
-      {{{3, 4}}, 1, 5, 1, 1, 1},                        // smallest: one of everything
-      {{{4, 5}, {2, 3}}, 2, 7, 2, 3, 4},                // two levels of different sizes
-      {{{5, 7}, {3, 3}, {1, 2}}, 2, 9, 3, 4, 5},        // a 1-row level
-      {{{6, 4}, {3, 2}, {2, 1}, {1, 1}}, 1, 6, 2, 2, 3}, // four levels down to 1x1
+      {{{3, 4}}, 1, 5, 1, 1, 1},                          // smallest: one of everything
+      {{{4, 5}, {2, 3}}, 2, 7, 2, 3, 4},                  // two levels of different sizes
+      {{{5, 7}, {3, 3}, {1, 2}}, 2, 9, 3, 4, 5},          // a 1-row level
+      {{{6, 4}, {3, 2}, {2, 1}, {1, 1}}, 1, 6, 2, 2, 3},  // four levels down to 1x1
   };
   return cases;
 }
@@ -99,12 +98,10 @@ TEST(MsDeformAttnTest, HandComputedBilinear) {
   Inputs in;
   in.shapes = {{2, 2}};
   in.value = torch::tensor({1.0, 2.0, 3.0, 4.0}, torch::kDouble).view({1, 4, 1, 1});
-  in.loc = torch::tensor({0.5, 0.5, 0.25, 0.75, 0.75, 0.25}, torch::kDouble)
-               .view({1, 3, 1, 1, 1, 2});
+  in.loc = torch::tensor({0.5, 0.5, 0.25, 0.75, 0.75, 0.25}, torch::kDouble).view({1, 3, 1, 1, 1, 2});
   in.attn = torch::full({1, 3, 1, 1, 1}, 2.0, torch::kDouble);
   const at::Tensor expect = torch::tensor({5.0, 6.0, 4.0}, torch::kDouble).view({1, 3, 1});
-  for (auto impl : {MsDeformAttnImpl::kNaive, MsDeformAttnImpl::kReference,
-                    MsDeformAttnImpl::kFused}) {
+  for (auto impl : {MsDeformAttnImpl::kNaive, MsDeformAttnImpl::kReference, MsDeformAttnImpl::kFused}) {
     SCOPED_TRACE(static_cast<int>(impl));
     EXPECT_LT(MaxAbsDiff(Attend(impl, in), expect), 1e-12);
   }
@@ -116,15 +113,12 @@ TEST(MsDeformAttnTest, BorderLocationsHalfPadding) {
   Inputs in;
   in.shapes = {{3, 5}};
   in.value = torch::ones({1, 15, 1, 2}, torch::kDouble);
-  in.loc = torch::tensor({0.0, 0.5, 1.0, 0.5, 0.5, 0.0, 0.5, 1.0, 0.0, 0.0, 1.0, 1.0},
-                         torch::kDouble)
+  in.loc = torch::tensor({0.0, 0.5, 1.0, 0.5, 0.5, 0.0, 0.5, 1.0, 0.0, 0.0, 1.0, 1.0}, torch::kDouble)
                .view({1, 6, 1, 1, 1, 2});
   in.attn = torch::ones({1, 6, 1, 1, 1}, torch::kDouble);
-  const at::Tensor expect = torch::tensor({0.5, 0.5, 0.5, 0.5, 0.25, 0.25}, torch::kDouble)
-                                .view({1, 6, 1})
-                                .expand({1, 6, 2});
-  for (auto impl : {MsDeformAttnImpl::kNaive, MsDeformAttnImpl::kReference,
-                    MsDeformAttnImpl::kFused}) {
+  const at::Tensor expect =
+      torch::tensor({0.5, 0.5, 0.5, 0.5, 0.25, 0.25}, torch::kDouble).view({1, 6, 1}).expand({1, 6, 2});
+  for (auto impl : {MsDeformAttnImpl::kNaive, MsDeformAttnImpl::kReference, MsDeformAttnImpl::kFused}) {
     SCOPED_TRACE(static_cast<int>(impl));
     EXPECT_LT(MaxAbsDiff(Attend(impl, in), expect), 1e-12);
   }
@@ -144,14 +138,12 @@ TEST(MsDeformAttnTest, PointsOutsideContributeZero) {
   in.shapes = {{4, 4}, {2, 2}};
   in.value = torch::randn({1, 20, 1, 3}, torch::kDouble);
   // (u, v) pairs: left, right, above, below by > 1/(2·w) on both levels, huge, inf, NaN.
-  const std::vector<double> uv = {-0.3, 0.5, 1.3, 0.5, 0.5, -0.26, 0.5, 1.26,
-                                  1e30, -1e30, inf,  0.5, nan, 0.5,   0.5, -inf};
+  const std::vector<double> uv = {-0.3, 0.5,   1.3, 0.5, 0.5, -0.26, 0.5, 1.26,
+                                  1e30, -1e30, inf, 0.5, nan, 0.5,   0.5, -inf};
   const int64_t nq = static_cast<int64_t>(uv.size()) / 2;
-  in.loc = torch::tensor(uv, torch::kDouble).view({1, nq, 1, 1, 1, 2}).expand({1, nq, 1, 2, 1, 2})
-               .contiguous();
+  in.loc = torch::tensor(uv, torch::kDouble).view({1, nq, 1, 1, 1, 2}).expand({1, nq, 1, 2, 1, 2}).contiguous();
   in.attn = torch::ones({1, nq, 1, 2, 1}, torch::kDouble);
-  for (auto impl : {MsDeformAttnImpl::kNaive, MsDeformAttnImpl::kReference,
-                    MsDeformAttnImpl::kFused}) {
+  for (auto impl : {MsDeformAttnImpl::kNaive, MsDeformAttnImpl::kReference, MsDeformAttnImpl::kFused}) {
     SCOPED_TRACE(static_cast<int>(impl));
     EXPECT_EQ(Attend(impl, in).abs().max().item<double>(), 0.0);
   }
@@ -173,8 +165,7 @@ struct Grads {
   at::Tensor value, loc, attn;
 };
 
-Grads Gradients(MsDeformAttnImpl impl, const Inputs& in, const at::Tensor& grad_out,
-                int64_t chunk = 4096) {
+Grads Gradients(MsDeformAttnImpl impl, const Inputs& in, const at::Tensor& grad_out, int64_t chunk = 4096) {
   Inputs g = in;
   g.value = in.value.clone().requires_grad_();
   g.loc = in.loc.clone().requires_grad_();
@@ -303,37 +294,30 @@ void ExpectErrorContains(const std::function<void()>& fn, const std::string& nee
 TEST(MsDeformAttnTest, MismatchedArgumentsGiveClearErrors) {
   const Case c{{{4, 5}, {2, 3}}, 2, 4, 2, 2, 3};
   const Inputs in = MakeInputs(c, at::kDouble, 80);
-  for (auto impl : {MsDeformAttnImpl::kReference, MsDeformAttnImpl::kFused,
-                    MsDeformAttnImpl::kNaive}) {
+  for (auto impl : {MsDeformAttnImpl::kReference, MsDeformAttnImpl::kFused, MsDeformAttnImpl::kNaive}) {
     SCOPED_TRACE(static_cast<int>(impl));
     MsDeformAttnOptions o;
     o.impl = impl;
     // Wrong head count in the locations.
     ExpectErrorContains(
-        [&] {
-          MsDeformAttn(in.value, in.shapes, {}, in.loc.narrow(2, 0, 1), in.attn.narrow(2, 0, 1),
-                       o);
-        },
+        [&] { MsDeformAttn(in.value, in.shapes, {}, in.loc.narrow(2, 0, 1), in.attn.narrow(2, 0, 1), o); },
         "in Bv (dim 0) or Hh (dim 2)");
     // Level count disagrees with the locations.
     ExpectErrorContains(
-        [&] { MsDeformAttn(in.value, {{4, 5}, {2, 3}, {1, 1}}, {}, in.loc, in.attn, o); },
+        [&] {
+          MsDeformAttn(in.value, {{4, 5}, {2, 3}, {1, 1}}, {}, in.loc, in.attn, o);
+        },
         "levels (dim 3)");
     // Level table does not cover value.
-    ExpectErrorContains([&] { MsDeformAttn(in.value, {{4, 5}, {2, 2}}, {}, in.loc, in.attn, o); },
-                        "sum to 24");
-    ExpectErrorContains([&] { MsDeformAttn(in.value, in.shapes, {0, 19}, in.loc, in.attn, o); },
-                        "level_start_index");
+    ExpectErrorContains([&] { MsDeformAttn(in.value, {{4, 5}, {2, 2}}, {}, in.loc, in.attn, o); }, "sum to 24");
+    ExpectErrorContains([&] { MsDeformAttn(in.value, in.shapes, {0, 19}, in.loc, in.attn, o); }, "level_start_index");
     // Weights and locations disagree in P.
-    ExpectErrorContains(
-        [&] { MsDeformAttn(in.value, in.shapes, {}, in.loc, in.attn.narrow(4, 0, 1), o); },
-        "attention_weights");
-    ExpectErrorContains(
-        [&] { MsDeformAttn(in.value.to(at::kFloat), in.shapes, {}, in.loc, in.attn, o); },
-        "dtype mismatch");
-    ExpectErrorContains(
-        [&] { MsDeformAttn(in.value.flatten(2), in.shapes, {}, in.loc, in.attn, o); },
-        "value must be [Bv, Nv, Hh, Cd]");
+    ExpectErrorContains([&] { MsDeformAttn(in.value, in.shapes, {}, in.loc, in.attn.narrow(4, 0, 1), o); },
+                        "attention_weights");
+    ExpectErrorContains([&] { MsDeformAttn(in.value.to(at::kFloat), in.shapes, {}, in.loc, in.attn, o); },
+                        "dtype mismatch");
+    ExpectErrorContains([&] { MsDeformAttn(in.value.flatten(2), in.shapes, {}, in.loc, in.attn, o); },
+                        "value must be [Bv, Nv, Hh, Cd]");
   }
 }
 

@@ -25,20 +25,18 @@ namespace fs = std::filesystem;
 constexpr const char* kPython = "/usr/bin/python3";
 
 fs::path MakeTempDir(const std::string& name) {
-  fs::path dir = fs::path(testing::TempDir()) /
-                 ("tbp_backbone_" + name + "_" + std::to_string(::getpid()));
+  fs::path dir = fs::path(testing::TempDir()) / ("tbp_backbone_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
 }
 
 // Writes `script` to dir/name and runs it with `args`; returns the exit status.
-int RunPython(const fs::path& dir, const std::string& name, const std::string& script,
-              const std::string& args) {
+int RunPython(const fs::path& dir, const std::string& name, const std::string& script, const std::string& args) {
   const fs::path file = dir / name;
   std::ofstream(file) << script;
-  const std::string cmd = std::string(kPython) + " " + file.string() + " " + args + " > " +
-                          (dir / (name + ".log")).string() + " 2>&1";
+  const std::string cmd =
+      std::string(kPython) + " " + file.string() + " " + args + " > " + (dir / (name + ".log")).string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   if (rc != 0) {
     std::ifstream log(dir / (name + ".log"));
@@ -100,9 +98,7 @@ with torch.no_grad():
 
 void CheckTorchvisionParity(int depth) {
   const fs::path dir = MakeTempDir("tv" + std::to_string(depth));
-  ASSERT_EQ(RunPython(dir, "make_resnet.py", kTorchvisionScript,
-                      dir.string() + " " + std::to_string(depth)),
-            0)
+  ASSERT_EQ(RunPython(dir, "make_resnet.py", kTorchvisionScript, dir.string() + " " + std::to_string(depth)), 0)
       << "the torchvision script failed (needs " << kPython << " with torch + torchvision)";
 
   ResNetOptions options;
@@ -124,9 +120,8 @@ void CheckTorchvisionParity(int depth) {
     ASSERT_TRUE(stages[i].sizes().equals(ref.sizes()))
         << "C" << i + 2 << " " << stages[i].sizes() << " vs " << ref.sizes();
     const double err = RelMaxError(stages[i], ref);
-    std::cout << "resnet" << depth << " C" << i + 2 << ": max|ref| "
-              << ref.abs().max().item<double>() << ", max abs diff "
-              << (stages[i] - ref).abs().max().item<double>() << ", relative " << err << "\n";
+    std::cout << "resnet" << depth << " C" << i + 2 << ": max|ref| " << ref.abs().max().item<double>()
+              << ", max abs diff " << (stages[i] - ref).abs().max().item<double>() << ", relative " << err << "\n";
     EXPECT_LE(err, 1e-4) << "resnet" << depth << " C" << i + 2;
   }
 
@@ -139,8 +134,7 @@ void CheckTorchvisionParity(int depth) {
     for (const char* file : {"sd_raw.pt", "sd_od.pt"}) {
       Status st = LoadTorchvisionResNet(*other, (dir / file).string());
       EXPECT_FALSE(st.ok()) << file;
-      EXPECT_NE(st.message().find("torch.save(dict(model.state_dict())"), std::string::npos)
-          << st;
+      EXPECT_NE(st.message().find("torch.save(dict(model.state_dict())"), std::string::npos) << st;
     }
     EXPECT_TRUE(torch::equal(other->conv1->weight, before));
     Status legacy = LoadTorchvisionResNet(*other, (dir / "sd_legacy.pt").string());
@@ -212,14 +206,14 @@ TEST(BackboneTest, LoadReportsEveryBadTensorByName) {
   ResNet source(options), target(options);
   NamedTensors sd;
   for (auto& [name, t] : ModuleStateDict(*source)) {
-    if (name == "layer1.0.bn1.running_var") continue;                  // missing
+    if (name == "layer1.0.bn1.running_var") continue;  // missing
     if (name == "layer2.0.conv1.weight") {
-      sd.emplace_back(name, torch::zeros({128, 64, 1, 1}));            // wrong shape
+      sd.emplace_back(name, torch::zeros({128, 64, 1, 1}));  // wrong shape
       continue;
     }
     sd.emplace_back(name, t);
   }
-  sd.emplace_back("layer9.0.conv1.weight", torch::zeros({3}));         // unexpected
+  sd.emplace_back("layer9.0.conv1.weight", torch::zeros({3}));  // unexpected
   ASSERT_TRUE(WriteStateDictFile((dir / "bad.pt").string(), sd).ok());
   auto read = ReadStateDictFile((dir / "bad.pt").string());
   ASSERT_TRUE(read.ok()) << read.status();
@@ -255,12 +249,10 @@ TEST(BackboneTest, NamesAreTorchvisions) {
   auto params = model->named_parameters();
   auto buffers = model->named_buffers();
   for (const char* p : {"conv1.weight", "bn1.weight", "bn1.bias", "layer1.0.conv3.weight",
-                        "layer1.0.downsample.0.weight", "layer1.0.downsample.1.bias",
-                        "layer4.2.bn3.weight"}) {
+                        "layer1.0.downsample.0.weight", "layer1.0.downsample.1.bias", "layer4.2.bn3.weight"}) {
     EXPECT_TRUE(params.contains(p)) << p;
   }
-  for (const char* b : {"bn1.running_mean", "bn1.running_var", "bn1.num_batches_tracked",
-                        "layer3.5.bn2.running_var"}) {
+  for (const char* b : {"bn1.running_mean", "bn1.running_var", "bn1.num_batches_tracked", "layer3.5.bn2.running_var"}) {
     EXPECT_TRUE(buffers.contains(b)) << b;
   }
   EXPECT_FALSE(params.contains("layer1.1.downsample.0.weight"));
@@ -315,8 +307,8 @@ TEST(BackboneTest, FrozenStagesAndNormEval) {
   ResNet model(options);
   model->train();
   for (const auto& p : model->named_parameters()) {
-    const bool frozen = p.key().rfind("conv1.", 0) == 0 || p.key().rfind("bn1.", 0) == 0 ||
-                        p.key().rfind("layer1.", 0) == 0;
+    const bool frozen =
+        p.key().rfind("conv1.", 0) == 0 || p.key().rfind("bn1.", 0) == 0 || p.key().rfind("layer1.", 0) == 0;
     EXPECT_EQ(p.value().requires_grad(), !frozen) << p.key();
   }
   int norms = 0;

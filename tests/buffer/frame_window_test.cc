@@ -129,8 +129,8 @@ TEST(FrameWindowTest, NoFrameOfOneSceneInAWindowOfTheNext) {
 
 TEST(FrameWindowTest, GapRestartsTheWindow) {
   // Scene A with sample 2 missing (failed upstream), then a repeated index and a step back.
-  const std::vector<StreamFrame> stream = {{"A", 0}, {"A", 1}, {"A", 3}, {"A", 4}, {"A", 5},
-                                           {"A", 5}, {"A", 2}, {"A", 3}};
+  const std::vector<StreamFrame> stream = {{"A", 0}, {"A", 1}, {"A", 3}, {"A", 4},
+                                           {"A", 5}, {"A", 5}, {"A", 2}, {"A", 3}};
   ExpectStreamMatchesRecomputation(stream, 3);
   FrameWindow<int> w(3);
   w.Push({"A", 0}, 0);

@@ -118,9 +118,7 @@ std::mutex g_sink_mutex;
 std::vector<PacketPtr> g_sink;
 class BufferCaptureSink final : public Node {
  public:
-  static NodeContract Contract() {
-    return NodeContract("test sink: keeps packets").Input("IN", kTensorsType).Serial();
-  }
+  static NodeContract Contract() { return NodeContract("test sink: keeps packets").Input("IN", kTensorsType).Serial(); }
   Status Process(ProcessContext& ctx) override {
     std::lock_guard<std::mutex> lock(g_sink_mutex);
     g_sink.push_back(ctx.InputPtr("IN"));

@@ -60,7 +60,10 @@ TEST_F(CachingCpuAllocatorTest, OfTwoFreedBlocksOfASizeTheLastFreedComesBackFirs
 
 TEST_F(CachingCpuAllocatorTest, SmallBlocksBypassTheCacheAndZeroBytesIsNull) {
   const CpuCacheStats before = CachingCpuAllocatorStats();
-  { const torch::Tensor t = torch::ones({1000}); EXPECT_EQ(t.sum().item<float>(), 1000.0f); }
+  {
+    const torch::Tensor t = torch::ones({1000});
+    EXPECT_EQ(t.sum().item<float>(), 1000.0f);
+  }
   const CpuCacheStats after = CachingCpuAllocatorStats();
   EXPECT_EQ(after.hits + after.misses, before.hits + before.misses);
   EXPECT_EQ(after.cached_bytes, before.cached_bytes);

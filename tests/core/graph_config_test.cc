@@ -69,8 +69,9 @@ TEST(GraphConfigTest, StreamNobodyProduces) {
 }
 
 TEST(GraphConfigTest, StreamNobodyConsumes) {
-  std::string e = BuildError(std::string(kValid) +
-                             R"pb(node { name: "extra" node: "ScaleNode" input_stream: "TENSOR:raw" output_stream: "TENSOR:dangling" })pb");
+  std::string e = BuildError(
+      std::string(kValid) +
+      R"pb(node { name: "extra" node: "ScaleNode" input_stream: "TENSOR:raw" output_stream: "TENSOR:dangling" })pb");
   EXPECT_CONTAINS(e, "node 'extra' output_stream 'TENSOR:dangling': no node consumes stream 'dangling'");
 }
 
@@ -97,7 +98,8 @@ TEST(GraphConfigTest, Cycle) {
 }
 
 TEST(GraphConfigTest, DuplicateNodeName) {
-  std::string e = BuildError(std::string(kValid) + R"pb(node { name: "scale" node: "RecordingSink" input_stream: "TENSOR:raw" })pb");
+  std::string e = BuildError(std::string(kValid) +
+                             R"pb(node { name: "scale" node: "RecordingSink" input_stream: "TENSOR:raw" })pb");
   EXPECT_CONTAINS(e, "node name 'scale' is used twice");
 }
 
@@ -114,8 +116,9 @@ TEST(GraphConfigTest, WrongOptionsTypeUnknownTagAndUnconnectedPort) {
 }
 
 TEST(GraphConfigTest, ConcurrencyOverrideOfASerialNodeIsRefused) {
-  std::string e = BuildError(Replace(kValid, "node: \"RecordingSink\"", "node: \"RecordingSink\"") +
-                             R"pb(node { name: "mean" node: "RunningMeanNode" input_stream: "TENSOR:raw" output_stream: "MEAN:m" max_concurrency: 4 }
+  std::string e = BuildError(
+      Replace(kValid, "node: \"RecordingSink\"", "node: \"RecordingSink\"") +
+      R"pb(node { name: "mean" node: "RunningMeanNode" input_stream: "TENSOR:raw" output_stream: "MEAN:m" max_concurrency: 4 }
                                   node { name: "sink2" node: "RecordingSink" input_stream: "TENSOR:m" })pb");
   EXPECT_CONTAINS(e, "node 'mean' field max_concurrency: RunningMeanNode is serial, ordered and cannot run 4 at once");
 }
@@ -128,7 +131,8 @@ TEST(GraphConfigTest, OverlayMergesByNodeName) {
     node { name: "scale" options { [type.googleapis.com/tbp.ScaleOptions] { factor: 5 } } }
     node { name: "sink" input_stream: "TENSOR:more" }
     node { name: "more" node: "ScaleNode" input_stream: "TENSOR:scaled" output_stream: "TENSOR:more" }
-  )pb", "overlay");
+  )pb",
+                                "overlay");
   ASSERT_TRUE(overlay.ok()) << overlay.status();
   ASSERT_TRUE(MergeOverlay(&*base, *overlay).ok());
   EXPECT_EQ(base->executor().max_in_flight(), 9);
@@ -149,13 +153,15 @@ TEST(GraphConfigTest, OverlayReplacesRepeatedOptionFieldsAndCanRemoveNodes) {
       options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 2 shape: [1, 2, 3] seed: 4 } } }
     node { name: "scale" node: "ScaleNode" input_stream: "TENSOR:raw" output_stream: "TENSOR:scaled" }
     node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:scaled" }
-  )pb", "base");
+  )pb",
+                             "base");
   ASSERT_TRUE(base.ok());
   auto overlay = ParseGraphText(R"pb(
     node { name: "source" options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { shape: [7] } } }
     node { name: "scale" remove: true }
     node { name: "sink" input_stream: "TENSOR:raw" }
-  )pb", "overlay");
+  )pb",
+                                "overlay");
   ASSERT_TRUE(overlay.ok());
   ASSERT_TRUE(MergeOverlay(&*base, *overlay).ok());
   SyntheticTensorSourceOptions src;
@@ -185,7 +191,8 @@ TEST(GraphConfigTest, OverlayMergesImplOptionsOfOneTypeAndReplacesAnother) {
   auto patch = ParseGraphText(R"pb(
     node { name: "op" options { [type.googleapis.com/tbp.TensorOpOptions] {
       impl_options { [type.googleapis.com/tbp.ClampOpOptions] { max: 5 } } } } }
-  )pb", "overlay");
+  )pb",
+                              "overlay");
   ASSERT_TRUE(patch.ok());
   ASSERT_TRUE(MergeOverlay(&*same, *patch).ok());
   ClampOpOptions clamp;
@@ -198,7 +205,8 @@ TEST(GraphConfigTest, OverlayMergesImplOptionsOfOneTypeAndReplacesAnother) {
   auto swap = ParseGraphText(R"pb(
     node { name: "op" options { [type.googleapis.com/tbp.TensorOpOptions] {
       impl: "scale_op" impl_options { [type.googleapis.com/tbp.ScaleOptions] {} } } } }
-  )pb", "overlay");
+  )pb",
+                             "overlay");
   ASSERT_TRUE(swap.ok());
   ASSERT_TRUE(MergeOverlay(&*other, *swap).ok());
   const TensorOpOptions op = impl_of(*other);
@@ -247,7 +255,8 @@ TEST(GraphConfigTest, PluginPathsAreFoundWithoutParsingOptions) {
     plugin { path: "libfirst.so" }
     node { name: "n" options { [type.googleapis.com/tbp.NotLoadedYet] { whatever: 1 } } }
     plugin: { path: 'second.so' }
-  )pb", "g");
+  )pb",
+                               "g");
   ASSERT_TRUE(paths.ok()) << paths.status();
   EXPECT_EQ(*paths, (std::vector<std::string>{"libfirst.so", "second.so"}));
 }

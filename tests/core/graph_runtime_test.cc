@@ -5,8 +5,8 @@
 
 #include <ATen/ATen.h>
 
-#include <chrono>
 #include <unistd.h>
+#include <chrono>
 
 #include <filesystem>
 #include <fstream>
@@ -23,12 +23,12 @@ namespace {
 // source -> delay (unlimited, random sleeps) -> [ordered] mean -> sink
 std::string OrderedGraph(int samples, int per_scene, int max_in_flight, int max_delay_us,
                          const std::string& extra_executor = "") {
-  return StrCat() << "executor { max_in_flight: " << max_in_flight << " num_threads: 4 "
-                  << extra_executor << " }\n"
+  return StrCat() << "executor { max_in_flight: " << max_in_flight << " num_threads: 4 " << extra_executor << " }\n"
                   << R"pb(
     node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
       options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] {
-)pb" << "num_samples: " << samples << " samples_per_scene: " << per_scene
+)pb"
+                  << "num_samples: " << samples << " samples_per_scene: " << per_scene
                   << " shape: [2, 3] seed: 3 } } }\n"
                   << R"pb(
     node { name: "delay" node: "FaultInjectNode" input_stream: "IN:raw" output_stream: "OUT:late"
@@ -137,7 +137,8 @@ TEST_F(RuntimeTest, SkipPolicyRecordsTheFailedSampleAndFinishesTheRest) {
   ASSERT_TRUE(base.ok());
   auto overlay = ParseGraphText(R"pb(
     node { name: "delay" options { [type.googleapis.com/tbp.FaultInjectOptions] { fail_on_sequence: 6 message: "bad frame" } } }
-  )pb", "overlay");
+  )pb",
+                                "overlay");
   ASSERT_TRUE(overlay.ok());
   ASSERT_TRUE(MergeOverlay(&*base, *overlay).ok());
   auto built = BuildGraph(*base);
@@ -171,7 +172,8 @@ TEST_F(RuntimeTest, FanOutGatherAndJoinComputeTheDemoFormula) {
     node { name: "add" node: "AddNode" input_stream: "A:stacked" input_stream: "B:raw" output_stream: "SUM:sum" }
     node { name: "mean" node: "RunningMeanNode" input_stream: "TENSOR:sum" output_stream: "MEAN:mean" }
     node { name: "dump" node: "TensorDumpNode" input_stream: "TENSORS:mean" }
-  )pb", dir);
+  )pb",
+                        dir);
   ASSERT_TRUE(r.status.ok()) << r.status;
   ASSERT_EQ(r.samples.size(), 6u);
   at::Tensor sum;

@@ -16,10 +16,9 @@ const char* kPython = "/usr/bin/python3";
 
 TEST(NpyTest, RoundTripsEveryDTypeAndShape) {
   const std::string dir = ::testing::TempDir();
-  for (const at::Tensor& t : {at::arange(24, at::kFloat).reshape({2, 3, 4}),
-                              at::arange(5, at::kLong), at::ones({}, at::kDouble) * 3,
-                              at::zeros({0, 3}, at::kInt), at::arange(6, at::kByte).reshape({3, 2}),
-                              at::arange(4).lt(2), at::rand({3, 2}).t()}) {
+  for (const at::Tensor& t : {at::arange(24, at::kFloat).reshape({2, 3, 4}), at::arange(5, at::kLong),
+                              at::ones({}, at::kDouble) * 3, at::zeros({0, 3}, at::kInt),
+                              at::arange(6, at::kByte).reshape({3, 2}), at::arange(4).lt(2), at::rand({3, 2}).t()}) {
     const std::string path = dir + "/rt.npy";
     ASSERT_TRUE(WriteNpy(path, t).ok());
     auto back = ReadNpy(path);

@@ -124,15 +124,16 @@ TEST(PluginLoaderTest, MissingFileNamesTheLibraryAndWhereItLooked) {
 TEST(PluginLoaderTest, LibraryWithoutEntryPointsIsRefused) {
   auto r = LoadPlugin(PluginPath("tbp_test_not_a_plugin"));
   ASSERT_FALSE(r.ok());
-  EXPECT_CONTAINS(r.status().message(), "libtbp_test_not_a_plugin.so' is not a tbp plugin: missing symbol tbp_plugin_abi_version");
+  EXPECT_CONTAINS(r.status().message(),
+                  "libtbp_test_not_a_plugin.so' is not a tbp plugin: missing symbol tbp_plugin_abi_version");
 }
 
 TEST(PluginLoaderTest, AbiMismatchIsRefusedBeforeRegistration) {
   auto r = LoadPlugin(PluginPath("tbp_test_abi_mismatch_plugin"));  // its register() aborts
   ASSERT_FALSE(r.ok());
   EXPECT_CONTAINS(r.status().message(), "libtbp_test_abi_mismatch_plugin.so' was built for plugin ABI " +
-                                            std::to_string(TBP_PLUGIN_ABI_VERSION + 100) +
-                                            ", this tbp has ABI " + std::to_string(TBP_PLUGIN_ABI_VERSION));
+                                            std::to_string(TBP_PLUGIN_ABI_VERSION + 100) + ", this tbp has ABI " +
+                                            std::to_string(TBP_PLUGIN_ABI_VERSION));
 }
 
 TEST(PluginLoaderTest, DuplicateRegistrationFromAPluginNamesBoth) {

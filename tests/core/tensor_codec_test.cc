@@ -37,9 +37,8 @@ TEST_P(DTypeRoundTrip, ValuesShapeAndSpecSurvive) {
   const c10::ScalarType type = GetParam();
   at::Tensor base = (at::arange(60, at::kDouble).reshape({3, 4, 5}) * 1.37 - 30);
   at::Tensor t = type == c10::kBool ? base.gt(0) : base.to(type);
-  for (const at::Tensor& variant :
-       {t, t.transpose(0, 2), t.slice(1, 1, 3), t.select(0, 1), at::empty({0, 7}, t.options()),
-        t.flatten()[0].clone()}) {
+  for (const at::Tensor& variant : {t, t.transpose(0, 2), t.slice(1, 1, 3), t.select(0, 1),
+                                    at::empty({0, 7}, t.options()), t.flatten()[0].clone()}) {
     NamedTensor in;
     in.spec.set_name("feat");
     in.spec.set_layout("CHW");
@@ -59,16 +58,14 @@ TEST_P(DTypeRoundTrip, ValuesShapeAndSpecSurvive) {
 }
 
 INSTANTIATE_TEST_SUITE_P(AllDTypes, DTypeRoundTrip,
-                         ::testing::Values(c10::kFloat, c10::kDouble, c10::kHalf, c10::kBFloat16,
-                                           c10::kByte, c10::kChar, c10::kShort, c10::kInt,
-                                           c10::kLong, c10::kBool),
+                         ::testing::Values(c10::kFloat, c10::kDouble, c10::kHalf, c10::kBFloat16, c10::kByte,
+                                           c10::kChar, c10::kShort, c10::kInt, c10::kLong, c10::kBool),
                          [](const auto& info) { return std::string(c10::toString(info.param)); });
 
 TEST(TensorCodecTest, SpecialFloatBitsSurvive) {
-  at::Tensor t = at::tensor({0.0f, -0.0f, std::numeric_limits<float>::infinity(),
-                             -std::numeric_limits<float>::infinity(),
-                             std::numeric_limits<float>::quiet_NaN(),
-                             std::numeric_limits<float>::denorm_min()});
+  at::Tensor t =
+      at::tensor({0.0f, -0.0f, std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity(),
+                  std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::denorm_min()});
   EXPECT_TRUE(SameBits(RoundTrip({TensorSpec(), t}).tensor, t));
 }
 

@@ -71,14 +71,12 @@ class LoggingNode : public Node {
 
 class RecordingSink final : public LoggingNode {
  public:
-  static NodeContract Contract() {
-    return NodeContract().Input("TENSOR", kTensorsType).Unlimited();
-  }
+  static NodeContract Contract() { return NodeContract().Input("TENSOR", kTensorsType).Unlimited(); }
   Status Process(ProcessContext& ctx) override {
     const Packet& p = ctx.Input("TENSOR");
     const NamedTensor* x = p.Find("x");
-    TestLog::Get().Record(name_, {p.meta.sequence(), p.meta.sample_token(), p.meta.scene_token(),
-                                  x ? x->tensor : at::Tensor()});
+    TestLog::Get().Record(
+        name_, {p.meta.sequence(), p.meta.sample_token(), p.meta.scene_token(), x ? x->tensor : at::Tensor()});
     return OkStatus();
   }
 };
@@ -92,7 +90,8 @@ class CountEnterNode final : public LoggingNode {
     auto& log = TestLog::Get();
     const int now = ++log.in_flight;
     int seen = log.max_in_flight.load();
-    while (now > seen && !log.max_in_flight.compare_exchange_weak(seen, now)) {}
+    while (now > seen && !log.max_in_flight.compare_exchange_weak(seen, now)) {
+    }
     return ctx.Emit("OUT", ctx.InputPtr("IN"));
   }
 };

@@ -128,7 +128,8 @@ int StallPeer(Distributed& d, std::ofstream& out) {
 
 int main(int argc, char** argv) {
   if (argc != 3) {
-    std::cerr << "usage: tbp_collective_worker collectives|sync_bn|lose_peer|stall_peer|abort_peer|uneven_wait|lost_in_wait OUT\n";
+    std::cerr << "usage: tbp_collective_worker "
+                 "collectives|sync_bn|lose_peer|stall_peer|abort_peer|uneven_wait|lost_in_wait OUT\n";
     return 2;
   }
   const std::string scenario = argv[1];

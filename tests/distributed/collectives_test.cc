@@ -56,9 +56,9 @@ Job RunRanks(const std::string& scenario, int world, double timeout_seconds = 20
   for (int rank = 0; rank < world; ++rank) {
     std::vector<std::string> env_strings;
     for (char** e = environ; *e; ++e) env_strings.emplace_back(*e);
-    for (const std::string& kv : {"RANK=" + std::to_string(rank), "WORLD_SIZE=" + std::to_string(world),
-                                  std::string("MASTER_ADDR=127.0.0.1"), "MASTER_PORT=" + std::to_string(port),
-                                  "TBP_DIST_TIMEOUT_S=" + std::to_string(timeout_seconds)}) {
+    for (const std::string& kv :
+         {"RANK=" + std::to_string(rank), "WORLD_SIZE=" + std::to_string(world), std::string("MASTER_ADDR=127.0.0.1"),
+          "MASTER_PORT=" + std::to_string(port), "TBP_DIST_TIMEOUT_S=" + std::to_string(timeout_seconds)}) {
       env_strings.push_back(kv);
     }
     std::vector<char*> envp;
@@ -100,9 +100,9 @@ TEST(CollectivesTest, SumBroadcastBytesGatherAndBarrierAgreeOnEveryRank) {
   const Job job = RunRanks("collectives", 2);
   ASSERT_EQ(job.exit_codes, (std::vector<int>{0, 0}));
   for (const std::string& out : job.outputs) {
-    EXPECT_NE(out.find("sum 3 3\n"), std::string::npos) << out;           // 1 + 2
-    EXPECT_NE(out.find("broadcast 20\n"), std::string::npos) << out;      // rank 1's value
-    EXPECT_NE(out.find("bytes 11 1\n"), std::string::npos) << out;        // embedded NUL survives
+    EXPECT_NE(out.find("sum 3 3\n"), std::string::npos) << out;       // 1 + 2
+    EXPECT_NE(out.find("broadcast 20\n"), std::string::npos) << out;  // rank 1's value
+    EXPECT_NE(out.find("bytes 11 1\n"), std::string::npos) << out;    // embedded NUL survives
     EXPECT_NE(out.find("gather rank-0 rank-1\n"), std::string::npos) << out;
     EXPECT_NE(out.find("barrier ok\n"), std::string::npos) << out;
   }
@@ -135,8 +135,9 @@ TEST(CollectivesTest, ARankThatAbortsIsNamedWithItsReason) {
   const Job job = RunRanks("abort_peer", 2, /*timeout_seconds=*/30);
   EXPECT_EQ(job.exit_codes[1], 1);
   EXPECT_EQ(job.exit_codes[0], 3) << job.outputs[0];
-  EXPECT_NE(job.outputs[0].find("test all-reduce failed on rank 0 of 2: rank 1 failed: disk full writing /out/x on rank 1"),
-            std::string::npos)
+  EXPECT_NE(
+      job.outputs[0].find("test all-reduce failed on rank 0 of 2: rank 1 failed: disk full writing /out/x on rank 1"),
+      std::string::npos)
       << job.outputs[0];
   EXPECT_LT(job.seconds, 20.0) << "an abort must not wait for the 30 s timeout";
 }

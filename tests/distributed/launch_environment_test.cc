@@ -31,9 +31,14 @@ TEST(LaunchEnvironmentTest, NoVariablesIsOneProcess) {
 }
 
 TEST(LaunchEnvironmentTest, ReadsWhatTorchrunSets) {
-  auto e = ReadLaunchEnvironment(Env({{"RANK", "3"}, {"WORLD_SIZE", "4"}, {"LOCAL_RANK", "1"}, {"LOCAL_WORLD_SIZE", "2"},
-                                      {"MASTER_ADDR", "10.0.0.7"}, {"MASTER_PORT", "29400"},
-                                      {"TORCHELASTIC_USE_AGENT_STORE", "True"}, {"TORCHELASTIC_RESTART_COUNT", "2"},
+  auto e = ReadLaunchEnvironment(Env({{"RANK", "3"},
+                                      {"WORLD_SIZE", "4"},
+                                      {"LOCAL_RANK", "1"},
+                                      {"LOCAL_WORLD_SIZE", "2"},
+                                      {"MASTER_ADDR", "10.0.0.7"},
+                                      {"MASTER_PORT", "29400"},
+                                      {"TORCHELASTIC_USE_AGENT_STORE", "True"},
+                                      {"TORCHELASTIC_RESTART_COUNT", "2"},
                                       {"TBP_DIST_TIMEOUT_S", "12.5"}}));
   ASSERT_TRUE(e.ok()) << e.status().message();
   EXPECT_TRUE(e->distributed());
@@ -56,8 +61,10 @@ TEST(LaunchEnvironmentTest, AWorldOfOneNeedsNoStore) {
 }
 
 TEST(LaunchEnvironmentTest, MalformedVariablesAreNamed) {
-  EXPECT_EQ(ErrorOf({{"RANK", "0"}}), "RANK is set but WORLD_SIZE is not: a distributed launcher sets both (torchrun does)");
-  EXPECT_EQ(ErrorOf({{"WORLD_SIZE", "2"}}), "WORLD_SIZE is set but RANK is not: a distributed launcher sets both (torchrun does)");
+  EXPECT_EQ(ErrorOf({{"RANK", "0"}}),
+            "RANK is set but WORLD_SIZE is not: a distributed launcher sets both (torchrun does)");
+  EXPECT_EQ(ErrorOf({{"WORLD_SIZE", "2"}}),
+            "WORLD_SIZE is set but RANK is not: a distributed launcher sets both (torchrun does)");
   EXPECT_EQ(ErrorOf({{"RANK", "2"}, {"WORLD_SIZE", "2"}}), "RANK=2 is outside [0, 1]");
   EXPECT_EQ(ErrorOf({{"RANK", "x"}, {"WORLD_SIZE", "2"}}), "RANK='x' is not an integer");
   EXPECT_EQ(ErrorOf({{"RANK", "0"}, {"WORLD_SIZE", "2"}, {"MASTER_PORT", "1"}}),
@@ -69,7 +76,8 @@ TEST(LaunchEnvironmentTest, MalformedVariablesAreNamed) {
   EXPECT_EQ(ErrorOf({{"RANK", "0"}, {"WORLD_SIZE", "2"}, {"MASTER_ADDR", "h"}, {"MASTER_PORT", "70000"}}),
             "MASTER_PORT=70000 is outside [1, 65535]");
   EXPECT_EQ(ErrorOf({{"TBP_DIST_TIMEOUT_S", "-1"}}), "TBP_DIST_TIMEOUT_S='-1' is not a number of seconds in (0, 1e7]");
-  EXPECT_EQ(ErrorOf({{"TBP_DIST_TIMEOUT_S", "inf"}}), "TBP_DIST_TIMEOUT_S='inf' is not a number of seconds in (0, 1e7]");
+  EXPECT_EQ(ErrorOf({{"TBP_DIST_TIMEOUT_S", "inf"}}),
+            "TBP_DIST_TIMEOUT_S='inf' is not a number of seconds in (0, 1e7]");
   EXPECT_EQ(ErrorOf({{"RANK", "1"}, {"WORLD_SIZE", "2"}, {"LOCAL_RANK", "3"}}), "LOCAL_RANK=3 is outside [0, 1]");
 }
 

@@ -38,7 +38,8 @@ TEST(SceneShardsTest, EveryShardIsWithinOneSceneOfTheOthers) {
       ASSERT_LT(owner[s], shards);
       load[owner[s]] += counts[s];
     }
-    EXPECT_EQ(std::accumulate(load.begin(), load.end(), int64_t{0}), std::accumulate(counts.begin(), counts.end(), int64_t{0}));
+    EXPECT_EQ(std::accumulate(load.begin(), load.end(), int64_t{0}),
+              std::accumulate(counts.begin(), counts.end(), int64_t{0}));
     const int64_t largest = *std::max_element(counts.begin(), counts.end());
     EXPECT_LE(*std::max_element(load.begin(), load.end()) - *std::min_element(load.begin(), load.end()), largest)
         << "trial " << trial;

@@ -68,12 +68,12 @@ TEST(FieryDecoderTest, OtherInputWidthsDecodeAtTheirOwnWidth) {
 TEST(FieryDecoderTest, ParameterCountIsFieryS) {
   FieryDecoder decoder(64);
   const int64_t c = 64;
-  const int64_t expected = ConvP(c, 64, 7) + BnP(64)                    // first_conv, bn1
-                           + 2 * BlockP(64, 64)                         // layer1
-                           + BlockP(64, 128) + BlockP(128, 128)         // layer2 (downsample in block 0)
-                           + BlockP(128, 256) + BlockP(256, 256)        // layer3
-                           + ConvP(256, 128, 1) + BnP(128) + ConvP(128, 64, 1) + BnP(64) + ConvP(64, c, 1) + BnP(c)
-                           + HeadP(c, 2) + HeadP(c, 1) + HeadP(c, 2) + HeadP(c, 2);
+  const int64_t expected = ConvP(c, 64, 7) + BnP(64)              // first_conv, bn1
+                           + 2 * BlockP(64, 64)                   // layer1
+                           + BlockP(64, 128) + BlockP(128, 128)   // layer2 (downsample in block 0)
+                           + BlockP(128, 256) + BlockP(256, 256)  // layer3
+                           + ConvP(256, 128, 1) + BnP(128) + ConvP(128, 64, 1) + BnP(64) + ConvP(64, c, 1) + BnP(c) +
+                           HeadP(c, 2) + HeadP(c, 1) + HeadP(c, 2) + HeadP(c, 2);
   EXPECT_EQ(expected, 3168071);
   EXPECT_EQ(CountParameters(*decoder), expected);
   // docs/model.md quotes "~2.9 M" for FIERY's decoder.

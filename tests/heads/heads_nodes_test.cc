@@ -8,12 +8,12 @@
 #include <filesystem>
 
 #include "core/registry.h"
-#include "proto/packet.pb.h"
+#include "model/checkpoint.h"
 #include "model/heads/bev_decoder.h"
+#include "model/model_part.h"
+#include "proto/packet.pb.h"
 #include "stages/heads/heads_node.h"
 #include "stages/heads/map_head_node.h"
-#include "model/checkpoint.h"
-#include "model/model_part.h"
 
 namespace tbp::stages {
 namespace {
@@ -189,8 +189,8 @@ TEST(MapHeadNodeTest, LoadsItsPartFromTheRunCheckpoint) {
   auto out = node.Process({MakePacket({{"bev", bev}})});
   ASSERT_TRUE(out.ok()) << out.status();
   torch::NoGradGuard no_grad;
-  EXPECT_TRUE(torch::allclose(Get(*out, "hdmap"), torch::sigmoid(source->forward(bev[1].unsqueeze(0)).logits[0]),
-                              1e-5, 1e-6));
+  EXPECT_TRUE(
+      torch::allclose(Get(*out, "hdmap"), torch::sigmoid(source->forward(bev[1].unsqueeze(0)).logits[0]), 1e-5, 1e-6));
   std::filesystem::remove(path);
 }
 
@@ -293,8 +293,7 @@ TEST(HeadsNodeTest, BadOptionsFailOpen) {
   options.set_in_channels(0);
   Driver<HeadsNode> node(options);
   EXPECT_FALSE(node.open_status().ok());
-  EXPECT_NE(node.open_status().message().find("in_channels must be positive"), std::string::npos)
-      << node.open_status();
+  EXPECT_NE(node.open_status().message().find("in_channels must be positive"), std::string::npos) << node.open_status();
 }
 
 }  // namespace

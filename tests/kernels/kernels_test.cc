@@ -32,9 +32,9 @@ TEST(Dense, EqualsLinearWithStridesActivationsAndResidual) {
     Activation act;
     bool accumulate;
   };
-  for (const Case c : {Case{Activation::kNone, false}, Case{Activation::kRelu, false},
-                       Case{Activation::kGeluErf, false}, Case{Activation::kNone, true},
-                       Case{Activation::kRelu, true}}) {
+  for (const Case c :
+       {Case{Activation::kNone, false}, Case{Activation::kRelu, false}, Case{Activation::kGeluErf, false},
+        Case{Activation::kNone, true}, Case{Activation::kRelu, true}}) {
     at::Tensor y = torch::randn({rows, out + 3});  // written into a column slice too
     const at::Tensor before = y.clone();
     Dense(xs.data_ptr<float>(), rows, in, in + 5, w.data_ptr<float>(), b.data_ptr<float>(), out,
@@ -43,8 +43,8 @@ TEST(Dense, EqualsLinearWithStridesActivationsAndResidual) {
     if (c.act == Activation::kRelu) expected = at::relu(expected);
     if (c.act == Activation::kGeluErf) expected = at::gelu(expected);
     if (c.accumulate) expected = expected + before.narrow(1, 1, out);
-    EXPECT_LT(MaxAbsDiff(y.narrow(1, 1, out), expected), 1e-4) << "activation " << static_cast<int>(c.act)
-                                                                 << " accumulate " << c.accumulate;
+    EXPECT_LT(MaxAbsDiff(y.narrow(1, 1, out), expected), 1e-4)
+        << "activation " << static_cast<int>(c.act) << " accumulate " << c.accumulate;
     // Columns outside the slice are untouched.
     EXPECT_TRUE(torch::equal(y.narrow(1, 0, 1), before.narrow(1, 0, 1)));
     EXPECT_TRUE(torch::equal(y.narrow(1, out + 1, 2), before.narrow(1, out + 1, 2)));
@@ -98,8 +98,8 @@ TEST(LayerNormRows, EqualsLayerNorm) {
   const at::Tensor x = torch::randn({19, 70}) * 3 + 1;
   const at::Tensor g = torch::randn({70}), b = torch::randn({70});
   at::Tensor y = torch::empty({19, 70});
-  LayerNormRows(x.data_ptr<float>(), 70, 19, 70, g.data_ptr<float>(), b.data_ptr<float>(), 1e-5f,
-                y.data_ptr<float>(), 70);
+  LayerNormRows(x.data_ptr<float>(), 70, 19, 70, g.data_ptr<float>(), b.data_ptr<float>(), 1e-5f, y.data_ptr<float>(),
+                70);
   EXPECT_LT(MaxAbsDiff(y, at::layer_norm(x, {70}, g, b, 1e-5)), 2e-5);
 }
 

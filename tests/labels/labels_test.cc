@@ -142,7 +142,9 @@ TEST(LabelBuilderTest, ShapesIdsAndWarpIntoThePresentFrame) {
     EXPECT_TRUE(at::equal(labels->instance[k].eq(2), parked)) << "future frame " << k;
   }
   // The moving car advances 1 m = 2 rows per frame in the present frame.
-  const auto rows_of = [](const at::Tensor& mask) { return at::nonzero(mask).select(1, 0).to(at::kDouble).mean().item<double>(); };
+  const auto rows_of = [](const at::Tensor& mask) {
+    return at::nonzero(mask).select(1, 0).to(at::kDouble).mean().item<double>();
+  };
   const double r0 = rows_of(present.eq(1));
   for (int k = 1; k < 5; ++k) EXPECT_NEAR(rows_of(labels->instance[k].eq(1)) - r0, 2.0 * k, 1e-9) << k;
   // Its flow label at the present frame: +2 rows (1 m), 0 cols, on its pixels; parked: 0.

@@ -61,19 +61,20 @@ TEST(WarpTest, FieryWarpEqualsPythonTorchOnARandomMap) {
   at::Tensor x = at::rand({3, 200, 200});
   const Pose6 m{1.7, -2.3, 0, 0, 0, 0.3};
   ASSERT_TRUE(WriteNpy(dir + "/warp_in.npy", x).ok());
-  for (auto [sampling, name] : {std::make_pair(WarpSampling::kBilinear, "bilinear"),
-                                std::make_pair(WarpSampling::kNearest, "nearest")}) {
+  for (auto [sampling, name] :
+       {std::make_pair(WarpSampling::kBilinear, "bilinear"), std::make_pair(WarpSampling::kNearest, "nearest")}) {
     at::Tensor ours = WarpBev(x, m, grid, WarpMode::kFieryExact, sampling);
     const std::string script = dir + "/warp.py";
-    std::ofstream(script) << "import numpy as np, torch, math, sys\n"
-                             "d, mode = sys.argv[1], sys.argv[2]\n"
-                             "x = torch.from_numpy(np.load(d + '/warp_in.npy'))[None]\n"
-                             "tx, ty, rz, E = 1.7, -2.3, 0.3, 50.0\n"
-                             "theta = torch.tensor([[[math.cos(rz), -math.sin(rz), ty / E],"
-                             " [math.sin(rz), math.cos(rz), -tx / E]]], dtype=torch.float32)\n"
-                             "grid = torch.nn.functional.affine_grid(theta, list(x.shape), align_corners=False)\n"
-                             "y = torch.nn.functional.grid_sample(x, grid, mode=mode, padding_mode='zeros', align_corners=False)\n"
-                             "np.save(d + '/warp_out.npy', y[0].numpy())\n";
+    std::ofstream(script)
+        << "import numpy as np, torch, math, sys\n"
+           "d, mode = sys.argv[1], sys.argv[2]\n"
+           "x = torch.from_numpy(np.load(d + '/warp_in.npy'))[None]\n"
+           "tx, ty, rz, E = 1.7, -2.3, 0.3, 50.0\n"
+           "theta = torch.tensor([[[math.cos(rz), -math.sin(rz), ty / E],"
+           " [math.sin(rz), math.cos(rz), -tx / E]]], dtype=torch.float32)\n"
+           "grid = torch.nn.functional.affine_grid(theta, list(x.shape), align_corners=False)\n"
+           "y = torch.nn.functional.grid_sample(x, grid, mode=mode, padding_mode='zeros', align_corners=False)\n"
+           "np.save(d + '/warp_out.npy', y[0].numpy())\n";
     ASSERT_EQ(std::system(("/usr/bin/python3 " + script + " " + dir + " " + name).c_str()), 0);
     auto theirs = ReadNpy(dir + "/warp_out.npy");
     ASSERT_TRUE(theirs.ok());
@@ -86,7 +87,8 @@ TEST(EgoMotionTest, Pose6RoundTripAndEulerConvention) {
   const Pose6 back = MatrixToPose6(Pose6ToMatrix(v));
   for (int k = 0; k < 6; ++k) EXPECT_NEAR(back[k], v[k], 1e-12) << k;
   // Pure yaw: rz = atan2(-R01, R00) recovers it.
-  Eigen::Matrix4d yaw = geometry::PoseMatrix({0, 0, 0}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())));
+  Eigen::Matrix4d yaw =
+      geometry::PoseMatrix({0, 0, 0}, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())));
   EXPECT_NEAR(MatrixToPose6(yaw)[5], 0.4, 1e-12);
 }
 

@@ -254,7 +254,10 @@ struct Sample {
 Sample RandomSample(std::mt19937* rng, bool perfect = false) {
   std::uniform_int_distribution<int> pos(0, kSize - 1), size(2, 8), jitter(-1, 1), coin(0, 9);
   at::Tensor gt = Map(kFrames, kSize, kSize), pred = Map(kFrames, kSize, kSize);
-  struct Obj { int r, c, h, w, dr, dc; int32_t id, pred_id; };
+  struct Obj {
+    int r, c, h, w, dr, dc;
+    int32_t id, pred_id;
+  };
   std::vector<Obj> objs;
   for (int k = 0; k < 6; ++k) {
     objs.push_back({pos(*rng), pos(*rng), size(*rng), size(*rng), jitter(*rng), jitter(*rng), 10 + 3 * k, 100 + k});
@@ -267,11 +270,10 @@ Sample RandomSample(std::mt19937* rng, bool perfect = false) {
       Box(gt, t, clip(r), clip(r + o.h - 1), clip(c), clip(c + o.w - 1), o.id);
       if (perfect) continue;
       const int roll = coin(*rng);
-      if (roll == 0) continue;              // missed
-      if (roll == 1) o.pred_id += 1000;     // identity switch from here on
+      if (roll == 0) continue;           // missed
+      if (roll == 1) o.pred_id += 1000;  // identity switch from here on
       const int pr = r + jitter(*rng), pc = c + jitter(*rng);
-      Box(pred, t, clip(pr), clip(pr + o.h - 1 + jitter(*rng)), clip(pc), clip(pc + o.w - 1 + jitter(*rng)),
-          o.pred_id);
+      Box(pred, t, clip(pr), clip(pr + o.h - 1 + jitter(*rng)), clip(pc), clip(pc + o.w - 1 + jitter(*rng)), o.pred_id);
     }
     if (!perfect && coin(*rng) < 5) {  // a false positive
       const int fr = pos(*rng) % 30;
@@ -420,8 +422,8 @@ TEST(BevMetricsTest, PerfectPredictionScoresOneEverywhere) {
     total.Add(Score(s.pred, s.gt, kRes));
   }
   const MetricValues v = Finalize(total);
-  for (double x : {v.iou_short, v.iou_long, v.vpq_short, v.vpq_long, v.vrq_short, v.vrq_long, v.vsq_short,
-                   v.vsq_long}) {
+  for (double x :
+       {v.iou_short, v.iou_long, v.vpq_short, v.vpq_long, v.vrq_short, v.vrq_long, v.vsq_short, v.vsq_long}) {
     EXPECT_DOUBLE_EQ(x, 1.0);
   }
   EXPECT_EQ(total.long_range.pq_fp, 0);
@@ -450,12 +452,12 @@ TEST(BevMetricsTest, HdMapIoU) {
   // 40 x 40 @ 1 m: short range = rows/cols 5..34.
   at::Tensor gt = at::zeros({2, kSize, kSize}, at::kByte);
   at::Tensor pred = at::zeros({2, kSize, kSize}, at::kFloat);
-  gt[0].slice(0, 10, 12).slice(1, 10, 14).fill_(1);   // drivable: 8 cells
+  gt[0].slice(0, 10, 12).slice(1, 10, 14).fill_(1);      // drivable: 8 cells
   pred[0].slice(0, 10, 11).slice(1, 10, 14).fill_(0.9);  // 4 of them
-  pred[0][0][0] = 0.7;                                 // FP outside the short range
-  pred[0][20][20] = 0.6;                               // FP inside
-  gt[1][30][30] = 1;                                   // lane
-  pred[1][30][30] = 0.5;                               // 0.5 is not "on": FN
+  pred[0][0][0] = 0.7;                                   // FP outside the short range
+  pred[0][20][20] = 0.6;                                 // FP inside
+  gt[1][30][30] = 1;                                     // lane
+  pred[1][30][30] = 0.5;                                 // 0.5 is not "on": FN
   const MetricCounts c = ScoreHdMap(pred, gt, MetricOptions{kRes, 30.0});
   EXPECT_EQ(c.hdmap_samples, 1);
   EXPECT_EQ(c.num_samples, 0);

@@ -2,12 +2,12 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include <filesystem>
 #include <unistd.h>
+#include <filesystem>
 
 #include "model/checkpoint.h"
-#include "proto/model_options.pb.h"
 #include "model/model_part.h"
+#include "proto/model_options.pb.h"
 
 namespace tbp::stages {
 namespace {

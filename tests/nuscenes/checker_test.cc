@@ -56,7 +56,8 @@ TEST_F(CheckerTest, DanglingForeignKey) {
   fx_.Record("sample_data", Sd(0, 1, 2))["calibrated_sensor_token"] = "0badc0de0badc0de0badc0de0badc0de";
   const auto p = Check();
   EXPECT_TRUE(Has(p, "sample_data", Sd(0, 1, 2), "calibrated_sensor_token",
-                  "unknown calibrated_sensor token '0badc0de0badc0de0badc0de0badc0de'")) << Dump(p);
+                  "unknown calibrated_sensor token '0badc0de0badc0de0badc0de0badc0de'"))
+      << Dump(p);
   // Load refuses the same root; the checker still lists the problem (it does not need Load).
   EXPECT_FALSE(Database::Load(root_, kVersion).ok());
 }
@@ -195,7 +196,8 @@ TEST_F(CheckerTest, MalformedJsonFileLineColumn) {
   EXPECT_TRUE(Has(p, "visibility", "", "", path + ":2:")) << Dump(p);
   // The other tables are still checked: a dangling visibility is reported too.
   EXPECT_TRUE(Has(p, "sample_annotation", fx_.tables["sample_annotation"][1]["token"], "visibility_token",
-                  "unknown visibility token")) << Dump(p);
+                  "unknown visibility token"))
+      << Dump(p);
 }
 
 TEST_F(CheckerTest, MissingTableFile) {
@@ -248,7 +250,8 @@ TEST_F(CheckerTest, CameraWithoutIntrinsicAndUnknownLocation) {
   cs["camera_intrinsic"] = json::array();
   fx_.Record("log", fx_.logs[1])["location"] = "atlantis";
   const auto p = Check();
-  EXPECT_TRUE(Has(p, "calibrated_sensor", cs["token"], "camera_intrinsic", "a camera needs a 3x3 intrinsic")) << Dump(p);
+  EXPECT_TRUE(Has(p, "calibrated_sensor", cs["token"], "camera_intrinsic", "a camera needs a 3x3 intrinsic"))
+      << Dump(p);
   EXPECT_TRUE(Has(p, "log", fx_.logs[1], "location", "'atlantis' is not a nuScenes location")) << Dump(p);
 }
 

@@ -87,7 +87,8 @@ TEST(DatabaseTest, CamerasInProjectOrderWithCalibrationAndPose) {
     EXPECT_TRUE(std::filesystem::exists(db->FilePath(*cam.sample_data)));
   }
   // CAM_BACK looks backwards: its optical axis is ego -x.
-  const Eigen::Vector3d axis = SensorToEgo(*db->Camera(sample, 3).calibrated_sensor).rotation * Eigen::Vector3d(0, 0, 1);
+  const Eigen::Vector3d axis =
+      SensorToEgo(*db->Camera(sample, 3).calibrated_sensor).rotation * Eigen::Vector3d(0, 0, 1);
   EXPECT_NEAR(axis.x(), -1.0, 1e-9);
   // LIDAR_TOP key frame and its ego pose (the BEV frame): key frame 2 of scene 0 at x = 10.
   EXPECT_EQ(db->Str(db->Lidar(sample).token), fx.key_frames.at(token)[6]);

@@ -8,8 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 namespace tbp::nuscenes::testing {
 namespace fs = std::filesystem;
@@ -82,8 +82,8 @@ void Fixture::Write(const std::string& root) const {
 
 Fixture MakeFixture(int samples_per_scene) {
   Fixture f;
-  for (const char* t : {"attribute", "calibrated_sensor", "category", "ego_pose", "instance", "log", "map",
-                        "sample", "sample_annotation", "sample_data", "scene", "sensor", "visibility"}) {
+  for (const char* t : {"attribute", "calibrated_sensor", "category", "ego_pose", "instance", "log", "map", "sample",
+                        "sample_annotation", "sample_data", "scene", "sensor", "visibility"}) {
     f.tables[t] = json::array();
   }
   auto& T = f.tables;
@@ -107,8 +107,8 @@ Fixture MakeFixture(int samples_per_scene) {
   std::vector<std::string> sensors;
   for (const auto& ch : kChannels) {
     sensors.push_back(tok(0x5e));
-    T["sensor"].push_back({{"token", sensors.back()}, {"channel", ch},
-                           {"modality", ch == "LIDAR_TOP" ? "lidar" : "camera"}});
+    T["sensor"].push_back(
+        {{"token", sensors.back()}, {"channel", ch}, {"modality", ch == "LIDAR_TOP" ? "lidar" : "camera"}});
   }
   const double camera_yaws[] = {0.0, -55.0, -110.0, 180.0, 110.0, 55.0};
   const char* locations[] = {"boston-seaport", "singapore-onenorth"};
@@ -117,11 +117,16 @@ Fixture MakeFixture(int samples_per_scene) {
   std::vector<std::vector<std::string>> calibrations(2);
   for (int l = 0; l < 2; ++l) {
     f.logs.push_back(tok(0x10));
-    T["log"].push_back({{"token", f.logs[l]}, {"logfile", logfiles[l]}, {"vehicle", "n015"},
-                        {"date_captured", "2018-07-24"}, {"location", locations[l]}});
+    T["log"].push_back({{"token", f.logs[l]},
+                        {"logfile", logfiles[l]},
+                        {"vehicle", "n015"},
+                        {"date_captured", "2018-07-24"},
+                        {"location", locations[l]}});
     f.maps.push_back(tok(0x3a));
-    T["map"].push_back({{"token", f.maps[l]}, {"log_tokens", json::array({f.logs[l]})},
-                        {"category", "semantic_prior"}, {"filename", map_files[l]}});
+    T["map"].push_back({{"token", f.maps[l]},
+                        {"log_tokens", json::array({f.logs[l]})},
+                        {"category", "semantic_prior"},
+                        {"filename", map_files[l]}});
     for (size_t c = 0; c < kChannels.size(); ++c) {
       calibrations[l].push_back(tok(0xca));
       json cs = {{"token", calibrations[l].back()}, {"sensor_token", sensors[c]}};
@@ -145,22 +150,29 @@ Fixture MakeFixture(int samples_per_scene) {
     std::vector<std::string> samples;
     for (int k = 0; k < samples_per_scene; ++k) samples.push_back(tok(0x5a));
     f.scene_samples.push_back(samples);
-    T["scene"].push_back({{"token", f.scenes[s]}, {"name", scene_names[s]}, {"description", "fixture"},
-                          {"log_token", f.logs[s]}, {"nbr_samples", samples_per_scene},
-                          {"first_sample_token", samples.front()}, {"last_sample_token", samples.back()}});
+    T["scene"].push_back({{"token", f.scenes[s]},
+                          {"name", scene_names[s]},
+                          {"description", "fixture"},
+                          {"log_token", f.logs[s]},
+                          {"nbr_samples", samples_per_scene},
+                          {"first_sample_token", samples.front()},
+                          {"last_sample_token", samples.back()}});
     const int64_t t0 = 1532402927000000 + s * 100000000LL;
     std::vector<json> sample_rows;
     std::vector<std::string> previous(kChannels.size());
     std::vector<int> previous_row(kChannels.size(), -1);
     for (int k = 0; k < samples_per_scene; ++k) {
       const int64_t ts = t0 + k * 500000;
-      sample_rows.push_back({{"token", samples[k]}, {"timestamp", ts}, {"scene_token", f.scenes[s]},
+      sample_rows.push_back({{"token", samples[k]},
+                             {"timestamp", ts},
+                             {"scene_token", f.scenes[s]},
                              {"prev", k > 0 ? samples[k - 1] : ""},
                              {"next", k + 1 < samples_per_scene ? samples[k + 1] : ""}});
       for (size_t c = 0; c < kChannels.size(); ++c) {
         const int64_t sd_ts = ts + 1000 * static_cast<int64_t>(c);
         const std::string pose = tok(0xe9);
-        T["ego_pose"].push_back({{"token", pose}, {"timestamp", sd_ts},
+        T["ego_pose"].push_back({{"token", pose},
+                                 {"timestamp", sd_ts},
                                  {"translation", {100.0 * s + 5.0 * k, 2.0 * k, 0.0}},
                                  {"rotation", Wxyz(Yaw(0.1 * k + 0.01 * c))}});
         const std::string sd = tok(0x5d);
@@ -168,11 +180,18 @@ Fixture MakeFixture(int samples_per_scene) {
         const bool lidar = kChannels[c] == "LIDAR_TOP";
         const std::string filename = "samples/" + kChannels[c] + "/" + logfiles[s] + "__" + kChannels[c] + "__" +
                                      std::to_string(sd_ts) + (lidar ? ".pcd.bin" : ".jpg");
-        T["sample_data"].push_back({{"token", sd}, {"sample_token", samples[k]}, {"ego_pose_token", pose},
-                                    {"calibrated_sensor_token", calibrations[s][c]}, {"timestamp", sd_ts},
-                                    {"fileformat", lidar ? "pcd" : "jpg"}, {"is_key_frame", true},
-                                    {"height", lidar ? 0 : 900}, {"width", lidar ? 0 : 1600},
-                                    {"filename", filename}, {"prev", previous[c]}, {"next", ""}});
+        T["sample_data"].push_back({{"token", sd},
+                                    {"sample_token", samples[k]},
+                                    {"ego_pose_token", pose},
+                                    {"calibrated_sensor_token", calibrations[s][c]},
+                                    {"timestamp", sd_ts},
+                                    {"fileformat", lidar ? "pcd" : "jpg"},
+                                    {"is_key_frame", true},
+                                    {"height", lidar ? 0 : 900},
+                                    {"width", lidar ? 0 : 1600},
+                                    {"filename", filename},
+                                    {"prev", previous[c]},
+                                    {"next", ""}});
         if (previous_row[c] >= 0) T["sample_data"][previous_row[c]]["next"] = sd;
         previous[c] = sd;
         previous_row[c] = static_cast<int>(T["sample_data"].size()) - 1;
@@ -185,26 +204,34 @@ Fixture MakeFixture(int samples_per_scene) {
 
   // Instances: a car through all of scene 0, a pedestrian in its key frames 1-2, a truck
   // in the first 3 key frames of scene 1.
-  struct Track { int scene, first, count, category; };
+  struct Track {
+    int scene, first, count, category;
+  };
   const Track tracks[] = {{0, 0, samples_per_scene, 0}, {0, 1, 2, 1}, {1, 0, 3, 2}};
   for (const Track& tr : tracks) {
     const std::string inst = tok(0x1a);
     f.instances.push_back(inst);
     std::vector<std::string> anns;
     for (int k = 0; k < tr.count; ++k) anns.push_back(tok(0xa2));
-    T["instance"].push_back({{"token", inst}, {"category_token", categories[tr.category]},
-                             {"nbr_annotations", tr.count}, {"first_annotation_token", anns.front()},
+    T["instance"].push_back({{"token", inst},
+                             {"category_token", categories[tr.category]},
+                             {"nbr_annotations", tr.count},
+                             {"first_annotation_token", anns.front()},
                              {"last_annotation_token", anns.back()}});
     for (int k = 0; k < tr.count; ++k) {
       const int key = tr.first + k;
-      T["sample_annotation"].push_back(
-          {{"token", anns[k]}, {"sample_token", f.scene_samples[tr.scene][key]}, {"instance_token", inst},
-           {"visibility_token", std::to_string(1 + (key % 4))},
-           {"attribute_tokens", json::array({attributes[tr.category == 1 ? 1 : 0]})},
-           {"translation", {100.0 * tr.scene + 5.0 * key + 10.0, 3.0, 0.8}},
-           {"size", tr.category == 1 ? json{0.6, 0.7, 1.8} : json{1.9, 4.5, 1.6}},
-           {"rotation", Wxyz(Yaw(0.2))}, {"num_lidar_pts", 10}, {"num_radar_pts", 1},
-           {"prev", k > 0 ? anns[k - 1] : ""}, {"next", k + 1 < tr.count ? anns[k + 1] : ""}});
+      T["sample_annotation"].push_back({{"token", anns[k]},
+                                        {"sample_token", f.scene_samples[tr.scene][key]},
+                                        {"instance_token", inst},
+                                        {"visibility_token", std::to_string(1 + (key % 4))},
+                                        {"attribute_tokens", json::array({attributes[tr.category == 1 ? 1 : 0]})},
+                                        {"translation", {100.0 * tr.scene + 5.0 * key + 10.0, 3.0, 0.8}},
+                                        {"size", tr.category == 1 ? json{0.6, 0.7, 1.8} : json{1.9, 4.5, 1.6}},
+                                        {"rotation", Wxyz(Yaw(0.2))},
+                                        {"num_lidar_pts", 10},
+                                        {"num_radar_pts", 1},
+                                        {"prev", k > 0 ? anns[k - 1] : ""},
+                                        {"next", k + 1 < tr.count ? anns[k + 1] : ""}});
     }
   }
   return f;
@@ -212,8 +239,8 @@ Fixture MakeFixture(int samples_per_scene) {
 
 std::string FreshDir() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const fs::path dir = fs::path(::testing::TempDir()) / "tbp_nuscenes" /
-                       (std::string(info->test_suite_name()) + "." + info->name());
+  const fs::path dir =
+      fs::path(::testing::TempDir()) / "tbp_nuscenes" / (std::string(info->test_suite_name()) + "." + info->name());
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir.string();

@@ -19,9 +19,8 @@
 namespace tbp::nuscenes::testing {
 
 inline constexpr const char* kVersion = "v1.0-mini";
-inline const std::vector<std::string> kChannels = {"CAM_FRONT", "CAM_FRONT_RIGHT", "CAM_BACK_RIGHT",
-                                                   "CAM_BACK", "CAM_BACK_LEFT", "CAM_FRONT_LEFT",
-                                                   "LIDAR_TOP"};
+inline const std::vector<std::string> kChannels = {"CAM_FRONT",     "CAM_FRONT_RIGHT", "CAM_BACK_RIGHT", "CAM_BACK",
+                                                   "CAM_BACK_LEFT", "CAM_FRONT_LEFT",  "LIDAR_TOP"};
 
 struct Fixture {
   std::map<std::string, nlohmann::json> tables;

@@ -69,7 +69,7 @@ TEST(PoseTest, CameraToEgoToGlobalToPresentEgoRoundTrip) {
   const Eigen::Vector3d p_global = EgoToGlobal(then).Apply(p_ego);
   ExpectNear(p_global, Eigen::Vector3d(10, 16, 1.5));  // rotate (11,0) by 90 deg, add (10,5)
   const geometry::Rigid cam_to_present = geometry::Compose(geometry::Inverse(EgoToGlobal(present)),
-                                                          geometry::Compose(EgoToGlobal(then), SensorToEgo(cam)));
+                                                           geometry::Compose(EgoToGlobal(then), SensorToEgo(cam)));
   ExpectNear(cam_to_present.Apply(p_cam), Eigen::Vector3d(0, 16, 1.5));
   ExpectNear(geometry::Inverse(cam_to_present).Apply(Eigen::Vector3d(0, 16, 1.5)), p_cam);
   // The homogeneous matrix agrees with Apply.

@@ -6,8 +6,8 @@
 
 #include "model/posesync/bev_self_attention.h"
 #include "model/posesync/posesync_encoder.h"
-#include "stages/posesync/posesync_node.h"
 #include "model/posesync/spatial_cross_attention.h"
+#include "stages/posesync/posesync_node.h"
 
 namespace tbp::stages {
 namespace {
@@ -156,8 +156,8 @@ TEST(SpatialCrossAttention, RebatchingEqualsDenseMaskedSampling) {
 
   const torch::Tensor level_wh = torch::tensor({6.f, 4.f, 3.f, 2.f}).view({1, 1, 1, 2, 1, 1, 2});
   const torch::Tensor offsets = sca->sampling_offsets(query).view({b, q, 2, 2, 2, d, 2}) / level_wh;
-  const torch::Tensor weights = torch::softmax(sca->attention_weights(query).view({b, q, 2, 8}), -1)
-                                    .view({b, q, 2, 2, 4});
+  const torch::Tensor weights =
+      torch::softmax(sca->attention_weights(query).view({b, q, 2, 8}), -1).view({b, q, 2, 2, 4});
   const torch::Tensor values = sca->value_proj(value).view({b, n, 30, 2, 4});
   const torch::Tensor hit = mask.any(-1).to(torch::kFloat);
   torch::Tensor slots = torch::zeros({b, q, 8});
@@ -173,8 +173,8 @@ TEST(SpatialCrossAttention, RebatchingEqualsDenseMaskedSampling) {
   const auto dense_grads =
       torch::autograd::grad({(dense * probe).sum()}, {query, value, sca->sampling_offsets->weight});
   for (size_t i = 0; i < grads.size(); ++i) {
-    EXPECT_TRUE(torch::allclose(grads[i], dense_grads[i], 1e-4, 1e-5)) << i << ": "
-                                                                      << (grads[i] - dense_grads[i]).abs().max();
+    EXPECT_TRUE(torch::allclose(grads[i], dense_grads[i], 1e-4, 1e-5))
+        << i << ": " << (grads[i] - dense_grads[i]).abs().max();
   }
 }
 
@@ -197,9 +197,9 @@ TEST(BevSelfAttention, ZeroOffsetsSampleTheQueryItself) {
 
 TEST(BevSelfAttention, ReferencePointsAreCellCentres) {
   const torch::Tensor r = BevReferencePoints(2, 4, torch::kFloat);  // q = i * 4 + j
-  EXPECT_FLOAT_EQ(r[0][0].item<float>(), 0.125f);  // u = (j + 0.5) / cols
-  EXPECT_FLOAT_EQ(r[0][1].item<float>(), 0.25f);   // v = (i + 0.5) / rows
-  EXPECT_FLOAT_EQ(r[6][0].item<float>(), 0.625f);  // i = 1, j = 2
+  EXPECT_FLOAT_EQ(r[0][0].item<float>(), 0.125f);                   // u = (j + 0.5) / cols
+  EXPECT_FLOAT_EQ(r[0][1].item<float>(), 0.25f);                    // v = (i + 0.5) / rows
+  EXPECT_FLOAT_EQ(r[6][0].item<float>(), 0.625f);                   // i = 1, j = 2
   EXPECT_FLOAT_EQ(r[6][1].item<float>(), 0.75f);
 }
 
@@ -226,7 +226,8 @@ struct Inputs {
 
 Inputs RandomInputs(const PoseSyncEncoderConfig& c, int64_t b) {
   Inputs in;
-  in.feats = {torch::randn({b, c.cameras, c.cross.embed_dims, 4, 6}), torch::randn({b, c.cameras, c.cross.embed_dims, 2, 3})};
+  in.feats = {torch::randn({b, c.cameras, c.cross.embed_dims, 4, 6}),
+              torch::randn({b, c.cameras, c.cross.embed_dims, 2, 3})};
   const int64_t q = c.rows * c.cols;
   in.ref = torch::rand({b, c.cameras, q, c.anchors, 2});
   in.mask = torch::rand({b, c.cameras, q, c.anchors}) > 0.5;
@@ -242,7 +243,7 @@ TEST(PoseSyncEncoder, ShapesAndFramesAreIndependentBatchEntries) {
   ASSERT_EQ(both.sizes(), torch::IntArrayRef({2, 8, 6, 7}));
   for (int64_t f = 0; f < 2; ++f) {
     const torch::Tensor one = encoder->forward({in.feats[0].narrow(0, f, 1), in.feats[1].narrow(0, f, 1)},
-                                      in.ref.narrow(0, f, 1), in.mask.narrow(0, f, 1));
+                                               in.ref.narrow(0, f, 1), in.mask.narrow(0, f, 1));
     EXPECT_TRUE(torch::allclose(one[0], both[f], 1e-5, 1e-5)) << "frame " << f;
   }
 }

@@ -44,7 +44,7 @@ PoseSyncEncoderConfig PaperWidths(int64_t rows, int64_t cols) {
   PoseSyncEncoderConfig c;  // the defaults are the paper's: C 256, 8 heads, 4 levels, 8 points, 6 layers
   c.rows = rows;
   c.cols = cols;
-  c.cross.dropout = 0.1;    // eval mode: identity in both paths
+  c.cross.dropout = 0.1;  // eval mode: identity in both paths
   return c;
 }
 

@@ -49,7 +49,8 @@ at::Tensor Translation(double x, double y) {
 
 TEST(ProjectPillarsTest, PresentAndPastFramesThroughThePoseChain) {
   const double f = 500, cx = 400, cy = 225;
-  at::Tensor k = at::tensor({f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0}, at::kDouble).view({1, 1, 3, 3}).expand({2, 1, 3, 3});
+  at::Tensor k =
+      at::tensor({f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0}, at::kDouble).view({1, 1, 3, 3}).expand({2, 1, 3, 3});
   at::Tensor cam = FrontCamera().view({1, 1, 4, 4}).expand({2, 1, 4, 4});
   // Present ego at global (100, 50); the past frame's ego 5 m behind it.
   at::Tensor poses = at::stack({Translation(95, 50), Translation(100, 50)}).view({2, 1, 4, 4});

@@ -86,12 +86,12 @@ TEST(Hungarian, HandCases) {
                                       3, 2, 2};
   EXPECT_EQ(MinCostAssignment(square, 3, 3), (std::vector<std::pair<int, int>>{{0, 1}, {1, 0}, {2, 2}}));
   // Wide: 2 rows, 3 columns; greedy row 0 -> col 0 (1) would force row 1 to 10.
-  const std::vector<double> wide = {1, 2, 50,  //
+  const std::vector<double> wide = {1, 2,  50,  //
                                     1, 10, 60};
   EXPECT_EQ(MinCostAssignment(wide, 2, 3), (std::vector<std::pair<int, int>>{{0, 1}, {1, 0}}));
   // Tall: the transpose of `wide`; pairs stay (row, col) and sorted by row.
-  const std::vector<double> tall = {1, 1,  //
-                                    2, 10, //
+  const std::vector<double> tall = {1,  1,   //
+                                    2,  10,  //
                                     50, 60};
   EXPECT_EQ(MinCostAssignment(tall, 3, 2), (std::vector<std::pair<int, int>>{{0, 1}, {1, 0}}));
 }

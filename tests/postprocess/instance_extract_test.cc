@@ -61,7 +61,7 @@ TEST(ExtractInstances, NoBackgroundMakesTheSmallestIdZero) {
 
 TEST(ExtractInstances, ThresholdIsStrictInFloat32) {
   at::Tensor heat = at::zeros({3, 7});
-  heat[1][0] = 0.1f;                      // exactly the threshold (as float32): dropped
+  heat[1][0] = 0.1f;                       // exactly the threshold (as float32): dropped
   heat[1][3] = std::nextafter(0.1f, 1.f);  // the next float32 up: kept
   heat[1][6] = 0.05f;
   EXPECT_EQ(FindCentres(heat), (std::vector<Centre>{{1, 3}}));

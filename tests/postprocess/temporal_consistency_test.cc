@@ -76,9 +76,9 @@ TEST(TemporalConsistency, MatchesOnlyOneFrameBack) {
                                   {0, 0, 0, 0, 0, 0, 0, 1, 1, 0},
                                   {1, 1, 0, 0, 0, 0, 0, 2, 2, 0}});
   const at::Tensor cons = MakeTemporallyConsistent(raw, at::zeros({3, 2, 1, 10}));
-  EXPECT_EQ(Rows(cons), (std::vector<std::vector<int>>{{1, 1, 0, 0, 0, 0, 0, 2, 2, 0},
-                                                       {0, 0, 0, 0, 0, 0, 0, 2, 2, 0},
-                                                       {3, 3, 0, 0, 0, 0, 0, 2, 2, 0}}));
+  EXPECT_EQ(Rows(cons),
+            (std::vector<std::vector<int>>{
+                {1, 1, 0, 0, 0, 0, 0, 2, 2, 0}, {0, 0, 0, 0, 0, 0, 0, 2, 2, 0}, {3, 3, 0, 0, 0, 0, 0, 2, 2, 0}}));
 }
 
 TEST(TemporalConsistency, EmptyFrameQuirkReproducesFiery) {

@@ -123,7 +123,8 @@ TEST(ImageDecodeNodeTest, DecodesEveryCameraOfAGeneratedWorldAndRecordsBadImages
       options { [type.googleapis.com/tbp.ImageDecodeOptions] { height: 64 width: 128 } } }
     node { name: "gather" node: "GatherNode" input_stream: "PARTS:cams" output_stream: "TENSORS:all" }
     node { name: "sink" node: "CollectSink" input_stream: "IN:all" }
-  )pb", "g");
+  )pb",
+                               "g");
   ASSERT_TRUE(config.ok()) << config.status();
   auto graph = BuildGraph(*config);
   ASSERT_TRUE(graph.ok()) << graph.status();

@@ -36,9 +36,11 @@ RunResult RunSource(const std::string& root, const std::string& extra_options, c
   refs.clear();
   auto config = ParseGraphText(R"pb(
     node { name: "dataset" node: "NuScenesSourceNode" output_stream: "SAMPLE:s"
-      options { [type.googleapis.com/tbp.NuScenesSourceOptions] { version: "v1.0-mini" )pb" + extra_options + R"pb( } } }
+      options { [type.googleapis.com/tbp.NuScenesSourceOptions] { version: "v1.0-mini" )pb" +
+                                   extra_options + R"pb( } } }
     node { name: "sink" node: "SampleRefSink" input_stream: "SAMPLE:s" }
-  )pb", "g");
+  )pb",
+                               "g");
   EXPECT_TRUE(config.ok()) << config.status();
   auto graph = BuildGraph(*config);
   EXPECT_TRUE(graph.ok()) << graph.status();

@@ -96,8 +96,7 @@ TEST(TensorDumpEncoding, ArgmaxWithoutAClassAxisFailsTheSampleNamingTheTensor) {
 TEST(TensorDumpEncoding, AnEncodingCountThatFitsNoTensorListFailsAtOpen) {
   RunResult r = RunDump(Dir("count"), "", R"(tensor: "x" encoding: [FLOAT16, FLOAT16])");
   EXPECT_FALSE(r.status.ok());
-  EXPECT_NE(r.status.message().find("encoding needs one entry, or one per listed tensor (1), got 2"),
-            std::string::npos)
+  EXPECT_NE(r.status.message().find("encoding needs one entry, or one per listed tensor (1), got 2"), std::string::npos)
       << r.status;
 }
 

@@ -25,8 +25,8 @@ namespace {
 class GeneratedWorldTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = (std::filesystem::path(::testing::TempDir()) /
-             ("tbp_generated_world_" + std::to_string(::getpid()))).string();
+    root_ =
+        (std::filesystem::path(::testing::TempDir()) / ("tbp_generated_world_" + std::to_string(::getpid()))).string();
     std::filesystem::remove_all(root_);
     GeneratorOptions o;
     o.out_dir = root_;

@@ -49,8 +49,8 @@ class DatasetTest : public ::testing::Test {
       if (!s.ok()) {
         setup_error_ = s.status().ToString();
       } else if (s->scenes != 3 || s->samples != 15) {
-        setup_error_ = "generated " + std::to_string(s->scenes) + " scenes and " +
-                       std::to_string(s->samples) + " samples, expected 3 and 15";
+        setup_error_ = "generated " + std::to_string(s->scenes) + " scenes and " + std::to_string(s->samples) +
+                       " samples, expected 3 and 15";
       }
       if (!setup_error_.empty()) return;
     }
@@ -96,11 +96,14 @@ TEST_F(DatasetTest, TablesHaveExactlyTheReferenceFields) {
       {"log", {"token", "logfile", "vehicle", "date_captured", "location"}},
       {"map", {"token", "log_tokens", "category", "filename"}},
       {"sample", {"token", "timestamp", "scene_token", "next", "prev"}},
-      {"sample_annotation", {"token", "sample_token", "instance_token", "attribute_tokens", "visibility_token",
-                             "translation", "size", "rotation", "num_lidar_pts", "num_radar_pts", "next", "prev"}},
-      {"sample_data", {"token", "sample_token", "ego_pose_token", "calibrated_sensor_token", "filename",
-                       "fileformat", "width", "height", "timestamp", "is_key_frame", "next", "prev"}},
-      {"scene", {"token", "name", "description", "log_token", "nbr_samples", "first_sample_token", "last_sample_token"}},
+      {"sample_annotation",
+       {"token", "sample_token", "instance_token", "attribute_tokens", "visibility_token", "translation", "size",
+        "rotation", "num_lidar_pts", "num_radar_pts", "next", "prev"}},
+      {"sample_data",
+       {"token", "sample_token", "ego_pose_token", "calibrated_sensor_token", "filename", "fileformat", "width",
+        "height", "timestamp", "is_key_frame", "next", "prev"}},
+      {"scene",
+       {"token", "name", "description", "log_token", "nbr_samples", "first_sample_token", "last_sample_token"}},
       {"sensor", {"token", "channel", "modality"}},
       {"visibility", {"token", "level", "description"}},
   };
@@ -262,7 +265,8 @@ TEST_F(DatasetTest, ForeignKeysChainsTimestampsAndFiles) {
       // Velocity-consistent tracks: no jump faster than 20 m/s between keyframes.
       const Json& n = anns.at(a["next"]);
       const double dt = (samples.at(n["sample_token"])["timestamp"].get<int64_t>() -
-                         samples.at(a["sample_token"])["timestamp"].get<int64_t>()) / 1e6;
+                         samples.at(a["sample_token"])["timestamp"].get<int64_t>()) /
+                        1e6;
       const double dx = n["translation"][0].get<double>() - a["translation"][0].get<double>();
       const double dy = n["translation"][1].get<double>() - a["translation"][1].get<double>();
       EXPECT_LT(std::hypot(dx, dy) / dt, 20.0);

@@ -42,8 +42,8 @@ TEST(GeometryTest, YawQuaternionIsWxyzAndUnit) {
 TEST(GeometryTest, BoxCornersFollowYaw) {
   Box3 box;
   box.center = Vec3(10, 5, 1);
-  box.yaw = M_PI / 2;        // heading +y
-  box.wlh = Vec3(2, 4, 2);   // 4 m long
+  box.yaw = M_PI / 2;       // heading +y
+  box.wlh = Vec3(2, 4, 2);  // 4 m long
   const auto c = box.Corners();
   // Corner 1|2|4 = front-left-top: 2 m ahead (+y), 1 m to the left (-x), 1 m up.
   EXPECT_NEAR(c[7].x(), 9, 1e-9);
@@ -106,8 +106,8 @@ TEST(RoadNetworkTest, LanesSitOnTheTrafficSideAndAreDrivable) {
       // The road axis is to the driver's left (right-hand traffic) or right.
       const Vec2 axis_side = mid - (rh ? 1.0 : -1.0) * lane.right * 1.75;
       const Vec2 a = net.NodePos(lane.from_node), b = net.NodePos(lane.to_node);
-      const double dist_to_axis = std::abs((b - a).x() * (axis_side - a).y() - (b - a).y() * (axis_side - a).x()) /
-                                  (b - a).norm();
+      const double dist_to_axis =
+          std::abs((b - a).x() * (axis_side - a).y() - (b - a).y() * (axis_side - a).x()) / (b - a).norm();
       EXPECT_NEAR(dist_to_axis, 0.0, 1e-9);
     }
     // Block interiors are not drivable; the sidewalk is beside the curb.
@@ -141,9 +141,8 @@ TEST(MapExpansionTest, HasEveryLayerKeyAndVersion) {
   EXPECT_EQ(doc["version"], "1.3");
   ASSERT_EQ(doc["canvas_edge"].size(), 2u);
   for (const char* key : {"node", "line", "polygon", "drivable_area", "road_segment", "road_block", "lane",
-                          "ped_crossing", "walkway", "stop_line", "carpark_area", "road_divider",
-                          "lane_divider", "traffic_light", "lane_connector", "arcline_path_3",
-                          "connectivity"}) {
+                          "ped_crossing", "walkway", "stop_line", "carpark_area", "road_divider", "lane_divider",
+                          "traffic_light", "lane_connector", "arcline_path_3", "connectivity"}) {
     EXPECT_TRUE(doc.contains(key)) << key;
   }
   EXPECT_EQ(doc["lane"].size(), 24u);
@@ -155,7 +154,8 @@ TEST(MapExpansionTest, HasEveryLayerKeyAndVersion) {
   for (const auto& p : doc["polygon"]) {
     polygons.insert(p["token"].get<std::string>());
     for (const auto& t : p["exterior_node_tokens"]) EXPECT_TRUE(nodes.count(t.get<std::string>()));
-    for (const auto& h : p["holes"]) for (const auto& t : h["node_tokens"]) EXPECT_TRUE(nodes.count(t.get<std::string>()));
+    for (const auto& h : p["holes"])
+      for (const auto& t : h["node_tokens"]) EXPECT_TRUE(nodes.count(t.get<std::string>()));
   }
   for (const auto& l : doc["lane"]) EXPECT_TRUE(polygons.count(l["polygon_token"].get<std::string>()));
   EXPECT_EQ(doc["drivable_area"][0]["polygon_tokens"][0].get<std::string>().size(), 32u);

@@ -8,9 +8,9 @@
 
 #include "core/plugin_loader.h"
 #include "core/registry.h"
+#include "model/temporal/temporal_model.h"
 #include "plugins/temporal_conv3d/conv3d_net.h"
 #include "plugins/temporal_conv3d/conv3d_options.pb.h"
-#include "model/temporal/temporal_model.h"
 
 namespace tbp::plugins {
 namespace {
@@ -57,8 +57,8 @@ TEST(Conv3dNet, OneShotHeadLayout) {
   torch::Tensor x = torch::randn({2, 3, 3, 7, 6});
   const torch::Tensor states = net->forward(x);
   ASSERT_EQ(states.sizes(), (Shape{2, 5, 2, 7, 6}));
-  const torch::Tensor present = net->stpn->forward(x);         // [B, 4, X, Y]
-  const torch::Tensor w = net->head->weight.flatten(1);        // [(T'+1)*C, 4]
+  const torch::Tensor present = net->stpn->forward(x);   // [B, 4, X, Y]
+  const torch::Tensor w = net->head->weight.flatten(1);  // [(T'+1)*C, 4]
   const torch::Tensor b = net->head->bias;
   for (int64_t t = 0; t < 5; ++t) {
     for (int64_t c = 0; c < 2; ++c) {
@@ -125,8 +125,7 @@ void ExpectEveryParameterGetsAGradient(Conv3dNet net, const torch::Tensor& x) {
 
 TEST(Conv3dNet, EveryParameterGetsAGradient) {
   torch::manual_seed(7);
-  ExpectEveryParameterGetsAGradient(MakeNet(SmallWidths(), MakeShape(3, 2, 12, 12)),
-                                    torch::randn({2, 3, 3, 12, 12}));
+  ExpectEveryParameterGetsAGradient(MakeNet(SmallWidths(), MakeShape(3, 2, 12, 12)), torch::randn({2, 3, 3, 12, 12}));
   Conv3dOptions valid = SmallWidths();
   valid.set_valid_time_conv(true);
   valid.set_temporal_stages(1);  // 3 frames -> 1
@@ -179,8 +178,8 @@ TEST(Conv3dPlugin, LoadsBuildsAndIgnoresTheMapPrior) {
   google::protobuf::Any any;
   any.PackFrom(SmallWidths());
   auto make = [&]() {
-    auto model = CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface,
-                                                               "Conv3dTemporalModel", &any);
+    auto model =
+        CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "Conv3dTemporalModel", &any);
     EXPECT_TRUE(model.ok()) << model.status();
     stages::TemporalShape shape = MakeShape(3, 2, 7, 9);
     shape.map_channels = 4;
@@ -206,8 +205,8 @@ TEST(Conv3dPlugin, LoadsBuildsAndIgnoresTheMapPrior) {
   EXPECT_THROW(a->Forward(torch::randn({2, 4, 3, 7, 9}), torch::Tensor()), c10::Error);  // wrong T+1
 
   // Build errors come back as a Status.
-  auto bad = CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "Conv3dTemporalModel",
-                                                           nullptr);
+  auto bad =
+      CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "Conv3dTemporalModel", nullptr);
   ASSERT_TRUE(bad.ok());
   EXPECT_FALSE((*bad)->Build(MakeShape(3, 0, 7, 9)).ok());
 }

@@ -30,7 +30,7 @@ TEST(Conv3dTemporalConv, PaddedAverageOverTimeHandWorked) {
   //   c0 cell1: 0, 0, 9    -> 0, 3, 3
   //   c1 cell0: -6, 0, 3   -> -2, -1, 1  -> ReLU 0, 0, 1
   //   c1 cell1: 1, 2, 3    -> 1, 2, 5/3
-  torch::Tensor x = torch::tensor({3., 0., 6., 0., -3., 9.,    // c0: (t, cell) row-major
+  torch::Tensor x = torch::tensor({3., 0., 6., 0., -3., 9.,  // c0: (t, cell) row-major
                                    -6., 1., 0., 2., 3., 3.})
                         .view({1, 2, 3, 1, 2});
   torch::Tensor expected = torch::tensor({3., 0., 2., 3., 1., 3.,  //
@@ -108,7 +108,8 @@ TEST(Conv3dStpn, SkipsAreTheTimeMaxOfEachStage) {
 
   std::vector<torch::Tensor> f0(frames);
   for (int64_t t = 0; t < frames; ++t) {
-    f0[t] = stpn->frame->at<layers::ConvBnReluImpl>(1).forward(stpn->frame->at<layers::ConvBnReluImpl>(0).forward(x.select(1, t)));
+    f0[t] = stpn->frame->at<layers::ConvBnReluImpl>(1).forward(
+        stpn->frame->at<layers::ConvBnReluImpl>(0).forward(x.select(1, t)));
   }
   torch::Tensor max0 = f0[0];
   for (int64_t t = 1; t < frames; ++t) max0 = torch::max(max0, f0[t]);
@@ -152,7 +153,8 @@ TEST(Conv3dStpn, ValidTimeConvIsMotionNetsCollapse) {
   std::vector<torch::Tensor> f1;
   auto& stage1 = stpn->stages->at<StpnStageImpl>(0);
   for (int64_t t = 0; t < 5; ++t) {
-    const auto f0 = stpn->frame->at<layers::ConvBnReluImpl>(1).forward(stpn->frame->at<layers::ConvBnReluImpl>(0).forward(x.select(1, t)));
+    const auto f0 = stpn->frame->at<layers::ConvBnReluImpl>(1).forward(
+        stpn->frame->at<layers::ConvBnReluImpl>(0).forward(x.select(1, t)));
     f1.push_back(stage1.conv(stage1.down(f0)));
   }
   const torch::Tensor t1 = stage1.temporal(torch::stack(f1, 2));
@@ -178,9 +180,9 @@ TEST(Conv3dStpn, ParameterNamesAndCount) {
   for (const auto& p : stpn->parameters()) count += p.numel();
   EXPECT_EQ(count, 1964);
   const auto named = stpn->named_parameters();
-  for (const char* key : {"frame.0.conv.weight", "frame.1.bn.bias", "stages.0.down.conv.weight",
-                          "stages.0.temporal.conv.weight", "stages.0.temporal.bn.weight",
-                          "decoder.0.conv1.conv.weight", "decoder.0.conv2.bn.bias"}) {
+  for (const char* key :
+       {"frame.0.conv.weight", "frame.1.bn.bias", "stages.0.down.conv.weight", "stages.0.temporal.conv.weight",
+        "stages.0.temporal.bn.weight", "decoder.0.conv1.conv.weight", "decoder.0.conv2.bn.bias"}) {
     EXPECT_NE(named.find(key), nullptr) << key;
   }
   EXPECT_EQ(named["stages.0.temporal.conv.weight"].sizes(), (std::vector<int64_t>{8, 8, 3, 1, 1}));

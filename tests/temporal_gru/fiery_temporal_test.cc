@@ -131,8 +131,8 @@ TEST(FieryTemporalTest, NoBlocksIsTheReducedPresentFrame) {
   temporal->eval();
   torch::NoGradGuard no_grad;
   const torch::Tensor bev = torch::randn({1, 2, 5, 4, 3});
-  const torch::Tensor expect = F::conv2d(bev.select(1, 1), temporal->reduce->weight,
-                                         F::Conv2dFuncOptions().bias(temporal->reduce->bias));
+  const torch::Tensor expect =
+      F::conv2d(bev.select(1, 1), temporal->reduce->weight, F::Conv2dFuncOptions().bias(temporal->reduce->bias));
   EXPECT_TRUE(torch::allclose(temporal(bev), expect, 1e-5, 1e-5));
 }
 

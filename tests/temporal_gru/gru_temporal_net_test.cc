@@ -11,8 +11,8 @@
 
 #include "core/plugin_loader.h"
 #include "core/registry.h"
-#include "plugins/temporal_gru/gru_temporal_net.h"
 #include "model/temporal/temporal_model.h"
+#include "plugins/temporal_gru/gru_temporal_net.h"
 
 namespace tbp::plugins::gru {
 namespace {
@@ -146,11 +146,11 @@ TEST(GruTemporalNetTest, SameSeedSameWeightsAndNames) {
     EXPECT_TRUE(torch::equal(pa[i].value(), pb[i].value())) << pa[i].key();
     names.insert(pa[i].key());
   }
-  for (const char* name : {"temporal.reduce.weight", "temporal.reduce.bias", "temporal.blocks.1.paths.0.1.conv.weight",
-                           "temporal.blocks.0.pyramid.conv.conv.weight", "temporal.blocks.0.aggregation.bn.weight",
-                           "future_input", "future.spatial_grus.1.conv_update.weight",
-                           "future.spatial_grus.0.conv_state_tilde.conv.weight",
-                           "future.res_blocks.1.1.conv_up_project.weight"}) {
+  for (const char* name :
+       {"temporal.reduce.weight", "temporal.reduce.bias", "temporal.blocks.1.paths.0.1.conv.weight",
+        "temporal.blocks.0.pyramid.conv.conv.weight", "temporal.blocks.0.aggregation.bn.weight", "future_input",
+        "future.spatial_grus.1.conv_update.weight", "future.spatial_grus.0.conv_state_tilde.conv.weight",
+        "future.res_blocks.1.1.conv_up_project.weight"}) {
     EXPECT_TRUE(names.count(name)) << name;
   }
   EXPECT_FALSE(names.count("temporal.blocks.2.paths.0.1.conv.weight"));  // T+1 = 3: two blocks
@@ -160,7 +160,8 @@ TEST(GruTemporalNetTest, SameSeedSameWeightsAndNames) {
 TEST(GruPluginTest, LoadsRegistersAndRuns) {
   StatusOr<LoadedPlugin> loaded = LoadPlugin(TBP_GRU_PLUGIN_PATH);
   ASSERT_TRUE(loaded.ok()) << loaded.status().message();
-  const ImplementationInfo* info = ImplementationRegistry::Global().Find(stages::kTemporalModelInterface, "GruTemporalModel");
+  const ImplementationInfo* info =
+      ImplementationRegistry::Global().Find(stages::kTemporalModelInterface, "GruTemporalModel");
   ASSERT_NE(info, nullptr);
   ASSERT_NE(info->options_prototype, nullptr);
   EXPECT_EQ(info->options_prototype->GetDescriptor()->full_name(), "tbp.GruOptions");
@@ -186,7 +187,8 @@ TEST(GruPluginTest, LoadsRegistersAndRuns) {
             (std::vector<int64_t>{1, 5, 6, 13, 10}));
 
   // Defaults when the config gives no options; a bad shape is an error from Build.
-  auto defaults = CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "GruTemporalModel", nullptr);
+  auto defaults =
+      CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "GruTemporalModel", nullptr);
   ASSERT_TRUE(defaults.ok()) << defaults.status().message();
   shape.state_channels = 1;
   EXPECT_FALSE(defaults.value()->Build(shape).ok());

@@ -1,13 +1,13 @@
 // The StptTemporalModel plugin end to end: loaded from its shared library, created through the
 // registry with typed impl_options, built and run through the TemporalModel interface.
-#include <gtest/gtest.h>
 #include <google/protobuf/any.pb.h>
+#include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include "core/plugin_loader.h"
 #include "core/registry.h"
-#include "plugins/temporal_stpt/stpt_options.pb.h"
 #include "model/temporal/temporal_model.h"
+#include "plugins/temporal_stpt/stpt_options.pb.h"
 
 namespace tbp::plugins::stpt {
 namespace {

@@ -69,7 +69,8 @@ torch::Tensor HandUNet(StptModel& model, const torch::Tensor& bev, const std::fu
   }
   torch::Tensor z = memory[3] + extra(3);
   for (int l = 3; l > 0; --l) {
-    const torch::Tensor up = model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
+    const torch::Tensor up =
+        model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
     z = up.narrow(2, 0, memory[l - 1].size(1)).narrow(3, 0, memory[l - 1].size(2)).permute({0, 2, 3, 1}) +
         memory[l - 1] + extra(l - 1);
   }
@@ -100,7 +101,7 @@ TEST(StptConfig, RejectsInconsistentOptions) {
   EXPECT_FALSE(StptConfigFromOptions(o, Shape(64, 200, 200)).ok());
   o.add_heads(16);
   EXPECT_TRUE(StptConfigFromOptions(o, Shape(64, 200, 200)).ok());  // the paper config
-  o.set_heads(1, 3);  // 128 % 3 != 0
+  o.set_heads(1, 3);                                                // 128 % 3 != 0
   EXPECT_FALSE(StptConfigFromOptions(o, Shape(64, 200, 200)).ok());
 }
 
@@ -114,7 +115,7 @@ TEST(StptLevelSizes, CeilHalving) {
 TEST(SinusoidalTimeEncoding, ByHand) {
   const torch::Tensor pe = SinusoidalTimeEncoding(3, 4);
   // pe[t, 2k] = sin(t w_k), pe[t, 2k+1] = cos(t w_k), w_k = 10000^(-2k/4): w_0 = 1, w_1 = 0.01.
-  const torch::Tensor expected = torch::tensor({0.f, 1.f, 0.f, 1.f,                                  //
+  const torch::Tensor expected = torch::tensor({0.f, 1.f, 0.f, 1.f,                                            //
                                                 std::sin(1.f), std::cos(1.f), std::sin(.01f), std::cos(.01f),  //
                                                 std::sin(2.f), std::cos(2.f), std::sin(.02f), std::cos(.02f)})
                                      .view({3, 4});

@@ -31,8 +31,8 @@ struct BlockCase {
 
 TEST(SwinBlockInference, EqualsTheBlockOnEveryGeometry) {
   const std::vector<BlockCase> cases = {
-      {8, 8, 0, 2, 0},  {8, 8, 2, 2, 0},   {13, 11, 2, 1, 0}, {7, 7, 0, 1, 0}, {3, 5, 2, 1, 0},
-      {8, 8, 2, 5, 1},  {13, 13, 0, 5, 1}, {13, 13, 2, 6, 2}, {4, 4, 2, 3, 3},
+      {8, 8, 0, 2, 0}, {8, 8, 2, 2, 0},   {13, 11, 2, 1, 0}, {7, 7, 0, 1, 0}, {3, 5, 2, 1, 0},
+      {8, 8, 2, 5, 1}, {13, 13, 0, 5, 1}, {13, 13, 2, 6, 2}, {4, 4, 2, 3, 3},
   };
   for (const BlockCase& c : cases) {
     SwinBlockOptions o;
@@ -54,8 +54,7 @@ TEST(SwinBlockInference, EqualsTheBlockOnEveryGeometry) {
     block->set_fused_inference(false);
     const torch::Tensor reference = block->forward(x, g, memory);
     EXPECT_LT(MaxAbsDiff(fused, reference), 2e-5)
-        << c.size_h << "x" << c.size_w << " shift " << c.shift << " batch " << c.batch << " memory "
-        << c.memory_batch;
+        << c.size_h << "x" << c.size_w << " shift " << c.shift << " batch " << c.batch << " memory " << c.memory_batch;
     // The block's own forward takes the fused path in eval mode without autograd.
     block->set_fused_inference(true);
     EXPECT_TRUE(torch::equal(block->forward(x, g, memory), fused));

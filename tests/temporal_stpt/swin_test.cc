@@ -78,7 +78,8 @@ torch::Tensor NaiveWindowAttention(WindowAttentionImpl& attn, const torch::Tenso
 
 TEST(RelativePositionIndex, WindowTwoByHand) {
   // Tokens (0,0) (0,1) (1,0) (1,1); idx = (dr + 1) * 3 + (dc + 1).
-  const torch::Tensor expected = torch::tensor({4, 3, 1, 0, 5, 4, 2, 1, 7, 6, 4, 3, 8, 7, 5, 4}, torch::kLong).view({4, 4});
+  const torch::Tensor expected =
+      torch::tensor({4, 3, 1, 0, 5, 4, 2, 1, 7, 6, 4, 3, 8, 7, 5, 4}, torch::kLong).view({4, 4});
   EXPECT_TRUE(torch::equal(RelativePositionIndex(2), expected)) << RelativePositionIndex(2);
   // Window 4: the table has 49 rows, every one of them used, the diagonal is the centre (24).
   const torch::Tensor idx4 = RelativePositionIndex(4);
@@ -107,10 +108,10 @@ TEST(WindowPartition, RowMajorWindowsAndRoundTrip) {
   const torch::Tensor x = torch::arange(2 * 8 * 8).to(torch::kFloat).view({2, 8, 8, 1});  // value = b*64 + r*8 + c
   const torch::Tensor w = WindowPartition(x, 4);
   ASSERT_EQ(w.sizes(), torch::IntArrayRef({8, 16, 1}));
-  EXPECT_EQ(w[1][0][0].item<float>(), 4.f);            // window 1: rows 0-3, cols 4-7; token 0 = (0,4)
-  EXPECT_EQ(w[1][5][0].item<float>(), 13.f);           // token 5 = (1,5)
-  EXPECT_EQ(w[2][0][0].item<float>(), 32.f);           // window 2: rows 4-7, cols 0-3
-  EXPECT_EQ(w[4][15][0].item<float>(), 64.f + 27.f);   // batch 1, window 0, token 15 = (3,3)
+  EXPECT_EQ(w[1][0][0].item<float>(), 4.f);           // window 1: rows 0-3, cols 4-7; token 0 = (0,4)
+  EXPECT_EQ(w[1][5][0].item<float>(), 13.f);          // token 5 = (1,5)
+  EXPECT_EQ(w[2][0][0].item<float>(), 32.f);          // window 2: rows 4-7, cols 0-3
+  EXPECT_EQ(w[4][15][0].item<float>(), 64.f + 27.f);  // batch 1, window 0, token 15 = (3,3)
   EXPECT_TRUE(torch::equal(WindowReverse(w, 4, 8, 8), x));
 }
 

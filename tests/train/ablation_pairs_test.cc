@@ -17,10 +17,10 @@
 #include <vector>
 
 #include "core/graph_config.h"
+#include "data/synthetic/camera_rig.h"
 #include "plugins/temporal_stpt/stpt_options.pb.h"
 #include "proto/model_options.pb.h"
 #include "stages/temporal_model/temporal_model_options.pb.h"
-#include "data/synthetic/camera_rig.h"
 #include "train/trainable_model.h"
 
 namespace tbp::train {
@@ -51,8 +51,8 @@ std::vector<Pair> Pairs() {
     if (entry.path().extension() == ".pbtxt") overlays.insert(entry.path().stem().string());
   }
   std::vector<Pair> pairs;
-  for (const std::string base : {"tbp_former_tiny", "tbp_former_paper", "tbp_former_tiny_warp",
-                                 "tbp_former_paper_warp"}) {
+  for (const std::string base :
+       {"tbp_former_tiny", "tbp_former_paper", "tbp_former_tiny_warp", "tbp_former_paper_warp"}) {
     const bool paper = base.find("_paper") != std::string::npos;
     const bool posesync = base.find("_warp") == std::string::npos;
     const std::string base_path = (configs / (base + ".pbtxt")).string();
@@ -192,7 +192,8 @@ TEST(AblationPairs, CoverEveryOverlayOnItsSizes) {
 TEST(AblationPairs, StptOverlaysKeepTheBasesWidths) {
   GraphSources sources;
   sources.graph_path = (fs::path(TBP_SOURCE_DIR) / "configs" / "tbp_former_paper.pbtxt").string();
-  sources.overlay_paths = {(fs::path(TBP_SOURCE_DIR) / "configs" / "ablations" / "temporal_stpt_no_slq.pbtxt").string()};
+  sources.overlay_paths = {
+      (fs::path(TBP_SOURCE_DIR) / "configs" / "ablations" / "temporal_stpt_no_slq.pbtxt").string()};
   sources.plugin_dirs.push_back(TBP_PLUGIN_DIR);
   StatusOr<GraphConfig> config = ResolveGraph(sources);
   ASSERT_TRUE(config.ok()) << config.status().message();

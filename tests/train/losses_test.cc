@@ -63,7 +63,8 @@ TEST(LossesTest, L1NormalisedByTheGlobalCountAveragesToTheWholeBatch) {
   torch::Tensor mean_grad = torch::zeros_like(pred);
   for (int64_t r = 0; r < 2; ++r) {
     const torch::Tensor mine = pred.slice(0, r, r + 1);
-    const torch::Tensor loss = MaskedL1Loss(mine, target.slice(0, r, r + 1), 0.95, [&](int64_t) { return global / 2.0; });
+    const torch::Tensor loss =
+        MaskedL1Loss(mine, target.slice(0, r, r + 1), 0.95, [&](int64_t) { return global / 2.0; });
     mean_loss = mean_loss + loss.detach() / 2;
     mean_grad = mean_grad + torch::autograd::grad({loss}, {pred})[0] / 2;
   }
@@ -84,7 +85,9 @@ TEST(LossesTest, CentreIsDiscountedMeanSquaredError) {
 TEST(LossesTest, HdMapIsBinaryCrossEntropyWithLogits) {
   const torch::Tensor logits = torch::tensor({0.0f, 2.0f, -1.0f, 0.5f}).view({1, 2, 1, 2});
   const torch::Tensor target = torch::tensor({1, 0, 0, 1}, torch::kByte).view({1, 2, 1, 2});
-  auto bce = [](double z, double y) { return -(y * std::log(1 / (1 + std::exp(-z))) + (1 - y) * std::log(1 - 1 / (1 + std::exp(-z)))); };
+  auto bce = [](double z, double y) {
+    return -(y * std::log(1 / (1 + std::exp(-z))) + (1 - y) * std::log(1 - 1 / (1 + std::exp(-z))));
+  };
   const double expected = (bce(0, 1) + bce(2, 0) + bce(-1, 0) + bce(0.5, 1)) / 4;
   EXPECT_NEAR(HdMapLoss(logits, target).item<double>(), expected, 1e-6);
 }
@@ -140,10 +143,12 @@ TEST(LossesTest, UncertaintyWeightingByHand) {
 
 TEST(LossesTest, ShapeErrorsNameTheLoss) {
   try {
-    TopKSegmentationLoss(torch::zeros({1, 2, 2, 3, 3}), torch::zeros({1, 2, 3, 4}, torch::kLong), {1.0, 2.0}, 0.25, 0.95);
+    TopKSegmentationLoss(torch::zeros({1, 2, 2, 3, 3}), torch::zeros({1, 2, 3, 4}, torch::kLong), {1.0, 2.0}, 0.25,
+                         0.95);
     FAIL() << "no error";
   } catch (const c10::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("segmentation loss: target must be [B, S, X, Y]"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("segmentation loss: target must be [B, S, X, Y]"), std::string::npos)
+        << e.what();
   }
   try {
     MaskedL1Loss(torch::zeros({1, 2, 2, 3, 3}), torch::zeros({1, 2, 2, 3, 4}), 0.95);

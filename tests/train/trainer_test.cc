@@ -14,9 +14,9 @@
 #include <nlohmann/json.hpp>
 
 #include "core/graph_config.h"
+#include "data/synthetic/generator.h"
 #include "model/backbone/state_dict_io.h"
 #include "stages/stages.h"
-#include "data/synthetic/generator.h"
 #include "train/trainer.h"
 
 namespace tbp::train {
@@ -47,7 +47,8 @@ class TrainerTest : public ::testing::Test {
   static GraphConfig TinyGraph(const std::string& temporal_overlay = "temporal_identity.pbtxt") {
     GraphSources sources;
     sources.graph_path = std::string(TBP_SOURCE_DIR) + "/configs/tbp_former_tiny.pbtxt";
-    if (!temporal_overlay.empty()) sources.overlay_paths.push_back(std::string(TBP_SOURCE_DIR) + "/configs/ablations/" + temporal_overlay);
+    if (!temporal_overlay.empty())
+      sources.overlay_paths.push_back(std::string(TBP_SOURCE_DIR) + "/configs/ablations/" + temporal_overlay);
     sources.plugin_dirs.push_back(TBP_PLUGIN_DIR);
     StatusOr<GraphConfig> config = ResolveGraph(sources);
     EXPECT_TRUE(config.ok()) << config.status().message();
@@ -80,7 +81,8 @@ class TrainerTest : public ::testing::Test {
   static std::unique_ptr<ExampleSource> Source(const TrainableModel& model, const AugmentationOptions& aug = {}) {
     auto db = nuscenes::Database::Load(*root_, "v1.0-mini");
     EXPECT_TRUE(db.ok()) << db.status().message();
-    return std::make_unique<ExampleSource>(std::shared_ptr<const nuscenes::Database>(std::move(*db)), model.spec(), aug);
+    return std::make_unique<ExampleSource>(std::shared_ptr<const nuscenes::Database>(std::move(*db)), model.spec(),
+                                           aug);
   }
 
   static std::string* root_;
@@ -200,7 +202,8 @@ TEST_F(TrainerTest, ResumedRunReachesTheParametersOfAStraightRun) {
   mismatch.options = other;
   auto c = Train(mismatch);
   ASSERT_FALSE(c.ok());
-  EXPECT_NE(c.status().message().find("was written with seed 1, this run has 9"), std::string::npos) << c.status().message();
+  EXPECT_NE(c.status().message().find("was written with seed 1, this run has 9"), std::string::npos)
+      << c.status().message();
 }
 
 TEST_F(TrainerTest, ShortTrainingLowersTheValidationLoss) {
@@ -289,7 +292,8 @@ TEST_F(TrainerTest, BevRotationTurnsLabelsAndTheBevFrameTogether) {
   for (int m = 0; m < 2; ++m) {
     const torch::Tensor map0 = plain->hdmap[m], map1 = turned->hdmap[m];
     EXPECT_GT(iou(map1, torch::rot90(map0, -1, {0, 1})), 0.8) << "map layer " << m;
-    EXPECT_GT(iou(map1, torch::rot90(map0, -1, {0, 1})), iou(map1, torch::rot90(map0, 1, {0, 1})) + 0.1) << "map layer " << m;
+    EXPECT_GT(iou(map1, torch::rot90(map0, -1, {0, 1})), iou(map1, torch::rot90(map0, 1, {0, 1})) + 0.1)
+        << "map layer " << m;
   }
   // The model's BEV frame turns with it: G' = G * Rz(90 deg), the images stay.
   const torch::Tensor g0 = plain->bev_to_global[2], g1 = turned->bev_to_global[2];

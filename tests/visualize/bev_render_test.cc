@@ -72,10 +72,10 @@ TEST(BevRender, PngRoundTripHasTheExpectedColours) {
 
   // Grid cell (i, j) is picture cell (X-1-i, Y-1-j): forward up, left on the left.
   const cv::Vec3b c7 = InstanceColour(7);
-  EXPECT_EQ(CellColour(m, 4, 4), c7);                    // (35,25), present: full colour
-  EXPECT_EQ(CellColour(m, 4, 5), c7);                    // (35,24): present on top of id 9
-  EXPECT_EQ(CellColour(m, 9, 4), Faded(c7, 0.65));       // (30,25), t = 4: 0.65 * 4 / 4
-  EXPECT_EQ(CellColour(m, 9, 9), Faded(c7, 0.325));      // (30,20), t = 2: 0.65 * 2 / 4
+  EXPECT_EQ(CellColour(m, 4, 4), c7);                // (35,25), present: full colour
+  EXPECT_EQ(CellColour(m, 4, 5), c7);                // (35,24): present on top of id 9
+  EXPECT_EQ(CellColour(m, 9, 4), Faded(c7, 0.65));   // (30,25), t = 4: 0.65 * 4 / 4
+  EXPECT_EQ(CellColour(m, 9, 9), Faded(c7, 0.325));  // (30,20), t = 2: 0.65 * 2 / 4
   EXPECT_LT(Brightness(CellColour(m, 4, 4)), Brightness(CellColour(m, 9, 9)));
   EXPECT_LT(Brightness(CellColour(m, 9, 9)), Brightness(CellColour(m, 9, 4)));
   EXPECT_EQ(CellColour(m, 34, 27), Faded(InstanceColour(3), 0.65));  // (5,2), over the map
@@ -111,10 +111,10 @@ TEST(BevRender, ForwardIsUpAndLeftIsLeft) {
   o.draw_ego = false;
   const cv::Mat m = RoundTrip(RenderBev(instance, at::Tensor(), at::Tensor(), o), "orientation");
   ASSERT_EQ(m.size(), cv::Size(kY * kCp, kX * kCp));
-  EXPECT_EQ(m.at<cv::Vec3b>(0, 0), InstanceColour(1));                      // top left
-  EXPECT_EQ(m.at<cv::Vec3b>(0, m.cols - 1), InstanceColour(2));             // top right
-  EXPECT_EQ(m.at<cv::Vec3b>(m.rows - 1, 0), InstanceColour(3));             // bottom left
-  EXPECT_EQ(m.at<cv::Vec3b>(m.rows - 1, m.cols - 1), kBackground);          // rear right: empty
+  EXPECT_EQ(m.at<cv::Vec3b>(0, 0), InstanceColour(1));              // top left
+  EXPECT_EQ(m.at<cv::Vec3b>(0, m.cols - 1), InstanceColour(2));     // top right
+  EXPECT_EQ(m.at<cv::Vec3b>(m.rows - 1, 0), InstanceColour(3));     // bottom left
+  EXPECT_EQ(m.at<cv::Vec3b>(m.rows - 1, m.cols - 1), kBackground);  // rear right: empty
   // With T = 1 the only frame is the present: no fading.
   EXPECT_EQ(FadeAlpha(0, 1, 0.65), 0.0);
 }

@@ -53,9 +53,9 @@ TEST(ComposeSample, MissingGroundTruthAndCameras) {
   ASSERT_EQ(m.cols, 3 * 91 + 2 * 60);
   ASSERT_EQ(m.rows, 28 + 102);
   EXPECT_EQ(m.at<cv::Vec3b>(28 + 51 + 48, 91 + 3), cv::Vec3b(128, 128, 128));  // BACK: grey tile
-  EXPECT_EQ(m.at<cv::Vec3b>(28 + 48, 3), cv::Vec3b(128, 128, 128));           // FRONT_LEFT too
-  EXPECT_EQ(m.at<cv::Vec3b>(28 + 22 + 2, 273 + 2), kBackground);              // blank GT panel
-  EXPECT_EQ(m.at<cv::Vec3b>(28 + 22 + 2, 333 + 2), cv::Vec3b(10, 20, 30));   // prediction
+  EXPECT_EQ(m.at<cv::Vec3b>(28 + 48, 3), cv::Vec3b(128, 128, 128));            // FRONT_LEFT too
+  EXPECT_EQ(m.at<cv::Vec3b>(28 + 22 + 2, 273 + 2), kBackground);               // blank GT panel
+  EXPECT_EQ(m.at<cv::Vec3b>(28 + 22 + 2, 333 + 2), cv::Vec3b(10, 20, 30));     // prediction
 }
 
 TEST(ComposeSample, PredictionOfAnotherSizeIsResized) {

@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "core/node.h"
-#include "model/model_part.h"
 #include "model/lift_splat/lift_splat.h"
+#include "model/model_part.h"
 #include "stages/lift_splat/lift_splat_node.h"
 
 namespace tbp::stages {
@@ -119,8 +119,7 @@ TEST(LiftSplatTest, HandWorkedForwardCameraLandsInTheComputedCells) {
   const LiftSplatConfig c = HandConfig();
   const torch::Tensor near = RunHand(c, 0);
   ASSERT_EQ(near.sizes(), (std::vector<int64_t>{1, 2, 16, 16}));
-  EXPECT_TRUE(torch::allclose(near[0], Expected(c, {{2, 11}, {2, 9}, {2, 7}, {2, 5}}, 2.0f), 1e-5, 1e-5))
-      << near[0][0];
+  EXPECT_TRUE(torch::allclose(near[0], Expected(c, {{2, 11}, {2, 9}, {2, 7}, {2, 5}}, 2.0f), 1e-5, 1e-5)) << near[0][0];
   EXPECT_NEAR(near[0][0].sum().item<float>(), 8 * 3.0f, 1e-4);
 
   const torch::Tensor far = RunHand(c, 3);
@@ -149,10 +148,10 @@ TEST(LiftSplatTest, DropsPointsOutsideTheGridAndTheZRange) {
   EXPECT_TRUE(torch::allclose(RunHand(c, 3)[0], torch::zeros({2, 8, 16}), 1e-5, 1e-5));
 
   // A camera looking backwards puts every point at x < 0, outside the grid.
-  const Eigen::Matrix3d backwards = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                                    ForwardCameraRotation();
-  EXPECT_TRUE(torch::allclose(RunHand(HandConfig(), 0, HandCamToBev(backwards))[0], torch::zeros({2, 16, 16}),
-                              1e-5, 1e-5));
+  const Eigen::Matrix3d backwards =
+      Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()).toRotationMatrix() * ForwardCameraRotation();
+  EXPECT_TRUE(
+      torch::allclose(RunHand(HandConfig(), 0, HandCamToBev(backwards))[0], torch::zeros({2, 16, 16}), 1e-5, 1e-5));
 }
 
 struct RandomCase {
@@ -408,9 +407,8 @@ TEST(LiftSplatNodeTest, ProcessLiftsTheConfiguredLevelIntoOneBevPacket) {
   ASSERT_NE(module, nullptr);
   torch::NoGradGuard no_grad;
   const torch::Tensor cam_to_bev = *CameraToBevMatrices(HandSample(), sensor_to_ego, ego_to_global);
-  const torch::Tensor expected =
-      module->forward(in->Find("feat1")->tensor.unsqueeze(0), in->Find("intrinsics")->tensor.unsqueeze(0),
-                      cam_to_bev.unsqueeze(0))[0];
+  const torch::Tensor expected = module->forward(
+      in->Find("feat1")->tensor.unsqueeze(0), in->Find("intrinsics")->tensor.unsqueeze(0), cam_to_bev.unsqueeze(0))[0];
   EXPECT_TRUE(torch::allclose(*bev, expected, 1e-6, 1e-6));
 
   // A packet without its SampleRef is an error, not a BEV in an unknown frame.
