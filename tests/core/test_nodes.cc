@@ -8,8 +8,14 @@
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/registry.h"
+#include "stages/stages.h"
 
 namespace tbp::testing {
+
+// The runtime tests also run built-in nodes (sources, gather, dump, the demo nodes). Nothing
+// else in this binary calls into libtbp_stages, so without this reference the linker would drop
+// the library as unneeded and none of them would be registered.
+[[maybe_unused]] const int kBuiltinNodeTypes = stages::LinkBuiltinStages();
 
 TestLog& TestLog::Get() {
   static TestLog log;
