@@ -1,6 +1,10 @@
 #include "core/input_tensor.h"
 
+#include <algorithm>
+#include <cctype>
 #include <sstream>
+
+#include "core/tensor_codec.h"
 
 namespace tbp {
 
@@ -20,16 +24,12 @@ std::string DimsText(const std::vector<Dim>& dims) {
 }
 
 std::string DtypeText(at::ScalarType dtype) {
-  switch (dtype) {
-    case at::kFloat: return "float32";
-    case at::kDouble: return "float64";
-    case at::kHalf: return "float16";
-    case at::kInt: return "int32";
-    case at::kLong: return "int64";
-    case at::kByte: return "uint8";
-    case at::kBool: return "bool";
-    default: return std::string(c10::toString(dtype));
-  }
+  // The packets' own dtype names (tbp.DType), in lower case: FLOAT32 -> "float32".
+  StatusOr<DType> named = DTypeFromTorch(dtype);
+  if (!named.ok()) return std::string(c10::toString(dtype));
+  std::string text = DType_Name(*named);
+  std::transform(text.begin(), text.end(), text.begin(), [](unsigned char c) { return std::tolower(c); });
+  return text;
 }
 
 StatusOr<at::Tensor> InputTensor(const Packet& packet, const std::string& port, const std::string& name,

@@ -37,7 +37,7 @@ inline constexpr std::optional<at::ScalarType> kAnyDtype = std::nullopt;
 // "[T+1, 256, X, Y]": fixed sizes as numbers, free ones by name.
 std::string DimsText(const std::vector<Dim>& dims);
 
-// "float32", "float64", "int32", "int64", "uint8", "bool", else LibTorch's name.
+// The tbp.DType name in lower case ("float32", "uint8", "bool", ...), else LibTorch's name.
 std::string DtypeText(at::ScalarType dtype);
 
 StatusOr<at::Tensor> InputTensor(const Packet& packet, const std::string& port, const std::string& name,

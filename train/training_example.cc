@@ -111,7 +111,7 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
   for (int f = 0; f < frames; ++f) {
     const nuscenes::Row row = window.past[f];
     const nuscenes::EgoPose& lidar = db.LidarEgoPose(row);
-    const Eigen::Matrix4d lidar_pose = geometry::MakeRigid(lidar.translation, lidar.rotation).Matrix();
+    const Eigen::Matrix4d lidar_pose = nuscenes::EgoToGlobal(lidar).Matrix();
     ex.bev_to_global[f] = geometry::Matrix4dToTensor(geometry::YawOnly(lidar_pose * turn), torch::kDouble);
     for (int c = 0; c < cams; ++c) {
       const nuscenes::CameraFrame cam = db.Camera(row, c);
@@ -123,11 +123,9 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
           stages::PreparedIntrinsics(cam.calibrated_sensor->camera_intrinsic, cam.sample_data->width, image.cols, plan);
       ex.images[f][c] = stages::PrepareImage(image, plan, spec_.mean, spec_.std);
       for (int i = 0; i < 9; ++i) ex.intrinsics[f][c][i / 3][i % 3] = adjusted[i];
-      ex.sensor_to_ego[f][c] = geometry::Matrix4dToTensor(
-          geometry::MakeRigid(cam.calibrated_sensor->translation, cam.calibrated_sensor->rotation).Matrix(),
-          torch::kFloat);
-      ex.ego_to_global[f][c] = geometry::Matrix4dToTensor(
-          geometry::MakeRigid(cam.ego_pose->translation, cam.ego_pose->rotation).Matrix(), torch::kFloat);
+      ex.sensor_to_ego[f][c] =
+          geometry::Matrix4dToTensor(nuscenes::SensorToEgo(*cam.calibrated_sensor).Matrix(), torch::kFloat);
+      ex.ego_to_global[f][c] = geometry::Matrix4dToTensor(nuscenes::EgoToGlobal(*cam.ego_pose).Matrix(), torch::kFloat);
     }
   }
 

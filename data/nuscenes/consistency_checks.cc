@@ -7,7 +7,7 @@
 #include <unordered_map>
 
 #include "core/status.h"
-#include "data/nuscenes/pose.h"
+#include "geometry/rigid.h"
 
 namespace tbp::nuscenes {
 namespace {

@@ -5,7 +5,6 @@
 #include "core/distributed/launch_environment.h"
 #include "core/registry.h"
 #include "core/shard_outputs.h"
-#include "data/nuscenes/pose.h"
 #include "data/nuscenes/shards.h"
 #include "data/nuscenes/splits.h"
 #include "geometry/rigid_transform.h"

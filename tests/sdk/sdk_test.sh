@@ -9,7 +9,8 @@ set -uo pipefail
 build=$1 root=$2 scratch=$3
 py=/usr/bin/python3
 rm -rf "$scratch" && mkdir -p "$scratch"
-source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"
+lib=$(cd "$(dirname "${BASH_SOURCE[0]}")/../lib" && pwd)
+source "$lib/checks.sh"
 prefix=$scratch/prefix
 
 check "install" exit_code 0 "$scratch/install.txt" cmake --install "$build" --prefix "$prefix"
@@ -53,13 +54,5 @@ check "run the shipped graph with the example overlay" exit_code 0 "$scratch/run
 check "the run used the example model" contains "$scratch/run/graph.pbtxt" 'impl: "SmallConvTemporalModel"'
 check "the run loaded the built-in plugin from the prefix" contains "$scratch/run/graph.pbtxt" \
   "$prefix/lib/libtbp_temporal_stpt.so\|$prefix/bin/../lib/libtbp_temporal_stpt.so"
-check "outputs for every sample" "$py" - "$scratch/run" <<'PY'
-import json, os, sys, numpy as np
-out = sys.argv[1]
-tokens = [json.loads(l)["sample_token"] for l in open(os.path.join(out, "manifest.jsonl"))]
-assert len(tokens) == 2, tokens
-for t in tokens:
-    seg = np.load(os.path.join(out, t, "segmentation.npy"))
-    assert seg.shape == (5, 2, 50, 50) and np.allclose(seg.sum(1), 1, atol=1e-5), seg.shape
-PY
+check "outputs for every sample" "$py" "$lib/tiny_run_outputs.py" "$scratch/run" 2
 finish

@@ -11,7 +11,8 @@ tbp=$1 root=$2 scratch=$3
 IFS=',' read -ra plugin_names <<<"$4"
 py=/usr/bin/python3
 rm -rf "$scratch" && mkdir -p "$scratch"
-source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exit_code
+lib=$(cd "$(dirname "${BASH_SOURCE[0]}")/../lib" && pwd)
+source "$lib/checks.sh"  # check, contains, exit_code
 
 world=$scratch/world
 check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 2 --samples-per-scene 4 \
@@ -22,15 +23,7 @@ run=("$tbp" run --graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$world
 for overlay in "$root"/configs/ablations/temporal_*.pbtxt; do
   name=$(basename "$overlay" .pbtxt)
   check "$name runs" exit_code 0 "$scratch/$name.txt" "${run[@]}" --overlay "$overlay" --out "$scratch/$name"
-  check "$name outputs" "$py" - "$scratch/$name" <<'PY'
-import json, os, sys, numpy as np
-out = sys.argv[1]
-tokens = [json.loads(l)["sample_token"] for l in open(os.path.join(out, "manifest.jsonl"))]
-assert len(tokens) == 2, tokens
-for t in tokens:
-    seg = np.load(os.path.join(out, t, "segmentation.npy"))
-    assert seg.shape == (5, 2, 50, 50) and np.allclose(seg.sum(1), 1, atol=1e-5)
-PY
+  check "$name outputs" "$py" "$lib/tiny_run_outputs.py" "$scratch/$name" 2
   impl=$(grep -o 'impl: "[A-Za-z0-9]*"' "$overlay" | head -1 | cut -d'"' -f2)
   check "$name uses $impl" contains "$scratch/$name/graph.pbtxt" "impl: \"$impl\""
 done

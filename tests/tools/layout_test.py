@@ -1,29 +1,13 @@
 """scripts/check_layout.py: the repository obeys docs/layout.md's rules, and each rule really
 fails on a tree that breaks it (an upward include, a folder cycle, a torch-free file that
 reaches LibTorch through a project header, an include of a missing file)."""
-import os
-import subprocess
-import sys
-import tempfile
 import unittest
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
-CHECK = os.path.join(ROOT, "scripts", "check_layout.py")
+from checker_fixture import ROOT, run_checker, write_tree
 
 
 def run(root):
-    p = subprocess.run([sys.executable, CHECK, root], capture_output=True, text=True)
-    return p.returncode, p.stdout + p.stderr
-
-
-def tree(files):
-    root = tempfile.mkdtemp()
-    for path, text in files.items():
-        full = os.path.join(root, path)
-        os.makedirs(os.path.dirname(full), exist_ok=True)
-        with open(full, "w") as f:
-            f.write(text)
-    return root
+    return run_checker("check_layout.py", root)
 
 
 class LayoutTest(unittest.TestCase):
@@ -33,7 +17,7 @@ class LayoutTest(unittest.TestCase):
         self.assertIn(" 0 problems", out)
 
     def test_a_clean_tree_passes(self):
-        code, out = run(tree({
+        code, out = run(write_tree({
             "core/status.h": "#pragma once\n",
             "geometry/rigid.h": '#include "core/status.h"\n',
             "stages/heads/heads_node.h": '#include "model/heads/bev_decoder.h"\n',
@@ -42,7 +26,7 @@ class LayoutTest(unittest.TestCase):
         self.assertEqual(code, 0, out)
 
     def test_upward_include_fails_naming_both_parts(self):
-        code, out = run(tree({
+        code, out = run(write_tree({
             "stages/heads/heads_node.h": "#pragma once\n",
             "model/heads/bev_decoder.h": '#include "stages/heads/heads_node.h"\n',
         }))
@@ -50,7 +34,7 @@ class LayoutTest(unittest.TestCase):
         self.assertIn("model/heads/bev_decoder.h: model/ may not include stages/", out)
 
     def test_folder_cycle_fails(self):
-        code, out = run(tree({
+        code, out = run(write_tree({
             "model/a/x.h": '#include "model/b/y.h"\n',
             "model/b/y.h": '#include "model/a/z.h"\n',
             "model/a/z.h": "#pragma once\n",
@@ -59,7 +43,7 @@ class LayoutTest(unittest.TestCase):
         self.assertIn("folder cycle: model/a -> model/b -> model/a", out)
 
     def test_torch_reached_through_a_project_header_fails(self):
-        code, out = run(tree({
+        code, out = run(write_tree({
             "data/nuscenes/database.h": '#include "geometry/matrix_tensor.h"\n',
             "geometry/matrix_tensor.h": "#include <ATen/core/Tensor.h>\n",
         }))
@@ -68,7 +52,7 @@ class LayoutTest(unittest.TestCase):
                       "geometry/matrix_tensor.h -> ATen/core/Tensor.h", out)
 
     def test_missing_include_fails(self):
-        code, out = run(tree({"core/node.h": '#include "core/gone.h"\n'}))
+        code, out = run(write_tree({"core/node.h": '#include "core/gone.h"\n'}))
         self.assertEqual(code, 1, out)
         self.assertIn('core/node.h: includes "core/gone.h", which does not exist', out)
 
