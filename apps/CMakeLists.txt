@@ -18,10 +18,10 @@ add_executable(tbp
   tbp/shard_merge.cc
   tbp/evaluation_graph.cc)
 target_include_directories(tbp PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp PRIVATE nlohmann_json::nlohmann_json tbp_distributed tbp_train tbp_stages tbp_labels tbp_nuscenes tbp_synthetic tbp_core)
+target_link_libraries(tbp PRIVATE nlohmann_json::nlohmann_json tbp_distributed tbp_train tbp_stages tbp_label_tensors tbp_nuscenes tbp_synthetic tbp_core)
 tbp_use_pch(tbp)
 # Evaluation libraries (eval/metrics, eval/visualize) used by their commands.
-foreach(lib tbp_metrics tbp_visualize)
+foreach(lib tbp_tensor_metrics tbp_visualize)
   if(TARGET ${lib})
     target_link_libraries(tbp PRIVATE ${lib})
   endif()

@@ -5,10 +5,24 @@ tbp_generate_protos(TBP_CORE_PROTO_SOURCES
   ${CMAKE_SOURCE_DIR}/proto/packet.proto ${CMAKE_SOURCE_DIR}/proto/graph.proto
   ${CMAKE_SOURCE_DIR}/proto/profile.proto ${CMAKE_SOURCE_DIR}/proto/model_options.proto)
 
-# libtbp_util: what torch-free libraries (dataset reader, synthetic world) share with the
-# engine: Status/StatusOr. Kept apart so they build and test without LibTorch.
-add_library(tbp_util SHARED status.cc)
+# libtbp_util: what torch-free libraries (dataset reader, synthetic world, labels, metrics)
+# share with the engine: Status/StatusOr and .npy files. Kept apart so they build and test
+# without LibTorch.
+add_library(tbp_util SHARED status.cc npy.cc)
 target_include_directories(tbp_util PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
+
+# libtbp_config: the messages of proto/, node contracts, the registries, the plugin loader
+# and graph-config loading (parse, overlays, --set). Torch-free, so that sanitizer and fuzz
+# builds of the config loader need no LibTorch; libtbp_core builds the engine on it. Shared
+# for the same reason as libtbp_core: one registry and one descriptor pool per process.
+add_library(tbp_config SHARED
+  contract.cc
+  registry.cc
+  plugin_loader.cc
+  graph_config.cc
+  ${TBP_CORE_PROTO_SOURCES})
+target_include_directories(tbp_config PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
+target_link_libraries(tbp_config PUBLIC tbp_util protobuf::libprotobuf PRIVATE ${CMAKE_DL_LIBS})
 
 # libtbp_core: the engine. Shared so that plugins and the host share one registry, one
 # protobuf descriptor pool and one copy of every type they exchange.
@@ -16,23 +30,18 @@ add_library(tbp_core SHARED
   packet.cc
   input_tensor.cc
   tensor_codec.cc
-  contract.cc
   node.cc
-  registry.cc
-  plugin_loader.cc
-  graph_config.cc
   graph_builder.cc
   graph_runtime.cc
   profiler.cc
   torch_guard.cc
   blas_threads.cc
   caching_cpu_allocator.cc
-  npy.cc
+  npy_tensor.cc
   run_outputs.cc
-  shard_outputs.cc
-  ${TBP_CORE_PROTO_SOURCES})
+  shard_outputs.cc)
 target_include_directories(tbp_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
-target_link_libraries(tbp_core PUBLIC tbp_util torch TBB::tbb protobuf::libprotobuf
+target_link_libraries(tbp_core PUBLIC tbp_config tbp_util torch TBB::tbb protobuf::libprotobuf
                       PRIVATE nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 tbp_use_pch(tbp_core)
 add_subdirectory(distributed)

@@ -2,8 +2,6 @@
 
 #include <google/protobuf/any.pb.h>
 
-#include "core/node.h"
-
 namespace tbp {
 
 NodeRegistry& NodeRegistry::Global() {

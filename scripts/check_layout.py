@@ -33,8 +33,12 @@ PART_RANKS = {
 }
 EXEMPT = ("tests/", "examples/")
 OPTIONS_HEADER = re.compile(r"^stages/[a-z_0-9]+/[a-z_0-9]+_options\.pb\.h$")
-TORCH_FREE = ("data/nuscenes/", "data/synthetic/", "geometry/rigid.", "core/status.",
-              "core/distributed/launch_environment.")
+TORCH_FREE = ("data/nuscenes/", "data/synthetic/", "data/labels/", "geometry/rigid.", "geometry/bev_grid.h",
+              "core/status.", "core/npy.", "core/contract.", "core/registry.", "core/plugin_api.h",
+              "core/plugin_loader.", "core/graph_config.", "core/distributed/launch_environment.",
+              "eval/metrics/bev_metrics.")
+# In a torch-free folder, the files that are its LibTorch side (their own library).
+TORCH_SIDE = ("data/labels/bev_warp.", "data/labels/label_tensors.")
 TORCH_HEADER = re.compile(r"^(torch|ATen|c10)/")
 INCLUDE = re.compile(r'^\s*#\s*include\s*([<"])([^>"]+)[>"]', re.M)
 
@@ -131,7 +135,7 @@ def main():
         return None
 
     for path in files:
-        if path.startswith(TORCH_FREE):
+        if path.startswith(TORCH_FREE) and not path.startswith(TORCH_SIDE):
             chain = reaches_torch(path, set())
             if chain:
                 problems.append(f"{path}: torch-free, but reaches LibTorch: " + " -> ".join(chain))

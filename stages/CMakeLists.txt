@@ -48,6 +48,6 @@ add_library(tbp_stages SHARED
 target_link_libraries(tbp_stages PUBLIC
   tbp_core tbp_launch tbp_options tbp_geometry
   tbp_model tbp_backbone tbp_posesync tbp_lift_splat tbp_heads
-  tbp_nuscenes tbp_images tbp_labels tbp_metrics tbp_postprocess
+  tbp_nuscenes tbp_images tbp_label_tensors tbp_tensor_metrics tbp_postprocess
   ${OpenCV_LIBS})
 tbp_use_pch(tbp_stages)

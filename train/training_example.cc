@@ -5,8 +5,7 @@
 
 #include "data/images/image_ops.h"
 #include "data/labels/ego_motion.h"
-#include "data/labels/label_builder.h"
-#include "data/labels/map_expansion.h"
+#include "data/labels/label_tensors.h"
 #include "data/nuscenes/pose.h"
 #include "data/nuscenes/splits.h"
 #include "data/nuscenes/windows.h"
@@ -134,13 +133,13 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
   labels::LabelOptions label_options;
   label_options.grid = spec_.grid;
   const int present = frames - 1;
-  TBP_ASSIGN_OR_RETURN(labels::SampleLabels l, labels::BuildLabels(label_frames, present, label_options));
+  TBP_ASSIGN_OR_RETURN(labels::SampleLabelTensors l, labels::BuildLabelTensors(label_frames, present, label_options));
   ex.segmentation = l.segmentation.to(torch::kLong);
   ex.centerness = l.centerness;
   ex.offset = l.offset;
   ex.flow = l.flow;
   TBP_ASSIGN_OR_RETURN(auto map, maps_.ForSample(db, sample));
-  ex.hdmap = labels::RasterizeMap(*map, label_frames[present].ego_pose, spec_.grid).to(torch::kFloat);
+  ex.hdmap = labels::RasterizeMapTensor(*map, label_frames[present].ego_pose, spec_.grid).to(torch::kFloat);
   return ex;
 }
 

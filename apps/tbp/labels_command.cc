@@ -22,8 +22,9 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 #include "data/labels/dataset_labels.h"
+#include "data/labels/label_tensors.h"
 #include "data/nuscenes/splits.h"
 
 namespace tbp::app {
@@ -38,7 +39,7 @@ struct LabelsArgs {
   double range = 50.0, resolution = 0.5;
 };
 
-Status WriteSampleLabels(const std::string& dir, const labels::SampleLabels& l, const at::Tensor& hdmap) {
+Status WriteSampleLabels(const std::string& dir, const labels::SampleLabelTensors& l, const at::Tensor& hdmap) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return NotFoundError("cannot create " + dir + ": " + ec.message());
@@ -99,10 +100,11 @@ int LabelsMain(const LabelsArgs& args) {
       Status s = [&]() -> Status {
         TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(**db, sample));
         const auto frames = labels::WindowFrames(**db, window);
-        TBP_ASSIGN_OR_RETURN(labels::SampleLabels l,
-                             labels::BuildLabels(frames, static_cast<int>(window.past.size()) - 1, options));
+        TBP_ASSIGN_OR_RETURN(labels::SampleLabelTensors l,
+                             labels::BuildLabelTensors(frames, static_cast<int>(window.past.size()) - 1, options));
         TBP_ASSIGN_OR_RETURN(auto map, maps.ForSample(**db, sample));
-        const at::Tensor hdmap = labels::RasterizeMap(*map, frames[window.past.size() - 1].ego_pose, options.grid);
+        const at::Tensor hdmap =
+            labels::RasterizeMapTensor(*map, frames[window.past.size() - 1].ego_pose, options.grid);
         return WriteSampleLabels((fs::path(args.out) / token).string(), l, hdmap);
       }();
       records[k] = {{"sample_token", token}, {"status", s.ok() ? "done" : "failed"}};

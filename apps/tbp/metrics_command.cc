@@ -27,9 +27,9 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/shard_merge.h"
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 #include "core/shard_outputs.h"
-#include "eval/metrics/bev_metrics.h"
+#include "eval/metrics/tensor_metrics.h"
 
 namespace tbp::app {
 namespace {

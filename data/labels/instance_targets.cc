@@ -1,19 +1,16 @@
 #include "data/labels/instance_targets.h"
 
-#include <ATen/ATen.h>
-
 #include <cmath>
 
 namespace tbp::labels {
 
-Centres InstanceCentres(const at::Tensor& instance) {
-  const at::Tensor map = instance.to(at::kInt).contiguous();
-  const int64_t rows = map.size(0), cols = map.size(1);
-  const int32_t* p = map.data_ptr<int32_t>();
+Centres InstanceCentres(const cv::Mat& instance) {
+  CV_Assert(instance.type() == CV_32S);
   std::map<int, std::array<double, 3>> sums;  // id -> row sum, col sum, count
-  for (int64_t r = 0; r < rows; ++r) {
-    for (int64_t c = 0; c < cols; ++c) {
-      const int id = p[r * cols + c];
+  for (int r = 0; r < instance.rows; ++r) {
+    const int32_t* p = instance.ptr<int32_t>(r);
+    for (int c = 0; c < instance.cols; ++c) {
+      const int id = p[c];
       if (id == 0) continue;
       auto& s = sums[id];
       s[0] += r;
@@ -28,56 +25,55 @@ Centres InstanceCentres(const at::Tensor& instance) {
   return centres;
 }
 
-at::Tensor CentreHeatmap(const at::Tensor& instance, const Centres& centres, double sigma) {
-  const int64_t rows = instance.size(0), cols = instance.size(1);
-  at::Tensor heat = at::zeros({rows, cols}, at::kFloat);
-  float* h = heat.data_ptr<float>();
+cv::Mat CentreHeatmap(const cv::Mat& instance, const Centres& centres, double sigma) {
+  cv::Mat heat = cv::Mat::zeros(instance.rows, instance.cols, CV_32F);
   const double s2 = sigma * sigma;
   for (const auto& [id, c] : centres) {
-    for (int64_t r = 0; r < rows; ++r) {
-      for (int64_t k = 0; k < cols; ++k) {
+    for (int r = 0; r < heat.rows; ++r) {
+      float* h = heat.ptr<float>(r);
+      for (int k = 0; k < heat.cols; ++k) {
         const double d2 = (r - c.first) * (r - c.first) + (k - c.second) * (k - c.second);
-        h[r * cols + k] = std::max(h[r * cols + k], static_cast<float>(std::exp(-d2 / s2)));
+        h[k] = std::max(h[k], static_cast<float>(std::exp(-d2 / s2)));
       }
     }
   }
   return heat;
 }
 
-at::Tensor OffsetTarget(const at::Tensor& instance, const Centres& centres) {
-  const at::Tensor map = instance.to(at::kInt).contiguous();
-  const int64_t rows = map.size(0), cols = map.size(1);
-  at::Tensor offset = at::full({2, rows, cols}, kIgnore, at::kFloat);
-  float* o = offset.data_ptr<float>();
-  const int32_t* p = map.data_ptr<int32_t>();
-  for (int64_t r = 0; r < rows; ++r) {
-    for (int64_t c = 0; c < cols; ++c) {
-      const int id = p[r * cols + c];
+VectorPlanes IgnoredVector(int rows, int cols) {
+  return {cv::Mat(rows, cols, CV_32F, cv::Scalar(kIgnore)), cv::Mat(rows, cols, CV_32F, cv::Scalar(kIgnore))};
+}
+
+VectorPlanes OffsetTarget(const cv::Mat& instance, const Centres& centres) {
+  CV_Assert(instance.type() == CV_32S);
+  VectorPlanes offset = IgnoredVector(instance.rows, instance.cols);
+  for (int r = 0; r < instance.rows; ++r) {
+    const int32_t* p = instance.ptr<int32_t>(r);
+    for (int c = 0; c < instance.cols; ++c) {
+      const int id = p[c];
       if (id == 0) continue;
       const auto& centre = centres.at(id);
-      o[r * cols + c] = static_cast<float>(centre.first - r);
-      o[rows * cols + r * cols + c] = static_cast<float>(centre.second - c);
+      offset[0].at<float>(r, c) = static_cast<float>(centre.first - r);
+      offset[1].at<float>(r, c) = static_cast<float>(centre.second - c);
     }
   }
   return offset;
 }
 
-at::Tensor FlowTarget(const at::Tensor& instance_t, const Centres& centres_t, const at::Tensor& instance_next_in_t) {
-  const at::Tensor map = instance_t.to(at::kInt).contiguous();
-  const int64_t rows = map.size(0), cols = map.size(1);
+VectorPlanes FlowTarget(const cv::Mat& instance_t, const Centres& centres_t, const cv::Mat& instance_next_in_t) {
+  CV_Assert(instance_t.type() == CV_32S);
   const Centres next = InstanceCentres(instance_next_in_t);
-  at::Tensor flow = at::full({2, rows, cols}, kIgnore, at::kFloat);
-  float* f = flow.data_ptr<float>();
-  const int32_t* p = map.data_ptr<int32_t>();
-  for (int64_t r = 0; r < rows; ++r) {
-    for (int64_t c = 0; c < cols; ++c) {
-      const int id = p[r * cols + c];
+  VectorPlanes flow = IgnoredVector(instance_t.rows, instance_t.cols);
+  for (int r = 0; r < instance_t.rows; ++r) {
+    const int32_t* p = instance_t.ptr<int32_t>(r);
+    for (int c = 0; c < instance_t.cols; ++c) {
+      const int id = p[c];
       if (id == 0) continue;
       auto it = next.find(id);
       if (it == next.end()) continue;  // gone at t+1 or warped off the grid
       const auto& now = centres_t.at(id);
-      f[r * cols + c] = static_cast<float>(it->second.first - now.first);
-      f[rows * cols + r * cols + c] = static_cast<float>(it->second.second - now.second);
+      flow[0].at<float>(r, c) = static_cast<float>(it->second.first - now.first);
+      flow[1].at<float>(r, c) = static_cast<float>(it->second.second - now.second);
     }
   }
   return flow;

@@ -8,8 +8,9 @@
 // at t; kIgnore elsewhere. All in pixel units, channel 0 = rows (forward), 1 = cols (left).
 #pragma once
 
-#include <ATen/core/Tensor.h>
+#include <opencv2/core.hpp>
 
+#include <array>
 #include <map>
 #include <utility>
 
@@ -19,13 +20,17 @@ inline constexpr float kIgnore = 255.0f;
 
 using Centres = std::map<int, std::pair<double, double>>;  // id -> (row, col)
 
-// instance: int32 [rows, cols].
-Centres InstanceCentres(const at::Tensor& instance);
-// float32 [rows, cols].
-at::Tensor CentreHeatmap(const at::Tensor& instance, const Centres& centres, double sigma);
-// float32 [2, rows, cols].
-at::Tensor OffsetTarget(const at::Tensor& instance, const Centres& centres);
-// instance_next_in_t: frame t+1's instance map warped into frame t (int32). float32 [2, rows, cols].
-at::Tensor FlowTarget(const at::Tensor& instance_t, const Centres& centres_t, const at::Tensor& instance_next_in_t);
+// A [2, rows, cols] vector target as two CV_32F planes: [0] rows, [1] cols.
+using VectorPlanes = std::array<cv::Mat, 2>;
+
+// instance: CV_32S [rows, cols].
+Centres InstanceCentres(const cv::Mat& instance);
+// CV_32F [rows, cols].
+cv::Mat CentreHeatmap(const cv::Mat& instance, const Centres& centres, double sigma);
+VectorPlanes OffsetTarget(const cv::Mat& instance, const Centres& centres);
+// instance_next_in_t: frame t+1's instance map warped into frame t (CV_32S).
+VectorPlanes FlowTarget(const cv::Mat& instance_t, const Centres& centres_t, const cv::Mat& instance_next_in_t);
+// Both planes filled with kIgnore.
+VectorPlanes IgnoredVector(int rows, int cols);
 
 }  // namespace tbp::labels

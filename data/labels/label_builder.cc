@@ -1,23 +1,18 @@
 #include "data/labels/label_builder.h"
 
-#include <ATen/ATen.h>
-
 #include "data/labels/box_raster.h"
 #include "data/labels/instance_targets.h"
 
 namespace tbp::labels {
 namespace {
 
-at::Tensor FromMat(const cv::Mat& m) {
-  return at::from_blob(const_cast<void*>(static_cast<const void*>(m.data)), {m.rows, m.cols}, at::kInt).clone();
-}
-
-// Warps an int map like a float map with nearest sampling (ids stay exact below 2^24).
-at::Tensor WarpIds(const at::Tensor& ids, const Pose6& motion, const geometry::BevGrid& grid, WarpMode mode) {
-  return WarpBev(ids.to(at::kFloat).unsqueeze(0), motion, grid, mode, WarpSampling::kNearest)
-      .squeeze(0)
-      .round()
-      .to(at::kInt);
+// Appends the planes of one frame (each [rows, cols], continuous, of type T) to `array`.
+template <typename T>
+void Append(std::initializer_list<cv::Mat> planes, LabelArray<T>* array) {
+  for (const cv::Mat& plane : planes) {
+    const T* p = plane.ptr<T>();
+    array->values.insert(array->values.end(), p, p + plane.total());
+  }
 }
 
 }  // namespace
@@ -30,48 +25,56 @@ StatusOr<SampleLabels> BuildLabels(const std::vector<LabelFrame>& frames, int pr
   const int n = static_cast<int>(frames.size());
 
   InstanceIds ids;
-  std::vector<at::Tensor> instance(n);
-  for (int t = 0; t < n; ++t) {
-    instance[t] = FromMat(RasterizeInstances(frames[t], grid, options.filter_invisible, &ids));
-  }
+  std::vector<cv::Mat> instance(n);
+  for (int t = 0; t < n; ++t) instance[t] = RasterizeInstances(frames[t], grid, options.filter_invisible, &ids);
   // Motion t -> t+1 for every frame but the last.
   std::vector<Pose6> motion(n, Pose6{0, 0, 0, 0, 0, 0});
   for (int t = 0; t + 1 < n; ++t) motion[t] = FutureEgoMotion(frames[t].ego_pose, &frames[t + 1].ego_pose);
 
   const int f = n - present;
-  std::vector<at::Tensor> seg(f), inst(f), heat(f), offset(f), flow(f);
+  std::vector<cv::Mat> inst(f), seg(f), heat(f);
+  std::vector<VectorPlanes> offset(f), flow(f);
   for (int k = 0; k < f; ++k) {
     const int t = present + k;
     const Centres centres = InstanceCentres(instance[t]);
     inst[k] = instance[t];
-    seg[k] = instance[t].gt(0).to(at::kByte);
-    heat[k] = CentreHeatmap(instance[t], centres, options.centre_sigma).unsqueeze(0);
+    cv::Mat vehicle = instance[t] > 0;  // 255 where true
+    seg[k] = vehicle / 255;
+    heat[k] = CentreHeatmap(instance[t], centres, options.centre_sigma);
     offset[k] = OffsetTarget(instance[t], centres);
     if (t + 1 < n) {
       // Frame t+1 into frame t: the inverse of E_t, one step.
-      const Pose6 back = MatrixToPose6(Pose6ToMatrix(motion[t]).inverse());
-      flow[k] = FlowTarget(instance[t], centres, WarpIds(instance[t + 1], back, grid, options.warp));
+      const NearestWarp back(MatrixToPose6(Pose6ToMatrix(motion[t]).inverse()), grid, options.warp);
+      flow[k] = FlowTarget(instance[t], centres, back.Apply(instance[t + 1]));
     } else {
-      flow[k] = at::full({2, grid.rows(), grid.cols()}, kIgnore, at::kFloat);
+      flow[k] = IgnoredVector(grid.rows(), grid.cols());
     }
   }
   // Future frames into the present frame.
   const std::vector<Pose6> to_present =
       FutureToPresent(std::vector<Pose6>(motion.begin() + present, motion.begin() + (n - 1)));
   for (int k = 1; k < f; ++k) {
-    const Pose6& c = to_present[k - 1];
-    inst[k] = WarpIds(inst[k], c, grid, options.warp);
-    seg[k] = WarpIds(seg[k].to(at::kInt), c, grid, options.warp).to(at::kByte);
-    heat[k] = WarpBev(heat[k], c, grid, options.warp, WarpSampling::kNearest);
-    offset[k] = WarpBev(offset[k], c, grid, options.warp, WarpSampling::kNearest);
-    flow[k] = WarpBev(flow[k], c, grid, options.warp, WarpSampling::kNearest);
+    const NearestWarp warp(to_present[k - 1], grid, options.warp);
+    inst[k] = warp.Apply(inst[k]);
+    seg[k] = warp.Apply(seg[k]);
+    heat[k] = warp.Apply(heat[k]);
+    for (cv::Mat& plane : offset[k]) plane = warp.Apply(plane);
+    for (cv::Mat& plane : flow[k]) plane = warp.Apply(plane);
   }
+  const int64_t rows = grid.rows(), cols = grid.cols();
   SampleLabels out;
-  out.segmentation = at::stack(seg);
-  out.instance = at::stack(inst);
-  out.centerness = at::stack(heat);
-  out.offset = at::stack(offset);
-  out.flow = at::stack(flow);
+  out.segmentation.shape = {f, rows, cols};
+  out.instance.shape = {f, rows, cols};
+  out.centerness.shape = {f, 1, rows, cols};
+  out.offset.shape = {f, 2, rows, cols};
+  out.flow.shape = {f, 2, rows, cols};
+  for (int k = 0; k < f; ++k) {
+    Append<uint8_t>({seg[k]}, &out.segmentation);
+    Append<int32_t>({inst[k]}, &out.instance);
+    Append<float>({heat[k]}, &out.centerness);
+    Append<float>({offset[k][0], offset[k][1]}, &out.offset);
+    Append<float>({flow[k][0], flow[k][1]}, &out.flow);
+  }
   return out;
 }
 

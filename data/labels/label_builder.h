@@ -6,15 +6,13 @@
 // there, and frames after the present are then warped into the present frame with the
 // cumulative inverse ego motion (nearest sampling; vector targets resampled, not rotated).
 // The warp is FIERY's by default (`WarpMode::kFieryExact`, so numbers compare with the
-// paper) or the corrected rigid one; they differ when the ego turns (bev_warp.h).
+// paper) or the corrected rigid one; they differ when the ego turns (grid_warp.h).
 #pragma once
-
-#include <ATen/core/Tensor.h>
 
 #include <vector>
 
 #include "core/status.h"
-#include "data/labels/bev_warp.h"
+#include "data/labels/grid_warp.h"
 #include "data/labels/label_types.h"
 #include "geometry/bev_grid.h"
 
@@ -28,11 +26,11 @@ struct LabelOptions {
 };
 
 struct SampleLabels {
-  at::Tensor segmentation;  // uint8  [F, rows, cols]   1 = vehicle
-  at::Tensor instance;      // int32  [F, rows, cols]   0 = background
-  at::Tensor centerness;    // float32 [F, 1, rows, cols]
-  at::Tensor offset;        // float32 [F, 2, rows, cols] 255 = ignore
-  at::Tensor flow;          // float32 [F, 2, rows, cols] 255 = ignore
+  LabelArray<uint8_t> segmentation;  // [F, rows, cols]   1 = vehicle
+  LabelArray<int32_t> instance;      // [F, rows, cols]   0 = background
+  LabelArray<float> centerness;      // [F, 1, rows, cols]
+  LabelArray<float> offset;          // [F, 2, rows, cols] 255 = ignore
+  LabelArray<float> flow;            // [F, 2, rows, cols] 255 = ignore
 };
 
 // `frames` is the whole window, oldest first; `present` indexes the present frame; the

@@ -1,9 +1,11 @@
 // What label generation needs from a dataset, independent of how it was read: per frame
-// of a window, the LIDAR_TOP ego pose and the annotated boxes (global frame).
+// of a window, the LIDAR_TOP ego pose and the annotated boxes (global frame); and the dense
+// arrays it returns. Torch-free: data/labels/label_tensors.h turns the arrays into tensors.
 #pragma once
 
 #include <Eigen/Geometry>
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -22,6 +24,13 @@ struct LabelFrame {
   // LIDAR_TOP ego -> global (full rotation); the BEV frame is its yaw-only version.
   Eigen::Matrix4d ego_pose = Eigen::Matrix4d::Identity();
   std::vector<LabelBox> boxes;  // in the dataset's annotation order
+};
+
+// A dense C-order array with its shape.
+template <typename T>
+struct LabelArray {
+  std::vector<int64_t> shape;
+  std::vector<T> values;
 };
 
 }  // namespace tbp::labels

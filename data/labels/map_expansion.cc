@@ -1,6 +1,5 @@
 #include "data/labels/map_expansion.h"
 
-#include <ATen/ATen.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -73,7 +72,7 @@ StatusOr<MapLayers> LoadMapExpansion(const std::string& path) {
   return layers;
 }
 
-at::Tensor RasterizeMap(const MapLayers& map, const Eigen::Matrix4d& ego_pose, const geometry::BevGrid& grid) {
+LabelArray<uint8_t> RasterizeMap(const MapLayers& map, const Eigen::Matrix4d& ego_pose, const geometry::BevGrid& grid) {
   const Eigen::Matrix4d global_to_bev = geometry::YawOnly(ego_pose).inverse();
   auto to_pixels = [&](const std::vector<Eigen::Vector2d>& ring) {
     std::vector<cv::Point> points;
@@ -83,10 +82,12 @@ at::Tensor RasterizeMap(const MapLayers& map, const Eigen::Matrix4d& ego_pose, c
     }
     return points;
   };
-  at::Tensor out = at::zeros({2, grid.rows(), grid.cols()}, at::kByte);
+  LabelArray<uint8_t> out;
+  out.shape = {2, grid.rows(), grid.cols()};
+  out.values.assign(2 * static_cast<size_t>(grid.rows()) * grid.cols(), 0);
   const std::vector<MapPolygon>* layers[2] = {&map.drivable_area, &map.lane};
   for (int c = 0; c < 2; ++c) {
-    cv::Mat mask(grid.rows(), grid.cols(), CV_8U, out[c].data_ptr());
+    cv::Mat mask(grid.rows(), grid.cols(), CV_8U, out.values.data() + c * out.values.size() / 2);
     for (const MapPolygon& polygon : *layers[c]) {
       cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{to_pixels(polygon.exterior)}, cv::Scalar(1));
       for (const auto& hole : polygon.holes) {

@@ -7,8 +7,6 @@
 // the same lattice as the vehicle labels.
 #pragma once
 
-#include <ATen/core/Tensor.h>
-
 #include <Eigen/Geometry>
 
 #include <map>
@@ -16,6 +14,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "data/labels/label_types.h"
 #include "geometry/bev_grid.h"
 
 namespace tbp::labels {
@@ -34,8 +33,8 @@ struct MapLayers {
 // Parses one expansion file; errors name the file and the record or token at fault.
 StatusOr<MapLayers> LoadMapExpansion(const std::string& path);
 
-// uint8 [2, rows, cols]: channel 0 drivable area, 1 lane, in the BEV frame of `ego_pose`
+// [2, rows, cols], 1 = on: channel 0 drivable area, 1 lane, in the BEV frame of `ego_pose`
 // (LIDAR_TOP ego -> global; its yaw-only version is used).
-at::Tensor RasterizeMap(const MapLayers& map, const Eigen::Matrix4d& ego_pose, const geometry::BevGrid& grid);
+LabelArray<uint8_t> RasterizeMap(const MapLayers& map, const Eigen::Matrix4d& ego_pose, const geometry::BevGrid& grid);
 
 }  // namespace tbp::labels

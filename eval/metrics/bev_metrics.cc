@@ -1,7 +1,5 @@
 #include "eval/metrics/bev_metrics.h"
 
-#include <ATen/ATen.h>
-#include <c10/util/Exception.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -17,44 +15,37 @@ namespace {
 using Json = nlohmann::json;
 using OrderedJson = nlohmann::ordered_json;  // output keys in the schema's order
 
-bool IsIntegral(const at::Tensor& t) { return at::isIntegralType(t.scalar_type(), /*includeBool=*/true); }
-
-std::string ShapeOf(const at::Tensor& t) {
-  std::ostringstream os;
-  os << t.sizes();
-  return os.str();
-}
-
-// The window of a [T, X, Y] map (or a [C, X, Y] hd map).
-at::Tensor Crop(const at::Tensor& t, const CropWindow& w) {
-  return t.slice(1, w.row0, w.row0 + w.rows).slice(2, w.col0, w.col0 + w.cols);
-}
-
 // Per-frame vehicle IoU counts of two class maps [T, X, Y] into per_frame[t].
-void CountSemantic(const at::Tensor& pred_seg, const at::Tensor& gt_seg, std::vector<Counts>* per_frame) {
-  const at::Tensor p = pred_seg == 1;
-  const at::Tensor g = gt_seg == 1;
-  const at::Tensor tp = (p & g).sum({1, 2}).to(at::kLong).contiguous();
-  const at::Tensor fp = (p & ~g).sum({1, 2}).to(at::kLong).contiguous();
-  const at::Tensor fn = (~p & g).sum({1, 2}).to(at::kLong).contiguous();
-  for (int64_t t = 0; t < tp.size(0); ++t) {
-    (*per_frame)[t].iou_tp += tp.data_ptr<int64_t>()[t];
-    (*per_frame)[t].iou_fp += fp.data_ptr<int64_t>()[t];
-    (*per_frame)[t].iou_fn += fn.data_ptr<int64_t>()[t];
+void CountSemantic(const IdMaps& pred_seg, const IdMaps& gt_seg, std::vector<Counts>* per_frame) {
+  for (int64_t t = 0; t < gt_seg.depth; ++t) {
+    int64_t tp = 0, fp = 0, fn = 0;
+    for (int64_t r = 0; r < gt_seg.rows; ++r) {
+      for (int64_t c = 0; c < gt_seg.cols; ++c) {
+        const bool p = pred_seg.at(t, r, c) == 1, g = gt_seg.at(t, r, c) == 1;
+        tp += p && g;
+        fp += p && !g;
+        fn += !p && g;
+      }
+    }
+    (*per_frame)[t].iou_tp += tp;
+    (*per_frame)[t].iou_fp += fp;
+    (*per_frame)[t].iou_fn += fn;
   }
 }
 
-// One frame of VPQ: match segments, apply the identity-switch rule against `mapping`
+// One frame t of VPQ: match segments, apply the identity-switch rule against `mapping`
 // (GT id -> pred id of this sample so far), count into `c`.
-void CountPanopticFrame(const int32_t* pred, const int32_t* gt, int64_t n,
-                        std::unordered_map<int32_t, int32_t>* mapping, Counts* c) {
+void CountPanopticFrame(const IdMaps& pred, const IdMaps& gt, int64_t t, std::unordered_map<int32_t, int32_t>* mapping,
+                        Counts* c) {
   std::unordered_map<int32_t, int64_t> gt_area, pred_area;
   std::unordered_map<uint64_t, int64_t> inter;  // key: gt id << 32 | pred id
-  for (int64_t i = 0; i < n; ++i) {
-    const int32_t g = gt[i], p = pred[i];
-    if (g > 0) ++gt_area[g];
-    if (p > 0) ++pred_area[p];
-    if (g > 0 && p > 0) ++inter[(uint64_t{static_cast<uint32_t>(g)} << 32) | static_cast<uint32_t>(p)];
+  for (int64_t r = 0; r < gt.rows; ++r) {
+    for (int64_t k = 0; k < gt.cols; ++k) {
+      const int32_t g = gt.at(t, r, k), p = pred.at(t, r, k);
+      if (g > 0) ++gt_area[g];
+      if (p > 0) ++pred_area[p];
+      if (g > 0 && p > 0) ++inter[(uint64_t{static_cast<uint32_t>(g)} << 32) | static_cast<uint32_t>(p)];
+    }
   }
   // Segments are disjoint, so each GT and each pred id is in at most one match; sorting
   // only makes the order of IoU additions reproducible.
@@ -88,32 +79,32 @@ void CountPanopticFrame(const int32_t* pred, const int32_t* gt, int64_t n,
 }
 
 // Counts of one range of one sample: maps already cropped to the range.
-RangeCounts ScoreRange(const at::Tensor& pred_inst, const at::Tensor& pred_seg, const at::Tensor& gt_inst,
-                       const at::Tensor& gt_seg) {
+RangeCounts ScoreRange(const IdMaps& pred_inst, const IdMaps& pred_seg, const IdMaps& gt_inst, const IdMaps& gt_seg) {
   RangeCounts r;
-  const int64_t frames = pred_inst.size(0);
-  r.per_frame.resize(frames);
+  r.per_frame.resize(gt_inst.depth);
   CountSemantic(pred_seg, gt_seg, &r.per_frame);
-  const at::Tensor p = pred_inst.to(at::kInt).contiguous();
-  const at::Tensor g = gt_inst.to(at::kInt).contiguous();
-  const int64_t n = p.size(1) * p.size(2);
   std::unordered_map<int32_t, int32_t> mapping;  // one sample: reset here (TC8), kept over t (TC9)
-  for (int64_t t = 0; t < frames; ++t) {
-    CountPanopticFrame(p.data_ptr<int32_t>() + t * n, g.data_ptr<int32_t>() + t * n, n, &mapping, &r.per_frame[t]);
-  }
+  for (int64_t t = 0; t < gt_inst.depth; ++t) CountPanopticFrame(pred_inst, gt_inst, t, &mapping, &r.per_frame[t]);
   for (const Counts& f : r.per_frame) r.Counts::Add(f);
   return r;
 }
 
-SemanticCounts CountBinary(const at::Tensor& p, const at::Tensor& g) {
+SemanticCounts CountBinary(const BinaryMaps& p, const BinaryMaps& g, int64_t layer) {
   SemanticCounts c;
-  c.tp = (p & g).sum().item<int64_t>();
-  c.fp = (p & ~g).sum().item<int64_t>();
-  c.fn = (~p & g).sum().item<int64_t>();
+  for (int64_t r = 0; r < g.rows; ++r) {
+    for (int64_t k = 0; k < g.cols; ++k) {
+      const bool on_p = p.at(layer, r, k) != 0, on_g = g.at(layer, r, k) != 0;
+      c.tp += on_p && on_g;
+      c.fp += on_p && !on_g;
+      c.fn += !on_p && on_g;
+    }
+  }
   return c;
 }
 
-at::Tensor OnCells(const at::Tensor& map) { return at::isFloatingType(map.scalar_type()) ? map > 0.5 : map != 0; }
+std::string ShapeOf(const MapStack<int32_t>& m) {
+  return StrCat() << "[" << m.depth << ", " << m.rows << ", " << m.cols << "]";
+}
 
 // --- JSON -----------------------------------------------------------------------------
 
@@ -234,50 +225,37 @@ CropWindow ShortRangeCrop(int64_t rows, int64_t cols, const MetricOptions& optio
   return w;
 }
 
-Status ValidateSample(const at::Tensor& pred_instance, const at::Tensor& pred_segmentation,
-                      const at::Tensor& gt_instance, const at::Tensor& gt_segmentation) {
-  const std::pair<const char*, const at::Tensor*> maps[] = {{"pred instance", &pred_instance},
-                                                            {"pred segmentation", &pred_segmentation},
-                                                            {"gt instance", &gt_instance},
-                                                            {"gt segmentation", &gt_segmentation}};
-  TBP_RET_CHECK(gt_instance.defined() && gt_instance.dim() == 3,
-                "gt instance must be [T, X, Y], got " << (gt_instance.defined() ? ShapeOf(gt_instance) : "none"));
-  for (const auto& [name, t] : maps) {
-    TBP_RET_CHECK(t->defined(), name << " map is missing");
-    TBP_RET_CHECK(t->sizes() == gt_instance.sizes(),
-                  name << " has shape " << ShapeOf(*t) << ", expected " << ShapeOf(gt_instance));
-    TBP_RET_CHECK(IsIntegral(*t), name << " must have an integer dtype, got " << t->scalar_type());
+StatusOr<MetricCounts> ScoreSample(const IdMaps& pred_instance, const IdMaps& pred_segmentation,
+                                   const IdMaps& gt_instance, const IdMaps& gt_segmentation,
+                                   const MetricOptions& options) {
+  const std::pair<const char*, const IdMaps*> maps[] = {{"pred instance", &pred_instance},
+                                                        {"pred segmentation", &pred_segmentation},
+                                                        {"gt segmentation", &gt_segmentation}};
+  for (const auto& [name, m] : maps) {
+    TBP_RET_CHECK(m->SameShape(gt_instance),
+                  name << " has shape " << ShapeOf(*m) << ", expected " << ShapeOf(gt_instance));
   }
-  return OkStatus();
-}
-
-MetricCounts ScoreSample(const at::Tensor& pred_instance, const at::Tensor& pred_segmentation,
-                         const at::Tensor& gt_instance, const at::Tensor& gt_segmentation,
-                         const MetricOptions& options) {
-  const Status valid = ValidateSample(pred_instance, pred_segmentation, gt_instance, gt_segmentation);
-  TORCH_CHECK(valid.ok(), "ScoreSample: ", valid.message());
   MetricCounts counts;
   counts.num_samples = 1;
   counts.long_range = ScoreRange(pred_instance, pred_segmentation, gt_instance, gt_segmentation);
-  const CropWindow w = ShortRangeCrop(gt_instance.size(1), gt_instance.size(2), options);
+  const CropWindow w = ShortRangeCrop(gt_instance.rows, gt_instance.cols, options);
   counts.short_range =
-      ScoreRange(Crop(pred_instance, w), Crop(pred_segmentation, w), Crop(gt_instance, w), Crop(gt_segmentation, w));
+      ScoreRange(pred_instance.Crop(w), pred_segmentation.Crop(w), gt_instance.Crop(w), gt_segmentation.Crop(w));
   return counts;
 }
 
-MetricCounts ScoreHdMap(const at::Tensor& pred_hdmap, const at::Tensor& gt_hdmap, const MetricOptions& options) {
-  TORCH_CHECK(gt_hdmap.dim() == 3 && gt_hdmap.size(0) == 2, "ScoreHdMap: gt hd map must be [2, X, Y], got ",
-              gt_hdmap.sizes());
-  TORCH_CHECK(pred_hdmap.sizes() == gt_hdmap.sizes(), "ScoreHdMap: pred hd map has shape ", pred_hdmap.sizes(),
-              ", expected ", gt_hdmap.sizes());
-  const at::Tensor p = OnCells(pred_hdmap), g = OnCells(gt_hdmap);
-  const CropWindow w = ShortRangeCrop(g.size(1), g.size(2), options);
-  const at::Tensor ps = Crop(p, w), gs = Crop(g, w);
+StatusOr<MetricCounts> ScoreHdMap(const BinaryMaps& pred_hdmap, const BinaryMaps& gt_hdmap,
+                                  const MetricOptions& options) {
+  TBP_RET_CHECK(gt_hdmap.depth == 2, "gt hd map must have 2 layers (drivable, lane), got " << gt_hdmap.depth);
+  TBP_RET_CHECK(pred_hdmap.SameShape(gt_hdmap),
+                "pred hd map has shape [" << pred_hdmap.depth << ", " << pred_hdmap.rows << ", " << pred_hdmap.cols
+                                          << "], expected [2, " << gt_hdmap.rows << ", " << gt_hdmap.cols << "]");
+  const CropWindow w = ShortRangeCrop(gt_hdmap.rows, gt_hdmap.cols, options);
   MetricCounts counts;
   counts.hdmap_samples = 1;
   for (int64_t k = 0; k < 2; ++k) {
-    counts.long_range.hdmap[k] = CountBinary(p[k], g[k]);
-    counts.short_range.hdmap[k] = CountBinary(ps[k], gs[k]);
+    counts.long_range.hdmap[k] = CountBinary(pred_hdmap, gt_hdmap, k);
+    counts.short_range.hdmap[k] = CountBinary(pred_hdmap.Crop(w), gt_hdmap.Crop(w), k);
   }
   return counts;
 }

@@ -13,9 +13,10 @@
 // prediction id than before in the same sample is an identity switch (FN + 1, FP + 1,
 // no TP); the GT -> pred mapping lives for one sample across its frames, reset between
 // samples; values are pooled ratios over all frames and samples, with den clamped to 1.
+//
+// Torch-free: maps come in as MapStack views of plain memory, so that sanitizer and fuzz
+// builds of the metrics need no LibTorch; eval/metrics/tensor_metrics.h takes tensors.
 #pragma once
-
-#include <ATen/core/Tensor.h>
 
 #include <array>
 #include <cstdint>
@@ -79,21 +80,41 @@ struct CropWindow {
 // (at most the grid), starting at (X - cells) / 2. 200 x 200 @ 0.5 m: rows/cols 70..129.
 CropWindow ShortRangeCrop(int64_t rows, int64_t cols, const MetricOptions& options);
 
-// OK when the four maps are [T, X, Y] of one shape with integer (or bool) dtypes; else an
-// InvalidArgument naming the map.
-Status ValidateSample(const at::Tensor& pred_instance, const at::Tensor& pred_segmentation,
-                      const at::Tensor& gt_instance, const at::Tensor& gt_segmentation);
+// A [depth, rows, cols] stack of maps in memory someone else owns: the element at (t, r, c)
+// is data[t * plane_stride + r * row_stride + c]. A crop is a view of the same memory.
+template <typename T>
+struct MapStack {
+  const T* data = nullptr;
+  int64_t depth = 0, rows = 0, cols = 0;
+  int64_t plane_stride = 0, row_stride = 0;
+
+  // A dense C-order [depth, rows, cols] array.
+  static MapStack Dense(const T* data, int64_t depth, int64_t rows, int64_t cols) {
+    return {data, depth, rows, cols, rows * cols, cols};
+  }
+  T at(int64_t t, int64_t r, int64_t c) const { return data[t * plane_stride + r * row_stride + c]; }
+  MapStack Crop(const CropWindow& w) const {
+    return {data + w.row0 * row_stride + w.col0, depth, w.rows, w.cols, plane_stride, row_stride};
+  }
+  bool SameShape(const MapStack& o) const { return depth == o.depth && rows == o.rows && cols == o.cols; }
+};
+
+// Instance ids (0 = background) or classes (1 = vehicle), [T, X, Y].
+using IdMaps = MapStack<int32_t>;
+// Cells that are on (nonzero), [C, X, Y].
+using BinaryMaps = MapStack<uint8_t>;
 
 // Counts of one sample, both ranges, num_samples = 1. IoU compares the class maps
-// (vehicle = 1), VPQ the instance maps. Throws c10::Error where ValidateSample fails.
-MetricCounts ScoreSample(const at::Tensor& pred_instance, const at::Tensor& pred_segmentation,
-                         const at::Tensor& gt_instance, const at::Tensor& gt_segmentation,
-                         const MetricOptions& options);
+// (vehicle = 1), VPQ the instance maps. InvalidArgument, naming the map, when the four
+// maps differ in shape.
+StatusOr<MetricCounts> ScoreSample(const IdMaps& pred_instance, const IdMaps& pred_segmentation,
+                                   const IdMaps& gt_instance, const IdMaps& gt_segmentation,
+                                   const MetricOptions& options);
 
-// HD-map counts of one sample (hdmap_samples = 1, num_samples = 0): [2, X, Y] maps
-// (drivable, lane); a cell is "on" where the value is nonzero, or > 0.5 for floating maps
-// (so raw probabilities can be scored). Throws c10::Error on mismatched shapes.
-MetricCounts ScoreHdMap(const at::Tensor& pred_hdmap, const at::Tensor& gt_hdmap, const MetricOptions& options);
+// HD-map counts of one sample (hdmap_samples = 1, num_samples = 0) from [2, X, Y] on/off
+// maps (drivable, lane). InvalidArgument when the shapes differ or there are not 2 layers.
+StatusOr<MetricCounts> ScoreHdMap(const BinaryMaps& pred_hdmap, const BinaryMaps& gt_hdmap,
+                                  const MetricOptions& options);
 
 struct MetricValues {
   double iou_short = 0, iou_long = 0;

@@ -4,7 +4,7 @@
 
 #include <filesystem>
 
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 #include "eval/visualize/compose.h"
 
 namespace tbp::visualize {

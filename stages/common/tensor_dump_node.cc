@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 #include "core/registry.h"
 
 namespace tbp::stages {

@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "core/registry.h"
+#include "data/labels/label_tensors.h"
 #include "data/nuscenes/windows.h"
 #include "geometry/bev_grid_options.h"
 #include "proto/frame.pb.h"
@@ -53,11 +54,11 @@ Status LabelsNode::Process(ProcessContext& ctx) {
   }
   const auto frames = labels::WindowFrames(*db_, *window);
   const int present = static_cast<int>(window->past.size()) - 1;
-  TBP_ASSIGN_OR_RETURN(labels::SampleLabels l, labels::BuildLabels(frames, present, label_options_));
+  TBP_ASSIGN_OR_RETURN(labels::SampleLabelTensors l, labels::BuildLabelTensors(frames, present, label_options_));
   TBP_ASSIGN_OR_RETURN(auto map, maps_->ForSample(*db_, sample));
   out.Add("gt_segmentation", l.segmentation, "TXY");
   out.Add("gt_instance", l.instance, "TXY");
-  out.Add("gt_hdmap", labels::RasterizeMap(*map, frames[present].ego_pose, label_options_.grid), "CXY");
+  out.Add("gt_hdmap", labels::RasterizeMapTensor(*map, frames[present].ego_pose, label_options_.grid), "CXY");
   return ctx.Emit(kLabels, std::move(out));
 }
 

@@ -9,6 +9,7 @@
 #include "core/distributed/launch_environment.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
+#include "eval/metrics/tensor_metrics.h"
 
 namespace tbp::stages {
 
@@ -60,13 +61,15 @@ Status MetricsNode::Process(ProcessContext& ctx) {
   if (pred_map != nullptr && gt_map != nullptr && pred_map->tensor.sizes() == gt_map->tensor.sizes()) {
     sample.Add(eval::ScoreHdMap(pred_map->tensor, gt_map->tensor, o));
   }
-  counts_.Add(sample);
+  counts_[ctx.meta().sample_token()].Add(sample);
   return OkStatus();
 }
 
 Status MetricsNode::Close(CloseContext&) {
   if (out_dir_.empty()) return OkStatus();
-  nlohmann::json j = nlohmann::json::parse(eval::MetricsJson(counts_));
+  eval::MetricCounts total;
+  for (const auto& [token, sample] : counts_) total.Add(sample);
+  nlohmann::json j = nlohmann::json::parse(eval::MetricsJson(total));
   j["not_scored"] = nlohmann::json::array();
   // Samples arrive in any order when the graph runs several at once; sorted by token (as
   // `tbp metrics` writes them), the file is the same on every run.
@@ -77,7 +80,7 @@ Status MetricsNode::Close(CloseContext&) {
   TBP_RETURN_IF_ERROR(WriteFileAtomically(json_path.string(), j.dump(2) + "\n"));
   std::filesystem::path md = json_path;
   md.replace_extension(".md");
-  return WriteFileAtomically(md.string(), eval::MetricsMarkdown(eval::Finalize(counts_)));
+  return WriteFileAtomically(md.string(), eval::MetricsMarkdown(eval::Finalize(total)));
 }
 
 TBP_REGISTER_NODE(MetricsNode);

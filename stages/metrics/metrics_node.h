@@ -15,6 +15,7 @@
 //   Concurrency: serial (one accumulator; scoring a sample is cheap next to the model).
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -41,7 +42,9 @@ class MetricsNode final : public Node {
   MetricsNodeOptions options_;
   std::string out_dir_;
   ShardId shard_;
-  eval::MetricCounts counts_;
+  // Per sample token. Summed in token order at Close (as `tbp metrics` sums), so that the
+  // floating-point sums do not depend on the order in which samples arrive.
+  std::map<std::string, eval::MetricCounts> counts_;
   std::vector<std::pair<std::string, std::string>> not_scored_;  // token, reason
 };
 

@@ -9,7 +9,7 @@
 #include <fstream>
 #include <string>
 
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 #include "model/backbone/fpn.h"
 #include "model/backbone/resnet.h"
 #include "model/backbone/resnet_fpn.h"

@@ -13,7 +13,7 @@
 
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 #include "core/run_outputs.h"
 #include "tests/core/test_nodes.h"
 

@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 
 namespace tbp {
 namespace {

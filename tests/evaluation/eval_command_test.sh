@@ -53,6 +53,11 @@ assert a["iou"]["short"] > 0.2 and a["vpq"]["short"] > 0.1, (a["iou"], a["vpq"])
 for k in ("iou", "vpq", "vrq", "vsq"):
     for r in ("short", "long"):
         assert abs(a[k][r] - b[k][r]) < 1e-12, (k, r, a[k][r], b[k][r])
+# Both sum the samples' counts in token order, so even the floating-point IoU sums agree
+# exactly. (The hd map is scored in the graph only: the instance maps carry none.)
+def vehicle(counts):
+    return {r: {k: v for k, v in counts[r].items() if k != "hdmap"} for r in ("short", "long")}
+assert vehicle(a["counts"]) == vehicle(b["counts"]), (a["counts"], b["counts"])
 print("ok")
 PY
 labels_equal() {  # the in-graph labels of the scored samples are tbp labels' files, byte for byte

@@ -1,5 +1,5 @@
 add_executable(tbp_labels_tests labels_test.cc warp_test.cc dataset_labels_test.cc)
 target_include_directories(tbp_labels_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_labels_tests PRIVATE tbp_labels tbp_nuscenes_fixture GTest::gtest GTest::gtest_main)
+target_link_libraries(tbp_labels_tests PRIVATE tbp_label_tensors tbp_nuscenes_fixture GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_labels_tests)
 gtest_discover_tests(tbp_labels_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

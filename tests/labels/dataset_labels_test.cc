@@ -9,6 +9,7 @@
 
 #include "data/labels/dataset_labels.h"
 #include "data/labels/ego_motion.h"
+#include "data/labels/label_tensors.h"
 #include "data/nuscenes/pose.h"
 #include "data/nuscenes/splits.h"
 #include "tests/nuscenes/fixture.h"
@@ -29,7 +30,7 @@ TEST(DatasetLabelsTest, FixtureCarLandsWhereTheHandComputationSays) {
   ASSERT_EQ(frames.size(), 7u);
   // The car of scene 0 is in every frame, the pedestrian in frames 1-2.
   EXPECT_EQ(frames[2].boxes.size(), 2u);
-  auto labels = BuildLabels(frames, 2, LabelOptions{});
+  auto labels = BuildLabelTensors(frames, 2, LabelOptions{});
   ASSERT_TRUE(labels.ok()) << labels.status();
   // Present (key frame 2): LIDAR ego at (10, 4), yaw 0.2 + 0.06 (the fixture offsets each
   // channel's pose by 0.01 rad; LIDAR_TOP is channel 6). Car centre at global (20, 3).
@@ -71,7 +72,7 @@ TEST(DatasetLabelsTest, MapCacheRasterisesTheLocationsExpansion) {
   // Key frame 0: LIDAR ego at the origin with yaw 0.06; ego origin is inside the square.
   const auto& pose = (*db)->LidarEgoPose(sample);
   const Eigen::Matrix4d m = nuscenes::EgoToGlobal(pose).Matrix();
-  at::Tensor hd = RasterizeMap(**map, m, geometry::BevGrid{});
+  at::Tensor hd = RasterizeMapTensor(**map, m, geometry::BevGrid{});
   EXPECT_EQ(hd.sizes(), (std::vector<int64_t>{2, 200, 200}));
   EXPECT_EQ(hd[0][110][100].item<int>(), 1) << "5 m ahead is drivable";
   EXPECT_EQ(hd[0][90][100].item<int>(), 0) << "5 m behind is not";

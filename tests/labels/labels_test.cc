@@ -6,35 +6,36 @@
 
 #include <cmath>
 
+#include "data/labels/bev_warp.h"
 #include "data/labels/box_raster.h"
 #include "data/labels/ego_motion.h"
 #include "data/labels/instance_targets.h"
-#include "data/labels/label_builder.h"
+#include "data/labels/label_tensors.h"
 #include "geometry/rigid.h"
 
 namespace tbp::labels {
 namespace {
 
-at::Tensor Instance(int rows, int cols, int r0, int r1, int c0, int c1, int id = 1) {
-  at::Tensor m = at::zeros({rows, cols}, at::kInt);
-  m.slice(0, r0, r1 + 1).slice(1, c0, c1 + 1).fill_(id);
+cv::Mat Instance(int rows, int cols, int r0, int r1, int c0, int c1, int id = 1) {
+  cv::Mat m = cv::Mat::zeros(rows, cols, CV_32S);
+  m(cv::Range(r0, r1 + 1), cv::Range(c0, c1 + 1)).setTo(id);
   return m;
 }
 
 TEST(TargetsTest, TC14CentreHeatmapAndOffset) {
-  at::Tensor inst = Instance(7, 7, 2, 3, 2, 4);
+  cv::Mat inst = Instance(7, 7, 2, 3, 2, 4);
   Centres c = InstanceCentres(inst);
   ASSERT_EQ(c.size(), 1u);
   EXPECT_EQ(c[1], std::make_pair(2.0, 3.0)) << "mean row 2.5 rounds half-to-even to 2";
-  at::Tensor heat = CentreHeatmap(inst, c, 3.0);
-  EXPECT_FLOAT_EQ(heat[2][3].item<float>(), 1.0f);
-  EXPECT_NEAR(heat[3][3].item<float>(), 0.894839, 1e-6);
-  EXPECT_NEAR(heat[0][0].item<float>(), 0.235877, 1e-6);
-  at::Tensor offset = OffsetTarget(inst, c);
-  EXPECT_EQ(offset[0][3][4].item<float>(), -1);
-  EXPECT_EQ(offset[1][3][4].item<float>(), -1);
-  EXPECT_EQ(offset[0][0][0].item<float>(), 255);
-  EXPECT_EQ(offset[1][0][0].item<float>(), 255);
+  cv::Mat heat = CentreHeatmap(inst, c, 3.0);
+  EXPECT_FLOAT_EQ(heat.at<float>(2, 3), 1.0f);
+  EXPECT_NEAR(heat.at<float>(3, 3), 0.894839, 1e-6);
+  EXPECT_NEAR(heat.at<float>(0, 0), 0.235877, 1e-6);
+  VectorPlanes offset = OffsetTarget(inst, c);
+  EXPECT_EQ(offset[0].at<float>(3, 4), -1);
+  EXPECT_EQ(offset[1].at<float>(3, 4), -1);
+  EXPECT_EQ(offset[0].at<float>(0, 0), 255);
+  EXPECT_EQ(offset[1].at<float>(0, 0), 255);
 }
 
 TEST(TargetsTest, TC14bRoundsHalfToEvenUpwardsFromOdd) {
@@ -43,15 +44,15 @@ TEST(TargetsTest, TC14bRoundsHalfToEvenUpwardsFromOdd) {
 }
 
 TEST(TargetsTest, TC15FlowWithIdentityEgoMotion) {
-  at::Tensor t0 = Instance(7, 7, 2, 3, 2, 3);
-  at::Tensor t1 = Instance(7, 7, 2, 3, 4, 5);
-  at::Tensor flow = FlowTarget(t0, InstanceCentres(t0), t1);
-  EXPECT_EQ(flow[0][2][2].item<float>(), 0);
-  EXPECT_EQ(flow[1][2][2].item<float>(), 2);
-  EXPECT_EQ(flow[1][3][3].item<float>(), 2);
-  EXPECT_EQ(flow[0][0][0].item<float>(), 255) << "background is ignore";
-  at::Tensor gone = FlowTarget(t0, InstanceCentres(t0), at::zeros({7, 7}, at::kInt));
-  EXPECT_EQ(gone[1][2][2].item<float>(), 255) << "an instance that vanishes gets no flow";
+  cv::Mat t0 = Instance(7, 7, 2, 3, 2, 3);
+  cv::Mat t1 = Instance(7, 7, 2, 3, 4, 5);
+  VectorPlanes flow = FlowTarget(t0, InstanceCentres(t0), t1);
+  EXPECT_EQ(flow[0].at<float>(2, 2), 0);
+  EXPECT_EQ(flow[1].at<float>(2, 2), 2);
+  EXPECT_EQ(flow[1].at<float>(3, 3), 2);
+  EXPECT_EQ(flow[0].at<float>(0, 0), 255) << "background is ignore";
+  VectorPlanes gone = FlowTarget(t0, InstanceCentres(t0), cv::Mat::zeros(7, 7, CV_32S));
+  EXPECT_EQ(gone[1].at<float>(2, 2), 255) << "an instance that vanishes gets no flow";
 }
 
 LabelBox Car(const std::string& token, double x, double y, double length = 4, double width = 2,
@@ -124,7 +125,7 @@ std::vector<LabelFrame> Window(double ego_speed, double car_speed) {
 
 TEST(LabelBuilderTest, ShapesIdsAndWarpIntoThePresentFrame) {
   LabelOptions options;
-  auto labels = BuildLabels(Window(/*ego=*/2.0, /*car=*/1.0), /*present=*/2, options);
+  auto labels = BuildLabelTensors(Window(/*ego=*/2.0, /*car=*/1.0), /*present=*/2, options);
   ASSERT_TRUE(labels.ok()) << labels.status();
   EXPECT_EQ(labels->segmentation.sizes(), (std::vector<int64_t>{5, 200, 200}));
   EXPECT_EQ(labels->segmentation.scalar_type(), at::kByte);
@@ -161,8 +162,8 @@ TEST(LabelBuilderTest, FieryAndRigidWarpsDifferWhenTheEgoMovesSideways) {
   for (int t = 0; t < 7; ++t) frames[t].ego_pose = EgoAt(0, 1.0 * t);  // drifting left
   LabelOptions fiery, rigid;
   rigid.warp = WarpMode::kRigid;
-  auto a = BuildLabels(frames, 2, fiery);
-  auto b = BuildLabels(frames, 2, rigid);
+  auto a = BuildLabelTensors(frames, 2, fiery);
+  auto b = BuildLabelTensors(frames, 2, rigid);
   ASSERT_TRUE(a.ok() && b.ok());
   // Static cars must stay put in the present frame under the rigid warp ...
   EXPECT_TRUE(at::equal(b->instance[4], b->instance[0]));
@@ -170,8 +171,54 @@ TEST(LabelBuilderTest, FieryAndRigidWarpsDifferWhenTheEgoMovesSideways) {
   EXPECT_FALSE(at::equal(a->instance[4], a->instance[0]));
 }
 
+TEST(LabelBuilderTest, TheArraysAndTheirTensorsHoldTheSameValues) {
+  // The torch-free arrays are what the tensors copy: same shapes, same values.
+  auto arrays = BuildLabels(Window(2.0, 1.0), 2, LabelOptions{});
+  auto tensors = BuildLabelTensors(Window(2.0, 1.0), 2, LabelOptions{});
+  ASSERT_TRUE(arrays.ok() && tensors.ok());
+  EXPECT_EQ(arrays->instance.shape, (std::vector<int64_t>{5, 200, 200}));
+  EXPECT_EQ(arrays->instance.values.size(), 5u * 200 * 200);
+  EXPECT_EQ(arrays->flow.values.size(), 5u * 2 * 200 * 200);
+  EXPECT_TRUE(at::equal(ToTensor(arrays->instance), tensors->instance));
+  EXPECT_TRUE(at::equal(ToTensor(arrays->flow), tensors->flow));
+  EXPECT_TRUE(at::equal(ToTensor(arrays->segmentation), tensors->instance.gt(0).to(at::kByte)));
+}
+
+TEST(LabelBuilderTest, FutureInstancesEqualTheLibTorchWarpOfTheirFrames) {
+  // An independent reference for the warp into the present frame: each future frame's
+  // instance map rasterised in its own frame and warped with LibTorch's grid_sample
+  // (WarpBev, nearest), with the motions composed as FutureToPresent composes them. The ego
+  // turns and drives; cars move.
+  std::vector<LabelFrame> frames(7);
+  for (int t = 0; t < 7; ++t) {
+    frames[t].ego_pose = EgoAt(3.1 * t + 0.2 * t * t, 0.7 * t * t, 0.13 * t);
+    frames[t].boxes = {Car("a", 14 + 2.3 * t, 3 + 0.4 * t), Car("b", -9 + 1.1 * t, -6), Car("c", 25, 11 - 0.9 * t)};
+  }
+  for (WarpMode mode : {WarpMode::kFieryExact, WarpMode::kRigid}) {
+    LabelOptions options;
+    options.warp = mode;
+    auto labels = BuildLabelTensors(frames, 2, options);
+    ASSERT_TRUE(labels.ok()) << labels.status();
+    InstanceIds ids;
+    std::vector<cv::Mat> own(7);
+    for (int t = 0; t < 7; ++t) own[t] = RasterizeInstances(frames[t], options.grid, true, &ids);
+    std::vector<Pose6> motions;
+    for (int t = 2; t + 1 < 7; ++t) motions.push_back(FutureEgoMotion(frames[t].ego_pose, &frames[t + 1].ego_pose));
+    const std::vector<Pose6> to_present = FutureToPresent(motions);
+    for (int k = 1; k < 5; ++k) {
+      const at::Tensor frame = at::from_blob(own[2 + k].data, {1, own[2 + k].rows, own[2 + k].cols}, at::kInt);
+      const at::Tensor expected =
+          WarpBev(frame.to(at::kFloat), to_present[k - 1], options.grid, mode, WarpSampling::kNearest)[0].round().to(
+              at::kInt);
+      ASSERT_GT(expected.gt(0).sum().item<int64_t>(), 0);
+      EXPECT_TRUE(at::equal(labels->instance[k], expected))
+          << "frame " << k << ", rigid " << (mode == WarpMode::kRigid);
+    }
+  }
+}
+
 TEST(LabelBuilderTest, RejectsABadPresentIndex) {
-  auto labels = BuildLabels(Window(1, 1), 9, LabelOptions{});
+  auto labels = BuildLabelTensors(Window(1, 1), 9, LabelOptions{});
   ASSERT_FALSE(labels.ok());
   EXPECT_NE(labels.status().message().find("present frame 9 outside a window of 7"), std::string::npos);
 }

@@ -7,10 +7,12 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <random>
 
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 #include "data/labels/bev_warp.h"
 #include "data/labels/ego_motion.h"
+#include "data/labels/grid_warp.h"
 #include "geometry/rigid.h"
 
 namespace tbp::labels {
@@ -80,6 +82,66 @@ TEST(WarpTest, FieryWarpEqualsPythonTorchOnARandomMap) {
     ASSERT_TRUE(theirs.ok());
     EXPECT_TRUE(at::allclose(ours, *theirs, 1e-5, 1e-6)) << name;
   }
+}
+
+// The source cell LibTorch's nearest grid_sample picks for every output cell (-1 outside):
+// warping a map whose values are cell index + 1 returns them.
+at::Tensor TorchSources(const Pose6& m, const geometry::BevGrid& grid, WarpMode mode) {
+  const at::Tensor index =
+      at::arange(1, grid.rows() * grid.cols() + 1, at::kFloat).reshape({1, grid.rows(), grid.cols()});
+  return WarpBev(index, m, grid, mode, WarpSampling::kNearest)[0].round().to(at::kLong) - 1;
+}
+
+// Distance of x to the nearest half-integer (a tie of nearest sampling).
+double ToTie(double x) { return std::abs(x - std::floor(x) - 0.5); }
+
+TEST(GridWarpTest, NearestWarpMatchesTC17) {
+  const geometry::BevGrid grid;
+  auto lands = [&](Pose6 m, WarpMode mode) {
+    const NearestWarp warp(m, grid, mode);
+    for (int r = 0; r < grid.rows(); ++r) {
+      for (int c = 0; c < grid.cols(); ++c) {
+        if (warp.source(r, c) == 120 * grid.cols() + 100) return Px(r, c);
+      }
+    }
+    return Px(-1, -1);
+  };
+  EXPECT_EQ(lands({1, 0, 0, 0, 0, 0}, WarpMode::kFieryExact), Px(122, 100));
+  EXPECT_EQ(lands({0, 1, 0, 0, 0, 0}, WarpMode::kFieryExact), Px(120, 98));
+  EXPECT_EQ(lands({0, 0, 0, 0, 0, M_PI / 2}, WarpMode::kFieryExact), Px(99, 120));
+  EXPECT_EQ(lands({0, 1, 0, 0, 0, 0}, WarpMode::kRigid), Px(120, 102));
+  EXPECT_EQ(lands({2, 0, 0, 0, 0, M_PI / 2}, WarpMode::kRigid), Px(103, 120));
+}
+
+TEST(GridWarpTest, NearestWarpPicksLibTorchsCellsExceptAtTies) {
+  // The torch-free warp of the labels against LibTorch's grid_sample (the warp the labels
+  // were made with before): over random ego motions, every cell samples the same source cell
+  // unless its source coordinate is within float32 rounding of a half-cell tie.
+  const geometry::BevGrid grid;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> shift(-12, 12), yaw(-0.6, 0.6);
+  int64_t cells = 0, differing = 0;
+  for (int k = 0; k < 40; ++k) {
+    const Pose6 m{shift(rng), shift(rng), 0, 0, 0, k == 0 ? 0.0 : yaw(rng)};
+    const WarpMode mode = k % 2 ? WarpMode::kRigid : WarpMode::kFieryExact;
+    const NearestWarp ours(m, grid, mode);
+    const at::Tensor theirs = TorchSources(m, grid, mode);
+    const WarpTheta t = BevWarpTheta(m, grid, mode);
+    const auto* src = theirs.data_ptr<int64_t>();
+    for (int r = 0; r < grid.rows(); ++r) {
+      for (int c = 0; c < grid.cols(); ++c) {
+        ++cells;
+        if (ours.source(r, c) == src[r * grid.cols() + c]) continue;
+        ++differing;
+        const double u = (2.0 * c + 1) / grid.cols() - 1, v = (2.0 * r + 1) / grid.rows() - 1;
+        const double col = ((t[0][0] * u + t[0][1] * v + t[0][2] + 1) * grid.cols() - 1) / 2;
+        const double row = ((t[1][0] * u + t[1][1] * v + t[1][2] + 1) * grid.rows() - 1) / 2;
+        EXPECT_LT(std::min(ToTie(col), ToTie(row)), 1e-3) << "motion " << k << " cell (" << r << ", " << c << ")";
+      }
+    }
+  }
+  EXPECT_LE(differing, cells / 10000) << differing << " of " << cells << " cells differ";
+  RecordProperty("differing_cells", std::to_string(differing) + " of " + std::to_string(cells));
 }
 
 TEST(EgoMotionTest, Pose6RoundTripAndEulerConvention) {

@@ -1,6 +1,6 @@
 add_executable(tbp_metrics_tests bev_metrics_test.cc)
 target_include_directories(tbp_metrics_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_metrics_tests PRIVATE tbp_metrics nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+target_link_libraries(tbp_metrics_tests PRIVATE tbp_tensor_metrics nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
 tbp_use_pch(tbp_metrics_tests)
 gtest_discover_tests(tbp_metrics_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)
 

@@ -9,7 +9,7 @@
 #include <random>
 #include <set>
 
-#include "eval/metrics/bev_metrics.h"
+#include "eval/metrics/tensor_metrics.h"
 
 namespace tbp::eval {
 namespace {

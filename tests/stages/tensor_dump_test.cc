@@ -10,7 +10,7 @@
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
-#include "core/npy.h"
+#include "core/npy_tensor.h"
 
 namespace tbp {
 namespace {

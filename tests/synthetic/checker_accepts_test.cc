@@ -10,6 +10,7 @@
 #include <filesystem>
 
 #include "data/labels/dataset_labels.h"
+#include "data/labels/label_tensors.h"
 #include "data/nuscenes/checker.h"
 #include "data/nuscenes/database.h"
 #include "data/nuscenes/splits.h"
@@ -69,7 +70,7 @@ TEST_F(GeneratedWorldTest, ReaderSplitsAndLabelsWork) {
   for (nuscenes::Row s : windowed.samples) {
     auto window = nuscenes::WindowOf(**db, s);
     ASSERT_TRUE(window.ok());
-    auto labels = labels::BuildLabels(labels::WindowFrames(**db, *window), 2, labels::LabelOptions{});
+    auto labels = labels::BuildLabelTensors(labels::WindowFrames(**db, *window), 2, labels::LabelOptions{});
     ASSERT_TRUE(labels.ok()) << labels.status();
     vehicle_pixels += labels->segmentation[0].sum().item<int64_t>();
     const at::Tensor flow = labels->flow[0];
