@@ -6,12 +6,12 @@
 
 #include <cmath>
 
-#include "data/labels/bev_warp.h"
 #include "data/labels/box_raster.h"
 #include "data/labels/ego_motion.h"
 #include "data/labels/instance_targets.h"
 #include "data/labels/label_tensors.h"
 #include "geometry/rigid.h"
+#include "tests/labels/torch_warp_reference.h"
 
 namespace tbp::labels {
 namespace {
@@ -185,10 +185,7 @@ TEST(LabelBuilderTest, TheArraysAndTheirTensorsHoldTheSameValues) {
 }
 
 TEST(LabelBuilderTest, FutureInstancesEqualTheLibTorchWarpOfTheirFrames) {
-  // An independent reference for the warp into the present frame: each future frame's
-  // instance map rasterised in its own frame and warped with LibTorch's grid_sample
-  // (WarpBev, nearest), with the motions composed as FutureToPresent composes them. The ego
-  // turns and drives; cars move.
+  // The ego turns and drives; cars move. The reference warps with LibTorch.
   std::vector<LabelFrame> frames(7);
   for (int t = 0; t < 7; ++t) {
     frames[t].ego_pose = EgoAt(3.1 * t + 0.2 * t * t, 0.7 * t * t, 0.13 * t);
@@ -199,19 +196,10 @@ TEST(LabelBuilderTest, FutureInstancesEqualTheLibTorchWarpOfTheirFrames) {
     options.warp = mode;
     auto labels = BuildLabelTensors(frames, 2, options);
     ASSERT_TRUE(labels.ok()) << labels.status();
-    InstanceIds ids;
-    std::vector<cv::Mat> own(7);
-    for (int t = 0; t < 7; ++t) own[t] = RasterizeInstances(frames[t], options.grid, true, &ids);
-    std::vector<Pose6> motions;
-    for (int t = 2; t + 1 < 7; ++t) motions.push_back(FutureEgoMotion(frames[t].ego_pose, &frames[t + 1].ego_pose));
-    const std::vector<Pose6> to_present = FutureToPresent(motions);
+    const at::Tensor expected = testing::TorchWarpedInstances(frames, 2, options);
     for (int k = 1; k < 5; ++k) {
-      const at::Tensor frame = at::from_blob(own[2 + k].data, {1, own[2 + k].rows, own[2 + k].cols}, at::kInt);
-      const at::Tensor expected =
-          WarpBev(frame.to(at::kFloat), to_present[k - 1], options.grid, mode, WarpSampling::kNearest)[0].round().to(
-              at::kInt);
-      ASSERT_GT(expected.gt(0).sum().item<int64_t>(), 0);
-      EXPECT_TRUE(at::equal(labels->instance[k], expected))
+      ASSERT_GT(expected[k].gt(0).sum().item<int64_t>(), 0);
+      EXPECT_TRUE(at::equal(labels->instance[k], expected[k]))
           << "frame " << k << ", rigid " << (mode == WarpMode::kRigid);
     }
   }

@@ -1,6 +1,7 @@
 // The generated world is what the rest of the project reads: our checker finds nothing
 // wrong with it, the reader loads it, its splits select its scenes, and its labels carry
-// signal (vehicles in the present frame and moving ones in the future).
+// signal (vehicles in the present frame and moving ones in the future), warped into the
+// present frame as LibTorch's grid_sample warps them.
 #include <gtest/gtest.h>
 
 #include <ATen/ATen.h>
@@ -16,6 +17,7 @@
 #include "data/nuscenes/splits.h"
 #include "data/nuscenes/windows.h"
 #include "data/synthetic/generator.h"
+#include "tests/labels/torch_warp_reference.h"
 
 namespace tbp::synthetic {
 namespace {
@@ -70,8 +72,11 @@ TEST_F(GeneratedWorldTest, ReaderSplitsAndLabelsWork) {
   for (nuscenes::Row s : windowed.samples) {
     auto window = nuscenes::WindowOf(**db, s);
     ASSERT_TRUE(window.ok());
-    auto labels = labels::BuildLabelTensors(labels::WindowFrames(**db, *window), 2, labels::LabelOptions{});
+    const auto frames = labels::WindowFrames(**db, *window);
+    auto labels = labels::BuildLabelTensors(frames, 2, labels::LabelOptions{});
     ASSERT_TRUE(labels.ok()) << labels.status();
+    // The generated world's own ego motions: the torch-free warp agrees with LibTorch's.
+    EXPECT_TRUE(at::equal(labels->instance, labels::testing::TorchWarpedInstances(frames, 2, labels::LabelOptions{})));
     vehicle_pixels += labels->segmentation[0].sum().item<int64_t>();
     const at::Tensor flow = labels->flow[0];
     moving_pixels += (flow.ne(255) & flow.abs().gt(0.5)).any(0).sum().item<int64_t>();
