@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # `tbp metrics` end to end: label-style .npy folders written by numpy, a prediction folder
-# missing one token, holding one mis-shaped file and one token the labels lack.
+# missing one token, holding one mis-shaped file and one token the labels lack; and .npy files
+# whose headers lie (shapes larger than the file, non-integer or negative dimensions).
 # Usage: metrics_command_test.sh <tbp binary> <scratch dir>
 set -uo pipefail
 tbp=$1 scratch=$2
@@ -87,6 +88,26 @@ check "switch: tp" json_value "$sw" "d['counts']['long']['pq_tp']" $((n - 1))
 check "switch: fp, fn" json_value "$sw" "d['counts']['long']['pq_fp'] * 10 + d['counts']['long']['pq_fn']" 11
 check "switch: vpq long" json_value "$sw" "d['vpq']['long']" "$(/usr/bin/python3 -c "print(($n - 1) / $n)")"
 check "switch: iou unchanged" json_value "$sw" "d['iou']['long']" 1.0
+
+# Hostile .npy headers: a shape far larger than the file, a non-integer and a negative
+# dimension. Each sample is not scored, with the file and the problem named; nothing crashes
+# (before the header was checked, the first allocated 5e13 bytes and the others threw).
+/usr/bin/python3 - "$scratch" <<'EOF' || { echo "FAIL: writing the hostile .npy files"; exit 1; }
+import os, shutil, sys
+d = sys.argv[1]
+for token, shape in (("huge", "(3, 100000000, 100000)"), ("word", "(3, abc, 50)"), ("minus", "(-3, 50, 50)")):
+    shutil.copytree(os.path.join(d, "pred", "a"), os.path.join(d, "hostile", token))
+    shutil.copytree(os.path.join(d, "gt", "a"), os.path.join(d, "hostile_gt", token))
+    header = "{'descr': '<i4', 'fortran_order': False, 'shape': %s, }" % shape
+    header += " " * ((64 - (10 + len(header) + 1) % 64) % 64) + "\n"
+    with open(os.path.join(d, "hostile", token, "instance.npy"), "wb") as f:
+        f.write(b"\x93NUMPY\x01\x00" + bytes([len(header) & 255, len(header) >> 8]) + header.encode() + bytes(64))
+EOF
+check "hostile headers: exit 1, no crash" exit_code 1 "$scratch/hostile.txt" "$tbp" metrics --pred "$scratch/hostile" \
+  --gt "$scratch/hostile_gt" --out "$scratch/hostile.json"
+check "huge shape named" contains "$scratch/hostile.txt" "huge: .*hostile/huge/instance.npy: truncated data (shape (3, 100000000, 100000)"
+check "word dimension named" contains "$scratch/hostile.txt" "word: .*dimension 'abc' that is not a non-negative integer"
+check "negative dimension named" contains "$scratch/hostile.txt" "minus: .*dimension '-3' that is not a non-negative integer"
 
 mkdir -p "$scratch/empty"
 check "nothing to score: exit 1" exit_code 1 "$scratch/empty.txt" "$tbp" metrics --pred "$scratch/empty" \
