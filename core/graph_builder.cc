@@ -255,6 +255,20 @@ void ConnectStreams(std::vector<BuiltNode>* nodes_ptr, std::vector<std::string>*
   }
 }
 
+// The executor's numbers: thread counts 0 (automatic) or more, at least one sample in flight.
+// Refused rather than clamped, so that a typo cannot silently change how a run is scheduled.
+void CheckExecutor(const ExecutorConfig& e, std::vector<std::string>* problems) {
+  if (e.num_threads() < 0)
+    problems->push_back(StrCat() << "executor.num_threads must be >= 0 (0 = all cores), got " << e.num_threads());
+  if (e.intra_op_threads() < 0) {
+    problems->push_back(StrCat() << "executor.intra_op_threads must be >= 0 (0 = automatic), got "
+                                 << e.intra_op_threads());
+  }
+  if (e.max_in_flight() < 1) {
+    problems->push_back(StrCat() << "executor.max_in_flight must be at least 1, got " << e.max_in_flight());
+  }
+}
+
 // Exactly one node without inputs (checked only once everything else is consistent, since a
 // broken wiring miscounts sources).
 void CheckOneSource(const std::vector<BuiltNode>& nodes, std::vector<std::string>* problems) {
@@ -307,6 +321,7 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
   }
   ConnectStreams(&nodes, &problems);
   CheckOneSource(nodes, &problems);
+  CheckExecutor(config.executor(), &problems);
   if (!problems.empty()) {
     std::string all;
     for (const auto& p : problems) all += (all.empty() ? "" : "\n") + p;

@@ -9,6 +9,9 @@
 #pragma once
 
 #include <cmath>
+#include <sstream>
+#include <string>
+#include <utility>
 
 namespace tbp::geometry {
 
@@ -31,5 +34,29 @@ struct BevGrid {
   int rows() const { return x.cells(); }
   int cols() const { return y.cells(); }
 };
+
+// More cells per axis than this are refused: 4096 cells of 0.5 m are 2 km, beyond what any
+// camera sees, and a grid of 50 km would make a label plane of gigabytes.
+inline constexpr int kMaxGridCells = 4096;
+
+// What is wrong with `grid`, or "": per axis, finite bounds with max > min, a positive
+// resolution, and 1 .. kMaxGridCells cells.
+inline std::string GridProblem(const BevGrid& grid) {
+  for (const auto& [name, a] : {std::pair<const char*, const BevAxis&>{"x", grid.x}, {"y", grid.y}}) {
+    std::ostringstream os;
+    if (!(std::isfinite(a.min) && std::isfinite(a.max) && a.max > a.min)) {
+      os << name << " bounds [" << a.min << ", " << a.max << "] must be finite with max > min";
+    } else if (!(std::isfinite(a.resolution) && a.resolution > 0)) {
+      os << name << " resolution " << a.resolution << " must be positive";
+    } else if ((a.max - a.min) / a.resolution > kMaxGridCells) {
+      os << name << " axis of " << (a.max - a.min) / a.resolution << " cells; at most " << kMaxGridCells
+         << " are allowed";
+    } else if (a.cells() < 1) {
+      os << name << " axis has no cells";
+    }
+    if (!os.str().empty()) return os.str();
+  }
+  return "";
+}
 
 }  // namespace tbp::geometry

@@ -114,7 +114,7 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
     ex.bev_to_global[f] = geometry::Matrix4dToTensor(geometry::YawOnly(lidar_pose * turn), torch::kDouble);
     for (int c = 0; c < cams; ++c) {
       const nuscenes::CameraFrame cam = db.Camera(row, c);
-      const std::string path = db.FilePath(*cam.sample_data);
+      TBP_ASSIGN_OR_RETURN(const std::string path, db.FilePath(*cam.sample_data));
       TBP_ASSIGN_OR_RETURN(cv::Mat image, stages::ReadCameraImage(path));
       TBP_ASSIGN_OR_RETURN(stages::ResizeCrop plan,
                            PlanFor(image.cols, image.rows, spec_.image_width, spec_.image_height, crops[c]));

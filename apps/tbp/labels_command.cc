@@ -22,6 +22,7 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
+#include "core/catch_exceptions.h"
 #include "core/npy_tensor.h"
 #include "data/labels/dataset_labels.h"
 #include "data/labels/label_tensors.h"
@@ -79,6 +80,10 @@ int LabelsMain(const LabelsArgs& args) {
   labels::LabelOptions options;
   options.grid.x = {-args.range, args.range, args.resolution};
   options.grid.y = {-args.range, args.range, args.resolution};
+  if (const std::string problem = geometry::GridProblem(options.grid); !problem.empty()) {
+    std::cerr << "tbp labels: --range " << args.range << " --resolution " << args.resolution << ": " << problem << "\n";
+    return 2;
+  }
   options.warp = args.warp == "rigid" ? labels::WarpMode::kRigid : labels::WarpMode::kFieryExact;
   options.filter_invisible = !args.keep_invisible;
 
@@ -97,16 +102,18 @@ int LabelsMain(const LabelsArgs& args) {
         records[k] = {{"sample_token", token}, {"status", "failed"}, {"reason", "cancelled by --fail-fast"}};
         return;
       }
-      Status s = [&]() -> Status {
-        TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(**db, sample));
-        const auto frames = labels::WindowFrames(**db, window);
-        TBP_ASSIGN_OR_RETURN(labels::SampleLabelTensors l,
-                             labels::BuildLabelTensors(frames, static_cast<int>(window.past.size()) - 1, options));
-        TBP_ASSIGN_OR_RETURN(auto map, maps.ForSample(**db, sample));
-        const at::Tensor hdmap =
-            labels::RasterizeMapTensor(*map, frames[window.past.size() - 1].ego_pose, options.grid);
-        return WriteSampleLabels((fs::path(args.out) / token).string(), l, hdmap);
-      }();
+      Status s = CatchExceptions(
+          [&]() -> Status {
+            TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(**db, sample));
+            const auto frames = labels::WindowFrames(**db, window);
+            TBP_ASSIGN_OR_RETURN(labels::SampleLabelTensors l,
+                                 labels::BuildLabelTensors(frames, static_cast<int>(window.past.size()) - 1, options));
+            TBP_ASSIGN_OR_RETURN(auto map, maps.ForSample(**db, sample));
+            const at::Tensor hdmap =
+                labels::RasterizeMapTensor(*map, frames[window.past.size() - 1].ego_pose, options.grid);
+            return WriteSampleLabels((fs::path(args.out) / token).string(), l, hdmap);
+          },
+          "sample " + token);
       records[k] = {{"sample_token", token}, {"status", s.ok() ? "done" : "failed"}};
       if (!s.ok()) {
         records[k]["reason"] = s.ToString();

@@ -27,6 +27,7 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/shard_merge.h"
+#include "core/catch_exceptions.h"
 #include "core/npy_tensor.h"
 #include "core/shard_outputs.h"
 #include "eval/metrics/tensor_metrics.h"
@@ -181,7 +182,13 @@ int MetricsMain(const MetricsArgs& args) {
   tbb::task_arena arena(args.threads > 0 ? args.threads : tbb::task_arena::automatic);
   arena.execute([&] {
     tbb::parallel_for(size_t{0}, both.size(), [&](size_t k) {
-      results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options);
+      const Status s = CatchExceptions(
+          [&] {
+            results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options);
+            return OkStatus();
+          },
+          "scoring " + both[k]);
+      if (!s.ok()) results[k].error = s.message();
     });
   });
   // Summed in token order, so the floating-point IoU sums do not depend on scheduling.

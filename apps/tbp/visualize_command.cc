@@ -50,8 +50,10 @@ std::vector<cv::Mat> ReadCameras(const nuscenes::Database& db, nuscenes::Row sam
   std::vector<cv::Mat> images;
   for (int i = 0; i < nuscenes::kNumCameras; ++i) {
     const nuscenes::CameraFrame cam = db.Camera(sample, i);
-    // A missing image becomes a "missing" tile rather than a lost picture.
-    images.push_back(cam.sample_data ? cv::imread(db.FilePath(*cam.sample_data), cv::IMREAD_COLOR) : cv::Mat());
+    // A missing image, or one whose filename would leave the dataroot, becomes a "missing"
+    // tile rather than a lost picture.
+    const StatusOr<std::string> path = cam.sample_data ? db.FilePath(*cam.sample_data) : NotFoundError("no image");
+    images.push_back(path.ok() ? cv::imread(*path, cv::IMREAD_COLOR) : cv::Mat());
   }
   return images;
 }

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 
+#include "data/nuscenes/file_checks.h"
 #include "data/nuscenes/pose.h"
 
 namespace tbp::labels {
@@ -44,6 +45,11 @@ StatusOr<std::shared_ptr<const MapLayers>> MapCache::ForSample(const nuscenes::D
   const nuscenes::Row log = db.Find(nuscenes::Table::kLog, db.Str(scene.log_token));
   if (log == nuscenes::kNoRow) return NotFoundError("scene " + std::string(scene.name) + " has no log");
   const std::string location(db.tables().log[log].location);
+  // The location names a file under maps/expansion/: it must not lead out of the dataroot.
+  if (auto problem = nuscenes::RelativePathProblem(location + ".json")) {
+    return InvalidArgumentError(StrCat() << "log '" << db.Str(db.tables().log[log].token) << "': location '" << location
+                                         << "': " << *problem);
+  }
   std::lock_guard<std::mutex> lock(mutex_);
   if (auto it = loaded_.find(location); it != loaded_.end()) return it->second;
   const std::string path = (std::filesystem::path(dataroot_) / "maps" / "expansion" / (location + ".json")).string();

@@ -251,8 +251,8 @@ class Checker {
       const auto& k = r.camera_intrinsic;
       if (!r.has_intrinsic) {
         Add(Table::kCalibratedSensor, r.token, i, "camera_intrinsic", "a camera needs a 3x3 intrinsic");
-      } else if (!(std::isfinite(k[0]) && std::isfinite(k[4]) && k[0] > 0 && k[4] > 0)) {
-        Add(Table::kCalibratedSensor, r.token, i, "camera_intrinsic", "focal lengths must be finite and positive");
+      } else if (auto problem = IntrinsicProblem(k)) {
+        Add(Table::kCalibratedSensor, r.token, i, "camera_intrinsic", *problem);
       }
     }
     for (size_t i = 0; i < t_.ego_pose.size(); ++i) {
@@ -322,6 +322,26 @@ class Checker {
 };
 
 }  // namespace
+
+std::optional<std::string> IntrinsicProblem(const std::array<double, 9>& k) {
+  for (double x : k) {
+    if (!std::isfinite(x)) return std::string("not finite (NaN, null or infinite)");
+  }
+  if (k[6] != 0 || k[7] != 0 || k[8] != 1) {
+    return std::string(StrCat() << "bottom row must be (0, 0, 1), got (" << k[6] << ", " << k[7] << ", " << k[8]
+                                << ")");
+  }
+  if (!(k[0] > 0 && k[0] <= kMaxFocalPixels && k[4] > 0 && k[4] <= kMaxFocalPixels)) {
+    return std::string(StrCat() << "focal lengths must be in (0, " << kMaxFocalPixels << "] pixels, got fx " << k[0]
+                                << ", fy " << k[4]);
+  }
+  if (k[3] != 0 || std::abs(k[1]) > kMaxFocalPixels || std::abs(k[2]) > kMaxFocalPixels ||
+      std::abs(k[5]) > kMaxFocalPixels) {
+    return std::string(StrCat() << "not a pinhole intrinsic (row 2 must start with 0; skew and principal point within "
+                                << kMaxFocalPixels << " pixels)");
+  }
+  return std::nullopt;
+}
 
 std::vector<SampleSensors> CheckConsistency(const Tables& t, const TableIndex& index, std::vector<Problem>* problems) {
   Checker c(t, index, problems);

@@ -11,12 +11,16 @@
 //    has nbr_samples samples, all of that scene, and reaches every sample of the scene;
 //    likewise each instance's annotation chain (first/last/nbr_annotations);
 //  - quaternions finite and unit-norm (geometry/rigid.h), translations and sizes finite, sizes > 0,
-//    cameras with a 3x3 intrinsic and positive image size, known modality and location;
+//    cameras with a 3x3 intrinsic that IntrinsicProblem accepts and positive image size,
+//    known modality and location;
 //  - scene names are unique (splits select scenes by name);
 //  - each sample has exactly one key frame of each of the 6 cameras and of LIDAR_TOP.
 // Duplicate tokens are TableIndex's finding; file checks live in file_checks.h.
 #pragma once
 
+#include <array>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "data/nuscenes/key_frames.h"
@@ -25,6 +29,15 @@
 #include "data/nuscenes/tables.h"
 
 namespace tbp::nuscenes {
+
+// What is wrong with a pinhole intrinsic [fx, s, cx; 0, fy, cy; 0, 0, 1] (row-major), or
+// nothing: every entry finite, the bottom row exactly (0, 0, 1), focal lengths in
+// (0, kMaxFocalPixels], skew and principal point within kMaxFocalPixels. Such a matrix is
+// invertible; a zero bottom row, which makes the model's linalg.inv fail, or fx = 1e300,
+// which makes every projection collapse, is refused by name. The image decode node and the
+// trainer apply it to each camera they read, `tbp check` to every camera row.
+inline constexpr double kMaxFocalPixels = 1e5;
+std::optional<std::string> IntrinsicProblem(const std::array<double, 9>& k);
 
 // Returns the per-sample key frames it collected (so the loader does not redo the work).
 std::vector<SampleSensors> CheckConsistency(const Tables& t, const TableIndex& index, std::vector<Problem>* problems);

@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "data/nuscenes/consistency_checks.h"
+#include "data/nuscenes/file_checks.h"
 #include "data/nuscenes/table_loader.h"
 
 namespace tbp::nuscenes {
@@ -100,8 +101,10 @@ AnnotationView Database::Annotation(Row annotation) const {
   return v;
 }
 
-std::string Database::FilePath(const SampleData& sd) const {
-  return (std::filesystem::path(dataroot_) / std::string(sd.filename)).string();
+StatusOr<std::string> Database::FilePath(const SampleData& sd) const {
+  auto path = DataFilePath(dataroot_, sd.filename);
+  if (!path.ok()) return path.status().WithPrefix("sample_data '" + std::string(Str(sd.token)) + "'");
+  return path;
 }
 
 }  // namespace tbp::nuscenes

@@ -73,8 +73,10 @@ class Database {
   const std::vector<Row>& SampleAnnotations(Row sample) const { return sample_annotations_[sample]; }
   AnnotationView Annotation(Row annotation) const;
 
-  // <dataroot>/<filename> of a sample_data row (the image or point cloud; not read here).
-  std::string FilePath(const SampleData& sd) const;
+  // <dataroot>/<filename> of a sample_data row (the image or point cloud; not read here);
+  // InvalidArgument naming the row's token when the filename could lead out of the dataroot
+  // (DataFilePath, file_checks.h).
+  StatusOr<std::string> FilePath(const SampleData& sd) const;
 
  private:
   Database() = default;

@@ -2,7 +2,6 @@
 
 #include <filesystem>
 
-#include "core/status.h"
 #include "data/nuscenes/key_frames.h"
 
 namespace tbp::nuscenes {
@@ -15,14 +14,24 @@ std::optional<std::string> RelativePathProblem(std::string_view filename) {
     return std::string("absolute path; filenames must be relative to the dataroot");
   }
   int depth = 0;
+  bool climbs = false;
   for (const auto& part : p) {
     if (part == "..") {
+      climbs = true;
       if (--depth < 0) return std::string("path escapes the dataroot through '..'");
     } else if (part != "." && !part.empty()) {
       ++depth;
     }
   }
+  if (climbs) return std::string("path has a '..' component; filenames must stay below the dataroot without one");
   return std::nullopt;
+}
+
+StatusOr<std::string> DataFilePath(const std::string& dataroot, std::string_view filename) {
+  if (auto problem = RelativePathProblem(filename)) {
+    return InvalidArgumentError(StrCat() << "filename '" << filename << "': " << *problem);
+  }
+  return (fs::path(dataroot) / std::string(filename)).string();
 }
 
 namespace {

@@ -2,6 +2,7 @@
 
 #include <torch/serialize.h>
 
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -78,9 +79,18 @@ StatusOr<NamedTensors> ParseStateDict(const std::vector<char>& bytes, const std:
 }
 
 StatusOr<NamedTensors> ReadStateDictFile(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    return InvalidArgumentError(StrCat() << "'" << path << "' is a directory, not a state_dict file");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) return NotFoundError(StrCat() << "cannot open state_dict file '" << path << "'");
-  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<char> bytes;
+  try {
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  } catch (const std::exception& e) {  // libstdc++'s filebuf throws on read errors
+    return DataLossError(StrCat() << "error reading '" << path << "': " << e.what());
+  }
   if (in.bad()) return DataLossError(StrCat() << "error reading '" << path << "'");
   return ParseStateDict(bytes, "'" + path + "'");
 }

@@ -6,6 +6,8 @@
 
 #include "core/registry.h"
 #include "data/images/image_ops.h"
+#include "data/nuscenes/consistency_checks.h"
+#include "data/nuscenes/file_checks.h"
 #include "geometry/rigid_transform.h"
 #include "proto/frame.pb.h"
 
@@ -38,8 +40,10 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
   TBP_RET_CHECK(ref->camera_size() > 0, "sample '" << ref->sample_token() << "' has no cameras");
   for (const CameraFrame& cam : ref->camera()) {
     const CameraCalibration& calib = cam.calibration();
-    const std::string path = (std::filesystem::path(ref->dataroot()) / cam.image_path()).string();
-    TBP_ASSIGN_OR_RETURN(cv::Mat image, ReadCameraImage(path));
+    const StatusOr<std::string> path = nuscenes::DataFilePath(ref->dataroot(), cam.image_path());
+    if (!path.ok())
+      return path.status().WithPrefix(StrCat() << "sample '" << ref->sample_token() << "' " << calib.camera());
+    TBP_ASSIGN_OR_RETURN(cv::Mat image, ReadCameraImage(*path));
     TBP_ASSIGN_OR_RETURN(ResizeCrop plan, PlanResizeCrop(image.cols, image.rows, options_.width(), options_.height()));
     TBP_RET_CHECK(calib.intrinsic_size() == 9, calib.camera()
                                                    << " has " << calib.intrinsic_size() << " intrinsic values, not 9");
@@ -47,6 +51,10 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
     TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(calib.ego_to_global(), calib.camera() + " ego_to_global"));
     std::array<double, 9> k;
     for (int i = 0; i < 9; ++i) k[i] = calib.intrinsic(i);
+    if (auto problem = nuscenes::IntrinsicProblem(k)) {
+      return InvalidArgumentError(StrCat() << "sample '" << ref->sample_token() << "' " << calib.camera()
+                                           << ": camera intrinsic " << *problem);
+    }
     const std::array<double, 9> adjusted = PreparedIntrinsics(k, calib.image_width(), image.cols, plan);
     at::Tensor intrinsics = at::empty({3, 3}, at::kFloat);
     for (int i = 0; i < 9; ++i) intrinsics.data_ptr<float>()[i] = static_cast<float>(adjusted[i]);

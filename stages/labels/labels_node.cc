@@ -27,8 +27,8 @@ Status LabelsNode::Open(OpenContext& ctx) {
   TBP_ASSIGN_OR_RETURN(db_, nuscenes::Database::Load(options_.dataroot(), options_.version()));
   maps_ = std::make_unique<labels::MapCache>(options_.dataroot());
   label_options_.grid = geometry::BevGridFrom(options_.grid());
-  TBP_RET_CHECK(label_options_.grid.rows() > 0 && label_options_.grid.cols() > 0,
-                "LabelsNodeOptions.grid has no cells");
+  const std::string grid_problem = geometry::GridProblem(label_options_.grid);
+  TBP_RET_CHECK(grid_problem.empty(), "LabelsNodeOptions.grid: " << grid_problem);
   label_options_.warp =
       options_.warp() == LabelsNodeOptions::RIGID ? labels::WarpMode::kRigid : labels::WarpMode::kFieryExact;
   label_options_.filter_invisible = !options_.keep_invisible();

@@ -268,12 +268,26 @@ TEST_F(CheckerTest, ReportsAllProblemsNotOnlyTheFirst) {
 
 TEST(RelativePathTest, Cases) {
   EXPECT_FALSE(RelativePathProblem("samples/CAM_FRONT/a.jpg").has_value());
-  EXPECT_FALSE(RelativePathProblem("samples/../sweeps/a.jpg").has_value());  // stays inside
+  EXPECT_NE(RelativePathProblem("samples/../sweeps/a.jpg").value_or(""), "");  // no '..' at all
+  EXPECT_NE(RelativePathProblem("samples/../sweeps/a.jpg").value_or("").find("'..' component"), std::string::npos);
   EXPECT_FALSE(RelativePathProblem("./maps/a.png").has_value());
   EXPECT_TRUE(RelativePathProblem("").has_value());
   EXPECT_TRUE(RelativePathProblem("/abs/a.jpg").has_value());
   EXPECT_TRUE(RelativePathProblem("..").has_value());
   EXPECT_TRUE(RelativePathProblem("a/../../b").has_value());
+}
+
+TEST(RelativePathTest, DataFilePathJoinsSafeNamesAndRefusesTheRest) {
+  auto ok = DataFilePath("/data/nuscenes", "samples/CAM_FRONT/a.jpg");
+  ASSERT_TRUE(ok.ok()) << ok.status();
+  EXPECT_EQ(*ok, "/data/nuscenes/samples/CAM_FRONT/a.jpg");
+  for (const char* bad : {"../outside.jpg", "../../../../etc/passwd", "/etc/passwd", "samples/../x.jpg", ""}) {
+    auto refused = DataFilePath("/data/nuscenes", bad);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(refused.status().message().find(std::string("filename '") + bad + "'"), std::string::npos)
+        << refused.status();
+  }
 }
 
 }  // namespace

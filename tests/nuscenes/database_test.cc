@@ -84,7 +84,9 @@ TEST(DatabaseTest, CamerasInProjectOrderWithCalibrationAndPose) {
     EXPECT_DOUBLE_EQ(cam.calibrated_sensor->camera_intrinsic[0], 1266.4 + c);  // fx, row-major
     EXPECT_DOUBLE_EQ(cam.calibrated_sensor->camera_intrinsic[2], 816.3);       // cx
     EXPECT_EQ(cam.ego_pose->timestamp, cam.sample_data->timestamp);
-    EXPECT_TRUE(std::filesystem::exists(db->FilePath(*cam.sample_data)));
+    const auto path = db->FilePath(*cam.sample_data);
+    ASSERT_TRUE(path.ok()) << path.status();
+    EXPECT_TRUE(std::filesystem::exists(*path));
   }
   // CAM_BACK looks backwards: its optical axis is ego -x.
   const Eigen::Vector3d axis =

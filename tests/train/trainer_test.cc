@@ -249,7 +249,7 @@ TEST_F(TrainerTest, MissingImageStopsTrainingNamingTheSampleAndTheFile) {
   const nuscenes::Row scene = (*db)->FindSceneByName("scene-0061");
   ASSERT_NE(scene, nuscenes::kNoRow);
   const nuscenes::Row sample = (*db)->SceneSamples(scene)[3];
-  const std::string image = (*db)->FilePath(*(*db)->Camera(sample, 1).sample_data);
+  const std::string image = (*db)->FilePath(*(*db)->Camera(sample, 1).sample_data).value();
   ASSERT_TRUE(fs::remove(image));
   TrainOptions options = FastOptions();
   options.set_max_steps(50);

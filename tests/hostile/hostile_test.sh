@@ -1,0 +1,125 @@
+#!/usr/bin/env bash
+# Hostile input against the tbp commands, as a user with a damaged or malicious dataset,
+# config or command line would give it. Each case asserts the exit code, that the message
+# names the file, token, node or option at fault, and (for batch runs) that the manifest
+# accounts for every sample: done, or failed with its reason. None may end in a crash.
+# Usage: hostile_test.sh <tbp binary> <repo root> <scratch dir>
+set -uo pipefail
+tbp=$1 root=$2 scratch=$3
+py=/usr/bin/python3
+rm -rf "$scratch" && mkdir -p "$scratch"
+source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exit_code
+cd "$scratch"
+
+"$tbp" generate --out world --scenes 2 --samples-per-scene 9 --image-size 256x144 >gen.txt 2>&1 ||
+  { echo "FAIL: generate"; cat gen.txt; exit 1; }
+version=(--version v1.0-mini)
+decode() {  # decode WORLD OUT [ARGS...]: the image-reading graph over the train split
+  "$tbp" run --graph "$root/configs/dataset_decode.pbtxt" --dataroot "$1" "${version[@]}" --split train --out "$2" \
+    "${@:3}"
+}
+check "a clean world decodes" exit_code 0 clean.txt decode world clean
+samples=$(wc -l <clean/manifest.jsonl)
+
+# mutate NAME PYTHON: a copy of the world at NAME, changed by PYTHON (which sees `root` and
+# the helpers table(name) / save(name, rows) / first_camera_row()).
+mutate() {
+  rm -rf "$1" && cp -r world "$1"
+  "$py" - "$1" "$2" <<'PY'
+import json, os, sys
+root, code = sys.argv[1], sys.argv[2]
+def table(name): return json.load(open(os.path.join(root, "v1.0-mini", name + ".json")))
+def save(name, rows): json.dump(rows, open(os.path.join(root, "v1.0-mini", name + ".json"), "w"))
+def first_camera_row(rows): return next(r for r in rows if r["filename"].startswith("samples/CAM_"))
+exec(code)
+PY
+}
+# manifest OUT FAILED PATTERN: every sample recorded; exactly FAILED failed, each reason matching PATTERN.
+manifest() {
+  "$py" - "$1/manifest.jsonl" "$samples" "$2" "$3" <<'PY'
+import json, re, sys
+rows = [json.loads(l) for l in open(sys.argv[1])]
+want_rows, want_failed, pattern = int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+failed = [r for r in rows if r["status"] == "failed"]
+assert len(rows) == want_rows, f"{len(rows)} samples recorded, expected {want_rows}"
+assert all(r["status"] in ("done", "failed") for r in rows), rows
+assert len(failed) == want_failed, f"{len(failed)} failed, expected {want_failed}: {failed}"
+for r in failed:
+    assert re.search(pattern, r["reason"]), r["reason"]
+PY
+}
+
+# --- file names that lead out of the dataroot -------------------------------------------------
+cp "world/samples/CAM_FRONT/$(ls world/samples/CAM_FRONT | head -1)" outside.jpg  # a valid JPEG outside
+for spec in "up:../outside.jpg:path escapes the dataroot" "etc:../../../../etc/passwd:path escapes the dataroot" \
+            "absolute:/etc/passwd:absolute path" "dotdot:samples/../samples/x.jpg:path has a '..' component"; do
+  IFS=: read -r name filename reason <<<"$spec"
+  mutate "w_$name" "rows = table('sample_data'); first_camera_row(rows)['filename'] = '$filename'; save('sample_data', rows)"
+  check "$name: run exits 3" exit_code 3 "$name.txt" decode "w_$name" "r_$name"
+  check "$name: the manifest records the refused sample" manifest "r_$name" 1 "decode.*filename '$filename': $reason"
+  check "$name: tbp check flags it" exit_code 1 "check_$name.txt" "$tbp" check --dataroot "w_$name" "${version[@]}"
+  check "$name: tbp check names the field" contains "check_$name.txt" "sample_data .* filename: .*$reason"
+done
+check "escape: eval exits 3" exit_code 3 eval_up.txt "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" \
+  --dataroot w_up "${version[@]}" --split train --checkpoint "$root/models/tiny_tbp_former.pt" --out e_up
+check "escape: eval records it" manifest e_up 1 "filename '../outside.jpg': path escapes the dataroot"
+check "escape: eval still writes its metrics" test -s e_up/metrics.json
+# Links inside the dataroot are followed: samples/ on another disk is a common layout.
+rm -rf w_link && cp -r world w_link && mv w_link/samples samples_elsewhere && ln -s "$scratch/samples_elsewhere" w_link/samples
+check "symlinked samples/: run exits 0" exit_code 0 link.txt decode w_link r_link
+check "symlinked samples/: every sample done" manifest r_link 0 "."
+
+# --- damaged images -------------------------------------------------------------------------
+image_of() { "$py" -c "import json; print(next(r['filename'] for r in json.load(open('$1/v1.0-mini/sample_data.json')) if r['filename'].startswith('samples/CAM_')))"; }
+for spec in "empty:is empty \\(0 bytes\\)" "truncated:is truncated" "noise:cannot be decoded" "directory:does not exist"; do
+  IFS=: read -r name reason <<<"$spec"
+  rm -rf "i_$name" && cp -r world "i_$name"
+  img="i_$name/$(image_of "i_$name")"
+  case $name in
+    empty) : >"$img" ;;
+    truncated) head -c 600 "world/$(image_of world)" >"$img" ;;
+    noise) head -c 3000 /dev/urandom >"$img" ;;
+    directory) rm "$img" && mkdir "$img" ;;
+  esac
+  check "$name image: run exits 3" exit_code 3 "img_$name.txt" decode "i_$name" "ri_$name"
+  check "$name image: named with its path" manifest "ri_$name" 1 "camera image .*$(basename "$img") $reason"
+done
+
+# --- calibration ------------------------------------------------------------------------------
+for spec in "bottom:r['camera_intrinsic'][2] = [0, 0, 0]:bottom row must be (0, 0, 1)" \
+            "huge:r['camera_intrinsic'][0][0] = 1e300; r['camera_intrinsic'][1][1] = 1e300:focal lengths must be in" \
+            "negative:r['camera_intrinsic'][1][1] = -5:focal lengths must be in"; do
+  IFS=: read -r name change reason <<<"$spec"
+  mutate "k_$name" "rows = table('calibrated_sensor')
+r = next(r for r in rows if r['camera_intrinsic'])
+$change
+save('calibrated_sensor', rows)"
+  check "intrinsic $name: tbp check exits 1" exit_code 1 "k_$name.txt" "$tbp" check --dataroot "k_$name" "${version[@]}"
+  check "intrinsic $name: tbp check names it" contains "k_$name.txt" "calibrated_sensor [0-9a-f]* camera_intrinsic: $reason"
+  check "intrinsic $name: run refuses the root" exit_code 1 "kr_$name.txt" decode "k_$name" "rk_$name"
+  check "intrinsic $name: run names the row" contains "kr_$name.txt" "camera_intrinsic: $reason"
+done
+
+# --- checkpoints ------------------------------------------------------------------------------
+mkdir -p a_directory
+eval_with() { "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot world "${version[@]}" --split train "$@"; }
+check "checkpoint is a directory: exit 1" exit_code 1 ck_dir.txt eval_with --checkpoint a_directory --out e_ck1
+check "checkpoint is a directory: named" contains ck_dir.txt "'a_directory' is a directory, not a state_dict file"
+head -c 4000 /dev/urandom >noise.pt
+check "checkpoint of noise: exit 1" exit_code 1 ck_noise.txt eval_with --checkpoint noise.pt --out e_ck2
+check "checkpoint of noise: named" contains ck_noise.txt "noise.pt.*not a zip-format torch.save file"
+
+# --- options and command lines ------------------------------------------------------------------
+for value in 0 -1; do
+  check "max_in_flight=$value: exit 2" exit_code 2 "mif$value.txt" decode world "r_mif$value" --set "executor.max_in_flight=$value"
+  check "max_in_flight=$value: named" contains "mif$value.txt" "executor.max_in_flight must be at least 1, got $value"
+done
+check "num_threads=-3: exit 2" exit_code 2 threads.txt decode world r_threads --set executor.num_threads=-3
+check "num_threads=-3: named" contains threads.txt "executor.num_threads must be >= 0"
+labels() { "$tbp" labels --dataroot world "${version[@]}" --split train --out "l_$1" "${@:2}"; }
+check "labels --range 50000: exit 2" exit_code 2 range.txt labels range --range 50000 --resolution 0.5
+check "labels --range 50000: named" contains range.txt "200000 cells; at most 4096"
+check "labels --resolution 0: exit 2" exit_code 2 res.txt labels res --range 50 --resolution 0
+check "labels --resolution 0: named" contains res.txt "--resolution 0"
+
+finish
