@@ -36,22 +36,44 @@ if(CCACHE_PROGRAM)
   string(APPEND CMAKE_CXX_FLAGS " -fpch-preprocess")
 endif()
 
-find_package(Torch REQUIRED)
-# LibTorch is built with OpenMP: at::parallel_for is a header template that runs in parallel
-# only in translation units compiled with -fopenmp (without it, it silently runs the whole
-# range on the calling thread). Every target gets the flag, so the shared precompiled header
-# agrees with every translation unit.
-find_package(OpenMP REQUIRED COMPONENTS CXX)
-add_compile_options(${OpenMP_CXX_FLAGS})
-link_libraries(OpenMP::OpenMP_CXX)
-find_package(TBB REQUIRED)
+# TBP_TORCH_FREE_ONLY: configure and build only the libraries that need no LibTorch (Status and
+# .npy, graph configs, geometry's rigid maths, the nuScenes reader, the synthetic world, the
+# labels, the metrics) with their tests; LibTorch is not even looked for. The sanitizer smoke
+# and the fuzz targets build this way (scripts/sanitize.sh, scripts/fuzz.sh).
+option(TBP_TORCH_FREE_ONLY "Build only the parts that need no LibTorch" OFF)
+# TBP_SANITIZE: a -fsanitize= list for every target, e.g. address,undefined or thread.
+set(TBP_SANITIZE "" CACHE STRING "Sanitizers for every target (-fsanitize=...)")
+if(TBP_SANITIZE)
+  add_compile_options(-fsanitize=${TBP_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${TBP_SANITIZE})
+endif()
+# TBP_FUZZ: libFuzzer targets (fuzz/), with clang; every library gets coverage instrumentation.
+option(TBP_FUZZ "Build the libFuzzer targets of fuzz/ (needs clang and TBP_TORCH_FREE_ONLY)" OFF)
+if(TBP_FUZZ)
+  if(NOT TBP_TORCH_FREE_ONLY OR NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TBP_FUZZ needs -DTBP_TORCH_FREE_ONLY=ON and clang (scripts/fuzz.sh sets both)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
+if(NOT TBP_TORCH_FREE_ONLY)
+  find_package(Torch REQUIRED)
+  # LibTorch is built with OpenMP: at::parallel_for is a header template that runs in parallel
+  # only in translation units compiled with -fopenmp (without it, it silently runs the whole
+  # range on the calling thread). Every target gets the flag, so the shared precompiled header
+  # agrees with every translation unit.
+  find_package(OpenMP REQUIRED COMPONENTS CXX)
+  add_compile_options(${OpenMP_CXX_FLAGS})
+  link_libraries(OpenMP::OpenMP_CXX)
+  find_package(TBB REQUIRED)
+  find_package(benchmark REQUIRED)
+endif()
 find_package(Protobuf REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 QUIET)
 find_package(GTest REQUIRED)
-find_package(benchmark REQUIRED)
 find_package(Threads REQUIRED)
 
 include(cmake/TbpHelpers.cmake)
@@ -61,18 +83,29 @@ include(cmake/TbpHelpers.cmake)
 set(TBP_PLUGIN_ABI_VERSION 1)
 configure_file(cmake/build_config.h.in ${CMAKE_BINARY_DIR}/gen/tbp_build_config.h @ONLY)
 
+# Without LibTorch, the parts below that need it (model/, stages/ and up) are left out, and
+# the folders that mix both configure only their torch-free libraries.
 add_subdirectory(core)
 add_subdirectory(geometry)
-add_subdirectory(model)
+if(NOT TBP_TORCH_FREE_ONLY)
+  add_subdirectory(model)
+endif()
 add_subdirectory(data)
 add_subdirectory(eval)
-add_subdirectory(stages)
-add_subdirectory(train)
-add_subdirectory(plugins)
-add_subdirectory(apps)
-add_subdirectory(bench)
+if(NOT TBP_TORCH_FREE_ONLY)
+  add_subdirectory(stages)
+  add_subdirectory(train)
+  add_subdirectory(plugins)
+  add_subdirectory(apps)
+  add_subdirectory(bench)
+endif()
 
 enable_testing()
 add_subdirectory(tests)
+if(TBP_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 
-include(cmake/TbpInstall.cmake)
+if(NOT TBP_TORCH_FREE_ONLY)
+  include(cmake/TbpInstall.cmake)
+endif()

@@ -4,10 +4,12 @@
 # --- precompiled header ---------------------------------------------------------------
 # One PCH with <torch/torch.h> and the other heavy headers, built once and reused by every
 # target (a LibTorch translation unit costs 30-40 s without it).
-add_library(tbp_pch OBJECT ${CMAKE_SOURCE_DIR}/cmake/pch_anchor.cc)
-target_link_libraries(tbp_pch PUBLIC torch TBB::tbb protobuf::libprotobuf)
-target_include_directories(tbp_pch PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
-target_precompile_headers(tbp_pch PRIVATE ${CMAKE_SOURCE_DIR}/cmake/tbp_pch.h)
+if(NOT TBP_TORCH_FREE_ONLY)
+  add_library(tbp_pch OBJECT ${CMAKE_SOURCE_DIR}/cmake/pch_anchor.cc)
+  target_link_libraries(tbp_pch PUBLIC torch TBB::tbb protobuf::libprotobuf)
+  target_include_directories(tbp_pch PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
+  target_precompile_headers(tbp_pch PRIVATE ${CMAKE_SOURCE_DIR}/cmake/tbp_pch.h)
+endif()
 
 function(tbp_use_pch target)
   target_precompile_headers(${target} REUSE_FROM tbp_pch)

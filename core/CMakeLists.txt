@@ -24,6 +24,11 @@ add_library(tbp_config SHARED
 target_include_directories(tbp_config PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 target_link_libraries(tbp_config PUBLIC tbp_util protobuf::libprotobuf PRIVATE ${CMAKE_DL_LIBS})
 
+if(TBP_TORCH_FREE_ONLY)
+  add_subdirectory(distributed)  # its launcher environment (tbp_launch) is torch-free
+  return()
+endif()
+
 # libtbp_core: the engine. Shared so that plugins and the host share one registry, one
 # protobuf descriptor pool and one copy of every type they exchange.
 add_library(tbp_core SHARED

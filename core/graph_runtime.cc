@@ -159,8 +159,10 @@ class Execution {
     num_threads_ = exec_.num_threads() > 0 ? exec_.num_threads()
                                            : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     max_in_flight_ = std::max(1, exec_.max_in_flight());
-    intra_op_threads_ =
-        exec_.intra_op_threads() > 0 ? exec_.intra_op_threads() : std::max(1, num_threads_ / max_in_flight_);
+    // Deterministic runs fix the split: LibTorch's reductions are then summed in the same
+    // order whatever the number of samples in flight.
+    const int automatic = exec_.deterministic() ? 1 : std::max(1, num_threads_ / max_in_flight_);
+    intra_op_threads_ = exec_.intra_op_threads() > 0 ? exec_.intra_op_threads() : automatic;
     for (size_t i = 0; i < graph.nodes.size(); ++i) {
       if (graph.nodes[i].contract.gathers_parts()) collectors_[i] = std::make_unique<PartCollector>();
     }

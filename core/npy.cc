@@ -65,8 +65,13 @@ int64_t NpyElementSize(NpyDtype dtype) { return TypeOf(dtype).size; }
 const char* NpyDtypeName(NpyDtype dtype) { return TypeOf(dtype).name; }
 
 int64_t NpyHeader::NumElements() const {
+  for (int64_t d : shape) {
+    if (d == 0) return 0;  // before any product: (huge, huge, 0) is empty, not an overflow
+  }
   int64_t n = 1;
-  for (int64_t d : shape) n *= d;
+  for (int64_t d : shape) {
+    if (__builtin_mul_overflow(n, d, &n)) return std::numeric_limits<int64_t>::max();
+  }
   return n;
 }
 

@@ -27,6 +27,8 @@ const char* NpyDtypeName(NpyDtype dtype);
 struct NpyHeader {
   NpyDtype dtype = NpyDtype::kFloat32;
   std::vector<int64_t> shape;
+  // 0 when any dimension is 0; saturates at INT64_MAX for a shape no file can hold (a
+  // header ReadNpyHeader accepted never does).
   int64_t NumElements() const;
   int64_t NumBytes() const { return NumElements() * NpyElementSize(dtype); }
 };

@@ -6,6 +6,10 @@ add_library(tbp_rigid SHARED rigid.cc)
 target_include_directories(tbp_rigid PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_rigid PUBLIC tbp_util Eigen3::Eigen)
 
+if(TBP_TORCH_FREE_ONLY)
+  return()
+endif()
+
 # libtbp_geometry: the RigidTransform message and 4x4 tensors to and from the maths.
 add_library(tbp_geometry SHARED
   rigid_transform.cc

@@ -20,6 +20,7 @@ packages=(
   python3-torch python3-torchvision python3-numpy   # test-only independent references
   chromium                # test-only: opens the pictures' index.html headless and screenshots it
   clang-format            # scripts/format.sh and the tbp_format test
+  clang-14 libclang-rt-14-dev   # scripts/fuzz.sh: libFuzzer targets with ASan + UBSan
 )
 
 missing=()

@@ -1,5 +1,13 @@
 include(GoogleTest)
 
+# Without LibTorch (TBP_TORCH_FREE_ONLY): the suites of the torch-free parts only.
+if(TBP_TORCH_FREE_ONLY)
+  add_subdirectory(nuscenes)
+  add_subdirectory(synthetic)
+  add_subdirectory(torch_free)
+  return()
+endif()
+
 # Engine tests. Test-only nodes (tests/core/test_nodes.cc) register in this binary.
 add_executable(tbp_core_tests
   core/test_nodes.cc

@@ -3,6 +3,10 @@ add_library(tbp_launch SHARED launch_environment.cc)
 target_include_directories(tbp_launch PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_launch PUBLIC tbp_util)
 
+if(TBP_TORCH_FREE_ONLY)
+  return()
+endif()
+
 # libtbp_distributed: c10d's TCPStore and Gloo process group behind one handle, and the
 # batch norm that synchronises its statistics across ranks.
 add_library(tbp_distributed SHARED distributed.cc sync_batch_norm.cc)

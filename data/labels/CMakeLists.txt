@@ -13,6 +13,10 @@ target_include_directories(tbp_labels PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_labels PUBLIC tbp_util tbp_rigid tbp_nuscenes Eigen3::Eigen ${OpenCV_LIBS}
                       PRIVATE nlohmann_json::nlohmann_json)
 
+if(TBP_TORCH_FREE_ONLY)
+  return()
+endif()
+
 # libtbp_label_tensors: the labels as tensors, and the warp of BEV feature tensors
 # (bev_warp.h) that the temporal buffer and the trainer use.
 add_library(tbp_label_tensors SHARED

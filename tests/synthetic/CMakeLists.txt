@@ -7,6 +7,10 @@ add_executable(tbp_synthetic_tests
 target_link_libraries(tbp_synthetic_tests PRIVATE tbp_synthetic GTest::gtest GTest::gtest_main)
 gtest_discover_tests(tbp_synthetic_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
 
+if(TBP_TORCH_FREE_ONLY)
+  return()
+endif()
+
 # The generated world read back by the checker, the reader and the label maker.
 add_executable(tbp_generated_world_tests checker_accepts_test.cc)
 target_include_directories(tbp_generated_world_tests PRIVATE ${CMAKE_SOURCE_DIR})

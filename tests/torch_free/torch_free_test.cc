@@ -78,6 +78,13 @@ TEST(TorchFreeNpyTest, HostileHeadersAreRefusedBeforeAnyAllocation) {
   auto empty = ReadNpyArray(
       WriteRaw("empty.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': (1000000000000, 0), }", ""));
   EXPECT_TRUE(empty.ok()) << empty.status();
+  // Found by the .npy fuzzer: zero elements, but huge other dimensions whose product
+  // overflowed before the zero was reached.
+  auto huge_but_empty = ReadNpyArray(WriteRaw(
+      "huge_empty.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': (770000000000000000, 10000000, 0), }", ""));
+  ASSERT_TRUE(huge_but_empty.ok()) << huge_but_empty.status();
+  EXPECT_EQ(huge_but_empty->header.NumElements(), 0);
+  EXPECT_TRUE(huge_but_empty->bytes.empty());
   auto big_endian =
       ReadNpyArray(WriteRaw("be.npy", "{'descr': '>f4', 'fortran_order': False, 'shape': (2, 4), }", eight_floats));
   EXPECT_EQ(big_endian.status().code(), StatusCode::kUnimplemented);
