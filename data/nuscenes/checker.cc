@@ -2,10 +2,39 @@
 
 #include "data/nuscenes/consistency_checks.h"
 #include "data/nuscenes/file_checks.h"
+
+#include <set>
+
+#include "data/nuscenes/splits.h"
 #include "data/nuscenes/table_index.h"
 #include "data/nuscenes/table_loader.h"
 
 namespace tbp::nuscenes {
+namespace {
+
+// splits.json, when the root has one: it must parse, and its custom splits must name scenes
+// of the scene table (`tbp run --split` would refuse them later, after loading everything).
+void CheckSplits(const std::string& dataroot, const std::string& version, const Tables& tables,
+                 std::vector<Problem>* problems) {
+  auto splits = Splits::Load(dataroot, version);
+  if (!splits.ok()) {
+    problems->push_back({"splits.json", "", "", splits.status().message()});
+    return;
+  }
+  std::set<std::string_view> scenes;
+  for (const Scene& scene : tables.scene) scenes.insert(scene.name);
+  for (const std::string& name : splits->Names()) {
+    if (!splits->IsCustom(name)) continue;
+    const StatusOr<std::vector<std::string>> split_scenes = splits->Scenes(name);  // kept alive for the loop
+    for (const std::string& scene : *split_scenes) {
+      if (scenes.count(scene) == 0) {
+        problems->push_back({"splits.json", name, "", "scene '" + scene + "' is not in the scene table"});
+      }
+    }
+  }
+}
+
+}  // namespace
 
 std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version) {
   std::vector<Problem> problems;
@@ -15,6 +44,7 @@ std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string
   index.Build(tables, &problems);
   (void)CheckConsistency(tables, index, &problems);
   CheckFiles(dataroot, version, tables, index, &problems);
+  CheckSplits(dataroot, version, tables, &problems);
   return problems;
 }
 

@@ -3,9 +3,11 @@
 //
 // Contract: returns every problem found, in this order: table files and field types
 // (table_loader.h), empty/duplicate tokens (table_index.h), table consistency
-// (consistency_checks.h), referenced files (file_checks.h). An empty result means the root
-// is clean. It never stops at the first problem and works on roots that Database::Load
-// rejects: it checks the tolerant typed rows, not the Database.
+// (consistency_checks.h), referenced files (file_checks.h), and splits.json when there is one
+// (it must parse, and its splits must name scenes of the scene table; table "splits.json",
+// token the split). An empty result means the root is clean. It never stops at the first
+// problem and works on roots that Database::Load rejects: it checks the tolerant typed rows,
+// not the Database.
 #pragma once
 
 #include <string>

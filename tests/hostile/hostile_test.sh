@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Hostile input against the tbp commands, as a user with a damaged or malicious dataset,
-# config or command line would give it. Each case asserts the exit code, that the message
+# config or command line would give it: 41 cases over file names, tables, splits, images,
+# calibration, checkpoints, graph configs, plugins, options, output paths and command lines. Each case asserts the exit code, that the message
 # names the file, token, node or option at fault, and (for batch runs) that the manifest
 # accounts for every sample: done, or failed with its reason. None may end in a crash.
 # Usage: hostile_test.sh <tbp binary> <repo root> <scratch dir>
@@ -69,6 +70,37 @@ rm -rf w_link && cp -r world w_link && mv w_link/samples samples_elsewhere && ln
 check "symlinked samples/: run exits 0" exit_code 0 link.txt decode w_link r_link
 check "symlinked samples/: every sample done" manifest r_link 0 "."
 
+# --- tables and splits ---------------------------------------------------------------------------
+table_case() {  # table_case NAME PYTHON-OR-SHELL-MUTATION PATTERN: tbp check exits 1 naming PATTERN
+  check "$1: tbp check exits 1" exit_code 1 "t_$1.txt" "$tbp" check --dataroot "t_$1" "${version[@]}"
+  check "$1: tbp check names it" contains "t_$1.txt" "$2"
+}
+mutate t_duplicate "rows = table('sample_data'); rows[1]['token'] = rows[0]['token']; save('sample_data', rows)"
+table_case duplicate "sample_data [0-9a-f]* token: duplicate token (rows 0 and 1)"
+check "duplicate token: run refuses the root" exit_code 1 t_duplicate_run.txt decode t_duplicate r_duplicate
+check "duplicate token: run names it" contains t_duplicate_run.txt "duplicate token"
+mutate t_backwards "rows = table('sample'); next(r for r in rows if r['prev'])['timestamp'] = 0; save('sample', rows)"
+table_case backwards "sample [0-9a-f]* timestamp: 0 does not increase along the chain"
+mutate t_not_json "open(os.path.join(root, 'v1.0-mini', 'scene.json'), 'w').write('[{\"token\": ')"
+table_case not_json "scene: .*scene.json:1:[0-9]*: syntax error"
+mutate t_missing "os.remove(os.path.join(root, 'v1.0-mini', 'ego_pose.json'))"
+table_case missing "ego_pose: missing table file .*ego_pose.json"
+mutate t_splits "open(os.path.join(root, 'v1.0-mini', 'splits.json'), 'w').write('{\"train\": [\"scene-0061\"')"
+table_case splits "splits.json: .*splits.json:1:[0-9]*: syntax error"
+mutate t_split_scene "import json as j; p = os.path.join(root, 'v1.0-mini', 'splits.json'); d = j.load(open(p)); d['train'].append('scene-9999'); j.dump(d, open(p, 'w'))"
+table_case split_scene "splits.json train: scene 'scene-9999' is not in the scene table"
+mutate t_nan "rows = table('ego_pose'); rows[0]['translation'][0] = None; save('ego_pose', rows)"
+table_case nan "ego_pose [0-9a-f]* translation: not finite (NaN, null or infinite)"
+mutate t_quaternion "rows = table('ego_pose'); rows[1]['rotation'] = [0, 0, 0, 0]; save('ego_pose', rows)"
+table_case quaternion "ego_pose [0-9a-f]* rotation: quaternion has zero norm"
+mutate t_size "rows = table('sample_annotation'); rows[0]['size'][0] = -1; save('sample_annotation', rows)"
+table_case size "sample_annotation [0-9a-f]* size: width, length, height must be finite and positive"
+mutate t_empty_name "rows = table('sample_data'); first_camera_row(rows)['filename'] = ''; save('sample_data', rows)"
+table_case empty_name "sample_data [0-9a-f]* filename: empty filename"
+rm -rf t_loop && cp -r world t_loop && ln -s . t_loop/samples/loop
+check "a symlink loop in the dataroot: tbp check finishes clean" exit_code 0 t_loop.txt timeout 60 "$tbp" check \
+  --dataroot t_loop "${version[@]}"
+
 # --- damaged images -------------------------------------------------------------------------
 image_of() { "$py" -c "import json; print(next(r['filename'] for r in json.load(open('$1/v1.0-mini/sample_data.json')) if r['filename'].startswith('samples/CAM_')))"; }
 for spec in "empty:is empty \\(0 bytes\\)" "truncated:is truncated" "noise:cannot be decoded" "directory:does not exist"; do
@@ -116,10 +148,42 @@ for value in 0 -1; do
 done
 check "num_threads=-3: exit 2" exit_code 2 threads.txt decode world r_threads --set executor.num_threads=-3
 check "num_threads=-3: named" contains threads.txt "executor.num_threads must be >= 0"
+check "an unknown --set field: exit 2" exit_code 2 set.txt decode world r_set --set decode.widht=3
+check "an unknown --set field: named" contains set.txt "node 'decode': tbp.ImageDecodeOptions has no field 'widht'"
+sed 's/"ImageDecodeNode"/"ImageDecdeNode"/' "$root/configs/dataset_decode.pbtxt" >bad_type.pbtxt
+check "an unknown node type: exit 2" exit_code 2 type.txt "$tbp" run --graph bad_type.pbtxt --dataroot world \
+  "${version[@]}" --split train --out r_type
+check "an unknown node type: named" contains type.txt "node 'decode': unknown node type 'ImageDecdeNode'"
+printf 'plugin { path: "libtbp_nothing_here.so" }\n' >plugin.pbtxt
+check "a missing plugin: exit 2" exit_code 2 plugin.txt decode world r_plugin --overlay plugin.pbtxt
+check "a missing plugin: named" contains plugin.txt "plugin.pbtxt: plugin library 'libtbp_nothing_here.so' not found"
+: >a_file
+check "--out is a file: exit 2" exit_code 2 out_file.txt decode world a_file
+check "--out is a file: named" contains out_file.txt "cannot create output folder a_file"
+check "another model's checkpoint: exit 1" exit_code 1 ck_other.txt eval_with \
+  --checkpoint "$root/models/tiny_warp_conv3d.pt" --out e_ck3
+check "another model's checkpoint: the part named" contains ck_other.txt "part 'encoder': state_dict does not match"
+check "intra_op_threads=-2: exit 2" exit_code 2 intra.txt decode world r_intra --set executor.intra_op_threads=-2
+check "intra_op_threads=-2: named" contains intra.txt "executor.intra_op_threads must be >= 0"
+check "an unknown split: exit 1" exit_code 1 split.txt "$tbp" run --graph "$root/configs/dataset_decode.pbtxt" \
+  --dataroot world "${version[@]}" --split nope --out r_split
+check "an unknown split: named with the known ones" contains split.txt "unknown split 'nope'; known splits: "
+check "an unknown option: exit 2" exit_code 2 option.txt "$tbp" run --bogus
+# A scene of one sample: it runs, and is not scored for want of a window, with that reason.
+"$tbp" generate --out one --scenes 1 --samples-per-scene 1 --image-size 64x36 >one_gen.txt 2>&1
+check "a one-sample scene: eval exits 0" exit_code 0 one.txt "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" \
+  --dataroot one "${version[@]}" --split train --checkpoint "$root/models/tiny_tbp_former.pt" --out e_one
+check "a one-sample scene: not scored, with the reason" "$py" -c "
+import json; m = json.load(open('e_one/metrics.json'))
+assert m['num_samples'] == 0 and len(m['not_scored']) == 1, m['not_scored']
+assert 'no full window' in m['not_scored'][0]['reason'], m['not_scored']
+assert [json.loads(l)['status'] for l in open('e_one/manifest.jsonl')] == ['done']"
 labels() { "$tbp" labels --dataroot world "${version[@]}" --split train --out "l_$1" "${@:2}"; }
 check "labels --range 50000: exit 2" exit_code 2 range.txt labels range --range 50000 --resolution 0.5
 check "labels --range 50000: named" contains range.txt "200000 cells; at most 4096"
 check "labels --resolution 0: exit 2" exit_code 2 res.txt labels res --range 50 --resolution 0
 check "labels --resolution 0: named" contains res.txt "--resolution 0"
+check "labels --warp bogus: exit 2" exit_code 2 warp.txt labels warp --warp bogus
+check "labels --warp bogus: named" contains warp.txt "--warp must be fiery or rigid, got 'bogus'"
 
 finish
