@@ -14,6 +14,7 @@ add_executable(tbp
   tbp/bench_command.cc
   tbp/training_job.cc
   tbp/progress.cc
+  tbp/interrupt.cc
   tbp/ranks.cc
   tbp/shard_merge.cc
   tbp/evaluation_graph.cc)

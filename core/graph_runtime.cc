@@ -206,7 +206,7 @@ class Execution {
             tracker_.AbandonInFlight("",
                                      "sample did not reach every sink: a join got fan-out parts on one input and "
                                      "whole samples on another");
-        if (!source_exhausted_) {
+        if (!source_exhausted_ && !interrupted_) {
           stalled = InternalError(StrCat() << "run stalled with " << stuck
                                            << " samples stuck in flight before the source ended "
                                               "(see manifest.jsonl)");
@@ -216,6 +216,7 @@ class Execution {
       result.status = cancelled_ ? first_error_ : !stalled.ok() ? stalled : close;
     });
     result.samples = tracker_.Finished();
+    result.interrupted = interrupted_;
     if (profiler_.enabled()) {
       result.profile = profiler_.Summarize();
       result.profile.set_graph_name(graph_.config.name());
@@ -379,6 +380,11 @@ class Execution {
   EmissionPtr SourceBody(tbb::flow_control& fc) {
     const int i = graph_.source;
     if (cancelled_) {
+      fc.stop();
+      return nullptr;
+    }
+    if (hooks_.stop_requested && hooks_.stop_requested()) {
+      interrupted_ = true;
       fc.stop();
       return nullptr;
     }
@@ -627,6 +633,7 @@ class Execution {
   int64_t next_sequence_ = 0;  // source body is serial
   int consecutive_source_failures_ = 0;
   bool source_exhausted_ = false;  // written by the serial source body, read after the run
+  bool interrupted_ = false;       // likewise
   std::atomic<bool> cancelled_{false};
   std::mutex error_mutex_, hook_mutex_;
   Status first_error_;

@@ -39,6 +39,9 @@ struct RunResult {
   std::string trace_json;             // Chrome trace when profiling with trace on
   int num_threads = 0;
   int intra_op_threads = 0;
+  // The source stopped because RunHooks::stop_requested said so; the samples it had emitted
+  // finished (done or failed), the ones after them were never started.
+  bool interrupted = false;
 
   int64_t failed_count() const;
 };
@@ -49,6 +52,9 @@ struct RunHooks {
   // Called (from any thread, serialized) each time a sample completes at the sinks;
   // samples cancelled or stuck at the end of a run are only in RunResult::samples.
   std::function<void(const SampleRecord&)> on_sample_done;
+  // Asked before the source emits each sample; true stops it there (an interrupt: SIGINT).
+  // The samples in flight drain through the graph, so each ends done or failed.
+  std::function<bool()> stop_requested;
 };
 
 RunResult RunGraph(const ValidatedGraph& graph, const RunParams& params, const RunHooks& hooks = {});

@@ -40,6 +40,10 @@ gtest_discover_tests(tbp_progress_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOU
 add_test(NAME tbp_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/cli_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/cli_test)
 set_tests_properties(tbp_cli PROPERTIES TIMEOUT 600)
+# SIGINT / SIGTERM during `tbp eval` (tests/apps/interrupt_test.sh).
+add_test(NAME tbp_interrupt COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/interrupt_test.sh
+         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/interrupt_test)
+set_tests_properties(tbp_interrupt PROPERTIES TIMEOUT 300 ENVIRONMENT "OPENBLAS_CORETYPE=Haswell")
 # `tbp bench`: the real graph benchmark through the tool, and stand-in programs for failures.
 add_test(NAME tbp_bench_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/bench_command_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_BINARY_DIR}/bench_command_test)

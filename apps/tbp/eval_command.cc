@@ -15,6 +15,7 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/evaluation_graph.h"
+#include "apps/tbp/interrupt.h"
 #include "apps/tbp/shard_merge.h"
 #include "core/graph_config.h"
 
@@ -77,6 +78,17 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
     return 2;
   }
   int code = ExecuteRun(who, config, graph_path, out, params, ranks);
+  if (InterruptSignal() != 0) {
+    // The metrics sink closed over the samples that finished: a metrics.json of those would
+    // read as the split's. The instance maps and labels of the finished samples stay.
+    std::error_code ignored;
+    for (const char* name : {"metrics.json", "metrics.md"}) {
+      std::filesystem::remove(std::filesystem::path(out) / ShardedName(name, shard), ignored);
+    }
+    std::cerr << who << ": no metrics.json for an interrupted run; `tbp metrics --pred " << out << "/instances --gt "
+              << out << "/labels` scores the samples that finished\n";
+    return code;
+  }
   if (launched && !ranks->group->is_main()) return code;
   if (launched) {
     StatusOr<MetricsMerge> merged = MergeShardMetrics({out}, out, ranks->group->world_size());

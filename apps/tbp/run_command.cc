@@ -12,6 +12,7 @@
 #include <optional>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/interrupt.h"
 #include "apps/tbp/progress.h"
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
@@ -97,7 +98,9 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
 
   std::optional<Progress> progress;
   if (prints) progress.emplace(who + " " + config.name());
+  InstallInterruptHandlers();
   RunHooks hooks;
+  hooks.stop_requested = [] { return InterruptSignal() != 0; };
   hooks.on_start = [&](int64_t expected) {
     if (progress) progress->Start(expected);
   };
@@ -129,6 +132,12 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
     code = 1;
   } else if (result.failed_count() > 0) {
     code = 3;
+  }
+  if (result.interrupted) {
+    std::cerr << who << ": interrupted by " << InterruptSignalName() << ": the " << result.samples.size()
+              << " samples it had started finished and are in " << out << "/" << ShardedName("manifest.jsonl", shard)
+              << "; the rest were not started\n";
+    return 128 + InterruptSignal();
   }
   if (shard.sharded() && !(ranks && ranks->launched())) {
     std::cout << who << ": shard " << shard.index << " of " << shard.count << " done; merge the shards' folders with "

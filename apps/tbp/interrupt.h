@@ -1,0 +1,18 @@
+// SIGINT and SIGTERM for the batch commands. The first signal asks the run to stop: the source
+// emits nothing more, the samples in flight finish, and the command writes its manifest and
+// exits 128 + the signal (130, 143). A second signal ends the process at once, as the default
+// action would.
+#pragma once
+
+namespace tbp {
+
+// Installs the handlers (idempotent).
+void InstallInterruptHandlers();
+
+// 0 until a signal arrived; then SIGINT or SIGTERM.
+int InterruptSignal();
+
+// "SIGINT" or "SIGTERM".
+const char* InterruptSignalName();
+
+}  // namespace tbp
