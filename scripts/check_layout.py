@@ -33,7 +33,7 @@ PART_RANKS = {
 }
 EXEMPT = ("tests/", "examples/")
 OPTIONS_HEADER = re.compile(r"^stages/[a-z_0-9]+/[a-z_0-9]+_options\.pb\.h$")
-TORCH_FREE = ("data/nuscenes/", "data/synthetic/", "data/labels/", "geometry/rigid.", "geometry/bev_grid.h",
+TORCH_FREE = ("data/nuscenes/", "data/synthetic/", "data/labels/", "data/images/image_file.", "geometry/rigid.", "geometry/bev_grid.h",
               "core/status.", "core/npy.", "core/contract.", "core/registry.", "core/plugin_api.h",
               "core/plugin_loader.", "core/graph_config.", "core/distributed/launch_environment.",
               "eval/metrics/bev_metrics.")

@@ -1,14 +1,16 @@
 // `tbp check --dataroot D --version V`: validates a nuScenes root with the project's own
 // format checker (data/nuscenes/checker.h), which stands in for the devkit's load-time
 // checks. Prints every problem as "<table> <token> <field>: <message>", one per line, then
-// a count. Exit codes: 0 clean; 1 problems found (a missing version folder included);
-// 2 bad command line or a --dataroot that is not a directory.
+// a count. With --images it also decodes every camera image, in parallel with a progress line
+// (hours on trainval, so off by default). Exit codes: 0 clean; 1 problems found (a missing
+// version folder included); 2 bad command line or a --dataroot that is not a directory.
 #include <filesystem>
 #include <iostream>
 #include <string>
 
 #include <CLI/CLI.hpp>
 
+#include "apps/tbp/progress.h"
 #include "data/nuscenes/checker.h"
 
 namespace tbp::app {
@@ -19,6 +21,10 @@ void AddCheckCommand(CLI::App& app, int* exit_code) {
   static std::string version = "v1.0-mini";
   cmd->add_option("--dataroot", dataroot, "Dataset root (holds <version>/, samples/, maps/)")->required();
   cmd->add_option("--version", version, "Version folder, e.g. v1.0-mini or v1.0-trainval")->capture_default_str();
+  static bool images = false;
+  static int threads = 0;
+  cmd->add_flag("--images", images, "Also decode every camera image, as a run would read it (slow)");
+  cmd->add_option("--threads", threads, "Threads decoding images (0 = all cores)")->capture_default_str();
   cmd->callback([exit_code] {
     std::error_code ec;
     if (!std::filesystem::is_directory(dataroot, ec)) {
@@ -26,7 +32,14 @@ void AddCheckCommand(CLI::App& app, int* exit_code) {
       *exit_code = 2;
       return;
     }
-    const auto problems = nuscenes::CheckDataset(dataroot, version);
+    Progress progress("tbp check --images", "images");
+    nuscenes::ImageCheckOptions options;
+    options.images = images;
+    options.threads = threads;
+    options.on_images = [&](int64_t count) { progress.Start(count); };
+    options.on_image = [&](bool failed) { progress.Tick(failed); };
+    const auto problems = nuscenes::CheckDataset(dataroot, version, options);
+    if (images) progress.Finish();
     for (const auto& p : problems) std::cout << p.ToString() << "\n";
     if (problems.empty()) {
       std::cout << "tbp check: " << dataroot << "/" << version << ": no problems\n";

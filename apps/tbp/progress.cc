@@ -2,12 +2,21 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 
-#include "core/profiler.h"
-
 namespace tbp::app {
+namespace {
+
+// Torch-free and engine-free: the progress line is compiled into the torch-free `tbp check`
+// stand-in too.
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
 
 std::string FormatDuration(double seconds) {
   const int64_t s = static_cast<int64_t>(std::llround(std::max(0.0, seconds)));

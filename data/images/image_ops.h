@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/status.h"
+#include "data/images/image_file.h"
 
 namespace tbp::stages {
 
@@ -35,10 +36,6 @@ std::array<double, 9> AdjustIntrinsics(const std::array<double, 9>& k, const Res
 // the trainer both prepare images this way.
 std::array<double, 9> PreparedIntrinsics(std::array<double, 9> k, int calibrated_width, int file_width,
                                          const ResizeCrop& plan);
-
-// Decodes an image file (BGR). Missing, unreadable or truncated files (a JPEG must end with
-// its EOI marker) are DATA_LOSS / NOT_FOUND errors naming the path.
-StatusOr<cv::Mat> ReadCameraImage(const std::string& path);
 
 // Resize + crop + RGB + (x / 255 - mean) / std, as float32 [3, height, width].
 at::Tensor PrepareImage(const cv::Mat& bgr, const ResizeCrop& plan, const std::array<float, 3>& mean,

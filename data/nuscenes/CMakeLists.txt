@@ -12,10 +12,12 @@ add_library(tbp_nuscenes SHARED
   key_frames.cc
   consistency_checks.cc
   file_checks.cc
+  image_checks.cc
   checker.cc
   pose.cc
   database.cc
   splits.cc
   windows.cc
   shards.cc)
-target_link_libraries(tbp_nuscenes PUBLIC tbp_util tbp_rigid nlohmann_json::nlohmann_json Eigen3::Eigen)
+target_link_libraries(tbp_nuscenes PUBLIC tbp_util tbp_rigid nlohmann_json::nlohmann_json Eigen3::Eigen
+                      PRIVATE tbp_image_files)

@@ -1,10 +1,10 @@
 #include "data/nuscenes/checker.h"
 
-#include "data/nuscenes/consistency_checks.h"
-#include "data/nuscenes/file_checks.h"
-
 #include <set>
 
+#include "data/nuscenes/consistency_checks.h"
+#include "data/nuscenes/file_checks.h"
+#include "data/nuscenes/image_checks.h"
 #include "data/nuscenes/splits.h"
 #include "data/nuscenes/table_index.h"
 #include "data/nuscenes/table_loader.h"
@@ -37,6 +37,11 @@ void CheckSplits(const std::string& dataroot, const std::string& version, const 
 }  // namespace
 
 std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version) {
+  return CheckDataset(dataroot, version, ImageCheckOptions{});
+}
+
+std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version,
+                                  const ImageCheckOptions& options) {
   std::vector<Problem> problems;
   Tables tables;
   if (!LoadTables(dataroot, version, &tables, &problems)) return problems;
@@ -45,6 +50,11 @@ std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string
   (void)CheckConsistency(tables, index, &problems);
   CheckFiles(dataroot, version, tables, index, &problems);
   CheckSplits(dataroot, version, tables, &problems);
+  if (options.images) {
+    const std::vector<size_t> rows = CameraImageRows(tables, index);
+    if (options.on_images) options.on_images(static_cast<int64_t>(rows.size()));
+    CheckImages(dataroot, tables, rows, options.threads, options.on_image, &problems);
+  }
   return problems;
 }
 

@@ -10,6 +10,8 @@
 // not the Database.
 #pragma once
 
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -18,5 +20,16 @@
 namespace tbp::nuscenes {
 
 std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version);
+
+// With `images`, CheckDataset also decodes every camera image (image_checks.h), after the
+// other checks: `on_images` gets their count first, `on_image` is called per image.
+struct ImageCheckOptions {
+  bool images = false;
+  int threads = 0;  // 0 = all cores
+  std::function<void(int64_t count)> on_images;
+  std::function<void(bool failed)> on_image;
+};
+std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version,
+                                  const ImageCheckOptions& options);
 
 }  // namespace tbp::nuscenes

@@ -117,6 +117,14 @@ for spec in "empty:is empty \\(0 bytes\\)" "truncated:is truncated" "noise:canno
   check "$name image: named with its path" manifest "ri_$name" 1 "camera image .*$(basename "$img") $reason"
 done
 
+check "tbp check alone does not decode images" exit_code 0 img_check.txt "$tbp" check --dataroot i_noise "${version[@]}"
+check "tbp check --images: exit 1" exit_code 1 img_check_all.txt "$tbp" check --dataroot i_truncated "${version[@]}" --images
+check "tbp check --images: the truncated image named" contains img_check_all.txt \
+  "sample_data [0-9a-f]* filename: camera image .* is truncated"
+check "tbp check --images: the noise named" exit_code 1 img_check_noise.txt "$tbp" check --dataroot i_noise \
+  "${version[@]}" --images --threads 2
+check "tbp check --images: cannot be decoded" contains img_check_noise.txt "filename: camera image .* cannot be decoded"
+
 # --- calibration ------------------------------------------------------------------------------
 for spec in "bottom:r['camera_intrinsic'][2] = [0, 0, 0]:bottom row must be (0, 0, 1)" \
             "huge:r['camera_intrinsic'][0][0] = 1e300; r['camera_intrinsic'][1][1] = 1e300:focal lengths must be in" \

@@ -17,7 +17,8 @@ target_link_libraries(tbp_nuscenes_tests PRIVATE tbp_nuscenes tbp_nuscenes_fixtu
 
 # apps/tbp/check_command.cc compiled into a LibTorch-free stand-in of `tbp` with only the
 # `check` subcommand; check_command_test.cc runs it for the exit codes and the output.
-add_executable(tbp_nuscenes_check_tool check_tool_main.cc ${CMAKE_SOURCE_DIR}/apps/tbp/check_command.cc)
+add_executable(tbp_nuscenes_check_tool check_tool_main.cc ${CMAKE_SOURCE_DIR}/apps/tbp/check_command.cc
+                                       ${CMAKE_SOURCE_DIR}/apps/tbp/progress.cc)
 target_include_directories(tbp_nuscenes_check_tool PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_nuscenes_check_tool PRIVATE tbp_nuscenes)
 if(TARGET CLI11::CLI11)

@@ -8,4 +8,5 @@ gtest_discover_tests(tbp_torch_free_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIME
 add_test(NAME tbp_torch_free_link
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/torch_free_link_test.sh $<TARGET_FILE:tbp_torch_free_tests>
                  $<TARGET_FILE:tbp_util> $<TARGET_FILE:tbp_config> $<TARGET_FILE:tbp_metrics>
-                 $<TARGET_FILE:tbp_labels> $<TARGET_FILE:tbp_nuscenes> $<TARGET_FILE:tbp_synthetic>)
+                 $<TARGET_FILE:tbp_labels> $<TARGET_FILE:tbp_nuscenes> $<TARGET_FILE:tbp_synthetic>
+                 $<TARGET_FILE:tbp_image_files>)
