@@ -20,6 +20,7 @@ add_library(tbp_config SHARED
   registry.cc
   plugin_loader.cc
   graph_config.cc
+  tensor_proto_checks.cc
   ${TBP_CORE_PROTO_SOURCES})
 target_include_directories(tbp_config PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 target_link_libraries(tbp_config PUBLIC tbp_util protobuf::libprotobuf PRIVATE ${CMAKE_DL_LIBS})
@@ -44,6 +45,7 @@ add_library(tbp_core SHARED
   caching_cpu_allocator.cc
   npy_tensor.cc
   run_outputs.cc
+  run_journal.cc
   shard_outputs.cc)
 target_include_directories(tbp_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 target_link_libraries(tbp_core PUBLIC tbp_config tbp_util torch TBB::tbb protobuf::libprotobuf

@@ -1,6 +1,8 @@
 #include "core/graph_builder.h"
 
+#include <algorithm>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <regex>
 #include <set>
@@ -9,6 +11,29 @@
 
 namespace tbp {
 namespace {
+
+// The registered graph checks, by name (a name registered twice keeps its first check: a
+// library loaded twice registers the same rules).
+class GraphCheckList {
+ public:
+  void Add(const std::string& name, GraphCheck check) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    checks_.emplace(name, std::move(check));
+  }
+  std::vector<std::pair<std::string, GraphCheck>> All() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return {checks_.begin(), checks_.end()};
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::map<std::string, GraphCheck> checks_;
+};
+
+GraphCheckList& GraphChecks() {
+  static GraphCheckList* list = new GraphCheckList;  // never destroyed: used at static init and exit
+  return *list;
+}
 
 struct StreamEnds {
   std::vector<PortRef> producers;
@@ -327,7 +352,37 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
     for (const auto& p : problems) all += (all.empty() ? "" : "\n") + p;
     return InvalidArgumentError(all);
   }
-  return InTopologicalOrder(config, std::move(nodes));
+  TBP_ASSIGN_OR_RETURN(ValidatedGraph graph, InTopologicalOrder(config, std::move(nodes)));
+  std::string disagreements;
+  for (const auto& [name, check] : GraphChecks().All()) {
+    if (Status s = check(graph); !s.ok()) disagreements += (disagreements.empty() ? "" : "\n") + s.message();
+  }
+  if (!disagreements.empty()) return InvalidArgumentError(disagreements);
+  return graph;
+}
+
+bool RegisterGraphCheck(const std::string& name, GraphCheck check) {
+  GraphChecks().Add(name, std::move(check));
+  return true;
+}
+
+std::vector<int> DownstreamNodes(const ValidatedGraph& graph, int from) {
+  std::vector<bool> seen(graph.nodes.size(), false);
+  std::vector<int> stack = {from}, found;
+  while (!stack.empty()) {
+    const int at = stack.back();
+    stack.pop_back();
+    for (const auto& port : graph.nodes[at].consumers) {
+      for (const PortRef& consumer : port) {
+        if (seen[consumer.node]) continue;
+        seen[consumer.node] = true;
+        found.push_back(consumer.node);
+        stack.push_back(consumer.node);
+      }
+    }
+  }
+  std::sort(found.begin(), found.end());
+  return found;
 }
 
 }  // namespace tbp

@@ -5,9 +5,11 @@
 // node types, options of the wrong type, malformed "TAG:stream" entries, tags the node's
 // contract does not have, unconnected ports, a stream produced twice, produced by nobody
 // or consumed by nobody, port type mismatches, cycles, concurrency overrides the contract
-// forbids, and anything but exactly one source node.
+// forbids, and anything but exactly one source node. Then the registered graph checks:
+// options of two connected nodes that must agree (see RegisterGraphCheck).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -45,5 +47,17 @@ struct ValidatedGraph {
 };
 
 StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config);
+
+// A check across the nodes of a graph that has passed the checks above: options of two
+// nodes that must agree (the image size a decoder writes and an encoder projects into, a
+// BEV grid, channel and frame counts), where a mismatch would run and be silently wrong.
+// It returns one problem per line, naming both nodes and fields. BuildGraph runs every
+// registered check; built-in stages register theirs at load (stages/option_agreement.cc),
+// plugins may register from their entry point. Thread-safe.
+using GraphCheck = std::function<Status(const ValidatedGraph&)>;
+bool RegisterGraphCheck(const std::string& name, GraphCheck check);
+
+// The nodes downstream of node `from` (indices into graph.nodes), following streams.
+std::vector<int> DownstreamNodes(const ValidatedGraph& graph, int from);
 
 }  // namespace tbp

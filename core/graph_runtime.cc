@@ -16,7 +16,11 @@
 namespace tbp {
 
 int64_t RunResult::failed_count() const {
-  return std::count_if(samples.begin(), samples.end(), [](const SampleRecord& s) { return !s.done; });
+  return std::count_if(samples.begin(), samples.end(), [](const SampleRecord& s) { return !s.done && !s.cancelled; });
+}
+
+int64_t RunResult::cancelled_count() const {
+  return std::count_if(samples.begin(), samples.end(), [](const SampleRecord& s) { return s.cancelled; });
 }
 
 namespace {
@@ -212,15 +216,30 @@ class Execution {
                                               "(see manifest.jsonl)");
         }
       }
+      if (interrupted_) never_emitted_ = instances_[graph_.source]->PendingSamples();  // before Close
       Status close = CloseAll();
       result.status = cancelled_ ? first_error_ : !stalled.ok() ? stalled : close;
     });
     result.samples = tracker_.Finished();
     result.interrupted = interrupted_;
+    if (interrupted_) {
+      // The samples the source never emitted, after the last one it did.
+      int64_t sequence = next_sequence_;
+      for (auto& [sample, scene] : never_emitted_) {
+        SampleRecord r;
+        r.sequence = sequence++;
+        r.sample_token = std::move(sample);
+        r.scene_token = std::move(scene);
+        r.cancelled = true;
+        r.reason = "cancelled: the run was interrupted before it started";
+        result.samples.push_back(std::move(r));
+      }
+    }
     if (profiler_.enabled()) {
       result.profile = profiler_.Summarize();
       result.profile.set_graph_name(graph_.config.name());
-      result.profile.set_samples_done(static_cast<int64_t>(result.samples.size()) - result.failed_count());
+      result.profile.set_samples_done(static_cast<int64_t>(result.samples.size()) - result.failed_count() -
+                                      result.cancelled_count());
       result.profile.set_samples_failed(result.failed_count());
       result.profile.set_num_threads(num_threads_);
       result.profile.set_intra_op_threads(intra_op_threads_);
@@ -630,7 +649,8 @@ class Execution {
   std::unique_ptr<flow::input_node<EmissionPtr>> source_;
   std::unique_ptr<flow::limiter_node<EmissionPtr>> limiter_;
 
-  int64_t next_sequence_ = 0;  // source body is serial
+  int64_t next_sequence_ = 0;                                       // source body is serial
+  std::vector<std::pair<std::string, std::string>> never_emitted_;  // never emitted (interrupt)
   int consecutive_source_failures_ = 0;
   bool source_exhausted_ = false;  // written by the serial source body, read after the run
   bool interrupted_ = false;       // likewise

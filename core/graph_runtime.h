@@ -26,6 +26,7 @@ struct SampleRecord {
   std::string sample_token;
   std::string scene_token;
   bool done = false;
+  bool cancelled = false;   // never started: the run stopped before it (an interrupt)
   std::string failed_node;  // empty when done
   std::string reason;
   double latency_ms = 0;
@@ -40,10 +41,12 @@ struct RunResult {
   int num_threads = 0;
   int intra_op_threads = 0;
   // The source stopped because RunHooks::stop_requested said so; the samples it had emitted
-  // finished (done or failed), the ones after them were never started.
+  // finished (done or failed), the ones after them were never started and are in `samples`
+  // as cancelled (as far as the source's PendingSamples() names them).
   bool interrupted = false;
 
-  int64_t failed_count() const;
+  int64_t failed_count() const;     // started and failed
+  int64_t cancelled_count() const;  // never started
 };
 
 struct RunHooks {

@@ -118,6 +118,10 @@ class Node {
   virtual Status Close(CloseContext& ctx) { return OkStatus(); }
   // Sources: how many samples they will emit, if known after Open (progress and ETA).
   virtual int64_t SizeHint() const { return -1; }
+  // Sources: the samples they have not emitted yet, as (sample token, scene token), in the
+  // order they would have come. Asked once when a run stops early (an interrupt), so that
+  // the manifest records them as cancelled; empty when the source cannot say.
+  virtual std::vector<std::pair<std::string, std::string>> PendingSamples() const { return {}; }
 };
 
 }  // namespace tbp

@@ -1,5 +1,6 @@
 #include "core/npy.h"
 
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -200,8 +201,9 @@ Status WriteNpyArray(const std::string& path, const NpyHeader& array, const void
     out.flush();
     if (!out) {
       out.close();
+      const int error = errno;
       std::remove(tmp.c_str());
-      return DataLossError("short write to " + path);
+      return DataLossError("short write to " + path + ": " + std::strerror(error ? error : EIO));
     }
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {

@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "core/profiler.h"
+#include "core/run_journal.h"
 
 namespace tbp {
 namespace fs = std::filesystem;
@@ -23,31 +24,24 @@ Status EnsureDir(const std::string& dir) {
 
 }  // namespace
 
-Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config) {
-  TBP_RETURN_IF_ERROR(EnsureDir(dir));
+StatusOr<std::string> ResolvedConfigText(const GraphConfig& config) {
   std::string text;
   google::protobuf::TextFormat::Printer printer;
   printer.SetExpandAny(true);
   if (!printer.PrintToString(config, &text)) return InternalError("cannot print graph config");
-  return WriteFileAtomically((fs::path(dir) / "graph.pbtxt").string(),
-                             "# Resolved graph of this run (base + overlays + --set).\n" + text);
+  return "# Resolved graph of this run (base + overlays + --set).\n" + text;
+}
+
+Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config) {
+  TBP_RETURN_IF_ERROR(EnsureDir(dir));
+  TBP_ASSIGN_OR_RETURN(const std::string text, ResolvedConfigText(config));
+  return WriteFileAtomically((fs::path(dir) / "graph.pbtxt").string(), text);
 }
 
 Status WriteRunOutputs(const std::string& dir, const RunResult& result, const ShardId& shard) {
   TBP_RETURN_IF_ERROR(EnsureDir(dir));
   std::string manifest;
-  for (const SampleRecord& s : result.samples) {
-    nlohmann::json line = {{"sequence", s.sequence},
-                           {"sample_token", s.sample_token},
-                           {"scene_token", s.scene_token},
-                           {"status", s.done ? "done" : "failed"},
-                           {"latency_ms", s.latency_ms}};
-    if (!s.done) {
-      line["node"] = s.failed_node;
-      line["reason"] = s.reason;
-    }
-    manifest += line.dump() + "\n";
-  }
+  for (const SampleRecord& s : result.samples) manifest += ManifestLine(s) + "\n";
   TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(dir) / ShardedName("manifest.jsonl", shard)).string(), manifest));
   if (result.profile.node_size() > 0) {
     std::string json;
@@ -70,12 +64,13 @@ Status WriteRunOutputs(const std::string& dir, const RunResult& result, const Sh
 }
 
 std::string SummarizeRun(const RunResult& result, int max_failures_listed) {
-  const int64_t failed = result.failed_count();
-  std::string out = StrCat() << result.samples.size() << " samples: " << result.samples.size() - failed << " done, "
-                             << failed << " failed";
+  const int64_t failed = result.failed_count(), cancelled = result.cancelled_count();
+  std::string out = StrCat() << result.samples.size() << " samples: " << result.samples.size() - failed - cancelled
+                             << " done, " << failed << " failed";
+  if (cancelled > 0) out += StrCat() << ", " << cancelled << " cancelled";
   int listed = 0;
   for (const SampleRecord& s : result.samples) {
-    if (s.done) continue;
+    if (s.done || s.cancelled) continue;
     if (listed++ == max_failures_listed) {
       out += "\n  ... (see manifest.jsonl)";
       break;

@@ -1,8 +1,10 @@
 // The folder every run writes (docs/engine.md):
 //   graph.pbtxt     the resolved config (base + overlays + --set, plugin paths resolved)
 //   manifest.jsonl  one JSON object per sample, in source order:
-//                   {"sequence", "sample_token", "scene_token", "status": "done"|"failed",
-//                    "node", "reason", "latency_ms"}
+//                   {"sequence", "sample_token", "scene_token", "status": "done"|"failed"|
+//                    "cancelled" (never started: the run was interrupted), "node", "reason",
+//                    "latency_ms"}
+//   manifest.partial.jsonl  the same lines while the run goes on (core/run_journal.h)
 //   latency.json    tbp.GraphProfile as JSON        (when profiling)
 //   latency.txt     the per-stage table              (when profiling)
 //   profile.json    Chrome trace, opens in Perfetto  (when profiling with trace on)
@@ -17,6 +19,8 @@
 
 namespace tbp {
 
+// graph.pbtxt's text: a header comment and the config with its options expanded.
+StatusOr<std::string> ResolvedConfigText(const GraphConfig& config);
 Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config);
 // A shard writes its files under ShardedName (core/shard_outputs.h).
 Status WriteRunOutputs(const std::string& dir, const RunResult& result, const ShardId& shard = {});

@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -32,10 +34,11 @@ Status WriteFileAtomically(const std::string& path, const std::string& text) {
     out << text;
     out.flush();
     if (!out) {
+      const int error = errno;
       out.close();
       std::error_code ignored;
       fs::remove(tmp, ignored);
-      return DataLossError("short write to " + path + " (disk full?)");
+      return DataLossError("short write to " + path + ": " + std::strerror(error ? error : EIO));
     }
   }
   std::error_code ec;

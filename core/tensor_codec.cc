@@ -13,13 +13,12 @@ namespace {
 struct DTypeEntry {
   DType dtype;
   c10::ScalarType scalar;
-  size_t size;
 };
 
 constexpr DTypeEntry kDTypes[] = {
-    {FLOAT32, c10::kFloat, 4}, {FLOAT64, c10::kDouble, 8}, {FLOAT16, c10::kHalf, 2}, {BFLOAT16, c10::kBFloat16, 2},
-    {UINT8, c10::kByte, 1},    {INT8, c10::kChar, 1},      {INT16, c10::kShort, 2},  {INT32, c10::kInt, 4},
-    {INT64, c10::kLong, 8},    {BOOL, c10::kBool, 1},
+    {FLOAT32, c10::kFloat}, {FLOAT64, c10::kDouble}, {FLOAT16, c10::kHalf}, {BFLOAT16, c10::kBFloat16},
+    {UINT8, c10::kByte},    {INT8, c10::kChar},      {INT16, c10::kShort},  {INT32, c10::kInt},
+    {INT64, c10::kLong},    {BOOL, c10::kBool},
 };
 
 bool HostIsLittleEndian() {
@@ -45,13 +44,6 @@ StatusOr<c10::ScalarType> DTypeToTorch(DType dtype) {
   return InvalidArgumentError(StrCat() << "unsupported tbp.DType " << DType_Name(dtype));
 }
 
-size_t DTypeSize(DType dtype) {
-  for (const auto& e : kDTypes) {
-    if (e.dtype == dtype) return e.size;
-  }
-  return 0;
-}
-
 StatusOr<TensorProto> TensorToProto(const NamedTensor& t) {
   if (!HostIsLittleEndian()) return UnimplementedError("tensor codec needs a little-endian host");
   if (!t.tensor.defined()) {
@@ -74,19 +66,10 @@ StatusOr<NamedTensor> TensorFromProto(const TensorProto& proto) {
   if (!HostIsLittleEndian()) return UnimplementedError("tensor codec needs a little-endian host");
   const TensorSpec& spec = proto.spec();
   TBP_ASSIGN_OR_RETURN(c10::ScalarType scalar, DTypeToTorch(spec.dtype()));
-  std::vector<int64_t> shape(spec.shape().begin(), spec.shape().end());
-  int64_t numel = 1;
-  for (int64_t s : shape) {
-    if (s < 0) {
-      return InvalidArgumentError(StrCat() << "tensor '" << spec.name() << "' has negative dim " << s);
-    }
-    numel *= s;
-  }
-  const size_t expected = static_cast<size_t>(numel) * DTypeSize(spec.dtype());
-  if (proto.data().size() != expected) {
-    return DataLossError(StrCat() << "tensor '" << spec.name() << "': " << proto.data().size()
-                                  << " bytes of data, shape and dtype need " << expected);
-  }
+  // Validated before anything is allocated: a corrupt shape is an error, not an allocation.
+  TBP_RETURN_IF_ERROR(CheckTensorProto(proto));
+  const std::vector<int64_t> shape(spec.shape().begin(), spec.shape().end());
+  const size_t expected = proto.data().size();
   NamedTensor out;
   out.spec = spec;
   out.tensor = at::empty(shape, at::TensorOptions().dtype(scalar));

@@ -7,6 +7,7 @@
 
 #include "core/packet.h"
 #include "core/status.h"
+#include "core/tensor_proto_checks.h"
 #include "proto/packet.pb.h"
 #include "proto/tensor.pb.h"
 
@@ -14,12 +15,11 @@ namespace tbp {
 
 StatusOr<DType> DTypeFromTorch(c10::ScalarType type);
 StatusOr<c10::ScalarType> DTypeToTorch(DType dtype);
-// Bytes per element of `dtype`, 0 for DTYPE_UNSPECIFIED.
-size_t DTypeSize(DType dtype);
+// DTypeSize and the checks of a TensorProto are torch-free: core/tensor_proto_checks.h.
 
 // spec + bytes of `t`. Fails for dtypes outside DType (complex, quantized).
 StatusOr<TensorProto> TensorToProto(const NamedTensor& t);
-// Checks that data size matches dtype x shape; names the tensor in any error.
+// Checks the proto (CheckTensorProto) before allocating; names the tensor in any error.
 StatusOr<NamedTensor> TensorFromProto(const TensorProto& proto);
 
 StatusOr<PacketProto> PacketToProto(const Packet& packet);

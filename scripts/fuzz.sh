@@ -4,13 +4,13 @@
 # fuzz/corpus/<target>/, so the repository's corpus is never modified. Prints executions per
 # second and exits 1 on the first target that finds a crash (its input is kept in
 # build-fuzz/findings/). CI runs it with 30.
-# Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   targets: npy graph_config nuscenes_tables
+# Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   targets: npy graph_config nuscenes_tables tensor_proto
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 seconds=${1:-60}
 shift || true
 targets=("$@")
-((${#targets[@]})) || targets=(npy graph_config nuscenes_tables)
+((${#targets[@]})) || targets=(npy graph_config nuscenes_tables tensor_proto)
 bash "$root/scripts/setup.sh" >/dev/null
 build=$root/build-fuzz
 cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-14 \

@@ -26,6 +26,7 @@ target_link_libraries(tbp_options PUBLIC tbp_core protobuf::libprotobuf)
 # when it loads and plugins can use the interfaces it defines.
 add_library(tbp_stages SHARED
   stages.cc
+  option_agreement.cc
   common/gather_node.cc
   common/tensor_dump_node.cc
   common/fault_inject_node.cc

@@ -18,6 +18,7 @@ add_executable(tbp_core_tests
   core/plugin_registry_test.cc
   core/tensor_codec_test.cc
   core/npy_test.cc
+  core/run_journal_test.cc
   core/blas_threads_test.cc
   core/caching_cpu_allocator_test.cc
   stages/tensor_dump_test.cc)
@@ -44,6 +45,14 @@ set_tests_properties(tbp_cli PROPERTIES TIMEOUT 600)
 add_test(NAME tbp_interrupt COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/interrupt_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/interrupt_test)
 set_tests_properties(tbp_interrupt PROPERTIES TIMEOUT 300 ENVIRONMENT "OPENBLAS_CORETYPE=Haswell")
+# `tbp eval --resume` after SIGINT and SIGKILL equals an uninterrupted eval (tests/apps/resume_test.sh).
+add_test(NAME tbp_resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/resume_test.sh
+         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/resume_test)
+set_tests_properties(tbp_resume PROPERTIES TIMEOUT 400 ENVIRONMENT "OPENBLAS_CORETYPE=Haswell")
+# A disk that fills up (ulimit -f): outputs fail cleanly (tests/apps/disk_full_test.sh).
+add_test(NAME tbp_disk_full COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/disk_full_test.sh
+         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/disk_full_test)
+set_tests_properties(tbp_disk_full PROPERTIES TIMEOUT 300 ENVIRONMENT "OPENBLAS_CORETYPE=Haswell")
 # `tbp bench`: the real graph benchmark through the tool, and stand-in programs for failures.
 add_test(NAME tbp_bench_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/bench_command_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_BINARY_DIR}/bench_command_test)

@@ -175,6 +175,8 @@ class TrainingRun {
   Status Step(const std::vector<TrainingExample>& examples, int epoch);
   Status SaveState();
   Status EndEpoch(int epoch);
+  // Whether TrainSettings::stop_requested asks to stop, agreed by all ranks.
+  StatusOr<bool> StopRequested();
   void Log(const StepRecord& r);
   Status AgreeAcrossRanks();
   Status BroadcastModelFromRankZero();
@@ -198,6 +200,7 @@ class TrainingRun {
   std::ofstream log_;
   Clock::time_point last_step_end_;
   LossValues last_validation_;
+  bool interrupted_ = false;
   fs::path out_;
 };
 
@@ -364,6 +367,17 @@ Status TrainingRun::BroadcastBuffersFromRankZero() {
   torch::NoGradGuard no_grad;
   std::vector<torch::Tensor> buffers = ModelBuffers();
   return dist_->Broadcast(buffers, 0, "broadcast of rank 0's buffers");
+}
+
+StatusOr<bool> TrainingRun::StopRequested() {
+  if (!s_.stop_requested) return false;
+  const bool here = s_.stop_requested();
+  if (!dist_->distributed()) return here;
+  // A signal reaches the ranks at different steps: they stop together at the first step
+  // after any of them saw it, so that no rank waits in a collective for one that left.
+  torch::Tensor any = torch::full({1}, here ? 1 : 0, torch::kLong);
+  TBP_RETURN_IF_ERROR(dist_->AllReduceSum(any, "stop-request all-reduce"));
+  return any.item<int64_t>() > 0;
 }
 
 Status TrainingRun::SaveState() {
@@ -615,6 +629,15 @@ StatusOr<TrainSummary> TrainingRun::Run() {
         failure = SaveState();
         return false;
       }
+      if (failure.ok()) {
+        StatusOr<bool> stop = StopRequested();
+        if (!stop.ok()) failure = stop.status();
+        if (stop.ok() && *stop) {
+          failure = SaveState();
+          interrupted_ = true;
+          return false;
+        }
+      }
     } catch (const c10::Error& e) {
       failure = InternalError(StrCat() << "step " << step_ + 1 << ": " << e.what_without_backtrace());
     } catch (const std::exception& e) {
@@ -633,6 +656,7 @@ StatusOr<TrainSummary> TrainingRun::Run() {
   summary.train_samples = static_cast<int64_t>(train_samples_.size());
   summary.checkpoint = (out_ / "checkpoint.pt").string();
   summary.last_validation = last_validation_;
+  summary.interrupted = interrupted_;
   return summary;
 }
 

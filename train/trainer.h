@@ -83,6 +83,11 @@ struct TrainSettings {
   // Called once before the first step, on rank 0: the step a run starts from and its last step.
   std::function<void(int64_t start_step, int64_t total_steps)> on_start;
   std::function<void(const StepRecord&)> on_step;  // rank 0 only; the losses are global means
+  // Asked after every step (on every rank; under ranks any rank's true stops all of them at
+  // that step): true saves the state at the last completed step and ends training there,
+  // as stop_after_steps does (TrainSummary::interrupted). The tool asks "did SIGINT/SIGTERM
+  // arrive".
+  std::function<bool()> stop_requested;
   // Runs on every rank after each epoch's checkpoint (the tool runs a sharded tbp eval
   // there); an error stops training.
   std::function<Status(const EpochRecord&)> on_epoch_end;
@@ -94,6 +99,7 @@ struct TrainSummary {
   int64_t train_samples = 0;
   std::string checkpoint;
   LossValues last_validation;
+  bool interrupted = false;  // stop_requested ended it; checkpoint holds `steps`
 };
 
 // The losses of a batch's outputs (no weighting); `normaliser` as MaskedL1Loss's.

@@ -42,12 +42,13 @@ int VisualizeMain(const VisualizeArgs& args);
 // With `ranks` sharded, this process runs its shard of the split into `out` under shard
 // names; under a launcher rank 0 then waits for every rank and merges the manifests.
 int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path, const std::string& out,
-               const std::vector<std::string>& param_args, const Ranks* ranks = nullptr);
+               const std::vector<std::string>& param_args, const Ranks* ranks = nullptr, bool resume = false);
 
 struct EvalOptions {
   bool rigid_warp = false;  // future labels into the present by the rigid warp, not FIERY's
   bool visualize = false;   // also draw out/pictures
   bool print_table = true;  // print metrics.md
+  bool resume = false;      // go on with the run in `out` (ExecuteRun's resume)
 };
 // What `tbp eval` does after resolving its configs: adds the evaluation nodes to `config`,
 // runs it into `out` (params as key=value: dataroot, version, split, checkpoint) and, when

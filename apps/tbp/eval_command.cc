@@ -7,7 +7,9 @@
 // also draws DIR/pictures (tbp visualize of the instances against those labels). Exit codes
 // as `tbp run`. Sharded like `tbp run`: under torchrun rank 0 sums the shards' metric counts
 // into DIR/metrics.json; with --shard I/N each job writes metrics.shard-I-of-N.json for
-// `tbp metrics --merge`.
+// `tbp metrics --merge`. With --resume it goes on with the eval in DIR (as `tbp run --resume`);
+// the metrics sink starts from the per-sample counts the earlier part recorded, so
+// metrics.json equals an uninterrupted eval's.
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -28,6 +30,7 @@ struct EvalArgs {
   std::string warp = "fiery";
   bool profile = false;
   bool visualize = false;
+  bool resume = false;
   std::vector<std::string> params;
   RankArgs rank_args;
 };
@@ -56,6 +59,7 @@ int EvalMain(EvalArgs args) {
   EvalOptions options;
   options.rigid_warp = args.warp == "rigid";
   options.visualize = args.visualize;
+  options.resume = args.resume;
   StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
   if (!ranks.ok()) {
     std::cerr << "tbp eval: " << ranks.status().message() << "\n";
@@ -77,7 +81,7 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
     std::cerr << who << ": " << graph_path << ": " << s.message() << "\n";
     return 2;
   }
-  int code = ExecuteRun(who, config, graph_path, out, params, ranks);
+  int code = ExecuteRun(who, config, graph_path, out, params, ranks, options.resume);
   if (InterruptSignal() != 0) {
     // The metrics sink closed over the samples that finished: a metrics.json of those would
     // read as the split's. The instance maps and labels of the finished samples stay.
@@ -142,6 +146,8 @@ void AddEvalCommand(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency");
   cmd->add_flag("--visualize", args.visualize, "Also draw DIR/pictures/<token>.png and a video per scene");
+  cmd->add_flag("--resume", args.resume,
+                "Go on with the eval in --out: skip the scenes it finished; metrics.json covers both parts");
   cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
   AddRankOptions(cmd, &args.rank_args, /*with_shard=*/true);
   for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {

@@ -21,6 +21,9 @@ extern "C" void OnInterrupt(int signo) {
 void InstallInterruptHandlers() {
   struct sigaction action = {};
   action.sa_handler = OnInterrupt;
+  // Restarted, not failed with EINTR: reads, writes and the collectives' socket calls go on,
+  // and the run stops where it asks InterruptSignal().
+  action.sa_flags = SA_RESTART;
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);

@@ -8,6 +8,8 @@
 //   hdmap.npy uint8 [2,200,200] (drivable area, lane)
 // plus DIR/manifest.jsonl: one line per sample of the split, "done", "failed" (reason) or
 // "skipped" (why it has no full window). Exit 0, 3 when some sample failed, 2 on bad input.
+// SIGINT/SIGTERM: the samples being labelled finish, the others are "cancelled" in the
+// manifest, and the command exits 130/143.
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -21,9 +23,11 @@
 #include <mutex>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/interrupt.h"
 #include "apps/tbp/progress.h"
 #include "core/catch_exceptions.h"
 #include "core/npy_tensor.h"
+#include "core/shard_outputs.h"
 #include "data/labels/dataset_labels.h"
 #include "data/labels/label_tensors.h"
 #include "data/nuscenes/splits.h"
@@ -93,6 +97,7 @@ int LabelsMain(const LabelsArgs& args) {
   std::atomic<int> failed{0};
   Progress progress("tbp labels " + args.split);
   progress.Start(static_cast<int64_t>(windowed.samples.size()));
+  InstallInterruptHandlers();
   tbb::task_arena arena(args.threads > 0 ? args.threads : tbb::task_arena::automatic);
   arena.execute([&] {
     tbb::parallel_for(size_t{0}, windowed.samples.size(), [&](size_t k) {
@@ -100,6 +105,12 @@ int LabelsMain(const LabelsArgs& args) {
       const std::string token((*db)->Str((*db)->sample(sample).token));
       if (args.fail_fast && failed > 0) {
         records[k] = {{"sample_token", token}, {"status", "failed"}, {"reason", "cancelled by --fail-fast"}};
+        return;
+      }
+      if (InterruptSignal() != 0) {
+        records[k] = {{"sample_token", token},
+                      {"status", "cancelled"},
+                      {"reason", std::string("interrupted by ") + InterruptSignalName()}};
         return;
       }
       Status s = CatchExceptions(
@@ -124,10 +135,24 @@ int LabelsMain(const LabelsArgs& args) {
   });
   progress.Finish();
 
-  std::ofstream manifest(fs::path(args.out) / "manifest.jsonl");
-  for (const auto& r : records) manifest << r.dump() << "\n";
+  std::string manifest;
+  for (const auto& r : records) manifest += r.dump() + "\n";
   for (const auto& s : windowed.skipped) {
-    manifest << nlohmann::json{{"sample_token", s.token}, {"status", "skipped"}, {"reason", s.reason}}.dump() << "\n";
+    manifest += nlohmann::json{{"sample_token", s.token}, {"status", "skipped"}, {"reason", s.reason}}.dump() + "\n";
+  }
+  std::error_code ignored;
+  fs::create_directories(args.out, ignored);
+  if (Status s = WriteFileAtomically((fs::path(args.out) / "manifest.jsonl").string(), manifest); !s.ok()) {
+    std::cerr << "tbp labels: " << s.message() << "\n";
+    return 1;
+  }
+  if (InterruptSignal() != 0) {
+    int cancelled = 0;
+    for (const auto& r : records) cancelled += r["status"] == "cancelled";
+    std::cerr << "tbp labels: interrupted by " << InterruptSignalName() << ": " << windowed.samples.size() - cancelled
+              << " samples labelled or failed, " << cancelled << " cancelled (see "
+              << (fs::path(args.out) / "manifest.jsonl").string() << ")\n";
+    return 128 + InterruptSignal();
   }
   std::cout << windowed.samples.size() << " samples labelled into " << args.out << " (" << failed << " failed), "
             << windowed.skipped.size() << " skipped without a full window (see manifest.jsonl)\n";

@@ -1,5 +1,6 @@
 // tbp: batch-process datasets through configured flow graphs, swap temporal-model plugins
 // for ablations, profile per-stage latency. `tbp --help` lists the subcommands.
+#include <csignal>
 #include <iostream>
 
 #include "apps/tbp/commands.h"
@@ -10,6 +11,9 @@
 #include "tbp_build_config.h"
 
 int main(int argc, char** argv) {
+  // Past a file-size limit (ulimit -f) the kernel's default is to kill the process; ignored,
+  // the write fails with EFBIG instead and the file is named in an error like any full disk.
+  std::signal(SIGXFSZ, SIG_IGN);
   tbp::ApplyDefaultBlasThreads();     // OpenBLAS's own pool would fight TBB and OpenMP (core/blas_threads.h)
   tbp::InstallCachingCpuAllocator();  // large tensors reused, not page-faulted in again (core/caching_cpu_allocator.h)
   tbp::stages::LinkBuiltinStages();

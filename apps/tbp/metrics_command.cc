@@ -7,6 +7,8 @@
 // Writes metrics.json (values and summable counts, eval/metrics/bev_metrics.h) and a
 // Markdown table beside it (same name, .md), and prints the table.
 // Exit 0, 1 when no sample could be scored, 2 on a bad command line or missing folder.
+// SIGINT/SIGTERM: scoring stops, no metrics.json is written (it would cover part of the
+// folders only) and the command exits 130/143.
 //
 // `tbp metrics --merge DIR... --out OUT`: the shards of a sharded `tbp eval` (--shard I/N
 // jobs, or a torchrun job's folder) into one: OUT/metrics.json and metrics.md with the
@@ -26,6 +28,7 @@
 #include <map>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/interrupt.h"
 #include "apps/tbp/shard_merge.h"
 #include "core/catch_exceptions.h"
 #include "core/npy_tensor.h"
@@ -179,9 +182,11 @@ int MetricsMain(const MetricsArgs& args) {
   }
 
   std::vector<SampleResult> results(both.size());
+  InstallInterruptHandlers();
   tbb::task_arena arena(args.threads > 0 ? args.threads : tbb::task_arena::automatic);
   arena.execute([&] {
     tbb::parallel_for(size_t{0}, both.size(), [&](size_t k) {
+      if (InterruptSignal() != 0) return;
       const Status s = CatchExceptions(
           [&] {
             results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options);
@@ -191,6 +196,11 @@ int MetricsMain(const MetricsArgs& args) {
       if (!s.ok()) results[k].error = s.message();
     });
   });
+  if (InterruptSignal() != 0) {
+    std::cerr << "tbp metrics: interrupted by " << InterruptSignalName() << ": no " << args.out
+              << " written (it would score part of the folders)\n";
+    return 128 + InterruptSignal();
+  }
   // Summed in token order, so the floating-point IoU sums do not depend on scheduling.
   eval::MetricCounts total;
   std::vector<std::string> hd_notes;

@@ -7,9 +7,14 @@
 // Sharded (core/shard_outputs.h): under torchrun every rank runs its share of the split's
 // scenes into the same --out and rank 0 merges the manifests; `--shard I/N` runs shard I
 // alone (merge the folders with `tbp metrics --merge`).
+// `--resume`: an earlier run into the same --out (cut off by a signal, a kill or a failure)
+// goes on: the scenes whose samples it finished are skipped, the others run (whole, for
+// their temporal windows), and manifest.jsonl covers both (core/run_journal.h).
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
+#include <sstream>
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/interrupt.h"
@@ -18,6 +23,7 @@
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
 #include "core/profiler.h"
+#include "core/run_journal.h"
 #include "core/run_outputs.h"
 
 namespace tbp::app {
@@ -30,6 +36,7 @@ struct RunArgs {
   bool fail_fast = false;
   std::vector<std::string> params;
   RankArgs rank_args;
+  bool resume = false;
 };
 
 int RunMain(const RunArgs& args) {
@@ -48,7 +55,8 @@ int RunMain(const RunArgs& args) {
     std::cerr << "tbp run: " << ranks.status().message() << "\n";
     return 2;
   }
-  return ExecuteRun(Who("tbp run", *ranks), *config, args.sources.graph_path, args.out, args.params, &*ranks);
+  return ExecuteRun(Who("tbp run", *ranks), *config, args.sources.graph_path, args.out, args.params, &*ranks,
+                    args.resume);
 }
 
 // The sharded-run checks and the run parameter that makes the source keep its share.
@@ -61,10 +69,40 @@ Status ShardParams(const GraphConfig& config, const ShardId& shard, RunParams* p
   return OkStatus();
 }
 
+bool HasNuScenesSource(const GraphConfig& config) {
+  for (const auto& node : config.node()) {
+    if (node.node() == "NuScenesSourceNode") return true;
+  }
+  return false;
+}
+
+// What --resume needs from the folder: the same resolved graph, and what the earlier run
+// recorded. Sets the run parameters that make the source skip the finished scenes.
+StatusOr<std::vector<SampleRecord>> PrepareResume(const GraphConfig& config, const std::string& out,
+                                                  const ShardId& shard, RunParams* params) {
+  TBP_RET_CHECK(HasNuScenesSource(config),
+                "--resume needs a NuScenesSourceNode source (it skips finished scenes); this graph has none");
+  const std::filesystem::path graph_file = std::filesystem::path(out) / "graph.pbtxt";
+  std::ifstream in(graph_file);
+  TBP_RET_CHECK(in, "--resume: " << out << " holds no earlier run (no graph.pbtxt)");
+  std::stringstream earlier_graph;
+  earlier_graph << in.rdbuf();
+  TBP_ASSIGN_OR_RETURN(const std::string graph, ResolvedConfigText(config));
+  TBP_RET_CHECK(earlier_graph.str() == graph, "--resume: " << graph_file.string()
+                                                           << " is another graph than this command's (configs, "
+                                                              "overlays or --set differ); resume with the same ones");
+  TBP_ASSIGN_OR_RETURN(std::vector<SampleRecord> earlier, PreviousRunRecords(out, shard));
+  std::string done;
+  for (const std::string& token : DoneSamples(earlier)) done += token + "\n";
+  params->values[kResumeParam] = "1";
+  params->values[kResumeDoneParam] = done;
+  return earlier;
+}
+
 }  // namespace
 
 int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path, const std::string& out,
-               const std::vector<std::string>& param_args, const Ranks* ranks) {
+               const std::vector<std::string>& param_args, const Ranks* ranks, bool resume) {
   const ShardId shard = ranks ? ranks->shard : ShardId{};
   const bool prints = !ranks || ranks->prints();
   // A rank that cannot go on tells the others why and closes its process group, so that they
@@ -76,16 +114,28 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   };
   auto graph = BuildGraph(config);
   if (!graph.ok()) return fail("invalid graph " + graph_path + ":\n" + graph.status().message(), 2);
+  RunParams params;
+  std::vector<SampleRecord> earlier;  // what the run being resumed recorded
+  if (resume) {
+    StatusOr<std::vector<SampleRecord>> records = PrepareResume(config, out, shard, &params);
+    if (!records.ok()) return fail(records.status().message(), 2);
+    earlier = *std::move(records);
+  }
   if (Status s = WriteResolvedConfig(out, config); !s.ok()) return fail(s.message(), 2);
+  if (!resume) {
+    // The records of an earlier run into this folder are not this run's (a journal left by a
+    // killed run would otherwise be read by a later --resume).
+    std::error_code ignored;
+    std::filesystem::remove(std::filesystem::path(out) / ShardedName("manifest.jsonl", shard), ignored);
+    std::filesystem::remove(ManifestJournalPath(out, shard), ignored);
+  }
   if (shard.sharded()) {
     // This shard's files from an earlier run into the same folder must not be merged.
     std::error_code ignored;
-    for (const char* name :
-         {"manifest.jsonl", "latency.json", "latency.txt", "profile.json", "metrics.json", "metrics.md"}) {
+    for (const char* name : {"latency.json", "latency.txt", "profile.json", "metrics.json", "metrics.md"}) {
       std::filesystem::remove(std::filesystem::path(out) / ShardedName(name, shard), ignored);
     }
   }
-  RunParams params;
   params.output_dir = out;
   for (const auto& kv : param_args) {
     const size_t eq = kv.find('=');
@@ -95,6 +145,10 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   if (shard.sharded()) {
     if (Status s = ShardParams(config, shard, &params); !s.ok()) return fail(graph_path + ": " + s.message(), 2);
   }
+
+  StatusOr<std::unique_ptr<ManifestJournal>> journal = ManifestJournal::Start(out, shard);
+  if (!journal.ok()) return fail(journal.status().message(), 1);
+  bool journal_failed = false;
 
   std::optional<Progress> progress;
   if (prints) progress.emplace(who + " " + config.name());
@@ -106,11 +160,26 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   };
   hooks.on_sample_done = [&](const SampleRecord& r) {
     if (progress) progress->Tick(!r.done);
+    if (Status s = (*journal)->Append(r); !s.ok() && !journal_failed) {
+      journal_failed = true;  // the manifest is still written at the end
+      std::cerr << who << ": " << s.message() << "\n";
+    }
   };
   RunResult result = RunGraph(*graph, params, hooks);
   if (progress) progress->Finish();
+  const size_t started = result.samples.size() - result.cancelled_count();
+  const size_t cancelled = result.cancelled_count();
+  if (resume) {
+    const size_t now = result.samples.size();
+    result.samples = MergeResumedRecords(earlier, result.samples);
+    if (prints) {
+      std::cout << who << ": resumed " << out << ": " << started << " samples run now, " << result.samples.size() - now
+                << " finished earlier were skipped\n";
+    }
+  }
 
   if (Status s = WriteRunOutputs(out, result, shard); !s.ok()) return fail(s.message(), 1);
+  (*journal)->Remove();
   const std::string latency = ShardedName("latency", shard);
   if (result.profile.node_size() > 0 && prints) {
     std::cout << Profiler::FormatTable(result.profile);
@@ -134,9 +203,10 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
     code = 3;
   }
   if (result.interrupted) {
-    std::cerr << who << ": interrupted by " << InterruptSignalName() << ": the " << result.samples.size()
-              << " samples it had started finished and are in " << out << "/" << ShardedName("manifest.jsonl", shard)
-              << "; the rest were not started\n";
+    std::cerr << who << ": interrupted by " << InterruptSignalName() << ": the " << started
+              << " samples it had started finished; they and the " << cancelled
+              << " it had not started (cancelled) are in " << out << "/" << ShardedName("manifest.jsonl", shard)
+              << "; --resume goes on\n";
     return 128 + InterruptSignal();
   }
   if (shard.sharded() && !(ranks && ranks->launched())) {
@@ -173,6 +243,8 @@ void AddRunCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--out", args.out, "Output folder")->required();
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency (table, latency.json, Chrome trace)");
   cmd->add_flag("--fail-fast", args.fail_fast, "Cancel the run at the first failed sample");
+  cmd->add_flag("--resume", args.resume,
+                "Go on with the run in --out: skip the scenes it finished, run the rest, one manifest for both");
   cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
   AddRankOptions(cmd, &args.rank_args, /*with_shard=*/true);
   // Shorthands for the parameters dataset and model nodes read.

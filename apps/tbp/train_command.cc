@@ -4,7 +4,8 @@
 // into `tbp run/eval --checkpoint`), train_state.pt, train_log.jsonl, val_log.jsonl and, with a
 // validation split, DIR/val/epoch_<e>/ (tbp eval's folder) and the latest DIR/metrics.json.
 // Exit codes: 0 trained; 1 training failed (message names the sample or step); 2 bad
-// command line or config.
+// command line or config; 130/143 SIGINT/SIGTERM: the step under way finishes, checkpoint.pt
+// and train_state.pt are saved at it, and --resume goes on from there.
 // Data-parallel under torchrun (`torchrun --no_python --nproc_per_node=K tbp train ...`):
 // --config's batch_size is per rank; see train/trainer.h for what the ranks share.
 #include <iostream>

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/interrupt.h"
 #include "apps/tbp/progress.h"
 #include "core/run_outputs.h"
 #include "train/trainer.h"
@@ -108,6 +109,8 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
     started = true;
   };
   settings.on_step = [&](const train::StepRecord&) { progress.Tick(false); };
+  InstallInterruptHandlers();
+  settings.stop_requested = [] { return InterruptSignal() != 0; };
   settings.on_epoch_end = [&](const train::EpochRecord& r) -> Status {
     if (prints) {
       std::cout << who << ": epoch " << r.epoch + 1 << " done at step " << r.step << ", checkpoint " << r.checkpoint;
@@ -122,6 +125,8 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
                                  {"dataroot=" + job.dataroot, "version=" + job.version,
                                   "split=" + job.options.val_split(), "checkpoint=" + r.checkpoint},
                                  eval, ranks);
+    // An interrupted validation wrote no metrics; training stops after this step, saved.
+    if (InterruptSignal() != 0) return OkStatus();
     if (code != 0) return InternalError(StrCat() << "validation eval of epoch " << r.epoch + 1 << " exited " << code);
     if (!prints) return OkStatus();
     for (const char* name : {"metrics.json", "metrics.md"}) {
@@ -137,6 +142,13 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
     // The other ranks learn why at their next collective, instead of at its timeout.
     if (ranks && ranks->launched()) ranks->group->Abort(summary.status().message());
     return summary.status().code() == StatusCode::kInvalidArgument ? 2 : 1;
+  }
+  if (summary->interrupted) {
+    if (prints) {
+      std::cerr << who << ": interrupted by " << InterruptSignalName() << " after step " << summary->steps << ": "
+                << summary->checkpoint << " and train_state.pt hold that step; --resume goes on from it\n";
+    }
+    return 128 + InterruptSignal();
   }
   if (!prints) return 0;
   std::cout << who << ": " << summary->steps << " steps";

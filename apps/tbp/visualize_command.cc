@@ -24,6 +24,7 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/progress.h"
+#include "core/shard_outputs.h"
 #include "data/nuscenes/splits.h"
 #include "eval/visualize/index_page.h"
 #include "eval/visualize/sample_picture.h"
@@ -180,7 +181,12 @@ class PictureRun {
       return Skip(item.token, e.what());
     }
     const std::string png = (fs::path(args_.out) / (item.token + ".png")).string();
-    if (!cv::imwrite(png, *picture)) return Skip(item.token, "cannot write " + png);
+    // Encoded in memory and renamed into place, so a full disk leaves no half picture.
+    std::vector<uchar> bytes;
+    if (!cv::imencode(".png", *picture, bytes)) return Skip(item.token, "cannot encode " + png);
+    if (Status s = WriteFileAtomically(png, std::string(bytes.begin(), bytes.end())); !s.ok()) {
+      return Skip(item.token, s.message());
+    }
     ++written_;
     index_.back().pictures.push_back(item.token + ".png");
     return true;

@@ -3,12 +3,15 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
 #include "core/distributed/launch_environment.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
+#include "core/run_journal.h"
 #include "eval/metrics/tensor_metrics.h"
 
 namespace tbp::stages {
@@ -31,14 +34,74 @@ Status MetricsNode::Open(OpenContext& ctx) {
     TBP_ASSIGN_OR_RETURN(const dist::ShardSpec spec, dist::ParseShard(shard));
     shard_ = ShardId{spec.index, spec.count};
   }
+  counts_.clear();
+  not_scored_.clear();
+  if (out_dir_.empty()) return OkStatus();
+  std::error_code ignored;
+  std::filesystem::create_directories(out_dir_, ignored);
+  journal_path_ = (std::filesystem::path(out_dir_) / ShardedName("metric_counts.jsonl", shard_)).string();
+  const bool resume = ctx.params().Get(kResumeParam) == "1";
+  if (resume && std::filesystem::exists(journal_path_)) TBP_RETURN_IF_ERROR(LoadJournal());
+  // A resumed run appends; the lines it writes for samples it runs again win when read.
+  journal_ = std::fopen(journal_path_.c_str(), resume ? "a" : "w");
+  TBP_RET_CHECK(journal_ != nullptr, "cannot write " << journal_path_ << ": " << std::strerror(errno));
+  return OkStatus();
+}
+
+Status MetricsNode::LoadJournal() {
+  std::ifstream in(journal_path_, std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  size_t start = 0;
+  for (int line_number = 1; start < text.size(); ++line_number) {
+    const size_t end = text.find('\n', start);
+    if (end == std::string::npos) break;  // a line a kill cut short: that sample runs again
+    const std::string line = text.substr(start, end - start);
+    start = end + 1;
+    if (line.empty()) continue;
+    const nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+    const bool valid = j.is_object() && j.contains("sample_token") && j["sample_token"].is_string();
+    TBP_RET_CHECK(valid, journal_path_ << ":" << line_number << ": not a metric_counts line");
+    const std::string token = j["sample_token"].get<std::string>();
+    if (j.contains("not_scored") && j["not_scored"].is_string()) {
+      not_scored_[token] = j["not_scored"].get<std::string>();
+      counts_.erase(token);
+      continue;
+    }
+    TBP_RET_CHECK(j.contains("counts"), journal_path_ << ":" << line_number << ": no counts");
+    StatusOr<eval::MetricCounts> counts = eval::CountsFromJson(j["counts"].dump());
+    TBP_RET_CHECK(counts.ok(), journal_path_ << ":" << line_number << ": " << counts.status().message());
+    counts_[token] = *counts;
+    not_scored_.erase(token);
+  }
+  return OkStatus();
+}
+
+Status MetricsNode::Record(const std::string& token, const eval::MetricCounts* counts,
+                           const std::string& not_scored_reason) {
+  if (counts != nullptr) {
+    counts_[token] = *counts;
+    not_scored_.erase(token);
+  } else {
+    not_scored_[token] = not_scored_reason;
+    counts_.erase(token);
+  }
+  if (journal_ == nullptr) return OkStatus();
+  nlohmann::json line = {{"sample_token", token}};
+  if (counts != nullptr) {
+    line["counts"] = nlohmann::json::parse(eval::MetricsJson(*counts))["counts"];
+  } else {
+    line["not_scored"] = not_scored_reason;
+  }
+  const std::string text = line.dump() + "\n";
+  const bool written = std::fwrite(text.data(), 1, text.size(), journal_) == text.size() && std::fflush(journal_) == 0;
+  TBP_RET_CHECK(written, "cannot append to " << journal_path_ << ": " << std::strerror(errno));
   return OkStatus();
 }
 
 Status MetricsNode::Process(ProcessContext& ctx) {
   const Packet& gt = ctx.Input(kGt);
   if (gt.Find("gt_instance") == nullptr) {
-    not_scored_.emplace_back(ctx.meta().sample_token(), "no full window of past and future key frames in its scene");
-    return OkStatus();
+    return Record(ctx.meta().sample_token(), nullptr, "no full window of past and future key frames in its scene");
   }
   const Packet& pred = ctx.Input(kPred);
   TBP_ASSIGN_OR_RETURN(at::Tensor pred_instance, InputTensor(pred, kPred, "instance", at::kInt, {{"F"}, {"X"}, {"Y"}}));
@@ -61,11 +124,12 @@ Status MetricsNode::Process(ProcessContext& ctx) {
   if (pred_map != nullptr && gt_map != nullptr && pred_map->tensor.sizes() == gt_map->tensor.sizes()) {
     sample.Add(eval::ScoreHdMap(pred_map->tensor, gt_map->tensor, o));
   }
-  counts_[ctx.meta().sample_token()].Add(sample);
-  return OkStatus();
+  return Record(ctx.meta().sample_token(), &sample, "");
 }
 
 Status MetricsNode::Close(CloseContext&) {
+  if (journal_ != nullptr) std::fclose(journal_);
+  journal_ = nullptr;
   if (out_dir_.empty()) return OkStatus();
   eval::MetricCounts total;
   for (const auto& [token, sample] : counts_) total.Add(sample);
@@ -73,7 +137,6 @@ Status MetricsNode::Close(CloseContext&) {
   j["not_scored"] = nlohmann::json::array();
   // Samples arrive in any order when the graph runs several at once; sorted by token (as
   // `tbp metrics` writes them), the file is the same on every run.
-  std::sort(not_scored_.begin(), not_scored_.end());
   for (const auto& [token, reason] : not_scored_)
     j["not_scored"].push_back({{"sample_token", token}, {"reason", reason}});
   const std::filesystem::path json_path = std::filesystem::path(out_dir_) / ShardedName(options_.file(), shard_);

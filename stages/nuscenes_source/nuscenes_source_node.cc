@@ -1,9 +1,12 @@
 #include "stages/nuscenes_source/nuscenes_source_node.h"
 
 #include <filesystem>
+#include <sstream>
+#include <unordered_set>
 
 #include "core/distributed/launch_environment.h"
 #include "core/registry.h"
+#include "core/run_journal.h"
 #include "core/shard_outputs.h"
 #include "data/nuscenes/shards.h"
 #include "data/nuscenes/splits.h"
@@ -57,6 +60,38 @@ Status KeepShard(const nuscenes::Database& db, const dist::ShardSpec& shard, con
   return OkStatus();
 }
 
+// A resumed run: drops every scene whose samples are all in `done` (one token per line).
+// A scene with a sample not done stays whole, since each sample's window holds the frames
+// before it. Every done token must be one of these samples: otherwise the run folder holds
+// another split's (or dataroot's) run.
+Status SkipDoneScenes(const nuscenes::Database& db, const std::string& done_lines,
+                      std::vector<nuscenes::Row>* samples) {
+  std::unordered_set<std::string> done;
+  std::istringstream lines(done_lines);
+  for (std::string token; std::getline(lines, token);) {
+    if (!token.empty()) done.insert(token);
+  }
+  std::vector<nuscenes::Row> kept;
+  size_t matched = 0;
+  for (size_t begin = 0; begin < samples->size();) {
+    const nuscenes::Row scene = db.SceneOf((*samples)[begin]);
+    size_t end = begin;
+    bool all_done = true;
+    for (; end < samples->size() && db.SceneOf((*samples)[end]) == scene; ++end) {
+      const bool is_done = done.count(std::string(db.Str(db.sample((*samples)[end]).token))) > 0;
+      matched += is_done;
+      all_done = all_done && is_done;
+    }
+    if (!all_done) kept.insert(kept.end(), samples->begin() + begin, samples->begin() + end);
+    begin = end;
+  }
+  TBP_RET_CHECK(matched == done.size(), "--resume: " << done.size() - matched << " of the " << done.size()
+                                                     << " samples the earlier run finished are not samples of this run "
+                                                        "(resume with the same --dataroot, --version and --split)");
+  *samples = std::move(kept);
+  return OkStatus();
+}
+
 }  // namespace
 
 NodeContract NuScenesSourceNode::Contract() {
@@ -97,8 +132,20 @@ Status NuScenesSourceNode::Open(OpenContext& ctx) {
     TBP_ASSIGN_OR_RETURN(const dist::ShardSpec spec, dist::ParseShard(shard));
     TBP_RETURN_IF_ERROR(KeepShard(*db_, spec, ctx.params().output_dir, &samples_));
   }
+  if (ctx.params().Get(kResumeParam) == "1") {
+    TBP_RETURN_IF_ERROR(SkipDoneScenes(*db_, ctx.params().Get(kResumeDoneParam), &samples_));
+  }
   next_ = 0;
   return OkStatus();
+}
+
+std::vector<std::pair<std::string, std::string>> NuScenesSourceNode::PendingSamples() const {
+  std::vector<std::pair<std::string, std::string>> pending;
+  for (size_t i = next_; i < samples_.size(); ++i) {
+    pending.emplace_back(std::string(db_->Str(db_->sample(samples_[i]).token)),
+                         std::string(db_->Str(db_->scene(db_->SceneOf(samples_[i])).token)));
+  }
+  return pending;
 }
 
 Status NuScenesSourceNode::Process(ProcessContext& ctx) {

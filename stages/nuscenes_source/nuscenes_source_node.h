@@ -11,6 +11,8 @@
 //   Shards   with the run parameter shard=I/N it emits only shard I's scenes (whole scenes,
 //            balanced by sample count: data/nuscenes/shards.h, after max_samples) and
 //            writes shard_plan.json into the run folder (core/shard_outputs.h).
+//   Resume   with resume=1 (tbp run/eval --resume, core/run_journal.h) it skips the scenes
+//            whose samples are all in resume_done, after the shard's cut.
 //   Concurrency: source (serial). Open loads the tables once (tbp check gives a full report
 //   on a broken root); images are not read here.
 // Example:
@@ -39,6 +41,7 @@ class NuScenesSourceNode final : public Node {
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
   int64_t SizeHint() const override { return static_cast<int64_t>(samples_.size()); }
+  std::vector<std::pair<std::string, std::string>> PendingSamples() const override;
 
  private:
   NuScenesSourceOptions options_;

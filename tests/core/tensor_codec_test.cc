@@ -80,6 +80,29 @@ TEST(TensorCodecTest, WrongByteCountIsDataLossNamingTheTensor) {
   EXPECT_EQ(out.status().message(), "tensor 'bev': 20 bytes of data, shape and dtype need 24");
 }
 
+TEST(TensorCodecTest, ShapesThatOverflowOrAreNegativeAreRefusedBeforeAllocating) {
+  TensorProto proto;
+  proto.mutable_spec()->set_name("huge");
+  proto.mutable_spec()->set_dtype(FLOAT32);
+  // 2^62 x 4 elements: the product wraps to 0 in 64 bits, which matches the empty data.
+  proto.mutable_spec()->add_shape(int64_t{1} << 62);
+  proto.mutable_spec()->add_shape(4);
+  auto out = TensorFromProto(proto);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.status().message(), "tensor 'huge': shape of 2 dims holds more than 2^48 bytes");
+  proto.mutable_spec()->set_shape(0, -5);
+  out = TensorFromProto(proto);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.status().message(), "tensor 'huge' has negative dim -5");
+  // A zero dim makes any other dims an empty tensor, as in LibTorch.
+  proto.mutable_spec()->set_shape(0, int64_t{1} << 40);
+  proto.mutable_spec()->add_shape(0);
+  out = TensorFromProto(proto);
+  ASSERT_TRUE(out.ok()) << out.status().message();
+  EXPECT_EQ(out->tensor.numel(), 0);
+  EXPECT_EQ(out->tensor.sizes(), (std::vector<int64_t>{int64_t{1} << 40, 4, 0}));
+}
+
 TEST(TensorCodecTest, UnsupportedDTypeIsRefused) {
   auto proto = TensorToProto({TensorSpec(), at::ones({2}, at::kComplexFloat)});
   ASSERT_FALSE(proto.ok());

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Hostile input against the tbp commands, as a user with a damaged or malicious dataset,
-# config or command line would give it: 41 cases over file names, tables, splits, images,
+# config or command line would give it: 46 cases over file names, tables, splits, images,
 # calibration, checkpoints, graph configs, plugins, options, output paths and command lines. Each case asserts the exit code, that the message
 # names the file, token, node or option at fault, and (for batch runs) that the manifest
 # accounts for every sample: done, or failed with its reason. None may end in a crash.
@@ -173,6 +173,17 @@ check "another model's checkpoint: exit 1" exit_code 1 ck_other.txt eval_with \
 check "another model's checkpoint: the part named" contains ck_other.txt "part 'encoder': state_dict does not match"
 check "intra_op_threads=-2: exit 2" exit_code 2 intra.txt decode world r_intra --set executor.intra_op_threads=-2
 check "intra_op_threads=-2: named" contains intra.txt "executor.intra_op_threads must be >= 0"
+# Options of two nodes that must agree: refused when the graph is built, naming both nodes.
+tiny_run() { "$tbp" run --graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot world "${version[@]}" --split train "$@"; }
+for spec in "image size|decode.height=144|'decode' (ImageDecodeNode) and 'posesync' (PoseSyncNode) disagree: the decoder writes 144 x 256 images" \
+            "grid|posesync.grid.resolution=0.5|'posesync' (PoseSyncNode) and 'temporal' (TemporalModelNode) disagree: encoder grid" \
+            "frames|buffer.frames=2|'buffer' (TemporalBufferNode) and 'temporal' (TemporalModelNode) disagree: frames 2, past_frames 3" \
+            "channels|heads.in_channels=16|'temporal' (TemporalModelNode) and 'heads' (HeadsNode) disagree: state_channels 32, in_channels 16"; do
+  IFS='|' read -r name set pattern <<<"$spec"
+  check "disagreeing $name: exit 2" exit_code 2 "agree_${name// /_}.txt" tiny_run --set "$set" --out "r_agree_${name// /_}"
+  check "disagreeing $name: both nodes named" contains "agree_${name// /_}.txt" "$pattern"
+  check "disagreeing $name: no sample started" test ! -e "r_agree_${name// /_}/manifest.jsonl"
+done
 check "an unknown split: exit 1" exit_code 1 split.txt "$tbp" run --graph "$root/configs/dataset_decode.pbtxt" \
   --dataroot world "${version[@]}" --split nope --out r_split
 check "an unknown split: named with the known ones" contains split.txt "unknown split 'nope'; known splits: "

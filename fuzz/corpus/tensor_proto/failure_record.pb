@@ -1,0 +1,2 @@
+
+sample_ascene_a"	bad image*decode
