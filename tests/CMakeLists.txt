@@ -49,6 +49,10 @@ set_tests_properties(tbp_interrupt PROPERTIES TIMEOUT 300 ENVIRONMENT "OPENBLAS_
 add_test(NAME tbp_resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/resume_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/resume_test)
 set_tests_properties(tbp_resume PROPERTIES TIMEOUT 400 ENVIRONMENT "OPENBLAS_CORETYPE=Haswell")
+# A world with sweeps through check, labels and eval equals the world without (tests/apps/sweeps_eval_test.sh).
+add_test(NAME tbp_sweeps_eval COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/sweeps_eval_test.sh
+         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sweeps_eval_test)
+set_tests_properties(tbp_sweeps_eval PROPERTIES TIMEOUT 400 ENVIRONMENT "OPENBLAS_CORETYPE=Haswell")
 # A disk that fills up (ulimit -f): outputs fail cleanly (tests/apps/disk_full_test.sh).
 add_test(NAME tbp_disk_full COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/apps/disk_full_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/disk_full_test)

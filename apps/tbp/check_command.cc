@@ -1,9 +1,11 @@
 // `tbp check --dataroot D --version V`: validates a nuScenes root with the project's own
 // format checker (data/nuscenes/checker.h), which stands in for the devkit's load-time
 // checks. Prints every problem as "<table> <token> <field>: <message>", one per line, then
-// a count. With --images it also decodes every camera image, in parallel with a progress line
-// (hours on trainval, so off by default). Exit codes: 0 clean; 1 problems found (a missing
-// version folder included); 2 bad command line or a --dataroot that is not a directory.
+// a count and what was checked (scenes, samples, key-frame and sweep sample_data,
+// annotations). With --images it also decodes every camera image, sweeps included, in
+// parallel with a progress line (hours on trainval, so off by default). Exit codes: 0 clean;
+// 1 problems found (a missing version folder included); 2 bad command line or a --dataroot
+// that is not a directory.
 #include <filesystem>
 #include <iostream>
 #include <string>
@@ -11,6 +13,7 @@
 #include <CLI/CLI.hpp>
 
 #include "apps/tbp/progress.h"
+#include "core/status.h"
 #include "data/nuscenes/checker.h"
 
 namespace tbp::app {
@@ -38,14 +41,19 @@ void AddCheckCommand(CLI::App& app, int* exit_code) {
     options.threads = threads;
     options.on_images = [&](int64_t count) { progress.Start(count); };
     options.on_image = [&](bool failed) { progress.Tick(failed); };
-    const auto problems = nuscenes::CheckDataset(dataroot, version, options);
+    nuscenes::CheckSummary summary;
+    const auto problems = nuscenes::CheckDataset(dataroot, version, options, &summary);
     if (images) progress.Finish();
     for (const auto& p : problems) std::cout << p.ToString() << "\n";
+    const std::string checked = StrCat() << " (" << summary.scenes << " scenes, " << summary.samples << " samples, "
+                                         << summary.key_frames << " key-frame and " << summary.sweeps
+                                         << " sweep sample_data, " << summary.annotations << " annotations)";
     if (problems.empty()) {
-      std::cout << "tbp check: " << dataroot << "/" << version << ": no problems\n";
+      std::cout << "tbp check: " << dataroot << "/" << version << ": no problems" << checked << "\n";
       *exit_code = 0;
     } else {
-      std::cerr << "tbp check: " << dataroot << "/" << version << ": " << problems.size() << " problem(s)\n";
+      std::cerr << "tbp check: " << dataroot << "/" << version << ": " << problems.size() << " problem(s)" << checked
+                << "\n";
       *exit_code = 1;
     }
   });

@@ -34,6 +34,15 @@ void CheckSplits(const std::string& dataroot, const std::string& version, const 
   }
 }
 
+CheckSummary Summarize(const Tables& t) {
+  CheckSummary s;
+  s.scenes = static_cast<int64_t>(t.scene.size());
+  s.samples = static_cast<int64_t>(t.sample.size());
+  s.annotations = static_cast<int64_t>(t.sample_annotation.size());
+  for (const SampleData& sd : t.sample_data) ++(sd.is_key_frame ? s.key_frames : s.sweeps);
+  return s;
+}
+
 }  // namespace
 
 std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version) {
@@ -41,10 +50,12 @@ std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string
 }
 
 std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version,
-                                  const ImageCheckOptions& options) {
+                                  const ImageCheckOptions& options, CheckSummary* summary) {
   std::vector<Problem> problems;
   Tables tables;
+  if (summary) *summary = CheckSummary{};
   if (!LoadTables(dataroot, version, &tables, &problems)) return problems;
+  if (summary) *summary = Summarize(tables);
   TableIndex index;
   index.Build(tables, &problems);
   (void)CheckConsistency(tables, index, &problems);

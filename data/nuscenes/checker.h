@@ -7,7 +7,8 @@
 // (it must parse, and its splits must name scenes of the scene table; table "splits.json",
 // token the split). An empty result means the root is clean. It never stops at the first
 // problem and works on roots that Database::Load rejects: it checks the tolerant typed rows,
-// not the Database.
+// not the Database. `summary`, when given, receives the row counts of what was checked, with
+// the sample_data split into key frames and sweeps (all zero when the tables did not load).
 #pragma once
 
 #include <cstdint>
@@ -18,6 +19,12 @@
 #include "data/nuscenes/problem.h"
 
 namespace tbp::nuscenes {
+
+struct CheckSummary {
+  int64_t scenes = 0, samples = 0, annotations = 0;
+  int64_t key_frames = 0;  // sample_data with is_key_frame true
+  int64_t sweeps = 0;      // the other sample_data
+};
 
 std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version);
 
@@ -30,6 +37,6 @@ struct ImageCheckOptions {
   std::function<void(bool failed)> on_image;
 };
 std::vector<Problem> CheckDataset(const std::string& dataroot, const std::string& version,
-                                  const ImageCheckOptions& options);
+                                  const ImageCheckOptions& options, CheckSummary* summary = nullptr);
 
 }  // namespace tbp::nuscenes

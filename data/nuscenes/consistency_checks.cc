@@ -107,7 +107,8 @@ class Checker {
     }
   }
 
-  // Symmetric prev/next, same group, increasing timestamps.
+  // Symmetric prev/next, same group, increasing timestamps. A group of 0 is unknown (its link
+  // dangles, which the foreign-key check reports) and matches any.
   template <typename RowT, typename GroupFn, typename TimeFn>
   void Chain(Table table, const std::vector<RowT>& rows, const char* group_name, GroupFn group, TimeFn timestamp) {
     for (size_t i = 0; i < rows.size(); ++i) {
@@ -120,7 +121,7 @@ class Checker {
           Add(table, b.token, next, "prev",
               StrCat() << "is '" << t_.Str(b.prev) << "' but " << t_.Str(a.token) << ".next points here");
         }
-        if (group(a) != group(b)) {
+        if (group(a) != group(b) && group(a) != 0 && group(b) != 0) {
           Add(table, a.token, i, "next", StrCat() << "links to a row of another " << group_name);
         }
         const int64_t ta = timestamp(a), tb = timestamp(b);
@@ -137,16 +138,30 @@ class Checker {
     }
   }
 
+  // The chain each sample_data row belongs on: its sensor and its sample's scene (a sweep's
+  // sample is a key frame of the same scene), packed in one key; 0 when either link dangles.
+  // Computed once: trainval has 2.6 million rows, and the chain checks ask for each several times.
+  void GroupSampleData() {
+    sample_data_group_.assign(t_.sample_data.size(), 0);
+    for (size_t i = 0; i < t_.sample_data.size(); ++i) {
+      const SampleData& sd = t_.sample_data[i];
+      const Row cs = index_.Find(Table::kCalibratedSensor, sd.calibrated_sensor_token);
+      const Row sample = index_.Find(Table::kSample, sd.sample_token);
+      if (cs == kNoRow || sample == kNoRow) continue;
+      const TokenId sensor = t_.calibrated_sensor[cs].sensor_token, scene = t_.sample[sample].scene_token;
+      if (sensor != kEmptyToken && scene != kEmptyToken)
+        sample_data_group_[i] = static_cast<uint64_t>(sensor) << 32 | scene;
+    }
+  }
+  uint64_t SampleDataGroup(const SampleData& sd) const { return sample_data_group_[&sd - t_.sample_data.data()]; }
+
   void Chains() {
     Chain(
         Table::kSample, t_.sample, "scene", [](const Sample& s) { return s.scene_token; },
         [](const Sample& s) { return s.timestamp; });
     Chain(
-        Table::kSampleData, t_.sample_data, "sensor",
-        [this](const SampleData& sd) {
-          const Row cs = index_.Find(Table::kCalibratedSensor, sd.calibrated_sensor_token);
-          return cs == kNoRow ? kEmptyToken : t_.calibrated_sensor[cs].sensor_token;
-        },
+        Table::kSampleData, t_.sample_data, "sensor or scene",
+        [this](const SampleData& sd) { return SampleDataGroup(sd); },
         [](const SampleData& sd) { return sd.timestamp; });
     Chain(
         Table::kSampleAnnotation, t_.sample_annotation, "instance",
@@ -155,6 +170,39 @@ class Checker {
           const Row s = index_.Find(Table::kSample, a.sample_token);
           return s == kNoRow ? kUnknownTime : t_.sample[s].timestamp;
         });
+  }
+
+  // The sample_data of one sensor in one scene, sweeps and key frames alike, form a single
+  // chain: the link checks above pass a chain that falls into pieces with consistent links
+  // (key frames that skip their sweeps, a run of sweeps whose ends point nowhere), which a
+  // reader walking prev/next would cut short. The earliest row with prev "" starts the chain;
+  // every other one is reported, on its prev. (A cycle has no start, but cannot increase in
+  // time, so the timestamp check reports it.)
+  void SampleDataChains() {
+    std::unordered_map<uint64_t, Row> first_start;
+    for (size_t i = 0; i < t_.sample_data.size(); ++i) {
+      const SampleData& sd = t_.sample_data[i];
+      const uint64_t group = SampleDataGroup(sd);
+      if (sd.token == kEmptyToken || sd.prev != kEmptyToken || group == 0) continue;
+      auto [it, inserted] = first_start.emplace(group, static_cast<Row>(i));
+      if (!inserted && sd.timestamp < t_.sample_data[it->second].timestamp) it->second = static_cast<Row>(i);
+    }
+    for (size_t i = 0; i < t_.sample_data.size(); ++i) {
+      const SampleData& sd = t_.sample_data[i];
+      const uint64_t group = SampleDataGroup(sd);
+      if (sd.token == kEmptyToken || sd.prev != kEmptyToken || group == 0) continue;
+      const Row first = first_start.at(group);
+      if (first == i) continue;
+      const Row sample = index_.Find(Table::kSample, sd.sample_token);
+      const Row scene = index_.Find(Table::kScene, t_.sample[sample].scene_token);
+      const std::string scene_name =
+          scene == kNoRow ? std::string(t_.Str(t_.sample[sample].scene_token)) : std::string(t_.scene[scene].name);
+      Add(Table::kSampleData, sd.token, i, "prev",
+          StrCat() << "empty, so a second chain of its sensor starts here in scene " << scene_name
+                   << " (the chain starts at " << t_.Str(t_.sample_data[first].token)
+                   << "); a scene's sample_data of one sensor, sweeps included, "
+                   << "form one prev/next chain");
+    }
   }
 
   // Walks a first -> next chain as the devkit's users do; Owner(row) must be `owner`.
@@ -319,6 +367,7 @@ class Checker {
   const Tables& t_;
   const TableIndex& index_;
   std::vector<Problem>* problems_;
+  std::vector<uint64_t> sample_data_group_;  // per sample_data row, by GroupSampleData
 };
 
 }  // namespace
@@ -347,7 +396,9 @@ std::vector<SampleSensors> CheckConsistency(const Tables& t, const TableIndex& i
   Checker c(t, index, problems);
   c.ForeignKeys();
   c.Maps();
+  c.GroupSampleData();  // Chains and SampleDataChains read the groups
   c.Chains();
+  c.SampleDataChains();
   c.ScenesAndInstances();
   c.Geometry();
   c.Enums();

@@ -5,16 +5,21 @@
 //  - every foreign key resolves ("" only where the format allows none);
 //  - the map table is non-empty, each map has log_tokens, every log is in some map;
 //  - prev/next chains of sample, sample_data and sample_annotation are symmetric
-//    (a.next = b implies b.prev = a and the reverse), stay within their scene / sensor /
-//    instance, and timestamps strictly increase along them;
+//    (a.next = b implies b.prev = a and the reverse), stay within their scene / sensor and
+//    scene / instance, and timestamps strictly increase along them;
+//  - a scene's sample_data of one sensor, key frames and sweeps (is_key_frame false) alike,
+//    form one chain: one row with prev "" (any later one is reported on its prev). A sweep
+//    belongs to the scene of its sample_token's sample; nothing else is asked of sweeps;
 //  - each scene's chain starts at first_sample_token (prev ""), ends at last_sample_token,
 //    has nbr_samples samples, all of that scene, and reaches every sample of the scene;
-//    likewise each instance's annotation chain (first/last/nbr_annotations);
+//    likewise each instance's annotation chain (first/last/nbr_annotations), which may skip
+//    samples (an object that leaves the annotated area and comes back, as in nuScenes);
 //  - quaternions finite and unit-norm (geometry/rigid.h), translations and sizes finite, sizes > 0,
 //    cameras with a 3x3 intrinsic that IntrinsicProblem accepts and positive image size,
 //    known modality and location;
 //  - scene names are unique (splits select scenes by name);
-//  - each sample has exactly one key frame of each of the 6 cameras and of LIDAR_TOP.
+//  - each sample has exactly one key frame of each of the 6 cameras and of LIDAR_TOP (the
+//    sweeps that point to it are not key frames and do not count).
 // Duplicate tokens are TableIndex's finding; file checks live in file_checks.h.
 #pragma once
 

@@ -12,6 +12,8 @@
 //    key frames in kCameraChannels order with calibrated_sensor and ego_pose, the
 //    LIDAR_TOP key frame whose ego pose defines the BEV frame, and the annotations with
 //    instance, category name and visibility level. Rows (Row) index Tables' vectors.
+//    Sweeps (sample_data with is_key_frame false) are loaded and checked with the rest, but
+//    no view returns one: a sample's view is the same whether or not the root has sweeps.
 //  - Thread-safety: const after Load; any number of readers.
 #pragma once
 

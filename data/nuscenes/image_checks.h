@@ -19,7 +19,7 @@
 
 namespace tbp::nuscenes {
 
-// The sample_data rows of camera images, in table order.
+// The sample_data rows of camera images, key frames and sweeps, in table order.
 std::vector<size_t> CameraImageRows(const Tables& t, const TableIndex& index);
 
 void CheckImages(const std::string& dataroot, const Tables& t, const std::vector<size_t>& rows, int threads,

@@ -1,7 +1,8 @@
 // Per sample, the key-frame sample_data row of each camera (in kCameraChannels order) and
 // of LIDAR_TOP: what the devkit builds as sample['data'][channel].
 //
-// Contract: CollectKeyFrames returns one SampleSensors per sample row. A key-frame
+// Contract: CollectKeyFrames returns one SampleSensors per sample row; sweeps (is_key_frame
+// false), which share their sample_token with key frames, are not collected. A key-frame
 // sample_data reaches its channel through calibrated_sensor -> sensor; rows whose links
 // dangle are skipped here (the foreign-key check reports them). Reported: a second key
 // frame for the same sample and channel (on the later sample_data, field is_key_frame),

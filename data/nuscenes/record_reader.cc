@@ -8,6 +8,33 @@ namespace tbp::nuscenes {
 
 using json = nlohmann::json;
 
+namespace {
+
+// Sample tokens name output folders (`tbp labels`, tensor dumps, pictures: <out>/<token>/), and
+// every token can end up in one through a foreign key, so each must be a safe file name:
+// nuScenes' own are 32 hex digits. Unicode is fine (the parser has already checked UTF-8).
+// 128 bytes leaves room for suffixes such as ".png" within NAME_MAX (255 on ext4, XFS, tmpfs).
+constexpr size_t kMaxTokenBytes = 128;
+
+std::string UnsafeTokenReason(const std::string& s) {
+  if (s.size() > kMaxTokenBytes) {
+    return StrCat() << "token of " << s.size() << " bytes ('" << s.substr(0, 16)
+                    << "...'): tokens name output folders, "
+                    << "so at most " << kMaxTokenBytes << " bytes";
+  }
+  if (s == "." || s == "..") return StrCat() << "token '" << s << "' cannot name a folder";
+  for (const char c : s) {
+    if (c == '/' || c == '\\') return StrCat() << "token '" << s << "' cannot name a folder: it contains '" << c << "'";
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
+      return StrCat() << "token cannot name a folder: it contains control character "
+                      << static_cast<int>(static_cast<unsigned char>(c));
+    }
+  }
+  return "";
+}
+
+}  // namespace
+
 RecordReader::RecordReader(const json& record, const char* table, size_t index, StringPool* pool, StringArena* text,
                            std::vector<Problem>* problems)
     : record_(record), table_(table), name_(StrCat() << "#" << index), pool_(pool), text_(text), problems_(problems) {
@@ -44,7 +71,11 @@ TokenId RecordReader::Token() {
     Report("token", "empty token");
     return kEmptyToken;
   }
-  name_ = s;
+  if (const std::string reason = UnsafeTokenReason(s); !reason.empty()) {
+    Report("token", reason);  // still interned below, so its references do not dangle as well
+  } else {
+    name_ = s;
+  }
   return pool_->Intern(s);
 }
 

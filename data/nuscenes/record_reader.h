@@ -27,7 +27,8 @@ class RecordReader {
 
   bool is_object() const { return record_.is_object(); }
 
-  // Reads "token" (required, non-empty) and uses it to name later problems.
+  // Reads "token" (required, non-empty, a safe file name: at most 128 bytes, no "/", "\\",
+  // control characters, "." or "..") and uses it to name later problems.
   TokenId Token();
   // A foreign key or prev/next: a string, "" allowed.
   TokenId Ref(const char* field);

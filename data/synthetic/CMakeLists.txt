@@ -16,6 +16,7 @@ add_library(tbp_synthetic SHARED
   lidar.cc
   map_writer.cc
   splits.cc
+  sweeps.cc
   tables.cc
   location.cc
   scene_writer.cc

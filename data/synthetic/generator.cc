@@ -94,6 +94,7 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
     spec.start_timestamp_us = base_us + s * gap_us;
     spec.seed = options.seed;
     spec.jpeg_quality = options.jpeg_quality;
+    spec.sweeps = options.sweeps;
     TBP_ASSIGN_OR_RETURN(SceneResult r, WriteScene(spec, rig, root, tokens, tables));
     auto& logs = logs_by_location[s % num_locations];
     if (logs.is_null()) logs = Json::array();
@@ -102,13 +103,15 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
     summary.samples += r.samples;
     summary.annotations += r.annotations;
     summary.instances += r.instances;
-    summary.images += r.samples * static_cast<int>(rig.size());
+    summary.images += r.samples * static_cast<int>(rig.size()) + r.sweep_images;
+    summary.sweeps += r.sweeps;
     manifest_scenes.push_back({{"name", spec.name},
                                {"token", r.scene_token},
                                {"location", spec.location->name},
                                {"split", plan[s].val ? "val" : "train"},
                                {"instances", r.instances},
                                {"annotations", r.annotations},
+                               {"sweeps", r.sweeps},
                                {"samples", r.manifest}});
     if (on_scene) {
       SceneReport rep;
@@ -119,6 +122,7 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
       rep.samples = r.samples;
       rep.annotations = r.annotations;
       rep.instances = r.instances;
+      rep.sweeps = r.sweeps;
       rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - ts0).count();
       on_scene(rep);
     }
@@ -146,6 +150,7 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
                    {"seed", options.seed},
                    {"image_size", Json::array({options.image_width, options.image_height})},
                    {"samples_per_scene", options.samples_per_scene},
+                   {"sweeps", options.sweeps},
                    {"annotation_range_m", kAnnotationRange},
                    {"table_counts", counts},
                    {"scenes", manifest_scenes}};

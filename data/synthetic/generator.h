@@ -2,14 +2,17 @@
 //
 // Contract: GenerateDataset(options) writes a complete nuScenes root under options.out_dir:
 //   <version>/{13 tables}.json and <version>/splits.json ({"train": [...], "val": [...]}),
-//   samples/CAM_*/*.jpg (6 cameras), samples/LIDAR_TOP/*.pcd.bin,
+//   samples/CAM_*/*.jpg (6 cameras), samples/LIDAR_TOP/*.pcd.bin, with `sweeps` also
+//   sweeps/CAM_*/*.jpg and sweeps/LIDAR_TOP/*.pcd.bin (the non-key frames, scene_writer.h),
 //   maps/<md5>.png (semantic prior) and maps/expansion/<location>.json per location used,
 //   synthetic_manifest.json (outside the version folder: per-sample annotation counts and the
 //   options, so tests can check a reader against ground truth).
 // Scenes alternate between boston-seaport and singapore-onenorth; each scene has its own log.
 // Output is a pure function of the options: same options => byte-identical files (files of
-// an earlier, larger run in the same folder are not removed). `on_scene` is called after each
-// scene. ValidateOptions() names the offending option.
+// an earlier, larger run in the same folder are not removed). Sweeps only add: with them the
+// key frames, annotations, maps and splits are those of the same options without them, and
+// only the key frames' prev/next change (they lead through the sweeps). `on_scene` is called
+// after each scene. ValidateOptions() names the offending option.
 #pragma once
 
 #include <cstdint>
@@ -29,17 +32,21 @@ struct GeneratorOptions {
   int image_height = 900;
   uint64_t seed = 0;
   int jpeg_quality = 90;
+  bool sweeps = false;  // cameras at 12 Hz and LIDAR_TOP at 20 Hz between the key frames
 };
 
 struct SceneReport {
   int index = 0, total = 0;
   std::string name, location;
   int samples = 0, annotations = 0, instances = 0;
+  int sweeps = 0;  // non-key-frame sample_data, all channels
   double seconds = 0;
 };
 
 struct GenerateSummary {
-  int scenes = 0, samples = 0, annotations = 0, instances = 0, images = 0;
+  int scenes = 0, samples = 0, annotations = 0, instances = 0;
+  int images = 0;  // camera images, key frames and sweeps
+  int sweeps = 0;  // non-key-frame sample_data, all channels
   double seconds = 0;
 };
 

@@ -5,9 +5,11 @@
 #include <filesystem>
 #include <map>
 
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "data/synthetic/lidar.h"
+#include "data/synthetic/sweeps.h"
 #include "data/synthetic/traffic_sim.h"
 #include "data/synthetic/visibility.h"
 
@@ -96,19 +98,34 @@ struct SensorSet {
   std::vector<std::string> calib_tokens;
 };
 
-// The scene's agents (the ego first) and their states at every keyframe.
+// The scene's agents (the ego first) and their states at every keyframe and, with sweeps, at
+// every simulation step.
 struct World {
   std::vector<Agent> agents;
   KeyframeStates states;
+  StepStates steps;
 };
 
-// One keyframe: its index and time, the ego's state and pose, and the boxes around the ego.
-struct Keyframe {
-  int k;
+// What the sensors see at one instant: its time, the ego's state and pose, and the boxes
+// around the ego.
+struct Instant {
   int64_t ts;
-  const AgentState& ego;
+  AgentState ego;
   Eigen::Isometry3d ego_to_global;
   std::vector<SceneBox> boxes;
+};
+
+// One keyframe: its index and its instant.
+struct Keyframe {
+  int k;
+  Instant at;
+};
+
+// One sample_data row's place: its token, its sample, its neighbours on the channel's chain
+// ("" at the scene's ends), and whether it is a key frame.
+struct ChainLinks {
+  std::string token, sample, prev, next;
+  bool key_frame;
 };
 
 // What one keyframe's annotations add up to, for its manifest entry.
@@ -125,6 +142,43 @@ std::string SampleToken(const SceneContext& ctx, int k) {
 // Channel c's sample_data token at keyframe k; empty outside the scene, as for SampleToken.
 std::string SampleDataToken(const SceneContext& ctx, int k, size_t c) {
   return k < 0 || k >= ctx.spec.num_samples ? std::string() : ctx.tokens.Make("sample_data", ctx.si, k, c);
+}
+
+// The timestamps of channel c's sweeps between keyframes k and k + 1: none without sweeps or
+// outside the scene. Their jitter comes from a stream of their own, derived from the scene, the
+// channel and the interval, so key frames draw exactly what they draw without sweeps.
+std::vector<int64_t> SweepTimes(const SceneContext& ctx, int k, size_t c) {
+  if (!ctx.spec.sweeps || k < 0 || k + 1 >= ctx.spec.num_samples) return {};
+  const bool camera = c < ctx.rig.size();
+  Rng rng = Rng(ctx.spec.seed).Derive("sweeps", ctx.si).Derive(camera ? ctx.rig[c].channel : "LIDAR_TOP", k);
+  return SweepTimestamps(ctx.spec.start_timestamp_us + k * kKeyframeIntervalUs, kKeyframeIntervalUs,
+                         camera ? kCameraSweeps : kLidarSweeps, camera ? kCameraJitterUs : 0, rng);
+}
+
+// A sweep's sample_data and ego_pose tokens, from its channel and timestamp (unique along the
+// channel), in token kinds of their own: the keyframes' tokens do not move.
+std::string SweepToken(const SceneContext& ctx, size_t c, int64_t ts) {
+  return ctx.tokens.Make("sweep_sample_data", ctx.si, c, static_cast<uint64_t>(ts));
+}
+std::string SweepPoseToken(const SceneContext& ctx, size_t c, int64_t ts) {
+  return ctx.tokens.Make("sweep_ego_pose", ctx.si, c, static_cast<uint64_t>(ts));
+}
+
+// Keyframe k's place on channel c's chain: between the last sweep before it and the first
+// after it, or its neighbouring keyframes when there are no sweeps.
+ChainLinks KeyframeLinks(const SceneContext& ctx, int k, size_t c) {
+  const std::vector<int64_t> before = SweepTimes(ctx, k - 1, c), after = SweepTimes(ctx, k, c);
+  return {SampleDataToken(ctx, k, c), SampleToken(ctx, k),
+          before.empty() ? SampleDataToken(ctx, k - 1, c) : SweepToken(ctx, c, before.back()),
+          after.empty() ? SampleDataToken(ctx, k + 1, c) : SweepToken(ctx, c, after.front()), true};
+}
+
+// Sweep j of `times` (channel c, between keyframes k and k + 1): it belongs to the sample that
+// follows it, keyframe k + 1, and sits between its neighbours on the chain.
+ChainLinks SweepLinks(const SceneContext& ctx, int k, size_t c, const std::vector<int64_t>& times, size_t j) {
+  return {SweepToken(ctx, c, times[j]), SampleToken(ctx, k + 1),
+          j == 0 ? SampleDataToken(ctx, k, c) : SweepToken(ctx, c, times[j - 1]),
+          j + 1 == times.size() ? SampleDataToken(ctx, k + 1, c) : SweepToken(ctx, c, times[j + 1]), false};
 }
 
 // A sample_annotation's token: one per (agent, keyframe).
@@ -148,7 +202,7 @@ std::string AddLog(const SceneContext& ctx, std::string* logfile) {
 }
 
 // Fills the channels of `sensors`, adds their calibrated_sensor records and creates their
-// samples/ folders.
+// samples/ folders (and sweeps/ ones, with sweeps).
 void AddCalibratedSensors(const SceneContext& ctx, SensorSet* sensors) {
   const std::vector<CameraModel>& rig = ctx.rig;
   std::vector<std::string>& channels = sensors->channels;
@@ -170,11 +224,12 @@ void AddCalibratedSensors(const SceneContext& ctx, SensorSet* sensors) {
   }
   for (const std::string& ch : channels) {
     std::filesystem::create_directories(ctx.dataroot + "/samples/" + ch);
+    if (ctx.spec.sweeps) std::filesystem::create_directories(ctx.dataroot + "/sweeps/" + ch);
   }
 }
 
 // The world in motion: spawns the agents and simulates them, each step on its own stream
-// derived from the scene's `rng`.
+// derived from the scene's `rng`. With sweeps it also keeps every simulation step.
 World SimulateWorld(const SceneContext& ctx, const Rng& rng) {
   World world;
   SpawnParams sp;
@@ -182,7 +237,8 @@ World SimulateWorld(const SceneContext& ctx, const Rng& rng) {
   Rng spawn_rng = rng.Derive("spawn");
   world.agents = SpawnAgents(ctx.net, sp, spawn_rng);
   Rng sim_rng = rng.Derive("sim");
-  world.states = Simulate(ctx.net, world.agents, ctx.spec.num_samples, kKeyframeIntervalUs / 1e6, sim_rng);
+  world.states = Simulate(ctx.net, world.agents, ctx.spec.num_samples, kKeyframeIntervalUs / 1e6, sim_rng,
+                          ctx.spec.sweeps ? &world.steps : nullptr);
   return world;
 }
 
@@ -195,14 +251,13 @@ void AddSample(const SceneContext& ctx, int k, int64_t ts) {
                             {"prev", SampleToken(ctx, k - 1)}});
 }
 
-// The boxes of the non-ego agents within render range of the ego at keyframe k; a box's id is
-// its agent's index.
-std::vector<SceneBox> BoxesNearEgo(const World& world, int k) {
-  const std::vector<Agent>& agents = world.agents;
-  const AgentState& ego = world.states[k][0];
+// The boxes of the non-ego agents within render range of the ego when the agents are in
+// `states` (the ego first); a box's id is its agent's index.
+std::vector<SceneBox> BoxesNearEgo(const std::vector<Agent>& agents, const std::vector<AgentState>& states) {
+  const AgentState& ego = states[0];
   std::vector<SceneBox> boxes;
   for (size_t a = 1; a < agents.size(); ++a) {
-    const AgentState& st = world.states[k][a];
+    const AgentState& st = states[a];
     if ((st.xy - ego.xy).norm() > kRenderRange) continue;
     SceneBox b;
     b.id = static_cast<int>(a);
@@ -216,42 +271,54 @@ std::vector<SceneBox> BoxesNearEgo(const World& world, int k) {
   return boxes;
 }
 
-// Writes channel c's file at `path`: a camera's render (which also feeds `visibility`) or the
-// lidar scan (kept in `scan` for the annotations' point counts).
+// The world as the sensors see it at `ts`, given the agents' states then.
+Instant MakeInstant(const World& world, int64_t ts, const std::vector<AgentState>& states) {
+  return {ts, states[0], PlanarPose(states[0].xy, states[0].yaw), BoxesNearEgo(world.agents, states)};
+}
+
+// Writes channel c's file at `path`: a camera's render (which also feeds `visibility`, if given)
+// or the lidar scan (kept in `scan` for the annotations' point counts).
 Status CaptureChannel(const SceneContext& ctx, const SensorSet& sensors, const std::vector<CameraRenderer>& renderers,
-                      const Keyframe& kf, size_t c, const std::string& path, VisibilityAccumulator* visibility,
+                      const Instant& at, size_t c, const std::string& path, VisibilityAccumulator* visibility,
                       LidarScan* scan) {
   if (c < ctx.rig.size()) {
-    const RenderOutput out = renderers[c].Render(kf.ego_to_global, kf.boxes);
-    visibility->AddCamera(out);
+    const RenderOutput out = renderers[c].Render(at.ego_to_global, at.boxes);
+    if (visibility) visibility->AddCamera(out);
     return WriteJpeg(path, out.image, ctx.spec.jpeg_quality);
   }
-  *scan = ScanLidar(kf.ego_to_global * sensors.sensor_to_ego[c], kf.boxes, &ctx.net);
+  *scan = ScanLidar(at.ego_to_global * sensors.sensor_to_ego[c], at.boxes, &ctx.net);
   return WritePcdBin(path, *scan);
 }
 
-// Channel c's sample_data record and the ego_pose row of its own that it points to (same
-// instant: keyframe sync).
-void AddSampleData(const SceneContext& ctx, const SensorSet& sensors, const Keyframe& kf, size_t c,
-                   const std::string& rel) {
+// "<folder>/<CHANNEL>/<logfile>__<CHANNEL>__<ts>.<ext>": the file of channel c at `ts`, under
+// samples/ for key frames and sweeps/ for the others.
+std::string SensorFileName(const SceneContext& ctx, const SensorSet& sensors, size_t c, int64_t ts, bool key_frame) {
+  const std::string& ch = sensors.channels[c];
+  return std::string(key_frame ? "samples/" : "sweeps/") + ch + "/" + sensors.logfile + "__" + ch + "__" +
+         std::to_string(ts) + (c < ctx.rig.size() ? ".jpg" : ".pcd.bin");
+}
+
+// Channel c's sample_data record at `at`, placed by `links`, and the ego_pose row of its own
+// (token `pose_token`) that it points to, at the same instant.
+void AddSampleData(const SceneContext& ctx, const SensorSet& sensors, const Instant& at, size_t c,
+                   const std::string& pose_token, const ChainLinks& links, const std::string& rel) {
   const bool camera = c < ctx.rig.size();
-  const std::string pose_token = ctx.tokens.Make("ego_pose", ctx.si, kf.k, c);
   ctx.tables.Add("ego_pose", {{"token", pose_token},
-                              {"translation", Json::array({kf.ego.xy.x(), kf.ego.xy.y(), 0.0})},
-                              {"rotation", Quat(YawToWxyz(kf.ego.yaw))},
-                              {"timestamp", kf.ts}});
-  ctx.tables.Add("sample_data", {{"token", SampleDataToken(ctx, kf.k, c)},
-                                 {"sample_token", SampleToken(ctx, kf.k)},
+                              {"translation", Json::array({at.ego.xy.x(), at.ego.xy.y(), 0.0})},
+                              {"rotation", Quat(YawToWxyz(at.ego.yaw))},
+                              {"timestamp", at.ts}});
+  ctx.tables.Add("sample_data", {{"token", links.token},
+                                 {"sample_token", links.sample},
                                  {"ego_pose_token", pose_token},
                                  {"calibrated_sensor_token", sensors.calib_tokens[c]},
                                  {"filename", rel},
                                  {"fileformat", camera ? "jpg" : "pcd"},
                                  {"width", camera ? ctx.rig[c].width : 0},
                                  {"height", camera ? ctx.rig[c].height : 0},
-                                 {"timestamp", kf.ts},
-                                 {"is_key_frame", true},
-                                 {"next", SampleDataToken(ctx, kf.k + 1, c)},
-                                 {"prev", SampleDataToken(ctx, kf.k - 1, c)}});
+                                 {"timestamp", at.ts},
+                                 {"is_key_frame", links.key_frame},
+                                 {"next", links.next},
+                                 {"prev", links.prev}});
 }
 
 // Every sensor at this keyframe: its file and its records. The cameras fill `visibility`, the
@@ -259,12 +326,55 @@ void AddSampleData(const SceneContext& ctx, const SensorSet& sensors, const Keyf
 Status WriteSensors(const SceneContext& ctx, const SensorSet& sensors, const std::vector<CameraRenderer>& renderers,
                     const Keyframe& kf, VisibilityAccumulator* visibility, LidarScan* scan) {
   for (size_t c = 0; c < sensors.channels.size(); ++c) {
-    const std::string& ch = sensors.channels[c];
-    const bool camera = c < ctx.rig.size();
-    const std::string rel = "samples/" + ch + "/" + sensors.logfile + "__" + ch + "__" + std::to_string(kf.ts) +
-                            (camera ? ".jpg" : ".pcd.bin");
-    TBP_RETURN_IF_ERROR(CaptureChannel(ctx, sensors, renderers, kf, c, ctx.dataroot + "/" + rel, visibility, scan));
-    AddSampleData(ctx, sensors, kf, c, rel);
+    const std::string rel = SensorFileName(ctx, sensors, c, kf.at.ts, true);
+    TBP_RETURN_IF_ERROR(CaptureChannel(ctx, sensors, renderers, kf.at, c, ctx.dataroot + "/" + rel, visibility, scan));
+    AddSampleData(ctx, sensors, kf.at, c, ctx.tokens.Make("ego_pose", ctx.si, kf.k, c), KeyframeLinks(ctx, kf.k, c),
+                  rel);
+  }
+  return OkStatus();
+}
+
+// One sweep to capture: its channel, its place among the channel's sweeps of the interval,
+// what the sensor sees then and the file it goes to.
+struct SweepCapture {
+  size_t c, j;
+  Instant at;
+  std::string rel;
+};
+
+// Every sensor's sweeps between keyframes k and k + 1: each one rendered or scanned at its own
+// instant, with its sample_data and ego_pose rows; counted in result->sweeps and sweep_images.
+// The captures are independent (the renderers and the scan only read the world, and each writes
+// its own file), so they run in parallel, which the renderer's own row loops cannot fill with
+// small images; the rows are added afterwards in channel and time order, so the tables do not
+// depend on the schedule.
+Status WriteSweeps(const SceneContext& ctx, const SensorSet& sensors, const World& world,
+                   const std::vector<CameraRenderer>& renderers, int k, SceneResult* result) {
+  std::vector<std::vector<int64_t>> times(sensors.channels.size());
+  std::vector<SweepCapture> captures;
+  for (size_t c = 0; c < sensors.channels.size(); ++c) {
+    times[c] = SweepTimes(ctx, k, c);
+    for (size_t j = 0; j < times[c].size(); ++j) {
+      const int64_t ts = times[c][j];
+      captures.push_back({c, j, MakeInstant(world, ts, world.steps.At(ts - ctx.spec.start_timestamp_us)),
+                          SensorFileName(ctx, sensors, c, ts, false)});
+    }
+  }
+  std::vector<Status> status(captures.size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(captures.size())), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) {
+      const SweepCapture& s = captures[i];
+      LidarScan scan;
+      status[i] = CaptureChannel(ctx, sensors, renderers, s.at, s.c, ctx.dataroot + "/" + s.rel, nullptr, &scan);
+    }
+  });
+  for (size_t i = 0; i < captures.size(); ++i) {
+    TBP_RETURN_IF_ERROR(status[i]);
+    const SweepCapture& s = captures[i];
+    AddSampleData(ctx, sensors, s.at, s.c, SweepPoseToken(ctx, s.c, s.at.ts), SweepLinks(ctx, k, s.c, times[s.c], s.j),
+                  s.rel);
+    ++result->sweeps;
+    result->sweep_images += s.c < ctx.rig.size();
   }
   return OkStatus();
 }
@@ -272,9 +382,9 @@ Status WriteSensors(const SceneContext& ctx, const SensorSet& sensors, const std
 // Annotation rows for every box near the ego, seen or not (visibility says how well).
 AnnotationCounts AddAnnotationRows(const World& world, const Keyframe& kf, const VisibilityAccumulator& visibility,
                                    const LidarScan& scan, std::vector<AnnotationRow>* rows) {
-  const Eigen::Isometry3d global_to_ego = kf.ego_to_global.inverse();
+  const Eigen::Isometry3d global_to_ego = kf.at.ego_to_global.inverse();
   AnnotationCounts counts;
-  for (const SceneBox& b : kf.boxes) {
+  for (const SceneBox& b : kf.at.boxes) {
     const Vec3 local = global_to_ego * b.box.center;
     if (std::abs(local.x()) > kAnnotationRange || std::abs(local.y()) > kAnnotationRange) continue;
     const Agent& agent = world.agents[b.id];
@@ -300,8 +410,7 @@ Status WriteKeyframe(const SceneContext& ctx, const SensorSet& sensors, const Wo
                      const std::vector<CameraRenderer>& renderers, int k, std::vector<AnnotationRow>* rows,
                      Json* manifest) {
   const int64_t ts = ctx.spec.start_timestamp_us + k * kKeyframeIntervalUs;
-  const AgentState& ego = world.states[k][0];
-  const Keyframe kf{k, ts, ego, PlanarPose(ego.xy, ego.yaw), BoxesNearEgo(world, k)};
+  const Keyframe kf{k, MakeInstant(world, ts, world.states[k])};
   AddSample(ctx, k, ts);
 
   VisibilityAccumulator visibility;
@@ -397,6 +506,7 @@ StatusOr<SceneResult> WriteScene(const SceneSpec& spec, const std::vector<Camera
   result.manifest = Json::array();
   for (int k = 0; k < spec.num_samples; ++k) {
     TBP_RETURN_IF_ERROR(WriteKeyframe(ctx, sensors, world, renderers, k, &rows, &result.manifest));
+    TBP_RETURN_IF_ERROR(WriteSweeps(ctx, sensors, world, renderers, k, &result));
   }
 
   result.instances = AddInstances(ctx, world.agents, rows);

@@ -8,8 +8,13 @@
 // yaw-only) rows with prev/next chains, and the instance / sample_annotation rows of every
 // non-ego agent whose centre lies within kAnnotationRange of the ego in both ego x and y (the
 // BEV grid's square, with a margin), with visibility from the rendered id buffers,
-// num_lidar_pts from the scan and attributes from the motion state. Tokens depend only on
-// (seed, scene index, record position). Errors name the file that failed.
+// num_lidar_pts from the scan and attributes from the motion state. With `sweeps` it also
+// writes each sensor's non-key frames between consecutive keyframes (sweeps.h) to
+// sweeps/<CHANNEL>/, rendered and scanned at their own instants from the same simulation, each
+// with its own ego_pose; a sweep belongs to the sample that follows it, and the prev/next
+// chain of a channel runs through its sweeps. Key frames do not depend on `sweeps`: the same
+// tokens, files and rows, but for their prev/next. Tokens depend only on (seed, scene index,
+// record position), a sweep's on its channel and timestamp. Errors name the file that failed.
 #pragma once
 
 #include <string>
@@ -35,12 +40,15 @@ struct SceneSpec {
   int64_t start_timestamp_us = 0;
   uint64_t seed = 0;  // the dataset seed; the scene derives its own streams from it
   int jpeg_quality = 90;
+  bool sweeps = false;  // also write the non-key frames between keyframes
 };
 
 struct SceneResult {
   std::string scene_token;
   std::string log_token;
   int samples = 0, annotations = 0, instances = 0;
+  int sweeps = 0;                   // non-key-frame sample_data rows, all channels
+  int sweep_images = 0;             // the camera ones among them
   nlohmann::ordered_json manifest;  // per-sample ground truth for the expected-output manifest
 };
 

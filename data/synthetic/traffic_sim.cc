@@ -7,7 +7,7 @@
 namespace tbp::synthetic {
 namespace {
 
-constexpr double kDt = 0.1;
+constexpr double kDt = 0.1;            // kSimStepUs in seconds
 constexpr double kAccel = 2.0;         // m/s^2, comfortable acceleration
 constexpr double kComfortBrake = 3.0;  // m/s^2, used to plan stops
 constexpr double kMaxBrake = 8.0;      // m/s^2, what the model may apply
@@ -29,8 +29,25 @@ struct Live {
 
 }  // namespace
 
+std::vector<AgentState> StepStates::At(int64_t t_us) const {
+  if (steps.empty()) return {};
+  const int64_t last = static_cast<int64_t>(steps.size()) - 1;
+  const int64_t i = std::clamp<int64_t>(t_us / kSimStepUs, 0, last);
+  const double f = std::clamp(static_cast<double>(t_us - i * kSimStepUs) / kSimStepUs, 0.0, 1.0);
+  if (i == last || f == 0.0) return steps[i];
+  const std::vector<AgentState>& a = steps[i];
+  const std::vector<AgentState>& b = steps[i + 1];
+  std::vector<AgentState> out(a.size());
+  for (size_t k = 0; k < a.size(); ++k) {
+    out[k].xy = a[k].xy + f * (b[k].xy - a[k].xy);
+    out[k].yaw = WrapAngle(a[k].yaw + f * WrapAngle(b[k].yaw - a[k].yaw));
+    out[k].speed = a[k].speed + f * (b[k].speed - a[k].speed);
+  }
+  return out;
+}
+
 KeyframeStates Simulate(const RoadNetwork& net, const std::vector<Agent>& agents, int num_keyframes, double keyframe_dt,
-                        Rng& rng) {
+                        Rng& rng, StepStates* every_step) {
   const size_t n = agents.size();
   std::vector<Live> live(n);
   for (size_t i = 0; i < n; ++i) {
@@ -52,10 +69,11 @@ KeyframeStates Simulate(const RoadNetwork& net, const std::vector<Agent>& agents
   const int total_steps = (num_keyframes - 1) * steps_per_key;
   for (int step = 0; step <= total_steps; ++step) {
     const double t = step * kDt;
-    if (step % steps_per_key == 0) {
+    if (step % steps_per_key == 0 || every_step) {
       std::vector<AgentState> frame(n);
       for (size_t i = 0; i < n; ++i) frame[i] = {live[i].xy, live[i].yaw, live[i].v};
-      out.push_back(std::move(frame));
+      if (every_step) every_step->steps.push_back(frame);
+      if (step % steps_per_key == 0) out.push_back(std::move(frame));
     }
     if (step == total_steps) break;
 

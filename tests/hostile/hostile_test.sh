@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Hostile input against the tbp commands, as a user with a damaged or malicious dataset,
-# config or command line would give it: 46 cases over file names, tables, splits, images,
+# config or command line would give it: 49 cases over file names, tables, tokens, splits, images,
 # calibration, checkpoints, graph configs, plugins, options, output paths and command lines. Each case asserts the exit code, that the message
 # names the file, token, node or option at fault, and (for batch runs) that the manifest
 # accounts for every sample: done, or failed with its reason. None may end in a crash.
@@ -22,11 +22,11 @@ decode() {  # decode WORLD OUT [ARGS...]: the image-reading graph over the train
 check "a clean world decodes" exit_code 0 clean.txt decode world clean
 samples=$(wc -l <clean/manifest.jsonl)
 
-# mutate NAME PYTHON: a copy of the world at NAME, changed by PYTHON (which sees `root` and
-# the helpers table(name) / save(name, rows) / first_camera_row()).
+# mutate NAME PYTHON [ARGS...]: a copy of the world at NAME, changed by PYTHON (which sees `root`,
+# sys.argv[3:] and the helpers table(name) / save(name, rows) / first_camera_row()).
 mutate() {
   rm -rf "$1" && cp -r world "$1"
-  "$py" - "$1" "$2" <<'PY'
+  "$py" - "$1" "$2" "${@:3}" <<'PY'
 import json, os, sys
 root, code = sys.argv[1], sys.argv[2]
 def table(name): return json.load(open(os.path.join(root, "v1.0-mini", name + ".json")))
@@ -97,6 +97,31 @@ mutate t_size "rows = table('sample_annotation'); rows[0]['size'][0] = -1; save(
 table_case size "sample_annotation [0-9a-f]* size: width, length, height must be finite and positive"
 mutate t_empty_name "rows = table('sample_data'); first_camera_row(rows)['filename'] = ''; save('sample_data', rows)"
 table_case empty_name "sample_data [0-9a-f]* filename: empty filename"
+# retoken NAME NEW: the world with the third sample of the first train scene renamed NEW in every table.
+retoken() {
+  mutate "$1" "train = json.load(open(os.path.join(root, 'v1.0-mini', 'splits.json')))['train'][0]
+scene = next(s['token'] for s in table('scene') if s['name'] == train)
+old = [s['token'] for s in table('sample') if s['scene_token'] == scene][2]
+for f in os.listdir(os.path.join(root, 'v1.0-mini')):
+    p = os.path.join(root, 'v1.0-mini', f)
+    text = open(p, encoding='utf-8').read()
+    open(p, 'w', encoding='utf-8').write(text.replace(old, sys.argv[3]))" "$2"
+}
+retoken t_long "$(printf 'a%.0s' {1..300})"
+table_case long "sample #[0-9]* token: token of 300 bytes ('aaaaaaaaaaaaaaaa...'): tokens name output folders"
+check "a 300-byte token: labels refuses the root" exit_code 2 t_long_labels.txt "$tbp" labels --dataroot t_long \
+  "${version[@]}" --split train --out l_long
+check "a 300-byte token: labels names it" contains t_long_labels.txt "token of 300 bytes"
+retoken t_slash "../../escaped"
+table_case slash "sample #[0-9]* token: token '../../escaped' cannot name a folder: it contains '/'"
+check "a token with '/': labels refuses the root" exit_code 2 t_slash_labels.txt "$tbp" labels --dataroot t_slash \
+  "${version[@]}" --split train --out l_slash/x
+check "a token with '/': nothing written outside --out" test ! -e escaped
+retoken t_unicode "échantillon-日本-🚗"
+check "a Unicode token: tbp check is clean" exit_code 0 t_unicode.txt "$tbp" check --dataroot t_unicode "${version[@]}"
+check "a Unicode token: labels exits 0" exit_code 0 t_unicode_labels.txt "$tbp" labels --dataroot t_unicode \
+  "${version[@]}" --split train --out l_unicode
+check "a Unicode token: its folder is named by it" test -s "l_unicode/échantillon-日本-🚗/segmentation.npy"
 rm -rf t_loop && cp -r world t_loop && ln -s . t_loop/samples/loop
 check "a symlink loop in the dataroot: tbp check finishes clean" exit_code 0 t_loop.txt timeout 60 "$tbp" check \
   --dataroot t_loop "${version[@]}"

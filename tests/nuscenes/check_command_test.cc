@@ -27,7 +27,20 @@ TEST(CheckCommandTest, CleanRootExitsZero) {
   MakeFixture().Write(root + "/data");
   const std::string out = root + "/out.txt";
   EXPECT_EQ(RunCheck("check --dataroot " + root + "/data --version v1.0-mini", out), 0) << ReadFile(out);
-  EXPECT_NE(ReadFile(out).find("no problems"), std::string::npos);
+  EXPECT_NE(
+      ReadFile(out).find("no problems (2 scenes, 8 samples, 56 key-frame and 0 sweep sample_data, 9 annotations)"),
+      std::string::npos)
+      << ReadFile(out);
+}
+
+TEST(CheckCommandTest, SweepsAreCountedApart) {
+  const std::string root = FreshDir();
+  auto fx = MakeFixture();
+  for (int c = 0; c < 7; ++c) fx.AddSweep(0, 2, c);
+  fx.Write(root + "/data");
+  const std::string out = root + "/out.txt";
+  EXPECT_EQ(RunCheck("check --dataroot " + root + "/data --version v1.0-mini", out), 0) << ReadFile(out);
+  EXPECT_NE(ReadFile(out).find("56 key-frame and 7 sweep sample_data"), std::string::npos) << ReadFile(out);
 }
 
 TEST(CheckCommandTest, ProblemsArePrintedAndExitOne) {

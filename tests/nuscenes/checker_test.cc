@@ -76,6 +76,30 @@ TEST_F(CheckerTest, DuplicateToken) {
   EXPECT_TRUE(Has(p, "attribute", first, "token", "duplicate token (rows 0 and 1)")) << Dump(p);
 }
 
+// Tokens name output folders (<out>/<token>/), so each must be a safe file name; Unicode is fine.
+TEST_F(CheckerTest, TokensThatCannotNameAFolder) {
+  auto& attrs = fx_.tables["attribute"];
+  const size_t first = attrs.size();  // new rows, so that no reference to them dangles
+  const std::vector<std::string> tokens = {"../../outside", "..", std::string(129, 'a'), "tab\there",
+                                           "attribut-\u00e9-\U0001F697"};  // UTF-8: a Latin letter and a car
+  for (const std::string& token : tokens) {
+    attrs.push_back({{"token", token}, {"name", "extra"}, {"description", ""}});
+  }
+  const auto row = [&](size_t i) { return "#" + std::to_string(first + i); };
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "attribute", row(0), "token", "token '../../outside' cannot name a folder: it contains '/'"))
+      << Dump(p);
+  EXPECT_TRUE(Has(p, "attribute", row(1), "token", "token '..' cannot name a folder")) << Dump(p);
+  EXPECT_TRUE(Has(p, "attribute", row(2), "token",
+                  "token of 129 bytes ('aaaaaaaaaaaaaaaa...'): tokens name output "
+                  "folders, so at most 128 bytes"))
+      << Dump(p);
+  EXPECT_TRUE(Has(p, "attribute", row(3), "token", "control character 9")) << Dump(p);
+  EXPECT_EQ(p.size(), 4u) << Dump(p);  // the Unicode token (row 4) is fine
+  for (const auto& problem : p) EXPECT_NE(problem.token, "attribut-\u00e9-\U0001F697") << Dump(p);
+  EXPECT_FALSE(Database::Load(root_, kVersion).ok());
+}
+
 TEST_F(CheckerTest, MissingImageFile) {
   fx_.Write(root_);
   const std::string filename = fx_.Record("sample_data", Sd(1, 2, 4))["filename"];
@@ -166,6 +190,87 @@ TEST_F(CheckerTest, SecondKeyFrameOfAChannel) {
   EXPECT_TRUE(Has(p, "sample_data", Sd(0, 2, 5), "is_key_frame", "second key frame of CAM_FRONT_LEFT") ||
               Has(p, "sample_data", Sd(0, 1, 5), "is_key_frame", "second key frame of CAM_FRONT_LEFT"))
       << Dump(p);
+}
+
+TEST_F(CheckerTest, SweepsBetweenKeyFramesAreClean) {
+  for (int c = 0; c < 7; ++c) {
+    fx_.AddSweep(0, 0, c);
+    fx_.AddSweep(0, 0, c);  // two in one interval
+    fx_.AddSweep(1, 2, c);
+  }
+  fx_.Write(root_);
+  CheckSummary summary;
+  const auto p = CheckDataset(root_, kVersion, ImageCheckOptions{}, &summary);
+  EXPECT_TRUE(p.empty()) << Dump(p);
+  EXPECT_EQ(summary.key_frames, 8 * 7);
+  EXPECT_EQ(summary.sweeps, 3 * 7);
+  EXPECT_EQ(summary.samples, 8);
+  EXPECT_TRUE(Database::Load(root_, kVersion).ok());
+}
+
+TEST_F(CheckerTest, SweepFileEscapingTheDataroot) {
+  const std::string sweep = fx_.AddSweep(0, 1, 2);
+  fx_.Record("sample_data", sweep)["filename"] = "../x.jpg";
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_data", sweep, "filename", "path escapes the dataroot through '..': '../x.jpg'"))
+      << Dump(p);
+  EXPECT_EQ(p.size(), 1u) << Dump(p);
+}
+
+TEST_F(CheckerTest, MissingSweepFile) {
+  const std::string sweep = fx_.AddSweep(1, 0, 6);
+  fx_.Write(root_);
+  const std::string filename = fx_.Record("sample_data", sweep)["filename"];
+  ASSERT_EQ(filename.rfind("sweeps/LIDAR_TOP/", 0), 0u) << filename;
+  std::filesystem::remove(root_ + "/" + filename);
+  const auto p = CheckDataset(root_, kVersion);
+  EXPECT_TRUE(Has(p, "sample_data", sweep, "filename", "file not found: " + root_ + "/" + filename)) << Dump(p);
+  EXPECT_EQ(p.size(), 1u) << Dump(p);
+}
+
+TEST_F(CheckerTest, KeyFramesThatSkipTheirSweep) {
+  // Key frames 1 and 2 link to each other, consistently; the sweep between them hangs alone.
+  const std::string sweep = fx_.AddSweep(0, 1, 0);
+  fx_.Record("sample_data", Sd(0, 1, 0))["next"] = Sd(0, 2, 0);
+  fx_.Record("sample_data", Sd(0, 2, 0))["prev"] = Sd(0, 1, 0);
+  fx_.Record("sample_data", sweep)["prev"] = "";
+  fx_.Record("sample_data", sweep)["next"] = "";
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_data", sweep, "prev",
+                  "a second chain of its sensor starts here in scene scene-0061 (the chain starts at " + Sd(0, 0, 0)))
+      << Dump(p);
+  EXPECT_EQ(p.size(), 1u) << Dump(p);
+}
+
+TEST_F(CheckerTest, SweepOfAnotherScene) {
+  const std::string sweep = fx_.AddSweep(0, 1, 4);
+  fx_.Record("sample_data", sweep)["sample_token"] = fx_.scene_samples[1][2];
+  const auto p = Check();
+  EXPECT_TRUE(Has(p, "sample_data", Sd(0, 1, 4), "next", "links to a row of another sensor or scene")) << Dump(p);
+  EXPECT_TRUE(Has(p, "sample_data", sweep, "next", "links to a row of another sensor or scene")) << Dump(p);
+}
+
+// nuScenes allows both: an object may have no lidar point, and may leave the annotated area and
+// come back, so its chain skips samples.
+TEST_F(CheckerTest, AnnotationWithoutLidarPointsAndInstanceThatComesBackAreClean) {
+  // The car of scene 0 is annotated in every key frame: drop key frame 1's and relink.
+  const json& inst = fx_.Record("instance", fx_.instances[0]);
+  const std::string first = inst["first_annotation_token"];
+  const std::string second = fx_.Record("sample_annotation", first)["next"];
+  const std::string third = fx_.Record("sample_annotation", second)["next"];
+  auto& rows = fx_.tables["sample_annotation"];
+  rows.erase(rows.begin() + fx_.Find("sample_annotation", second));
+  fx_.Record("sample_annotation", first)["next"] = third;
+  fx_.Record("sample_annotation", third)["prev"] = first;
+  fx_.Record("instance", fx_.instances[0])["nbr_annotations"] = 3;
+  fx_.Record("sample_annotation", third)["num_lidar_pts"] = 0;
+  fx_.Record("sample_annotation", third)["num_radar_pts"] = 0;
+  const auto p = Check();
+  EXPECT_TRUE(p.empty()) << Dump(p);
+  auto db = Database::Load(root_, kVersion);
+  ASSERT_TRUE(db.ok()) << db.status();
+  EXPECT_EQ((*db)->SampleAnnotations((*db)->Find(Table::kSample, fx_.scene_samples[0][1])).size(), 1u);
+  EXPECT_EQ((*db)->SampleAnnotations((*db)->Find(Table::kSample, fx_.scene_samples[0][2])).size(), 2u);
 }
 
 TEST_F(CheckerTest, EmptyMapTable) {

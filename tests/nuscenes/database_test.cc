@@ -98,6 +98,39 @@ TEST(DatabaseTest, CamerasInProjectOrderWithCalibrationAndPose) {
   EXPECT_EQ(db->Lidar(sample).fileformat, "pcd");
 }
 
+TEST(DatabaseTest, SweepsLeaveTheKeyFrameViewAsItIs) {
+  const std::string plain_root = FreshDir() + "/plain", sweeps_root = FreshDir() + "/sweeps";
+  auto fx = MakeFixture();
+  fx.Write(plain_root);
+  for (int s = 0; s < 2; ++s) {
+    for (int k = 0; k + 1 < 4; ++k) {
+      for (int c = 0; c < 7; ++c) fx.AddSweep(s, k, c);
+    }
+  }
+  fx.Write(sweeps_root);
+  auto plain = LoadOrDie(plain_root), swept = LoadOrDie(sweeps_root);
+  ASSERT_NE(plain, nullptr);
+  ASSERT_NE(swept, nullptr);
+  EXPECT_EQ(swept->tables().sample_data.size(), plain->tables().sample_data.size() + 2 * 3 * 7);
+  ASSERT_EQ(swept->sample_count(), plain->sample_count());
+  for (Row s = 0; s < plain->sample_count(); ++s) {
+    const std::string token(plain->Str(plain->sample(s).token));
+    const Row t = swept->Find(Table::kSample, token);
+    ASSERT_NE(t, kNoRow) << token;
+    for (int c = 0; c < kNumCameras; ++c) {
+      const CameraFrame a = plain->Camera(s, c), b = swept->Camera(t, c);
+      EXPECT_TRUE(b.sample_data->is_key_frame);
+      EXPECT_EQ(swept->Str(b.sample_data->token), plain->Str(a.sample_data->token)) << token << " camera " << c;
+      EXPECT_EQ(b.sample_data->filename, a.sample_data->filename);
+      EXPECT_EQ(b.ego_pose->timestamp, a.ego_pose->timestamp);
+      EXPECT_EQ(b.ego_pose->translation, a.ego_pose->translation);
+    }
+    EXPECT_EQ(swept->Str(swept->Lidar(t).token), plain->Str(plain->Lidar(s).token));
+    EXPECT_EQ(swept->LidarEgoPose(t).translation, plain->LidarEgoPose(s).translation);
+    EXPECT_EQ(swept->LidarEgoPose(t).rotation, plain->LidarEgoPose(s).rotation);
+  }
+}
+
 TEST(DatabaseTest, AnnotationsWithInstanceCategoryAndVisibility) {
   const std::string root = FreshDir();
   const auto fx = MakeFixture();

@@ -59,6 +59,38 @@ json& Fixture::Record(const std::string& table, const std::string& token) {
   return tables.at(table)[i];
 }
 
+std::string Fixture::AddSweep(int scene, int key, int channel) {
+  const std::string key_frame = key_frames.at(scene_samples.at(scene).at(key)).at(channel);
+  json& before = Record("sample_data", key_frame);
+  const std::string next = before["next"];
+  const json& after = Record("sample_data", next);
+  const int64_t ts = (before["timestamp"].get<int64_t>() + after["timestamp"].get<int64_t>()) / 2;
+  const json& scene_row = Record("scene", scenes.at(scene));
+  const std::string logfile = Record("log", scene_row["log_token"])["logfile"];
+  const std::string& ch = kChannels.at(channel);
+  const bool lidar = ch == "LIDAR_TOP";
+  const std::string token = Tok(0x5e0, static_cast<unsigned>(tables.at("sample_data").size()));
+  const std::string pose = Tok(0xe90, static_cast<unsigned>(tables.at("ego_pose").size()));
+  json pose_row = Record("ego_pose", before["ego_pose_token"]);
+  pose_row["token"] = pose;
+  pose_row["timestamp"] = ts;
+  tables.at("ego_pose").push_back(pose_row);
+  json sweep = before;
+  sweep["token"] = token;
+  sweep["sample_token"] = scene_samples.at(scene).at(key + 1);
+  sweep["ego_pose_token"] = pose;
+  sweep["timestamp"] = ts;
+  sweep["is_key_frame"] = false;
+  sweep["filename"] =
+      "sweeps/" + ch + "/" + logfile + "__" + ch + "__" + std::to_string(ts) + (lidar ? ".pcd.bin" : ".jpg");
+  sweep["prev"] = key_frame;
+  sweep["next"] = next;
+  before["next"] = token;
+  Record("sample_data", next)["prev"] = token;
+  tables.at("sample_data").push_back(sweep);
+  return token;
+}
+
 void Fixture::Write(const std::string& root) const {
   for (const auto& [name, rows] : tables) {
     WriteText(fs::path(root) / kVersion / (name + ".json"), rows.dump(1));

@@ -7,7 +7,8 @@
 // then Write(root) emits <root>/v1.0-mini/<table>.json, every referenced file (a few
 // bytes each) and the map PNGs. The sample table of the second scene is written in
 // reverse order so that readers must follow the next chain, not file order. Tokens are
-// 32 hex characters; the handles below name the ones tests refer to.
+// 32 hex characters; the handles below name the ones tests refer to. The fixture has no
+// sweeps until AddSweep() inserts them.
 #pragma once
 
 #include <map>
@@ -35,6 +36,12 @@ struct Fixture {
   int Find(const std::string& table, const std::string& token) const;
   nlohmann::json& Record(const std::string& table, const std::string& token);
   void Write(const std::string& root) const;
+
+  // Inserts a sweep (is_key_frame false) of kChannels[channel] right after key frame `key` of
+  // scene `scene` on that channel's chain, half way in time to the row that followed it, with
+  // its own ego pose and a file under sweeps/; it belongs to the next sample, key + 1 (which
+  // must exist). Returns its token.
+  std::string AddSweep(int scene, int key, int channel);
 };
 
 Fixture MakeFixture(int samples_per_scene = 4);
