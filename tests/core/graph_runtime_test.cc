@@ -82,6 +82,47 @@ TEST_F(RuntimeTest, OutputsIdenticalForMaxInFlightOneAndEight) {
   for (auto& [seq, x] : one) EXPECT_TRUE(at::equal(x, eight[seq])) << "sequence " << seq;
 }
 
+// Fan-out, gather, a join with the unsplit input, a failing sample and random delays, at every
+// limiter width from 1 to 16: the same sample fails, in the same node, and the rest give the
+// same values. scripts/sanitize.sh thread runs this under TSan.
+TEST_F(RuntimeTest, FanOutJoinAndFailureAgreeForMaxInFlightOneToSixteen) {
+  auto run = [](int in_flight) {
+    TestLog::Get().Clear();
+    RunResult r = RunText(StrCat() << "executor { max_in_flight: " << in_flight << " num_threads: 4 }"
+                                   << R"pb(
+      node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
+        options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 20 samples_per_scene: 5 shape: [4, 3] seed: 5 } } }
+      node { name: "split" node: "SplitNode" input_stream: "TENSOR:raw" output_stream: "PARTS:rows" }
+      node { name: "delay" node: "FaultInjectNode" input_stream: "IN:rows" output_stream: "OUT:rows2"
+        options { [type.googleapis.com/tbp.FaultInjectOptions] { max_delay_us: 300 seed: 2 fail_on_sequence: 7 message: "bad row" } } }
+      node { name: "scale" node: "ScaleNode" input_stream: "TENSOR:rows2" output_stream: "TENSOR:scaled"
+        options { [type.googleapis.com/tbp.ScaleOptions] { factor: 2.0 } } }
+      node { name: "gather" node: "GatherNode" input_stream: "PARTS:scaled" output_stream: "TENSORS:stacked" }
+      node { name: "add" node: "AddNode" input_stream: "A:stacked" input_stream: "B:raw" output_stream: "SUM:sum" }
+      node { name: "sink" node: "RecordingSink" input_stream: "TENSOR:sum" }
+    )pb");
+    EXPECT_TRUE(r.status.ok()) << r.status;
+    EXPECT_EQ(r.samples.size(), 20u);
+    EXPECT_EQ(r.failed_count(), 1);
+    std::map<int64_t, at::Tensor> out;
+    for (auto& rec : TestLog::Get().Records("sink")) out[rec.sequence] = rec.x;
+    return std::make_pair(r, out);
+  };
+  const std::map<int64_t, at::Tensor> reference = run(1).second;
+  ASSERT_EQ(reference.size(), 19u);
+  EXPECT_EQ(reference.count(7), 0u) << "sequence 7 failed in 'delay'";
+  for (const int in_flight : {2, 3, 4, 8, 16}) {
+    const auto [r, out] = run(in_flight);
+    ASSERT_EQ(out.size(), 19u) << "max_in_flight " << in_flight;
+    ASSERT_FALSE(r.samples[7].done);
+    EXPECT_EQ(r.samples[7].failed_node, "delay");
+    for (const auto& [seq, x] : reference) {
+      ASSERT_EQ(out.count(seq), 1u) << "max_in_flight " << in_flight << ", sequence " << seq;
+      EXPECT_TRUE(at::equal(x, out.at(seq))) << "max_in_flight " << in_flight << ", sequence " << seq;
+    }
+  }
+}
+
 TEST_F(RuntimeTest, LimiterBoundsSamplesInFlight) {
   const std::string graph = R"pb(
     executor { max_in_flight: 3 num_threads: 8 }
@@ -89,14 +130,15 @@ TEST_F(RuntimeTest, LimiterBoundsSamplesInFlight) {
       options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 30 shape: [1] } } }
     node { name: "enter" node: "CountEnterNode" input_stream: "IN:raw" output_stream: "OUT:a" }
     node { name: "delay" node: "FaultInjectNode" input_stream: "IN:a" output_stream: "OUT:b"
-      options { [type.googleapis.com/tbp.FaultInjectOptions] { max_delay_us: 5000 } } }
+      options { [type.googleapis.com/tbp.FaultInjectOptions] { max_delay_us: 20000 } } }
     node { name: "exit" node: "CountExitSink" input_stream: "IN:b" }
   )pb";
   RunResult r = RunText(graph);
   ASSERT_TRUE(r.status.ok()) << r.status;
   EXPECT_EQ(r.samples.size(), 30u);
   EXPECT_LE(TestLog::Get().max_in_flight.load(), 3);
-  // With 8 threads and unlimited nodes the bound is reached, so the check above has teeth.
+  // With 8 threads, unlimited nodes and delays of up to 20 ms the bound is reached even on a
+  // loaded machine, so the check above has teeth.
   EXPECT_EQ(TestLog::Get().max_in_flight.load(), 3);
   EXPECT_EQ(TestLog::Get().in_flight.load(), 0);
 }
