@@ -1,7 +1,8 @@
 // `tbp generate --out D [--scenes N] [--samples-per-scene K] [--image-size WxH] [--seed S]
-//  [--version v1.0-mini] [--sweeps]`: writes a synthetic nuScenes-format dataset
-// (data/synthetic/generator.h), with --sweeps also the non-key frames between key frames
-// (cameras at 12 Hz, LIDAR_TOP at 20 Hz). Prints one line per scene and a summary. Exit codes:
+//  [--version v1.0-mini] [--sweeps] [--camera-delays]`: writes a synthetic nuScenes-format
+// dataset (data/synthetic/generator.h), with --sweeps also the non-key frames between key frames
+// (cameras at 12 Hz, LIDAR_TOP at 20 Hz), with --camera-delays each camera's key frame when the
+// lidar passes it. Prints one line per scene and a summary. Exit codes:
 // 0 done; 2 bad command line; 1 generation failed (the message names the file).
 #include <iomanip>
 #include <iostream>
@@ -70,6 +71,9 @@ void AddGenerateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--version", args.options.version, "Version folder (table root)")->capture_default_str();
   cmd->add_flag("--sweeps", args.options.sweeps,
                 "Also write sweeps: camera (12 Hz) and LIDAR_TOP (20 Hz) frames between the key frames");
+  cmd->add_flag("--camera-delays", args.options.camera_delays,
+                "Take each camera's key frame when the lidar passes it, 0 to 42 ms after the sample, as nuScenes "
+                "does");
   cmd->callback([exit_code] { *exit_code = GenerateMain(args); });
 }
 

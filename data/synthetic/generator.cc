@@ -95,6 +95,7 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
     spec.seed = options.seed;
     spec.jpeg_quality = options.jpeg_quality;
     spec.sweeps = options.sweeps;
+    spec.camera_delays = options.camera_delays;
     TBP_ASSIGN_OR_RETURN(SceneResult r, WriteScene(spec, rig, root, tokens, tables));
     auto& logs = logs_by_location[s % num_locations];
     if (logs.is_null()) logs = Json::array();
@@ -151,6 +152,7 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
                    {"image_size", Json::array({options.image_width, options.image_height})},
                    {"samples_per_scene", options.samples_per_scene},
                    {"sweeps", options.sweeps},
+                   {"camera_delays", options.camera_delays},
                    {"annotation_range_m", kAnnotationRange},
                    {"table_counts", counts},
                    {"scenes", manifest_scenes}};

@@ -33,6 +33,10 @@ struct GeneratorOptions {
   uint64_t seed = 0;
   int jpeg_quality = 90;
   bool sweeps = false;  // cameras at 12 Hz and LIDAR_TOP at 20 Hz between the key frames
+  // Each camera's key frame taken when the lidar passes it, 0 to 42 ms after the sample's
+  // (sweeps.h, CameraDelayUs), with its own ego pose, as in nuScenes. Changes the key frames'
+  // images, camera timestamps and camera poses, and so visibility.
+  bool camera_delays = false;
 };
 
 struct SceneReport {

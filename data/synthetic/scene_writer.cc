@@ -229,7 +229,8 @@ void AddCalibratedSensors(const SceneContext& ctx, SensorSet* sensors) {
 }
 
 // The world in motion: spawns the agents and simulates them, each step on its own stream
-// derived from the scene's `rng`. With sweeps it also keeps every simulation step.
+// derived from the scene's `rng`. With sweeps or camera delays it also keeps every simulation
+// step, for the instants between keyframes.
 World SimulateWorld(const SceneContext& ctx, const Rng& rng) {
   World world;
   SpawnParams sp;
@@ -238,7 +239,7 @@ World SimulateWorld(const SceneContext& ctx, const Rng& rng) {
   world.agents = SpawnAgents(ctx.net, sp, spawn_rng);
   Rng sim_rng = rng.Derive("sim");
   world.states = Simulate(ctx.net, world.agents, ctx.spec.num_samples, kKeyframeIntervalUs / 1e6, sim_rng,
-                          ctx.spec.sweeps ? &world.steps : nullptr);
+                          ctx.spec.sweeps || ctx.spec.camera_delays ? &world.steps : nullptr);
   return world;
 }
 
@@ -321,15 +322,24 @@ void AddSampleData(const SceneContext& ctx, const SensorSet& sensors, const Inst
                                  {"prev", links.prev}});
 }
 
+// The yaw of camera's optical axis (its z) in the ego frame.
+double OpticalAxisYaw(const CameraModel& camera) {
+  const Eigen::Vector3d axis = camera.sensor_to_ego.linear().col(2);
+  return std::atan2(axis.y(), axis.x());
+}
+
 // Every sensor at this keyframe: its file and its records. The cameras fill `visibility`, the
-// lidar fills `scan`.
-Status WriteSensors(const SceneContext& ctx, const SensorSet& sensors, const std::vector<CameraRenderer>& renderers,
-                    const Keyframe& kf, VisibilityAccumulator* visibility, LidarScan* scan) {
+// lidar fills `scan`. With camera delays each camera captures at its own instant.
+Status WriteSensors(const SceneContext& ctx, const SensorSet& sensors, const World& world,
+                    const std::vector<CameraRenderer>& renderers, const Keyframe& kf, VisibilityAccumulator* visibility,
+                    LidarScan* scan) {
   for (size_t c = 0; c < sensors.channels.size(); ++c) {
-    const std::string rel = SensorFileName(ctx, sensors, c, kf.at.ts, true);
-    TBP_RETURN_IF_ERROR(CaptureChannel(ctx, sensors, renderers, kf.at, c, ctx.dataroot + "/" + rel, visibility, scan));
-    AddSampleData(ctx, sensors, kf.at, c, ctx.tokens.Make("ego_pose", ctx.si, kf.k, c), KeyframeLinks(ctx, kf.k, c),
-                  rel);
+    const bool delayed = ctx.spec.camera_delays && c < ctx.rig.size();
+    const int64_t ts = kf.at.ts + (delayed ? CameraDelayUs(OpticalAxisYaw(ctx.rig[c])) : 0);
+    const Instant at = delayed ? MakeInstant(world, ts, world.steps.At(ts - ctx.spec.start_timestamp_us)) : kf.at;
+    const std::string rel = SensorFileName(ctx, sensors, c, ts, true);
+    TBP_RETURN_IF_ERROR(CaptureChannel(ctx, sensors, renderers, at, c, ctx.dataroot + "/" + rel, visibility, scan));
+    AddSampleData(ctx, sensors, at, c, ctx.tokens.Make("ego_pose", ctx.si, kf.k, c), KeyframeLinks(ctx, kf.k, c), rel);
   }
   return OkStatus();
 }
@@ -415,7 +425,7 @@ Status WriteKeyframe(const SceneContext& ctx, const SensorSet& sensors, const Wo
 
   VisibilityAccumulator visibility;
   LidarScan scan;
-  TBP_RETURN_IF_ERROR(WriteSensors(ctx, sensors, renderers, kf, &visibility, &scan));
+  TBP_RETURN_IF_ERROR(WriteSensors(ctx, sensors, world, renderers, kf, &visibility, &scan));
   const AnnotationCounts counts = AddAnnotationRows(world, kf, visibility, scan, rows);
   manifest->push_back({{"sample_token", SampleToken(ctx, k)},
                        {"timestamp", ts},

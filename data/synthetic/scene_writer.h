@@ -13,7 +13,9 @@
 // sweeps/<CHANNEL>/, rendered and scanned at their own instants from the same simulation, each
 // with its own ego_pose; a sweep belongs to the sample that follows it, and the prev/next
 // chain of a channel runs through its sweeps. Key frames do not depend on `sweeps`: the same
-// tokens, files and rows, but for their prev/next. Tokens depend only on (seed, scene index,
+// tokens, files and rows, but for their prev/next. With `camera_delays` camera c's key frame is
+// taken CameraDelayUs(its yaw) after the sample's timestamp (the lidar's), rendered at that instant
+// with an ego_pose of its own. Tokens depend only on (seed, scene index,
 // record position), a sweep's on its channel and timestamp. Errors name the file that failed.
 #pragma once
 
@@ -40,7 +42,8 @@ struct SceneSpec {
   int64_t start_timestamp_us = 0;
   uint64_t seed = 0;  // the dataset seed; the scene derives its own streams from it
   int jpeg_quality = 90;
-  bool sweeps = false;  // also write the non-key frames between keyframes
+  bool sweeps = false;         // also write the non-key frames between keyframes
+  bool camera_delays = false;  // cameras take their key frames CameraDelayUs after the lidar
 };
 
 struct SceneResult {

@@ -17,4 +17,9 @@ std::vector<int64_t> SweepTimestamps(int64_t key_us, int64_t interval_us, int co
   return out;
 }
 
+int64_t CameraDelayUs(double yaw) {
+  const double turn = std::fmod(std::fmod(-yaw, 2 * M_PI) + 2 * M_PI, 2 * M_PI) / (2 * M_PI);
+  return std::llround(turn * kLidarSpinUs) % kLidarSpinUs;  // a yaw of -0.0 or 2 pi is 0, not a turn
+}
+
 }  // namespace tbp::synthetic

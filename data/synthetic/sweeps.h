@@ -24,4 +24,13 @@ inline constexpr int64_t kCameraJitterUs = 2000;  // far below the 83 ms between
 
 std::vector<int64_t> SweepTimestamps(int64_t key_us, int64_t interval_us, int count, int64_t jitter_us, Rng& rng);
 
+// nuScenes' cameras fire when the spinning lidar (20 Hz, one turn in 50 ms) sweeps across
+// their field of view, so the six images of one sample are up to about 42 ms apart. The lidar
+// turns clockwise seen from above, starting at the front: a camera whose optical axis has
+// `yaw` in the ego frame (counter-clockwise positive, 0 ahead) fires ((-yaw) mod 2 pi) / 2 pi
+// of a turn after the lidar's key frame (CAM_FRONT 0 ms, CAM_FRONT_RIGHT about 8, CAM_FRONT_LEFT
+// about 42).
+inline constexpr int64_t kLidarSpinUs = 50000;
+int64_t CameraDelayUs(double yaw);
+
 }  // namespace tbp::synthetic

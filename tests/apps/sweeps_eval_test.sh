@@ -2,7 +2,10 @@
 # A world with sweeps (non-key camera and lidar frames between the key frames, as real
 # nuScenes has) through the commands, against the same world without them: `tbp check`
 # passes it, and `tbp labels` and `tbp eval` give the same bytes and the same metrics, since
-# the readers use key frames only.
+# the readers use key frames only. A third world also takes each camera's key frame when the
+# spinning lidar passes it (0 to 42 ms late, with its own ego pose, as in nuScenes): it passes
+# `tbp check`, every sample of `tbp eval` is done, and the shipped model scores about as on the
+# world whose cameras fire together.
 # Usage: sweeps_eval_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail
 tbp=$1 root=$2 scratch=$3
@@ -38,4 +41,26 @@ done
 check "labels are the same" same_tree labels_plain labels_sweeps .
 check "predictions are the same" same_tree eval_plain eval_sweeps instances
 check "metrics are the same" cmp eval_plain/metrics.json eval_sweeps/metrics.json
+
+check "generate with camera delays" exit_code 0 gen_delays.txt "$tbp" generate --out delays "${world[@]}" --sweeps \
+  --camera-delays
+check "camera delays: tbp check passes it" exit_code 0 check_delays.txt "$tbp" check --dataroot delays \
+  --version v1.0-mini --images
+check "camera delays: the cameras of a sample are up to 42 ms apart" "$py" -c "
+import json
+t = lambda n: json.load(open('delays/v1.0-mini/' + n + '.json'))
+samples = {s['token']: s['timestamp'] for s in t('sample')}
+late = [sd['timestamp'] - samples[sd['sample_token']] for sd in t('sample_data')
+        if sd['is_key_frame'] and sd['filename'].startswith('samples/CAM_')]
+assert min(late) == 0 and 40000 < max(late) < 50000 and len(set(late)) == 6, sorted(set(late))"
+check "camera delays: eval exits 0" exit_code 0 eval_delays.txt "$tbp" eval --graph "$root/configs/tbp_former_tiny.pbtxt" \
+  --dataroot delays --version v1.0-mini --split train --checkpoint "$root/models/tiny_tbp_former.pt" --out eval_delays
+check "camera delays: every sample done, scored about as without" "$py" -c "
+import json
+rows = [json.loads(l) for l in open('eval_delays/manifest.jsonl')]
+assert rows and all(r['status'] == 'done' for r in rows), rows
+a, b = json.load(open('eval_plain/metrics.json')), json.load(open('eval_delays/metrics.json'))
+assert a['num_samples'] == b['num_samples'] > 0
+for k in ('short', 'long'):
+    assert abs(a['iou'][k] - b['iou'][k]) < 0.05, (k, a['iou'], b['iou'])"
 finish

@@ -5,6 +5,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -376,6 +378,55 @@ TEST(GenerateCommandTest, SweepsFlagWritesSweepsThatCheckClean) {
     EXPECT_NE(ReadFile(out).find("no problems (1 scenes, 3 samples, " + counts), std::string::npos) << ReadFile(out);
     EXPECT_EQ(fs::exists(root / "sweeps" / "CAM_FRONT"), sweeps);
   }
+  fs::remove_all(dir);
+}
+
+// --camera-delays: the cameras of a sample fire 0 to 42 ms after its lidar, each with its own
+// ego pose at its own time, as in nuScenes; the reader hands each camera its own pose, the
+// checker accepts the world, and the lidar and the samples keep their timestamps.
+TEST(CameraDelaysTest, EachCameraHasItsOwnTimeAndPose) {
+  const fs::path dir = fs::temp_directory_path() / ("tbp_camera_delays_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  GeneratorOptions o;
+  o.out_dir = dir.string();
+  o.num_scenes = 1;
+  o.samples_per_scene = 4;
+  o.image_width = 64;
+  o.image_height = 36;
+  o.seed = 3;
+  o.sweeps = true;
+  o.camera_delays = true;
+  ASSERT_TRUE(GenerateDataset(o).ok());
+  const auto problems = nuscenes::CheckDataset(o.out_dir, o.version);
+  EXPECT_TRUE(problems.empty()) << nuscenes::FormatProblems(problems, 20);
+  auto db = Database::Load(o.out_dir, o.version);
+  ASSERT_TRUE(db.ok()) << db.status();
+  double largest_move = 0;       // between the lidar's pose and a camera's, metres
+  int64_t front_left_delay = 0;  // the last camera clockwise
+  for (Row s = 0; s < static_cast<Row>((*db)->tables().sample.size()); ++s) {
+    const int64_t sample_ts = (*db)->sample(s).timestamp;
+    const nuscenes::EgoPose& lidar = (*db)->LidarEgoPose(s);
+    EXPECT_EQ(lidar.timestamp, sample_ts);
+    int64_t previous_delay = -1;
+    for (int c = 0; c < nuscenes::kNumCameras; ++c) {  // clockwise from CAM_FRONT, as the lidar turns
+      const nuscenes::CameraFrame cam = (*db)->Camera(s, c);
+      const int64_t delay = cam.sample_data->timestamp - sample_ts;
+      EXPECT_GT(delay, previous_delay) << cam.channel;
+      EXPECT_LT(delay, kLidarSpinUs) << cam.channel;
+      if (c == 0) EXPECT_EQ(delay, 0);
+      previous_delay = delay;
+      front_left_delay = delay;
+      EXPECT_EQ(cam.ego_pose->timestamp, cam.sample_data->timestamp) << cam.channel;
+      const double dx = cam.ego_pose->translation[0] - lidar.translation[0];
+      const double dy = cam.ego_pose->translation[1] - lidar.translation[1];
+      largest_move = std::max(largest_move, std::hypot(dx, dy));
+    }
+  }
+  EXPECT_GT(front_left_delay, 40000) << "CAM_FRONT_LEFT, 55 degrees short of a whole turn";
+  EXPECT_EQ(CameraDelayUs(0.0), 0);
+  EXPECT_EQ(CameraDelayUs(-M_PI / 2), 12500);  // a quarter turn clockwise
+  EXPECT_EQ(CameraDelayUs(M_PI / 2), 37500);
+  EXPECT_GT(largest_move, 0.05) << "the ego drives, so a camera 42 ms late sees from elsewhere";
   fs::remove_all(dir);
 }
 
