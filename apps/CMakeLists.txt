@@ -11,6 +11,7 @@ add_executable(tbp
   tbp/eval_command.cc
   tbp/train_command.cc
   tbp/ablate_command.cc
+  tbp/ablation_table.cc
   tbp/bench_command.cc
   tbp/training_job.cc
   tbp/progress.cc

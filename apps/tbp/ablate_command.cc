@@ -1,28 +1,38 @@
 // `tbp ablate --base G --overlay O1 [--overlay O2]... [--config TRAIN.pbtxt] [--train-set f=v]...
-//  --dataroot D --version V --split TRAIN --val-split VAL --out DIR [--no-base]`:
+//  --dataroot D --version V --split TRAIN --val-split VAL --out DIR [--no-base] [--seeds N]
+//  [--resume]`:
 // trains every variant (the base graph, then the base with each overlay) with the same
-// training options, seed and step budget, evaluates each checkpoint on VAL with tbp eval's
-// graph, and writes DIR/ablation.md and DIR/ablation.json: one row per variant in the layout
-// of the paper's Tables 1 and 3 (IoU and VPQ at short and long range), plus the training
-// cost. Each variant keeps its own folder DIR/<variant>/ (tbp train's files, eval/ inside).
-// Exit codes: 0 all variants done; 1 a variant failed (the table lists the others); 2 bad
-// command line or config.
-#include <chrono>
+// training options and step budget, once per seed, evaluates each checkpoint on VAL with
+// tbp eval's graph, and writes DIR/ablation.md and DIR/ablation.json: one row per variant in
+// the layout of the paper's Tables 1 and 3 (IoU and VPQ at short and long range; with several
+// seeds the mean and every seed's value), plus the training cost.
+// Seed k of N (k = 0..N-1) trains with the options' seed + k AND draws every model part's first
+// weights with its graph seed + k, so the spread covers initialisation as well as data order.
+// Each run keeps its own folder DIR/<variant>/seed_<s>/ (tbp train's files, eval/ inside, and
+// ablate_run.json once it is trained and evaluated). DIR/ablation_setup.json records what the
+// ablation is; --resume continues it (refused if anything in it changed): finished runs are
+// kept, an interrupted one resumes from its train_state.pt, failed ones run again. Without
+// --resume an existing ablation folder is refused rather than overwritten.
+// Exit codes: 0 all runs done; 1 a run failed (the table lists the others); 2 bad command
+// line, config or resume; 130/143 interrupted (the table shows what finished).
+#include <google/protobuf/text_format.h>
 #include <filesystem>
 #include <fstream>
-#include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
+#include "apps/tbp/ablation_table.h"
 #include "apps/tbp/commands.h"
+#include "apps/tbp/interrupt.h"
 #include "apps/tbp/training_job.h"
 #include "core/graph_config.h"
+#include "core/shard_outputs.h"
 
 namespace tbp::app {
 namespace {
 
 namespace fs = std::filesystem;
+using Json = nlohmann::json;
 
 struct AblateArgs {
   GraphSources base;
@@ -31,88 +41,147 @@ struct AblateArgs {
   std::vector<std::string> train_sets;
   std::string dataroot, version = "v1.0-trainval", split, val_split, out;
   bool no_base = false;
+  int seeds = 1;
+  bool resume = false;
 };
 
 struct Variant {
   std::string name;     // folder and row name
   std::string overlay;  // empty for the base
+  GraphConfig config;
 };
 
-// What a row shows, from the variant's files.
-nlohmann::json VariantRow(const Variant& v, const GraphConfig& config, const fs::path& dir, double train_seconds,
-                          int code) {
-  nlohmann::json row = {
-      {"variant", v.name}, {"overlay", v.overlay}, {"exit_code", code}, {"train_seconds", train_seconds}};
+// What the table is of: a resumed ablation must be the same one.
+Json SetupRecord(const AblateArgs& args, const TrainOptions& options) {
+  auto absolute = [](const std::string& p) { return p.empty() ? p : fs::absolute(p).lexically_normal().string(); };
+  Json overlays = Json::array();
+  for (const std::string& o : args.overlays) overlays.push_back(absolute(o));
+  std::string train_options;
+  google::protobuf::TextFormat::PrintToString(options, &train_options);
+  return {{"base", absolute(args.base.graph_path)},
+          {"overlays", overlays},
+          {"sets", args.base.sets},
+          {"no_base", args.no_base},
+          {"seeds", args.seeds},
+          {"train_options", train_options},
+          {"dataroot", absolute(args.dataroot)},
+          {"version", args.version},
+          {"split", args.split},
+          {"val_split", args.val_split}};
+}
+
+// Writes the setup of a new ablation, or checks a resumed one against it. Empty = go on.
+std::string PrepareOutFolder(const AblateArgs& args, const Json& setup) {
+  const fs::path path = fs::path(args.out) / "ablation_setup.json";
+  std::error_code ec;
+  if (!args.resume) {
+    if (fs::exists(path, ec)) {
+      return path.string() + " exists: " + args.out +
+             " holds an ablation; pass --resume to continue it, or choose another --out";
+    }
+    fs::create_directories(args.out, ec);
+    Status s = WriteFileAtomically(path.string(), setup.dump(2) + "\n");
+    return s.ok() ? "" : std::string(s.message());
+  }
+  std::ifstream in(path);
+  if (!in) return "--resume: " + path.string() + " does not exist (no ablation to continue there)";
+  const Json saved = Json::parse(in, nullptr, false);
+  if (saved.is_discarded() || !saved.is_object()) return "--resume: " + path.string() + " is not valid JSON";
+  for (const auto& [key, value] : setup.items()) {
+    if (!saved.contains(key) || saved[key] != value) {
+      return "--resume: '" + key + "' differs from the ablation in " + path.string() + " (it was " +
+             (saved.contains(key) ? saved[key].dump() : "absent") + ", now " + value.dump() +
+             "); resume with the same command line, or choose another --out";
+    }
+  }
+  return "";
+}
+
+// The variant's graph for seed offset k: every model part's first weights drawn with its
+// own init seed + k.
+StatusOr<GraphConfig> WithInitSeedOffset(GraphConfig config, int k) {
+  if (k == 0) return config;
+  std::vector<std::string> sets;
   for (const NodeConfig& node : config.node()) {
+    TBP_ASSIGN_OR_RETURN(auto options, UnpackNodeOptions(node));
+    if (!options) continue;
+    const auto* init = options->GetDescriptor()->FindFieldByName("init");
+    if (init == nullptr || init->type() != google::protobuf::FieldDescriptor::TYPE_MESSAGE) continue;
+    const auto& init_options = options->GetReflection()->GetMessage(*options, init);
+    const auto* seed = init_options.GetDescriptor()->FindFieldByName("seed");
+    if (seed == nullptr) continue;
+    const int64_t value = init_options.GetReflection()->GetInt64(init_options, seed);
+    sets.push_back(node.name() + ".init.seed=" + std::to_string(value + k));
+  }
+  for (const std::string& s : sets) TBP_RETURN_IF_ERROR(ApplySet(&config, s));
+  return config;
+}
+
+Json Identity(const Variant& v) {
+  Json row = {{"variant", v.name}, {"overlay", v.overlay}};
+  for (const NodeConfig& node : v.config.node()) {
     if (node.node() == "PoseSyncNode") row["bev"] = "PoseSync";
     if (node.node() == "LiftSplatNode") row["bev"] = "Warp";
     if (node.node() == "TemporalModelNode") {
       auto options = UnpackNodeOptions(node);
-      if (options.ok()) {
+      if (options.ok() && *options) {
         const auto* field = (*options)->GetDescriptor()->FindFieldByName("impl");
         if (field != nullptr) row["temporal"] = (*options)->GetReflection()->GetString(**options, field);
       }
     }
   }
-  std::ifstream metrics(dir / "eval" / "metrics.json");
-  if (metrics) {
-    const auto m = nlohmann::json::parse(metrics, nullptr, false);
-    if (!m.is_discarded()) {
-      for (const char* k : {"iou", "vpq", "vrq", "vsq", "hdmap_iou"}) row[k] = m[k];
-      row["samples"] = m.value("num_samples", 0);
-    }
-  }
-  std::string last;
-  if (std::ifstream log(dir / "train_log.jsonl"); log) {
-    for (std::string line; std::getline(log, line);) {
-      if (!line.empty()) last = line;
-    }
-  }
-  if (!last.empty()) {
-    const auto j = nlohmann::json::parse(last, nullptr, false);
-    if (!j.is_discarded()) {
-      row["steps"] = j.value("step", 0);
-      row["final_train_loss"] = j.value("loss", 0.0);
-    }
-  }
   return row;
 }
 
-std::string Percent(const nlohmann::json& row, const char* metric, const char* range) {
-  if (!row.contains(metric) || !row[metric].contains(range)) return "-";
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(1) << 100.0 * row[metric][range].get<double>();
-  return s.str();
+// A run recorded as trained and evaluated by an earlier invocation (--resume keeps it).
+bool FinishedEarlier(const fs::path& dir) {
+  std::ifstream in(dir / "ablate_run.json");
+  if (!in) return false;
+  const Json j = Json::parse(in, nullptr, false);
+  return !j.is_discarded() && j.value("exit_code", 1) == 0;
 }
 
-std::string MapPercent(const nlohmann::json& row, const char* layer) {
-  if (!row.contains("hdmap_iou") || !row["hdmap_iou"].contains(layer)) return "-";
-  return Percent(row["hdmap_iou"], layer, "long");
+// Trains and evaluates one (variant, seed) run in `dir`; returns its exit code.
+int TrainAndEvaluate(const AblateArgs& args, const std::string& variant, const GraphConfig& graph,
+                     const std::string& graph_path, const TrainOptions& options, const fs::path& dir) {
+  const std::string who = "tbp ablate " + variant;  // names the variant in progress lines and errors
+  TrainingJob job;
+  job.graph = graph;
+  job.graph_path = graph_path;
+  job.options = options;
+  job.dataroot = args.dataroot;
+  job.version = args.version;
+  job.split = args.split;
+  job.out = dir.string();
+  job.evaluate = false;  // one evaluation per run, below
+  std::error_code ec;
+  job.resume = args.resume && fs::exists(dir / "train_state.pt", ec);
+  int code = RunTrainingJob(who, job);
+  if (code != 0) return code;
+  EvalOptions eval;
+  eval.print_table = false;
+  return ExecuteEval(who, graph, graph_path, (dir / "eval").string(),
+                     {"dataroot=" + args.dataroot, "version=" + args.version, "split=" + args.val_split,
+                      "checkpoint=" + (dir / "checkpoint.pt").string()},
+                     eval);
 }
 
-std::string Markdown(const nlohmann::json& rows, const std::string& val_split) {
-  std::ostringstream md;
-  md << "Evaluated on split `" << val_split
-     << "` (vehicle IoU and VPQ x100, short = central 30 m, long = the whole "
-        "grid; HD-map IoU x100 of drivable area and lanes over the whole grid).\n\n";
-  md << "| Variant | BEV | Temporal | IoU Short | IoU Long | VPQ Short | VPQ Long | Drivable | Lane | Steps | Train "
-        "min |\n";
-  md << "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
-  for (const auto& row : rows) {
-    md << "| " << row.value("variant", "") << " | " << row.value("bev", "-") << " | " << row.value("temporal", "-")
-       << " | " << Percent(row, "iou", "short") << " | " << Percent(row, "iou", "long") << " | "
-       << Percent(row, "vpq", "short") << " | " << Percent(row, "vpq", "long") << " | " << MapPercent(row, "drivable")
-       << " | " << MapPercent(row, "lane") << " | " << row.value("steps", 0) << " | " << std::fixed
-       << std::setprecision(1) << row.value("train_seconds", 0.0) / 60.0 << " |";
-    if (row.value("exit_code", 0) != 0) md << " failed (exit " << row.value("exit_code", 0) << ")";
-    md << "\n";
+void WriteTables(const AblateArgs& args, const Json& rows) {
+  const fs::path out(args.out);
+  for (auto [name, text] : {std::pair{"ablation.json", rows.dump(2) + "\n"},
+                            std::pair{"ablation.md", AblationMarkdown(rows, args.val_split)}}) {
+    Status s = WriteFileAtomically((out / name).string(), text);
+    if (!s.ok()) std::cerr << "tbp ablate: " << s.message() << "\n";
   }
-  return md.str();
 }
 
 int AblateMain(AblateArgs args) {
   const auto dirs = DefaultPluginDirs();
   args.base.plugin_dirs.insert(args.base.plugin_dirs.end(), dirs.begin(), dirs.end());
+  if (args.seeds < 1) {
+    std::cerr << "tbp ablate: --seeds must be at least 1 (got " << args.seeds << ")\n";
+    return 2;
+  }
   auto options = LoadTrainOptions(args.config, args.train_sets);
   if (!options.ok()) {
     std::cerr << "tbp ablate: " << options.status().message() << "\n";
@@ -125,8 +194,8 @@ int AblateMain(AblateArgs args) {
   }
   options->set_val_split(args.val_split);
   std::vector<Variant> variants;
-  if (!args.no_base) variants.push_back({fs::path(args.base.graph_path).stem().string(), ""});
-  for (const std::string& o : args.overlays) variants.push_back({fs::path(o).stem().string(), o});
+  if (!args.no_base) variants.push_back({fs::path(args.base.graph_path).stem().string(), "", {}});
+  for (const std::string& o : args.overlays) variants.push_back({fs::path(o).stem().string(), o, {}});
   for (size_t i = 0; i < variants.size(); ++i) {
     for (size_t j = 0; j < i; ++j) {
       if (variants[i].name == variants[j].name) {
@@ -136,52 +205,62 @@ int AblateMain(AblateArgs args) {
       }
     }
   }
-  // Resolve every variant before training any, so a bad overlay fails in seconds.
-  std::vector<GraphConfig> configs;
-  for (const Variant& v : variants) {
+  // Resolve every variant and seed before training any, so a bad overlay fails in seconds.
+  for (Variant& v : variants) {
     GraphSources sources = args.base;
     if (!v.overlay.empty()) sources.overlay_paths.push_back(v.overlay);
     auto config = ResolveGraph(sources);
-    if (!config.ok()) {
-      std::cerr << "tbp ablate: variant '" << v.name << "': " << config.status().message() << "\n";
+    Status seeded = config.ok() ? WithInitSeedOffset(*config, args.seeds - 1).status() : config.status();
+    if (!seeded.ok()) {
+      std::cerr << "tbp ablate: variant '" << v.name << "': " << seeded.message() << "\n";
       return 2;
     }
-    configs.push_back(*config);
+    v.config = *config;
   }
-  nlohmann::json rows = nlohmann::json::array();
+  if (std::string error = PrepareOutFolder(args, SetupRecord(args, *options)); !error.empty()) {
+    std::cerr << "tbp ablate: " << error << "\n";
+    return 2;
+  }
+  InstallInterruptHandlers();
+  Json rows = Json::array();
   int worst = 0;
-  for (size_t i = 0; i < variants.size(); ++i) {
-    const Variant& v = variants[i];
-    const fs::path dir = fs::path(args.out) / v.name;
-    std::cout << "tbp ablate: variant " << i + 1 << "/" << variants.size() << " '" << v.name << "'\n";
-    TrainingJob job;
-    job.graph = configs[i];
-    job.graph_path = v.overlay.empty() ? args.base.graph_path : v.overlay;
-    job.options = *options;
-    job.dataroot = args.dataroot;
-    job.version = args.version;
-    job.split = args.split;
-    job.out = dir.string();
-    job.evaluate = false;  // one evaluation per variant, below
-    const auto start = std::chrono::steady_clock::now();
-    int code = RunTrainingJob("tbp ablate", job);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (code == 0) {
-      EvalOptions eval;
-      eval.print_table = false;
-      code = ExecuteEval("tbp ablate", configs[i], job.graph_path, (dir / "eval").string(),
-                         {"dataroot=" + args.dataroot, "version=" + args.version, "split=" + args.val_split,
-                          "checkpoint=" + (dir / "checkpoint.pt").string()},
-                         eval);
+  const size_t total = variants.size() * static_cast<size_t>(args.seeds);
+  size_t position = 0;
+  for (const Variant& v : variants) {
+    Json runs = Json::array();
+    for (int k = 0; k < args.seeds; ++k) {
+      TrainOptions seeded = *options;
+      seeded.set_seed(options->seed() + k);
+      const fs::path dir = fs::path(args.out) / v.name / ("seed_" + std::to_string(seeded.seed()));
+      const std::string graph_path = v.overlay.empty() ? args.base.graph_path : v.overlay;
+      std::cout << "tbp ablate: run " << ++position << "/" << total << ": '" << v.name << "' seed " << seeded.seed();
+      int code = 0;
+      if (args.resume && FinishedEarlier(dir)) {
+        std::cout << ": finished earlier, kept" << std::endl;
+      } else {
+        std::cout << std::endl;  // flushed: a watcher of the log sees which run is going
+        code = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir);
+        const Json record = RunRecord(dir.string(), seeded.seed(), code);
+        if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), record.dump(2) + "\n"); !s.ok()) {
+          std::cerr << "tbp ablate: " << s.message() << "\n";
+          code = 1;
+        }
+      }
+      runs.push_back(RunRecord(dir.string(), seeded.seed(), code));
+      if (code != 0) worst = 1;
+      if (InterruptSignal() != 0) {
+        rows.push_back(VariantRow(Identity(v), runs));
+        WriteTables(args, rows);
+        std::cerr << "tbp ablate: interrupted by " << InterruptSignalName() << " during '" << v.name << "' seed "
+                  << seeded.seed() << "; the same command with --resume continues it\n";
+        return 128 + InterruptSignal();
+      }
     }
-    if (code != 0) worst = 1;
-    rows.push_back(VariantRow(v, configs[i], dir, seconds, code));
-    // Rewritten after every variant: a long ablation shows its table as it goes.
-    std::ofstream(fs::path(args.out) / "ablation.json") << rows.dump(2) << "\n";
-    std::ofstream(fs::path(args.out) / "ablation.md") << Markdown(rows, args.val_split);
+    rows.push_back(VariantRow(Identity(v), runs));
+    WriteTables(args, rows);  // after every variant: a long ablation shows its table as it goes
   }
-  std::cout << Markdown(rows, args.val_split) << "tables: " << (fs::path(args.out) / "ablation.md").string() << ", "
-            << (fs::path(args.out) / "ablation.json").string() << "\n";
+  std::cout << AblationMarkdown(rows, args.val_split) << "tables: " << (fs::path(args.out) / "ablation.md").string()
+            << ", " << (fs::path(args.out) / "ablation.json").string() << "\n";
   return worst;
 }
 
@@ -203,6 +282,12 @@ void AddAblateCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--val-split", args.val_split, "Evaluation split (default: the training options' val_split)");
   cmd->add_option("--out", args.out, "Output folder")->required();
   cmd->add_flag("--no-base", args.no_base, "Only the overlay variants");
+  cmd->add_option("--seeds", args.seeds,
+                  "Runs per variant: seed k trains with seed + k and draws its first weights with each part's "
+                  "init seed + k; the table shows the mean and every seed")
+      ->capture_default_str();
+  cmd->add_flag("--resume", args.resume,
+                "Continue the ablation in --out: keep finished runs, resume an interrupted one, rerun failed ones");
   cmd->callback([exit_code] { *exit_code = AblateMain(args); });
 }
 
