@@ -22,7 +22,10 @@ predicted:
               constant-velocity motion would add to this model's own perception.
 and, per frame, the predicted area, precision and recall of these three (printed for the short
 range, all in --json; a model that hedges predicts futures with fewer cells than the truth
-has).
+has). When both folders hold flow.npy [T'+1, 2, X, Y], also the flow head's mean L1 error
+(both channels, cells per frame) on the labels' known-flow cells of moving vehicles (flow of at
+least half a cell per frame), against predicting zero flow there: a flow head no better than
+zero has learned no motion.
 Usage: motion_headroom.py LABELS_DIR [--pred EVAL_DIR] [--resolution 1.0] [--short 30]
        [--json OUT.json]
 LABELS_DIR holds one folder per sample with segmentation.npy and instance.npy [T'+1, X, Y].
@@ -97,6 +100,24 @@ def accumulate(totals, segmentation, instance, short_cells, logits=None):
             sums[3] += g.sum((1, 2))
 
 
+def accumulate_flow(sums, label_folder, pred_folder):
+    """Adds one sample's flow errors: sums["model"], sums["zero"] and sums["cells"] per frame,
+    over the known-flow cells (not 255) of vehicles moving at least 0.5 cell per frame."""
+    label_path, pred_path = os.path.join(label_folder, "flow.npy"), os.path.join(pred_folder, "flow.npy")
+    if not (os.path.isfile(label_path) and os.path.isfile(pred_path)):
+        return
+    truth, pred = np.load(label_path), np.load(pred_path)
+    if truth.shape != pred.shape:
+        sys.exit(f"motion_headroom: {pred_path}: flow {pred.shape} does not match the labels {truth.shape}")
+    moving = (truth[:, 0] != 255) & (np.hypot(truth[:, 0], truth[:, 1]) >= 0.5)  # [T, X, Y]
+    error = np.abs(pred - truth).sum(1)
+    for name, values in (("model", error), ("zero", np.abs(truth).sum(1))):
+        sums.setdefault(name, np.zeros(len(truth)))
+        sums[name] += np.where(moving, values, 0).sum((1, 2))
+    sums.setdefault("cells", np.zeros(len(truth)))
+    sums["cells"] += moving.sum((1, 2))
+
+
 def ratios(num, den):
     return [float(n / d) if d > 0 else None for n, d in zip(num, den)]  # None: nothing to divide by
 
@@ -126,7 +147,7 @@ def main(argv):
     parser.add_argument("--frame-interval", type=float, default=0.5, help="seconds between label frames")
     parser.add_argument("--json", help="also write the numbers here")
     args = parser.parse_args(argv)
-    totals, samples, vehicles, moving = {}, 0, 0, 0
+    totals, flow_sums, samples, vehicles, moving = {}, {}, 0, 0, 0
     short_cells = int(round(args.short / args.resolution))
     for token in sorted(os.listdir(args.labels)):
         folder = os.path.join(args.labels, token)
@@ -153,6 +174,8 @@ def main(argv):
                 sys.exit(f"motion_headroom: {pred_path}: logits {logits.shape} do not match the labels "
                          f"{seg.shape} (want [T'+1, 2, X, Y])")
         accumulate(totals, seg, inst, short_cells, logits)
+        if logits is not None:
+            accumulate_flow(flow_sums, folder, os.path.join(args.pred, token))
         steps = centroid_steps(inst)
         vehicles += len(steps)
         moving += sum(np.hypot(*d) * args.resolution / args.frame_interval > 1.0 for d in steps.values())
@@ -172,6 +195,13 @@ def main(argv):
         print(f"{name:10s} short cells {' / '.join(map(str, r['predicted_cells']))} (truth "
               f"{' / '.join(map(str, r['true_cells']))}); precision {percent(r['precision'])}; "
               f"recall {percent(r['recall'])}")
+    if flow_sums:
+        cells = flow_sums["cells"]
+        result["flow_l1_moving"] = {name: ratios(flow_sums[name], cells) for name in ("model", "zero")}
+        result["flow_l1_moving"]["cells"] = [int(c) for c in cells]
+        fmt = lambda xs: " / ".join("-" if x is None else f"{x:.2f}" for x in xs)
+        print(f"flow L1 on moving vehicles per frame (cells): model {fmt(result['flow_l1_moving']['model'])}; "
+              f"zero flow {fmt(result['flow_l1_moving']['zero'])}")
     print(f"{samples} samples; {vehicles} present vehicles, {moving} faster than 1 m/s")
     if args.json:
         with open(args.json, "w") as f:

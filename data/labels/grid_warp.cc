@@ -6,8 +6,8 @@ namespace tbp::labels {
 namespace {
 
 template <typename T>
-cv::Mat Gather(const cv::Mat& plane, const std::vector<int32_t>& source) {
-  cv::Mat out = cv::Mat::zeros(plane.rows, plane.cols, plane.type());
+cv::Mat Gather(const cv::Mat& plane, const std::vector<int32_t>& source, double outside) {
+  cv::Mat out(plane.rows, plane.cols, plane.type(), cv::Scalar(outside));
   const T* in = plane.ptr<T>();
   T* o = out.ptr<T>();
   for (size_t i = 0; i < source.size(); ++i) {
@@ -56,12 +56,12 @@ NearestWarp::NearestWarp(const Pose6& motion, const geometry::BevGrid& grid, War
   }
 }
 
-cv::Mat NearestWarp::Apply(const cv::Mat& plane) const {
+cv::Mat NearestWarp::Apply(const cv::Mat& plane, double outside) const {
   CV_Assert(plane.rows == rows_ && plane.cols == cols_ && plane.isContinuous());
   switch (plane.type()) {
-    case CV_32S: return Gather<int32_t>(plane, source_);
-    case CV_32F: return Gather<float>(plane, source_);
-    case CV_8U: return Gather<uint8_t>(plane, source_);
+    case CV_32S: return Gather<int32_t>(plane, source_, outside);
+    case CV_32F: return Gather<float>(plane, source_, outside);
+    case CV_8U: return Gather<uint8_t>(plane, source_, outside);
     default: CV_Error(cv::Error::StsUnsupportedFormat, "NearestWarp: planes are CV_32S, CV_32F or CV_8U");
   }
 }

@@ -45,8 +45,9 @@ class NearestWarp {
   NearestWarp(const Pose6& motion, const geometry::BevGrid& grid, WarpMode mode);
 
   // The warped plane, same size and type as `plane` (CV_32S, CV_32F or CV_8U); cells whose
-  // source falls outside the grid are 0 (grid_sample's zeros padding).
-  cv::Mat Apply(const cv::Mat& plane) const;
+  // source falls outside the grid are `outside`: 0 is grid_sample's zeros padding, right for
+  // masks and heatmaps; vector targets pass their ignore value, since nothing is known there.
+  cv::Mat Apply(const cv::Mat& plane, double outside = 0) const;
 
   // Output cell (r, c) samples input cell source(r, c) = row * cols + col, or -1 (outside).
   int32_t source(int r, int c) const { return source_[static_cast<size_t>(r) * cols_ + c]; }

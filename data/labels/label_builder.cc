@@ -58,8 +58,11 @@ StatusOr<SampleLabels> BuildLabels(const std::vector<LabelFrame>& frames, int pr
     inst[k] = warp.Apply(inst[k]);
     seg[k] = warp.Apply(seg[k]);
     heat[k] = warp.Apply(heat[k]);
-    for (cv::Mat& plane : offset[k]) plane = warp.Apply(plane);
-    for (cv::Mat& plane : flow[k]) plane = warp.Apply(plane);
+    // Cells brought in from beyond the grid have no known offset or flow: ignored, as the
+    // background is. FIERY's zeros padding made them zero targets along the grid's edges, up
+    // to a quarter of the grid at +2 s on the synthetic world, all of it on background.
+    for (cv::Mat& plane : offset[k]) plane = warp.Apply(plane, kIgnore);
+    for (cv::Mat& plane : flow[k]) plane = warp.Apply(plane, kIgnore);
   }
   const int64_t rows = grid.rows(), cols = grid.cols();
   SampleLabels out;

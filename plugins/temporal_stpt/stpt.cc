@@ -73,6 +73,9 @@ StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::T
   c.map_prior = o.map_prior();
   c.decoder_skip = o.decoder_skip();
   c.decoder_time_embedding = o.decoder_time_embedding();
+  c.decoder_skip_motion = o.decoder_skip_motion();
+  TBP_RET_CHECK(!c.decoder_skip_motion || c.decoder_skip,
+                "StptOptions: decoder_skip_motion convolves the skip, so it needs decoder_skip: true");
   c.fused_inference = o.fused_inference();
   TBP_RET_CHECK(c.window > 0, "StptOptions: window must be positive, got " << c.window);
   TBP_RET_CHECK(c.mlp_ratio > 0, "StptOptions: mlp_ratio must be positive, got " << c.mlp_ratio);
@@ -192,6 +195,21 @@ StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
       decoder_time->append(torch::zeros({times, config.dims[l]}).requires_grad_());
     }
   }
+  if (config.decoder_skip_motion) {
+    // The identity for every time (centre tap = I), drawn from nothing, so every other
+    // parameter keeps its draw and the untrained model equals the one with the plain skip.
+    skip_motion = register_module("skip_motion", nn::ModuleList());
+    for (int64_t l = 0; l < levels; ++l) {
+      const int64_t d = config.dims[l];
+      nn::Conv2d conv(nn::Conv2dOptions(d, times * d, 3).padding(1).bias(false));
+      torch::NoGradGuard no_grad;
+      conv->weight.zero_();
+      for (int64_t t = 0; t < times; ++t) {
+        conv->weight.narrow(0, t * d, d).select(3, 1).select(2, 1).copy_(torch::eye(d));
+      }
+      skip_motion->push_back(conv);
+    }
+  }
 }
 
 torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::Tensor& map_feat) {
@@ -231,7 +249,15 @@ torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::
   for (int64_t l = levels - 1; l >= 0; --l) {
     // The encoder feature [B, 1, h, w, D] is the same for every time; the time vectors
     // [1, T'+1, 1, 1, D] the same for every sample and cell.
-    if (config_.decoder_skip) z = AddOverSamplesAndTimes(z, memory[l].unsqueeze(1), B, times);
+    if (config_.decoder_skip_motion) {
+      // [B, h, w, D] -> conv -> [B, T'+1, D, h, w] -> rows b*(T'+1) + t, channels last.
+      const torch::Tensor e = memory[l].permute({0, 3, 1, 2});
+      const torch::Tensor per_time =
+          skip_motion->at<nn::Conv2dImpl>(l).forward(e).view({B, times, config_.dims[l], e.size(2), e.size(3)});
+      z = z + per_time.permute({0, 1, 3, 4, 2}).reshape(z.sizes());
+    } else if (config_.decoder_skip) {
+      z = AddOverSamplesAndTimes(z, memory[l].unsqueeze(1), B, times);
+    }
     if (config_.decoder_time_embedding) {
       z = AddOverSamplesAndTimes(z, decoder_time->at(l).view({1, times, 1, 1, config_.dims[l]}), B, times);
     }

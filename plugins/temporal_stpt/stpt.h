@@ -26,7 +26,10 @@
 //             same for the T'+1 rows of a sample); off: the encoder is read only through the
 //             cross-attention, as in the paper. decoder_time_embedding (default off): then,
 //             z[b, t] += decoder_time.<l>[t] (a learnable [T'+1, dims[l]], init zero,
-//             broadcast over the cells), so every level knows its time. Then LayerNorm and
+//             broadcast over the cells), so every level knows its time. decoder_skip_motion
+//             (default off): the skip of level l is skip_motion.<l>(encoder feature), a 3x3
+//             conv dims[l] -> (T'+1)*dims[l] whose slice t is time t's skip (identity at init).
+//             Then LayerNorm and
 //             conv1x1 dims[0] -> C_state.
 //   State 0   A decoded query like the others (query t = 0); it is "the present" because the
 //             losses supervise it with the present labels, not by construction.
@@ -35,7 +38,8 @@
 //             most, mirroring the encoder).
 //   Names     stem.{conv,bn}, encoder.<l>.blocks.<k>.*, downsample.<l-1>, queries,
 //             [time_encoding (buffer)], [map_prior], decoder.<l>.blocks.<k>.*, upsample.<l-1>
-//             (level l -> l-1), norm_out, head, [decoder_time.<l>] (registered last).
+//             (level l -> l-1), norm_out, head, [decoder_time.<l>], [skip_motion.<l>]
+//             (the optional ones registered last, in this order).
 //   Concurrency: forward() in eval mode reads parameters and buffers only.
 #pragma once
 
@@ -64,6 +68,7 @@ struct StptConfig {
   bool map_prior = true;                // SPE
   bool decoder_skip = true;             // encoder feature added before each decoder level
   bool decoder_time_embedding = false;  // learnable per-time, per-level vector added there too
+  bool decoder_skip_motion = false;     // the skip through a per-time 3x3 conv (identity at init)
   bool fused_inference = true;          // Swin blocks' eval-mode inference path (swin_inference.h)
 };
 
@@ -90,6 +95,7 @@ class StptModelImpl : public torch::nn::Module {
   torch::Tensor time_encoding;  // SLQ off: buffer [T'+1, D]
   torch::nn::Conv2d map_prior{nullptr};
   torch::nn::ParameterList decoder_time{nullptr};  // decoder_time_embedding: per level [T'+1, dims[l]]
+  torch::nn::ModuleList skip_motion{nullptr};      // decoder_skip_motion: per level conv D -> (T'+1)*D
   torch::nn::LayerNorm norm_out{nullptr};
   torch::nn::Conv2d head{nullptr};
 

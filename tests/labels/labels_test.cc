@@ -157,6 +157,24 @@ TEST(LabelBuilderTest, ShapesIdsAndWarpIntoThePresentFrame) {
   EXPECT_EQ(labels->segmentation.sum().item<int64_t>(), labels->instance.gt(0).sum().item<int64_t>());
 }
 
+TEST(LabelBuilderTest, VectorTargetsAreIgnoredWhereTheWarpReachesBeyondTheGrid) {
+  // The ego drives 2 m (4 rows) forward per frame: in the present frame, future frame k's last
+  // 4k rows behind the ego lie beyond the grid as it was at frame k, where nothing is known.
+  auto labels = BuildLabelTensors(Window(/*ego=*/2.0, /*car=*/1.0), /*present=*/2, LabelOptions());
+  ASSERT_TRUE(labels.ok()) << labels.status();
+  EXPECT_TRUE(labels->flow[4].eq(255).all().item<bool>()) << "the last frame has no flow anywhere";
+  for (int k = 1; k < 5; ++k) {
+    const at::Tensor beyond = labels->offset[k].narrow(1, 0, 4 * k);
+    EXPECT_TRUE(beyond.eq(255).all().item<bool>()) << "offset of frame " << k;
+    EXPECT_TRUE(labels->flow[k].narrow(1, 0, 4 * k).eq(255).all().item<bool>()) << "flow of frame " << k;
+    EXPECT_TRUE(labels->segmentation[k].narrow(0, 0, 4 * k).eq(0).all().item<bool>())
+        << "masks keep the protocol's zeros there";
+    // Every target that is not ignored lies on a vehicle, as in the present frame.
+    const at::Tensor known = labels->flow[k][0].ne(255);
+    EXPECT_TRUE(labels->instance[k].gt(0).masked_select(known).all().item<bool>()) << "frame " << k;
+  }
+}
+
 TEST(LabelBuilderTest, FieryAndRigidWarpsDifferWhenTheEgoMovesSideways) {
   std::vector<LabelFrame> frames = Window(0, 0);
   for (int t = 0; t < 7; ++t) frames[t].ego_pose = EgoAt(0, 1.0 * t);  // drifting left

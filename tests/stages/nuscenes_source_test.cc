@@ -20,7 +20,9 @@ std::vector<SampleRef> refs;
 
 class SampleRefSink final : public Node {
  public:
-  static NodeContract Contract() { return NodeContract().Input("SAMPLE", "tbp.SampleRef").Serial(); }
+  // Ordered, not just serial: the tests check the source's order, and a serial node gets its
+  // inputs in whatever order the workers deliver them (a loaded machine swaps them).
+  static NodeContract Contract() { return NodeContract().Input("SAMPLE", "tbp.SampleRef").Ordered(); }
   Status Process(ProcessContext& ctx) override {
     const SampleRef* ref = ctx.Input("SAMPLE").MessageAs<SampleRef>();
     TBP_RET_CHECK(ref != nullptr, "no SampleRef");

@@ -281,6 +281,79 @@ TEST(StptModel, DecoderTimeEmbeddingAddsAPerTimeVectorAtEveryLevel) {
   }
 }
 
+// (d4) decoder_skip_motion: each time's skip is its own 3x3 conv of the encoder feature. It starts
+// as the identity (the untrained model equals the plain skip's, same draws), needs the skip, and
+// a time whose kernels are set to shift by one cell decodes the U-Net of (d2) with every level's
+// skip shifted by one cell: z_t = S(m3), then z_t = crop(upsample(z_t)) + S(m_l).
+TEST(StptModel, DecoderSkipMotionConvolvesEachTimesSkip) {
+  const stages::TemporalShape shape = Shape(8, 12, 10);
+  EXPECT_FALSE(StptOptions().decoder_skip_motion());
+  const torch::Tensor bev = torch::randn({2, 3, 8, 12, 10});
+  torch::NoGradGuard no_grad;
+  {
+    StptConfig plain = Config(shape, true, true), motion = plain;
+    motion.decoder_skip_motion = true;
+    torch::manual_seed(5);
+    StptModel a(plain);
+    torch::manual_seed(5);
+    StptModel b(motion);
+    a->eval();
+    b->eval();
+    const torch::Tensor map = torch::randn({2, 8, 12, 10});
+    EXPECT_TRUE(torch::allclose(a->forward(bev, map), b->forward(bev, map), 1e-6, 1e-6));
+  }
+  StptOptions no_skip;
+  no_skip.set_decoder_skip(false);
+  no_skip.set_decoder_skip_motion(true);
+  StatusOr<StptConfig> refused = StptConfigFromOptions(no_skip, shape);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(std::string(refused.status().message()).find("needs decoder_skip: true"), std::string::npos);
+
+  StptOptions o = BlocklessDecoderOptions();
+  o.set_decoder_skip_motion(true);
+  StatusOr<StptConfig> config = StptConfigFromOptions(o, shape);
+  ASSERT_TRUE(config.ok()) << config.status().message();
+  StptModel model = ZeroQueryModel(*config);
+  ASSERT_EQ(model->skip_motion->size(), 4u);
+  // Time 2 of every level reads the cell one row up (its output at row r is the input at r - 1,
+  // zero at row 0); the other times keep the identity.
+  const int t_shift = 2;
+  for (int l = 0; l < 4; ++l) {
+    auto& conv = model->skip_motion->at<torch::nn::Conv2dImpl>(l);
+    const int64_t d = config->dims[l];
+    EXPECT_EQ(conv.weight.sizes(), torch::IntArrayRef({5 * d, d, 3, 3}));
+    torch::Tensor w = conv.weight.narrow(0, t_shift * d, d);
+    w.zero_();
+    w.select(3, 1).select(2, 0).copy_(torch::eye(d));
+  }
+  const torch::Tensor out = model->forward(bev);  // [2, 5, 8, 12, 10]
+  const torch::Tensor identity = HandUNet(model, bev, [](int) { return torch::zeros({1}); });
+  for (int t = 0; t < 5; ++t) {
+    if (t != t_shift) EXPECT_TRUE(torch::allclose(out.select(1, t), identity, 1e-5, 1e-5)) << "t " << t;
+  }
+  // By hand for the shifted time: memory shifted down one row per level ([B, h, w, D]).
+  const auto shift = [](const torch::Tensor& m) {
+    return torch::cat({torch::zeros_like(m.narrow(1, 0, 1)), m.narrow(1, 0, m.size(1) - 1)}, 1);
+  };
+  std::vector<torch::Tensor> memory;
+  torch::Tensor x = model->stem->forward(bev.reshape({2, 24, 12, 10}));
+  for (int l = 0; l < 4; ++l) {
+    if (l > 0) x = model->downsample->at<torch::nn::Conv2dImpl>(l - 1).forward(x);
+    memory.push_back(model->encoder->at<SwinStageImpl>(l).forward(x.permute({0, 2, 3, 1})));
+    x = memory.back().permute({0, 3, 1, 2});
+  }
+  torch::Tensor z = shift(memory[3]);
+  for (int l = 3; l > 0; --l) {
+    const torch::Tensor up =
+        model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
+    z = up.narrow(2, 0, memory[l - 1].size(1)).narrow(3, 0, memory[l - 1].size(2)).permute({0, 2, 3, 1}) +
+        shift(memory[l - 1]);
+  }
+  const torch::Tensor expected = model->head(model->norm_out(z).permute({0, 3, 1, 2}));
+  EXPECT_TRUE(torch::allclose(out.select(1, t_shift), expected, 1e-5, 1e-5));
+  EXPECT_GT((out.select(1, t_shift) - identity).abs().max().item<double>(), 1e-4);
+}
+
 // (e) Every parameter gets a non-zero gradient (map prior on), SLQ on (with the per-level time
 // vectors) and off.
 TEST(StptModel, GradientsReachEveryParameter) {
@@ -289,6 +362,7 @@ TEST(StptModel, GradientsReachEveryParameter) {
     torch::manual_seed(0);
     StptConfig config = Config(shape, slq, true);
     config.decoder_time_embedding = slq;  // the per-level time vectors get gradients too
+    config.decoder_skip_motion = slq;     // and the per-time skip convolutions
     StptModel model(config);
     model->train();
     const torch::Tensor out = model->forward(torch::randn({2, 3, 8, 13, 10}), torch::randn({2, 8, 13, 10}));

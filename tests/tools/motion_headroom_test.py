@@ -93,6 +93,26 @@ class MotionHeadroomTest(unittest.TestCase):
         self.assertEqual(r["per_frame"], [0.0] * 5)
         self.assertEqual(mh.percent(r["precision"]), "- / - / - / - / -")
 
+    def test_flow_error_counts_moving_vehicles_only(self):
+        # 3 frames of 4x4: a car at (1, 1..2) moving one row per frame, a parked car at (3, 3),
+        # background 255, and the last frame unknown everywhere.
+        truth = np.full((3, 2, 4, 4), 255, dtype=np.float32)
+        for t in range(2):
+            truth[t, :, 1, 1:3] = [[1], [0]]  # moving: flow (1, 0)
+            truth[t, :, 3, 3] = 0             # parked: flow (0, 0), not counted
+        pred = np.zeros_like(truth)
+        pred[0, 0, 1, 1] = 0.5                # half way on one cell of frame 0
+        with tempfile.TemporaryDirectory() as labels, tempfile.TemporaryDirectory() as model:
+            np.save(os.path.join(labels, "flow.npy"), truth)
+            np.save(os.path.join(model, "flow.npy"), pred)
+            sums = {}
+            mh.accumulate_flow(sums, labels, model)
+            mh.accumulate_flow(sums, labels, model)  # a second sample, the same
+        np.testing.assert_array_equal(sums["cells"], [4, 4, 0])
+        # frame 0: errors 0.5 + 1 per sample; zero flow: 1 + 1. Frame 1: 1 + 1 both.
+        self.assertEqual(mh.ratios(sums["model"], sums["cells"]), [0.75, 1.0, None])
+        self.assertEqual(mh.ratios(sums["zero"], sums["cells"]), [1.0, 1.0, None])
+
     def test_long_range_is_the_whole_grid_even_when_not_square(self):
         inst = np.zeros((2, 6, 12), dtype=np.int32)
         inst[:, 0, 11] = 1  # a parked car in a corner, outside any central square
