@@ -15,17 +15,9 @@ add_executable(tbp_nuscenes_tests
 target_include_directories(tbp_nuscenes_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_nuscenes_tests PRIVATE tbp_nuscenes tbp_nuscenes_fixture GTest::gtest GTest::gtest_main)
 
-# apps/tbp/check_command.cc compiled into a LibTorch-free stand-in of `tbp` with only the
-# `check` subcommand; check_command_test.cc runs it for the exit codes and the output.
-add_executable(tbp_nuscenes_check_tool check_tool_main.cc ${CMAKE_SOURCE_DIR}/apps/tbp/check_command.cc
-                                       ${CMAKE_SOURCE_DIR}/apps/tbp/progress.cc)
-target_include_directories(tbp_nuscenes_check_tool PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_nuscenes_check_tool PRIVATE tbp_nuscenes)
-if(TARGET CLI11::CLI11)
-  target_link_libraries(tbp_nuscenes_check_tool PRIVATE CLI11::CLI11)
-endif()
-add_dependencies(tbp_nuscenes_tests tbp_nuscenes_check_tool)
-target_compile_definitions(tbp_nuscenes_tests PRIVATE
-  TBP_CHECK_TOOL="$<TARGET_FILE:tbp_nuscenes_check_tool>")
+# check_command_test.cc runs `check` for its exit codes and output through the LibTorch-free
+# stand-in of `tbp` that tests/synthetic builds (generate and check).
+add_dependencies(tbp_nuscenes_tests tbp_synthetic_tool)
+target_compile_definitions(tbp_nuscenes_tests PRIVATE TBP_CHECK_TOOL="$<TARGET_FILE:tbp_synthetic_tool>")
 
 gtest_discover_tests(tbp_nuscenes_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)

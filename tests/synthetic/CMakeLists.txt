@@ -8,7 +8,8 @@ target_link_libraries(tbp_synthetic_tests PRIVATE tbp_synthetic GTest::gtest GTe
 gtest_discover_tests(tbp_synthetic_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
 
 # apps/tbp/generate_command.cc and check_command.cc compiled into a LibTorch-free stand-in of
-# `tbp` with only those two subcommands; sweeps_test.cc runs it.
+# `tbp` with only those two subcommands; sweeps_test.cc, tests/nuscenes' check_command_test.cc
+# and tbp_large_table run it.
 add_executable(tbp_synthetic_tool tool_main.cc ${CMAKE_SOURCE_DIR}/apps/tbp/generate_command.cc
                                   ${CMAKE_SOURCE_DIR}/apps/tbp/check_command.cc ${CMAKE_SOURCE_DIR}/apps/tbp/progress.cc)
 target_include_directories(tbp_synthetic_tool PRIVATE ${CMAKE_SOURCE_DIR})
