@@ -5,9 +5,9 @@
 #      scenes 5, 10, ..., 40 are its held-out val split),
 #   2. trains the tiny Warp graph with the 3D-conv temporal model (models/tiny_warp_conv3d.pt),
 #      configs/train/tiny_synthetic.pbtxt (6000 steps, ~23 minutes),
-#   3. trains the tiny PoseSync + STPT graph (models/tiny_tbp_former.pt) with the same options for about 30 minutes
-#      (3200 steps, 3 epochs; 1.5-2 steps/s on an unloaded 2-core machine; with 2400 steps the
-#      cosine decay ends sooner and the model scores far lower, VPQ 16.8 against 30.6: docs/training.md),
+#   3. trains the tiny PoseSync + STPT graph (models/tiny_tbp_former.pt) with the same options on two
+#      ranks of one thread (torchrun; 3200 steps of 2 samples, 6 epochs; about 32 minutes at
+#      1.6-1.75 steps/s on an unloaded 2-core machine: docs/training.md),
 #   4. evaluates on the held-out val split: each graph untrained (seeded), each trained
 #      model's present frame copied to every future frame, and both trained models,
 #   5. writes out/train_tiny/results.md.
@@ -25,8 +25,10 @@ posesync=(--graph "$root/configs/tbp_former_tiny.pbtxt")
 data=(--dataroot "$world" --version v1.0-mini)
 config=(--config "$root/configs/train/tiny_synthetic.pbtxt")
 "$tbp" train "${warp[@]}" "${data[@]}" --split train "${config[@]}" --out "$out/train_warp_conv3d"
-"$tbp" train "${posesync[@]}" "${data[@]}" --split train "${config[@]}" --train-set max_steps=3200 \
-  --train-set epochs=3 --out "$out/train_posesync_stpt"
+# Two ranks of one thread, batch 1 each: every step sees two samples (docs/scaling.md).
+torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 29500 --redirects 1 --tee 1 \
+  --no_python "$tbp" train "${posesync[@]}" "${data[@]}" --split train "${config[@]}" --train-set max_steps=3200 \
+  --train-set epochs=6 --train-set threads=1 --out "$out/train_posesync_stpt"
 "$tbp" eval "${warp[@]}" "${data[@]}" --split val --out "$out/eval_warp_conv3d_untrained"
 "$tbp" eval "${warp[@]}" "${data[@]}" --split val --checkpoint "$out/train_warp_conv3d/checkpoint.pt" \
   --set heads.copy_present=true --out "$out/eval_warp_conv3d_copy_present"

@@ -29,6 +29,9 @@ for overlay in "$root"/configs/ablations/temporal_*.pbtxt; do
 done
 check "no-time-embedding overlay reaches STPT" contains "$scratch/temporal_stpt_no_time_embedding/graph.pbtxt" \
   "decoder_time_embedding: false"
+check "the tiny graph's STPT moves its skips" contains "$scratch/temporal_stpt/graph.pbtxt" "decoder_skip_motion: true"
+check "no-skip-motion overlay reaches STPT" contains "$scratch/temporal_stpt_no_skip_motion/graph.pbtxt" \
+  "decoder_skip_motion: false"
 
 check "the build names its temporal plugins" test "${#plugin_names[@]}" -ge 4
 plugins=()
