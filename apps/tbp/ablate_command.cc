@@ -133,12 +133,13 @@ Json Identity(const Variant& v) {
   return row;
 }
 
-// A run recorded as trained and evaluated by an earlier invocation (--resume keeps it).
-bool FinishedEarlier(const fs::path& dir) {
+// The record of a run an earlier invocation trained and evaluated (--resume keeps it); null
+// when there is none or that run failed.
+Json FinishedEarlier(const fs::path& dir) {
   std::ifstream in(dir / "ablate_run.json");
-  if (!in) return false;
+  if (!in) return Json();
   const Json j = Json::parse(in, nullptr, false);
-  return !j.is_discarded() && j.value("exit_code", 1) == 0;
+  return !j.is_discarded() && j.is_object() && j.value("exit_code", 1) == 0 ? j : Json();
 }
 
 // Trains and evaluates one (variant, seed) run in `dir`; returns its exit code.
@@ -234,20 +235,20 @@ int AblateMain(AblateArgs args) {
       const fs::path dir = fs::path(args.out) / v.name / ("seed_" + std::to_string(seeded.seed()));
       const std::string graph_path = v.overlay.empty() ? args.base.graph_path : v.overlay;
       std::cout << "tbp ablate: run " << ++position << "/" << total << ": '" << v.name << "' seed " << seeded.seed();
-      int code = 0;
-      if (args.resume && FinishedEarlier(dir)) {
+      Json record = args.resume ? FinishedEarlier(dir) : Json();
+      if (!record.is_null()) {
         std::cout << ": finished earlier, kept" << std::endl;
       } else {
         std::cout << std::endl;  // flushed: a watcher of the log sees which run is going
-        code = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir);
-        const Json record = RunRecord(dir.string(), seeded.seed(), code);
+        const int code = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir);
+        record = RunRecord(dir.string(), seeded.seed(), code);
         if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), record.dump(2) + "\n"); !s.ok()) {
           std::cerr << "tbp ablate: " << s.message() << "\n";
-          code = 1;
+          record["exit_code"] = 1;  // unrecorded: --resume would not know it finished
         }
       }
-      runs.push_back(RunRecord(dir.string(), seeded.seed(), code));
-      if (code != 0) worst = 1;
+      if (record.value("exit_code", 1) != 0) worst = 1;
+      runs.push_back(record);
       if (InterruptSignal() != 0) {
         rows.push_back(VariantRow(Identity(v), runs));
         WriteTables(args, rows);
