@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <functional>
+#include <utility>
 
 #include "plugins/temporal_stpt/stpt.h"
 
@@ -55,10 +56,12 @@ StptModel ZeroQueryModel(const StptConfig& config) {
 }
 
 // What such a model computes for one time, by hand from its own stem, encoder, downsampling,
-// upsampling and output modules, with zero queries: z = m3 + extra(3), then for l = 2, 1, 0
-// z = crop(upsample(z)) + m_l + extra(l); the state is head(norm_out(z)). bev [B, 3, C, X, Y];
-// extra(l) is a [D_l] vector added at level l.
-torch::Tensor HandUNet(StptModel& model, const torch::Tensor& bev, const std::function<torch::Tensor(int)>& extra) {
+// upsampling and output modules, with zero queries: z = skip(3, m3), then for l = 2, 1, 0
+// z = crop(upsample(z)) + skip(l, m_l); the state is head(norm_out(z)). bev [B, 3, C, X, Y];
+// skip(l, m_l) is what level l adds, from its encoder feature m_l [B, h, w, D_l] (the plain
+// U-Net adds m_l itself).
+using SkipTerm = std::function<torch::Tensor(int, const torch::Tensor&)>;
+torch::Tensor HandUNet(StptModel& model, const torch::Tensor& bev, const SkipTerm& skip) {
   const int64_t B = bev.size(0);
   std::vector<torch::Tensor> memory;  // [B, h, w, D] per level
   torch::Tensor x = model->stem->forward(bev.reshape({B, bev.size(1) * bev.size(2), bev.size(3), bev.size(4)}));
@@ -67,14 +70,29 @@ torch::Tensor HandUNet(StptModel& model, const torch::Tensor& bev, const std::fu
     memory.push_back(model->encoder->at<SwinStageImpl>(l).forward(x.permute({0, 2, 3, 1})));
     x = memory.back().permute({0, 3, 1, 2});
   }
-  torch::Tensor z = memory[3] + extra(3);
+  torch::Tensor z = skip(3, memory[3]);
   for (int l = 3; l > 0; --l) {
     const torch::Tensor up =
         model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
     z = up.narrow(2, 0, memory[l - 1].size(1)).narrow(3, 0, memory[l - 1].size(2)).permute({0, 2, 3, 1}) +
-        memory[l - 1] + extra(l - 1);
+        skip(l - 1, memory[l - 1]);
   }
   return model->head(model->norm_out(z).permute({0, 3, 1, 2}));  // [B, C_state, X, Y]
+}
+
+// The plain U-Net's skip: each level adds its encoder feature.
+torch::Tensor PlainSkip(int, const torch::Tensor& m) { return m; }
+
+// Two models of configs `a` and `b` built from the same seed, in eval mode: an option that
+// starts as a no-op must leave the untrained model's outputs as they were.
+std::pair<StptModel, StptModel> SameSeedModels(const StptConfig& a, const StptConfig& b, uint64_t seed) {
+  torch::manual_seed(seed);
+  StptModel first(a);
+  torch::manual_seed(seed);
+  StptModel second(b);
+  first->eval();
+  second->eval();
+  return {first, second};
 }
 
 TEST(StptConfig, DefaultsDeriveFromTheShape) {
@@ -215,7 +233,7 @@ TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
     StptModel model = ZeroQueryModel(*config);
     const torch::Tensor out = model->forward(bev_a);  // [2, 5, 8, 12, 10]
     if (skip) {
-      const torch::Tensor expected = HandUNet(model, bev_a, [](int) { return torch::zeros({1}); });
+      const torch::Tensor expected = HandUNet(model, bev_a, PlainSkip);
       for (int t = 0; t < 5; ++t) {
         EXPECT_TRUE(torch::allclose(out.select(1, t), expected, 1e-5, 1e-5)) << "t " << t;
       }
@@ -238,12 +256,7 @@ TEST(StptModel, DecoderTimeEmbeddingAddsAPerTimeVectorAtEveryLevel) {
     // Untrained, the option changes nothing: same seed, same outputs (full decoder blocks).
     StptConfig off = Config(shape, true, false), on = off;
     on.decoder_time_embedding = true;
-    torch::manual_seed(3);
-    StptModel a(off);
-    torch::manual_seed(3);
-    StptModel b(on);
-    a->eval();
-    b->eval();
+    auto [a, b] = SameSeedModels(off, on, 3);
     EXPECT_TRUE(torch::equal(a->forward(bev), b->forward(bev)));
   }
   for (bool embed : {true, false}) {
@@ -274,7 +287,8 @@ TEST(StptModel, DecoderTimeEmbeddingAddsAPerTimeVectorAtEveryLevel) {
       continue;
     }
     for (int t = 0; t < 5; ++t) {
-      const torch::Tensor expected = HandUNet(model, bev, [&](int l) { return model->decoder_time->at(l)[t]; });
+      const torch::Tensor expected =
+          HandUNet(model, bev, [&](int l, const torch::Tensor& m) { return m + model->decoder_time->at(l)[t]; });
       EXPECT_TRUE(torch::allclose(out.select(1, t), expected, 1e-5, 1e-5)) << "t " << t;
     }
     EXPECT_GT((out.select(1, 4) - out.select(1, 0)).abs().max().item<double>(), 1e-4);
@@ -293,12 +307,7 @@ TEST(StptModel, DecoderSkipMotionConvolvesEachTimesSkip) {
   {
     StptConfig plain = Config(shape, true, true), motion = plain;
     motion.decoder_skip_motion = true;
-    torch::manual_seed(5);
-    StptModel a(plain);
-    torch::manual_seed(5);
-    StptModel b(motion);
-    a->eval();
-    b->eval();
+    auto [a, b] = SameSeedModels(plain, motion, 5);
     const torch::Tensor map = torch::randn({2, 8, 12, 10});
     EXPECT_TRUE(torch::allclose(a->forward(bev, map), b->forward(bev, map), 1e-6, 1e-6));
   }
@@ -327,29 +336,15 @@ TEST(StptModel, DecoderSkipMotionConvolvesEachTimesSkip) {
     w.select(3, 1).select(2, 0).copy_(torch::eye(d));
   }
   const torch::Tensor out = model->forward(bev);  // [2, 5, 8, 12, 10]
-  const torch::Tensor identity = HandUNet(model, bev, [](int) { return torch::zeros({1}); });
+  const torch::Tensor identity = HandUNet(model, bev, PlainSkip);
   for (int t = 0; t < 5; ++t) {
     if (t != t_shift) EXPECT_TRUE(torch::allclose(out.select(1, t), identity, 1e-5, 1e-5)) << "t " << t;
   }
-  // By hand for the shifted time: memory shifted down one row per level ([B, h, w, D]).
-  const auto shift = [](const torch::Tensor& m) {
+  // By hand for the shifted time: every level's feature shifted down one row ([B, h, w, D]).
+  const auto shifted = [](int, const torch::Tensor& m) {
     return torch::cat({torch::zeros_like(m.narrow(1, 0, 1)), m.narrow(1, 0, m.size(1) - 1)}, 1);
   };
-  std::vector<torch::Tensor> memory;
-  torch::Tensor x = model->stem->forward(bev.reshape({2, 24, 12, 10}));
-  for (int l = 0; l < 4; ++l) {
-    if (l > 0) x = model->downsample->at<torch::nn::Conv2dImpl>(l - 1).forward(x);
-    memory.push_back(model->encoder->at<SwinStageImpl>(l).forward(x.permute({0, 2, 3, 1})));
-    x = memory.back().permute({0, 3, 1, 2});
-  }
-  torch::Tensor z = shift(memory[3]);
-  for (int l = 3; l > 0; --l) {
-    const torch::Tensor up =
-        model->upsample->at<torch::nn::ConvTranspose2dImpl>(l - 1).forward(z.permute({0, 3, 1, 2}));
-    z = up.narrow(2, 0, memory[l - 1].size(1)).narrow(3, 0, memory[l - 1].size(2)).permute({0, 2, 3, 1}) +
-        shift(memory[l - 1]);
-  }
-  const torch::Tensor expected = model->head(model->norm_out(z).permute({0, 3, 1, 2}));
+  const torch::Tensor expected = HandUNet(model, bev, shifted);
   EXPECT_TRUE(torch::allclose(out.select(1, t_shift), expected, 1e-5, 1e-5));
   EXPECT_GT((out.select(1, t_shift) - identity).abs().max().item<double>(), 1e-4);
 }
