@@ -1,6 +1,6 @@
 // `tbp ablate --base G --overlay O1 [--overlay O2]... [--config TRAIN.pbtxt] [--train-set f=v]...
 //  --dataroot D --version V --split TRAIN --val-split VAL --out DIR [--no-base] [--seeds N]
-//  [--resume]`:
+//  [--resume]`, also under torchrun (`torchrun --no_python --nproc_per_node=K tbp ablate ...`):
 // trains every variant (the base graph, then the base with each overlay) with the same
 // training options and step budget, once per seed, evaluates each checkpoint on VAL with
 // tbp eval's graph, and writes DIR/ablation.md and DIR/ablation.json: one row per variant in
@@ -13,6 +13,10 @@
 // ablation is; --resume continues it (refused if anything in it changed): finished runs are
 // kept, an interrupted one resumes from its train_state.pt, failed ones run again. Without
 // --resume an existing ablation folder is refused rather than overwritten.
+// Under torchrun every run trains data-parallel on all ranks (--config's batch_size is per
+// rank, as in tbp train) and its eval is sharded; rank 0 alone decides which runs are kept,
+// writes the folder's records and tables and prints. A failed run closes the process group,
+// so there the ablation stops after it (--resume reruns it).
 // Exit codes: 0 all runs done; 1 a run failed (the table lists the others); 2 bad command
 // line, config or resume; 130/143 interrupted (the table shows what finished).
 #include <google/protobuf/text_format.h>
@@ -43,6 +47,7 @@ struct AblateArgs {
   bool no_base = false;
   int seeds = 1;
   bool resume = false;
+  RankArgs rank_args;
 };
 
 struct Variant {
@@ -143,9 +148,11 @@ Json FinishedEarlier(const fs::path& dir) {
 }
 
 // Trains and evaluates one (variant, seed) run in `dir`; returns its exit code.
+// `resume_training`: rank 0's finding that an interrupted run left its train_state.pt.
 int TrainAndEvaluate(const AblateArgs& args, const std::string& variant, const GraphConfig& graph,
-                     const std::string& graph_path, const TrainOptions& options, const fs::path& dir) {
-  const std::string who = "tbp ablate " + variant;  // names the variant in progress lines and errors
+                     const std::string& graph_path, const TrainOptions& options, const fs::path& dir,
+                     bool resume_training, const Ranks& ranks) {
+  const std::string who = Who("tbp ablate " + variant, ranks);  // names the variant in progress lines and errors
   TrainingJob job;
   job.graph = graph;
   job.graph_path = graph_path;
@@ -155,16 +162,24 @@ int TrainAndEvaluate(const AblateArgs& args, const std::string& variant, const G
   job.split = args.split;
   job.out = dir.string();
   job.evaluate = false;  // one evaluation per run, below
-  std::error_code ec;
-  job.resume = args.resume && fs::exists(dir / "train_state.pt", ec);
-  int code = RunTrainingJob(who, job);
+  job.resume = resume_training;
+  int code = RunTrainingJob(who, job, &ranks);
   if (code != 0) return code;
   EvalOptions eval;
   eval.print_table = false;
   return ExecuteEval(who, graph, graph_path, (dir / "eval").string(),
                      {"dataroot=" + args.dataroot, "version=" + args.version, "split=" + args.val_split,
                       "checkpoint=" + (dir / "checkpoint.pt").string()},
-                     eval);
+                     eval, &ranks);
+}
+
+// Rank 0's `value` on every rank: what rank 0 alone decides (which runs are kept, how each
+// ended) the others follow, so every rank walks the same runs.
+StatusOr<Json> FromRankZero(const Ranks& ranks, const Json& value, const std::string& what) {
+  if (!ranks.launched()) return value;
+  std::string bytes = ranks.prints() ? value.dump() : std::string();
+  TBP_RETURN_IF_ERROR(ranks.group->BroadcastBytes(&bytes, 0, what));
+  return Json::parse(bytes);
 }
 
 void WriteTables(const AblateArgs& args, const Json& rows) {
@@ -218,8 +233,17 @@ int AblateMain(AblateArgs args) {
     }
     v.config = *config;
   }
-  if (std::string error = PrepareOutFolder(args, SetupRecord(args, *options)); !error.empty()) {
-    std::cerr << "tbp ablate: " << error << "\n";
+  StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
+  if (!ranks.ok()) {
+    std::cerr << "tbp ablate: " << ranks.status().message() << "\n";
+    return 2;
+  }
+  const std::string who = Who("tbp ablate", *ranks);
+  const bool prints = ranks->prints();
+  StatusOr<Json> prepared =
+      FromRankZero(*ranks, prints ? PrepareOutFolder(args, SetupRecord(args, *options)) : "", "ablation folder check");
+  if (!prepared.ok() || !prepared->get<std::string>().empty()) {
+    std::cerr << who << ": " << (prepared.ok() ? prepared->get<std::string>() : prepared.status().message()) << "\n";
     return 2;
   }
   InstallInterruptHandlers();
@@ -234,34 +258,72 @@ int AblateMain(AblateArgs args) {
       seeded.set_seed(options->seed() + k);
       const fs::path dir = fs::path(args.out) / v.name / ("seed_" + std::to_string(seeded.seed()));
       const std::string graph_path = v.overlay.empty() ? args.base.graph_path : v.overlay;
-      std::cout << "tbp ablate: run " << ++position << "/" << total << ": '" << v.name << "' seed " << seeded.seed();
-      Json record = args.resume ? FinishedEarlier(dir) : Json();
-      if (!record.is_null()) {
-        std::cout << ": finished earlier, kept" << std::endl;
-      } else {
-        std::cout << std::endl;  // flushed: a watcher of the log sees which run is going
-        const int code = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir);
-        record = RunRecord(dir.string(), seeded.seed(), code);
-        if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), record.dump(2) + "\n"); !s.ok()) {
-          std::cerr << "tbp ablate: " << s.message() << "\n";
-          record["exit_code"] = 1;  // unrecorded: --resume would not know it finished
+      Json plan;  // rank 0's: the record of a run kept from earlier, or whether to resume its training
+      if (prints) {
+        std::error_code ec;
+        plan = {{"kept", args.resume ? FinishedEarlier(dir) : Json()},
+                {"resume_training", args.resume && fs::exists(dir / "train_state.pt", ec)}};
+      }
+      StatusOr<Json> agreed = FromRankZero(*ranks, plan, "ablation run plan");
+      if (!agreed.ok()) {
+        std::cerr << who << ": " << agreed.status().message() << "\n";
+        return 1;
+      }
+      if (prints) {
+        std::cout << who << ": run " << ++position << "/" << total << ": '" << v.name << "' seed " << seeded.seed()
+                  << ((*agreed)["kept"].is_null() ? "" : ": finished earlier, kept") << std::endl;
+      }
+      Json record = (*agreed)["kept"];
+      if (record.is_null()) {
+        const int code = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir,
+                                          (*agreed)["resume_training"].get<bool>(), *ranks);
+        if (prints) {
+          record = RunRecord(dir.string(), seeded.seed(), code);
+          if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), record.dump(2) + "\n"); !s.ok()) {
+            std::cerr << who << ": " << s.message() << "\n";
+            record["exit_code"] = 1;  // unrecorded: --resume would not know it finished
+          }
+        }
+        // A failed rank has closed the process group: no collective works after it.
+        if (ranks->launched() && code != 0 && code < 128) {
+          if (prints) {
+            runs.push_back(record);
+            rows.push_back(VariantRow(Identity(v), runs));
+            WriteTables(args, rows);
+          }
+          std::cerr << who << ": '" << v.name << "' seed " << seeded.seed() << " exited " << code
+                    << "; under torchrun the ablation stops here (the same command with --resume reruns it)\n";
+          return 1;
+        }
+        // Every rank ends the run as rank 0 recorded it, interrupted or not.
+        StatusOr<Json> ended = FromRankZero(
+            *ranks, prints ? Json{{"record", record}, {"signal", InterruptSignal()}} : Json(), "ablation run record");
+        if (!ended.ok()) {
+          std::cerr << who << ": " << ended.status().message() << "\n";
+          return 1;
+        }
+        record = (*ended)["record"];
+        if (const int signal = (*ended)["signal"].get<int>(); signal != 0 || InterruptSignal() != 0) {
+          runs.push_back(record);
+          rows.push_back(VariantRow(Identity(v), runs));
+          if (prints) {
+            WriteTables(args, rows);
+            std::cerr << who << ": interrupted by " << InterruptSignalName() << " during '" << v.name << "' seed "
+                      << seeded.seed() << "; the same command with --resume continues it\n";
+          }
+          return 128 + (signal != 0 ? signal : InterruptSignal());
         }
       }
       if (record.value("exit_code", 1) != 0) worst = 1;
       runs.push_back(record);
-      if (InterruptSignal() != 0) {
-        rows.push_back(VariantRow(Identity(v), runs));
-        WriteTables(args, rows);
-        std::cerr << "tbp ablate: interrupted by " << InterruptSignalName() << " during '" << v.name << "' seed "
-                  << seeded.seed() << "; the same command with --resume continues it\n";
-        return 128 + InterruptSignal();
-      }
     }
     rows.push_back(VariantRow(Identity(v), runs));
-    WriteTables(args, rows);  // after every variant: a long ablation shows its table as it goes
+    if (prints) WriteTables(args, rows);  // after every variant: a long ablation shows its table as it goes
   }
-  std::cout << AblationMarkdown(rows, args.val_split) << "tables: " << (fs::path(args.out) / "ablation.md").string()
-            << ", " << (fs::path(args.out) / "ablation.json").string() << "\n";
+  if (prints) {
+    std::cout << AblationMarkdown(rows, args.val_split) << "tables: " << (fs::path(args.out) / "ablation.md").string()
+              << ", " << (fs::path(args.out) / "ablation.json").string() << "\n";
+  }
   return worst;
 }
 
@@ -289,6 +351,7 @@ void AddAblateCommand(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   cmd->add_flag("--resume", args.resume,
                 "Continue the ablation in --out: keep finished runs, resume an interrupted one, rerun failed ones");
+  AddRankOptions(cmd, &args.rank_args, /*with_shard=*/false);
   cmd->callback([exit_code] { *exit_code = AblateMain(args); });
 }
 

@@ -8,7 +8,8 @@
 #     to the single process;
 #   - ranks started with different options refuse to start, naming the rank;
 #   - a ResNet backbone's frozen stages stay bit-for-bit unchanged across ranks;
-#   - sharded validation: the validation loss and the epoch-end metrics equal one process's.
+#   - sharded validation: the validation loss and the epoch-end metrics equal one process's;
+#   - tbp ablate under torchrun: its runs equal tbp train's, rank 0 keeps the records, --resume.
 # Usage: distributed_train_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail
 tbp=$1 root=$2 scratch=$3
@@ -211,4 +212,38 @@ for k in (0, 1):
     assert os.path.exists(os.path.join(b, "val", "epoch_1", "manifest.shard-%d-of-2.jsonl" % k)), k
     assert os.path.exists(os.path.join(b, "val", "epoch_1", "metrics.shard-%d-of-2.json" % k)), k
 PY
+# tbp ablate under torchrun: each run trains on both ranks (so seed 1's run equals tbp train's
+# 2-rank run above), its eval is sharded, and rank 0 alone keeps the records and the table.
+ablate=("$tbp" ablate --base "$root/configs/tbp_former_tiny.pbtxt" --overlay "$scratch/no_drop_path.pbtxt" --no-base
+        --dataroot "$world" --version v1.0-mini --split train --val-split val --seeds 2
+        --config "$root/configs/train/tiny_synthetic.pbtxt" --train-set epochs=2 --train-set max_steps=4
+        --train-set threads=1 --train-set batch_size=1 --out "$scratch/ablate")
+check "torchrun ablate, 2 seeds" exit_code 0 "$scratch/ablate.txt" torchrun_2 ablate "${ablate[@]:1}"
+check "rank 0 announces each run once" "$py" - "$scratch/ablate.txt" <<'PY'
+import sys; t = open(sys.argv[1]).read()
+assert t.count("tbp ablate [rank 0/2]: run 1/2: 'no_drop_path' seed 1") == 1, t
+assert t.count("tbp ablate [rank 0/2]: run 2/2: 'no_drop_path' seed 2") == 1, t
+assert "rank 1/2]: run" not in t, t
+assert t.count("| Variant | BEV | Temporal |") == 1, t
+PY
+check "the ablation's seed-1 run equals tbp train on 2 ranks" "$py" "$scratch/compare.py" "$scratch/ddp" \
+  "$scratch/ablate/no_drop_path/seed_1"
+check "records and the sharded evals of both seeds" "$py" - "$scratch/ablate" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+rows = json.load(open(os.path.join(out, "ablation.json")))
+assert [r["variant"] for r in rows] == ["no_drop_path"] and rows[0]["seeds_done"] == 2, rows
+for seed in (1, 2):
+    run = os.path.join(out, "no_drop_path", "seed_%d" % seed)
+    record = json.load(open(os.path.join(run, "ablate_run.json")))
+    assert record["exit_code"] == 0 and record["steps"] == 4, record
+    manifest = [json.loads(l) for l in open(os.path.join(run, "eval", "manifest.jsonl"))]
+    assert manifest and all(m["status"] == "done" for m in manifest), manifest
+    assert os.path.exists(os.path.join(run, "eval", "manifest.shard-1-of-2.jsonl")), run
+PY
+check "torchrun ablate --resume keeps both runs" exit_code 0 "$scratch/ablate_resume.txt" torchrun_2 ablate_resume \
+  "${ablate[@]:1}" --resume
+check "kept runs are announced by rank 0 alone" "$py" -c '
+import sys; t = open(sys.argv[1]).read(); assert t.count("finished earlier, kept") == 2, t' "$scratch/ablate_resume.txt"
+
 finish
