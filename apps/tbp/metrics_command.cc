@@ -4,6 +4,13 @@
 // token with instance.npy int32 [T,X,Y] and segmentation.npy uint8 [T,X,Y]; hdmap.npy
 // [2,X,Y] scored too where both have it). Scores the tokens present in both and names the
 // ones it could not score, so any tool's outputs can be scored against the same labels.
+// A prediction folder may instead hold a model's raw heads, as `tbp eval` writes them beside
+// its instances (segmentation.npy float [T,2,X,Y], centerness.npy [T,1,X,Y], offset.npy and
+// flow.npy [T,2,X,Y]): those are post-processed first with FIERY's procedure
+// (eval/postprocess/instance_postprocess.h), so saved outputs, tbp's or another
+// implementation's, are re-scored without running the model. --centre-threshold and
+// --nms-kernel change that post-processing for studies of it; their defaults are FIERY's, and
+// the protocol's numbers are made with them.
 // Writes metrics.json (values and summable counts, eval/metrics/bev_metrics.h) and a
 // Markdown table beside it (same name, .md), and prints the table.
 // Exit 0, 1 when no sample could be scored, 2 on a bad command line or missing folder.
@@ -26,6 +33,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <tuple>
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/interrupt.h"
@@ -34,6 +42,7 @@
 #include "core/npy_tensor.h"
 #include "core/shard_outputs.h"
 #include "eval/metrics/tensor_metrics.h"
+#include "eval/postprocess/instance_postprocess.h"
 
 namespace tbp::app {
 namespace {
@@ -45,6 +54,7 @@ struct MetricsArgs {
   double resolution = 0.5;
   double short_range = 30.0;
   int threads = 0;
+  eval::PostprocessParams postprocess;  // for raw heads' folders
 };
 
 // Names of the sub-folders of `dir` (the sample tokens), sorted.
@@ -68,17 +78,47 @@ struct SampleResult {
   std::string hd_error;  // why its hd map was not scored, where one side has one
 };
 
-SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const eval::MetricOptions& options) {
+StatusOr<at::Tensor> LoadNpy(const fs::path& dir, const char* name) { return ReadNpy((dir / name).string()); }
+
+// A raw heads' folder (no instance.npy, a centerness.npy): FIERY's post-processing of its
+// segmentation, centerness, offset and flow into the {instance, class map} pair.
+StatusOr<eval::PostprocessResult> PostprocessRawHeads(const fs::path& dir, const eval::PostprocessParams& params) {
+  TBP_ASSIGN_OR_RETURN(at::Tensor segmentation, LoadNpy(dir, "segmentation.npy"));
+  TBP_ASSIGN_OR_RETURN(at::Tensor centerness, LoadNpy(dir, "centerness.npy"));
+  TBP_ASSIGN_OR_RETURN(at::Tensor offset, LoadNpy(dir, "offset.npy"));
+  TBP_ASSIGN_OR_RETURN(at::Tensor flow, LoadNpy(dir, "flow.npy"));
+  TBP_RET_CHECK(segmentation.dim() == 4 && segmentation.size(1) == 2, (dir / "segmentation.npy").string()
+                                                                          << ": shape " << segmentation.sizes()
+                                                                          << ", expected the raw heads' [T, 2, X, Y]");
+  const int64_t t = segmentation.size(0), x = segmentation.size(2), y = segmentation.size(3);
+  for (const auto& [tensor, name, channels] :
+       {std::tuple{&segmentation, "segmentation.npy", 2}, std::tuple{&centerness, "centerness.npy", 1},
+        std::tuple{&offset, "offset.npy", 2}, std::tuple{&flow, "flow.npy", 2}}) {
+    TBP_RET_CHECK(at::isFloatingType(tensor->scalar_type()),
+                  (dir / name).string() << ": dtype " << tensor->scalar_type() << ", expected floating point");
+    TBP_RET_CHECK(tensor->sizes() == at::IntArrayRef({t, channels, x, y}),
+                  (dir / name).string() << ": shape " << tensor->sizes() << ", expected "
+                                        << at::IntArrayRef({t, channels, x, y}) << " (as segmentation.npy)");
+  }
+  return eval::Postprocess(segmentation, centerness, offset, flow, params);
+}
+
+SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const eval::MetricOptions& options,
+                        const eval::PostprocessParams& postprocess) {
   SampleResult r;
-  auto load = [&](const fs::path& dir, const char* name) -> StatusOr<at::Tensor> {
-    return ReadNpy((dir / name).string());
-  };
   Status s = [&]() -> Status {
-    TBP_ASSIGN_OR_RETURN(at::Tensor gt_inst, load(gt_dir, "instance.npy"));
-    TBP_ASSIGN_OR_RETURN(at::Tensor gt_seg, load(gt_dir, "segmentation.npy"));
-    TBP_ASSIGN_OR_RETURN(at::Tensor pred_inst, load(pred_dir, "instance.npy"));
-    TBP_ASSIGN_OR_RETURN(at::Tensor pred_seg, load(pred_dir, "segmentation.npy"));
-    pred_seg = ClassMap(pred_seg);
+    TBP_ASSIGN_OR_RETURN(at::Tensor gt_inst, LoadNpy(gt_dir, "instance.npy"));
+    TBP_ASSIGN_OR_RETURN(at::Tensor gt_seg, LoadNpy(gt_dir, "segmentation.npy"));
+    at::Tensor pred_inst, pred_seg;
+    if (!fs::exists(pred_dir / "instance.npy") && fs::exists(pred_dir / "centerness.npy")) {
+      TBP_ASSIGN_OR_RETURN(eval::PostprocessResult post, PostprocessRawHeads(pred_dir, postprocess));
+      pred_inst = post.instance;
+      pred_seg = post.segmentation;
+    } else {
+      TBP_ASSIGN_OR_RETURN(pred_inst, LoadNpy(pred_dir, "instance.npy"));
+      TBP_ASSIGN_OR_RETURN(pred_seg, LoadNpy(pred_dir, "segmentation.npy"));
+      pred_seg = ClassMap(pred_seg);
+    }
     const std::pair<const at::Tensor*, fs::path> files[] = {{&gt_inst, gt_dir / "instance.npy"},
                                                             {&gt_seg, gt_dir / "segmentation.npy"},
                                                             {&pred_inst, pred_dir / "instance.npy"},
@@ -165,6 +205,12 @@ int MetricsMain(const MetricsArgs& args) {
     std::cerr << "tbp metrics: --resolution and --short-range must be positive\n";
     return 2;
   }
+  if (!(args.postprocess.centre_threshold >= 0) || args.postprocess.nms_kernel < 1 ||
+      args.postprocess.nms_kernel % 2 == 0) {
+    std::cerr << "tbp metrics: --centre-threshold must be at least 0 and --nms-kernel a positive odd number (got "
+              << args.postprocess.centre_threshold << ", " << args.postprocess.nms_kernel << ")\n";
+    return 2;
+  }
   eval::MetricOptions options;
   options.resolution = args.resolution;
   options.short_range_m = args.short_range;
@@ -189,7 +235,8 @@ int MetricsMain(const MetricsArgs& args) {
       if (InterruptSignal() != 0) return;
       const Status s = CatchExceptions(
           [&] {
-            results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options);
+            results[k] =
+                ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options, args.postprocess);
             return OkStatus();
           },
           "scoring " + both[k]);
@@ -253,7 +300,9 @@ void AddMetricsCommand(CLI::App& app, int* exit_code) {
       "metrics", "Score predictions against labels: IoU, VPQ, VRQ, VSQ at short and long range (FIERY protocol)");
   static MetricsArgs args;
   cmd->add_option("--pred", args.pred,
-                  "Prediction folder laid out like `tbp labels`: <token>/instance.npy, segmentation.npy");
+                  "Prediction folder laid out like `tbp labels` (<token>/instance.npy, segmentation.npy), or raw "
+                  "heads as tbp eval writes them (<token>/segmentation, centerness, offset, flow .npy), "
+                  "post-processed first");
   cmd->add_option("--gt", args.gt, "Label folder written by `tbp labels`");
   cmd->add_option("--out", args.out,
                   "metrics.json to write (the Markdown table goes beside it as .md); with --merge, a folder")
@@ -266,6 +315,12 @@ void AddMetricsCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--short-range", args.short_range, "Side in metres of the central short-range square")
       ->capture_default_str();
   cmd->add_option("--threads", args.threads, "Worker threads (0 = all cores)");
+  cmd->add_option("--centre-threshold", args.postprocess.centre_threshold,
+                  "Raw heads only: a centre needs centerness above this (FIERY's 0.1 is the protocol)")
+      ->capture_default_str();
+  cmd->add_option("--nms-kernel", args.postprocess.nms_kernel,
+                  "Raw heads only: odd max-pool window of the centre NMS (FIERY's 3 is the protocol)")
+      ->capture_default_str();
   cmd->callback([exit_code] { *exit_code = MetricsMain(args); });
 }
 

@@ -3,7 +3,8 @@
 # metrics in one graph. Checks the metrics.json schema and ranges, that every sample is
 # accounted for (scored, or not scored with a reason), the instance maps in tbp labels'
 # layout, and that the in-graph result equals the independent path `tbp labels` +
-# `tbp metrics` on the written instance maps. The graph carries the shipped trained model, so
+# `tbp metrics` on the written instance maps, as does `tbp metrics` on the raw heads
+# (post-processed there; other NMS options change the instances). The graph carries the shipped trained model, so
 # the compared IoU and VPQ are far from 0 (an untrained graph scores 0 on both paths alike).
 # Usage: eval_command_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail
@@ -60,6 +61,41 @@ def vehicle(counts):
 assert vehicle(a["counts"]) == vehicle(b["counts"]), (a["counts"], b["counts"])
 print("ok")
 PY
+# The raw heads tbp eval writes beside its instances, post-processed by tbp metrics, score what
+# the graph scored: a saved run is re-scored without its model.
+check "metrics of the raw heads" exit_code 0 "$scratch/raw.txt" "$tbp" metrics --pred "$scratch/eval" \
+  --gt "$scratch/labels" --resolution 1.0 --out "$scratch/raw.json"
+check "raw heads' metrics equal the graph's" "$py" - "$scratch/eval/metrics.json" "$scratch/raw.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+assert a["num_samples"] == b["num_samples"] == 3, (a["num_samples"], b["num_samples"])
+def vehicle(counts):
+    return {r: {k: v for k, v in counts[r].items() if k != "hdmap"} for r in ("short", "long")}
+assert vehicle(a["counts"]) == vehicle(b["counts"]), (a["counts"], b["counts"])
+assert a["vpq"]["short"] > 0.1, a["vpq"]
+print("ok")
+PY
+check "an even --nms-kernel is refused" exit_code 2 "$scratch/nms4.txt" "$tbp" metrics --pred "$scratch/eval" \
+  --gt "$scratch/labels" --nms-kernel 4 --out "$scratch/nms4.json"
+check "the refusal names the flag" contains "$scratch/nms4.txt" "nms-kernel a positive odd number"
+check "a wider NMS window changes the instances" exit_code 0 "$scratch/nms9.txt" "$tbp" metrics \
+  --pred "$scratch/eval" --gt "$scratch/labels" --resolution 1.0 --nms-kernel 9 --centre-threshold 0.5 \
+  --out "$scratch/nms9.json"
+check "and so the instance counts" "$py" -c '
+import json, sys
+a, b = (json.load(open(p))["counts"]["long"] for p in sys.argv[1:3])
+assert a["iou_tp"] == b["iou_tp"], "the segmentation does not depend on the centres"
+assert (a["pq_tp"], a["pq_fp"], a["pq_fn"]) != (b["pq_tp"], b["pq_fp"], b["pq_fn"]), (a, b)' \
+  "$scratch/raw.json" "$scratch/nms9.json"
+bad_raw=$scratch/bad_raw
+token=$(ls "$scratch/labels" | head -1)
+mkdir -p "$bad_raw/$token" && cp "$scratch/eval/$token"/*.npy "$bad_raw/$token/"
+"$py" -c 'import numpy as np, sys; np.save(sys.argv[1], np.zeros((5, 2, 50, 50), np.float32))' \
+  "$bad_raw/$token/centerness.npy"
+check "a mis-shaped raw head is not scored" exit_code 1 "$scratch/bad_raw.txt" "$tbp" metrics --pred "$bad_raw" \
+  --gt "$scratch/labels" --resolution 1.0 --out "$scratch/bad_raw.json"
+check "its file and the expected shape are named" contains "$scratch/bad_raw.txt" \
+  "$token/centerness.npy: shape \[5, 2, 50, 50\], expected \[5, 1, 50, 50\]"
 labels_equal() {  # the in-graph labels of the scored samples are tbp labels' files, byte for byte
   local n=0
   for f in "$scratch"/eval/labels/*/*.npy; do
