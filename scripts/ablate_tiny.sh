@@ -8,7 +8,8 @@
 # for 3 epochs (1632 steps of 2 samples) on two ranks of one thread under torchrun, about
 # 17 minutes a run with its evaluation on the val split: about 4 hours on 2 cores.
 # Interrupted (Ctrl-C, a closed session), the same command continues it: the finished runs
-# are kept and the interrupted one resumes from its last saved step.
+# are kept and the interrupted one resumes from its last saved step. At the end it draws every
+# run's training curves into out/ablate_tiny/curves.png.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/out/ablate_tiny}
@@ -28,3 +29,9 @@ torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 295
   --dataroot "$world" --version v1.0-mini --split train --val-split val --seeds 2 \
   --config "$root/configs/train/tiny_synthetic.pbtxt" --train-set epochs=3 --train-set max_steps=1632 \
   --train-set threads=1 --out "$out" "${resume[@]}"
+curves=()
+for run in "$out"/*/seed_*/; do
+  [ -f "$run/ablate_run.json" ] && curves+=("$run=$(basename "$(dirname "$run")")/$(basename "$run")")
+done
+/usr/bin/python3 "$root/scripts/plot_training.py" --out "$out/curves.png" \
+  --title "tbp ablate: tiny variants, 2 seeds each" "${curves[@]}"

@@ -18,6 +18,7 @@ packages=(
   nlohmann-json3-dev      # nuScenes tables, JSON outputs
   libcli11-dev            # the tbp command line
   python3-torch python3-torchvision python3-numpy   # test-only independent references
+  python3-matplotlib      # scripts/plot_training.py: the training curves beside the results tables
   chromium                # test-only: opens the pictures' index.html headless and screenshots it
   clang-format            # scripts/format.sh and the tbp_format test
   clang-14 libclang-rt-14-dev   # scripts/fuzz.sh: libFuzzer targets with ASan + UBSan

@@ -10,7 +10,7 @@
 #      1.6-1.75 steps/s on an unloaded 2-core machine: docs/training.md),
 #   4. evaluates on the held-out val split: each graph untrained (seeded), each trained
 #      model's present frame copied to every future frame, and both trained models,
-#   5. writes out/train_tiny/results.md.
+#   5. writes out/train_tiny/results.md and the training curves out/train_tiny/curves.png.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-$root/out/train_tiny}
@@ -46,6 +46,9 @@ torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 295
   "PoseSync + STPT, untrained (seeded)=$out/eval_posesync_stpt_untrained/metrics.json" \
   "PoseSync + STPT, present frame copied to the future=$out/eval_posesync_stpt_copy_present/metrics.json" \
   "PoseSync + STPT, trained 3200 steps (shipped)=$out/eval_posesync_stpt_trained/metrics.json"
+/usr/bin/python3 "$root/scripts/plot_training.py" --out "$out/curves.png" \
+  --title "tiny graphs on the synthetic world: training curves" \
+  "$out/train_warp_conv3d=Warp + 3D conv" "$out/train_posesync_stpt=PoseSync + STPT"
 cat "$out/results.md"
 echo "train_tiny: to ship them, copy $out/train_posesync_stpt/checkpoint.pt to models/tiny_tbp_former.pt and"
 echo "  $out/train_warp_conv3d/checkpoint.pt to models/tiny_warp_conv3d.pt"
