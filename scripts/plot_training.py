@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """Training curves of `tbp train` / `tbp ablate` runs as one PNG: the training loss (the plain
-sum of its terms, as the validation loss is; a moving average over the steps), the validation loss at each epoch end, and the vehicle IoU and VPQ
-(short range) of every evaluation the run folder holds (val/epoch_<e>/metrics.json at each
-epoch end, eval/metrics.json after an ablation run).
+sum of its terms, as the validation loss is; a moving average over the steps), the validation
+loss at each epoch end, and the vehicle IoU and VPQ (short range) of every evaluation the run
+folder holds (the metrics of val/epoch_<e>/ at each epoch end, and of eval/ after an ablation
+run).
 
 Usage: plot_training.py --out curves.png [--title T] RUN[=LABEL] [RUN[=LABEL] ...]
 A RUN is a folder tbp train wrote (train_log.jsonl, val_log.jsonl); LABEL names it in the legend
