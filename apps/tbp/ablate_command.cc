@@ -11,7 +11,8 @@
 // Each run keeps its own folder DIR/<variant>/seed_<s>/ (tbp train's files, eval/ inside, and
 // ablate_run.json once it is trained and evaluated). DIR/ablation_setup.json records what the
 // ablation is; --resume continues it (refused if anything in it changed): finished runs are
-// kept, an interrupted one resumes from its train_state.pt, failed ones run again. Without
+// kept, an interrupted one resumes from its train_state.pt, failed ones run again; a run folder
+// whose graph.pbtxt differs from its variant's graph now (an edited config) is refused. Without
 // --resume an existing ablation folder is refused rather than overwritten.
 // Under torchrun every run trains data-parallel on all ranks (--config's batch_size is per
 // rank, as in tbp train) and its eval is sharded; rank 0 alone decides which runs are kept,
@@ -24,12 +25,14 @@
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "apps/tbp/ablation_table.h"
 #include "apps/tbp/commands.h"
 #include "apps/tbp/interrupt.h"
 #include "apps/tbp/training_job.h"
 #include "core/graph_config.h"
+#include "core/run_outputs.h"
 #include "core/shard_outputs.h"
 
 namespace tbp::app {
@@ -102,6 +105,10 @@ std::string PrepareOutFolder(const AblateArgs& args, const Json& setup) {
   return "";
 }
 
+fs::path RunDir(const AblateArgs& args, const std::string& variant, long long seed) {
+  return fs::path(args.out) / variant / ("seed_" + std::to_string(seed));
+}
+
 // The variant's graph for seed offset k: every model part's first weights drawn with its
 // own init seed + k.
 StatusOr<GraphConfig> WithInitSeedOffset(GraphConfig config, int k) {
@@ -136,6 +143,28 @@ Json Identity(const Variant& v) {
     }
   }
   return row;
+}
+
+// --resume: every run folder an earlier invocation started holds its graph as resolved then
+// (graph.pbtxt); a config file edited since would mix two models in one table. Empty = same.
+std::string CheckRunGraphs(const AblateArgs& args, const std::vector<Variant>& variants, const TrainOptions& options) {
+  for (const Variant& v : variants) {
+    for (int k = 0; k < args.seeds; ++k) {
+      const fs::path file = RunDir(args, v.name, options.seed() + k) / "graph.pbtxt";
+      std::ifstream in(file);
+      if (!in) continue;  // not started yet
+      std::stringstream saved;
+      saved << in.rdbuf();
+      StatusOr<std::string> now = ResolvedConfigText(*WithInitSeedOffset(v.config, k));
+      if (!now.ok()) return std::string(now.status().message());
+      if (saved.str() != *now) {
+        return "--resume: " + file.string() + " differs from variant '" + v.name +
+               "' as its configs resolve now (a config file changed since that run started); resume with the "
+               "configs it ran with, or choose another --out";
+      }
+    }
+  }
+  return "";
 }
 
 // The record of a run an earlier invocation trained and evaluated (--resume keeps it); null
@@ -240,8 +269,12 @@ int AblateMain(AblateArgs args) {
   }
   const std::string who = Who("tbp ablate", *ranks);
   const bool prints = ranks->prints();
-  StatusOr<Json> prepared =
-      FromRankZero(*ranks, prints ? PrepareOutFolder(args, SetupRecord(args, *options)) : "", "ablation folder check");
+  std::string problem;
+  if (prints) {
+    problem = PrepareOutFolder(args, SetupRecord(args, *options));
+    if (problem.empty() && args.resume) problem = CheckRunGraphs(args, variants, *options);
+  }
+  StatusOr<Json> prepared = FromRankZero(*ranks, problem, "ablation folder check");
   if (!prepared.ok() || !prepared->get<std::string>().empty()) {
     std::cerr << who << ": " << (prepared.ok() ? prepared->get<std::string>() : prepared.status().message()) << "\n";
     return 2;
@@ -256,7 +289,7 @@ int AblateMain(AblateArgs args) {
     for (int k = 0; k < args.seeds; ++k) {
       TrainOptions seeded = *options;
       seeded.set_seed(options->seed() + k);
-      const fs::path dir = fs::path(args.out) / v.name / ("seed_" + std::to_string(seeded.seed()));
+      const fs::path dir = RunDir(args, v.name, seeded.seed());
       const std::string graph_path = v.overlay.empty() ? args.base.graph_path : v.overlay;
       Json plan;  // rank 0's: the record of a run kept from earlier, or whether to resume its training
       if (prints) {

@@ -105,6 +105,15 @@ import sys; t = open(sys.argv[1]).read(); assert t.count("finished earlier, kept
 check "resume with other options is refused" exit_code 2 "$scratch/ablate_other.txt" "${ablate[@]}" \
   --train-set max_steps=3 --out "$scratch/ablate" --resume
 check "the refusal names what changed" contains "$scratch/ablate_other.txt" "'train_options' differs"
+# A config edited after a run started: its folder's graph.pbtxt no longer matches the variant.
+warp_graph=$scratch/ablate/bev_warp/seed_1/graph.pbtxt
+cp "$warp_graph" "$scratch/warp_graph.saved"
+sed -i '0,/depth_max: 33/s//depth_max: 41/' "$warp_graph"
+check "resume after a config changed is refused" exit_code 2 "$scratch/ablate_edited.txt" "${ablate[@]}" \
+  --out "$scratch/ablate" --resume
+check "that refusal names the run's graph" contains "$scratch/ablate_edited.txt" \
+  "bev_warp/seed_1/graph.pbtxt differs from variant 'bev_warp'"
+cp "$scratch/warp_graph.saved" "$warp_graph"
 check "resume without an ablation" exit_code 2 "$scratch/ablate_none.txt" "${ablate[@]}" --out "$scratch/none" --resume
 check "that refusal names the file" contains "$scratch/ablate_none.txt" "none/ablation_setup.json does not exist"
 
