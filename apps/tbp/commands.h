@@ -45,10 +45,11 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
                const std::vector<std::string>& param_args, const Ranks* ranks = nullptr, bool resume = false);
 
 struct EvalOptions {
-  bool rigid_warp = false;  // future labels into the present by the rigid warp, not FIERY's
-  bool visualize = false;   // also draw out/pictures
-  bool print_table = true;  // print metrics.md
-  bool resume = false;      // go on with the run in `out` (ExecuteRun's resume)
+  bool rigid_warp = false;           // future labels into the present by the rigid warp, not FIERY's
+  bool visualize = false;            // also draw out/pictures
+  bool print_table = true;           // print metrics.md
+  bool resume = false;               // go on with the run in `out` (ExecuteRun's resume)
+  bool flow_warp_instances = false;  // future instances: the present's moved by the flow, not FIERY's
 };
 // What `tbp eval` does after resolving its configs: adds the evaluation nodes to `config`,
 // runs it into `out` (params as key=value: dataroot, version, split, checkpoint) and, when

@@ -1,5 +1,6 @@
 // `tbp eval --graph G [--overlay O]... [--set k=v]... --dataroot D --version V --split S
-//  [--checkpoint C] --out DIR [--warp fiery|rigid] [--profile]`: `tbp run` of G with the
+//  [--checkpoint C] --out DIR [--warp fiery|rigid] [--future-instances per-frame|flow-warp] [--profile]`: `tbp run` of
+//  G with the
 // evaluation half added to the same graph (apps/tbp/evaluation_graph.h):
 // post-processing, labels and the metrics sink. Writes the run folder, DIR/instances/<token>/
 // {instance,segmentation}.npy (tbp labels' layout) and DIR/metrics.json + metrics.md, and
@@ -28,6 +29,7 @@ struct EvalArgs {
   GraphSources sources;
   std::string out;
   std::string warp = "fiery";
+  std::string future_instances = "per-frame";
   bool profile = false;
   bool visualize = false;
   bool resume = false;
@@ -56,8 +58,13 @@ int EvalMain(EvalArgs args) {
     std::cerr << "tbp eval: " << config.status().message() << "\n";
     return 2;
   }
+  if (args.future_instances != "per-frame" && args.future_instances != "flow-warp") {
+    std::cerr << "tbp eval: --future-instances must be per-frame or flow-warp, got '" << args.future_instances << "'\n";
+    return 2;
+  }
   EvalOptions options;
   options.rigid_warp = args.warp == "rigid";
+  options.flow_warp_instances = args.future_instances == "flow-warp";
   options.visualize = args.visualize;
   options.resume = args.resume;
   StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
@@ -77,6 +84,7 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
   const bool launched = ranks && ranks->launched();
   stages::EvaluationSettings settings;
   settings.warp = options.rigid_warp ? LabelsNodeOptions::RIGID : LabelsNodeOptions::FIERY;
+  if (options.flow_warp_instances) settings.future_instances = PostprocessOptions::FLOW_WARP;
   if (Status s = stages::AddEvaluationNodes(&config, &settings); !s.ok()) {
     std::cerr << who << ": " << graph_path << ": " << s.message() << "\n";
     return 2;
@@ -143,6 +151,10 @@ void AddEvalCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--set", args.sources.sets, "Override one field: node.field=value");
   cmd->add_option("--out", args.out, "Output folder")->required();
   cmd->add_option("--warp", args.warp, "Future labels into the present: fiery (protocol) or rigid")
+      ->capture_default_str();
+  cmd->add_option("--future-instances", args.future_instances,
+                  "Future instances: per-frame (FIERY's decoding, the protocol) or flow-warp (the present "
+                  "instances moved by the predicted flow; docs/evaluation.md)")
       ->capture_default_str();
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency");
   cmd->add_flag("--visualize", args.visualize, "Also draw DIR/pictures/<token>.png and a video per scene");

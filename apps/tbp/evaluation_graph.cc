@@ -59,7 +59,9 @@ Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings) {
   NodeConfig* post = AddNode(config, "eval_postprocess", "PostprocessNode");
   post->add_input_stream("OUTPUTS:" + outputs);
   post->add_output_stream("INSTANCES:eval_instances");
-  post->mutable_options()->PackFrom(PostprocessOptions());
+  PostprocessOptions post_options;
+  post_options.set_future_instances(settings->future_instances);
+  post->mutable_options()->PackFrom(post_options);
 
   NodeConfig* write = AddNode(config, "eval_write_instances", "TensorDumpNode");
   write->add_input_stream("TENSORS:eval_instances");

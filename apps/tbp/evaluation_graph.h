@@ -16,6 +16,7 @@
 #include "proto/graph.pb.h"
 #include "stages/labels/labels_options.pb.h"
 #include "stages/metrics/metrics_options.pb.h"
+#include "stages/postprocess/postprocess_options.pb.h"
 
 namespace tbp::stages {
 
@@ -23,6 +24,7 @@ struct EvaluationSettings {
   LabelsNodeOptions::Warp warp = LabelsNodeOptions::FIERY;
   double short_range_m = 30.0;
   double resolution = 0.5;  // set by AddEvaluationNodes: the grid's cell size
+  PostprocessOptions::FutureInstances future_instances = PostprocessOptions::PER_FRAME;
 };
 
 Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings);

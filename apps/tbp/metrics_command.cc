@@ -9,8 +9,9 @@
 // flow.npy [T,2,X,Y]): those are post-processed first with FIERY's procedure
 // (eval/postprocess/instance_postprocess.h), so saved outputs, tbp's or another
 // implementation's, are re-scored without running the model. --centre-threshold and
-// --nms-kernel change that post-processing for studies of it; their defaults are FIERY's, and
-// the protocol's numbers are made with them.
+// --nms-kernel change that post-processing for studies of it, and --future-instances flow-warp
+// makes the future frames by moving the present instances with the flow; the defaults are
+// FIERY's, and the protocol's numbers are made with them.
 // Writes metrics.json (values and summable counts, eval/metrics/bev_metrics.h) and a
 // Markdown table beside it (same name, .md), and prints the table.
 // Exit 0, 1 when no sample could be scored, 2 on a bad command line or missing folder.
@@ -55,6 +56,7 @@ struct MetricsArgs {
   double short_range = 30.0;
   int threads = 0;
   eval::PostprocessParams postprocess;  // for raw heads' folders
+  std::string future_instances = "per-frame";
 };
 
 // Names of the sub-folders of `dir` (the sample tokens), sorted.
@@ -211,6 +213,13 @@ int MetricsMain(const MetricsArgs& args) {
               << args.postprocess.centre_threshold << ", " << args.postprocess.nms_kernel << ")\n";
     return 2;
   }
+  if (args.future_instances != "per-frame" && args.future_instances != "flow-warp") {
+    std::cerr << "tbp metrics: --future-instances must be per-frame or flow-warp, got '" << args.future_instances
+              << "'\n";
+    return 2;
+  }
+  eval::PostprocessParams postprocess = args.postprocess;
+  if (args.future_instances == "flow-warp") postprocess.future = eval::PostprocessParams::FutureInstances::kFlowWarp;
   eval::MetricOptions options;
   options.resolution = args.resolution;
   options.short_range_m = args.short_range;
@@ -235,8 +244,7 @@ int MetricsMain(const MetricsArgs& args) {
       if (InterruptSignal() != 0) return;
       const Status s = CatchExceptions(
           [&] {
-            results[k] =
-                ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options, args.postprocess);
+            results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options, postprocess);
             return OkStatus();
           },
           "scoring " + both[k]);
@@ -320,6 +328,10 @@ void AddMetricsCommand(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   cmd->add_option("--nms-kernel", args.postprocess.nms_kernel,
                   "Raw heads only: odd max-pool window of the centre NMS (FIERY's 3 is the protocol)")
+      ->capture_default_str();
+  cmd->add_option("--future-instances", args.future_instances,
+                  "Raw heads only: per-frame (FIERY's decoding, the protocol) or flow-warp (the present instances "
+                  "moved by the predicted flow)")
       ->capture_default_str();
   cmd->callback([exit_code] { *exit_code = MetricsMain(args); });
 }

@@ -5,6 +5,7 @@
 #include <limits>
 #include <map>
 
+#include "eval/postprocess/flow_warp_instances.h"
 #include "eval/postprocess/hungarian.h"
 
 namespace tbp::eval {
@@ -250,6 +251,13 @@ PostprocessResult Postprocess(const at::Tensor& segmentation, const at::Tensor& 
               "Postprocess: offset must be [", steps, ", 2, ", rows, ", ", cols, "], got ", offset.sizes());
   TORCH_CHECK(flow.defined() && flow.sizes() == at::IntArrayRef({steps, 2, rows, cols}), "Postprocess: flow must be [",
               steps, ", 2, ", rows, ", ", cols, "], got ", flow.sizes());
+  if (params.future == PostprocessParams::FutureInstances::kFlowWarp) {
+    at::Tensor instance =
+        WarpInstancesByFlow(ExtractInstances(segmentation[0], centerness[0], offset[0], params), flow);
+    at::Tensor classes = SegmentationArgmax(segmentation);
+    classes.narrow(0, 1, steps - 1).copy_(instance.narrow(0, 1, steps - 1).gt(0).to(at::kByte));
+    return {instance, classes};
+  }
   at::Tensor raw = at::zeros({steps, rows, cols}, at::kInt);
   for (int64_t t = 0; t < steps; ++t) {
     raw[t].copy_(ExtractInstances(segmentation[t], centerness[t], offset[t], params));

@@ -45,6 +45,10 @@ struct PostprocessParams {
   int nms_kernel = 3;               // odd max-pool window, stride 1, padding (k-1)/2 acting as -inf
   int max_centres = 100;            // keep the first ones in raster order
   double match_threshold_px = 3.0;  // temporal match needs distance < threshold (strict)
+  // kPerFrame: FIERY's (every frame decoded from its own heads, ids linked by the flow).
+  // kFlowWarp: the present decoded so, the future frames its instances moved by the flow
+  // (flow_warp_instances.h); their segmentation is then those instances' cells.
+  enum class FutureInstances { kPerFrame, kFlowWarp } future = FutureInstances::kPerFrame;
 };
 
 // (row, col) of a centre.
@@ -75,7 +79,8 @@ struct PostprocessResult {
 };
 
 // The whole post-processing on one sample: segmentation [T, 2, X, Y], centerness [T, 1, X, Y],
-// offset [T, 2, X, Y], flow [T, 2, X, Y] (HeadsNode's outputs without the batch axis).
+// offset [T, 2, X, Y], flow [T, 2, X, Y] (HeadsNode's outputs without the batch axis), the
+// future frames as params.future says.
 PostprocessResult Postprocess(const at::Tensor& segmentation, const at::Tensor& centerness, const at::Tensor& offset,
                               const at::Tensor& flow, const PostprocessParams& params = {});
 

@@ -23,6 +23,9 @@ Status PostprocessNode::Open(OpenContext& ctx) {
   params_.nms_kernel = options.nms_kernel();
   params_.max_centres = options.max_centres();
   params_.match_threshold_px = options.match_threshold_px();
+  params_.future = options.future_instances() == PostprocessOptions::FLOW_WARP
+                       ? eval::PostprocessParams::FutureInstances::kFlowWarp
+                       : eval::PostprocessParams::FutureInstances::kPerFrame;
   return OkStatus();
 }
 

@@ -10,7 +10,8 @@
 //                                instance             int32 [T, X, Y]  consistent ids, 0 = background
 //                                segmentation_argmax  uint8 [T, X, Y]  argmax over the classes
 //                       the input's message (SampleRef) rides along
-//   Options  PostprocessOptions (centre_threshold, nms_kernel, max_centres, match_threshold_px)
+//   Options  PostprocessOptions (centre_threshold, nms_kernel, max_centres, match_threshold_px,
+//            future_instances: FIERY's PER_FRAME, or FLOW_WARP of the present instances)
 //   Concurrency: unlimited (stateless; the temporal pass runs within one sample's T frames).
 //   A missing or mis-shaped tensor, or an input that already has "instance" or
 //   "segmentation_argmax", fails the sample with the tensor's name.

@@ -87,6 +87,28 @@ a, b = (json.load(open(p))["counts"]["long"] for p in sys.argv[1:3])
 assert a["iou_tp"] == b["iou_tp"], "the segmentation does not depend on the centres"
 assert (a["pq_tp"], a["pq_fp"], a["pq_fn"]) != (b["pq_tp"], b["pq_fp"], b["pq_fn"]), (a, b)' \
   "$scratch/raw.json" "$scratch/nms9.json"
+# Flow-warped future instances: the graph's (tbp eval --future-instances flow-warp) equal the
+# same decoding of the raw heads by tbp metrics; the present frame is scored as before.
+check "eval --future-instances flow-warp" exit_code 0 "$scratch/evalfw.txt" "$tbp" eval \
+  --graph "$root/configs/tbp_former_tiny.pbtxt" "${data[@]}" --checkpoint "$root/models/tiny_tbp_former.pt" \
+  --future-instances flow-warp --out "$scratch/evalfw"
+check "metrics --future-instances flow-warp" exit_code 0 "$scratch/rawfw.txt" "$tbp" metrics \
+  --pred "$scratch/eval" --gt "$scratch/labels" --resolution 1.0 --future-instances flow-warp \
+  --out "$scratch/rawfw.json"
+check "both flow-warped decodings agree, and differ from FIERY's in the future only" "$py" - \
+  "$scratch/evalfw/metrics.json" "$scratch/rawfw.json" "$scratch/eval/metrics.json" <<'PY'
+import json, sys
+graph, raw, fiery = (json.load(open(p)) for p in sys.argv[1:4])
+for r in ("short", "long"):
+    g, w, f = graph["counts"][r], raw["counts"][r], fiery["counts"][r]
+    assert g["per_frame"] == w["per_frame"], (r, g["per_frame"], w["per_frame"])
+    assert g["per_frame"][0] == f["per_frame"][0], (r, g["per_frame"][0], f["per_frame"][0])
+    assert g["per_frame"][1:] != f["per_frame"][1:], r
+print("ok")
+PY
+check "a bad --future-instances is refused" exit_code 2 "$scratch/badfw.txt" "$tbp" eval \
+  --graph "$root/configs/tbp_former_tiny.pbtxt" "${data[@]}" --future-instances warp --out "$scratch/badfw"
+check "the refusal names the choices" contains "$scratch/badfw.txt" "must be per-frame or flow-warp"
 bad_raw=$scratch/bad_raw
 token=$(ls "$scratch/labels" | head -1)
 mkdir -p "$bad_raw/$token" && cp "$scratch/eval/$token"/*.npy "$bad_raw/$token/"
