@@ -21,6 +21,7 @@ bash "$root/scripts/build.sh"
 resume=()
 [ -f "$out/ablation_setup.json" ] && resume=(--resume)
 ablations=$root/configs/ablations
+code=0
 torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 29502 --redirects 1 --tee 1 \
   --no_python "$tbp" ablate --base "$root/configs/tbp_former_tiny.pbtxt" \
   --overlay "$ablations/bev_warp.pbtxt" --overlay "$ablations/temporal_gru.pbtxt" \
@@ -28,10 +29,14 @@ torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 295
   --overlay "$ablations/temporal_stpt_no_slq.pbtxt" --overlay "$ablations/temporal_stpt_no_spe.pbtxt" \
   --dataroot "$world" --version v1.0-mini --split train --val-split val --seeds 2 \
   --config "$root/configs/train/tiny_synthetic.pbtxt" --train-set epochs=3 --train-set max_steps=1632 \
-  --train-set threads=1 --out "$out" "${resume[@]}"
+  --train-set threads=1 --out "$out" "${resume[@]}" || code=$?
+# The curves of every finished run, also after a failed or interrupted ablation.
 curves=()
 for run in "$out"/*/seed_*/; do
   [ -f "$run/ablate_run.json" ] && curves+=("$run=$(basename "$(dirname "$run")")/$(basename "$run")")
 done
-/usr/bin/python3 "$root/scripts/plot_training.py" --out "$out/curves.png" \
-  --title "tbp ablate: tiny variants, 2 seeds each" "${curves[@]}"
+if [ "${#curves[@]}" -gt 0 ]; then
+  /usr/bin/python3 "$root/scripts/plot_training.py" --out "$out/curves.png" \
+    --title "tbp ablate: tiny variants, 2 seeds each" "${curves[@]}"
+fi
+exit "$code"

@@ -38,17 +38,21 @@ def read_run(folder):
     # train_log's "loss" is the learned (uncertainty) weighting the optimiser saw; the plain sum
     # of the terms is what val_log's "loss" is, so that is what the two panels compare.
     weight = hdmap_weight(folder)
-    train = [(r["step"], plain_sum(r, weight)) for r in read_jsonl(os.path.join(folder, "train_log.jsonl"))]
+    train_path = os.path.join(folder, "train_log.jsonl")
+    train = [(field(r, "step", train_path), plain_sum(r, weight, train_path)) for r in read_jsonl(train_path)]
     val_path = os.path.join(folder, "val_log.jsonl")
     val_rows = read_jsonl(val_path) if os.path.exists(val_path) else []
-    val = [(r["step"], r["loss"]) for r in val_rows]
+    val = [(field(r, "step", val_path), field(r, "loss", val_path)) for r in val_rows]
     evals = []
     # val/epoch_<e>/ holds epoch e's evaluation; its step is that epoch's line in val_log.jsonl.
-    step_of_epoch = {r["epoch"] + 1: r["step"] for r in val_rows}
+    step_of_epoch = {field(r, "epoch", val_path) + 1: r["step"] for r in val_rows}
     for path in glob.glob(os.path.join(folder, "val", "epoch_*", "metrics.json")):
         epoch = int(re.search(r"epoch_(\d+)", path).group(1))
         if epoch in step_of_epoch:
             evals.append((step_of_epoch[epoch],) + scores(path))
+        else:
+            print("plot_training: %s: %s has no line for epoch %d, so it is not drawn" % (path, val_path, epoch),
+                  file=sys.stderr)
     final = os.path.join(folder, "eval", "metrics.json")
     if os.path.exists(final) and train:
         evals.append((train[-1][0],) + scores(final))
@@ -66,8 +70,15 @@ def hdmap_weight(folder):
     return 1.0
 
 
-def plain_sum(row, hdmap_weight):
-    return row["segmentation"] + row["centerness"] + row["offset"] + row["flow"] + hdmap_weight * row.get("hdmap", 0.0)
+def field(row, name, path):
+    if name not in row:
+        raise SystemExit("plot_training: %s: a line has no '%s' (%s)" % (path, name, json.dumps(row)[:200]))
+    return row[name]
+
+
+def plain_sum(row, hdmap_weight, path):
+    terms = [field(row, k, path) for k in ("segmentation", "centerness", "offset", "flow")]
+    return sum(terms) + hdmap_weight * row.get("hdmap", 0.0)
 
 
 def scores(metrics_path):

@@ -16,11 +16,15 @@
 // --resume an existing ablation folder is refused rather than overwritten.
 // Under torchrun every run trains data-parallel on all ranks (--config's batch_size is per
 // rank, as in tbp train) and its eval is sharded; rank 0 alone decides which runs are kept,
-// writes the folder's records and tables and prints. A failed run closes the process group,
-// so there the ablation stops after it (--resume reruns it).
+// writes the folder's records and tables and prints; how each run ended the ranks agree on.
+// A failed run may have closed the process group, so there the ablation stops after it
+// (--resume reruns it).
 // Exit codes: 0 all runs done; 1 a run failed (the table lists the others); 2 bad command
 // line, config or resume; 130/143 interrupted (the table shows what finished).
 #include <google/protobuf/text_format.h>
+
+#include <algorithm>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -202,6 +206,49 @@ int TrainAndEvaluate(const AblateArgs& args, const std::string& variant, const G
                      eval, &ranks);
 }
 
+// How one run ended, the same on every rank: `code` is the worst exit code of the ranks (a
+// failure, 1 or 2, before some failed samples, 3, before an interrupt, 128 + signal) and
+// `signal` the interrupt any rank saw (0 when none). Under torchrun it is agreed through the
+// store, which outlives a process group a failed rank has closed, so every rank takes the same
+// branch afterwards; a rank whose own signal came late still stops with the others.
+struct RunEnd {
+  int code = 0;
+  int signal = 0;
+};
+
+StatusOr<RunEnd> AgreeOnRunEnd(const Ranks& ranks, int own_code, const std::string& key) {
+  std::vector<std::pair<int, int>> ends;  // (code, signal) per rank
+  if (!ranks.launched()) {
+    ends.push_back({own_code, InterruptSignal()});
+  } else {
+    TBP_ASSIGN_OR_RETURN(std::vector<std::string> all,
+                         ranks.group->AllGather(key, Json::array({own_code, InterruptSignal()}).dump()));
+    for (const std::string& text : all) {
+      const Json j = Json::parse(text, nullptr, false);
+      TBP_RET_CHECK(j.is_array() && j.size() == 2, "'" << key << "': a rank sent '" << text << "'");
+      ends.push_back({j[0].get<int>(), j[1].get<int>()});
+    }
+  }
+  RunEnd end;
+  for (const auto& [code, signal] : ends) {
+    if (signal != 0) end.signal = signal;
+    if (code >= 128 && end.signal == 0) end.signal = code > 128 ? code - 128 : SIGINT;
+  }
+  auto any = [&](int code) {
+    return std::any_of(ends.begin(), ends.end(), [&](const auto& e) { return e.first == code; });
+  };
+  if (any(1)) {
+    end.code = 1;
+  } else if (any(2)) {
+    end.code = 2;
+  } else if (any(3)) {
+    end.code = 3;
+  } else if (end.signal != 0) {
+    end.code = 128 + end.signal;
+  }
+  return end;
+}
+
 // Rank 0's `value` on every rank: what rank 0 alone decides (which runs are kept, how each
 // ended) the others follow, so every rank walks the same runs.
 StatusOr<Json> FromRankZero(const Ranks& ranks, const Json& value, const std::string& what) {
@@ -302,49 +349,45 @@ int AblateMain(AblateArgs args) {
         std::cerr << who << ": " << agreed.status().message() << "\n";
         return 1;
       }
+      ++position;  // on every rank: it names the run's agreement below
       if (prints) {
-        std::cout << who << ": run " << ++position << "/" << total << ": '" << v.name << "' seed " << seeded.seed()
+        std::cout << who << ": run " << position << "/" << total << ": '" << v.name << "' seed " << seeded.seed()
                   << ((*agreed)["kept"].is_null() ? "" : ": finished earlier, kept") << std::endl;
       }
       Json record = (*agreed)["kept"];
       if (record.is_null()) {
-        const int code = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir,
-                                          (*agreed)["resume_training"].get<bool>(), *ranks);
+        const int own = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir,
+                                         (*agreed)["resume_training"].get<bool>(), *ranks);
+        StatusOr<RunEnd> end = AgreeOnRunEnd(*ranks, own, "ablation run " + std::to_string(position));
+        if (!end.ok()) {
+          std::cerr << who << ": " << end.status().message() << "\n";
+          return 1;
+        }
+        record = Json{{"exit_code", end->code}};
         if (prints) {
-          record = RunRecord(dir.string(), seeded.seed(), code);
+          record = RunRecord(dir.string(), seeded.seed(), end->code);
           if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), record.dump(2) + "\n"); !s.ok()) {
             std::cerr << who << ": " << s.message() << "\n";
             record["exit_code"] = 1;  // unrecorded: --resume would not know it finished
           }
         }
-        // A failed rank has closed the process group: no collective works after it.
-        if (ranks->launched() && code != 0 && code < 128) {
-          if (prints) {
-            runs.push_back(record);
-            rows.push_back(VariantRow(Identity(v), runs));
-            WriteTables(args, rows);
-          }
-          std::cerr << who << ": '" << v.name << "' seed " << seeded.seed() << " exited " << code
-                    << "; under torchrun the ablation stops here (the same command with --resume reruns it)\n";
-          return 1;
-        }
-        // Every rank ends the run as rank 0 recorded it, interrupted or not.
-        StatusOr<Json> ended = FromRankZero(
-            *ranks, prints ? Json{{"record", record}, {"signal", InterruptSignal()}} : Json(), "ablation run record");
-        if (!ended.ok()) {
-          std::cerr << who << ": " << ended.status().message() << "\n";
-          return 1;
-        }
-        record = (*ended)["record"];
-        if (const int signal = (*ended)["signal"].get<int>(); signal != 0 || InterruptSignal() != 0) {
+        // Interrupted, or failed under torchrun (a failed rank may have closed the process
+        // group, so no further run could train): every rank stops here, as they agreed.
+        const bool failed = end->code == 1 || end->code == 2;
+        if (end->signal != 0 || (failed && ranks->launched())) {
           runs.push_back(record);
           rows.push_back(VariantRow(Identity(v), runs));
           if (prints) {
             WriteTables(args, rows);
-            std::cerr << who << ": interrupted by " << InterruptSignalName() << " during '" << v.name << "' seed "
-                      << seeded.seed() << "; the same command with --resume continues it\n";
+            std::cerr << who << ": '" << v.name << "' seed " << seeded.seed()
+                      << (end->signal != 0
+                              ? std::string(" was interrupted by ") + (end->signal == SIGTERM ? "SIGTERM" : "SIGINT")
+                              : " exited " + std::to_string(end->code) +
+                                    "; under torchrun the ablation "
+                                    "stops at a failed run")
+                      << "; the same command with --resume continues it\n";
           }
-          return 128 + (signal != 0 ? signal : InterruptSignal());
+          return end->signal != 0 ? 128 + end->signal : 1;
         }
       }
       if (record.value("exit_code", 1) != 0) worst = 1;

@@ -1,7 +1,8 @@
 // SIGINT and SIGTERM for the batch commands. The first signal asks the run to stop: the source
 // emits nothing more, the samples in flight finish, and the command writes its manifest and
 // exits 128 + the signal (130, 143). A second signal ends the process at once, as the default
-// action would.
+// action would, unless it comes within 2 s of the first: that is the same Ctrl-C arriving
+// twice (from the terminal and forwarded by torchrun), and it is ignored.
 #pragma once
 
 namespace tbp {

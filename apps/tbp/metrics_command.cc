@@ -59,11 +59,17 @@ struct MetricsArgs {
   std::string future_instances = "per-frame";
 };
 
-// Names of the sub-folders of `dir` (the sample tokens), sorted.
-std::vector<std::string> TokenDirs(const fs::path& dir) {
+// Names of the sub-folders of `dir` (the sample tokens), sorted; with `npy_only`, only those
+// holding a .npy file (a tbp eval folder's instances/ and labels/ are not samples).
+std::vector<std::string> TokenDirs(const fs::path& dir, bool npy_only = false) {
   std::vector<std::string> tokens;
   for (const auto& entry : fs::directory_iterator(dir)) {
-    if (entry.is_directory()) tokens.push_back(entry.path().filename().string());
+    if (!entry.is_directory()) continue;
+    bool has_npy = !npy_only;
+    for (auto it = fs::directory_iterator(entry.path()); !has_npy && it != fs::directory_iterator(); ++it) {
+      has_npy = it->path().extension() == ".npy";
+    }
+    if (has_npy) tokens.push_back(entry.path().filename().string());
   }
   std::sort(tokens.begin(), tokens.end());
   return tokens;
@@ -76,8 +82,9 @@ at::Tensor ClassMap(const at::Tensor& seg) {
 
 struct SampleResult {
   eval::MetricCounts counts;
-  std::string error;     // why the sample was not scored; empty when it was
-  std::string hd_error;  // why its hd map was not scored, where one side has one
+  std::string error;       // why the sample was not scored; empty when it was
+  std::string hd_error;    // why its hd map was not scored, where one side has one
+  bool raw_heads = false;  // its prediction was post-processed from raw heads
 };
 
 StatusOr<at::Tensor> LoadNpy(const fs::path& dir, const char* name) { return ReadNpy((dir / name).string()); }
@@ -112,10 +119,14 @@ SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const 
     TBP_ASSIGN_OR_RETURN(at::Tensor gt_inst, LoadNpy(gt_dir, "instance.npy"));
     TBP_ASSIGN_OR_RETURN(at::Tensor gt_seg, LoadNpy(gt_dir, "segmentation.npy"));
     at::Tensor pred_inst, pred_seg;
+    // What the prediction's maps came from, for the shape errors below.
+    fs::path pred_inst_file = pred_dir / "instance.npy", pred_seg_file = pred_dir / "segmentation.npy";
     if (!fs::exists(pred_dir / "instance.npy") && fs::exists(pred_dir / "centerness.npy")) {
       TBP_ASSIGN_OR_RETURN(eval::PostprocessResult post, PostprocessRawHeads(pred_dir, postprocess));
       pred_inst = post.instance;
       pred_seg = post.segmentation;
+      pred_inst_file = pred_seg_file = fs::path(pred_dir.string() + "/ raw heads (post-processed)");
+      r.raw_heads = true;
     } else {
       TBP_ASSIGN_OR_RETURN(pred_inst, LoadNpy(pred_dir, "instance.npy"));
       TBP_ASSIGN_OR_RETURN(pred_seg, LoadNpy(pred_dir, "segmentation.npy"));
@@ -123,8 +134,8 @@ SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const 
     }
     const std::pair<const at::Tensor*, fs::path> files[] = {{&gt_inst, gt_dir / "instance.npy"},
                                                             {&gt_seg, gt_dir / "segmentation.npy"},
-                                                            {&pred_inst, pred_dir / "instance.npy"},
-                                                            {&pred_seg, pred_dir / "segmentation.npy"}};
+                                                            {&pred_inst, pred_inst_file},
+                                                            {&pred_seg, pred_seg_file}};
     for (const auto& [t, path] : files) {
       std::ostringstream shape, want;
       shape << t->sizes();
@@ -224,7 +235,7 @@ int MetricsMain(const MetricsArgs& args) {
   options.resolution = args.resolution;
   options.short_range_m = args.short_range;
 
-  const std::vector<std::string> gt_tokens = TokenDirs(args.gt), pred_tokens = TokenDirs(args.pred);
+  const std::vector<std::string> gt_tokens = TokenDirs(args.gt), pred_tokens = TokenDirs(args.pred, /*npy_only=*/true);
   std::vector<std::string> both;
   std::set_intersection(gt_tokens.begin(), gt_tokens.end(), pred_tokens.begin(), pred_tokens.end(),
                         std::back_inserter(both));
@@ -266,6 +277,14 @@ int MetricsMain(const MetricsArgs& args) {
     }
     total.Add(results[k].counts);
     if (!results[k].hd_error.empty()) hd_notes.push_back(both[k] + ": " + results[k].hd_error);
+  }
+  const bool raw_heads = std::any_of(results.begin(), results.end(), [](const SampleResult& r) { return r.raw_heads; });
+  const eval::PostprocessParams fiery;
+  if (!raw_heads && (postprocess.centre_threshold != fiery.centre_threshold ||
+                     postprocess.nms_kernel != fiery.nms_kernel || postprocess.future != fiery.future)) {
+    std::cerr << "tbp metrics: warning: --centre-threshold, --nms-kernel and --future-instances apply to raw heads, "
+                 "and no sample of "
+              << args.pred << " has them (its instance maps are scored as they are)\n";
   }
 
   std::cout << "scored " << total.num_samples << " samples; " << not_scored.size() << " not scored"

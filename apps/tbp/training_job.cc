@@ -3,6 +3,8 @@
 #include <google/protobuf/io/tokenizer.h>
 #include <google/protobuf/text_format.h>
 
+#include <csignal>
+
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -148,7 +150,8 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
       std::cerr << who << ": interrupted by " << InterruptSignalName() << " after step " << summary->steps << ": "
                 << summary->checkpoint << " and train_state.pt hold that step; --resume goes on from it\n";
     }
-    return 128 + InterruptSignal();
+    // Another rank's signal stops this one too (the trainer agrees on the step): SIGINT's code.
+    return 128 + (InterruptSignal() != 0 ? InterruptSignal() : SIGINT);
   }
   if (!prints) return 0;
   std::cout << who << ": " << summary->steps << " steps";

@@ -14,12 +14,14 @@ using Cell = std::pair<int64_t, int64_t>;  // (row, col)
 struct MovingInstance {
   int32_t id = 0;
   std::vector<Cell> cells;    // its present cells, raster order
-  double rows = 0, cols = 0;  // displacement accumulated so far
-  bool gone = false;          // every cell has left the grid
+  double rows = 0, cols = 0;  // displacement accumulated so far, in cells
+  bool gone = false;          // every cell has left the grid (or the flow was not finite)
 
+  // The displacement is rounded once for the whole instance, so its shape moves unchanged
+  // (rounding each cell's position would fold some cells together and open gaps elsewhere).
   Cell Moved(const Cell& c) const {
-    return {static_cast<int64_t>(std::nearbyint(static_cast<double>(c.first) + rows)),
-            static_cast<int64_t>(std::nearbyint(static_cast<double>(c.second) + cols))};
+    return {c.first + static_cast<int64_t>(std::nearbyint(rows)),
+            c.second + static_cast<int64_t>(std::nearbyint(cols))};
   }
 };
 
@@ -68,12 +70,17 @@ at::Tensor WarpInstancesByFlow(const at::Tensor& present, const at::Tensor& flow
         sum_cols += flow_cols[p.first * cols + p.second];
         ++n;
       }
-      if (n == 0) {
+      const double step_rows = n > 0 ? sum_rows / static_cast<double>(n) : 0.0;
+      const double step_cols = n > 0 ? sum_cols / static_cast<double>(n) : 0.0;
+      // Far beyond the grid is gone too: it keeps the rounding above within int64.
+      const double limit = static_cast<double>(rows + cols);
+      if (n == 0 || !std::isfinite(step_rows) || !std::isfinite(step_cols) ||
+          std::abs(instance.rows + step_rows) > limit || std::abs(instance.cols + step_cols) > limit) {
         instance.gone = true;
         continue;
       }
-      instance.rows += sum_rows / static_cast<double>(n);
-      instance.cols += sum_cols / static_cast<double>(n);
+      instance.rows += step_rows;
+      instance.cols += step_cols;
       for (const Cell& cell : instance.cells) {
         const Cell p = instance.Moved(cell);
         if (inside(p) && frame[p.first * cols + p.second] == 0) frame[p.first * cols + p.second] = i;

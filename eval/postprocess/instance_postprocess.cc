@@ -252,6 +252,7 @@ PostprocessResult Postprocess(const at::Tensor& segmentation, const at::Tensor& 
   TORCH_CHECK(flow.defined() && flow.sizes() == at::IntArrayRef({steps, 2, rows, cols}), "Postprocess: flow must be [",
               steps, ", 2, ", rows, ", ", cols, "], got ", flow.sizes());
   if (params.future == PostprocessParams::FutureInstances::kFlowWarp) {
+    TORCH_CHECK(steps >= 1, "Postprocess: flow-warped future instances need the present frame, got 0 frames");
     at::Tensor instance =
         WarpInstancesByFlow(ExtractInstances(segmentation[0], centerness[0], offset[0], params), flow);
     at::Tensor classes = SegmentationArgmax(segmentation);

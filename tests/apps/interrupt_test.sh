@@ -29,6 +29,7 @@ interrupted() {
     [ "$waited" -lt 1200 ] || { kill -KILL "$pid"; echo "  no progress in 60 s"; return 1; }
   done
   kill "-$1" "$pid"
+  [ "${3:-}" = twice ] && { sleep 0.2; kill "-$1" "$pid"; }  # torchrun's echo of a terminal's Ctrl-C
   wait "$pid"
   echo $? >"$2.code"
 }
@@ -64,6 +65,13 @@ for spec in INT:130 TERM:143; do
     "interrupted by SIG$signal: the [0-9]* samples it had started finished; they and the [0-9]* it had not"
   check "SIG$signal: every started sample recorded, nothing partial" accounted "sig_$signal"
 done
+
+# A second SIGINT 0.2 s after the first is the same Ctrl-C (terminal + torchrun): still graceful.
+interrupted INT sig_echo twice
+check "SIGINT twice within 2 s: exit 130" test "$(cat sig_echo.code)" = 130
+check "SIGINT twice within 2 s: still the orderly stop" contains sig_echo.txt \
+  "interrupted by SIGINT: the [0-9]* samples it had started finished"
+check "SIGINT twice within 2 s: every started sample recorded" accounted sig_echo
 
 # wait_for PATTERN FILE PID: until FILE matches PATTERN (grep -E), or 60 s (then kills PID).
 wait_for() {

@@ -9,7 +9,8 @@
 #   - ranks started with different options refuse to start, naming the rank;
 #   - a ResNet backbone's frozen stages stay bit-for-bit unchanged across ranks;
 #   - sharded validation: the validation loss and the epoch-end metrics equal one process's;
-#   - tbp ablate under torchrun: its runs equal tbp train's, rank 0 keeps the records, --resume.
+#   - tbp ablate under torchrun: its runs equal tbp train's, rank 0 keeps the records, --resume,
+#     and SIGINT to one rank stops both at the same run.
 # Usage: distributed_train_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail
 tbp=$1 root=$2 scratch=$3
@@ -245,5 +246,41 @@ check "torchrun ablate --resume keeps both runs" exit_code 0 "$scratch/ablate_re
   "${ablate[@]:1}" --resume
 check "kept runs are announced by rank 0 alone" "$py" -c '
 import sys; t = open(sys.argv[1]).read(); assert t.count("finished earlier, kept") == 2, t' "$scratch/ablate_resume.txt"
+
+# SIGINT to rank 1 alone in the middle of the first run: the ranks agree to stop (the trainer at
+# one step, tbp ablate on how the run ended), rank 0 writes the table of what finished and
+# neither starts the next run; --resume then finishes both seeds.
+int_out=$scratch/ablate_int
+interrupted_ablate=("${ablate[@]:1}")
+interrupted_ablate[${#interrupted_ablate[@]}-1]=$int_out  # the last element is --out's value
+torchrun_2 ablate_int "${interrupted_ablate[@]}" --train-set max_steps=30 --train-set epochs=100 \
+  >"$scratch/ablate_int.txt" 2>&1 &
+launcher=$!
+rank1=
+for _ in $(seq 1200); do
+  log=$int_out/no_drop_path/seed_1/train_log.jsonl
+  if [ -z "$rank1" ]; then
+    for p in $(pgrep -f "$int_out"); do
+      tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx 'RANK=1' && rank1=$p
+    done
+  fi
+  [ -n "$rank1" ] && [ -s "$log" ] && [ "$(wc -l <"$log")" -ge 2 ] && break
+  sleep 0.1
+done
+check "rank 1 of the ablation found (pid ${rank1:-none})" test -n "$rank1"
+kill -INT "$rank1"
+wait "$launcher"
+check "rank 0 stops too and says how to go on" contains "$scratch/ablate_int.txt" \
+  "rank 0/2\]: 'no_drop_path' seed 1 was interrupted by SIGINT; the same command with --resume continues it"
+check "both ranks exit 130" "$py" -c '
+import re, sys; t = open(sys.argv[1]).read()
+codes = re.findall(r"exitcode\s*:\s*(-?\d+)", t)
+assert codes and set(codes) == {"130"}, codes' "$scratch/ablate_int.txt"
+check "no rank started the next run" bash -c "! grep -q 'run 2/2' '$scratch/ablate_int.txt'"
+check "the interrupted ablation resumes under torchrun" exit_code 0 "$scratch/ablate_int_resume.txt" \
+  torchrun_2 ablate_int_resume "${interrupted_ablate[@]}" --train-set max_steps=30 --train-set epochs=100 --resume
+check "both seeds done after the resume" "$py" -c '
+import json, sys; rows = json.load(open(sys.argv[1]))
+assert rows[0]["seeds_done"] == 2, rows' "$int_out/ablation.json"
 
 finish

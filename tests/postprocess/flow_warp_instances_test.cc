@@ -1,8 +1,11 @@
 // Flow-warped future instances (eval/postprocess/flow_warp_instances.h) on hand-worked cases:
-// a car moving one row per frame and a parked one, fractional flow accumulating with rounding
-// half to even, the mean over an instance's cells read where it is, leaving the grid for good,
-// two instances meeting, and the whole Postprocess with FutureInstances::kFlowWarp.
+// a car moving one row per frame and a parked one, fractional flow accumulating with the
+// displacement rounded once per instance, a non-finite flow, the mean over an instance's cells
+// read where it is, leaving the grid for good, two instances meeting, and the whole Postprocess
+// with FutureInstances::kFlowWarp.
 #include <gtest/gtest.h>
+
+#include <limits>
 
 #include "eval/postprocess/flow_warp_instances.h"
 #include "eval/postprocess/instance_postprocess.h"
@@ -51,16 +54,25 @@ TEST(FlowWarpInstancesTest, MovingCarAdvancesAndParkedCarStays) {
   }
 }
 
-TEST(FlowWarpInstancesTest, FractionalFlowAccumulatesAndRoundsHalfToEven) {
-  // 0.5 cells per frame from col 1: the positions 1.5, 2.0, 2.5, 3.0 round (half to even) to
-  // cols 2, 2, 2, 3. The position is rounded, not each frame's step.
-  const at::Tensor present = Ids(1, 8, {{1, {{0, 1}}}});
+TEST(FlowWarpInstancesTest, FractionalFlowAccumulatesAndTheShapeMovesWhole) {
+  // A 1x2 car at cols 1..2 and 0.5 cells per frame: the displacements 0.5, 1.0, 1.5, 2.0 round
+  // (half to even) to 0, 1, 2, 2, once for both cells, so the car keeps its two cells. Rounding
+  // each cell's position instead would fold 1.5 and 2.5 onto col 2 in frame 1.
+  const at::Tensor present = Ids(1, 8, {{1, Block(0, 0, 1, 2)}});
   const at::Tensor flow = FlowOn(5, 1, 8, Block(0, 0, 0, 7), 0.0f, 0.5f);
   const at::Tensor out = WarpInstancesByFlow(present, flow);
-  const std::vector<int> col = {1, 2, 2, 2, 3};
+  const std::vector<int> first_col = {1, 1, 2, 3, 3};
   for (int t = 0; t < 5; ++t) {
-    EXPECT_EQ(ToGrid(out[t]), ToGrid(Ids(1, 8, {{1, {{0, col[t]}}}}))) << "frame " << t;
+    EXPECT_EQ(ToGrid(out[t]), ToGrid(Ids(1, 8, {{1, Block(0, 0, first_col[t], first_col[t] + 1)}}))) << "frame " << t;
   }
+}
+
+TEST(FlowWarpInstancesTest, NonFiniteFlowEndsTheInstance) {
+  at::Tensor flow = at::zeros({3, 2, 1, 4});
+  flow[0][0][0][1] = std::numeric_limits<float>::quiet_NaN();
+  const at::Tensor out = WarpInstancesByFlow(Ids(1, 4, {{1, {{0, 1}}}, {2, {{0, 3}}}}), flow);
+  EXPECT_EQ(ToGrid(out[1]), (Grid{{0, 0, 0, 2}}));
+  EXPECT_EQ(ToGrid(out[2]), (Grid{{0, 0, 0, 2}}));
 }
 
 TEST(FlowWarpInstancesTest, MeanFlowOverTheCellsWhereTheInstanceIs) {

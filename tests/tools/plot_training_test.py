@@ -77,6 +77,14 @@ class ReaderTest(unittest.TestCase):
                 pt.read_run(d)
             self.assertIn(os.path.join(d, "train_log.jsonl"), str(e.exception))
 
+    def test_missing_term_names_the_file_and_the_term(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_run(os.path.join(d, "run"))
+            write_jsonl(os.path.join(d, "run", "train_log.jsonl"), [{"step": 1, "loss": 2.0}])
+            with self.assertRaises(SystemExit) as e:
+                pt.read_run(os.path.join(d, "run"))
+            self.assertIn("train_log.jsonl: a line has no 'segmentation'", str(e.exception))
+
     def test_bad_line_names_file_and_line(self):
         with tempfile.TemporaryDirectory() as d:
             make_run(os.path.join(d, "run"))
