@@ -9,7 +9,8 @@
 #      ranks of one thread (torchrun; 3200 steps of 2 samples, 6 epochs; about 32 minutes at
 #      1.6-1.75 steps/s on an unloaded 2-core machine: docs/training.md),
 #   4. evaluates on the held-out val split: each graph untrained (seeded), each trained
-#      model's present frame copied to every future frame, and both trained models,
+#      model's present frame copied to every future frame, both trained models, and the
+#      TBP-Former with flow-warped future instances (--future-instances flow-warp),
 #   5. writes out/train_tiny/results.md and the training curves out/train_tiny/curves.png.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -39,13 +40,16 @@ torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 295
   --set heads.copy_present=true --out "$out/eval_posesync_stpt_copy_present"
 "$tbp" eval "${posesync[@]}" "${data[@]}" --split val --checkpoint "$out/train_posesync_stpt/checkpoint.pt" \
   --out "$out/eval_posesync_stpt_trained"
+"$tbp" eval "${posesync[@]}" "${data[@]}" --split val --checkpoint "$out/train_posesync_stpt/checkpoint.pt" \
+  --future-instances flow-warp --out "$out/eval_posesync_stpt_flow_warp"
 /usr/bin/python3 "$root/scripts/results_table.py" "$out/results.md" \
   "Warp + 3D conv, untrained (seeded)=$out/eval_warp_conv3d_untrained/metrics.json" \
   "Warp + 3D conv, present frame copied to the future=$out/eval_warp_conv3d_copy_present/metrics.json" \
   "Warp + 3D conv, trained 6000 steps=$out/eval_warp_conv3d_trained/metrics.json" \
   "PoseSync + STPT, untrained (seeded)=$out/eval_posesync_stpt_untrained/metrics.json" \
   "PoseSync + STPT, present frame copied to the future=$out/eval_posesync_stpt_copy_present/metrics.json" \
-  "PoseSync + STPT, trained 3200 steps (shipped)=$out/eval_posesync_stpt_trained/metrics.json"
+  "PoseSync + STPT, trained 3200 steps (shipped)=$out/eval_posesync_stpt_trained/metrics.json" \
+  "PoseSync + STPT, shipped, flow-warped future instances=$out/eval_posesync_stpt_flow_warp/metrics.json"
 /usr/bin/python3 "$root/scripts/plot_training.py" --out "$out/curves.png" \
   --title "tiny graphs on the synthetic world: training curves" \
   "$out/train_warp_conv3d=Warp + 3D conv" "$out/train_posesync_stpt=PoseSync + STPT"
