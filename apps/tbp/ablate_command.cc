@@ -33,6 +33,7 @@
 
 #include "apps/tbp/ablation_table.h"
 #include "apps/tbp/commands.h"
+#include "apps/tbp/evaluation_graph.h"
 #include "apps/tbp/interrupt.h"
 #include "apps/tbp/training_job.h"
 #include "core/graph_config.h"
@@ -180,6 +181,28 @@ Json FinishedEarlier(const fs::path& dir) {
   return !j.is_discarded() && j.is_object() && j.value("exit_code", 1) == 0 ? j : Json();
 }
 
+// The run's saved raw heads re-scored with flow-warped future instances into
+// eval/flow_warp/metrics.json (the table's "VPQ fw" columns): a second VPQ that reads what each
+// temporal model's flow is worth. It re-scores files, so it takes seconds; a failure leaves
+// those cells empty and says so, the run itself stands.
+void ScoreFlowWarped(const std::string& who, const GraphConfig& graph, const fs::path& dir) {
+  GraphConfig evaluated = graph;
+  stages::EvaluationSettings settings;  // for the grid's cell size
+  if (!stages::AddEvaluationNodes(&evaluated, &settings).ok()) return;
+  const fs::path eval = dir / "eval";
+  MetricsRequest request;
+  request.pred = eval.string();
+  request.gt = (eval / "labels").string();
+  request.out = (eval / "flow_warp" / "metrics.json").string();
+  request.resolution = settings.resolution;
+  request.flow_warp = true;
+  request.quiet = true;
+  if (ExecuteMetrics(request) != 0) {
+    std::cerr << who << ": warning: re-scoring " << eval.string()
+              << " with flow-warped instances failed; its VPQ fw cells stay empty\n";
+  }
+}
+
 // Trains and evaluates one (variant, seed) run in `dir`; returns its exit code.
 // `resume_training`: rank 0's finding that an interrupted run left its train_state.pt.
 int TrainAndEvaluate(const AblateArgs& args, const std::string& variant, const GraphConfig& graph,
@@ -200,10 +223,12 @@ int TrainAndEvaluate(const AblateArgs& args, const std::string& variant, const G
   if (code != 0) return code;
   EvalOptions eval;
   eval.print_table = false;
-  return ExecuteEval(who, graph, graph_path, (dir / "eval").string(),
+  code = ExecuteEval(who, graph, graph_path, (dir / "eval").string(),
                      {"dataroot=" + args.dataroot, "version=" + args.version, "split=" + args.val_split,
                       "checkpoint=" + (dir / "checkpoint.pt").string()},
                      eval, &ranks);
+  if ((code == 0 || code == 3) && ranks.prints()) ScoreFlowWarped(who, graph, dir);
+  return code;
 }
 
 // How one run ended, the same on every rank: `code` is the worst exit code of the ranks (a
@@ -341,8 +366,19 @@ int AblateMain(AblateArgs args) {
       Json plan;  // rank 0's: the record of a run kept from earlier, or whether to resume its training
       if (prints) {
         std::error_code ec;
-        plan = {{"kept", args.resume ? FinishedEarlier(dir) : Json()},
-                {"resume_training", args.resume && fs::exists(dir / "train_state.pt", ec)}};
+        Json kept = args.resume ? FinishedEarlier(dir) : Json();
+        if (!kept.is_null() && !kept.contains("vpq_flow_warp")) {
+          // Kept from an ablation made before the flow-warped columns: score them now.
+          ScoreFlowWarped(who, v.config, dir);
+          const Json fresh = RunRecord(dir.string(), seeded.seed(), 0);
+          for (const char* key : {"iou_flow_warp", "vpq_flow_warp"}) {
+            if (fresh.contains(key)) kept[key] = fresh[key];
+          }
+          if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), kept.dump(2) + "\n"); !s.ok()) {
+            std::cerr << who << ": " << s.message() << "\n";
+          }
+        }
+        plan = {{"kept", kept}, {"resume_training", args.resume && fs::exists(dir / "train_state.pt", ec)}};
       }
       StatusOr<Json> agreed = FromRankZero(*ranks, plan, "ablation run plan");
       if (!agreed.ok()) {

@@ -17,7 +17,7 @@ using Pointer = Json::json_pointer;
 const std::vector<std::string>& AveragedMetrics() {
   static const std::vector<std::string> metrics = [] {
     std::vector<std::string> m;
-    for (const char* metric : {"iou", "vpq", "vrq", "vsq", "present_iou"}) {
+    for (const char* metric : {"iou", "vpq", "vrq", "vsq", "present_iou", "iou_flow_warp", "vpq_flow_warp"}) {
       for (const char* range : {"short", "long"}) m.push_back(std::string("/") + metric + "/" + range);
     }
     for (const char* layer : {"drivable", "lane"}) m.push_back(std::string("/hdmap_iou/") + layer + "/long");
@@ -75,6 +75,12 @@ Json RunRecord(const std::string& run_dir, long long seed, int exit_code) {
       }
     }
   }
+  // The same heads with flow-warped future instances, where tbp ablate re-scored them.
+  const Json warped = ReadJson(dir / "eval" / "flow_warp" / "metrics.json");
+  if (warped.is_object() && warped.contains("iou") && warped.contains("vpq")) {
+    record["iou_flow_warp"] = warped["iou"];
+    record["vpq_flow_warp"] = warped["vpq"];
+  }
   double train_seconds = 0;
   Json last;
   if (std::ifstream log(dir / "train_log.jsonl"); log) {
@@ -125,16 +131,18 @@ std::string AblationMarkdown(const Json& rows, const std::string& val_split) {
   std::ostringstream md;
   md << "Evaluated on split `" << val_split
      << "` (vehicle IoU and VPQ x100, short = central 30 m, long = the whole grid; \"now\" = the present "
-        "frame alone; HD-map IoU x100 of drivable area and lanes over the whole grid). With several seeds "
+        "frame alone; HD-map IoU x100 of drivable area and lanes over the whole grid; \"VPQ fw\" = VPQ of the same "
+        "heads with flow-warped future instances instead of FIERY's per-frame decoding). With several seeds "
         "a cell is the mean, then each seed's value in seed order.\n\n";
   md << "| Variant | BEV | Temporal | IoU Short | IoU Long | VPQ Short | VPQ Long | Drivable | Lane | IoU now Short | "
-        "Seeds | Steps | Train min |\n";
-  md << "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "VPQ fw Short | VPQ fw Long | Seeds | Steps | Train min |\n";
+  md << "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   for (const Json& row : rows) {
     const Json& runs = row.value("seeds", Json::array());
     md << "| " << row.value("variant", "") << " | " << row.value("bev", "-") << " | " << row.value("temporal", "-");
-    for (const char* p : {"/iou/short", "/iou/long", "/vpq/short", "/vpq/long", "/hdmap_iou/drivable/long",
-                          "/hdmap_iou/lane/long", "/present_iou/short"}) {
+    for (const char* p :
+         {"/iou/short", "/iou/long", "/vpq/short", "/vpq/long", "/hdmap_iou/drivable/long", "/hdmap_iou/lane/long",
+          "/present_iou/short", "/vpq_flow_warp/short", "/vpq_flow_warp/long"}) {
       md << " | " << Cell(row, p);
     }
     md << " | " << row.value("seeds_done", 0) << "/" << runs.size() << " | " << row.value("steps", 0) << " | "

@@ -11,7 +11,9 @@ namespace tbp::app {
 // One run's record from its folder: the metrics.json of its eval folder (IoU, VPQ, VRQ, VSQ and HD-map IoU at
 // both ranges, and "present_iou", the IoU of the present frame alone) and train_log.jsonl
 // (steps, the last loss, and "train_seconds": step plus data-wait time summed over every
-// logged step, so a run resumed after an interruption counts what it really trained).
+// logged step, so a run resumed after an interruption counts what it really trained), and
+// "iou_flow_warp" / "vpq_flow_warp" from eval/flow_warp/metrics.json where it exists (the
+// heads re-scored with flow-warped future instances).
 // `exit_code` is the run's: 0 means trained and evaluated.
 nlohmann::json RunRecord(const std::string& run_dir, long long seed, int exit_code);
 

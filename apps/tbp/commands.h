@@ -59,4 +59,15 @@ struct EvalOptions {
 int ExecuteEval(const std::string& who, GraphConfig config, const std::string& graph_path, const std::string& out,
                 const std::vector<std::string>& params, const EvalOptions& options, const Ranks* ranks = nullptr);
 
+// `tbp metrics --pred P --gt G --out OUT [--resolution R] [--future-instances flow-warp]` in
+// process: tbp ablate re-scores each run's raw heads with it. quiet: errors only. Returns the
+// command's exit code.
+struct MetricsRequest {
+  std::string pred, gt, out;
+  double resolution = 0.5;
+  bool flow_warp = false;
+  bool quiet = false;
+};
+int ExecuteMetrics(const MetricsRequest& request);
+
 }  // namespace tbp::app

@@ -57,6 +57,7 @@ struct MetricsArgs {
   int threads = 0;
   eval::PostprocessParams postprocess;  // for raw heads' folders
   std::string future_instances = "per-frame";
+  bool quiet = false;  // ExecuteMetrics for another command: errors only
 };
 
 // Names of the sub-folders of `dir` (the sample tokens), sorted; with `npy_only`, only those
@@ -287,10 +288,12 @@ int MetricsMain(const MetricsArgs& args) {
               << args.pred << " has them (its instance maps are scored as they are)\n";
   }
 
-  std::cout << "scored " << total.num_samples << " samples; " << not_scored.size() << " not scored"
-            << (not_scored.empty() ? "" : ":") << "\n";
-  for (const auto& [token, reason] : not_scored) std::cout << "  " << token << ": " << reason << "\n";
-  if (!hd_notes.empty()) {
+  std::ostringstream quiet_sink;
+  std::ostream& report = args.quiet ? quiet_sink : std::cout;
+  report << "scored " << total.num_samples << " samples; " << not_scored.size() << " not scored"
+         << (not_scored.empty() ? "" : ":") << "\n";
+  for (const auto& [token, reason] : not_scored) report << "  " << token << ": " << reason << "\n";
+  if (!hd_notes.empty() && !args.quiet) {
     std::cout << "hd map not scored for " << hd_notes.size() << " samples:\n";
     for (const auto& n : hd_notes) std::cout << "  " << n << "\n";
   }
@@ -316,11 +319,22 @@ int MetricsMain(const MetricsArgs& args) {
       return 2;
     }
   }
-  std::cout << "\n" << table << "\nwrote " << out.string() << " and " << md.string() << "\n";
+  report << "\n" << table << "\nwrote " << out.string() << " and " << md.string() << "\n";
   return 0;
 }
 
 }  // namespace
+
+int ExecuteMetrics(const MetricsRequest& request) {
+  MetricsArgs args;
+  args.pred = request.pred;
+  args.gt = request.gt;
+  args.out = request.out;
+  args.resolution = request.resolution;
+  args.future_instances = request.flow_warp ? "flow-warp" : "per-frame";
+  args.quiet = request.quiet;
+  return MetricsMain(args);
+}
 
 void AddMetricsCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand(

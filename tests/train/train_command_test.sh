@@ -79,7 +79,11 @@ for r in rows:
         metrics = json.load(open(os.path.join(out, r["variant"], f"seed_{run['seed']}", "eval", "metrics.json")))
         assert run["iou"] == metrics["iou"] and run["vpq"] == metrics["vpq"], run
         assert run["present_iou"]["short"] == metrics["per_frame"]["iou"]["short"][0], run
-    for k in ("iou", "vpq", "present_iou"):
+        warped = json.load(open(os.path.join(out, r["variant"], f"seed_{run['seed']}", "eval", "flow_warp",
+                                             "metrics.json")))
+        assert warped["num_samples"] == metrics["num_samples"] > 0, (warped["num_samples"], metrics["num_samples"])
+        assert run["vpq_flow_warp"] == warped["vpq"] and run["iou_flow_warp"] == warped["iou"], run
+    for k in ("iou", "vpq", "present_iou", "vpq_flow_warp"):
         for area in ("short", "long"):
             mean = sum(run[k][area] for run in r["seeds"]) / seeds
             assert 0 <= r[k][area] <= 1 and abs(r[k][area] - mean) < 1e-12, (k, area, r)
@@ -87,6 +91,7 @@ md = open(os.path.join(out, "ablation.md")).read()
 assert md.count("\n| ") == 4, md  # header + 3 rows
 row = [l for l in md.splitlines() if l.startswith("| bev_warp |")][0].split(" | ")
 assert row[-3] == f"{seeds}/{seeds}", row
+assert row[-5] == "%.1f" % (100 * rows[1]["vpq_flow_warp"]["short"]) or seeds > 1, (row, rows[1])
 if seeds > 1:  # "mean (seed 1, seed 2)" in every metric cell
     r = rows[1]
     expect = "%.1f (%s)" % (100 * r["iou"]["short"], ", ".join("%.1f" % (100 * s["iou"]["short"]) for s in r["seeds"]))
@@ -102,6 +107,18 @@ check "resume of a finished ablation keeps every run" exit_code 0 "$scratch/abla
   --out "$scratch/ablate" --resume
 check "resume says which runs it kept" "$py" -c '
 import sys; t = open(sys.argv[1]).read(); assert t.count("finished earlier, kept") == 3, t' "$scratch/ablate_resume.txt"
+# A run kept from an ablation made before the flow-warped columns gets them on resume.
+"$py" - "$scratch/ablate/bev_warp/seed_1" <<'PY'
+import json, os, shutil, sys
+run = sys.argv[1]
+record = json.load(open(os.path.join(run, "ablate_run.json")))
+record.pop("vpq_flow_warp"); record.pop("iou_flow_warp")
+json.dump(record, open(os.path.join(run, "ablate_run.json"), "w"))
+shutil.rmtree(os.path.join(run, "eval", "flow_warp"))
+PY
+check "resume scores a kept run's flow-warped instances" exit_code 0 "$scratch/ablate_backfill.txt" "${ablate[@]}" \
+  --out "$scratch/ablate" --resume
+check "and the table holds them again" "$py" -c "$table_check" "$scratch/ablate" 1
 check "resume with other options is refused" exit_code 2 "$scratch/ablate_other.txt" "${ablate[@]}" \
   --train-set max_steps=3 --out "$scratch/ablate" --resume
 check "the refusal names what changed" contains "$scratch/ablate_other.txt" "'train_options' differs"
