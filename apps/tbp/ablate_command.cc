@@ -182,7 +182,7 @@ Json FinishedEarlier(const fs::path& dir) {
 }
 
 // The run's saved raw heads re-scored with flow-warped future instances into
-// eval/flow_warp/metrics.json (the table's "VPQ fw" columns): a second VPQ that reads what each
+// <run>/eval/flow_warp/metrics.json (the table's "VPQ fw" columns): a second VPQ that reads what each
 // temporal model's flow is worth. It re-scores files, so it takes seconds; a failure leaves
 // those cells empty and says so, the run itself stands.
 void ScoreFlowWarped(const std::string& who, const GraphConfig& graph, const fs::path& dir) {

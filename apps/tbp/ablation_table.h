@@ -12,7 +12,7 @@ namespace tbp::app {
 // both ranges, and "present_iou", the IoU of the present frame alone) and train_log.jsonl
 // (steps, the last loss, and "train_seconds": step plus data-wait time summed over every
 // logged step, so a run resumed after an interruption counts what it really trained), and
-// "iou_flow_warp" / "vpq_flow_warp" from eval/flow_warp/metrics.json where it exists (the
+// "iou_flow_warp" / "vpq_flow_warp" from <run>/eval/flow_warp/metrics.json where it exists (the
 // heads re-scored with flow-warped future instances).
 // `exit_code` is the run's: 0 means trained and evaluated.
 nlohmann::json RunRecord(const std::string& run_dir, long long seed, int exit_code);
