@@ -122,6 +122,8 @@ def plot(runs, out, title):
     axes[0].set_title("training loss, sum of the terms (moving average)")
     axes[1].set_title("validation loss, each epoch end")
     axes[2].set_title("val vehicle IoU (solid) / VPQ (dashed), short, x100")
+    for ax in axes[1:]:
+        ax.set_xlim(axes[0].get_xlim())  # one step axis, so a lone final evaluation sits at its step
     for ax in axes:
         ax.set_xlabel("step")
         ax.grid(alpha=0.3)
