@@ -106,6 +106,39 @@ for r in ("short", "long"):
     assert g["per_frame"][1:] != f["per_frame"][1:], r
 print("ok")
 PY
+check "flow-warped instances equal a numpy re-implementation on the raw heads" "$py" - "$scratch/evalfw" <<'PY'
+# Independent of eval/postprocess/flow_warp_instances.cc: each present instance moves by the
+# running sum of its mean flow (read over its shifted cells inside the grid), rounded half to
+# even once per instance; smaller ids claim cells first; gone once no cell is inside.
+import os, sys, numpy as np
+out = sys.argv[1]
+tokens = sorted(os.listdir(os.path.join(out, "instances")))
+assert tokens
+moved_any = False
+for tok in tokens:
+    got = np.load(os.path.join(out, "instances", tok, "instance.npy"))
+    flow = np.load(os.path.join(out, tok, "flow.npy")).astype(np.float64)
+    T, X, Y = got.shape
+    want = np.zeros_like(got); want[0] = got[0]
+    shift = {i: np.zeros(2) for i in np.unique(got[0]) if i}
+    gone = set()
+    for t in range(1, T):
+        for i in sorted(shift):
+            if i in gone: continue
+            cells = np.argwhere(got[0] == i)
+            at = cells + np.rint(shift[i]).astype(int)
+            inside = (at[:, 0] >= 0) & (at[:, 0] < X) & (at[:, 1] >= 0) & (at[:, 1] < Y)
+            if not inside.any(): gone.add(i); continue
+            shift[i] = shift[i] + flow[t - 1][:, at[inside, 0], at[inside, 1]].mean(1)
+            new = cells + np.rint(shift[i]).astype(int)
+            ok = (new[:, 0] >= 0) & (new[:, 0] < X) & (new[:, 1] >= 0) & (new[:, 1] < Y)
+            for r, c in new[ok]:
+                if want[t, r, c] == 0: want[t, r, c] = i
+        moved_any |= bool((want[t] != want[0]).any())
+    assert (got == want).all(), (tok, np.argwhere(got != want)[:5])
+assert moved_any, "no instance moved: the comparison would not test the flow"
+print("ok: %d samples" % len(tokens))
+PY
 check "a bad --future-instances is refused" exit_code 2 "$scratch/badfw.txt" "$tbp" eval \
   --graph "$root/configs/tbp_former_tiny.pbtxt" "${data[@]}" --future-instances warp --out "$scratch/badfw"
 check "the refusal names the choices" contains "$scratch/badfw.txt" "must be per-frame or flow-warp"
