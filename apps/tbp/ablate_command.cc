@@ -190,6 +190,8 @@ void ScoreFlowWarped(const std::string& who, const GraphConfig& graph, const fs:
   stages::EvaluationSettings settings;  // for the grid's cell size
   if (!stages::AddEvaluationNodes(&evaluated, &settings).ok()) return;
   const fs::path eval = dir / "eval";
+  std::error_code ignored;
+  fs::remove_all(eval / "flow_warp", ignored);  // a failure below must not leave an older score
   MetricsRequest request;
   request.pred = eval.string();
   request.gt = (eval / "labels").string();
@@ -223,17 +225,16 @@ int TrainAndEvaluate(const AblateArgs& args, const std::string& variant, const G
   if (code != 0) return code;
   EvalOptions eval;
   eval.print_table = false;
-  code = ExecuteEval(who, graph, graph_path, (dir / "eval").string(),
+  return ExecuteEval(who, graph, graph_path, (dir / "eval").string(),
                      {"dataroot=" + args.dataroot, "version=" + args.version, "split=" + args.val_split,
                       "checkpoint=" + (dir / "checkpoint.pt").string()},
                      eval, &ranks);
-  if ((code == 0 || code == 3) && ranks.prints()) ScoreFlowWarped(who, graph, dir);
-  return code;
 }
 
 // How one run ended, the same on every rank: `code` is the worst exit code of the ranks (a
-// failure, 1 or 2, before some failed samples, 3, before an interrupt, 128 + signal) and
-// `signal` the interrupt any rank saw (0 when none). Under torchrun it is agreed through the
+// failure, 1 or 2, before some failed samples, 3, before a run cut short, 128 + signal; a run
+// every rank finished is 0 even if a signal came after) and `signal` the interrupt any rank
+// saw (0 when none), after which the ablation stops. Under torchrun it is agreed through the
 // store, which outlives a process group a failed rank has closed, so every rank takes the same
 // branch afterwards; a rank whose own signal came late still stops with the others.
 struct RunEnd {
@@ -246,8 +247,9 @@ StatusOr<RunEnd> AgreeOnRunEnd(const Ranks& ranks, int own_code, const std::stri
   if (!ranks.launched()) {
     ends.push_back({own_code, InterruptSignal()});
   } else {
+    // Named, not counted: a rank that failed before some of the trainer's rounds still meets.
     TBP_ASSIGN_OR_RETURN(std::vector<std::string> all,
-                         ranks.group->AllGather(key, Json::array({own_code, InterruptSignal()}).dump()));
+                         ranks.group->AllGatherNamed(key, Json::array({own_code, InterruptSignal()}).dump()));
     for (const std::string& text : all) {
       const Json j = Json::parse(text, nullptr, false);
       TBP_RET_CHECK(j.is_array() && j.size() == 2, "'" << key << "': a rank sent '" << text << "'");
@@ -268,8 +270,8 @@ StatusOr<RunEnd> AgreeOnRunEnd(const Ranks& ranks, int own_code, const std::stri
     end.code = 2;
   } else if (any(3)) {
     end.code = 3;
-  } else if (end.signal != 0) {
-    end.code = 128 + end.signal;
+  } else if (std::any_of(ends.begin(), ends.end(), [](const auto& e) { return e.first >= 128; })) {
+    end.code = 128 + end.signal;  // cut short; a run that finished before the signal keeps 0
   }
   return end;
 }
@@ -380,6 +382,14 @@ int AblateMain(AblateArgs args) {
         }
         plan = {{"kept", kept}, {"resume_training", args.resume && fs::exists(dir / "train_state.pt", ec)}};
       }
+      // The backfill above is rank 0's alone and may take a while at paper scale: the others
+      // wait for it without a deadline (as long as rank 0's heartbeat goes on).
+      if (args.resume && ranks->launched()) {
+        if (Status s = ranks->group->WaitForEveryRank("ablation run plan"); !s.ok()) {
+          std::cerr << who << ": " << s.message() << "\n";
+          return 1;
+        }
+      }
       StatusOr<Json> agreed = FromRankZero(*ranks, plan, "ablation run plan");
       if (!agreed.ok()) {
         std::cerr << who << ": " << agreed.status().message() << "\n";
@@ -394,10 +404,25 @@ int AblateMain(AblateArgs args) {
       if (record.is_null()) {
         const int own = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir,
                                          (*agreed)["resume_training"].get<bool>(), *ranks);
-        StatusOr<RunEnd> end = AgreeOnRunEnd(*ranks, own, "ablation run " + std::to_string(position));
+        StatusOr<RunEnd> end = AgreeOnRunEnd(*ranks, own, "tbp ablate run " + std::to_string(position));
         if (!end.ok()) {
           std::cerr << who << ": " << end.status().message() << "\n";
+          if (prints) {  // what this rank knows, so the table still lists the run
+            runs.push_back(RunRecord(dir.string(), seeded.seed(), own != 0 ? own : 1));
+            rows.push_back(VariantRow(Identity(v), runs));
+            WriteTables(args, rows);
+          }
           return 1;
+        }
+        if (end->code == 0 || end->code == 3) {
+          if (prints) ScoreFlowWarped(who, v.config, dir);
+          // Rank 0's re-scoring takes seconds here, longer at paper scale: no deadline.
+          if (ranks->launched()) {
+            if (Status s = ranks->group->WaitForEveryRank("flow-warp re-scoring"); !s.ok()) {
+              std::cerr << who << ": " << s.message() << "\n";
+              return 1;
+            }
+          }
         }
         record = Json{{"exit_code", end->code}};
         if (prints) {

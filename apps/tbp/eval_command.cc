@@ -90,7 +90,7 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
     return 2;
   }
   int code = ExecuteRun(who, config, graph_path, out, params, ranks, options.resume);
-  if (InterruptSignal() != 0) {
+  if (code >= 128) {  // cut short (a signal after the last sample leaves a whole run: it is scored)
     // The metrics sink closed over the samples that finished: a metrics.json of those would
     // read as the split's. The instance maps and labels of the finished samples stay.
     std::error_code ignored;

@@ -45,8 +45,9 @@ void InstallInterruptHandlers() {
   // and the run stops where it asks InterruptSignal().
   action.sa_flags = SA_RESTART;
   sigemptyset(&action.sa_mask);
-  // Neither handler interrupts the other, so the first signal's time is stored before a
-  // second one reads it.
+  // Within a thread neither handler interrupts the other. Handlers on two threads at once may
+  // both see no earlier signal and both act as the first; they store the same kind of state,
+  // so the stop is still one orderly stop.
   sigaddset(&action.sa_mask, SIGINT);
   sigaddset(&action.sa_mask, SIGTERM);
   sigaction(SIGINT, &action, nullptr);

@@ -123,11 +123,11 @@ SampleResult ScoreToken(const fs::path& pred_dir, const fs::path& gt_dir, const 
     // What the prediction's maps came from, for the shape errors below.
     fs::path pred_inst_file = pred_dir / "instance.npy", pred_seg_file = pred_dir / "segmentation.npy";
     if (!fs::exists(pred_dir / "instance.npy") && fs::exists(pred_dir / "centerness.npy")) {
+      r.raw_heads = true;
       TBP_ASSIGN_OR_RETURN(eval::PostprocessResult post, PostprocessRawHeads(pred_dir, postprocess));
       pred_inst = post.instance;
       pred_seg = post.segmentation;
-      pred_inst_file = pred_seg_file = fs::path(pred_dir.string() + "/ raw heads (post-processed)");
-      r.raw_heads = true;
+      pred_inst_file = pred_seg_file = fs::path(pred_dir.string() + " (raw heads, post-processed)");
     } else {
       TBP_ASSIGN_OR_RETURN(pred_inst, LoadNpy(pred_dir, "instance.npy"));
       TBP_ASSIGN_OR_RETURN(pred_seg, LoadNpy(pred_dir, "segmentation.npy"));

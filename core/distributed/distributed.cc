@@ -369,8 +369,17 @@ Status Distributed::Barrier(const std::string& what) {
 
 StatusOr<std::vector<std::string>> Distributed::AllGather(const std::string& key, const std::string& value) {
   if (!distributed()) return std::vector<std::string>{value};
+  return GatherUnder("tbp/gather/" + std::to_string(gathers_++) + "/" + key + "/", key, value);
+}
+
+StatusOr<std::vector<std::string>> Distributed::AllGatherNamed(const std::string& key, const std::string& value) {
+  if (!distributed()) return std::vector<std::string>{value};
+  return GatherUnder("tbp/gather/named/" + key + "/", key, value);
+}
+
+StatusOr<std::vector<std::string>> Distributed::GatherUnder(const std::string& base, const std::string& key,
+                                                            const std::string& value) {
   std::vector<std::string> values(world_size());
-  const std::string base = "tbp/gather/" + std::to_string(gathers_++) + "/" + key + "/";
   try {
     connection_->store->set(base + std::to_string(rank()), Bytes(value));
     for (int r = 0; r < world_size(); ++r) {

@@ -68,6 +68,10 @@ class Distributed {
   // Every rank's `value`, in rank order, exchanged through the store (each call is a new
   // round; `key` names it in errors).
   StatusOr<std::vector<std::string>> AllGather(const std::string& key, const std::string& value);
+  // The same for a round that `key` alone names, without the per-call count: ranks that made
+  // different numbers of other exchanges (one failed before the trainer's) still meet. The
+  // caller keeps the key unique within the job.
+  StatusOr<std::vector<std::string>> AllGatherNamed(const std::string& key, const std::string& value);
   // This rank failed on its own (a bad sample, a full disk): tells the others why, so their
   // next collective reports "rank 1 failed: <message>", and closes the process group so that
   // they stop waiting now. The handle's collectives fail afterwards.
@@ -85,6 +89,9 @@ class Distributed {
   Status EachTensor(std::vector<at::Tensor>& tensors, const std::string& what, const char* op,
                     const std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>&)>& start);
   std::string AbortMessages();  // "" when none
+  // AllGather's exchange under the store prefix `base`; `key` names it in errors.
+  StatusOr<std::vector<std::string>> GatherUnder(const std::string& base, const std::string& key,
+                                                 const std::string& value);
 
   LaunchEnvironment env_;
   std::unique_ptr<Connection> connection_;  // null for Single()

@@ -47,6 +47,19 @@ int Collectives(Distributed& d, std::ofstream& out) {
   return 0;
 }
 
+// Rank 0 makes a counted AllGather that rank 1 never joins (it times out), so the ranks'
+// counts of rounds differ; after an undeadlined wait, a named round still meets.
+int NamedGather(Distributed& d, std::ofstream& out) {
+  if (d.rank() == 0) out << "lost round " << (d.AllGather("rank 0 alone", "x").ok() ? "met" : "failed") << "\n";
+  if (!d.WaitForEveryRank("test wait").ok()) return 1;
+  auto named = d.AllGatherNamed("named round", "n" + std::to_string(d.rank()));
+  if (!named.ok()) return 1;
+  out << "named";
+  for (const std::string& s : *named) out << " " << s;
+  out << "\n";
+  return 0;
+}
+
 // Rank r's half of a seeded batch through one syncable batch norm; returns its outputs.
 template <typename Norm>
 void SyncBn(Distributed& d, Norm bn, std::vector<int64_t> shape, const std::string& prefix,
@@ -129,7 +142,7 @@ int StallPeer(Distributed& d, std::ofstream& out) {
 int main(int argc, char** argv) {
   if (argc != 3) {
     std::cerr << "usage: tbp_collective_worker "
-                 "collectives|sync_bn|lose_peer|stall_peer|abort_peer|uneven_wait|lost_in_wait OUT\n";
+                 "collectives|named_gather|sync_bn|lose_peer|stall_peer|abort_peer|uneven_wait|lost_in_wait OUT\n";
     return 2;
   }
   const std::string scenario = argv[1];
@@ -140,6 +153,7 @@ int main(int argc, char** argv) {
   }
   std::ofstream out(argv[2]);
   if (scenario == "collectives") return Collectives(**d, out);
+  if (scenario == "named_gather") return NamedGather(**d, out);
   if (scenario == "lose_peer") {
     const int code = LosePeer(**d, out);
     out.close();

@@ -108,6 +108,13 @@ TEST(CollectivesTest, SumBroadcastBytesGatherAndBarrierAgreeOnEveryRank) {
   }
 }
 
+TEST(CollectivesTest, ANamedGatherMeetsAfterTheRanksCountsOfRoundsDiverged) {
+  const Job job = RunRanks("named_gather", 2, /*timeout_seconds=*/2);
+  ASSERT_EQ(job.exit_codes, (std::vector<int>{0, 0})) << job.outputs[0] << job.outputs[1];
+  EXPECT_NE(job.outputs[0].find("lost round failed\n"), std::string::npos) << job.outputs[0];
+  for (const std::string& out : job.outputs) EXPECT_NE(out.find("named n0 n1\n"), std::string::npos) << out;
+}
+
 TEST(CollectivesTest, AKilledPeerIsNamedWithinSecondsNotAfterTheTimeout) {
   const Job job = RunRanks("lose_peer", 2, /*timeout_seconds=*/30);
   EXPECT_EQ(job.exit_codes[1], -SIGKILL);

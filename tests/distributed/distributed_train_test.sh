@@ -274,8 +274,8 @@ check "rank 0 stops too and says how to go on" contains "$scratch/ablate_int.txt
   "rank 0/2\]: 'no_drop_path' seed 1 was interrupted by SIGINT; the same command with --resume continues it"
 check "both ranks exit 130" "$py" -c '
 import re, sys; t = open(sys.argv[1]).read()
-codes = re.findall(r"exitcode\s*:\s*(-?\d+)", t)
-assert codes and set(codes) == {"130"}, codes' "$scratch/ablate_int.txt"
+codes = re.findall(r"^\s+exitcode\s+:\s+(-?\d+)", t, re.M)  # the failure summary: one line per rank
+assert len(codes) == 2 and set(codes) == {"130"}, codes' "$scratch/ablate_int.txt"
 check "no rank started the next run" bash -c "! grep -q 'run 2/2' '$scratch/ablate_int.txt'"
 check "the interrupted ablation resumes under torchrun" exit_code 0 "$scratch/ablate_int_resume.txt" \
   torchrun_2 ablate_int_resume "${interrupted_ablate[@]}" --train-set max_steps=30 --train-set epochs=100 --resume
