@@ -360,6 +360,15 @@ int AblateMain(AblateArgs args) {
   size_t position = 0;
   for (const Variant& v : variants) {
     Json runs = Json::array();
+    // An ablation that stops at this variant's `last` run: rank 0 writes the table of the
+    // finished variants plus this one's runs so far.
+    auto write_tables_with = [&](const Json& last) {
+      if (!prints) return;
+      Json partial_runs = runs, partial_rows = rows;
+      partial_runs.push_back(last);
+      partial_rows.push_back(VariantRow(Identity(v), partial_runs));
+      WriteTables(args, partial_rows);
+    };
     for (int k = 0; k < args.seeds; ++k) {
       TrainOptions seeded = *options;
       seeded.set_seed(options->seed() + k);
@@ -407,11 +416,8 @@ int AblateMain(AblateArgs args) {
         StatusOr<RunEnd> end = AgreeOnRunEnd(*ranks, own, "tbp ablate run " + std::to_string(position));
         if (!end.ok()) {
           std::cerr << who << ": " << end.status().message() << "\n";
-          if (prints) {  // what this rank knows, so the table still lists the run
-            runs.push_back(RunRecord(dir.string(), seeded.seed(), own != 0 ? own : 1));
-            rows.push_back(VariantRow(Identity(v), runs));
-            WriteTables(args, rows);
-          }
+          // What this rank knows, so the table still lists the run.
+          if (prints) write_tables_with(RunRecord(dir.string(), seeded.seed(), own != 0 ? own : 1));
           return 1;
         }
         if (end->code == 0 || end->code == 3) {
@@ -436,10 +442,8 @@ int AblateMain(AblateArgs args) {
         // group, so no further run could train): every rank stops here, as they agreed.
         const bool failed = end->code == 1 || end->code == 2;
         if (end->signal != 0 || (failed && ranks->launched())) {
-          runs.push_back(record);
-          rows.push_back(VariantRow(Identity(v), runs));
+          write_tables_with(record);
           if (prints) {
-            WriteTables(args, rows);
             std::cerr << who << ": '" << v.name << "' seed " << seeded.seed()
                       << (end->signal != 0
                               ? std::string(" was interrupted by ") + (end->signal == SIGTERM ? "SIGTERM" : "SIGINT")

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "apps/tbp/ranks.h"
+#include "core/status.h"
 #include "proto/graph.pb.h"
 
 namespace tbp::app {
@@ -58,6 +59,10 @@ struct EvalOptions {
 // metrics.json (equal to the unsharded run's).
 int ExecuteEval(const std::string& who, GraphConfig config, const std::string& graph_path, const std::string& out,
                 const std::vector<std::string>& params, const EvalOptions& options, const Ranks* ranks = nullptr);
+
+// The value of --future-instances (tbp eval, tbp metrics): "per-frame", FIERY's decoding
+// (false), or "flow-warp" (true); anything else an error naming both choices.
+StatusOr<bool> ParseFlowWarp(const std::string& future_instances);
 
 // `tbp metrics --pred P --gt G --out OUT [--resolution R] [--future-instances flow-warp]` in
 // process: tbp ablate re-scores each run's raw heads with it. quiet: errors only. Returns the

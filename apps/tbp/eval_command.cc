@@ -58,13 +58,14 @@ int EvalMain(EvalArgs args) {
     std::cerr << "tbp eval: " << config.status().message() << "\n";
     return 2;
   }
-  if (args.future_instances != "per-frame" && args.future_instances != "flow-warp") {
-    std::cerr << "tbp eval: --future-instances must be per-frame or flow-warp, got '" << args.future_instances << "'\n";
+  StatusOr<bool> flow_warp = ParseFlowWarp(args.future_instances);
+  if (!flow_warp.ok()) {
+    std::cerr << "tbp eval: " << flow_warp.status().message() << "\n";
     return 2;
   }
   EvalOptions options;
   options.rigid_warp = args.warp == "rigid";
-  options.flow_warp_instances = args.future_instances == "flow-warp";
+  options.flow_warp_instances = *flow_warp;
   options.visualize = args.visualize;
   options.resume = args.resume;
   StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
@@ -77,6 +78,12 @@ int EvalMain(EvalArgs args) {
 }
 
 }  // namespace
+
+StatusOr<bool> ParseFlowWarp(const std::string& future_instances) {
+  TBP_RET_CHECK(future_instances == "per-frame" || future_instances == "flow-warp",
+                "--future-instances must be per-frame or flow-warp, got '" << future_instances << "'");
+  return future_instances == "flow-warp";
+}
 
 int ExecuteEval(const std::string& who, GraphConfig config, const std::string& graph_path, const std::string& out,
                 const std::vector<std::string>& params, const EvalOptions& options, const Ranks* ranks) {

@@ -225,13 +225,13 @@ int MetricsMain(const MetricsArgs& args) {
               << args.postprocess.centre_threshold << ", " << args.postprocess.nms_kernel << ")\n";
     return 2;
   }
-  if (args.future_instances != "per-frame" && args.future_instances != "flow-warp") {
-    std::cerr << "tbp metrics: --future-instances must be per-frame or flow-warp, got '" << args.future_instances
-              << "'\n";
+  StatusOr<bool> flow_warp = ParseFlowWarp(args.future_instances);
+  if (!flow_warp.ok()) {
+    std::cerr << "tbp metrics: " << flow_warp.status().message() << "\n";
     return 2;
   }
   eval::PostprocessParams postprocess = args.postprocess;
-  if (args.future_instances == "flow-warp") postprocess.future = eval::PostprocessParams::FutureInstances::kFlowWarp;
+  if (*flow_warp) postprocess.future = eval::PostprocessParams::FutureInstances::kFlowWarp;
   eval::MetricOptions options;
   options.resolution = args.resolution;
   options.short_range_m = args.short_range;
@@ -293,9 +293,9 @@ int MetricsMain(const MetricsArgs& args) {
   report << "scored " << total.num_samples << " samples; " << not_scored.size() << " not scored"
          << (not_scored.empty() ? "" : ":") << "\n";
   for (const auto& [token, reason] : not_scored) report << "  " << token << ": " << reason << "\n";
-  if (!hd_notes.empty() && !args.quiet) {
-    std::cout << "hd map not scored for " << hd_notes.size() << " samples:\n";
-    for (const auto& n : hd_notes) std::cout << "  " << n << "\n";
+  if (!hd_notes.empty()) {
+    report << "hd map not scored for " << hd_notes.size() << " samples:\n";
+    for (const auto& n : hd_notes) report << "  " << n << "\n";
   }
   if (total.num_samples == 0) {
     std::cerr << "tbp metrics: no sample could be scored\n";
