@@ -10,6 +10,7 @@
 // `--resume`: an earlier run into the same --out (cut off by a signal, a kill or a failure)
 // goes on: the scenes whose samples it finished are skipped, the others run (whole, for
 // their temporal windows), and manifest.jsonl covers both (core/run_journal.h).
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -19,6 +20,7 @@
 #include "apps/tbp/commands.h"
 #include "apps/tbp/interrupt.h"
 #include "apps/tbp/progress.h"
+#include "core/distributed/distributed.h"
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
@@ -154,7 +156,21 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   if (prints) progress.emplace(who + " " + config.name());
   InstallInterruptHandlers();
   RunHooks hooks;
-  hooks.stop_requested = [] { return InterruptSignal() != 0; };
+  // Under torchrun a signal may reach one worker only (a scheduler's SIGTERM, a kill): it
+  // stops its shard and tells the others through the store, which stop theirs too, instead
+  // of running their shards to the end while it waits. Called on the source's thread.
+  const std::shared_ptr<dist::Distributed> group = ranks && ranks->launched() ? ranks->group : nullptr;
+  bool stop_announced = false;
+  std::optional<dist::Distributed::StopRequest> stopped_by_peer;
+  hooks.stop_requested = [&] {
+    if (const int signal = InterruptSignal(); signal != 0) {
+      if (group && !stop_announced) group->RequestStop(signal);
+      stop_announced = true;
+      return true;
+    }
+    if (group && !stopped_by_peer) stopped_by_peer = group->PeerStop();
+    return stopped_by_peer.has_value();
+  };
   hooks.on_start = [&](int64_t expected) {
     if (progress) progress->Start(expected);
   };
@@ -201,6 +217,14 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
     code = 1;
   } else if (result.failed_count() > 0) {
     code = 3;
+  }
+  if (result.interrupted && InterruptSignal() == 0 && stopped_by_peer) {
+    std::cerr << who << ": stopped because rank " << stopped_by_peer->rank << " was interrupted by "
+              << (stopped_by_peer->signal == SIGTERM ? "SIGTERM" : "SIGINT") << ": the " << started
+              << " samples it had started finished; they and the " << cancelled
+              << " it had not started (cancelled) are in " << out << "/" << ShardedName("manifest.jsonl", shard)
+              << "; --resume goes on\n";
+    return 128 + (stopped_by_peer->signal == SIGTERM ? SIGTERM : SIGINT);
   }
   if (result.interrupted) {
     std::cerr << who << ": interrupted by " << InterruptSignalName() << ": the " << started

@@ -127,8 +127,10 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
                                  {"dataroot=" + job.dataroot, "version=" + job.version,
                                   "split=" + job.options.val_split(), "checkpoint=" + r.checkpoint},
                                  eval, ranks);
-    // An interrupted validation wrote no metrics; training stops after this step, saved.
-    if (InterruptSignal() != 0) return OkStatus();
+    // An interrupted validation wrote no metrics; training stops after this step, saved. (A
+    // rank whose eval another rank's signal stopped exits 128 + that signal; the trainer's
+    // stop agreement then stops every rank at the next step.)
+    if (InterruptSignal() != 0 || code >= 128) return OkStatus();
     if (code != 0) return InternalError(StrCat() << "validation eval of epoch " << r.epoch + 1 << " exited " << code);
     if (!prints) return OkStatus();
     for (const char* name : {"metrics.json", "metrics.md"}) {

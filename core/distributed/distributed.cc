@@ -13,6 +13,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <sstream>
@@ -54,6 +55,7 @@ c10::intrusive_ptr<c10d::Store> OpenStore(const LaunchEnvironment& env, bool hos
 
 std::string HeartbeatKey(int rank) { return "tbp/heartbeat/" + std::to_string(rank); }
 std::string AbortKey(int rank) { return "tbp/abort/" + std::to_string(rank); }
+std::string StopKey(int rank) { return "tbp/stop/" + std::to_string(rank); }
 
 // "rank 1, rank 3 stopped responding (no heartbeat for 2.5 s)"
 std::string StoppedResponding(const std::vector<int>& ranks) {
@@ -81,6 +83,10 @@ struct Distributed::Connection {
   bool stop = false;
   std::atomic<bool> store_lost{false};
   milliseconds timeout{0};
+  // PeerStop's last read of the store, and when it was made.
+  std::mutex peer_stop_mutex;
+  std::optional<StopRequest> peer_stop;
+  Clock::time_point peer_stop_read_at{};
 
   void Beat(int rank) {
     std::unique_lock<std::mutex> lock(stop_mutex);
@@ -234,6 +240,35 @@ void Distributed::Abort(const std::string& message) {
   // timeout; rank 0 keeps the store up a moment longer so that they can read why.
   connection_->group.reset();
   if (!env_.agent_hosts_store && env_.rank == 0) std::this_thread::sleep_for(kLostAfter + kLostAfter);
+}
+
+void Distributed::RequestStop(int signal) {
+  if (!distributed()) return;
+  try {
+    std::lock_guard<std::mutex> guard(connection_->heartbeat_mutex);
+    connection_->heartbeat_store->set(StopKey(env_.rank), Bytes(std::to_string(signal)));
+  } catch (const std::exception&) {
+    // The store is gone: the others learn it from their own collectives.
+  }
+}
+
+std::optional<Distributed::StopRequest> Distributed::PeerStop() {
+  if (!distributed()) return std::nullopt;
+  Connection& c = *connection_;
+  std::lock_guard<std::mutex> peer_guard(c.peer_stop_mutex);
+  if (c.peer_stop || Clock::now() - c.peer_stop_read_at < kPollPeriod) return c.peer_stop;
+  c.peer_stop_read_at = Clock::now();
+  try {
+    std::lock_guard<std::mutex> guard(c.heartbeat_mutex);
+    for (int r = 0; r < env_.world_size; ++r) {
+      if (r == env_.rank || !c.heartbeat_store->check({StopKey(r)})) continue;
+      c.peer_stop = StopRequest{r, std::atoi(String(c.heartbeat_store->get(StopKey(r))).c_str())};
+      break;
+    }
+  } catch (const std::exception&) {
+    // Unreachable store: no stop known; the run's own collectives report the loss.
+  }
+  return c.peer_stop;
 }
 
 Status Distributed::WaitForEveryRank(const std::string& what) {

@@ -9,6 +9,8 @@
 //   abort_peer   rank 1 aborts with a message; rank 0's all-reduce must report it
 //   uneven_wait  rank 1 reaches WaitForEveryRank 2x the timeout late; both must pass it
 //   lost_in_wait rank 1 dies before WaitForEveryRank; rank 0's wait must name it
+//   peer_stop    rank 1 requests a stop (SIGTERM); rank 0 sees it by polling PeerStop, and
+//                neither sees its own request as a peer's
 // Usage: tbp_collective_worker SCENARIO OUT
 #include <torch/torch.h>
 
@@ -18,6 +20,7 @@
 #include <chrono>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <thread>
 
 #include "core/distributed/distributed.h"
@@ -137,12 +140,34 @@ int StallPeer(Distributed& d, std::ofstream& out) {
   return TimedAllReduce(d, out);
 }
 
+// Rank 0 polls PeerStop (at most 10 s) until rank 1's RequestStop shows; each rank writes
+// what PeerStop says (rank 1's own request is not a peer's).
+int PeerStop(Distributed& d, std::ofstream& out) {
+  if (d.rank() == 0) {
+    out << "before " << (d.PeerStop() ? "stop" : "none") << "\n";
+    if (!d.Barrier("test barrier").ok()) return 1;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    std::optional<Distributed::StopRequest> stop;
+    while (!(stop = d.PeerStop()) && std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    if (stop) out << "stop from rank " << stop->rank << " signal " << stop->signal << "\n";
+  } else {
+    if (!d.Barrier("test barrier").ok()) return 1;
+    d.RequestStop(SIGTERM);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    out << "own " << (d.PeerStop() ? "stop" : "none") << "\n";
+  }
+  return d.WaitForEveryRank("test wait").ok() ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc != 3) {
-    std::cerr << "usage: tbp_collective_worker "
-                 "collectives|named_gather|sync_bn|lose_peer|stall_peer|abort_peer|uneven_wait|lost_in_wait OUT\n";
+    std::cerr
+        << "usage: tbp_collective_worker "
+           "collectives|named_gather|peer_stop|sync_bn|lose_peer|stall_peer|abort_peer|uneven_wait|lost_in_wait OUT\n";
     return 2;
   }
   const std::string scenario = argv[1];
@@ -154,6 +179,7 @@ int main(int argc, char** argv) {
   std::ofstream out(argv[2]);
   if (scenario == "collectives") return Collectives(**d, out);
   if (scenario == "named_gather") return NamedGather(**d, out);
+  if (scenario == "peer_stop") return PeerStop(**d, out);
   if (scenario == "lose_peer") {
     const int code = LosePeer(**d, out);
     out.close();

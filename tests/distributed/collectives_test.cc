@@ -115,6 +115,13 @@ TEST(CollectivesTest, ANamedGatherMeetsAfterTheRanksCountsOfRoundsDiverged) {
   for (const std::string& out : job.outputs) EXPECT_NE(out.find("named n0 n1\n"), std::string::npos) << out;
 }
 
+TEST(CollectivesTest, AStopOneRankRequestsReachesTheOthersThroughTheStore) {
+  const Job job = RunRanks("peer_stop", 2, /*timeout_seconds=*/20);
+  ASSERT_EQ(job.exit_codes, (std::vector<int>{0, 0})) << job.outputs[0] << job.outputs[1];
+  EXPECT_EQ(job.outputs[0], "before none\nstop from rank 1 signal " + std::to_string(SIGTERM) + "\n");
+  EXPECT_EQ(job.outputs[1], "own none\n");
+}
+
 TEST(CollectivesTest, AKilledPeerIsNamedWithinSecondsNotAfterTheTimeout) {
   const Job job = RunRanks("lose_peer", 2, /*timeout_seconds=*/30);
   EXPECT_EQ(job.exit_codes[1], -SIGKILL);

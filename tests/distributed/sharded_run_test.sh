@@ -2,7 +2,9 @@
 # Sharded batch runs on a small generated world: `tbp eval` under torchrun (2
 # ranks into one folder) and as two `--shard I/N` jobs merged by `tbp metrics --merge` give
 # the unsharded run's metric counts and a manifest that accounts for every sample; a missing
-# shard's samples are listed as failed; `tbp run` under torchrun writes every sample's outputs.
+# shard's samples are listed as failed; `tbp run` under torchrun writes every sample's outputs;
+# SIGINT to one rank of a sharded eval stops both ranks' shards (exit 130), and --resume then
+# finishes the split with the unsharded run's counts.
 # Usage: sharded_run_test.sh <tbp binary> <repo root> <scratch dir>
 set -uo pipefail
 tbp=$1 root=$2 scratch=$3
@@ -20,6 +22,51 @@ eval_args=(--graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$world" --v
 check "unsharded eval" exit_code 0 "$scratch/single.txt" "$tbp" eval "${eval_args[@]}" --out "$scratch/single"
 check "eval under torchrun" exit_code 0 "$scratch/ddp.txt" torchrun_2 eval eval "${eval_args[@]}" --out "$scratch/ddp"
 check "rank 0 prints the merged manifest" contains "$scratch/ddp.txt" "samples in 2 shards: .* done, 0 failed"
+# SIGINT to rank 1 alone, once it has finished two samples: it tells rank 0 through the store,
+# and rank 0 cancels the rest of its shard too instead of running it to the end.
+int_out=$scratch/ddp_int
+slow=(--set executor.max_in_flight=1 --set executor.num_threads=1)
+torchrun_2 eval_int eval "${eval_args[@]}" "${slow[@]}" --out "$int_out" >"$scratch/ddp_int.txt" 2>&1 &
+launcher=$!
+rank1=
+for _ in $(seq 1200); do
+  if [ -z "$rank1" ]; then
+    for p in $(pgrep -f "$int_out"); do
+      tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx 'RANK=1' && rank1=$p
+    done
+  fi
+  journal=$int_out/manifest.partial.shard-1-of-2.jsonl
+  [ -n "$rank1" ] && [ -s "$journal" ] && [ "$(wc -l <"$journal")" -ge 2 ] && break
+  sleep 0.05
+done
+check "rank 1 of the eval found (pid ${rank1:-none})" test -n "$rank1"
+kill -INT "$rank1"
+wait "$launcher"
+check "rank 0 says which rank stopped it" contains "$scratch/ddp_int.txt" \
+  "rank 0/2\]: stopped because rank 1 was interrupted by SIGINT"
+check "both ranks exit 130" "$py" -c '
+import re, sys; t = open(sys.argv[1]).read()
+codes = re.findall(r"^\s+exitcode\s+:\s+(-?\d+)", t, re.M)  # the failure summary: one line per rank
+assert len(codes) == 2 and set(codes) == {"130"}, codes' "$scratch/ddp_int.txt"
+check "rank 0 cancelled part of its shard" "$py" - "$int_out/manifest.shard-0-of-2.jsonl" <<'PY'
+import json, sys
+rows = [json.loads(l) for l in open(sys.argv[1])]
+status = [r["status"] for r in rows]
+assert "cancelled" in status and set(status) <= {"done", "cancelled"}, status
+PY
+torchrun_2 eval_int_other eval "${eval_args[@]}" --out "$int_out" --resume >"$scratch/ddp_int_other.txt" 2>&1
+other_code=$?
+check "a resume without the run's --set values is refused (torchrun exit $other_code)" test "$other_code" -ne 0
+check "the refusal names the graph" contains "$scratch/ddp_int_other.txt" "is another graph than this command's"
+check "no merge is tried after the refusal" bash -c "! grep -q 'merging the shards' '$scratch/ddp_int_other.txt'"
+check "the stopped eval resumes under torchrun" exit_code 0 "$scratch/ddp_int_resume.txt" torchrun_2 eval_int_resume \
+  eval "${eval_args[@]}" "${slow[@]}" --out "$int_out" --resume
+check "the resumed eval equals the unsharded run" "$py" - "$scratch/single/metrics.json" "$int_out/metrics.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:])
+assert a["counts"] == b["counts"] and a["num_samples"] == b["num_samples"], (a["num_samples"], b["num_samples"])
+PY
+
 check "shard 0 job" exit_code 0 "$scratch/s0.txt" "$tbp" eval "${eval_args[@]}" --shard 0/2 --out "$scratch/s0"
 check "shard 1 job" exit_code 0 "$scratch/s1.txt" "$tbp" eval "${eval_args[@]}" --shard 1/2 --out "$scratch/s1"
 check "a shard job says how to merge" contains "$scratch/s1.txt" "tbp metrics --merge"
