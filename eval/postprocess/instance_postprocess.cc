@@ -253,11 +253,11 @@ PostprocessResult Postprocess(const at::Tensor& segmentation, const at::Tensor& 
               steps, ", 2, ", rows, ", ", cols, "], got ", flow.sizes());
   if (params.future == PostprocessParams::FutureInstances::kFlowWarp) {
     TORCH_CHECK(steps >= 1, "Postprocess: flow-warped future instances need the present frame, got 0 frames");
+    // Only the instances move: the segmentation (IoU's input) stays the head's, as PowerBEV
+    // scores it, so the choice of instance decoding changes VPQ alone.
     at::Tensor instance =
         WarpInstancesByFlow(ExtractInstances(segmentation[0], centerness[0], offset[0], params), flow);
-    at::Tensor classes = SegmentationArgmax(segmentation);
-    classes.narrow(0, 1, steps - 1).copy_(instance.narrow(0, 1, steps - 1).gt(0).to(at::kByte));
-    return {instance, classes};
+    return {instance, SegmentationArgmax(segmentation)};
   }
   at::Tensor raw = at::zeros({steps, rows, cols}, at::kInt);
   for (int64_t t = 0; t < steps; ++t) {

@@ -47,7 +47,7 @@ struct PostprocessParams {
   double match_threshold_px = 3.0;  // temporal match needs distance < threshold (strict)
   // kPerFrame: FIERY's (every frame decoded from its own heads, ids linked by the flow).
   // kFlowWarp: the present decoded so, the future frames its instances moved by the flow
-  // (flow_warp_instances.h); their segmentation is then those instances' cells.
+  // (flow_warp_instances.h). Either way the segmentation is the head's argmax.
   enum class FutureInstances { kPerFrame, kFlowWarp } future = FutureInstances::kPerFrame;
 };
 

@@ -88,14 +88,15 @@ assert a["iou_tp"] == b["iou_tp"], "the segmentation does not depend on the cent
 assert (a["pq_tp"], a["pq_fp"], a["pq_fn"]) != (b["pq_tp"], b["pq_fp"], b["pq_fn"]), (a, b)' \
   "$scratch/raw.json" "$scratch/nms9.json"
 # Flow-warped future instances: the graph's (tbp eval --future-instances flow-warp) equal the
-# same decoding of the raw heads by tbp metrics; the present frame is scored as before.
+# same decoding of the raw heads by tbp metrics; the present frame is scored as before, and
+# IoU, which reads the segmentation head, not the instances, is FIERY's at every frame.
 check "eval --future-instances flow-warp" exit_code 0 "$scratch/evalfw.txt" "$tbp" eval \
   --graph "$root/configs/tbp_former_tiny.pbtxt" "${data[@]}" --checkpoint "$root/models/tiny_tbp_former.pt" \
   --future-instances flow-warp --out "$scratch/evalfw"
 check "metrics --future-instances flow-warp" exit_code 0 "$scratch/rawfw.txt" "$tbp" metrics \
   --pred "$scratch/eval" --gt "$scratch/labels" --resolution 1.0 --future-instances flow-warp \
   --out "$scratch/rawfw.json"
-check "both flow-warped decodings agree, and differ from FIERY's in the future only" "$py" - \
+check "both flow-warped decodings agree, differ from FIERY's in the future's VPQ only" "$py" - \
   "$scratch/evalfw/metrics.json" "$scratch/rawfw.json" "$scratch/eval/metrics.json" <<'PY'
 import json, sys
 graph, raw, fiery = (json.load(open(p)) for p in sys.argv[1:4])
@@ -104,6 +105,8 @@ for r in ("short", "long"):
     assert g["per_frame"] == w["per_frame"], (r, g["per_frame"], w["per_frame"])
     assert g["per_frame"][0] == f["per_frame"][0], (r, g["per_frame"][0], f["per_frame"][0])
     assert g["per_frame"][1:] != f["per_frame"][1:], r
+    for t, (gt, ft) in enumerate(zip(g["per_frame"], f["per_frame"])):  # IoU: the head's segmentation
+        assert [gt[k] for k in ("iou_tp", "iou_fp", "iou_fn")] == [ft[k] for k in ("iou_tp", "iou_fp", "iou_fn")], (r, t)
 print("ok")
 PY
 check "flow-warped instances equal a numpy re-implementation on the raw heads" "$py" - "$scratch/evalfw" <<'PY'

@@ -127,7 +127,8 @@ TEST(FlowWarpInstancesTest, BadShapesAreNamed) {
 TEST(FlowWarpInstancesTest, PostprocessDecodesThePresentAndMovesItsInstances) {
   // Present: a 2x2 vehicle at rows 1..2, cols 0..1 with its centre (1, 1); the future heads
   // see nothing at all, and the flow says +1 col per frame on every cell. FIERY's decoding
-  // loses the vehicle in the future; the flow-warped decoding moves it, id and segmentation.
+  // loses the vehicle in the future; the flow-warped decoding moves its instance, and leaves
+  // the segmentation the head's (empty in the future).
   const int64_t steps = 3, rows = 4, cols = 6;
   const at::Tensor empty = SegFromFg(rows, cols, {});
   const at::Tensor segmentation = at::stack({SegFromFg(rows, cols, Block(1, 2, 0, 1)), empty, empty});
@@ -142,11 +143,13 @@ TEST(FlowWarpInstancesTest, PostprocessDecodesThePresentAndMovesItsInstances) {
   params.future = PostprocessParams::FutureInstances::kFlowWarp;
   const PostprocessResult warped = Postprocess(segmentation, centerness, offset, flow, params);
   EXPECT_EQ(ToGrid(warped.instance[0]), ToGrid(fiery.instance[0]));
-  EXPECT_EQ(ToGrid(warped.segmentation[0]), ToGrid(fiery.segmentation[0]));
+  for (int t = 0; t < steps; ++t) {
+    EXPECT_EQ(ToGrid(warped.segmentation[t]), ToGrid(fiery.segmentation[t])) << "frame " << t;
+  }
+  EXPECT_EQ(warped.segmentation[1].sum().item<int>(), 0);
   for (int t = 1; t < steps; ++t) {
     const Grid want = ToGrid(Ids(rows, cols, {{1, Block(1, 2, t, t + 1)}}));
     EXPECT_EQ(ToGrid(warped.instance[t]), want) << "frame " << t;
-    EXPECT_EQ(ToGrid(warped.segmentation[t]), want) << "frame " << t;  // class 1 = the vehicle's cells
   }
   EXPECT_EQ(warped.segmentation.scalar_type(), at::kByte);
 }
