@@ -108,7 +108,7 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
               << out << "/labels` scores the samples that finished\n";
     return code;
   }
-  if (code == 1 || code == 2) return code;  // nothing was scored: there are no shards to merge
+  if (code == 2) return code;  // refused before any sample ran: there are no shards to merge
   if (launched && !ranks->group->is_main()) return code;
   if (launched) {
     StatusOr<MetricsMerge> merged = MergeShardMetrics({out}, out, ranks->group->world_size());

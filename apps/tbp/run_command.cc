@@ -218,35 +218,46 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   } else if (result.failed_count() > 0) {
     code = 3;
   }
-  if (result.interrupted && InterruptSignal() == 0 && stopped_by_peer) {
-    std::cerr << who << ": stopped because rank " << stopped_by_peer->rank << " was interrupted by "
-              << (stopped_by_peer->signal == SIGTERM ? "SIGTERM" : "SIGINT") << ": the " << started
-              << " samples it had started finished; they and the " << cancelled
-              << " it had not started (cancelled) are in " << out << "/" << ShardedName("manifest.jsonl", shard)
-              << "; --resume goes on\n";
-    return 128 + (stopped_by_peer->signal == SIGTERM ? SIGTERM : SIGINT);
+  // How a stopped run ended: this rank's own signal, or another rank's (told through the store).
+  auto stop_code = [&]() -> int {
+    if (InterruptSignal() != 0) return result.interrupted ? 128 + InterruptSignal() : 0;
+    return stopped_by_peer ? 128 + (stopped_by_peer->signal == SIGTERM ? SIGTERM : SIGINT) : 0;
+  };
+  auto report_stop = [&] {
+    const std::string why = InterruptSignal() != 0
+                                ? StrCat() << "interrupted by " << InterruptSignalName()
+                                : StrCat() << "stopped because rank " << stopped_by_peer->rank << " was interrupted by "
+                                           << (stopped_by_peer->signal == SIGTERM ? "SIGTERM" : "SIGINT");
+    std::cerr << who << ": " << why << ": the " << started << " samples it had started finished; they and the "
+              << cancelled << " it had not started (cancelled) are in " << out << "/"
+              << ShardedName("manifest.jsonl", shard) << "; --resume goes on\n";
+  };
+  // Said before the meeting below: the launcher may end the ranks still running once one exits.
+  const bool stopped = stop_code() != 0;
+  if (stopped) report_stop();
+  // Under torchrun every rank meets here, stopped or not, so that none is left waiting for one
+  // that has gone, and rank 0 (which may host the store) leaves last. Rank 0 waits for every
+  // rank's files however long the slowest shard takes (no deadline while their heartbeats go
+  // on); a lost rank's samples stay accounted for.
+  const bool launched = ranks && ranks->launched();
+  if (launched) {
+    if (Status everyone = ranks->group->WaitForEveryRank("end of the sharded run"); !everyone.ok()) {
+      std::cerr << who << ": " << everyone.message() << "\n";
+      code = 1;
+    }
+    // A rank whose shard ended before another's stop still reports the split as stopped.
+    if (!stopped && InterruptSignal() == 0) {
+      stopped_by_peer = group->PeerStop(/*fresh=*/true);
+      if (stopped_by_peer) report_stop();
+    }
   }
-  if (result.interrupted) {
-    std::cerr << who << ": interrupted by " << InterruptSignalName() << ": the " << started
-              << " samples it had started finished; they and the " << cancelled
-              << " it had not started (cancelled) are in " << out << "/" << ShardedName("manifest.jsonl", shard)
-              << "; --resume goes on\n";
-    return 128 + InterruptSignal();
-  }
-  if (shard.sharded() && !(ranks && ranks->launched())) {
+  if (const int stop = stop_code(); stop != 0) return stop;
+  if (shard.sharded() && !launched) {
     std::cout << who << ": shard " << shard.index << " of " << shard.count << " done; merge the shards' folders with "
               << "`tbp metrics --merge DIR... --out DIR`\n";
     return code;
   }
-  if (!(ranks && ranks->launched())) return code;
-
-  // Rank 0 waits for every rank's files, however long the slowest shard takes (no deadline
-  // while their heartbeats go on), then merges; a lost rank's samples stay accounted for.
-  const Status everyone = ranks->group->WaitForEveryRank("end of the sharded run");
-  if (!everyone.ok()) {
-    std::cerr << who << ": " << everyone.message() << "\n";
-    code = 1;
-  }
+  if (!launched) return code;
   if (!ranks->group->is_main()) return code;
   StatusOr<ManifestMerge> merged = MergeShardManifests({out}, out);
   if (!merged.ok()) {

@@ -129,7 +129,7 @@ int RunTrainingJob(const std::string& who, const TrainingJob& job, const Ranks* 
                                  eval, ranks);
     // An interrupted validation wrote no metrics; training stops after this step, saved. (A
     // rank whose eval another rank's signal stopped exits 128 + that signal; the trainer's
-    // stop agreement then stops every rank at the next step.)
+    // stop agreement, right after this epoch's end, then stops every rank.)
     if (InterruptSignal() != 0 || code >= 128) return OkStatus();
     if (code != 0) return InternalError(StrCat() << "validation eval of epoch " << r.epoch + 1 << " exited " << code);
     if (!prints) return OkStatus();

@@ -252,11 +252,11 @@ void Distributed::RequestStop(int signal) {
   }
 }
 
-std::optional<Distributed::StopRequest> Distributed::PeerStop() {
+std::optional<Distributed::StopRequest> Distributed::PeerStop(bool fresh) {
   if (!distributed()) return std::nullopt;
   Connection& c = *connection_;
   std::lock_guard<std::mutex> peer_guard(c.peer_stop_mutex);
-  if (c.peer_stop || Clock::now() - c.peer_stop_read_at < kPollPeriod) return c.peer_stop;
+  if (c.peer_stop || (!fresh && Clock::now() - c.peer_stop_read_at < kPollPeriod)) return c.peer_stop;
   c.peer_stop_read_at = Clock::now();
   try {
     std::lock_guard<std::mutex> guard(c.heartbeat_mutex);

@@ -76,15 +76,16 @@ class Distributed {
   // A stop that one rank was asked for (a signal reaching that worker alone), made known to
   // the others: for batch runs whose ranks meet only at the end (a sharded eval), where no
   // collective would carry it. RequestStop records `signal` in the store; PeerStop returns the
-  // first other rank that recorded one, with its signal. Both are safe from any thread
-  // (they use the heartbeat's connection); PeerStop reads the store at most once per 100 ms
-  // and answers from the last read in between. A recorded stop stays for the whole job.
+  // lowest-numbered other rank that recorded one, with its signal. Both are safe from any
+  // thread (they use the heartbeat's connection). PeerStop reads the store at most once per
+  // 100 ms and answers from the last read in between, unless `fresh`. A recorded stop stays
+  // for the whole job: a command that goes on to another run after a stop must not ask again.
   struct StopRequest {
     int rank = -1;
     int signal = 0;
   };
   void RequestStop(int signal);
-  std::optional<StopRequest> PeerStop();
+  std::optional<StopRequest> PeerStop(bool fresh = false);
   // This rank failed on its own (a bad sample, a full disk): tells the others why, so their
   // next collective reports "rank 1 failed: <message>", and closes the process group so that
   // they stop waiting now. The handle's collectives fail afterwards.

@@ -44,10 +44,12 @@ kill -INT "$rank1"
 wait "$launcher"
 check "rank 0 says which rank stopped it" contains "$scratch/ddp_int.txt" \
   "rank 0/2\]: stopped because rank 1 was interrupted by SIGINT"
-check "both ranks exit 130" "$py" -c '
+# torchrun lists the workers that had exited when it looked (every 5 s); the ranks leave
+# together, so that is usually both, and rank 0's own line says how it ended either way.
+check "the ranks exit 130" "$py" -c '
 import re, sys; t = open(sys.argv[1]).read()
 codes = re.findall(r"^\s+exitcode\s+:\s+(-?\d+)", t, re.M)  # the failure summary: one line per rank
-assert len(codes) == 2 and set(codes) == {"130"}, codes' "$scratch/ddp_int.txt"
+assert 1 <= len(codes) <= 2 and set(codes) == {"130"}, codes' "$scratch/ddp_int.txt"
 check "rank 0 cancelled part of its shard" "$py" - "$int_out/manifest.shard-0-of-2.jsonl" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
