@@ -6,7 +6,7 @@
 #            and STPT without its learnable future queries (SLQ) or position encoding (SPE).
 # One `tbp ablate`: 7 variants x 2 seeds, each trained with configs/train/tiny_synthetic.pbtxt
 # for 3 epochs (1632 steps of 2 samples) on two ranks of one thread under torchrun, about
-# 17 minutes a run with its evaluation on the val split: about 4 hours on 2 cores.
+# 17 minutes a run with its evaluation on the val split: about 5 hours on 2 cores (4.7 h of training, measured).
 # Interrupted (Ctrl-C, a closed session), the same command continues it: the finished runs
 # are kept and the interrupted one resumes from its last saved step. At the end it draws every
 # run's training curves into out/ablate_tiny/curves.png.
