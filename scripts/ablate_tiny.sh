@@ -3,7 +3,8 @@
 # training world of scripts/train_tiny.sh (generated here unless $2 names one):
 #   Table 1  the tiny PoseSync + STPT graph against its Warp (lift-splat) BEV, both with STPT;
 #   Table 3  STPT against GRU, 3D conv and identity temporal models on the PoseSync base,
-#            and STPT without its learnable future queries (SLQ) or position encoding (SPE).
+#            and STPT with one shared query instead of per-time ones (SLQ) or without the
+#            HD-map prior on its queries (SPE).
 # One `tbp ablate`: 7 variants x 2 seeds, each trained with configs/train/tiny_synthetic.pbtxt
 # for 3 epochs (1632 steps of 2 samples) on two ranks of one thread under torchrun, about
 # 17 minutes a run with its evaluation on the val split: about 5 hours on 2 cores (4.7 h of training, measured).
