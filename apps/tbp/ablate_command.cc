@@ -445,11 +445,10 @@ int AblateMain(AblateArgs args) {
           write_tables_with(record);
           if (prints) {
             std::cerr << who << ": '" << v.name << "' seed " << seeded.seed()
-                      << (end->signal != 0
-                              ? std::string(" was interrupted by ") + (end->signal == SIGTERM ? "SIGTERM" : "SIGINT")
-                              : " exited " + std::to_string(end->code) +
-                                    "; under torchrun the ablation "
-                                    "stops at a failed run")
+                      << (end->signal != 0 ? std::string(" was interrupted by ") + SignalName(end->signal)
+                                           : " exited " + std::to_string(end->code) +
+                                                 "; under torchrun the ablation "
+                                                 "stops at a failed run")
                       << "; the same command with --resume continues it\n";
           }
           return end->signal != 0 ? 128 + end->signal : 1;

@@ -56,6 +56,8 @@ void InstallInterruptHandlers() {
 
 int InterruptSignal() { return g_signal.load(); }
 
-const char* InterruptSignalName() { return InterruptSignal() == SIGTERM ? "SIGTERM" : "SIGINT"; }
+const char* SignalName(int signal) { return signal == SIGTERM ? "SIGTERM" : "SIGINT"; }
+
+const char* InterruptSignalName() { return SignalName(InterruptSignal()); }
 
 }  // namespace tbp

@@ -15,5 +15,7 @@ int InterruptSignal();
 
 // "SIGINT" or "SIGTERM".
 const char* InterruptSignalName();
+// The same name for a signal another rank reported: "SIGTERM" for SIGTERM, else "SIGINT".
+const char* SignalName(int signal);
 
 }  // namespace tbp

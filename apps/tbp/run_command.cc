@@ -159,7 +159,8 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   // Under torchrun a signal may reach one worker only (a scheduler's SIGTERM, a kill): it
   // stops its shard and tells the others through the store, which stop theirs too, instead
   // of running their shards to the end while it waits. Called on the source's thread.
-  const std::shared_ptr<dist::Distributed> group = ranks && ranks->launched() ? ranks->group : nullptr;
+  const bool launched = ranks && ranks->launched();
+  const std::shared_ptr<dist::Distributed> group = launched ? ranks->group : nullptr;
   bool stop_announced = false;
   std::optional<dist::Distributed::StopRequest> stopped_by_peer;
   hooks.stop_requested = [&] {
@@ -224,10 +225,10 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
     return stopped_by_peer ? 128 + (stopped_by_peer->signal == SIGTERM ? SIGTERM : SIGINT) : 0;
   };
   auto report_stop = [&] {
-    const std::string why = InterruptSignal() != 0
-                                ? StrCat() << "interrupted by " << InterruptSignalName()
-                                : StrCat() << "stopped because rank " << stopped_by_peer->rank << " was interrupted by "
-                                           << (stopped_by_peer->signal == SIGTERM ? "SIGTERM" : "SIGINT");
+    const std::string why = InterruptSignal() != 0 ? StrCat() << "interrupted by " << InterruptSignalName()
+                                                   : StrCat() << "stopped because rank " << stopped_by_peer->rank
+                                                              << " was interrupted by "
+                                                              << SignalName(stopped_by_peer->signal);
     std::cerr << who << ": " << why << ": the " << started << " samples it had started finished; they and the "
               << cancelled << " it had not started (cancelled) are in " << out << "/"
               << ShardedName("manifest.jsonl", shard) << "; --resume goes on\n";
@@ -239,9 +240,8 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
   // that has gone, and rank 0 (which may host the store) leaves last. Rank 0 waits for every
   // rank's files however long the slowest shard takes (no deadline while their heartbeats go
   // on); a lost rank's samples stay accounted for.
-  const bool launched = ranks && ranks->launched();
   if (launched) {
-    if (Status everyone = ranks->group->WaitForEveryRank("end of the sharded run"); !everyone.ok()) {
+    if (Status everyone = group->WaitForEveryRank("end of the sharded run"); !everyone.ok()) {
       std::cerr << who << ": " << everyone.message() << "\n";
       code = 1;
     }
@@ -258,7 +258,7 @@ int ExecuteRun(const std::string& who, const GraphConfig& config, const std::str
     return code;
   }
   if (!launched) return code;
-  if (!ranks->group->is_main()) return code;
+  if (!group->is_main()) return code;
   StatusOr<ManifestMerge> merged = MergeShardManifests({out}, out);
   if (!merged.ok()) {
     std::cerr << who << ": merging the shard manifests: " << merged.status().message() << "\n";
