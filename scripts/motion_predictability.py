@@ -15,6 +15,12 @@ The error is the distance to the annotated future centre, in metres. A vehicle m
 past frame has no history (counted apart); one missing from a future frame is not scored at
 that horizon. Printed per horizon: mean and median error and the share within --hit metres, for
 all vehicles and for those moving faster than 1 m/s now (cv_0.5s speed).
+Also what the labels do with the same vehicles: of those the present's labels keep (visibility
+token other than "1", FIERY's filter), the share that a future frame's labels drop, because
+the vehicle is not annotated there or is less than 40 % visible there (token "1"). No model
+can foresee that (it depends on where the occluders and the ego will be), so a calibrated one
+gives those cells less than certainty. Split into vehicles standing now (with history, at most
+1 m/s) and moving ones.
 Usage: motion_predictability.py DATAROOT [--version v1.0-mini] [--split val] [--range 25]
        [--hit 1.0] [--json OUT.json]
 """
@@ -109,14 +115,19 @@ def main(argv):
     categories = {c["token"]: c["name"] for c in load(root, "category")}
     vehicle = {i["token"] for i in load(root, "instance") if categories[i["category_token"]].startswith("vehicle.")}
     at = {}  # (sample, instance) -> centre
+    labelled = set()  # (sample, instance) that FIERY's visibility filter keeps
     for a in load(root, "sample_annotation"):
         if a["instance_token"] in vehicle:
             at[(a["sample_token"], a["instance_token"])] = np.array(a["translation"][:2], dtype=float)
+            if a.get("visibility_token", "") != "1":
+                labelled.add((a["sample_token"], a["instance_token"]))
     per_sample = {}
     for (sample, instance) in at:
         per_sample.setdefault(sample, []).append(instance)
 
     errors = {(p, k, moving): [] for p in PREDICTORS for k in range(1, 5) for moving in (False, True)}
+    dropped = {kind: np.zeros(4) for kind in ("standing", "moving")}
+    kept_now = {kind: 0 for kind in ("standing", "moving")}
     scored = no_history = samples_used = 0
     for s in samples:
         token = s["token"]
@@ -138,6 +149,10 @@ def main(argv):
                 no_history += 1
             scored += 1
             moving = past1 is not None and np.linalg.norm(now - past1) / FRAME_S > 1.0
+            if past1 is not None and (token, instance) in labelled:
+                kind = "moving" if moving else "standing"
+                kept_now[kind] += 1
+                dropped[kind] += [(chain[i + k], instance) not in labelled for k in range(1, 5)]
             for k in range(1, 5):
                 if future[k - 1] is None:
                     continue
@@ -166,6 +181,13 @@ def main(argv):
             result["predictors"].setdefault(name, {})["moving" if moving else "all"] = rows
             cells = ["%5.2f %5.2f %4.0f%%" % (r["mean"], r["median"], 100 * r["hit"]) if r["n"] else "-" for r in rows]
             print(f"  {name:10s} " + " | ".join(cells))
+    result["dropped_from_labels"] = {}
+    print("share of the vehicles in the present's labels that the labels drop at +0.5 / +1 / +1.5 / +2 s")
+    for kind in ("standing", "moving"):
+        n = kept_now[kind]
+        shares = [float(d / n) if n else None for d in dropped[kind]]
+        result["dropped_from_labels"][kind] = {"n": n, "share": shares}
+        print(f"  {kind:8s} ({n}) " + " | ".join("%.3f" % v if v is not None else "-" for v in shares))
     print(f"{samples_used} samples, {scored} vehicles in range ({no_history} without 1 s of history)")
     if args.json:
         with open(args.json, "w") as f:

@@ -1,7 +1,7 @@
 """scripts/motion_predictability.py on a hand-made nuScenes root: one scene of 8 key frames with
 a car at constant velocity, a car accelerating, a parked car, a pedestrian (not a vehicle), a
 car beyond the range and one that appears late (no history); the predictors by hand, the split
-and range filters, and the errors."""
+and range filters, and the errors. With occlusions, the share of vehicles the labels drop."""
 import json
 import os
 import subprocess
@@ -28,7 +28,15 @@ def centre(name, t):
             "late": (5, 5 + 2 * t)}[name]
 
 
-def write_root(root, late_from=4):
+def visibility(name, t, occlusion):
+    """The visibility token: with `occlusion`, the parked car is hidden (token "1") from frame 5
+    on and the speeding one at frame 3 only; every other annotation is fully visible."""
+    if occlusion and ((name == "parked" and t >= 5) or (name == "speeding" and t == 3)):
+        return "1"
+    return "4"
+
+
+def write_root(root, late_from=4, occlusion=False):
     v = os.path.join(root, "v1.0-mini")
     os.makedirs(v)
     tables = {"scene": [{"token": "sc", "name": "scene-0001"}],
@@ -53,9 +61,11 @@ def write_root(root, late_from=4):
         for n in names:
             if n == "late" and t < late_from:
                 continue
+            if occlusion and n == "steady" and t == 7:
+                continue  # leaves the annotated area
             x, y = centre(n, t)
             annotations.append({"token": f"a{t}{n}", "sample_token": token, "instance_token": n,
-                                "translation": [x, y, 1]})
+                                "translation": [x, y, 1], "visibility_token": visibility(n, t, occlusion)})
     tables.update(sample=samples, sample_annotation=annotations, sample_data=data, ego_pose=poses)
     for name, rows in tables.items():
         with open(os.path.join(v, name + ".json"), "w") as f:
@@ -106,6 +116,25 @@ class MotionPredictabilityTest(unittest.TestCase):
         self.assertEqual(pred["cv_0.5s"]["all"][1]["median"], 0.0)
         # Moving faster than 1 m/s now: steady (4 m/s) and speeding (3 and 5 m/s), not parked.
         self.assertEqual(pred["copy"]["moving"][0]["n"], 4)
+
+    def test_the_labels_drop_vehicles_that_become_hidden(self):
+        with tempfile.TemporaryDirectory() as root:
+            write_root(root, occlusion=True)
+            out = os.path.join(root, "p.json")
+            r = run(root, "--json", out)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with open(out) as f:
+                dropped = json.load(f)["dropped_from_labels"]
+        # Samples at frames 2 and 3. Standing: parked at both, hidden at frames 5-7, so dropped
+        # at +1.5 and +2 s from frame 2 and at +1 .. +2 s from frame 3.
+        self.assertEqual(dropped["standing"]["n"], 2)
+        np.testing.assert_allclose(dropped["standing"]["share"], [0, 0.5, 1, 1])
+        # Moving: steady at both and speeding at frame 2 only (hidden at 3, so not in the
+        # present's labels there); speeding is hidden at +0.5 s from frame 2, steady is not
+        # annotated at +2 s from frame 3.
+        self.assertEqual(dropped["moving"]["n"], 3)
+        np.testing.assert_allclose(dropped["moving"]["share"], [1 / 3, 0, 0, 1 / 3])
+        self.assertIn("standing (2) 0.000 | 0.500 | 1.000 | 1.000", r.stdout)
 
     def test_range_split_and_history(self):
         with tempfile.TemporaryDirectory() as root:
