@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # Reproduces models/tiny_tbp_former.pt, models/tiny_warp_conv3d.pt and the results table of docs/results.md into
-# out/train_tiny (or $1); about an hour on 2 cores:
+# out/train_tiny (or $1); about two hours on 2 cores:
 #   1. generates the synthetic training world (40 scenes x 40 samples, 256x144 images, seed 11;
 #      scenes 5, 10, ..., 40 are its held-out val split),
 #   2. trains the tiny Warp graph with the 3D-conv temporal model (models/tiny_warp_conv3d.pt),
 #      configs/train/tiny_synthetic.pbtxt (6000 steps, ~23 minutes),
 #   3. trains the tiny PoseSync + STPT graph (models/tiny_tbp_former.pt) with the same options on two
-#      ranks of one thread (torchrun; 3200 steps of 2 samples, 6 epochs; about 32 minutes at
-#      1.6-1.75 steps/s on an unloaded 2-core machine: docs/training.md),
+#      ranks of one thread (torchrun; 8704 steps of 2 samples, 16 epochs; about 94 minutes at
+#      1.72 steps/s with its 16 validations on an unloaded 2-core machine: docs/training.md),
 #   4. evaluates on the held-out val split: each graph untrained (seeded), each trained
 #      model's present frame copied to every future frame, both trained models, and the
 #      TBP-Former with flow-warped future instances (--future-instances flow-warp),
@@ -28,8 +28,8 @@ config=(--config "$root/configs/train/tiny_synthetic.pbtxt")
 "$tbp" train "${warp[@]}" "${data[@]}" --split train "${config[@]}" --out "$out/train_warp_conv3d"
 # Two ranks of one thread, batch 1 each: every step sees two samples (docs/scaling.md).
 torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 29500 --redirects 1 --tee 1 \
-  --no_python "$tbp" train "${posesync[@]}" "${data[@]}" --split train "${config[@]}" --train-set max_steps=3200 \
-  --train-set epochs=6 --train-set threads=1 --out "$out/train_posesync_stpt"
+  --no_python "$tbp" train "${posesync[@]}" "${data[@]}" --split train "${config[@]}" --train-set max_steps=8704 \
+  --train-set epochs=16 --train-set threads=1 --out "$out/train_posesync_stpt"
 "$tbp" eval "${warp[@]}" "${data[@]}" --split val --out "$out/eval_warp_conv3d_untrained"
 "$tbp" eval "${warp[@]}" "${data[@]}" --split val --checkpoint "$out/train_warp_conv3d/checkpoint.pt" \
   --set heads.copy_present=true --out "$out/eval_warp_conv3d_copy_present"
@@ -48,7 +48,7 @@ torchrun --nnodes 1 --nproc_per_node 2 --master_addr 127.0.0.1 --master_port 295
   "Warp + 3D conv, trained 6000 steps=$out/eval_warp_conv3d_trained/metrics.json" \
   "PoseSync + STPT, untrained (seeded)=$out/eval_posesync_stpt_untrained/metrics.json" \
   "PoseSync + STPT, present frame copied to the future=$out/eval_posesync_stpt_copy_present/metrics.json" \
-  "PoseSync + STPT, trained 3200 steps (shipped)=$out/eval_posesync_stpt_trained/metrics.json" \
+  "PoseSync + STPT, trained 8704 steps (shipped)=$out/eval_posesync_stpt_trained/metrics.json" \
   "PoseSync + STPT, shipped, flow-warped future instances=$out/eval_posesync_stpt_flow_warp/metrics.json"
 /usr/bin/python3 "$root/scripts/plot_training.py" --out "$out/curves.png" \
   --title "tiny graphs on the synthetic world: training curves" \
