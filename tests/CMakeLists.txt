@@ -88,6 +88,8 @@ add_subdirectory(hostile)
 add_subdirectory(train)
 add_subdirectory(distributed)
 add_subdirectory(tools)
+add_subdirectory(constants)
+add_subdirectory(pinned)
 
 # The SDK: install into a scratch prefix, build examples/temporal_plugin against it, run it.
 add_test(NAME tbp_sdk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_test.sh

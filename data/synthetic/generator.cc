@@ -147,6 +147,7 @@ StatusOr<GenerateSummary> GenerateDataset(const GeneratorOptions& options,
   Json counts = Json::object();
   for (const char* t : kTableNames) counts[t] = tables.Table(t).size();
   Json manifest = {{"generator", "tbp generate"},
+                   {"generator_version", kGeneratorVersion},
                    {"version", options.version},
                    {"seed", options.seed},
                    {"image_size", Json::array({options.image_width, options.image_height})},

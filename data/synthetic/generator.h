@@ -23,6 +23,12 @@
 
 namespace tbp::synthetic {
 
+// The generator's output version, written into synthetic_manifest.json as "generator_version".
+// Bump it in any change that makes the same options give different files: the pinned outputs of
+// the shipped models (tests/pinned) are pinned on a world of one version and ask to be re-pinned
+// when it changes.
+inline constexpr int kGeneratorVersion = 1;
+
 struct GeneratorOptions {
   std::string out_dir;
   std::string version = "v1.0-mini";

@@ -17,7 +17,11 @@ world=$scratch/world
 # Scenes of unequal length, so balancing by samples matters.
 check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 5 --samples-per-scene 9 \
   --image-size 256x144 --seed 3
-eval_args=(--graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$world" --version v1.0-mini --split train)
+# The shipped weights, so that the counts compared below are of found vehicles, not of an
+# untrained graph's zeros; deterministic, so that equal counts are a fair demand whatever the
+# ranks' thread counts.
+eval_args=(--graph "$root/configs/tbp_former_tiny.pbtxt" --dataroot "$world" --version v1.0-mini --split train
+  --checkpoint "$root/models/tiny_tbp_former.pt" --set executor.deterministic=true)
 
 check "unsharded eval" exit_code 0 "$scratch/single.txt" "$tbp" eval "${eval_args[@]}" --out "$scratch/single"
 check "eval under torchrun" exit_code 0 "$scratch/ddp.txt" torchrun_2 eval eval "${eval_args[@]}" --out "$scratch/ddp"
@@ -64,9 +68,22 @@ check "no merge is tried after the refusal" bash -c "! grep -q 'merging the shar
 check "the stopped eval resumes under torchrun" exit_code 0 "$scratch/ddp_int_resume.txt" torchrun_2 eval_int_resume \
   eval "${eval_args[@]}" "${slow[@]}" --out "$int_out" --resume
 check "the resumed eval equals the unsharded run" "$py" - "$scratch/single/metrics.json" "$int_out/metrics.json" <<'PY'
-import json, sys
+import json, math, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:])
-assert a["counts"] == b["counts"] and a["num_samples"] == b["num_samples"], (a["num_samples"], b["num_samples"])
+assert a["num_samples"] == b["num_samples"], (a["num_samples"], b["num_samples"])
+def same(x, y, path):  # integer counts exactly; the matched-IoU sums were added in another order
+    if isinstance(x, dict):
+        assert sorted(x) == sorted(y), path
+        for k in x: same(x[k], y[k], path + "." + k)
+    elif isinstance(x, list):
+        assert len(x) == len(y), path
+        for i, (u, v) in enumerate(zip(x, y)): same(u, v, "%s[%d]" % (path, i))
+    elif isinstance(x, float) or isinstance(y, float):
+        assert math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12), (path, x, y)
+    else:
+        assert x == y, (path, x, y)
+same(a["counts"], b["counts"], "counts")
+assert a["counts"]["long"]["pq_tp"] > 10, a["counts"]["long"]
 PY
 
 check "shard 0 job" exit_code 0 "$scratch/s0.txt" "$tbp" eval "${eval_args[@]}" --shard 0/2 --out "$scratch/s0"
@@ -98,6 +115,7 @@ def close(a, b, path=""):
         assert a == b, (path, a, b)
 single = load("single")
 assert single["num_samples"] > 0
+assert single["counts"]["long"]["pq_tp"] > 10 and single["counts"]["long"]["iou_tp"] > 100, single["counts"]["long"]
 plan = json.load(open(os.path.join(root, "ddp", "shard_plan.json")))
 per_shard = [sum(1 for s in plan["samples"] if s["shard"] == k) for k in (0, 1)]
 assert min(per_shard) > 0, per_shard

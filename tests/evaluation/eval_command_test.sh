@@ -75,6 +75,47 @@ assert vehicle(a["counts"]) == vehicle(b["counts"]), (a["counts"], b["counts"])
 assert a["vpq"]["short"] > 0.1, a["vpq"]
 print("ok")
 PY
+# One side of the two comparisons above, against numpy: FIERY's per-frame decoding written out
+# independently of eval/postprocess/ (argmax foreground; centres above 0.1 in float32 that are
+# the maximum of their 3 x 3 window, the first 100 in raster order; every foreground pixel joins
+# the centre nearest to itself plus its offset). Frame 0's ids are the decoding's own; later
+# frames' ids are relinked over time, so they are compared as partitions of the pixels.
+check "the graph's instances equal a numpy decoding of its raw heads" "$py" - "$scratch/eval" <<'PY'
+import os, sys, numpy as np
+out = sys.argv[1]
+def decode(seg, heat, offset):
+    X, Y = heat.shape
+    fg = seg[1] > seg[0]
+    h = np.where(heat > np.float32(0.1), heat, np.float32(-1))
+    padded = np.full((X + 2, Y + 2), -np.inf, np.float32); padded[1:-1, 1:-1] = h
+    pooled = np.max([padded[i:i + X, j:j + Y] for i in range(3) for j in range(3)], axis=0)
+    centres = np.argwhere((h == pooled) & (h > 0))[:100].astype(np.float32)
+    ids = np.zeros((X, Y), np.int32)
+    if len(centres):
+        rows, cols = np.meshgrid(np.arange(X, dtype=np.float32), np.arange(Y, dtype=np.float32), indexing="ij")
+        target = np.stack([rows + offset[0], cols + offset[1]], -1)
+        d = ((target[:, :, None, :] - centres[None, None]) ** 2).sum(-1)
+        ids = (d.argmin(-1) + 1).astype(np.int32) * fg
+    _, consecutive = np.unique(ids, return_inverse=True)  # 0..K by sorted unique value, as FIERY
+    return consecutive.reshape(X, Y).astype(np.int32)
+def same_partition(a, b):
+    pairs = set(zip(a.ravel().tolist(), b.ravel().tolist()))
+    return len(pairs) == len(set(a.ravel().tolist())) == len(set(b.ravel().tolist())) and ((a == 0) == (b == 0)).all()
+tokens = sorted(os.listdir(os.path.join(out, "instances")))
+instances = 0
+for tok in tokens:
+    got = np.load(os.path.join(out, "instances", tok, "instance.npy"))
+    seg, heat, off = (np.load(os.path.join(out, tok, n + ".npy")) for n in ("segmentation", "centerness", "offset"))
+    for t in range(got.shape[0]):
+        want = decode(seg[t], heat[t, 0], off[t])
+        if t == 0:
+            assert (want == got[0]).all(), (tok, "frame 0", int((want != got[0]).sum()), "pixels differ")
+        else:
+            assert same_partition(want, got[t]), (tok, "frame", t)
+        instances += int(want.max())
+assert instances > 20, instances  # the trained model finds vehicles: the comparison is not of empty maps
+print("ok:", len(tokens), "samples,", instances, "decoded instances")
+PY
 check "an even --nms-kernel is refused" exit_code 2 "$scratch/nms4.txt" "$tbp" metrics --pred "$scratch/eval" \
   --gt "$scratch/labels" --nms-kernel 4 --out "$scratch/nms4.json"
 check "the refusal names the flag" contains "$scratch/nms4.txt" "nms-kernel a positive odd number"

@@ -77,6 +77,11 @@ check "counts kept" json_value "$out" "d['counts']['long']['pq_fp'] + d['counts'
 check "hd-map IoU" json_value "$out" "d['hdmap_iou']['lane']['long']" 1.0
 check "not_scored recorded" json_value "$out" "len(d['not_scored'])" 3
 check "resolution recorded" json_value "$out" "d['resolution']" 1.0
+# FIERY's defaults when nothing is said: cells of 0.5 m and a short range of 30 m.
+check "metrics with the defaults" exit_code 0 "$scratch/defaults.txt" "$tbp" metrics --pred "$scratch/pred" \
+  --gt "$scratch/gt" --out "$scratch/defaults.json"
+check "default resolution 0.5 m" json_value "$scratch/defaults.json" "d['resolution']" 0.5
+check "default short range 30 m" json_value "$scratch/defaults.json" "d['short_range_m']" 30
 
 # An id switch: token a alone, vehicle 9 switched at t = 2. With n (GT id, frame) pairs,
 # all matched at IoU 1 before, the switch leaves TP n - 1, FP 1, FN 1: VPQ (n - 1) / n.

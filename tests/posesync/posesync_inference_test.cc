@@ -78,6 +78,31 @@ TEST(PoseSyncInference, PaperWidthsEqualTheModule) {
   EXPECT_LT(MaxAbsDiff(fused, reference), 5e-5);
 }
 
+// The module as the reference above samples through the same fused kernel as the inference
+// path (kernels::DeformableSample). Here the reference samples with LibTorch's grid_sample
+// instead (MsDeformAttnImpl::kReference, itself checked against a hand-computed bilinear case in
+// tests/attention), so a mistake in the shared sampler cannot pass both sides.
+TEST(PoseSyncInference, PaperWidthsEqualTheModuleSamplingThroughGridSample) {
+  PoseSyncEncoderConfig c = PaperWidths(6, 7);
+  c.layers = 2;
+  PoseSyncEncoder encoder = MakeEncoder(c, 12);
+  PoseSyncEncoderConfig grid_sample = c;
+  grid_sample.cross.kernel.impl = MsDeformAttnImpl::kReference;
+  PoseSyncEncoder reference(grid_sample);
+  {
+    torch::NoGradGuard no_grad;
+    const auto source = encoder->named_parameters();
+    for (auto& p : reference->named_parameters()) p.value().copy_(source[p.key()]);
+  }
+  reference->eval();
+  const Inputs in = MakeInputs(c, 1, kPaperLevels, 13);
+  torch::NoGradGuard no_grad;
+  const torch::Tensor fused = encoder->forward(in.feats, in.ref, in.mask);
+  const torch::Tensor sampled = reference->forward(in.feats, in.ref, in.mask);
+  EXPECT_GT(sampled.abs().max().item<double>(), 1.0);
+  EXPECT_LT(MaxAbsDiff(fused, sampled), 5e-5);
+}
+
 TEST(PoseSyncInference, TinyWidthsBatchOfTwoAndOneQueryPerChunk) {
   PoseSyncEncoderConfig c;
   c.rows = 9;

@@ -49,6 +49,23 @@ TEST(ImageOpsTest, AdjustedIntrinsicsProjectToTheResizedCroppedPixel) {
   EXPECT_NEAR(v2, v * 0.3 - 46, 1e-9);
 }
 
+// An image file smaller than the resolution its intrinsics were calibrated at (a downscaled copy
+// of nuScenes, 800 x 450 for 1600 x 900): the intrinsics' first two rows scale with the file
+// (fx, skew, cx and fy, cy alike) before the resize and crop, so a point still projects onto the
+// pixel it shows.
+TEST(ImageOpsTest, IntrinsicsFollowTheFilesOwnSize) {
+  auto plan = PlanResizeCrop(800, 450, 480, 224);
+  ASSERT_TRUE(plan.ok());
+  const std::array<double, 9> k = {1200, 0, 800, 0, 1100, 450, 0, 0, 1};  // calibrated at 1600 wide
+  const auto prepared = PreparedIntrinsics(k, /*calibrated_width=*/1600, /*file_width=*/800, *plan);
+  const double x = 2.5, y = -1.0, z = 12.0;
+  const double u = (k[0] * x + k[2] * z) / z, v = (k[4] * y + k[5] * z) / z;  // pixel at 1600 x 900
+  EXPECT_NEAR((prepared[0] * x + prepared[2] * z) / z, u * 0.5 * plan->scale - plan->crop_left, 1e-9);
+  EXPECT_NEAR((prepared[4] * y + prepared[5] * z) / z, v * 0.5 * plan->scale - plan->crop_top, 1e-9);
+  // A file of the calibrated size: the intrinsics are the resize-and-crop's alone.
+  EXPECT_EQ(PreparedIntrinsics(k, 1600, 1600, *plan), AdjustIntrinsics(k, *plan));
+}
+
 TEST(ImageOpsTest, TooSmallImageIsAnError) {
   auto plan = PlanResizeCrop(1600, 900, 480, 300);
   ASSERT_FALSE(plan.ok());

@@ -86,6 +86,13 @@ TEST_F(DatasetTest, SameSeedGivesByteIdenticalFilesOtherSeedDiffers) {
   EXPECT_NE(a.at("v1.0-mini/ego_pose.json"), c.at("v1.0-mini/ego_pose.json"));
 }
 
+// The pinned outputs (tests/pinned) compare the generator version a world was made with.
+TEST_F(DatasetTest, ManifestNamesTheGeneratorVersion) {
+  const Json manifest = Json::parse(ReadFile(Dir("a") / "synthetic_manifest.json"));
+  EXPECT_EQ(manifest.at("generator_version").get<int>(), kGeneratorVersion);
+  EXPECT_EQ(manifest.at("seed").get<uint64_t>(), 7u);
+}
+
 TEST_F(DatasetTest, TablesHaveExactlyTheReferenceFields) {
   const std::map<std::string, std::set<std::string>> fields = {
       {"attribute", {"token", "name", "description"}},

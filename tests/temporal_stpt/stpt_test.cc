@@ -351,6 +351,28 @@ TEST(StptModel, DecoderSkipMotionConvolvesEachTimesSkip) {
 
 // (e) Every parameter gets a non-zero gradient (map prior on), SLQ on (with the per-level time
 // vectors) and off.
+// Stochastic depth as Swin's linear rule, mirrored: the encoder's 8 blocks (finest level first)
+// drop 0 .. 0.1 rising, the decoder's 8 blocks in the order they run (coarsest level first)
+// 0.1 .. 0 falling, so the coarsest blocks of both drop most.
+TEST(StptModel, StochasticDepthRisesOverTheEncoderAndFallsOverTheDecoder) {
+  StptModel model(Config(Shape(32, 16, 16), true, true, /*drop_path=*/0.1));
+  std::vector<double> encoder, decoder;
+  for (size_t l = 0; l < 4; ++l) {
+    const auto& blocks = model->encoder->at<SwinStageImpl>(l).blocks;
+    for (size_t k = 0; k < blocks->size(); ++k) encoder.push_back(blocks->at<SwinBlockImpl>(k).options().drop_path);
+  }
+  for (size_t l = 4; l-- > 0;) {
+    const auto& blocks = model->decoder->at<SwinStageImpl>(l).blocks;
+    for (size_t k = 0; k < blocks->size(); ++k) decoder.push_back(blocks->at<SwinBlockImpl>(k).options().drop_path);
+  }
+  ASSERT_EQ(encoder.size(), 8u);
+  ASSERT_EQ(decoder.size(), 8u);
+  for (size_t i = 0; i < 8; ++i) {
+    EXPECT_NEAR(encoder[i], 0.1 * i / 7, 1e-6) << "encoder block " << i;
+    EXPECT_NEAR(decoder[i], 0.1 * (7 - i) / 7, 1e-6) << "decoder block " << i << " in running order";
+  }
+}
+
 TEST(StptModel, GradientsReachEveryParameter) {
   const stages::TemporalShape shape = Shape(8, 13, 10);
   for (bool slq : {true, false}) {

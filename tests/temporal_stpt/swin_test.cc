@@ -210,6 +210,52 @@ TEST(SwinBlock, PaddedGridKeepsShapeAndFiniteGradients) {
   }
 }
 
+// A whole Swin block against its formula written out with the naive attention above, so the
+// block's composition (pre-norm, residuals, the MLP of 4x GELU) has a reference that is not the
+// block: encoder x += W-MSA(LN1 x); x += MLP(LN2 x); decoder x += W-MSA(LN1 x);
+// x += W-CA(LN2 x, LN_m memory); x += MLP(LN3 x). The fused inference path (swin_inference_test)
+// is compared with the block, so both rest on this.
+TEST(SwinBlock, EqualsItsFormulaWrittenOut) {
+  torch::manual_seed(6);
+  for (const bool cross : {false, true}) {
+    for (const int64_t shift : {0, 2}) {
+      SwinBlockOptions o;
+      o.dim = 8;
+      o.heads = 2;
+      o.window = 4;
+      o.shift = shift;
+      o.cross_attention = cross;
+      o.fused_inference = false;
+      SwinBlock block(o);
+      block->eval();
+      RandomizeBiasTable(*block->attn);
+      if (cross) RandomizeBiasTable(*block->cross_attn);
+      torch::NoGradGuard no_grad;
+      for (auto& p : block->parameters()) p.add_(torch::randn_like(p) * 0.1);  // LayerNorms off identity too
+      const torch::Tensor x = torch::randn({2, 6, 7, 8}), memory = torch::randn({2, 6, 7, 8});
+      const torch::Tensor got = block->forward(x, MakeWindowGeometry(6, 7, 4, shift), cross ? memory : torch::Tensor());
+      auto mlp = [&](const torch::Tensor& h) {
+        const auto& fc1 = block->mlp->ptr<torch::nn::LinearImpl>(0);
+        const auto& fc2 = block->mlp->ptr<torch::nn::LinearImpl>(2);
+        EXPECT_EQ(fc1->weight.size(0), 32) << "hidden width 4 x dim";
+        return torch::nn::functional::linear(torch::gelu(torch::nn::functional::linear(h, fc1->weight, fc1->bias)),
+                                             fc2->weight, fc2->bias);
+      };
+      torch::Tensor want = x + NaiveWindowAttention(*block->attn, block->norm1(x), {}, 4, shift);
+      if (cross) {
+        want =
+            want + NaiveWindowAttention(*block->cross_attn, block->norm2(want), block->norm_memory(memory), 4, shift);
+        want = want + mlp(block->norm3(want));
+      } else {
+        want = want + mlp(block->norm2(want));
+      }
+      EXPECT_TRUE(torch::allclose(got, want, 1e-4, 1e-5))
+          << (cross ? "decoder" : "encoder") << " block, shift " << shift << ": max diff "
+          << (got - want).abs().max().item<float>();
+    }
+  }
+}
+
 TEST(DropPath, DropsWholeSamplesInTrainingOnly) {
   torch::manual_seed(5);
   const torch::Tensor x = torch::ones({64, 3, 2});

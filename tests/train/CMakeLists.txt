@@ -18,10 +18,6 @@ add_test(NAME tbp_train_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_c
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/train_command_test)
 set_tests_properties(tbp_train_command PROPERTIES TIMEOUT 900)
 
-add_test(NAME tbp_shipped_models COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/shipped_models_test.sh
-         $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/shipped_models_test)
-set_tests_properties(tbp_shipped_models PROPERTIES TIMEOUT 600)
-
 # Every base graph x ablation overlay pair: the whole model built, one seeded forward at a reduced
 # grid and image size, the heads' shapes (one ctest entry per pair).
 add_executable(tbp_ablation_pairs_tests ablation_pairs_test.cc)

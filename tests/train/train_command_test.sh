@@ -34,8 +34,10 @@ assert [r["step"] for r in log] == [1, 2, 3], log
 for r in log:
     for k in ("loss", "segmentation", "centerness", "offset", "flow", "hdmap", "lr", "grad_norm", "samples_per_s", "step_s"):
         assert k in r and r[k] == r[k], (k, r)
-# warm-up of 50 steps: the rate grows linearly over the first steps
-assert log[0]["lr"] < log[1]["lr"] < log[2]["lr"], [r["lr"] for r in log]
+# configs/train/tiny_synthetic.pbtxt: lr 1e-3 after a warm-up of 50 steps, which rises linearly
+# from the first step (step k runs at lr * k / 50), not from 0
+lrs = [r["lr"] for r in log]
+assert all(abs(lr - 1e-3 * k / 50) < 1e-12 for k, lr in zip((1, 2, 3), lrs)), lrs
 val = [json.loads(l) for l in open(os.path.join(out, "val_log.jsonl"))]
 assert len(val) == 1 and val[0]["samples"] == 2 and val[0]["step"] == 3, val
 m = json.load(open(os.path.join(out, "metrics.json")))

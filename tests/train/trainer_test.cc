@@ -13,7 +13,10 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "core/graph_builder.h"
 #include "core/graph_config.h"
+#include "core/graph_runtime.h"
+#include "core/npy.h"
 #include "data/synthetic/generator.h"
 #include "model/backbone/state_dict_io.h"
 #include "stages/stages.h"
@@ -113,6 +116,56 @@ TEST_F(TrainerTest, ABatchsOutputsAreItsSamplesOutputsSideBySide) {
       EXPECT_LT((a.slice(0, i, i + 1) - b).abs().max().item<double>(), 1e-4) << name << " of sample " << i;
     }
   }
+}
+
+// The model is composed twice: tbp run builds it as a flow graph from the config, tbp train
+// chains the same parts in TrainableModel. On the shipped checkpoint both must give the same
+// heads for the same sample (float rounding apart: the graph runs the fused inference paths), so
+// a weight trained is a weight the graph runs. The graph's side is pinned on its own by
+// tests/pinned (tbp_pinned_outputs).
+TEST_F(TrainerTest, TrainersForwardEqualsTheGraphsOutputsOnTheShippedModel) {
+  const GraphConfig config = TinyGraph("");  // PoseSync + STPT, as shipped
+  const std::string checkpoint = std::string(TBP_SOURCE_DIR) + "/models/tiny_tbp_former.pt";
+  const std::string out = ::testing::TempDir() + "/tbp_trainer_graph_" + std::to_string(::getpid());
+  fs::remove_all(out);
+  StatusOr<ValidatedGraph> graph = BuildGraph(config);
+  ASSERT_TRUE(graph.ok()) << graph.status().message();
+  RunParams params;
+  params.output_dir = out;
+  params.values = {{"dataroot", *root_}, {"version", "v1.0-mini"}, {"split", "train"}, {"checkpoint", checkpoint}};
+  const RunResult run = RunGraph(*graph, params);
+  ASSERT_TRUE(run.status.ok()) << run.status.message();
+  ASSERT_EQ(run.failed_count(), 0);
+
+  auto model = TrainableModel::Create(config);
+  ASSERT_TRUE(model.ok()) << model.status().message();
+  ASSERT_TRUE((*model)->Load(checkpoint).ok());
+  (*model)->Train(false);
+  auto source = Source(**model);
+  auto samples = source->SplitSamples("train", 3);
+  ASSERT_TRUE(samples.ok());
+  ASSERT_EQ(samples->size(), 3u);
+  torch::NoGradGuard no_grad;
+  for (nuscenes::Row row : *samples) {
+    auto example = source->Load(row, AugmentationDraw());
+    ASSERT_TRUE(example.ok()) << example.status().message();
+    const Batch batch = Collate({*example});
+    const ModelOutputs got = (*model)->Forward(batch.inputs);
+    const std::string token = batch.tokens[0];
+    for (const auto& [name, trainer] :
+         {std::pair<std::string, torch::Tensor>{"segmentation", torch::softmax(got.heads.segmentation[0], 1)},
+          {"centerness", torch::sigmoid(got.heads.centerness[0])},
+          {"offset", got.heads.offset[0]},
+          {"flow", got.heads.flow[0]},
+          {"hdmap", torch::sigmoid(got.hdmap_logits[0])}}) {
+      StatusOr<NpyArray> file = ReadNpyArray(out + "/" + token + "/" + name + ".npy");
+      ASSERT_TRUE(file.ok()) << file.status().message();
+      ASSERT_EQ(file->header.shape, trainer.sizes().vec()) << name;
+      const torch::Tensor in_graph = torch::from_blob(file->bytes.data(), file->header.shape, torch::kFloat).clone();
+      EXPECT_LT((in_graph - trainer).abs().max().item<double>(), 1e-4) << name << " of sample " << token;
+    }
+  }
+  fs::remove_all(out);
 }
 
 TEST_F(TrainerTest, OneOptimizerStepLowersTheLossOnAFixedBatch) {
