@@ -110,7 +110,7 @@ MUTANTS = [
     Mutant("data-intrinsics-scale", "data/images/image_ops.cc", "for (int i = 0; i < 6; ++i) k[i] *= s;",
            "for (int i = 0; i < 5; ++i) k[i] *= s;",
            "c_y not rescaled when an image file's size differs from its calibration",
-           ["ImageOpsTest.AdjustedIntrinsicsProjectToTheResizedCroppedPixel",
+           ["ImageOpsTest.IntrinsicsFollowTheFilesOwnSize", "ImageOpsTest.AdjustedIntrinsicsProjectToTheResizedCroppedPixel",
             "TrainerTest.CameraZoomMovesTheIntrinsicsWithTheCrop"]),
     # --- model: LibTorch modules and kernels ---------------------------------------------------
     Mutant("model-pillar-heights", "model/posesync/posesync_ops.cc", "o.z_min + 0.5 + k * (span - 1.0) / (d - 1)",
@@ -154,7 +154,8 @@ MUTANTS = [
            ["SwinBlockInference.EqualsTheBlockOnEveryGeometry", PINNED]),
     Mutant("plugins-stpt-drop-path", "plugins/temporal_stpt/stpt.cc", "Linspace(config.drop_path, 0.0, dec_total)",
            "Linspace(0.0, config.drop_path, dec_total)", "decoder's stochastic depth schedule reversed",
-           ["StptModel.TinyShape", "StptModel.GradientsReachEveryParameter"]),
+           ["StptModel.StochasticDepthRisesOverTheEncoderAndFallsOverTheDecoder", "StptModel.TinyShape",
+            "StptModel.GradientsReachEveryParameter"]),
     Mutant("plugins-gru-causal", "plugins/temporal_gru/fiery_temporal.cc", "{pw, pw, ph, ph, pt, 0}",
            "{pw, pw, ph, ph, 0, pt}", "FIERY's causal 3D conv looks ahead in time",
            ["CausalConv3dTest.MatchesPerFrameConv2dWithLeftPaddedTime",
@@ -174,7 +175,8 @@ MUTANTS = [
            "a centre of exactly 0.1 survives", ["ExtractInstances.ThresholdIsStrictInFloat32"]),
     Mutant("eval-flow-sign", "eval/postprocess/instance_postprocess.cc", "static_cast<double>(p / cols) + flow_row[p];",
            "static_cast<double>(p / cols) - flow_row[p];", "temporal matching moves instances against the flow",
-           ["TemporalConsistency.TC13", "Postprocess.HandCase", PINNED]),
+           ["TemporalConsistency.TC13", "Postprocess.HandCase",
+            "ProtocolConstants.TemporalMatchNeedsLessThanThreePixelsByDefault", PINNED]),
     Mutant("eval-flow-warp-frame", "eval/postprocess/flow_warp_instances.cc", "fl + (t - 1) * 2 * plane;",
            "fl + t * 2 * plane;", "flow-warped futures read the flow one frame late",
            ["FlowWarpInstancesTest.MeanFlowOverTheCellsWhereTheInstanceIs"]),
@@ -219,13 +221,24 @@ EQUIVALENT = {}
 
 
 def run(cmd, cwd=ROOT):
-    return subprocess.run(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    """The command's output; in a session of its own, so that an interrupt stops every process
+    it started (ninja's compilers, ctest's tests), not just the first."""
+    p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         start_new_session=True)
+    try:
+        out, _ = p.communicate()
+    except BaseException:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+        raise
+    return subprocess.CompletedProcess(cmd, p.returncode, out)
 
 
 def sync_tree(tree):
-    """Copies every file git tracks or would track into `tree`, keeping the modification times
-    (so the copy's build stays incremental) and only where the bytes differ; removes files of an
-    earlier sync that are gone from the source."""
+    """Copies every file git tracks or would track into `tree` where the bytes differ (so the
+    copy's build stays incremental), stamped now, so its build sees it as new even when the
+    source file is older than an earlier build of the copy (a mutant left by a killed run, an
+    edit during a run); removes files of an earlier sync that are gone from the source."""
     listed = run(["git", "ls-files", "-co", "--exclude-standard", "-z"]).stdout.split("\0")
     wanted = {f for f in listed if f and os.path.isfile(os.path.join(ROOT, f))}
     for f in sorted(wanted):
@@ -235,7 +248,8 @@ def sync_tree(tree):
                 if a.read() == b.read():
                     continue
         os.makedirs(os.path.dirname(dst), exist_ok=True)
-        shutil.copy2(src, dst)
+        shutil.copyfile(src, dst)
+        shutil.copymode(src, dst)
     record = os.path.join(tree, ".mutants_files")
     if os.path.exists(record):
         for f in open(record).read().split("\n"):
@@ -275,25 +289,23 @@ def build(tree, build_dir):
 
 
 class Restore:
-    """Writes the original bytes back however the block is left (signals included)."""
+    """Writes the original bytes back however the block is left (main() turns SIGTERM and SIGHUP
+    into KeyboardInterrupt, as SIGINT already is)."""
 
     def __init__(self, path, data):
         self.path, self.data = path, data
 
     def __enter__(self):
-        self.old = {s: signal.signal(s, self.raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
         return self
-
-    @staticmethod
-    def raise_interrupt(signum, frame):
-        raise KeyboardInterrupt("signal %d" % signum)
 
     def __exit__(self, *exc):
         with open(self.path, "wb") as f:
             f.write(self.data)
-        for s, h in self.old.items():
-            signal.signal(s, h)
         return False
+
+
+def interrupt(signum, frame):
+    raise KeyboardInterrupt("signal %d" % signum)
 
 
 def main():
@@ -303,6 +315,8 @@ def main():
     parser.add_argument("--only", default="", help="comma-separated mutant ids")
     parser.add_argument("--list", action="store_true", help="print the mutants and exit")
     args = parser.parse_args()
+    for s in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, interrupt)
     mutants = MUTANTS
     if args.only:
         wanted = args.only.split(",")

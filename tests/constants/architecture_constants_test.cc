@@ -149,10 +149,11 @@ TEST(ArchitectureConstants, PaperPoseSyncIsBevFormerBase) {
   EXPECT_DOUBLE_EQ(encoder->cross.dropout, 0.1);
 }
 
-// The STPT of the paper: a 4-level pyramid, Swin blocks with 4 x 4 windows (shift 2), MLP ratio
-// 4, 2 blocks per level in the encoder and the decoder, drop path 0.1, per-time queries (SLQ) and
-// the HD-map prior on them (SPE), both the paper's. The widths [64, 128, 256, 512] and heads
-// [2, 4, 8, 16] (head width 32) are tbp's reconstruction; the paper does not publish them.
+// The STPT of the paper: a 4-level pyramid of Swin blocks with 4 x 4 windows, per-time queries
+// (SLQ) and the HD-map prior on them (SPE), all the paper's; the shift of half a window and the
+// MLP ratio 4 are Swin Transformer's. The widths [64, 128, 256, 512], the heads [2, 4, 8, 16]
+// (head width 32), 2 blocks per level in the encoder and the decoder and drop path 0.1 are tbp's
+// reconstruction; the paper does not publish them.
 TEST(ArchitectureConstants, PaperStptPyramid) {
   const StptOptions stpt = StptOf(NodeOptions<TemporalModelOptions>(LoadGraph("tbp_former_paper"), "temporal"));
   EXPECT_EQ(Ints(stpt.dims()), (std::vector<int>{64, 128, 256, 512}));

@@ -51,8 +51,9 @@ std::vector<labels::LabelFrame> StillWindow(const std::vector<labels::LabelBox>&
 // --- Labels ------------------------------------------------------------------------------------
 
 // nuScenes' visibility table: tokens 1..4 are the levels "v0-40", "v40-60", "v60-80" and
-// "v80-100" (share of the object visible in the camera images). tbp reads the level string; an
-// annotation without one counts as fully visible.
+// "v80-100" (share of the object visible in the camera images). FIERY reads the token, tbp the
+// level string (the same on nuScenes); an annotation without one counts as fully visible (tbp's
+// choice: the devkit always gives one).
 TEST(ProtocolConstants, VisibilityLevelOfEveryNuScenesLevel) {
   EXPECT_EQ(labels::VisibilityLevel("v0-40"), 1);
   EXPECT_EQ(labels::VisibilityLevel("v40-60"), 2);
@@ -259,18 +260,23 @@ TEST(ProtocolConstants, NmsWindowIsThreeByThreeByDefault) {
 }
 
 // The temporal match threshold at its default: a distance of 2.99 px keeps the id, 3.0 px
-// (strictly not below 3) gives a new one. One instance at (5, 5) moved by a flow of (0, 0.01)
-// to (5, 5.01); the next frame's instance sits at (5, 8) or (5, 8.01).
+// (strictly not below 3) gives a new one. One instance at (5, 5), moved by a flow of 0.01 along
+// the axis or not moved at all; the next frame's instance sits 3 cells further along that axis
+// (rows: flow channel 0, columns: channel 1), so the flow's sign matters too.
 TEST(ProtocolConstants, TemporalMatchNeedsLessThanThreePixelsByDefault) {
-  for (const bool far : {false, true}) {
-    at::Tensor raw = at::zeros({2, 12, 12}, at::kInt);
-    raw[0][5][5] = 1;
-    raw[1][5][8] = 1;
-    at::Tensor flow = at::zeros({2, 2, 12, 12});
-    flow[0][1][5][5] = far ? 0.0 : 0.01;
-    const at::Tensor consistent = eval::MakeTemporallyConsistent(raw, flow);
-    EXPECT_EQ(consistent[1][5][8].item<int>(), far ? 2 : 1)
-        << (far ? "3.0 px apart: a new id" : "2.99 px apart: the same id");
+  for (const int axis : {0, 1}) {
+    for (const bool far : {false, true}) {
+      at::Tensor raw = at::zeros({2, 12, 12}, at::kInt);
+      raw[0][5][5] = 1;
+      if (axis == 0) raw[1][8][5] = 1;
+      if (axis == 1) raw[1][5][8] = 1;
+      at::Tensor flow = at::zeros({2, 2, 12, 12});
+      flow[0][axis][5][5] = far ? 0.0 : 0.01;
+      const at::Tensor consistent = eval::MakeTemporallyConsistent(raw, flow);
+      const int id = axis == 0 ? consistent[1][8][5].item<int>() : consistent[1][5][8].item<int>();
+      EXPECT_EQ(id, far ? 2 : 1) << (axis == 0 ? "rows: " : "columns: ")
+                                 << (far ? "3.0 px apart: a new id" : "2.99 px apart: the same id");
+    }
   }
 }
 
@@ -300,7 +306,8 @@ TEST(ProtocolConstants, VpqMatchNeedsIoUStrictlyAboveOneHalf) {
 
 // FIERY's ranges: the short range is the central 30 m x 30 m of the same grid, rows and
 // columns 70..129 of 200 at 0.5 m; the long range is the whole 100 m grid. The defaults of the
-// metrics, of their node and of the tiny 50 x 50 grid of 1 m (cells 10..39).
+// metrics, of their node and of the tiny 50 x 50 grid of 1 m (cells 10..39); on a grid that is
+// not square each axis is centred on its own (tbp's generalisation: FIERY's grid is square).
 TEST(ProtocolConstants, ShortRangeIsTheCentralThirtyMetres) {
   const eval::MetricOptions options;
   EXPECT_DOUBLE_EQ(options.resolution, 0.5);

@@ -25,13 +25,15 @@ TEST(TrainingConstants, LossDefaultsAreFieryS) {
 }
 
 // TBP-Former trains with BEVFormer's optimiser: AdamW at 2e-4, weight decay 0.01, the image
-// backbone at a tenth of the learning rate, gradients clipped at a norm of 35.
+// backbone at a tenth of the learning rate, cosine decay to 1e-3 of the rate, gradients clipped
+// at a norm of 35.
 TEST(TrainingConstants, OptimiserDefaultsAreBevFormerS) {
   const OptimizerOptions& o = OptimizerOptions::default_instance();
   EXPECT_DOUBLE_EQ(o.learning_rate(), 2e-4);
   EXPECT_DOUBLE_EQ(o.weight_decay(), 0.01);
   EXPECT_DOUBLE_EQ(o.backbone_lr_multiplier(), 0.1);
   EXPECT_DOUBLE_EQ(o.grad_clip_norm(), 35.0);
+  EXPECT_DOUBLE_EQ(o.min_lr_ratio(), 1e-3);
   EXPECT_DOUBLE_EQ(o.beta1(), 0.9);
   EXPECT_DOUBLE_EQ(o.beta2(), 0.999);
 }

@@ -102,12 +102,26 @@ def metric_values(metrics):
     return out
 
 
+def pixel_quanta(metrics):
+    """What one cell changing class moves each IoU by (x100, about 100 / union): name -> value.
+    VPQ has no such unit (one instance's match moves it by a whole IoU)."""
+    out = {}
+    for r in ("short", "long"):
+        c = metrics["counts"][r]
+        out["iou.%s" % r] = 100.0 / max(1, c["iou_tp"] + c["iou_fp"] + c["iou_fn"])
+        for f, frame in enumerate(c["per_frame"]):
+            out["iou.%s.t%d" % (r, f)] = 100.0 / max(1, frame["iou_tp"] + frame["iou_fp"] + frame["iou_fn"])
+        for cls, layer in zip(("drivable", "lane"), c["hdmap"]):
+            out["hdmap.%s.%s" % (cls, r)] = 100.0 / max(1, layer["tp"] + layer["fp"] + layer["fn"])
+    return out
+
+
 def summarise(eval_dir, metrics_file=None):
     with open(metrics_file or os.path.join(eval_dir, "metrics.json")) as f:
         metrics = json.load(f)
     heads = load_heads(eval_dir)
     return {"samples": len(heads), "scored": metrics["num_samples"], "metrics": metric_values(metrics),
-            "raw": raw_statistics(heads)}
+            "raw": raw_statistics(heads), "quanta": pixel_quanta(metrics)}
 
 
 def world_digest(world_dir):
@@ -190,29 +204,36 @@ def perturbed_copy(heads, amplitude, rng, out_dir):
 
 def measure_tolerances(tbp, resolution, base_dir, variants):
     """Tolerance of each number = 2 x the largest change it showed over
-      (a) the variant runs: the same eval under another numeric configuration (another intra-op
-          thread count, which reorders LibTorch's sums; ATen's baseline ISA instead of AVX-512),
-          which stand for another machine; and
+      (a) the variant runs: the same eval under other numeric configurations standing for other
+          runs and machines (the same run again; 2 intra-op threads, which reorder LibTorch's
+          sums; ATen, oneDNN and OpenBLAS limited to AVX2, and to AVX without FMA); and
       (b) TRIALS re-scorings of the base run's raw heads perturbed by uniform noise of NOISE_FACTOR
           times the largest per-element deviation any variant showed for that head (at least
           STAT_FLOOR), through `tbp metrics` and FIERY's post-processing;
-    never below STAT_FLOOR (raw statistics) or METRIC_FLOOR (metrics, points)."""
+    and at least STAT_FLOOR (raw statistics), METRIC_FLOOR (metrics, points), and for an IoU one
+    cell's worth (100 / its union): a cell whose two class scores tie within rounding may flip on
+    another machine even where none flipped here."""
     base = summarise(base_dir)
     base_heads = load_heads(base_dir)
-    spread = {g: {k: 0.0 for k in base[g]} for g in ("metrics", "raw")}
-    deviation = {h: 0.0 for h in HEADS}
+    groups = ("metrics", "raw")
+    spread = {g: {k: 0.0 for k in base[g]} for g in groups}
+    by_source = {}  # evidence: the largest change of any metric and statistic, per source
 
-    def widen(summary):
-        for g in spread:
+    def widen(source, summary):
+        worst = by_source.setdefault(source, {g: 0.0 for g in groups})
+        for g in groups:
             for k in spread[g]:
-                spread[g][k] = max(spread[g][k], abs(summary[g][k] - base[g][k]))
+                change = abs(summary[g][k] - base[g][k])
+                spread[g][k] = max(spread[g][k], change)
+                worst[g] = max(worst[g], change)
 
+    deviation = {h: 0.0 for h in HEADS}
     for name, vdir in variants:
         v = summarise(vdir)
         if v["samples"] != base["samples"] or v["scored"] != base["scored"]:
             raise SystemExit("variant %s scored %d of %d samples, the base %d of %d"
                              % (name, v["scored"], v["samples"], base["scored"], base["samples"]))
-        widen(v)
+        widen(name, v)
         vheads = load_heads(vdir)
         for t in base_heads:
             for h in HEADS:
@@ -229,15 +250,19 @@ def measure_tolerances(tbp, resolution, base_dir, variants):
                             "--out", metrics_file, "--resolution", str(resolution)],
                            check=True, stdout=subprocess.DEVNULL)
             with open(metrics_file) as f:
-                widen({"metrics": metric_values(json.load(f)), "raw": raw_statistics(noisy)})
+                widen("noise x%d" % NOISE_FACTOR, {"metrics": metric_values(json.load(f)), "raw": raw_statistics(noisy)})
     finally:
         shutil.rmtree(scratch)
-    floors = {"metrics": METRIC_FLOOR, "raw": STAT_FLOOR}
-    pinned = {g: {k: {"value": base[g][k], "tolerance": max(2 * spread[g][k], floors[g])} for k in sorted(base[g])}
-              for g in ("metrics", "raw")}
+
+    def tolerance(group, key):
+        floor = STAT_FLOOR if group == "raw" else max(METRIC_FLOOR, base["quanta"].get(key, 0.0))
+        return max(2 * spread[group][key], floor)
+
+    pinned = {g: {k: {"value": base[g][k], "tolerance": tolerance(g, k)} for k in sorted(base[g])} for g in groups}
     evidence = {"variants": [n for n, _ in variants], "max_abs_deviation_per_head": deviation,
                 "noise_amplitude_per_head": amplitude, "noise_trials": TRIALS,
-                "largest_metric_change_points": max(spread["metrics"].values())}
+                "largest_change_per_source": {s: {"metric_points": w["metrics"], "statistic": w["raw"]}
+                                              for s, w in by_source.items()}}
     return base, pinned, evidence
 
 
@@ -263,8 +288,11 @@ def pin(args):
         json.dump(expected, f, indent=1, sort_keys=True)
         f.write("\n")
     os.replace(args.out + ".tmp", args.out)
-    print("%s: pinned %d metrics and %d raw statistics into %s (largest measured metric change %.4g points)"
-          % (args.model, len(pinned["metrics"]), len(pinned["raw"]), args.out, evidence["largest_metric_change_points"]))
+    print("%s: pinned %d metrics and %d raw statistics into %s" % (args.model, len(pinned["metrics"]), len(pinned["raw"]),
+                                                                   args.out))
+    for source, worst in evidence["largest_change_per_source"].items():
+        print("  %-28s largest metric change %.4g points, statistic %.3g" % (source, worst["metric_points"],
+                                                                               worst["statistic"]))
     if old:
         moved = [(k, old["metrics"][k]["value"], v["value"]) for k, v in pinned["metrics"].items()
                  if k in old["metrics"] and abs(old["metrics"][k]["value"] - v["value"]) > old["metrics"][k]["tolerance"]]

@@ -349,11 +349,10 @@ TEST(StptModel, DecoderSkipMotionConvolvesEachTimesSkip) {
   EXPECT_GT((out.select(1, t_shift) - identity).abs().max().item<double>(), 1e-4);
 }
 
-// (e) Every parameter gets a non-zero gradient (map prior on), SLQ on (with the per-level time
-// vectors) and off.
-// Stochastic depth as Swin's linear rule, mirrored: the encoder's 8 blocks (finest level first)
-// drop 0 .. 0.1 rising, the decoder's 8 blocks in the order they run (coarsest level first)
-// 0.1 .. 0 falling, so the coarsest blocks of both drop most.
+// Stochastic depth rising linearly over the encoder as in Swin, and mirrored over the decoder
+// (tbp's choice, stpt.h): the encoder's 8 blocks (finest level first) drop 0 .. 0.1 rising, the
+// decoder's 8 blocks in the order they run (coarsest level first) 0.1 .. 0 falling, so the
+// coarsest blocks of both drop most.
 TEST(StptModel, StochasticDepthRisesOverTheEncoderAndFallsOverTheDecoder) {
   StptModel model(Config(Shape(32, 16, 16), true, true, /*drop_path=*/0.1));
   std::vector<double> encoder, decoder;
@@ -373,6 +372,8 @@ TEST(StptModel, StochasticDepthRisesOverTheEncoderAndFallsOverTheDecoder) {
   }
 }
 
+// (e) Every parameter gets a non-zero gradient (map prior on), SLQ on (with the per-level time
+// vectors) and off.
 TEST(StptModel, GradientsReachEveryParameter) {
   const stages::TemporalShape shape = Shape(8, 13, 10);
   for (bool slq : {true, false}) {

@@ -126,11 +126,11 @@ TEST(LossesTest, UncertaintyWeightingByHand) {
     weighting->s_segmentation.fill_(0.5);
     weighting->s_centerness.fill_(1.0);
     weighting->s_offset.fill_(-1.0);
-    weighting->s_flow.fill_(0.0);
+    weighting->s_flow.fill_(2.0);  // the regularisers then do not cancel (+0.5 - 0.5 + 1)
   }
   LossTerms t{torch::tensor(2.0), torch::tensor(3.0), torch::tensor(4.0), torch::tensor(5.0), torch::tensor(6.0)};
   const double expected = std::exp(-0.5) * 2 + 0.25 + 0.5 * std::exp(-1.0) * 3 + 0.5 + 0.5 * std::exp(1.0) * 4 - 0.5 +
-                          0.5 * 5 + 0.0 + 0.7 * 6;
+                          0.5 * std::exp(-2.0) * 5 + 1.0 + 0.7 * 6;
   EXPECT_NEAR(weighting->forward(t).item<double>(), expected, 1e-5);
   EXPECT_EQ(weighting->parameters().size(), 4u);
   // Starting at s = 0 the weights are 1 and 1/2, as the protocol says.
