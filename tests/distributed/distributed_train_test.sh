@@ -61,9 +61,14 @@ problems = []
 la, lb = log(a), log(b)
 if [r["step"] for r in la] != [r["step"] for r in lb]:
     problems.append("steps %s vs %s" % ([r["step"] for r in la], [r["step"] for r in lb]))
+# The gradient norm amplifies reduction-order noise as the parameters drift apart: between 2
+# ranks and one process it differed by 7e-6, 2e-5 and 1.2e-4 (relative) at steps 1, 2 and 3 on a
+# 2-core AVX-512 machine, while without synchronised batch norm it differs by 1e-2 from step 1
+# (and the losses by 1e-4 and more), so it gets 1e-3 and the losses 1e-4.
+tolerance = {"grad_norm": 1e-3}
 for ra, rb in zip(la, lb):
     for k in ("loss", "segmentation", "centerness", "offset", "flow", "hdmap", "grad_norm"):
-        if abs(ra[k] - rb[k]) > 1e-4 * max(1.0, abs(ra[k])):
+        if abs(ra[k] - rb[k]) > tolerance.get(k, 1e-4) * max(1.0, abs(ra[k])):
             problems.append("step %d %s: %.7g vs %.7g" % (ra["step"], k, ra[k], rb[k]))
 ca = torch.load(os.path.join(a, "checkpoint.pt"))
 cb = torch.load(os.path.join(b, "checkpoint.pt"))
@@ -272,10 +277,13 @@ kill -INT "$rank1"
 wait "$launcher"
 check "rank 0 stops too and says how to go on" contains "$scratch/ablate_int.txt" \
   "rank 0/2\]: 'no_drop_path' seed 1 was interrupted by SIGINT; the same command with --resume continues it"
-check "both ranks exit 130" "$py" -c '
+# torchrun lists the workers that had exited when it looked (every 5 s); the ranks leave
+# together, so that is usually both (on a loaded machine sometimes one), and rank 0's own line
+# above says how it ended either way.
+check "the ranks exit 130" "$py" -c '
 import re, sys; t = open(sys.argv[1]).read()
 codes = re.findall(r"^\s+exitcode\s+:\s+(-?\d+)", t, re.M)  # the failure summary: one line per rank
-assert len(codes) == 2 and set(codes) == {"130"}, codes' "$scratch/ablate_int.txt"
+assert 1 <= len(codes) <= 2 and set(codes) == {"130"}, codes' "$scratch/ablate_int.txt"
 check "no rank started the next run" bash -c "! grep -q 'run 2/2' '$scratch/ablate_int.txt'"
 check "the interrupted ablation resumes under torchrun" exit_code 0 "$scratch/ablate_int_resume.txt" \
   torchrun_2 ablate_int_resume "${interrupted_ablate[@]}" --train-set max_steps=30 --train-set epochs=100 --resume
