@@ -20,8 +20,9 @@ this list, not caught. The goal is at least 90 % caught; a mutant that survives 
 a line in EQUIVALENT saying why no test can tell it from the original. Exit 0 when every mutant
 that builds is caught (or equivalent), 1 otherwise.
 
-Not run by CI: a mutant costs a compile, the relinks and its tests, 1 to 3 minutes on 2 cores;
-the whole list about an hour and a half (docs/testing.md). Debian's /usr/bin/python3.
+Not run by CI: a mutant costs a compile, the relinks and its tests, 6 to 90 seconds on 2 cores;
+the whole list about 30 minutes, plus about 10 for the copy's first build (docs/testing.md).
+Debian's /usr/bin/python3.
 """
 import argparse
 import json

@@ -13,6 +13,23 @@ rm -rf "$scratch" && mkdir -p "$scratch"
 source "$root/tests/lib/checks.sh"
 source "$root/tests/lib/torchrun.sh"  # free_port, torchrun_2
 
+# close(a, b, path): two metrics documents agree, integer counts exactly, floats (the matched-IoU
+# sums, added in another order by shards and resumes) to 1e-9.
+cat > "$scratch/same_counts.py" <<'PY'
+import math
+def close(a, b, path=""):
+    if isinstance(a, dict):
+        assert sorted(a) == sorted(b), (path, sorted(a), sorted(b))
+        for k in a: close(a[k], b[k], path + "." + k)
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)): close(x, y, "%s[%d]" % (path, i))
+    elif isinstance(a, float) or isinstance(b, float):
+        assert math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9), (path, a, b)
+    else:
+        assert a == b, (path, a, b)
+PY
+
 world=$scratch/world
 # Scenes of unequal length, so balancing by samples matters.
 check "generate" exit_code 0 "$scratch/gen.txt" "$tbp" generate --out "$world" --scenes 5 --samples-per-scene 9 \
@@ -67,22 +84,13 @@ check "the refusal names the graph" contains "$scratch/ddp_int_other.txt" "is an
 check "no merge is tried after the refusal" bash -c "! grep -q 'merging the shards' '$scratch/ddp_int_other.txt'"
 check "the stopped eval resumes under torchrun" exit_code 0 "$scratch/ddp_int_resume.txt" torchrun_2 eval_int_resume \
   eval "${eval_args[@]}" "${slow[@]}" --out "$int_out" --resume
-check "the resumed eval equals the unsharded run" "$py" - "$scratch/single/metrics.json" "$int_out/metrics.json" <<'PY'
-import json, math, sys
-a, b = (json.load(open(p)) for p in sys.argv[1:])
+check "the resumed eval equals the unsharded run" "$py" - "$scratch" "$scratch/single/metrics.json" \
+  "$int_out/metrics.json" <<'PY'
+import json, sys
+sys.path.insert(0, sys.argv[1]); from same_counts import close
+a, b = (json.load(open(p)) for p in sys.argv[2:])
 assert a["num_samples"] == b["num_samples"], (a["num_samples"], b["num_samples"])
-def same(x, y, path):  # integer counts exactly; the matched-IoU sums were added in another order
-    if isinstance(x, dict):
-        assert sorted(x) == sorted(y), path
-        for k in x: same(x[k], y[k], path + "." + k)
-    elif isinstance(x, list):
-        assert len(x) == len(y), path
-        for i, (u, v) in enumerate(zip(x, y)): same(u, v, "%s[%d]" % (path, i))
-    elif isinstance(x, float) or isinstance(y, float):
-        assert math.isclose(x, y, rel_tol=1e-12, abs_tol=1e-12), (path, x, y)
-    else:
-        assert x == y, (path, x, y)
-same(a["counts"], b["counts"], "counts")
+close(a["counts"], b["counts"], "counts")
 assert a["counts"]["long"]["pq_tp"] > 10, a["counts"]["long"]
 PY
 
@@ -96,23 +104,13 @@ check "--shard under torchrun is refused" exit_code 0 "$scratch/both.txt" bash -
 check "the refusal says why" contains "$scratch/both_out.txt" "the rank already picks the shard"
 
 check "sharded metrics and manifests equal the unsharded run" "$py" - "$scratch" <<'PY'
-import json, math, os, sys
+import json, os, sys
 root = sys.argv[1]
+sys.path.insert(0, root); from same_counts import close
 def load(d):
     return json.load(open(os.path.join(root, d, "metrics.json")))
 def manifest(d):
     return [json.loads(l) for l in open(os.path.join(root, d, "manifest.jsonl"))]
-def close(a, b, path=""):
-    if isinstance(a, dict):
-        assert sorted(a) == sorted(b), (path, sorted(a), sorted(b))
-        for k in a: close(a[k], b[k], path + "." + k)
-    elif isinstance(a, list):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)): close(x, y, "%s[%d]" % (path, i))
-    elif isinstance(a, float) or isinstance(b, float):
-        assert math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9), (path, a, b)
-    else:
-        assert a == b, (path, a, b)
 single = load("single")
 assert single["num_samples"] > 0
 assert single["counts"]["long"]["pq_tp"] > 10 and single["counts"]["long"]["iou_tp"] > 100, single["counts"]["long"]

@@ -145,6 +145,9 @@ def generator_version(world_dir):
 # --- compare -----------------------------------------------------------------------------------
 
 def compare(expected_file, eval_dir, world_dir):
+    if not os.path.exists(expected_file):
+        print("%s: no pinned outputs; pin them with scripts/pin_outputs.sh --why \"...\"" % expected_file)
+        return 1
     with open(expected_file) as f:
         expected = json.load(f)
     name = expected["model"]
