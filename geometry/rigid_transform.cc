@@ -27,6 +27,12 @@ void RigidToProto(const Vec3& translation, const QuatWxyz& rotation_wxyz, RigidT
   for (double v : rotation_wxyz) out->add_rotation(v);
 }
 
+StatusOr<Eigen::Matrix4d> BevFrameToGlobal(const RigidTransform& lidar_ego_to_global, const std::string& what,
+                                           bool unit_rotation) {
+  TBP_RETURN_IF_ERROR(CheckRigidTransform(lidar_ego_to_global, what, unit_rotation));
+  return YawOnly(RigidFromProto(lidar_ego_to_global).Matrix());
+}
+
 at::Tensor RigidTransformTensor(const RigidTransform& t, at::ScalarType type) {
   return Matrix4dToTensor(RigidFromProto(t).Matrix(), type);
 }

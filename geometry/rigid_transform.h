@@ -21,6 +21,13 @@ Status CheckRigidTransform(const RigidTransform& t, const std::string& what, boo
 Rigid RigidFromProto(const RigidTransform& t);
 void RigidToProto(const Vec3& translation, const QuatWxyz& rotation_wxyz, RigidTransform* out);
 
+// A frame's flat BEV frame G = YawOnly(lidar ego -> global), from its LIDAR_TOP ego pose: the
+// frame its labels are drawn in, lift-splat splats into and the temporal buffer warps between.
+// Errors as CheckRigidTransform, naming `what`; without `unit_rotation` the quaternion is
+// normalised (lift-splat's lenience: the buffer, which needs exact poses, insists).
+StatusOr<Eigen::Matrix4d> BevFrameToGlobal(const RigidTransform& lidar_ego_to_global, const std::string& what,
+                                           bool unit_rotation = true);
+
 // RigidFromProto(t).Matrix() as a [4, 4] tensor of `type`.
 at::Tensor RigidTransformTensor(const RigidTransform& t, at::ScalarType type);
 

@@ -15,6 +15,7 @@ add_subdirectory(heads)
 # whole model a graph describes.
 add_library(tbp_model SHARED
   model_part.cc
+  batched_node.cc
   checkpoint.cc
   graph_model.cc)
 target_include_directories(tbp_model PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)

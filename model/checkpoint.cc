@@ -27,14 +27,20 @@ std::map<std::string, CachedFile>& Cache() {
 
 std::string PartOf(const std::string& key) { return key.substr(0, key.find('.')); }
 
+std::string Listed(const std::vector<std::string>& names) {
+  std::string list;
+  for (const std::string& n : names) list += (list.empty() ? "" : ", ") + n;
+  return list;
+}
+
 }  // namespace
 
 Status WriteCheckpoint(const std::string& path, const CheckpointParts& parts) {
   NamedTensors all;
+  const std::vector<std::string> known = ModelPartRegistry::Global().PartNames();
   for (const auto& [part, module] : parts) {
-    const auto& known = ModelPartNames();
     TBP_RET_CHECK(std::find(known.begin(), known.end(), part) != known.end(),
-                  "checkpoint part '" << part << "' is not one of backbone, encoder, map_head, temporal, heads");
+                  "checkpoint part '" << part << "' is not one of " << Listed(known));
     for (auto& [name, tensor] : ModuleStateDict(*module)) all.emplace_back(part + "." + name, tensor);
   }
   const std::string tmp = path + ".tmp";
@@ -66,16 +72,14 @@ StatusOr<std::shared_ptr<const NamedTensors>> ReadCheckpoint(const std::string& 
 
 Status LoadCheckpointPart(torch::nn::Module& module, const std::string& path, const std::string& part) {
   TBP_ASSIGN_OR_RETURN(std::shared_ptr<const NamedTensors> tensors, ReadCheckpoint(path));
-  const auto& known = ModelPartNames();
+  const std::vector<std::string> known = ModelPartRegistry::Global().PartNames();
   std::set<std::string> strangers;
   for (const auto& [name, tensor] : *tensors) {
     if (std::find(known.begin(), known.end(), PartOf(name)) == known.end()) strangers.insert(name);
   }
   if (!strangers.empty()) {
-    std::string list;
-    for (const std::string& s : strangers) list += (list.empty() ? "" : ", ") + s;
-    return InvalidArgumentError(StrCat() << path << ": tensors outside every model part (backbone, encoder, "
-                                         << "map_head, temporal, heads): " << list);
+    return InvalidArgumentError(StrCat() << path << ": tensors outside every model part (" << Listed(known)
+                                         << "): " << Listed({strangers.begin(), strangers.end()}));
   }
   LoadStateDictOptions options;
   options.prefix = part + ".";

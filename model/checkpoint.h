@@ -2,9 +2,10 @@
 //
 //   Format   A zip-format torch.save file holding one flat dict name -> tensor, written by
 //            model/backbone/state_dict_io (Python reads it with torch.load(path)). Names are
-//            "<part>.<module state_dict name>", part one of ModelPartNames().
+//            "<part>.<module state_dict name>", part a registered model part's name
+//            (ModelPartRegistry::PartNames: the built-in nodes' and the loaded plugins').
 //   Writing  WriteCheckpoint writes <path>.tmp then renames it, so a reader never sees half a
-//            file; parts are written in model order.
+//            file; parts are written in the order given.
 //   Loading  LoadCheckpointPart copies the "<part>." tensors into the module, or nothing:
 //            every missing, unexpected or mis-shaped tensor of that part is named, and so is
 //            every key whose prefix is no known part. Errors start with the file's path.

@@ -3,9 +3,7 @@
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/message.h>
 
-#include <algorithm>
-
-#include "core/graph_config.h"
+#include "core/graph_builder.h"
 
 namespace tbp::stages {
 
@@ -19,25 +17,23 @@ int64_t InitSeedOf(const google::protobuf::Message& options) {
 }
 
 StatusOr<std::vector<GraphModelPart>> BuildGraphModel(const GraphConfig& config) {
+  TBP_ASSIGN_OR_RETURN(const ValidatedGraph graph, BuildGraph(config));
   std::vector<GraphModelPart> parts;
-  for (const NodeConfig& node : config.node()) {
-    const ModelPartInfo* info = ModelPartRegistry::Global().Find(node.node());
+  for (const BuiltNode& node : graph.nodes) {
+    const ModelPartInfo* info = ModelPartRegistry::Global().Find(node.type);
     if (info == nullptr) continue;
     for (const GraphModelPart& p : parts) {
-      TBP_RET_CHECK(p.part != info->part, "nodes '" << p.node_name << "' and '" << node.name()
+      TBP_RET_CHECK(p.part != info->part, "nodes '" << p.node_name << "' and '" << node.name
                                                     << "' both own model part '" << info->part << "'");
     }
-    TBP_ASSIGN_OR_RETURN(std::unique_ptr<google::protobuf::Message> options, UnpackNodeOptions(node));
-    StatusOr<ModulePtr> module = BuildSeededPart(*info, *options, InitSeedOf(*options));
+    TBP_RET_CHECK(node.options != nullptr,
+                  "node '" << node.name << "' owns model part '" << info->part << "' but its type takes no options");
+    StatusOr<ModulePtr> module = BuildSeededPart(*info, *node.options, InitSeedOf(*node.options));
     if (!module.ok()) {
-      return Status(module.status().code(), StrCat() << "node '" << node.name() << "': " << module.status().message());
+      return Status(module.status().code(), StrCat() << "node '" << node.name << "': " << module.status().message());
     }
-    parts.push_back({node.name(), info->part, *module});
+    parts.push_back({node.name, info->part, *module});
   }
-  const auto& order = ModelPartNames();
-  std::sort(parts.begin(), parts.end(), [&](const GraphModelPart& a, const GraphModelPart& b) {
-    return std::find(order.begin(), order.end(), a.part) < std::find(order.begin(), order.end(), b.part);
-  });
   return parts;
 }
 

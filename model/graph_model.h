@@ -1,7 +1,7 @@
 // The whole model a graph describes: every node that owns a model part, built exactly as the
-// node builds it in Open (same options, same seed), in model order. Used by
-// `tbp init-checkpoint` and by the trainer, so a checkpoint written from a graph loads into
-// that graph's nodes name for name.
+// node builds it in Open (same options, same seed), in the graph's topological order (the
+// trainer's). Used by `tbp init-checkpoint` and the paper benchmark's part checks, so a
+// checkpoint written from a graph loads into that graph's nodes name for name.
 #pragma once
 
 #include <string>
@@ -23,7 +23,8 @@ struct GraphModelPart {
 // The seed a model node's options carry (field init.seed; 1 when the options have none).
 int64_t InitSeedOf(const google::protobuf::Message& options);
 
-// Errors: a model part owned by two nodes, a node whose options do not build.
+// Errors: the graph's own (BuildGraph), a model part owned by two nodes, a node whose options
+// do not build.
 StatusOr<std::vector<GraphModelPart>> BuildGraphModel(const GraphConfig& config);
 
 }  // namespace tbp::stages

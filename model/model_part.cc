@@ -2,6 +2,7 @@
 
 #include <google/protobuf/message.h>
 
+#include <algorithm>
 #include <iostream>
 #include <mutex>
 
@@ -39,6 +40,14 @@ const ModelPartInfo* ModelPartRegistry::Find(const std::string& node_type) const
     if (p.node_type == node_type) return &p;
   }
   return nullptr;
+}
+
+std::vector<std::string> ModelPartRegistry::PartNames() const {
+  std::vector<std::string> names;
+  for (const ModelPartInfo& p : parts_) names.push_back(p.part);
+  std::sort(names.begin(), names.end());
+  names.erase(std::unique(names.begin(), names.end()), names.end());
+  return names;
 }
 
 Status RunSeeded(const std::string& part, int64_t seed, const std::function<Status()>& build) {

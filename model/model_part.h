@@ -1,8 +1,9 @@
 // Model parts: the LibTorch modules that graph nodes run, built the same way by the node
-// (in Open) and by whole-model tools (`tbp init-checkpoint`, the trainer).
+// (in Open, which the trainer calls too) and by `tbp init-checkpoint` (model/graph_model.h).
 //
-//   Parts      One module per model node, named by the part prefix it has in a checkpoint:
-//              backbone, encoder (PoseSync or lift-splat), map_head, temporal, heads.
+//   Parts      One module per model node, named by the part prefix it has in a checkpoint.
+//              The built-in nodes' parts: backbone, encoder (PoseSync or lift-splat),
+//              map_head, temporal, heads; a plugin's node registers its own.
 //   Registry   A node type that owns a part registers a builder with
 //              TBP_REGISTER_MODEL_PART(NodeClass, "part", BuildFn); BuildFn gets the node's
 //              options message (its contract's type) and returns the module.
@@ -35,12 +36,6 @@ namespace tbp::stages {
 using ModulePtr = std::shared_ptr<torch::nn::Module>;
 using ModelPartBuilder = std::function<StatusOr<ModulePtr>(const google::protobuf::Message& options)>;
 
-// Checkpoint prefixes, in model order.
-inline const std::vector<std::string>& ModelPartNames() {
-  static const std::vector<std::string> names = {"backbone", "encoder", "map_head", "temporal", "heads"};
-  return names;
-}
-
 struct ModelPartInfo {
   std::string node_type;  // e.g. "BackboneNode"
   std::string part;       // e.g. "backbone"
@@ -52,6 +47,9 @@ class ModelPartRegistry {
   static ModelPartRegistry& Global();
   bool Register(ModelPartInfo info);
   const ModelPartInfo* Find(const std::string& node_type) const;  // null when not a model node
+  // Every registered part name (the checkpoint prefixes this process knows), sorted, unique.
+  std::vector<std::string> PartNames() const;
+
  private:
   std::vector<ModelPartInfo> parts_;
 };

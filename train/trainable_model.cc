@@ -2,136 +2,183 @@
 
 #include <google/protobuf/message.h>
 
-#include "core/graph_config.h"
+#include <algorithm>
+#include <map>
+#include <set>
+
+#include "core/graph_builder.h"
 #include "data/images/image_ops.h"
-#include "data/labels/bev_warp.h"
-#include "data/labels/ego_motion.h"
 #include "geometry/bev_grid_options.h"
-#include "geometry/matrix_tensor.h"
-#include "model/backbone/resnet_fpn.h"
-#include "model/backbone/tiny_backbone.h"
-#include "model/graph_model.h"
-#include "model/lift_splat/lift_splat.h"
-#include "model/model_part.h"
-#include "model/posesync/posesync_encoder.h"
-#include "model/posesync/posesync_ops.h"
-#include "stages/heads/heads_options.pb.h"
+#include "model/batched_node.h"
 #include "stages/image_decode/image_decode_options.pb.h"
-#include "stages/lift_splat/lift_splat_node.h"
-#include "stages/lift_splat/lift_splat_options.pb.h"
-#include "stages/posesync/posesync_node.h"
+#include "stages/stages.h"
 #include "stages/temporal_buffer/temporal_buffer_options.pb.h"
-#include "stages/temporal_model/temporal_model_node.h"
+#include "stages/temporal_model/temporal_model_options.pb.h"
 
 namespace tbp::train {
+
+struct TrainableModel::PathNode {
+  std::string name, type;
+  std::shared_ptr<const google::protobuf::Message> options;  // outlives the node's Open
+  std::unique_ptr<Node> node;
+  stages::BatchedNode* batched = nullptr;
+  std::vector<std::string> input_streams, output_streams;
+};
+
 namespace {
 
-using stages::ModulePtr;
-
-// The single node of `type` in the graph, with its typed options.
+// The one node whose options are of type Options: the data side's source of a fact (the image
+// size, the window, the future frames) whatever the node's registered type.
 template <typename Options>
-StatusOr<Options> OptionsOfOnly(const GraphConfig& config, const std::string& type, bool required, bool* found) {
-  const NodeConfig* match = nullptr;
-  for (const NodeConfig& node : config.node()) {
-    if (node.node() != type) continue;
-    TBP_RET_CHECK(match == nullptr, "graph '" << config.name() << "' has two " << type << " nodes ('" << match->name()
-                                              << "', '" << node.name() << "'); training needs one");
-    match = &node;
+StatusOr<const Options*> OptionsOfTheOne(const ValidatedGraph& graph, const char* role) {
+  const Options* found = nullptr;
+  std::string names;
+  for (const BuiltNode& node : graph.nodes) {
+    const auto* typed = dynamic_cast<const Options*>(node.options.get());
+    if (typed == nullptr) continue;
+    names += (names.empty() ? "'" : ", '") + node.name + "'";
+    if (found != nullptr) {
+      return InvalidArgumentError(StrCat()
+                                  << "graph '" << graph.config.name() << "' has several " << role << " (" << names
+                                  << ", options " << Options::descriptor()->full_name() << "); training needs one");
+    }
+    found = typed;
   }
-  if (found != nullptr) *found = match != nullptr;
-  if (match == nullptr) {
-    TBP_RET_CHECK(!required, "graph '" << config.name() << "' has no " << type << " node; training needs one");
-    return Options();
+  TBP_RET_CHECK(found != nullptr, "graph '" << graph.config.name() << "' has no " << role << " (a node with options "
+                                            << Options::descriptor()->full_name() << "); training needs one");
+  return found;
+}
+
+int NodeWithOptions(const ValidatedGraph& graph, const google::protobuf::Message* options) {
+  for (size_t i = 0; i < graph.nodes.size(); ++i) {
+    if (graph.nodes[i].options.get() == options) return static_cast<int>(i);
   }
-  TBP_ASSIGN_OR_RETURN(std::unique_ptr<google::protobuf::Message> message, UnpackNodeOptions(*match));
-  Options options;
-  options.CopyFrom(*message);
-  return options;
+  return -1;
+}
+
+// The nodes downstream of `from` that are, or feed, a node owning a model part: the model
+// path, in topological order. Errors: no part downstream, a part the decoder does not reach.
+StatusOr<std::vector<int>> ModelPath(const ValidatedGraph& graph, int from) {
+  const std::vector<int> downstream = DownstreamNodes(graph, from);
+  const std::set<int> reached(downstream.begin(), downstream.end());
+  std::vector<bool> on_path(graph.nodes.size(), false);
+  std::vector<int> stack;
+  for (size_t i = 0; i < graph.nodes.size(); ++i) {
+    if (stages::ModelPartRegistry::Global().Find(graph.nodes[i].type) == nullptr) continue;
+    TBP_RET_CHECK(reached.count(static_cast<int>(i)) > 0,
+                  "node '" << graph.nodes[i].name << "' owns a model part but no stream from the image decoder '"
+                           << graph.nodes[from].name << "' reaches it");
+    on_path[i] = true;
+    stack.push_back(static_cast<int>(i));
+  }
+  TBP_RET_CHECK(!stack.empty(), "graph '" << graph.config.name() << "' has no node owning a model part");
+  while (!stack.empty()) {  // upstream of the parts, up to the decoder
+    const int at = stack.back();
+    stack.pop_back();
+    for (const PortRef& source : graph.nodes[at].sources) {
+      if (source.node == from || on_path[source.node] || reached.count(source.node) == 0) continue;
+      on_path[source.node] = true;
+      stack.push_back(source.node);
+    }
+  }
+  std::vector<int> path;
+  for (size_t i = 0; i < graph.nodes.size(); ++i) {
+    if (on_path[i]) path.push_back(static_cast<int>(i));
+  }
+  return path;
 }
 
 }  // namespace
 
-StatusOr<std::unique_ptr<TrainableModel>> TrainableModel::Create(const GraphConfig& config) {
+TrainableModel::~TrainableModel() = default;
+
+StatusOr<std::unique_ptr<TrainableModel>> TrainableModel::Create(const GraphConfig& config,
+                                                                 const std::string& checkpoint) {
   std::unique_ptr<TrainableModel> model(new TrainableModel());
-  ModelSpec& spec = model->spec_;
-
-  TBP_ASSIGN_OR_RETURN(auto decode, OptionsOfOnly<ImageDecodeOptions>(config, "ImageDecodeNode", true, nullptr));
-  spec.image_height = decode.height();
-  spec.image_width = decode.width();
-  for (int c = 0; c < 3; ++c) {
-    spec.mean[c] = decode.mean_size() == 3 ? decode.mean(c) : stages::kImageNetMean[c];
-    spec.std[c] = decode.std_size() == 3 ? decode.std(c) : stages::kImageNetStd[c];
-  }
-  TBP_ASSIGN_OR_RETURN(auto buffer, OptionsOfOnly<TemporalBufferOptions>(config, "TemporalBufferNode", true, nullptr));
-  spec.frames = buffer.frames();
-  spec.warp = buffer.mode() == TemporalBufferOptions::WARP;
-  model->warp_nearest_ = buffer.sampling() == TemporalBufferOptions::NEAREST;
-  TBP_ASSIGN_OR_RETURN(auto temporal, OptionsOfOnly<TemporalModelOptions>(config, "TemporalModelNode", true, nullptr));
-  spec.future_frames = temporal.future_frames();
-  spec.grid = geometry::BevGridFrom(temporal.grid());
-  TBP_RET_CHECK(temporal.past_frames() == spec.frames,
-                "TemporalModelNode past_frames (" << temporal.past_frames() << ") differs from the buffer's frames ("
-                                                  << spec.frames << ")");
-
-  // Every part as its node builds it; the temporal model again through its implementation
-  // (same seed, same weights) because training calls its Forward.
-  TBP_ASSIGN_OR_RETURN(std::vector<stages::GraphModelPart> parts, stages::BuildGraphModel(config));
-  for (const stages::GraphModelPart& p : parts) {
-    if (p.part == "temporal") {
-      TBP_RETURN_IF_ERROR(stages::RunSeeded("temporal", temporal.init().seed(), [&]() -> Status {
-        TBP_ASSIGN_OR_RETURN(model->temporal_, stages::CreateTemporalModel(temporal));
-        return OkStatus();
-      }));
-      model->parts_.emplace_back(p.part, model->temporal_->module());
-      continue;
-    }
-    model->parts_.emplace_back(p.part, p.module);
-    if (p.part == "backbone") model->backbone_ = p.module;
-    if (p.part == "encoder") model->encoder_ = p.module;
-    if (p.part == "map_head") model->map_head_ = p.module;
-    if (p.part == "heads") model->heads_ = p.module;
-  }
-  for (auto [name, present] :
-       {std::pair{"backbone", model->backbone_ != nullptr}, std::pair{"encoder", model->encoder_ != nullptr},
-        std::pair{"map_head", model->map_head_ != nullptr}, std::pair{"temporal", model->temporal_ != nullptr},
-        std::pair{"heads", model->heads_ != nullptr}}) {
-    TBP_RET_CHECK(present, "graph '" << config.name() << "' has no node owning model part '" << name << "'");
-  }
-  model->tiny_backbone_ = std::dynamic_pointer_cast<stages::TinyBackboneImpl>(model->backbone_) != nullptr;
-
-  if (spec.warp) {
-    bool found = false;
-    TBP_ASSIGN_OR_RETURN(auto lift, OptionsOfOnly<LiftSplatOptions>(config, "LiftSplatNode", true, &found));
-    model->lift_level_ = lift.level();
-    TBP_RET_CHECK(std::dynamic_pointer_cast<stages::LiftSplatImpl>(model->encoder_) != nullptr,
-                  "the buffer is in WARP mode but the encoder is not a LiftSplatNode");
-  } else {
-    TBP_ASSIGN_OR_RETURN(auto posesync, OptionsOfOnly<PoseSyncOptions>(config, "PoseSyncNode", true, nullptr));
-    stages::PillarOptions pillars;
-    pillars.grid = geometry::BevGridFrom(posesync.grid());
-    pillars.z_min = posesync.z_min();
-    pillars.z_max = posesync.z_max();
-    pillars.anchors = posesync.anchors();
-    model->pillars_ = stages::PillarPoints(pillars);
-    TBP_RET_CHECK(posesync.image_height() == spec.image_height && posesync.image_width() == spec.image_width,
-                  "PoseSyncNode image size " << posesync.image_height() << "x" << posesync.image_width()
-                                             << " differs from the decode size " << spec.image_height << "x"
-                                             << spec.image_width);
-  }
+  TBP_RETURN_IF_ERROR(model->OpenPath(config, checkpoint));
   model->Train(true);
   return model;
+}
+
+Status TrainableModel::OpenPath(const GraphConfig& config, const std::string& checkpoint) {
+  stages::LinkBuiltinStages();  // a graph of built-in nodes builds whoever calls (no set-up needed)
+  TBP_ASSIGN_OR_RETURN(const ValidatedGraph graph, BuildGraph(config));
+  TBP_ASSIGN_OR_RETURN(const ImageDecodeOptions* decode, OptionsOfTheOne<ImageDecodeOptions>(graph, "image decoder"));
+  spec_.image_height = decode->height();
+  spec_.image_width = decode->width();
+  for (int c = 0; c < 3; ++c) {
+    spec_.mean[c] = decode->mean_size() == 3 ? decode->mean(c) : stages::kImageNetMean[c];
+    spec_.std[c] = decode->std_size() == 3 ? decode->std(c) : stages::kImageNetStd[c];
+  }
+  TBP_ASSIGN_OR_RETURN(const TemporalBufferOptions* buffer,
+                       OptionsOfTheOne<TemporalBufferOptions>(graph, "temporal buffer"));
+  spec_.frames = buffer->frames();
+  spec_.warp = buffer->mode() == TemporalBufferOptions::WARP;
+  TBP_ASSIGN_OR_RETURN(const TemporalModelOptions* temporal,
+                       OptionsOfTheOne<TemporalModelOptions>(graph, "temporal model"));
+  spec_.future_frames = temporal->future_frames();
+  spec_.grid = geometry::BevGridFrom(temporal->grid());
+
+  const int decoder = NodeWithOptions(graph, decode);
+  TBP_RET_CHECK(graph.nodes[decoder].output_streams.size() == 1,
+                "image decoder '" << graph.nodes[decoder].name << "' must have one output stream");
+  input_stream_ = graph.nodes[decoder].output_streams[0];
+  if (!checkpoint.empty()) params_.values["checkpoint"] = checkpoint;
+
+  TBP_ASSIGN_OR_RETURN(const std::vector<int> path, ModelPath(graph, decoder));
+  std::set<std::string> available = {input_stream_};
+  std::map<std::string, std::string> owner_of_part;
+  for (const int index : path) {
+    const BuiltNode& built = graph.nodes[index];
+    for (size_t port = 0; port < built.input_streams.size(); ++port) {
+      TBP_RET_CHECK(available.count(built.input_streams[port]) > 0,
+                    "node '" << built.name << "' on the model path reads stream '" << built.input_streams[port]
+                             << "' from node '" << graph.nodes[built.sources[port].node].name
+                             << "', which is not on the path from the image decoder; training has no batch for it");
+    }
+    available.insert(built.output_streams.begin(), built.output_streams.end());
+    PathNode p{built.name, built.type,          built.options,       built.factory(),
+               nullptr,    built.input_streams, built.output_streams};
+    p.batched = dynamic_cast<stages::BatchedNode*>(p.node.get());
+    TBP_RET_CHECK(p.batched != nullptr, "node '" << built.name << "' (" << built.type
+                                                 << ") is on the model path from the decoder to the heads but has "
+                                                 << "no batched forward (model/batched_node.h); training cannot "
+                                                 << "run through it");
+    OpenContext ctx(built.name, built.options.get(), &params_);
+    Status opened = p.node->Open(ctx);
+    if (!opened.ok()) {
+      return Status(opened.code(), StrCat() << "node '" << built.name << "': " << opened.message());
+    }
+    if (const stages::ModelPartInfo* info = stages::ModelPartRegistry::Global().Find(built.type)) {
+      auto [it, fresh] = owner_of_part.emplace(info->part, built.name);
+      TBP_RET_CHECK(
+          fresh, "nodes '" << it->second << "' and '" << built.name << "' both own model part '" << info->part << "'");
+      stages::ModulePtr module = p.batched->PartModule();
+      TBP_RET_CHECK(module != nullptr, "node '" << built.name << "' owns model part '" << info->part
+                                                << "' but holds no module after Open");
+      parts_.emplace_back(info->part, std::move(module));
+    }
+    path_.push_back(std::move(p));
+  }
+  return OkStatus();
 }
 
 void TrainableModel::Train(bool on) {
   for (auto& [name, module] : parts_) module->train(on);
 }
 
-std::vector<torch::Tensor> TrainableModel::BackboneParameters() const { return backbone_->parameters(); }
+std::vector<torch::Tensor> TrainableModel::BackboneParameters() const {
+  std::vector<torch::Tensor> out;
+  for (const auto& [name, module] : parts_) {
+    if (name == "backbone") out = module->parameters();
+  }
+  return out;
+}
 
 std::vector<torch::Tensor> TrainableModel::OtherParameters() const {
   std::vector<torch::Tensor> out;
   for (const auto& [name, module] : parts_) {
-    if (module == backbone_) continue;
+    if (name == "backbone") continue;
     for (const torch::Tensor& p : module->parameters()) out.push_back(p);
   }
   return out;
@@ -151,74 +198,38 @@ Status TrainableModel::Load(const std::string& checkpoint) {
 ModelOutputs TrainableModel::Forward(const ModelInputs& in) {
   TORCH_CHECK(in.images.dim() == 6 && in.images.size(1) == spec_.frames, "TrainableModel: images must be [B, ",
               spec_.frames, ", N, 3, H, W], got ", in.images.sizes());
-  const int64_t b = in.images.size(0), f = in.images.size(1), n = in.images.size(2);
-  const torch::Tensor flat = in.images.reshape({b * f * n, 3, in.images.size(4), in.images.size(5)});
-  const std::vector<torch::Tensor> levels =
-      tiny_backbone_ ? std::dynamic_pointer_cast<stages::TinyBackboneImpl>(backbone_)->forward(flat)
-                     : std::dynamic_pointer_cast<stages::ResNetFpnImpl>(backbone_)->forward(flat);
-  const torch::Tensor bev = spec_.warp ? EncodeWarp(levels, in) : EncodePoseSync(levels, in);  // [B, F, C, X, Y]
-
-  ModelOutputs out;
-  const stages::HdMapOutputs map =
-      std::dynamic_pointer_cast<stages::HdMapHeadImpl>(map_head_)->forward(bev.select(1, f - 1));
-  out.hdmap_logits = map.logits;
-  const torch::Tensor states = temporal_->Forward(bev, map.map_feat);
-  out.heads = std::dynamic_pointer_cast<stages::BevHeadsImpl>(heads_)->forward(states);
-  return out;
-}
-
-torch::Tensor TrainableModel::EncodePoseSync(const std::vector<torch::Tensor>& levels, const ModelInputs& in) {
-  const int64_t b = in.images.size(0), f = in.images.size(1), n = in.images.size(2);
-  auto encoder = std::dynamic_pointer_cast<stages::PoseSyncEncoderImpl>(encoder_);
-  std::vector<torch::Tensor> feats;
-  for (const torch::Tensor& level : levels) {
-    feats.push_back(level.view({b * f, n, level.size(1), level.size(2), level.size(3)}));
-  }
-  // Every frame of sample i projects into sample i's present grid (PoseSync's one step).
-  std::vector<torch::Tensor> projections;
-  for (int64_t i = 0; i < b; ++i) {
-    projections.push_back(stages::ProjectionMatrices(in.intrinsics[i], in.sensor_to_ego[i], in.ego_to_global[i],
-                                                     in.bev_to_global[i][f - 1]));
-  }
-  auto [locations, mask] =
-      stages::ProjectPillars(torch::cat(projections, 0), pillars_, spec_.image_height, spec_.image_width);
-  const torch::Tensor bev = encoder->forward(feats, locations, mask);  // [B*F, C, X, Y]
-  return bev.view({b, f, bev.size(1), bev.size(2), bev.size(3)});
-}
-
-torch::Tensor TrainableModel::EncodeWarp(const std::vector<torch::Tensor>& levels, const ModelInputs& in) {
-  const int64_t b = in.images.size(0), f = in.images.size(1), n = in.images.size(2);
-  auto lift = std::dynamic_pointer_cast<stages::LiftSplatImpl>(encoder_);
-  const torch::Tensor& level = levels.at(lift_level_);
-  const torch::Tensor feats = level.view({b * f, n, level.size(1), level.size(2), level.size(3)});
-  // cam -> own BEV frame = inv(G_frame) * ego_to_global * sensor_to_ego, per camera.
-  const torch::Tensor bev_from_global = torch::linalg_inv(in.bev_to_global.to(torch::kDouble));  // [B, F, 4, 4]
-  const torch::Tensor cam_to_bev =
-      torch::matmul(torch::matmul(bev_from_global.unsqueeze(2), in.ego_to_global.to(torch::kDouble)),
-                    in.sensor_to_ego.to(torch::kDouble))
-          .to(torch::kFloat)
-          .reshape({b * f, n, 4, 4});
-  const torch::Tensor own = lift->forward(feats, in.intrinsics.reshape({b * f, n, 3, 3}), cam_to_bev);
-  const torch::Tensor per_frame = own.view({b, f, own.size(1), own.size(2), own.size(3)});
-  // Past frames move into the present by the rigid warp the buffer's WARP mode applies.
-  std::vector<torch::Tensor> samples;
-  for (int64_t i = 0; i < b; ++i) {
-    const Eigen::Matrix4d present_inv = geometry::TensorToMatrix4d(in.bev_to_global[i][f - 1]).inverse();
-    std::vector<torch::Tensor> frames;
-    for (int64_t t = 0; t < f; ++t) {
-      if (t == f - 1) {
-        frames.push_back(per_frame[i][t]);
-        continue;
-      }
-      const labels::Pose6 motion =
-          labels::MatrixToPose6(present_inv * geometry::TensorToMatrix4d(in.bev_to_global[i][t]));
-      frames.push_back(
-          labels::WarpBev(per_frame[i][t], motion, spec_.grid, labels::WarpMode::kRigid,
-                          warp_nearest_ ? labels::WarpSampling::kNearest : labels::WarpSampling::kBilinear));
+  const stages::BatchContext context{in.bev_to_global};
+  std::map<std::string, stages::TensorBatch> streams;
+  streams[input_stream_] = {{"image", in.images},
+                            {"intrinsics", in.intrinsics},
+                            {"sensor_to_ego", in.sensor_to_ego},
+                            {"ego_to_global", in.ego_to_global}};
+  stages::TensorBatch produced;  // every tensor the path makes, by name
+  for (PathNode& p : path_) {
+    std::vector<stages::TensorBatch> inputs;
+    for (const std::string& stream : p.input_streams) inputs.push_back(streams.at(stream));
+    StatusOr<std::vector<stages::TensorBatch>> outputs = p.batched->ForwardBatch(inputs, context);
+    TORCH_CHECK(outputs.ok(), "node '", p.name, "' (", p.type, "): ", outputs.status().message());
+    TORCH_CHECK(outputs->size() == p.output_streams.size(), "node '", p.name, "' returned ", outputs->size(),
+                " batched outputs for its ", p.output_streams.size(), " output ports");
+    for (size_t o = 0; o < outputs->size(); ++o) {
+      for (const auto& [name, tensor] : (*outputs)[o]) produced[name] = tensor;
+      streams[p.output_streams[o]] = std::move((*outputs)[o]);
     }
-    samples.push_back(torch::stack(frames, 0));
   }
-  return torch::stack(samples, 0);
+  auto take = [&](const char* name) {
+    auto it = produced.find(name);
+    TORCH_CHECK(it != produced.end(), "TrainableModel: no node on the model path produces '", name,
+                "', which the losses need");
+    return it->second;
+  };
+  ModelOutputs out;
+  out.heads.segmentation = take("segmentation_logits");
+  out.heads.centerness = take("centerness_logits");
+  out.heads.offset = take("offset");
+  out.heads.flow = take("flow");
+  out.hdmap_logits = take("hdmap_logits");
+  return out;
 }
 
 }  // namespace tbp::train

@@ -1,17 +1,24 @@
-// The whole TBP-Former model of a graph as one differentiable function, for training.
+// The model of a graph as one differentiable function, for training: the graph's own nodes.
 //
-// The graph runs the model as nodes, one sample and one camera or frame per task; training
-// needs the same computation over a batch with gradients. TrainableModel builds every part
-// exactly as the graph's nodes do (same options, same seeds: a seeded TrainableModel and a
-// seeded `tbp run` hold identical weights) and chains them as the graph's streams do:
+// The graph runs the model one sample, one camera or frame per task; training needs the same
+// computation over a batch with gradients. TrainableModel opens the graph's nodes that own a
+// model part and every node on a stream from the image decoder to one of them (the "model
+// path"; a side branch that feeds no part, such as a sink, is not on it), as
+// `tbp run` opens them (same options, same seeds, so a seeded TrainableModel and a seeded
+// `tbp run` hold identical weights), and runs each through its batched forward
+// (model/batched_node.h) in the graph's topological order, stream by stream as the graph
+// wires them. The trainer optimises the modules those nodes hold. So a graph a user changes,
+// a node with weights added by an overlay, trains as it runs; a node on the path without a
+// batched forward is an error naming it.
 //
-//   images -> backbone -> PoseSync (every frame into the present grid)   -> bev [B, F, C, X, Y]
-//                      \> lift-splat (each frame in its own BEV frame) -> rigid warp to the present
-//   bev -> map head (present frame) -> map_feat, map logits
-//   bev, map_feat -> temporal model -> states [B, T'+1, C, X, Y] -> heads (raw logits)
-//
-// The graph's contract (which nodes, which options) is read from the config: the decode
-// node's image size, the buffer's mode and frames, the temporal model's future frames.
+//   In    the decoder's output stream: image, intrinsics, sensor_to_ego, ego_to_global
+//         [B, F, N, ...] (F = T + 1 frames oldest first, N cameras); BatchContext: each
+//         frame's BEV frame (ModelInputs::bev_to_global).
+//   Out   segmentation_logits, centerness_logits, offset, flow [B, T'+1, k, X, Y] and
+//         hdmap_logits [B, M, X, Y], wherever on the path they are produced.
+// What the data side must produce is read from the nodes' options by their type: the
+// decoder's image size (tbp.ImageDecodeOptions), the buffer's frames
+// (tbp.TemporalBufferOptions), the temporal model's future frames and grid.
 #pragma once
 
 #include <torch/torch.h>
@@ -21,12 +28,12 @@
 #include <string>
 #include <vector>
 
+#include "core/node.h"
 #include "core/status.h"
 #include "geometry/bev_grid.h"
 #include "model/checkpoint.h"
 #include "model/heads/bev_decoder.h"
 #include "model/model_part.h"
-#include "model/temporal/temporal_model.h"
 #include "proto/graph.pb.h"
 
 namespace tbp::train {
@@ -57,8 +64,12 @@ struct ModelOutputs {
 
 class TrainableModel {
  public:
-  // Errors name the node whose options do not build, or the part the graph lacks.
-  static StatusOr<std::unique_ptr<TrainableModel>> Create(const GraphConfig& config);
+  // Errors: the graph's own (BuildGraph), a node of the path that does not open or has no
+  // batched forward, a part owned twice. With `checkpoint`, every part loads from it as the
+  // nodes' Open loads a run's --checkpoint; else the weights are seeded.
+  static StatusOr<std::unique_ptr<TrainableModel>> Create(const GraphConfig& config,
+                                                          const std::string& checkpoint = "");
+  ~TrainableModel();
 
   ModelOutputs Forward(const ModelInputs& inputs);
 
@@ -72,20 +83,15 @@ class TrainableModel {
   Status Load(const std::string& checkpoint);
 
  private:
+  struct PathNode;
   TrainableModel() = default;
-  torch::Tensor EncodePoseSync(const std::vector<torch::Tensor>& levels, const ModelInputs& in);
-  torch::Tensor EncodeWarp(const std::vector<torch::Tensor>& levels, const ModelInputs& in);
+  Status OpenPath(const GraphConfig& config, const std::string& checkpoint);
 
   ModelSpec spec_;
-  std::vector<std::pair<std::string, stages::ModulePtr>> parts_;  // model order
-  stages::ModulePtr backbone_, encoder_, map_head_, heads_;
-  std::unique_ptr<stages::TemporalModel> temporal_;
-  bool tiny_backbone_ = false;
-  int lift_level_ = 0;
-  bool warp_nearest_ = false;  // the buffer's WARP sampling
-  double z_min_ = 0, z_max_ = 0;
-  int anchors_ = 4;
-  torch::Tensor pillars_;
+  RunParams params_;
+  std::string input_stream_;                                      // the decoder's output: what ModelInputs fill
+  std::vector<PathNode> path_;                                    // topological order
+  std::vector<std::pair<std::string, stages::ModulePtr>> parts_;  // path order
 };
 
 }  // namespace tbp::train

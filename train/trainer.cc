@@ -216,10 +216,11 @@ Status TrainingRun::Setup() {
   fs::create_directories(out_, ec);
   TBP_RET_CHECK(!ec, "cannot create " << out_.string() << ": " << ec.message());
 
-  TBP_ASSIGN_OR_RETURN(model_, TrainableModel::Create(s_.graph));
   // Across ranks only rank 0 reads the starting weights: the broadcast below gives them to all.
-  if (!s_.init_checkpoint.empty() && !s_.resume && dist_->is_main())
-    TBP_RETURN_IF_ERROR(model_->Load(s_.init_checkpoint));
+  // The nodes open on them as `tbp run --checkpoint` does (else seeded, or torchvision's where
+  // the graph's backbone names a file).
+  const bool reads_init = !s_.init_checkpoint.empty() && !s_.resume && dist_->is_main();
+  TBP_ASSIGN_OR_RETURN(model_, TrainableModel::Create(s_.graph, reads_init ? s_.init_checkpoint : ""));
   weighting_ = LossWeighting(o_.loss().uncertainty_weighting(), o_.loss().hdmap_weight());
 
   TBP_ASSIGN_OR_RETURN(std::shared_ptr<nuscenes::Database> db,

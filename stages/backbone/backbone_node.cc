@@ -60,12 +60,23 @@ Status BackboneNode::Open(OpenContext& ctx) {
   return OkStatus();
 }
 
+std::vector<at::Tensor> BackboneNode::Features(const at::Tensor& images) const {
+  const torch::Tensor flat = MergeLeading(images, 3);
+  std::vector<torch::Tensor> levels = tiny_ ? tiny_->forward(flat) : resnet_fpn_->forward(flat);
+  for (torch::Tensor& level : levels) level = SplitLeading(level, images, 3);
+  return levels;
+}
+
+ModulePtr BackboneNode::PartModule() const {
+  if (tiny_) return tiny_;
+  return resnet_fpn_;
+}
+
 Status BackboneNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kImages);
   TBP_ASSIGN_OR_RETURN(const at::Tensor image, InputTensor(*in, kImages, "image", kAnyDtype, {{"C", 3}, {"H"}, {"W"}}));
   const TensorSpec& image_spec = in->Find("image")->spec;  // the features keep its metadata
-  const torch::Tensor batch = image.unsqueeze(0);
-  const std::vector<torch::Tensor> levels = tiny_ ? tiny_->forward(batch) : resnet_fpn_->forward(batch);
+  const std::vector<at::Tensor> levels = Features(image);
   Packet out = ctx.NewPacket();
   out.message = in->message;
   for (const NamedTensor& t : in->tensors) {
@@ -76,10 +87,20 @@ Status BackboneNode::Process(ProcessContext& ctx) {
     feat.spec = image_spec;
     feat.spec.set_name("feat" + std::to_string(l));
     feat.spec.set_layout("CHW");
-    feat.tensor = levels[l].squeeze(0).contiguous();
+    feat.tensor = levels[l].contiguous();
     out.Add(std::move(feat));
   }
   return ctx.Emit(kFeatures, std::move(out));
+}
+
+StatusOr<std::vector<TensorBatch>> BackboneNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                              const BatchContext&) {
+  TBP_ASSIGN_OR_RETURN(const at::Tensor images, BatchInput(inputs.at(0), kImages, "image", 3));
+  TensorBatch out = inputs.at(0);
+  out.erase("image");
+  const std::vector<at::Tensor> levels = Features(images);
+  for (size_t l = 0; l < levels.size(); ++l) out["feat" + std::to_string(l)] = levels[l];
+  return std::vector<TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(BackboneNode);

@@ -10,6 +10,8 @@
 //            R101 C3..C5 -> 4 levels) or TINY (model/backbone/tiny_backbone.h).
 //   Weights  model part "backbone" (model/model_part.h): the run's --checkpoint, else
 //            `torchvision_weights` into the ResNet when set, else seeded.
+//   Batched  (model/batched_node.h) image [..., 3, H, W] -> feat<l> [..., C, h_l, w_l], the
+//            other tensors passed through, as Process does.
 //   Concurrency: unlimited (eval-mode forward is stateless). In a streaming run each frame's
 //   images pass once; the temporal buffer keeps the features for the later windows.
 #pragma once
@@ -17,6 +19,7 @@
 #include <memory>
 
 #include "core/node.h"
+#include "model/batched_node.h"
 #include "proto/model_options.pb.h"
 #include "stages/backbone/backbone_options.pb.h"
 
@@ -25,7 +28,7 @@ namespace tbp::stages {
 class ResNetFpnImpl;
 class TinyBackboneImpl;
 
-class BackboneNode final : public Node {
+class BackboneNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kImages = "IMAGES";
@@ -34,8 +37,14 @@ class BackboneNode final : public Node {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
+  ModulePtr PartModule() const override;
 
  private:
+  // images [..., 3, H, W] -> one [..., C, h_l, w_l] per level, finest first.
+  std::vector<at::Tensor> Features(const at::Tensor& images) const;
+
   BackboneOptions options_;
   std::shared_ptr<ResNetFpnImpl> resnet_fpn_;
   std::shared_ptr<TinyBackboneImpl> tiny_;

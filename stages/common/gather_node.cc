@@ -46,6 +46,13 @@ Status GatherNode::Process(ProcessContext& ctx) {
   return ctx.Emit(kTensors, std::move(out));
 }
 
+StatusOr<std::vector<TensorBatch>> GatherNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                            const BatchContext&) {
+  TBP_RET_CHECK(options_.stack_dim() == 0, "a batch gathers its parts along the leading axes: stack_dim "
+                                               << options_.stack_dim() << " has no batched form (use 0)");
+  return inputs;
+}
+
 TBP_REGISTER_NODE(GatherNode);
 
 }  // namespace tbp::stages

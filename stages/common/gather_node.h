@@ -5,6 +5,8 @@
 //                              part order, along a new axis `stack_dim`; part 0's message
 //                              (e.g. the SampleRef) rides along
 //   Options  GatherOptions
+//   Batched  (model/batched_node.h) the identity: a batch's tensors carry the fan-out's axis
+//            in front already (stack_dim 0 only).
 //   Concurrency: unlimited (the runtime collects the parts; GatherParts()).
 // Example:
 //   node { name: "gather" node: "GatherNode"
@@ -12,11 +14,12 @@
 #pragma once
 
 #include "core/node.h"
+#include "model/batched_node.h"
 #include "stages/common/common_options.pb.h"
 
 namespace tbp::stages {
 
-class GatherNode final : public Node {
+class GatherNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kParts = "PARTS";
@@ -25,6 +28,8 @@ class GatherNode final : public Node {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
 
  private:
   GatherOptions options_;

@@ -17,8 +17,8 @@ StatusOr<ModulePtr> BuildHeads(const google::protobuf::Message& message) {
   return ModulePtr(std::make_shared<BevHeadsImpl>(*options));
 }
 
-// [B, T, k, X, Y] -> frame 0 repeated T times.
-torch::Tensor RepeatPresent(const torch::Tensor& x) { return x.narrow(1, 0, 1).expand_as(x).contiguous(); }
+// [..., T, k, X, Y] -> frame 0 repeated T times.
+torch::Tensor RepeatPresent(const torch::Tensor& x) { return x.narrow(-4, 0, 1).expand_as(x).contiguous(); }
 
 BevHeadOutputs CopyPresent(const BevHeadOutputs& raw) {
   BevHeadOutputs out;
@@ -57,8 +57,7 @@ Status HeadsNode::Process(ProcessContext& ctx) {
                                                      {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
 
   // Modules take a batch axis; packets carry one sample.
-  BevHeadOutputs raw = heads_->forward(states.unsqueeze(0));
-  if (options_.copy_present()) raw = CopyPresent(raw);
+  const BevHeadOutputs raw = Predict(states.unsqueeze(0));
   Packet out = ctx.NewPacket();
   out.message = states_in->message;
   out.Add("segmentation", torch::softmax(raw.segmentation.squeeze(0), /*dim=*/1), "TCXY");
@@ -67,6 +66,43 @@ Status HeadsNode::Process(ProcessContext& ctx) {
   out.Add("flow", raw.flow.squeeze(0), "TCXY");
   out.Add(*map_in->Find("hdmap"));
   return ctx.Emit(kOutputs, std::move(out));
+}
+
+BevHeadOutputs HeadsNode::Predict(const at::Tensor& states) const {
+  BevHeadOutputs raw = heads_->forward(MergeLeading(states, 4));
+  for (torch::Tensor* head : {&raw.segmentation, &raw.centerness, &raw.offset, &raw.flow}) {
+    *head = SplitLeading(*head, states, 4);
+  }
+  return options_.copy_present() ? CopyPresent(raw) : raw;
+}
+
+ModulePtr HeadsNode::PartModule() const { return heads_; }
+
+StatusOr<std::vector<TensorBatch>> HeadsNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                           const BatchContext&) {
+  // The copy is an evaluation baseline: trained through it, the future frames' losses would
+  // all pull on the present frame and the flow head would get no gradient.
+  TBP_RET_CHECK(!options_.copy_present(),
+                "heads.copy_present is an evaluation baseline (every future frame is the "
+                "present's copy); train without it and set it for tbp eval");
+  TBP_ASSIGN_OR_RETURN(const at::Tensor states, BatchInput(inputs.at(0), kStates, "states", 4));
+  TBP_RET_CHECK(states.size(-3) == options_.in_channels(), "input " << kStates << ": 'states' has " << states.size(-3)
+                                                                    << " channels, the heads expect "
+                                                                    << options_.in_channels());
+  const BevHeadOutputs raw = Predict(states);
+  TensorBatch out;
+  out["segmentation_logits"] = raw.segmentation;
+  out["centerness_logits"] = raw.centerness;
+  out["offset"] = raw.offset;
+  out["flow"] = raw.flow;
+  if (auto map = inputs.at(1).find("hdmap_logits"); map != inputs.at(1).end()) {
+    TBP_RET_CHECK(
+        map->second.dim() >= 2 && map->second.size(-2) == states.size(-2) && map->second.size(-1) == states.size(-1),
+        "input " << kMap << ": 'hdmap_logits' " << map->second.sizes() << " is not on the grid of 'states' "
+                 << states.sizes());
+    out.insert(*map);
+  }
+  return std::vector<TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(HeadsNode);

@@ -12,6 +12,9 @@
 //                     STATES' message (SampleRef) rides along
 //   Options  HeadsOptions (kind FIERY | TINY, in_channels = C_state, hidden, init)
 //   Model    part "heads" (BevHeads, model/heads/bev_decoder.h), seeded or from --checkpoint
+//   Batched  (model/batched_node.h) states [..., T'+1, C_state, X, Y] -> segmentation_logits,
+//            centerness_logits, offset, flow [..., T'+1, k, X, Y] (raw, copy_present applied);
+//            hdmap_logits passed through from MAP.
 //   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
 //   tensor fails the sample with the tensor's name and its expected and actual shapes.
 // Example:
@@ -23,12 +26,13 @@
 #include <memory>
 
 #include "core/node.h"
+#include "model/batched_node.h"
 #include "model/heads/bev_decoder.h"
 #include "stages/heads/heads_options.pb.h"
 
 namespace tbp::stages {
 
-class HeadsNode final : public Node {
+class HeadsNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kStates = "STATES";
@@ -38,8 +42,14 @@ class HeadsNode final : public Node {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
+  ModulePtr PartModule() const override;
 
  private:
+  // states [..., T'+1, C_state, X, Y] -> the raw heads [..., T'+1, k, X, Y], copy_present applied.
+  BevHeadOutputs Predict(const at::Tensor& states) const;
+
   HeadsOptions options_;
   std::shared_ptr<BevHeadsImpl> heads_;
 };

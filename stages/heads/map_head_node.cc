@@ -38,13 +38,36 @@ Status MapHeadNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kBev);
   TBP_ASSIGN_OR_RETURN(at::Tensor bev, InputTensor(*in, kBev, "bev", at::kFloat,
                                                    {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
-  // The map describes the present, so only the last frame feeds it.
-  const HdMapOutputs out = head_->forward(bev.select(0, bev.size(0) - 1).unsqueeze(0));
+  const HdMapOutputs out = Predict(bev);
   Packet packet = ctx.NewPacket();
   packet.message = in->message;
-  packet.Add("map_feat", out.map_feat.squeeze(0), "CXY");
-  packet.Add("hdmap", torch::sigmoid(out.logits).squeeze(0), "CXY");
+  packet.Add("map_feat", out.map_feat, "CXY");
+  packet.Add("hdmap", torch::sigmoid(out.logits), "CXY");
   return ctx.Emit(kMap, std::move(packet));
+}
+
+HdMapOutputs MapHeadNode::Predict(const at::Tensor& bev) const {
+  // The map describes the present, so only the last frame feeds it.
+  const at::Tensor present = bev.select(-4, bev.size(-4) - 1);
+  HdMapOutputs out = head_->forward(MergeLeading(present, 3));
+  out.map_feat = SplitLeading(out.map_feat, present, 3);
+  out.logits = SplitLeading(out.logits, present, 3);
+  return out;
+}
+
+ModulePtr MapHeadNode::PartModule() const { return head_; }
+
+StatusOr<std::vector<TensorBatch>> MapHeadNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                             const BatchContext&) {
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(inputs.at(0), kBev, "bev", 4));
+  TBP_RET_CHECK(bev.size(-3) == options_.in_channels(), "input " << kBev << ": 'bev' has " << bev.size(-3)
+                                                                 << " channels, the head expects "
+                                                                 << options_.in_channels());
+  const HdMapOutputs predicted = Predict(bev);
+  TensorBatch out;
+  out["map_feat"] = predicted.map_feat;
+  out["hdmap_logits"] = predicted.logits;
+  return std::vector<TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(MapHeadNode);

@@ -8,6 +8,8 @@
 //                     the input's message (SampleRef) rides along
 //   Options  MapHeadOptions (in_channels = C_bev, channels = C_map, classes = n_map, init)
 //   Model    part "map_head" (HdMapHead, model/heads/bev_decoder.h), seeded or from --checkpoint
+//   Batched  (model/batched_node.h) bev [..., T+1, C_bev, X, Y] -> map_feat [..., C_map, X, Y] and
+//            hdmap_logits [..., n_map, X, Y] (the logits of hdmap).
 //   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
 //   tensor fails the sample with the tensor's name and its expected and actual shapes.
 // Example:
@@ -18,12 +20,13 @@
 #include <memory>
 
 #include "core/node.h"
+#include "model/batched_node.h"
 #include "model/heads/bev_decoder.h"
 #include "stages/heads/heads_options.pb.h"
 
 namespace tbp::stages {
 
-class MapHeadNode final : public Node {
+class MapHeadNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kBev = "BEV";
@@ -32,8 +35,14 @@ class MapHeadNode final : public Node {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
+  ModulePtr PartModule() const override;
 
  private:
+  // bev [..., T+1, C_bev, X, Y] -> map_feat and logits of its present (last) frame, [..., *, X, Y].
+  HdMapOutputs Predict(const at::Tensor& bev) const;
+
   MapHeadOptions options_;
   std::shared_ptr<HdMapHeadImpl> head_;
 };

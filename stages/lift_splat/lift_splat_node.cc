@@ -41,16 +41,13 @@ StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& o) 
   return c;
 }
 
-StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor& sensor_to_ego,
+StatusOr<at::Tensor> CameraToBevMatrices(const Eigen::Matrix4d& bev_to_global, const at::Tensor& sensor_to_ego,
                                          const at::Tensor& ego_to_global) {
-  const RigidTransform& lidar = ref.lidar_ego_to_global();
-  TBP_RETURN_IF_ERROR(
-      geometry::CheckRigidTransform(lidar, StrCat() << "sample '" << ref.sample_token() << "' lidar_ego_to_global"));
   TBP_RET_CHECK(sensor_to_ego.dim() == 3 && sensor_to_ego.size(1) == 4 && sensor_to_ego.size(2) == 4,
                 "sensor_to_ego must be [N, 4, 4], got " << sensor_to_ego.sizes());
   TBP_RET_CHECK(ego_to_global.sizes() == sensor_to_ego.sizes(),
                 "ego_to_global " << ego_to_global.sizes() << " must match sensor_to_ego " << sensor_to_ego.sizes());
-  const Eigen::Matrix4d bev_from_global = geometry::YawOnly(geometry::RigidFromProto(lidar).Matrix()).inverse();
+  const Eigen::Matrix4d bev_from_global = bev_to_global.inverse();
   const int64_t n = sensor_to_ego.size(0);
   at::Tensor out = at::empty({n, 4, 4}, at::kFloat);
   for (int64_t i = 0; i < n; ++i) {
@@ -59,6 +56,16 @@ StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor&
     out[i].copy_(geometry::Matrix4dToTensor(m, at::kFloat));
   }
   return out;
+}
+
+StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor& sensor_to_ego,
+                                         const at::Tensor& ego_to_global) {
+  TBP_ASSIGN_OR_RETURN(
+      const Eigen::Matrix4d bev_to_global,
+      geometry::BevFrameToGlobal(ref.lidar_ego_to_global(),
+                                 StrCat() << "sample '" << ref.sample_token() << "' lidar_ego_to_global",
+                                 /*unit_rotation=*/false));
+  return CameraToBevMatrices(bev_to_global, sensor_to_ego, ego_to_global);
 }
 
 NodeContract LiftSplatNode::Contract() {
@@ -97,11 +104,46 @@ Status LiftSplatNode::Process(ProcessContext& ctx) {
   TBP_RET_CHECK(sensor_to_ego.size(0) == n,
                 "sensor_to_ego has " << sensor_to_ego.size(0) << " cameras, '" << feat_name << "' has " << n);
   TBP_ASSIGN_OR_RETURN(at::Tensor cam_to_bev, CameraToBevMatrices(*ref, sensor_to_ego, ego_to_global));
-  const torch::Tensor bev = module_->forward(feats.unsqueeze(0), intrinsics.unsqueeze(0), cam_to_bev.unsqueeze(0));
+  const torch::Tensor bev = Encode(feats, intrinsics, cam_to_bev);
   Packet out = ctx.NewPacket();
   out.message = in->message;
-  out.Add("bev", bev.squeeze(0).contiguous(), "CXY");
+  out.Add("bev", bev.contiguous(), "CXY");
   return ctx.Emit(kBev, std::move(out));
+}
+
+at::Tensor LiftSplatNode::Encode(const at::Tensor& feats, const at::Tensor& intrinsics,
+                                 const at::Tensor& cam_to_bev) const {
+  const torch::Tensor bev =
+      module_->forward(MergeLeading(feats, 4), MergeLeading(intrinsics, 3), MergeLeading(cam_to_bev, 3));
+  return SplitLeading(bev, feats, 4);
+}
+
+ModulePtr LiftSplatNode::PartModule() const { return module_; }
+
+StatusOr<std::vector<TensorBatch>> LiftSplatNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                               const BatchContext& context) {
+  const TensorBatch& in = inputs.at(0);
+  const std::string feat_name = "feat" + std::to_string(options_.level());
+  TBP_ASSIGN_OR_RETURN(at::Tensor feats, BatchInput(in, kFrame, feat_name, 4));
+  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, BatchInput(in, kFrame, "sensor_to_ego", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, BatchInput(in, kFrame, "ego_to_global", 3));
+  TBP_RET_CHECK(feats.size(-3) == module_->config().in_channels, "tensor '" << feat_name << "' has " << feats.size(-3)
+                                                                            << " channels, the encoder expects "
+                                                                            << module_->config().in_channels);
+  const at::Tensor s2e = MergeLeading(sensor_to_ego, 3), e2g = MergeLeading(ego_to_global, 3);
+  const at::Tensor poses = MergeLeading(context.frame_bev_to_global, 2);
+  TBP_RET_CHECK(poses.size(0) == s2e.size(0),
+                "input " << kFrame << " holds " << s2e.size(0) << " frames, the batch's poses " << poses.size(0));
+  std::vector<at::Tensor> cam_to_bev;
+  for (int64_t l = 0; l < s2e.size(0); ++l) {
+    TBP_ASSIGN_OR_RETURN(at::Tensor m, CameraToBevMatrices(geometry::TensorToMatrix4d(poses[l]), s2e[l], e2g[l]));
+    cam_to_bev.push_back(m);
+  }
+  const at::Tensor stacked = SplitLeading(at::stack(cam_to_bev, 0), sensor_to_ego, 3);
+  TensorBatch out;
+  out["bev"] = Encode(feats, intrinsics, stacked);
+  return std::vector<TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(LiftSplatNode);

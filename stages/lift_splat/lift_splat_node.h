@@ -12,6 +12,8 @@
 //   Outputs  BEV    Tensors   bev float32 [C, X, Y] (layout "CXY"); the SampleRef rides along
 //   Options  LiftSplatOptions (grid, depth bins, level, image size, init seed)
 //   Weights  model part "encoder" (LiftSplat: depth_net.{weight,bias}).
+//   Batched  (model/batched_node.h) the same tensors with leading axes [B, F]; each frame's BEV
+//            frame from BatchContext: bev [B, F, C, X, Y].
 //   Concurrency: unlimited (stateless after Open).
 //   Geometry: cam_to_bev[n] = inv(YawOnly(lidar_ego_to_global)) * ego_to_global[n] *
 //   sensor_to_ego[n], in float64 (CameraToBevMatrices), so each image's own ego pose is used.
@@ -25,7 +27,10 @@
 
 #include <memory>
 
+#include <Eigen/Core>
+
 #include "core/node.h"
+#include "model/batched_node.h"
 #include "model/lift_splat/lift_splat.h"
 #include "proto/frame.pb.h"
 #include "stages/lift_splat/lift_splat_options.pb.h"
@@ -35,12 +40,15 @@ namespace tbp::stages {
 // The module configuration LiftSplatOptions describe (validated).
 StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& options);
 
-// Camera -> the sample's BEV frame (its LIDAR_TOP ego pose reduced to yaw), for N cameras:
+// Camera -> a frame's BEV frame `bev_to_global` (geometry::BevFrameToGlobal), for N cameras:
 // sensor_to_ego, ego_to_global [N, 4, 4] -> float32 [N, 4, 4], composed in float64.
+StatusOr<at::Tensor> CameraToBevMatrices(const Eigen::Matrix4d& bev_to_global, const at::Tensor& sensor_to_ego,
+                                         const at::Tensor& ego_to_global);
+// The same with the BEV frame of the sample `ref` describes.
 StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor& sensor_to_ego,
                                          const at::Tensor& ego_to_global);
 
-class LiftSplatNode final : public Node {
+class LiftSplatNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kFrame = "FRAME";
@@ -49,8 +57,14 @@ class LiftSplatNode final : public Node {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
+  ModulePtr PartModule() const override;
 
  private:
+  // feats [..., N, C, h, w], intrinsics [..., N, 3, 3], cam_to_bev [..., N, 4, 4] -> bev [..., C, X, Y].
+  at::Tensor Encode(const at::Tensor& feats, const at::Tensor& intrinsics, const at::Tensor& cam_to_bev) const;
+
   LiftSplatOptions options_;
   std::shared_ptr<LiftSplatImpl> module_;
 };

@@ -92,17 +92,61 @@ Status PoseSyncNode::Process(ProcessContext& ctx) {
     TBP_RET_CHECK(f.size(0) == config.cameras && f.size(1) == config.cross.embed_dims,
                   "tensor 'feat" << l << "' must be [" << config.cameras << ", " << config.cross.embed_dims
                                  << ", h, w], got " << f.sizes());
-    feats.push_back(f.unsqueeze(0));
+    feats.push_back(f);
   }
-  const at::Tensor projection = ProjectionMatrices(intrinsics.unsqueeze(0), sensor_to_ego.unsqueeze(0),
-                                                   ego_to_global.unsqueeze(0), bev_to_global);
-  auto [locations, mask] = ProjectPillars(projection, pillars_, options_.image_height(), options_.image_width());
-  const torch::Tensor bev = encoder_->forward(feats, locations, mask);  // [1, C, X, Y]
+  const torch::Tensor bev = Encode(feats, intrinsics, sensor_to_ego, ego_to_global, bev_to_global);  // [C, X, Y]
   Packet out = ctx.NewPacket();
   out.message = in->message;
-  out.Add("bev", bev.squeeze(0).contiguous(), "CXY");
+  out.Add("bev", bev.contiguous(), "CXY");
   if (const NamedTensor* valid = in->Find("frame_valid")) out.Add(*valid);
   return ctx.Emit(kBev, std::move(out));
+}
+
+at::Tensor PoseSyncNode::Encode(const std::vector<at::Tensor>& feats, const at::Tensor& intrinsics,
+                                const at::Tensor& sensor_to_ego, const at::Tensor& ego_to_global,
+                                const at::Tensor& bev_to_global) const {
+  const at::Tensor k = MergeLeading(intrinsics, 3), s2e = MergeLeading(sensor_to_ego, 3),
+                   e2g = MergeLeading(ego_to_global, 3), g = MergeLeading(bev_to_global, 2);
+  // Each run of frames with one target grid (a sample's window: its present) in one call.
+  std::vector<at::Tensor> projections;
+  for (int64_t begin = 0, end = 0; begin < k.size(0); begin = end) {
+    for (end = begin + 1; end < k.size(0) && at::equal(g[end], g[begin]);) ++end;
+    const int64_t n = end - begin;
+    projections.push_back(
+        ProjectionMatrices(k.narrow(0, begin, n), s2e.narrow(0, begin, n), e2g.narrow(0, begin, n), g[begin]));
+  }
+  const at::Tensor projection = projections.size() == 1 ? projections[0] : at::cat(projections, 0);
+  auto [locations, mask] = ProjectPillars(projection, pillars_, options_.image_height(), options_.image_width());
+  std::vector<torch::Tensor> merged;
+  for (const at::Tensor& f : feats) merged.push_back(MergeLeading(f, 4));
+  const torch::Tensor bev = encoder_->forward(merged, locations, mask);  // [L, C, X, Y]
+  return SplitLeading(bev, bev_to_global, 2);
+}
+
+ModulePtr PoseSyncNode::PartModule() const { return encoder_; }
+
+StatusOr<std::vector<TensorBatch>> PoseSyncNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                              const BatchContext&) {
+  const TensorBatch& in = inputs.at(0);
+  const PoseSyncEncoderConfig& config = encoder_->config();
+  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, BatchInput(in, kFrame, "sensor_to_ego", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, BatchInput(in, kFrame, "ego_to_global", 3));
+  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, BatchInput(in, kFrame, "bev_to_global", 2));
+  TBP_RET_CHECK(intrinsics.size(-3) == config.cameras,
+                "frame has " << intrinsics.size(-3) << " cameras, the encoder is built for " << config.cameras);
+  std::vector<at::Tensor> feats;
+  for (int64_t l = 0; l < config.cross.levels; ++l) {
+    TBP_ASSIGN_OR_RETURN(at::Tensor f, BatchInput(in, kFrame, "feat" + std::to_string(l), 4));
+    TBP_RET_CHECK(f.size(-4) == config.cameras && f.size(-3) == config.cross.embed_dims,
+                  "tensor 'feat" << l << "' must be [..., " << config.cameras << ", " << config.cross.embed_dims
+                                 << ", h, w], got " << f.sizes());
+    feats.push_back(f);
+  }
+  TensorBatch out;
+  out["bev"] = Encode(feats, intrinsics, sensor_to_ego, ego_to_global, bev_to_global);
+  if (auto valid = in.find("frame_valid"); valid != in.end()) out.insert(*valid);
+  return std::vector<TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(PoseSyncNode);

@@ -12,6 +12,7 @@
 //            image); then PoseSyncEncoder. The pose chain puts every past frame in the present
 //            grid in one step: no BEV warp.
 //   Options  PoseSyncOptions. Weights: model part "encoder".
+//   Batched  (model/batched_node.h) the same tensors with leading axes [B, F]: bev [B, F, C, X, Y].
 //   Concurrency: unlimited, so the T+1 frames of a sample (and samples in flight) spread over
 //   the cores; inside one frame, each camera's sampling runs as one at::parallel_for kernel.
 #pragma once
@@ -21,6 +22,7 @@
 #include <memory>
 
 #include "core/node.h"
+#include "model/batched_node.h"
 #include "proto/model_options.pb.h"
 #include "stages/posesync/posesync_options.pb.h"
 
@@ -32,7 +34,7 @@ struct PoseSyncEncoderConfig;
 // The encoder configuration PoseSyncOptions describe (shared with the trainer).
 StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& options);
 
-class PoseSyncNode final : public Node {
+class PoseSyncNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kFrame = "FRAME";
@@ -41,8 +43,16 @@ class PoseSyncNode final : public Node {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
+  ModulePtr PartModule() const override;
 
  private:
+  // feats[l] [..., N, C, h_l, w_l], intrinsics [..., N, 3, 3], sensor_to_ego and ego_to_global
+  // [..., N, 4, 4], bev_to_global [..., 4, 4] -> bev [..., C, X, Y].
+  at::Tensor Encode(const std::vector<at::Tensor>& feats, const at::Tensor& intrinsics, const at::Tensor& sensor_to_ego,
+                    const at::Tensor& ego_to_global, const at::Tensor& bev_to_global) const;
+
   PoseSyncOptions options_;
   std::shared_ptr<PoseSyncEncoderImpl> encoder_;
   at::Tensor pillars_;  // [D, X*Y, 3]

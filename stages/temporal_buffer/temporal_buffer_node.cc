@@ -22,14 +22,6 @@ constexpr const char* kBevToGlobal = "bev_to_global";
 constexpr const char* kFrameValid = "frame_valid";
 constexpr const char* kFrameOffset = "frame_offset";
 
-// G = YawOnly(lidar ego -> global): the frame's flat BEV frame, as the labels use it.
-StatusOr<Eigen::Matrix4d> BevPose(const SampleRef& ref) {
-  const RigidTransform& t = ref.lidar_ego_to_global();
-  TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(
-      t, StrCat() << "sample '" << ref.sample_token() << "' lidar_ego_to_global", /*unit_rotation=*/true));
-  return geometry::YawOnly(geometry::RigidFromProto(t).Matrix());
-}
-
 }  // namespace
 
 NodeContract TemporalBufferNode::Contract() {
@@ -77,7 +69,9 @@ Status TemporalBufferNode::Process(ProcessContext& ctx) {
   TBP_RET_CHECK(ref != nullptr,
                 "FRAME packet carries no tbp.SampleRef message (keep `out.message = "
                 "in->message` upstream, e.g. through GatherNode)");
-  TBP_ASSIGN_OR_RETURN(Eigen::Matrix4d pose, BevPose(*ref));
+  TBP_ASSIGN_OR_RETURN(Eigen::Matrix4d pose, geometry::BevFrameToGlobal(ref->lidar_ego_to_global(),
+                                                                        StrCat() << "sample '" << ref->sample_token()
+                                                                                 << "' lidar_ego_to_global"));
   if (options_.mode() == TemporalBufferOptions::WARP) {
     TBP_ASSIGN_OR_RETURN(const at::Tensor bev, InputTensor(*in, kFrame, "bev", at::kFloat, {{"C"}, {"X"}, {"Y"}}));
     TBP_RET_CHECK(bev.size(1) == grid_.rows() && bev.size(2) == grid_.cols(),
@@ -122,9 +116,6 @@ Status TemporalBufferNode::EmitPoseSync(ProcessContext& ctx, const PacketPtr& pr
 Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& present, const Window& window) {
   const Eigen::Matrix4d& g_present = window.back().frame.bev_to_global;
   const Eigen::Matrix4d present_inv = g_present.inverse();
-  const labels::WarpSampling sampling = options_.sampling() == TemporalBufferOptions::NEAREST
-                                            ? labels::WarpSampling::kNearest
-                                            : labels::WarpSampling::kBilinear;
   const at::Tensor present_bev = present->Find("bev")->tensor;
   // A repeated slot holds the same frame as the oldest real one: warp each frame once.
   std::map<const Packet*, at::Tensor> warped;
@@ -143,10 +134,7 @@ Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& presen
       TBP_RET_CHECK(past.size(0) == present_bev.size(0), "'bev' has " << past.size(0)
                                                                       << " channels in a past frame but "
                                                                       << present_bev.size(0) << " in the present");
-      // Maps past-frame points into the present frame: p_present = inv(G_present) G_past p_past.
-      const labels::Pose6 motion = labels::MatrixToPose6(present_inv * f.bev_to_global);
-      it = warped.emplace(f.packet.get(), labels::WarpBev(past, motion, grid_, labels::WarpMode::kRigid, sampling))
-               .first;
+      it = warped.emplace(f.packet.get(), WarpToPresent(past, f.bev_to_global, present_inv)).first;
     }
     maps.push_back(it->second);
   }
@@ -156,6 +144,66 @@ Status TemporalBufferNode::EmitWarp(ProcessContext& ctx, const PacketPtr& presen
   out.Add(kFrameValid, valid, "T");
   out.Add(kBevToGlobal, geometry::Matrix4dToTensor(g_present));
   return ctx.Emit(kWindow, std::move(out));
+}
+
+at::Tensor TemporalBufferNode::WarpToPresent(const at::Tensor& bev, const Eigen::Matrix4d& past_bev_to_global,
+                                             const Eigen::Matrix4d& present_inv) const {
+  const labels::WarpSampling sampling = options_.sampling() == TemporalBufferOptions::NEAREST
+                                            ? labels::WarpSampling::kNearest
+                                            : labels::WarpSampling::kBilinear;
+  // Maps past-frame points into the present frame: p_present = inv(G_present) G_past p_past.
+  const labels::Pose6 motion = labels::MatrixToPose6(present_inv * past_bev_to_global);
+  return labels::WarpBev(bev, motion, grid_, labels::WarpMode::kRigid, sampling);
+}
+
+StatusOr<std::vector<TensorBatch>> TemporalBufferNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                                    const BatchContext& context) {
+  TBP_RET_CHECK(context.frames() == options_.frames(),
+                "the batch holds windows of " << context.frames() << " frames, the buffer keeps " << options_.frames());
+  const TensorBatch& in = inputs.at(0);
+  const int64_t b = context.batch(), f = context.frames();
+  const at::Tensor frames = at::arange(f, at::kLong).view({1, f});
+  at::Tensor valid = at::ones({b, f}, at::kByte);
+  if (options_.mode() == TemporalBufferOptions::WARP) {
+    TBP_ASSIGN_OR_RETURN(TensorBatch out, WarpBatch(in, context));
+    out[kFrameValid] = valid;
+    return std::vector<TensorBatch>{std::move(out)};
+  }
+  for (const char* name : {kBevToGlobal, kFrameValid, kFrameOffset}) {
+    TBP_RET_CHECK(in.count(name) == 0,
+                  "input " << kFrame << " already has a tensor '" << name << "', which the buffer adds");
+  }
+  TensorBatch out = in;
+  const at::Tensor present = context.frame_bev_to_global.select(1, f - 1);  // [B, 4, 4]
+  out[kBevToGlobal] = present.unsqueeze(1).expand({b, f, 4, 4});
+  out[kFrameValid] = valid;
+  out[kFrameOffset] = (frames - (f - 1)).expand({b, f});
+  return std::vector<TensorBatch>{std::move(out)};
+}
+
+StatusOr<TensorBatch> TemporalBufferNode::WarpBatch(const TensorBatch& in, const BatchContext& context) const {
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(in, kFrame, "bev", 3));
+  const int64_t b = context.batch(), f = context.frames();
+  TBP_RET_CHECK(bev.dim() == 5 && bev.size(0) == b && bev.size(1) == f,
+                "input " << kFrame << ": 'bev' must be [" << b << ", " << f << ", C, X, Y], got " << bev.sizes());
+  TBP_RET_CHECK(bev.size(3) == grid_.rows() && bev.size(4) == grid_.cols(),
+                "input " << kFrame << ": 'bev' is " << bev.size(3) << "x" << bev.size(4) << ", the buffer's grid is "
+                         << grid_.rows() << "x" << grid_.cols());
+  std::vector<at::Tensor> samples;
+  for (int64_t i = 0; i < b; ++i) {
+    const Eigen::Matrix4d present_inv = geometry::TensorToMatrix4d(context.frame_bev_to_global[i][f - 1]).inverse();
+    std::vector<at::Tensor> maps;
+    for (int64_t t = 0; t + 1 < f; ++t) {
+      maps.push_back(
+          WarpToPresent(bev[i][t], geometry::TensorToMatrix4d(context.frame_bev_to_global[i][t]), present_inv));
+    }
+    maps.push_back(bev[i][f - 1]);  // the present frame is the target: no resampling
+    samples.push_back(at::stack(maps, 0));
+  }
+  TensorBatch out;
+  out["bev"] = at::stack(samples, 0);
+  out[kBevToGlobal] = context.frame_bev_to_global.select(1, f - 1);
+  return out;
 }
 
 TBP_REGISTER_NODE(TemporalBufferNode);

@@ -23,6 +23,10 @@
 //                               bev_to_global  float64 [4, 4]  G of the present
 //                             Every packet's message is the PRESENT sample's SampleRef.
 //   Options  TemporalBufferOptions (mode, frames = T+1, grid and sampling for WARP)
+//   Batched  (model/batched_node.h) a batch holds whole windows already, leading axes [B, F]:
+//            POSESYNC adds bev_to_global [B, F, 4, 4] (each sample's present), frame_valid and
+//            frame_offset [B, F]; WARP warps bev [B, F, C, X, Y] as Process does, with each
+//            frame's BEV frame from BatchContext.
 //   Concurrency: serial, ordered (a sequencer restores source order); Reset() at each scene
 //   change clears the window.
 // First frames of a scene (fewer than T+1 real frames; FrameWindow's rule): the missing
@@ -41,12 +45,13 @@
 
 #include "core/node.h"
 #include "geometry/bev_grid.h"
+#include "model/batched_node.h"
 #include "stages/temporal_buffer/frame_window.h"
 #include "stages/temporal_buffer/temporal_buffer_options.pb.h"
 
 namespace tbp::stages {
 
-class TemporalBufferNode final : public Node {
+class TemporalBufferNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kFrame = "FRAME";
@@ -57,6 +62,8 @@ class TemporalBufferNode final : public Node {
   Status Process(ProcessContext& ctx) override;
   Status Reset() override;
   Status Close(CloseContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
 
  private:
   // What one frame keeps: its input packet (tensor handles) and its BEV pose G.
@@ -68,6 +75,11 @@ class TemporalBufferNode final : public Node {
 
   Status EmitPoseSync(ProcessContext& ctx, const PacketPtr& present, const Window& window);
   Status EmitWarp(ProcessContext& ctx, const PacketPtr& present, const Window& window);
+  // A past frame's bev [C, X, Y] rigidly warped into the present BEV frame (motion
+  // inv(G_present) * G_past): the one warp of both paths.
+  at::Tensor WarpToPresent(const at::Tensor& bev, const Eigen::Matrix4d& past_bev_to_global,
+                           const Eigen::Matrix4d& present_inv) const;
+  StatusOr<TensorBatch> WarpBatch(const TensorBatch& in, const BatchContext& context) const;
 
   TemporalBufferOptions options_;
   geometry::BevGrid grid_;

@@ -63,22 +63,45 @@ Status TemporalModelNode::Process(ProcessContext& ctx) {
       const at::Tensor bev,
       InputTensor(ctx.Input(kBev), kBev, "bev", at::kFloat,
                   {{"T+1", options_.past_frames()}, {"C_bev", options_.bev_channels()}, {"X"}, {"Y"}}));
-  torch::Tensor map_feat;
+  at::Tensor map_feat;
   if (options_.map_channels() > 0) {
-    TBP_ASSIGN_OR_RETURN(const at::Tensor map, InputTensor(ctx.Input(kMap), kMap, "map_feat", at::kFloat,
-                                                           {{"C_map", options_.map_channels()}, {"X"}, {"Y"}}));
-    map_feat = map.unsqueeze(0);
+    TBP_ASSIGN_OR_RETURN(map_feat, InputTensor(ctx.Input(kMap), kMap, "map_feat", at::kFloat,
+                                               {{"C_map", options_.map_channels()}, {"X"}, {"Y"}}));
   }
-  const torch::Tensor states = model_->Forward(bev.unsqueeze(0), map_feat);
-  const int64_t expected = options_.future_frames() + 1;
-  TBP_RET_CHECK(states.dim() == 5 && states.size(0) == 1 && states.size(1) == expected &&
-                    states.size(2) == options_.state_channels(),
-                "TemporalModel '" << options_.impl() << "' returned " << states.sizes() << ", expected [1, " << expected
-                                  << ", " << options_.state_channels() << ", X, Y]");
+  TBP_ASSIGN_OR_RETURN(const at::Tensor states, States(bev, map_feat));
   Packet out = ctx.NewPacket();
   out.message = ctx.Input(kBev).message;
-  out.Add("states", states.squeeze(0).contiguous(), "TCXY");
+  out.Add("states", states.contiguous(), "TCXY");
   return ctx.Emit(kStates, std::move(out));
+}
+
+StatusOr<at::Tensor> TemporalModelNode::States(const at::Tensor& bev, const at::Tensor& map_feat) const {
+  const at::Tensor windows = MergeLeading(bev, 4);
+  const torch::Tensor states = model_->Forward(windows, map_feat.defined() ? MergeLeading(map_feat, 3) : map_feat);
+  const int64_t expected = options_.future_frames() + 1, samples = windows.size(0);
+  TBP_RET_CHECK(states.dim() == 5 && states.size(0) == samples && states.size(1) == expected &&
+                    states.size(2) == options_.state_channels(),
+                "TemporalModel '" << options_.impl() << "' returned " << states.sizes() << ", expected [" << samples
+                                  << ", " << expected << ", " << options_.state_channels() << ", X, Y]");
+  return SplitLeading(states, bev, 4);
+}
+
+ModulePtr TemporalModelNode::PartModule() const { return model_->module(); }
+
+StatusOr<std::vector<TensorBatch>> TemporalModelNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                                   const BatchContext&) {
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(inputs.at(0), kBev, "bev", 4));
+  TBP_RET_CHECK(bev.size(-4) == options_.past_frames() && bev.size(-3) == options_.bev_channels(),
+                "input " << kBev << ": 'bev' must be [..., " << options_.past_frames() << ", "
+                         << options_.bev_channels() << ", X, Y], got " << bev.sizes());
+  at::Tensor map_feat;
+  if (options_.map_channels() > 0) {
+    TBP_ASSIGN_OR_RETURN(map_feat, BatchInput(inputs.at(1), kMap, "map_feat", 3));
+  }
+  TBP_ASSIGN_OR_RETURN(at::Tensor states, States(bev, map_feat));
+  TensorBatch out;
+  out["states"] = std::move(states);
+  return std::vector<TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(TemporalModelNode);

@@ -13,6 +13,7 @@
 #include <memory>
 
 #include "core/node.h"
+#include "model/batched_node.h"
 #include "model/temporal/temporal_model.h"
 #include "stages/temporal_model/temporal_model_options.pb.h"
 
@@ -21,7 +22,9 @@ namespace tbp::stages {
 // Creates and builds the implementation the options name (no seeding; see model_part.h).
 StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModelOptions& options);
 
-class TemporalModelNode final : public Node {
+// Batched (model/batched_node.h): bev [..., T+1, C_bev, X, Y] and map_feat [..., C_map, X, Y] ->
+// states [..., T'+1, C_state, X, Y].
+class TemporalModelNode final : public Node, public BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kBev = "BEV";
@@ -31,8 +34,14 @@ class TemporalModelNode final : public Node {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
+  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
+                                                  const BatchContext& context) override;
+  ModulePtr PartModule() const override;
 
  private:
+  // bev [..., T+1, C, X, Y], map_feat [..., C_map, X, Y] (undefined without a map prior) -> states.
+  StatusOr<at::Tensor> States(const at::Tensor& bev, const at::Tensor& map_feat) const;
+
   TemporalModelOptions options_;
   std::unique_ptr<TemporalModel> model_;
 };

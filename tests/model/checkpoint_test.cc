@@ -23,6 +23,14 @@ struct TwoLayers : torch::nn::Module {
   torch::nn::BatchNorm1d norm{nullptr};
 };
 
+// The parts these tests write, registered as a node library registers its nodes' parts (none
+// is linked here): a checkpoint knows the prefixes of the registered parts only.
+StatusOr<ModulePtr> BuildTwoLayers(const google::protobuf::Message&) {
+  return ModulePtr(std::make_shared<TwoLayers>(5));
+}
+TBP_REGISTER_MODEL_PART(CheckpointTestEncoderNode, "encoder", BuildTwoLayers);
+TBP_REGISTER_MODEL_PART(CheckpointTestHeadsNode, "heads", BuildTwoLayers);
+
 std::string TempPath(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("tbp_model_test_" + std::to_string(getpid()));
   fs::create_directories(dir);
@@ -87,7 +95,8 @@ TEST(Checkpoint, RejectsUnknownPartWhenWriting) {
   TwoLayers module(5);
   Status s = WriteCheckpoint(TempPath("x.pt"), {{"decoder", &module}});
   EXPECT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("decoder"), std::string::npos);
+  EXPECT_NE(s.message().find("checkpoint part 'decoder' is not one of encoder, heads"), std::string::npos)
+      << s.message();
 }
 
 TEST(ModelPart, SeededBuildDependsOnSeedAndPartOnly) {

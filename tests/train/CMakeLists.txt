@@ -14,6 +14,15 @@ tbp_use_pch(tbp_trainer_tests)
 add_dependencies(tbp_trainer_tests tbp_temporal_identity tbp_temporal_stpt)
 gtest_discover_tests(tbp_trainer_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 
+# The model path: a node with weights inserted into a graph trains, saves and runs alike.
+add_executable(tbp_model_path_tests model_path_test.cc)
+target_include_directories(tbp_model_path_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_model_path_tests PRIVATE tbp_train tbp_synthetic GTest::gtest GTest::gtest_main)
+target_compile_definitions(tbp_model_path_tests PRIVATE TBP_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib" TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+tbp_use_pch(tbp_model_path_tests)
+add_dependencies(tbp_model_path_tests tbp_temporal_identity tbp_temporal_stpt)
+gtest_discover_tests(tbp_model_path_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
+
 add_test(NAME tbp_train_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_command_test.sh
          $<TARGET_FILE:tbp> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/train_command_test)
 set_tests_properties(tbp_train_command PROPERTIES TIMEOUT 900)

@@ -7,7 +7,8 @@
 //             X.pbtxt (then X is tiny-only), anything else fits both sizes; bev_* overlays swap
 //             the PoseSync encoder, so they go on the PoseSync bases only.
 // The reduction sets every BEV grid of the graph to 12 x 10 cells (non-square, at each grid's own
-// resolution) and every image size to 64 x 128.
+// resolution; 12 x 12 where the buffer warps, which needs a square grid) and every image size to
+// 64 x 128.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -20,6 +21,7 @@
 #include "data/synthetic/camera_rig.h"
 #include "plugins/temporal_stpt/stpt_options.pb.h"
 #include "proto/model_options.pb.h"
+#include "stages/temporal_buffer/temporal_buffer_options.pb.h"
 #include "stages/temporal_model/temporal_model_options.pb.h"
 #include "train/trainable_model.h"
 
@@ -68,10 +70,20 @@ std::vector<Pair> Pairs() {
   return pairs;
 }
 
+// The grid's columns after the reduction: a WARP buffer rotates about the grid centre, which is
+// the rotation about the ego on a square grid only (its Open refuses any other).
+int ReducedCols(const GraphConfig& config) {
+  for (const NodeConfig& node : config.node()) {
+    TemporalBufferOptions buffer;
+    if (node.options().UnpackTo(&buffer) && buffer.mode() == TemporalBufferOptions::WARP) return kRows;
+  }
+  return kCols;
+}
+
 // Shrinks every BevGridOptions in a message (singular fields at any depth; the graphs have no
-// repeated ones) to kRows x kCols cells around the ego and every image size to kImageHeight x
+// repeated ones) to kRows x `cols` cells around the ego and every image size to kImageHeight x
 // kImageWidth.
-void Reduce(pb::Message* m) {
+void Reduce(pb::Message* m, int cols) {
   const pb::Descriptor* d = m->GetDescriptor();
   const pb::Reflection* r = m->GetReflection();
   if (d->full_name() == "tbp.BevGridOptions") {
@@ -79,14 +91,14 @@ void Reduce(pb::Message* m) {
     const double res = grid->resolution();
     grid->set_x_min(-res * kRows / 2);
     grid->set_x_max(res * kRows / 2);
-    grid->set_y_min(-res * kCols / 2);
-    grid->set_y_max(res * kCols / 2);
+    grid->set_y_min(-res * cols / 2);
+    grid->set_y_max(res * cols / 2);
     return;
   }
   for (int i = 0; i < d->field_count(); ++i) {
     const pb::FieldDescriptor* f = d->field(i);
     if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_MESSAGE && !f->is_repeated() && r->HasField(*m, f)) {
-      Reduce(r->MutableMessage(m, f));
+      Reduce(r->MutableMessage(m, f), cols);
     } else if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_INT32 && !f->is_repeated()) {
       const bool decode = d->full_name() == "tbp.ImageDecodeOptions";
       if (f->name() == "image_height" || (decode && f->name() == "height")) r->SetInt32(m, f, kImageHeight);
@@ -103,12 +115,13 @@ GraphConfig ReducedGraph(const Pair& p) {
   StatusOr<GraphConfig> config = ResolveGraph(sources);
   EXPECT_TRUE(config.ok()) << config.status().message();
   if (!config.ok()) return GraphConfig();
+  const int cols = ReducedCols(*config);
   for (NodeConfig& node : *config->mutable_node()) {
     if (!node.has_options()) continue;
     StatusOr<std::unique_ptr<pb::Message>> options = UnpackNodeOptions(node);
     EXPECT_TRUE(options.ok()) << node.name() << ": " << options.status().message();
     if (!options.ok()) continue;
-    Reduce(options->get());
+    Reduce(options->get(), cols);
     node.mutable_options()->PackFrom(**options);
   }
   return *config;
@@ -148,11 +161,12 @@ class AblationPairTest : public ::testing::TestWithParam<Pair> {};
 TEST_P(AblationPairTest, BuildsAndGivesTheShapesTheHeadsExpect) {
   const GraphConfig config = ReducedGraph(GetParam());
   ASSERT_GT(config.node_size(), 0);
+  const int cols = ReducedCols(config);
   StatusOr<std::unique_ptr<TrainableModel>> model = TrainableModel::Create(config);
   ASSERT_TRUE(model.ok()) << model.status().message();
   const ModelSpec& spec = (*model)->spec();
   ASSERT_EQ(spec.grid.rows(), kRows);
-  ASSERT_EQ(spec.grid.cols(), kCols);
+  ASSERT_EQ(spec.grid.cols(), cols);
   (*model)->Train(false);
   torch::NoGradGuard no_grad;
   const ModelOutputs out = (*model)->Forward(RigInputs(spec));
@@ -161,10 +175,10 @@ TEST_P(AblationPairTest, BuildsAndGivesTheShapesTheHeadsExpect) {
   const std::pair<const torch::Tensor*, int64_t> heads[] = {
       {&out.heads.segmentation, 2}, {&out.heads.centerness, 1}, {&out.heads.offset, 2}, {&out.heads.flow, 2}};
   for (const auto& [t, channels] : heads) {
-    EXPECT_EQ(t->sizes(), torch::IntArrayRef({1, times, channels, kRows, kCols}));
+    EXPECT_EQ(t->sizes(), torch::IntArrayRef({1, times, channels, kRows, cols}));
     EXPECT_TRUE(torch::isfinite(*t).all().item<bool>());
   }
-  EXPECT_EQ(out.hdmap_logits.sizes(), torch::IntArrayRef({1, 2, kRows, kCols}));
+  EXPECT_EQ(out.hdmap_logits.sizes(), torch::IntArrayRef({1, 2, kRows, cols}));
   EXPECT_TRUE(torch::isfinite(out.hdmap_logits).all().item<bool>());
   // The seeded model's outputs depend on its input: the segmentation is not constant.
   EXPECT_GT(out.heads.segmentation.std().item<double>(), 0.0);

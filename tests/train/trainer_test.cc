@@ -20,6 +20,7 @@
 #include "data/synthetic/generator.h"
 #include "model/backbone/state_dict_io.h"
 #include "stages/stages.h"
+#include "tests/train/trainer_matches_run.h"
 #include "train/trainer.h"
 
 namespace tbp::train {
@@ -140,31 +141,7 @@ TEST_F(TrainerTest, TrainersForwardEqualsTheGraphsOutputsOnTheShippedModel) {
   auto model = TrainableModel::Create(config);
   ASSERT_TRUE(model.ok()) << model.status().message();
   ASSERT_TRUE((*model)->Load(checkpoint).ok());
-  (*model)->Train(false);
-  auto source = Source(**model);
-  auto samples = source->SplitSamples("train", 3);
-  ASSERT_TRUE(samples.ok());
-  ASSERT_EQ(samples->size(), 3u);
-  torch::NoGradGuard no_grad;
-  for (nuscenes::Row row : *samples) {
-    auto example = source->Load(row, AugmentationDraw());
-    ASSERT_TRUE(example.ok()) << example.status().message();
-    const Batch batch = Collate({*example});
-    const ModelOutputs got = (*model)->Forward(batch.inputs);
-    const std::string token = batch.tokens[0];
-    for (const auto& [name, trainer] :
-         {std::pair<std::string, torch::Tensor>{"segmentation", torch::softmax(got.heads.segmentation[0], 1)},
-          {"centerness", torch::sigmoid(got.heads.centerness[0])},
-          {"offset", got.heads.offset[0]},
-          {"flow", got.heads.flow[0]},
-          {"hdmap", torch::sigmoid(got.hdmap_logits[0])}}) {
-      StatusOr<NpyArray> file = ReadNpyArray(out + "/" + token + "/" + name + ".npy");
-      ASSERT_TRUE(file.ok()) << file.status().message();
-      ASSERT_EQ(file->header.shape, trainer.sizes().vec()) << name;
-      const torch::Tensor in_graph = torch::from_blob(file->bytes.data(), file->header.shape, torch::kFloat).clone();
-      EXPECT_LT((in_graph - trainer).abs().max().item<double>(), 1e-4) << name << " of sample " << token;
-    }
-  }
+  ExpectTrainerMatchesRun(**model, *Source(**model), out, 3, 1e-4);
   fs::remove_all(out);
 }
 
