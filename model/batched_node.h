@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "core/input_tensor.h"
 #include "core/status.h"
 #include "model/model_part.h"
 
@@ -49,10 +50,12 @@ class BatchedNode {
   virtual ModulePtr PartModule() const { return nullptr; }
 };
 
-// The tensor `name` of a batch with at least `sample_rank` dimensions (the per-sample rank);
-// errors name the port and the tensor.
+// The tensor `name` of a batch: any leading axes, then the per-sample `dims`, checked as
+// InputTensor checks a packet's (core/input_tensor.h: a fixed size, or any positive one). Errors
+// name the port and the tensor: "input STATES: tensor 'states' must be [..., T'+1, 64, X, Y],
+// got [1, 5, 32, 50, 50]".
 StatusOr<at::Tensor> BatchInput(const TensorBatch& batch, const std::string& port, const std::string& name,
-                                int sample_rank);
+                                const std::vector<Dim>& dims);
 
 // `t` [lead..., s...] with its leading axes merged: [L, s...], s being the last `sample_rank`.
 at::Tensor MergeLeading(const at::Tensor& t, int sample_rank);

@@ -95,7 +95,7 @@ Status BackboneNode::Process(ProcessContext& ctx) {
 
 StatusOr<std::vector<TensorBatch>> BackboneNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
                                                               const BatchContext&) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor images, BatchInput(inputs.at(0), kImages, "image", 3));
+  TBP_ASSIGN_OR_RETURN(const at::Tensor images, BatchInput(inputs.at(0), kImages, "image", {{"C", 3}, {"H"}, {"W"}}));
   TensorBatch out = inputs.at(0);
   out.erase("image");
   const std::vector<at::Tensor> levels = Features(images);

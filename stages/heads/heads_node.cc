@@ -85,10 +85,9 @@ StatusOr<std::vector<TensorBatch>> HeadsNode::ForwardBatch(const std::vector<Ten
   TBP_RET_CHECK(!options_.copy_present(),
                 "heads.copy_present is an evaluation baseline (every future frame is the "
                 "present's copy); train without it and set it for tbp eval");
-  TBP_ASSIGN_OR_RETURN(const at::Tensor states, BatchInput(inputs.at(0), kStates, "states", 4));
-  TBP_RET_CHECK(states.size(-3) == options_.in_channels(), "input " << kStates << ": 'states' has " << states.size(-3)
-                                                                    << " channels, the heads expect "
-                                                                    << options_.in_channels());
+  TBP_ASSIGN_OR_RETURN(
+      const at::Tensor states,
+      BatchInput(inputs.at(0), kStates, "states", {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
   const BevHeadOutputs raw = Predict(states);
   TensorBatch out;
   out["segmentation_logits"] = raw.segmentation;

@@ -59,10 +59,8 @@ ModulePtr MapHeadNode::PartModule() const { return head_; }
 
 StatusOr<std::vector<TensorBatch>> MapHeadNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
                                                              const BatchContext&) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(inputs.at(0), kBev, "bev", 4));
-  TBP_RET_CHECK(bev.size(-3) == options_.in_channels(), "input " << kBev << ": 'bev' has " << bev.size(-3)
-                                                                 << " channels, the head expects "
-                                                                 << options_.in_channels());
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(inputs.at(0), kBev, "bev",
+                                                        {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
   const HdMapOutputs predicted = Predict(bev);
   TensorBatch out;
   out["map_feat"] = predicted.map_feat;

@@ -124,13 +124,11 @@ StatusOr<std::vector<TensorBatch>> LiftSplatNode::ForwardBatch(const std::vector
                                                                const BatchContext& context) {
   const TensorBatch& in = inputs.at(0);
   const std::string feat_name = "feat" + std::to_string(options_.level());
-  TBP_ASSIGN_OR_RETURN(at::Tensor feats, BatchInput(in, kFrame, feat_name, 4));
-  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, BatchInput(in, kFrame, "sensor_to_ego", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, BatchInput(in, kFrame, "ego_to_global", 3));
-  TBP_RET_CHECK(feats.size(-3) == module_->config().in_channels, "tensor '" << feat_name << "' has " << feats.size(-3)
-                                                                            << " channels, the encoder expects "
-                                                                            << module_->config().in_channels);
+  TBP_ASSIGN_OR_RETURN(at::Tensor feats,
+                       BatchInput(in, kFrame, feat_name, {{"N"}, {"C", module_->config().in_channels}, {"h"}, {"w"}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", {{"N"}, {"3", 3}, {"3", 3}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, BatchInput(in, kFrame, "sensor_to_ego", {{"N"}, {"4", 4}, {"4", 4}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, BatchInput(in, kFrame, "ego_to_global", {{"N"}, {"4", 4}, {"4", 4}}));
   const at::Tensor s2e = MergeLeading(sensor_to_ego, 3), e2g = MergeLeading(ego_to_global, 3);
   const at::Tensor poses = MergeLeading(context.frame_bev_to_global, 2);
   TBP_RET_CHECK(poses.size(0) == s2e.size(0),

@@ -129,18 +129,17 @@ StatusOr<std::vector<TensorBatch>> PoseSyncNode::ForwardBatch(const std::vector<
                                                               const BatchContext&) {
   const TensorBatch& in = inputs.at(0);
   const PoseSyncEncoderConfig& config = encoder_->config();
-  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, BatchInput(in, kFrame, "sensor_to_ego", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, BatchInput(in, kFrame, "ego_to_global", 3));
-  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, BatchInput(in, kFrame, "bev_to_global", 2));
-  TBP_RET_CHECK(intrinsics.size(-3) == config.cameras,
-                "frame has " << intrinsics.size(-3) << " cameras, the encoder is built for " << config.cameras);
+  const Dim cameras{"N", config.cameras};
+  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", {cameras, {"3", 3}, {"3", 3}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego,
+                       BatchInput(in, kFrame, "sensor_to_ego", {cameras, {"4", 4}, {"4", 4}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global,
+                       BatchInput(in, kFrame, "ego_to_global", {cameras, {"4", 4}, {"4", 4}}));
+  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, BatchInput(in, kFrame, "bev_to_global", {{"4", 4}, {"4", 4}}));
   std::vector<at::Tensor> feats;
   for (int64_t l = 0; l < config.cross.levels; ++l) {
-    TBP_ASSIGN_OR_RETURN(at::Tensor f, BatchInput(in, kFrame, "feat" + std::to_string(l), 4));
-    TBP_RET_CHECK(f.size(-4) == config.cameras && f.size(-3) == config.cross.embed_dims,
-                  "tensor 'feat" << l << "' must be [..., " << config.cameras << ", " << config.cross.embed_dims
-                                 << ", h, w], got " << f.sizes());
+    TBP_ASSIGN_OR_RETURN(at::Tensor f, BatchInput(in, kFrame, "feat" + std::to_string(l),
+                                                  {cameras, {"C", config.cross.embed_dims}, {"h"}, {"w"}}));
     feats.push_back(f);
   }
   TensorBatch out;

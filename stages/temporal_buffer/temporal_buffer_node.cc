@@ -182,13 +182,11 @@ StatusOr<std::vector<TensorBatch>> TemporalBufferNode::ForwardBatch(const std::v
 }
 
 StatusOr<TensorBatch> TemporalBufferNode::WarpBatch(const TensorBatch& in, const BatchContext& context) const {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(in, kFrame, "bev", 3));
   const int64_t b = context.batch(), f = context.frames();
-  TBP_RET_CHECK(bev.dim() == 5 && bev.size(0) == b && bev.size(1) == f,
-                "input " << kFrame << ": 'bev' must be [" << b << ", " << f << ", C, X, Y], got " << bev.sizes());
-  TBP_RET_CHECK(bev.size(3) == grid_.rows() && bev.size(4) == grid_.cols(),
-                "input " << kFrame << ": 'bev' is " << bev.size(3) << "x" << bev.size(4) << ", the buffer's grid is "
-                         << grid_.rows() << "x" << grid_.cols());
+  TBP_ASSIGN_OR_RETURN(
+      const at::Tensor bev,
+      BatchInput(in, kFrame, "bev", {{"B", b}, {"F", f}, {"C"}, {"X", grid_.rows()}, {"Y", grid_.cols()}}));
+  TBP_RET_CHECK(bev.dim() == 5, "input " << kFrame << ": 'bev' must be [B, F, C, X, Y], got " << bev.sizes());
   std::vector<at::Tensor> samples;
   for (int64_t i = 0; i < b; ++i) {
     const Eigen::Matrix4d present_inv = geometry::TensorToMatrix4d(context.frame_bev_to_global[i][f - 1]).inverse();

@@ -90,13 +90,13 @@ ModulePtr TemporalModelNode::PartModule() const { return model_->module(); }
 
 StatusOr<std::vector<TensorBatch>> TemporalModelNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
                                                                    const BatchContext&) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(inputs.at(0), kBev, "bev", 4));
-  TBP_RET_CHECK(bev.size(-4) == options_.past_frames() && bev.size(-3) == options_.bev_channels(),
-                "input " << kBev << ": 'bev' must be [..., " << options_.past_frames() << ", "
-                         << options_.bev_channels() << ", X, Y], got " << bev.sizes());
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev,
+                       BatchInput(inputs.at(0), kBev, "bev",
+                                  {{"T+1", options_.past_frames()}, {"C_bev", options_.bev_channels()}, {"X"}, {"Y"}}));
   at::Tensor map_feat;
   if (options_.map_channels() > 0) {
-    TBP_ASSIGN_OR_RETURN(map_feat, BatchInput(inputs.at(1), kMap, "map_feat", 3));
+    TBP_ASSIGN_OR_RETURN(
+        map_feat, BatchInput(inputs.at(1), kMap, "map_feat", {{"C_map", options_.map_channels()}, {"X"}, {"Y"}}));
   }
   TBP_ASSIGN_OR_RETURN(at::Tensor states, States(bev, map_feat));
   TensorBatch out;

@@ -65,7 +65,8 @@ class ResidualBevNode final : public Node, public stages::BatchedNode {
   }
   StatusOr<std::vector<stages::TensorBatch>> ForwardBatch(const std::vector<stages::TensorBatch>& inputs,
                                                           const stages::BatchContext&) override {
-    TBP_ASSIGN_OR_RETURN(at::Tensor bev, stages::BatchInput(inputs.at(0), "BEV", "bev", 4));
+    TBP_ASSIGN_OR_RETURN(at::Tensor bev,
+                         stages::BatchInput(inputs.at(0), "BEV", "bev", {{"T+1"}, {"C"}, {"X"}, {"Y"}}));
     return std::vector<stages::TensorBatch>{{{"bev", Apply(bev)}}};
   }
   stages::ModulePtr PartModule() const override { return module_; }
@@ -157,6 +158,23 @@ class ModelPathTest : public ::testing::Test {
   static std::string* root_;
 };
 std::string* ModelPathTest::root_ = nullptr;
+
+TEST(BatchInput, ChecksTheSampleDimsAfterAnyLeadingAxesAndNamesPortAndTensor) {
+  const stages::TensorBatch batch{{"states", torch::zeros({1, 5, 32, 4, 3})}};
+  EXPECT_TRUE(stages::BatchInput(batch, "STATES", "states", {{"T'+1"}, {"C_state", 32}, {"X"}, {"Y"}}).ok());
+  EXPECT_TRUE(stages::BatchInput(batch, "STATES", "states", {{"T'+1", 5}, {"C_state", 32}, {"X"}, {"Y"}}).ok());
+  auto wrong = stages::BatchInput(batch, "STATES", "states", {{"T'+1"}, {"C_state", 64}, {"X"}, {"Y"}});
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_EQ(wrong.status().message(),
+            "input STATES: tensor 'states' must be [..., T'+1, 64, X, Y], got [1, 5, 32, 4, 3]");
+  auto short_rank = stages::BatchInput(batch, "STATES", "states", {{"A"}, {"B"}, {"C"}, {"D"}, {"E"}, {"F"}});
+  ASSERT_FALSE(short_rank.ok());
+  EXPECT_EQ(short_rank.status().message(),
+            "input STATES: tensor 'states' must be [..., A, B, C, D, E, F], got [1, 5, 32, 4, 3]");
+  auto missing = stages::BatchInput(batch, "MAP", "map_feat", {{"C"}, {"X"}, {"Y"}});
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.status().message(), "input MAP has no tensor 'map_feat' (has: states)");
+}
 
 TEST_F(ModelPathTest, AnInsertedNodesPartIsOnThePathInGraphOrder) {
   auto model = TrainableModel::Create(WithBlock("ResidualBevNode"));
