@@ -4,11 +4,12 @@
 #   P/bin/tbp, P/bin/tbp_temporal_conformance
 #   P/lib/libtbp_*.so                   the libraries and the temporal plugins (tbp finds
 #                                       plugins next to itself and in ../lib)
-#   P/include/tbp/...                   core/, geometry/, model/, data/, eval/, stages/ headers and
-#                                       the generated ones (*.pb.h, tbp_build_config.h)
+#   P/include/tbp/...                   core/, geometry/, model/, data/, eval/, stages/ headers,
+#                                       the generated ones (*.pb.h, tbp_build_config.h) and the
+#                                       .proto files of proto/ and stages/
 #   P/share/tbp/configs, P/share/tbp/models
 #   P/lib/cmake/tbp/tbpConfig.cmake     find_package(tbp): tbp::core, tbp::stages,
-#                                       tbp_add_temporal_plugin()
+#                                       tbp_add_plugin() (alias tbp_add_temporal_plugin())
 # lib/, not the platform's lib64 or lib/<triplet>: the installed binaries find their libraries
 # and plugins through $ORIGIN/../lib.
 set(CMAKE_INSTALL_LIBDIR lib)
@@ -50,6 +51,12 @@ install(TARGETS ${tbp_installed_plugins} LIBRARY DESTINATION ${CMAKE_INSTALL_LIB
 foreach(part core geometry model data eval stages)
   install(DIRECTORY ${CMAKE_SOURCE_DIR}/${part} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tbp
           FILES_MATCHING PATTERN "*.h")
+endforeach()
+# The .proto files beside their generated headers, so a plugin's options can import tbp's
+# messages (e.g. tbp.ModelInitOptions) as the tree does.
+foreach(part proto stages)
+  install(DIRECTORY ${CMAKE_SOURCE_DIR}/${part} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tbp
+          FILES_MATCHING PATTERN "*.proto")
 endforeach()
 install(DIRECTORY ${CMAKE_BINARY_DIR}/gen/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tbp
         FILES_MATCHING PATTERN "*.h")

@@ -33,6 +33,10 @@ class PluginRegistrar {
 
   void AddNode(NodeTypeInfo info);
   void AddImplementation(ImplementationInfo info);
+  // A registration the plugin made in a registry of a library above core/ (a node's model
+  // part, model/model_part.h): listed as `what` when `registered` is OK, else kept as the
+  // plugin's failure like the two above.
+  void Record(std::string what, Status registered);
 
   const std::vector<std::string>& registered() const { return registered_; }
   const Status& status() const { return status_; }

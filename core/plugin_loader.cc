@@ -14,21 +14,20 @@ namespace fs = std::filesystem;
 void PluginRegistrar::AddNode(NodeTypeInfo info) {
   info.origin = "plugin " + origin_;
   const std::string name = info.name;
-  Status s = NodeRegistry::Global().Register(std::move(info));
-  if (s.ok())
-    registered_.push_back("node " + name);
-  else if (status_.ok())
-    status_ = s;
+  Record("node " + name, NodeRegistry::Global().Register(std::move(info)));
 }
 
 void PluginRegistrar::AddImplementation(ImplementationInfo info) {
   info.origin = "plugin " + origin_;
   const std::string label = info.interface + " " + info.name;
-  Status s = ImplementationRegistry::Global().Register(std::move(info));
-  if (s.ok())
-    registered_.push_back(label);
+  Record(label, ImplementationRegistry::Global().Register(std::move(info)));
+}
+
+void PluginRegistrar::Record(std::string what, Status registered) {
+  if (registered.ok())
+    registered_.push_back(std::move(what));
   else if (status_.ok())
-    status_ = s;
+    status_ = std::move(registered);
 }
 
 namespace {

@@ -12,7 +12,7 @@ namespace tbp {
 
 struct LoadedPlugin {
   std::string path;                     // resolved absolute path
-  std::vector<std::string> registered;  // "node X", "TemporalModel Y"
+  std::vector<std::string> registered;  // "node X", "TemporalModel Y", "model part z of X"
 };
 
 // Resolves `path`: absolute as given; relative against each of `search_dirs` in order,

@@ -79,7 +79,9 @@ Status LoadCheckpointPart(torch::nn::Module& module, const std::string& path, co
   }
   if (!strangers.empty()) {
     return InvalidArgumentError(StrCat() << path << ": tensors outside every model part (" << Listed(known)
-                                         << "): " << Listed({strangers.begin(), strangers.end()}));
+                                         << "): " << Listed({strangers.begin(), strangers.end()})
+                                         << "; a part a plugin's node owns is known once the graph loads the "
+                                         << "plugin (the overlay that adds the node)");
   }
   LoadStateDictOptions options;
   options.prefix = part + ".";

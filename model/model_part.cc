@@ -30,12 +30,30 @@ ModelPartRegistry& ModelPartRegistry::Global() {
   return registry;
 }
 
-bool ModelPartRegistry::Register(ModelPartInfo info) {
+Status ModelPartRegistry::Register(ModelPartInfo info) {
+  TBP_RET_CHECK(!info.part.empty() && info.part.find('.') == std::string::npos,
+                "node type " << info.node_type << ": model part name '" << info.part
+                             << "' must be non-empty and hold no '.' (it prefixes the part's tensor names)");
+  TBP_RET_CHECK(info.build != nullptr,
+                "node type " << info.node_type << ": model part '" << info.part << "' has no builder");
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (const ModelPartInfo& p : parts_) {
+    TBP_RET_CHECK(p.node_type != info.node_type, "node type " << info.node_type << " already owns model part '"
+                                                              << p.part << "'; it cannot also own '" << info.part
+                                                              << "'");
+  }
   parts_.push_back(std::move(info));
-  return true;
+  return OkStatus();
+}
+
+bool ModelPartRegistry::RegisterAtStartup(ModelPartInfo info) {
+  const Status s = Register(std::move(info));
+  if (!s.ok()) std::cerr << "tbp: " << s.message() << "\n";
+  return s.ok();
 }
 
 const ModelPartInfo* ModelPartRegistry::Find(const std::string& node_type) const {
+  std::lock_guard<std::mutex> lock(mutex_);
   for (const ModelPartInfo& p : parts_) {
     if (p.node_type == node_type) return &p;
   }
@@ -43,6 +61,7 @@ const ModelPartInfo* ModelPartRegistry::Find(const std::string& node_type) const
 }
 
 std::vector<std::string> ModelPartRegistry::PartNames() const {
+  std::lock_guard<std::mutex> lock(mutex_);
   std::vector<std::string> names;
   for (const ModelPartInfo& p : parts_) names.push_back(p.part);
   std::sort(names.begin(), names.end());

@@ -95,3 +95,7 @@ add_subdirectory(pinned)
 add_test(NAME tbp_sdk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_test.sh
          ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sdk_test)
 set_tests_properties(tbp_sdk PROPERTIES TIMEOUT 900)
+# A weighted node from outside the tree (examples/bev_node): installed, built, trained, evaluated.
+add_test(NAME tbp_sdk_bev_node COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/bev_node_test.sh
+         ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sdk_bev_node_test)
+set_tests_properties(tbp_sdk_bev_node PROPERTIES TIMEOUT 900)

@@ -1,5 +1,6 @@
 // `tbp list [--plugin P]...`: every registered node type with its contract, and every
-// implementation of every interface with its options (fields, types, defaults).
+// implementation of every interface with its options (fields, types, defaults); a node type
+// that owns weights names its model part.
 #include <google/protobuf/descriptor.h>
 
 #include <iostream>
@@ -8,6 +9,7 @@
 #include "core/graph_config.h"
 #include "core/plugin_loader.h"
 #include "core/registry.h"
+#include "model/model_part.h"
 
 namespace tbp::app {
 namespace {
@@ -77,6 +79,9 @@ void AddListCommand(CLI::App& app, int* exit_code) {
       std::cout << "  " << name << "  [" << c.ConcurrencyText() << (c.gathers_parts() ? ", gathers parts" : "") << "; "
                 << info->origin << "]\n";
       if (!c.doc().empty()) std::cout << "    " << c.doc() << "\n";
+      if (const stages::ModelPartInfo* part = stages::ModelPartRegistry::Global().Find(name)) {
+        std::cout << "    model part " << part->part << " (its checkpoint prefix; trained by tbp train)\n";
+      }
       PrintPorts("in ", c.inputs());
       PrintPorts("out", c.outputs());
       if (c.options_prototype() != nullptr) {

@@ -5,6 +5,8 @@
 #include <unistd.h>
 #include <filesystem>
 
+#include "core/plugin_api.h"
+#include "core/registry.h"
 #include "model/checkpoint.h"
 #include "model/model_part.h"
 #include "proto/model_options.pb.h"
@@ -81,7 +83,10 @@ TEST(Checkpoint, NamesTensorsOutsideEveryPart) {
   ASSERT_TRUE(WriteStateDictFile(path, tensors).ok());
   Status s = LoadCheckpointPart(module, path, "encoder");
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.message().find("optimizer.step"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find(path + ": tensors outside every model part (encoder, heads): optimizer.step; a part a "
+                             "plugin's node owns is known once the graph loads the plugin"),
+            std::string::npos)
+      << s.message();
 }
 
 TEST(Checkpoint, MissingFileNamesIt) {
@@ -116,6 +121,61 @@ TEST(ModelPart, SeededBuildDependsOnSeedAndPartOnly) {
   EXPECT_TRUE(torch::equal(weight(first), weight(again)));
   EXPECT_FALSE(torch::equal(weight(first), weight(other_seed)));
   EXPECT_FALSE(torch::equal(weight(first), weight(other_part)));
+}
+
+ModelPartInfo EncoderPartOf(const std::string& node_type) { return {node_type, "encoder", BuildTwoLayers}; }
+
+TEST(ModelPart, ARegistryEntryIsOnePartPerNodeTypeWithACheckpointSafeName) {
+  ModelPartRegistry& registry = ModelPartRegistry::Global();
+  // Two node types may share a part name (PoseSync and lift-splat are both "encoder").
+  ASSERT_TRUE(registry.Register(EncoderPartOf("RegistryTestSharingNode")).ok());
+  EXPECT_EQ(registry.Find("RegistryTestSharingNode")->part, "encoder");
+
+  Status twice = registry.Register({"RegistryTestSharingNode", "heads", BuildTwoLayers});
+  EXPECT_FALSE(twice.ok());
+  EXPECT_NE(twice.message().find("node type RegistryTestSharingNode already owns model part 'encoder'; it cannot "
+                                 "also own 'heads'"),
+            std::string::npos)
+      << twice.message();
+  EXPECT_EQ(registry.Find("RegistryTestSharingNode")->part, "encoder");
+
+  for (const std::string bad : {"", "bev.refine"}) {
+    Status s = registry.Register({"RegistryTestBadNameNode", bad, BuildTwoLayers});
+    EXPECT_FALSE(s.ok()) << "'" << bad << "'";
+    EXPECT_NE(s.message().find("model part name '" + bad + "' must be non-empty and hold no '.'"), std::string::npos)
+        << s.message();
+  }
+  Status no_builder = registry.Register({"RegistryTestBadNameNode", "heads", nullptr});
+  EXPECT_NE(no_builder.message().find("model part 'heads' has no builder"), std::string::npos) << no_builder.message();
+  EXPECT_EQ(registry.Find("RegistryTestBadNameNode"), nullptr);
+  EXPECT_EQ(registry.PartNames(), (std::vector<std::string>{"encoder", "heads"}));
+}
+
+struct PluginPartNode : Node {
+  static NodeContract Contract() { return NodeContract("a plugin's weighted node"); }
+  Status Process(ProcessContext&) override { return OkStatus(); }
+};
+
+TEST(ModelPart, APluginRegistersItsNodeAndItsPartInOneCall) {
+  PluginRegistrar registrar("libplugin_part_test.so");
+  RegisterModelNode<PluginPartNode>(registrar, "PluginPartTestNode", "encoder", BuildTwoLayers);
+  ASSERT_TRUE(registrar.status().ok()) << registrar.status().message();
+  EXPECT_EQ(registrar.registered(),
+            (std::vector<std::string>{"node PluginPartTestNode", "model part encoder of PluginPartTestNode"}));
+  ASSERT_NE(NodeRegistry::Global().Find("PluginPartTestNode"), nullptr);
+  EXPECT_EQ(NodeRegistry::Global().Find("PluginPartTestNode")->origin, "plugin libplugin_part_test.so");
+  ASSERT_NE(ModelPartRegistry::Global().Find("PluginPartTestNode"), nullptr);
+  EXPECT_EQ(ModelPartRegistry::Global().Find("PluginPartTestNode")->part, "encoder");
+
+  // Loading it again (another library with the same node) fails, naming the node type: the
+  // loader reports the registrar's first failure with the library's name.
+  PluginRegistrar again("libplugin_part_test_copy.so");
+  RegisterModelNode<PluginPartNode>(again, "PluginPartTestNode", "heads", BuildTwoLayers);
+  EXPECT_FALSE(again.status().ok());
+  EXPECT_NE(again.status().message().find("node type 'PluginPartTestNode' is registered twice"), std::string::npos)
+      << again.status().message();
+  EXPECT_TRUE(again.registered().empty());
+  EXPECT_EQ(ModelPartRegistry::Global().Find("PluginPartTestNode")->part, "encoder");
 }
 
 }  // namespace

@@ -1,0 +1,69 @@
+#include "bev_residual_node.h"
+
+#include "core/input_tensor.h"
+#include "model/model_part.h"
+
+namespace tbp::example {
+namespace {
+
+std::vector<Dim> BevDims(const BevResidualOptions& options) {
+  return {{"T+1"}, {"C", options.channels()}, {"X"}, {"Y"}};
+}
+
+}  // namespace
+
+StatusOr<stages::ModulePtr> BuildBevResidualBlock(const google::protobuf::Message& message) {
+  const auto* options = dynamic_cast<const BevResidualOptions*>(&message);
+  TBP_RET_CHECK(options != nullptr, "bev_residual needs tbp.example.BevResidualOptions, got " << message.GetTypeName());
+  TBP_RET_CHECK(options->channels() > 0 && options->hidden_channels() > 0,
+                "BevResidualOptions channels and hidden_channels must be positive, got "
+                    << options->channels() << " and " << options->hidden_channels());
+  return stages::ModulePtr(std::make_shared<BevResidualBlockImpl>(options->channels(), options->hidden_channels()));
+}
+
+NodeContract BevResidualNode::Contract() {
+  return NodeContract(
+             "example plugin: a residual 3x3 conv block on every frame of a BEV window (model part "
+             "bev_residual)")
+      .Input(kBev, kTensorsType, "bev [T+1, C, X, Y], oldest first")
+      .Output(kBev, kTensorsType, "bev [T+1, C, X, Y], each frame refined; the rest rides along")
+      .Options<BevResidualOptions>()
+      .Unlimited();
+}
+
+Status BevResidualNode::Open(OpenContext& ctx) {
+  options_ = ctx.Options<BevResidualOptions>();
+  TBP_ASSIGN_OR_RETURN(stages::ModulePtr module,
+                       stages::PrepareModelPart(ctx, kType, options_, options_.init().seed()));
+  block_ = std::dynamic_pointer_cast<BevResidualBlockImpl>(module);
+  TBP_RET_CHECK(block_ != nullptr, kPart << " part is not a BevResidualBlock");
+  return OkStatus();
+}
+
+at::Tensor BevResidualNode::Refine(const at::Tensor& bev) const {
+  // The frames are independent here: fold them (and any batch axes) into the conv's batch.
+  return stages::SplitLeading(block_->forward(stages::MergeLeading(bev, 3)), bev, 3);
+}
+
+Status BevResidualNode::Process(ProcessContext& ctx) {
+  const PacketPtr in = ctx.InputPtr(kBev);
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, InputTensor(*in, kBev, "bev", at::kFloat, BevDims(options_)));
+  const at::Tensor refined = Refine(bev);
+  Packet packet = ctx.NewPacket();
+  packet.message = in->message;
+  for (NamedTensor entry : in->tensors) {
+    if (entry.spec.name() == "bev") entry.tensor = refined;
+    packet.Add(std::move(entry));
+  }
+  return ctx.Emit(kBev, std::move(packet));
+}
+
+StatusOr<std::vector<stages::TensorBatch>> BevResidualNode::ForwardBatch(const std::vector<stages::TensorBatch>& inputs,
+                                                                         const stages::BatchContext&) {
+  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, stages::BatchInput(inputs.at(0), kBev, "bev", BevDims(options_)));
+  stages::TensorBatch out = inputs.at(0);
+  out["bev"] = Refine(bev);
+  return std::vector<stages::TensorBatch>{std::move(out)};
+}
+
+}  // namespace tbp::example
