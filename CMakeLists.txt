@@ -78,9 +78,10 @@ find_package(Threads REQUIRED)
 
 include(cmake/TbpHelpers.cmake)
 
-# The plugin ABI version: bump whenever core/node.h, core/packet.h, core/registry.h or
-# core/plugin_api.h change in a way that breaks already-built plugins.
-set(TBP_PLUGIN_ABI_VERSION 2)
+# The plugin ABI version: bump whenever core/node.h, core/contract.h, core/packet.h,
+# core/registry.h or core/plugin_api.h change in a way that breaks already-built plugins.
+# 3: typed tensor ports (PortSpec.tensors, NodeContract's binding).
+set(TBP_PLUGIN_ABI_VERSION 3)
 configure_file(cmake/build_config.h.in ${CMAKE_BINARY_DIR}/gen/tbp_build_config.h @ONLY)
 
 # Without LibTorch, the parts below that need it (model/, stages/ and up) are left out, and

@@ -17,6 +17,7 @@ target_include_directories(tbp_util PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DI
 # for the same reason as libtbp_core: one registry and one descriptor pool per process.
 add_library(tbp_config SHARED
   contract.cc
+  port_types.cc
   registry.cc
   plugin_loader.cc
   graph_config.cc
@@ -38,6 +39,7 @@ add_library(tbp_core SHARED
   tensor_codec.cc
   node.cc
   graph_builder.cc
+  port_type_check.cc
   graph_runtime.cc
   profiler.cc
   torch_guard.cc

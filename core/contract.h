@@ -10,12 +10,25 @@
 //
 // Port types are names compared exactly when streams are connected ("Tensors",
 // "tbp.SampleRef", ...): a producer's output type must equal each consumer's input type.
+// A port of tensors also declares which (TensorInput / TensorOutput, core/port_types.h), and
+// a Binding gives its symbols their sizes from the node's options:
+//
+//   NodeContract("HD-map head ...")
+//       .TensorInput("BEV", "bev: compute[T+1, C_bev, X, Y]", "present last")
+//       .TensorOutput("MAP", "map_feat: compute[C_map, X, Y]; hdmap: compute[n_map, X, Y]")
+//       .Options<MapHeadOptions>()
+//       .Binding<MapHeadOptions>([](const MapHeadOptions& o) {
+//         return ContractBinding{{{"C_bev", o.in_channels()}, {"C_map", o.channels()}}, {}};
+//       });
 #pragma once
 
 #include <google/protobuf/message.h>
 
+#include <functional>
 #include <string>
 #include <vector>
+
+#include "core/port_types.h"
 
 namespace tbp {
 
@@ -28,7 +41,10 @@ struct PortSpec {
   std::string tag;   // UPPER_CASE port name, e.g. "IMAGES"
   std::string type;  // packet type name, compared exactly between producer and consumer
   std::string doc;
+  std::string tensors;  // the tensors of a kTensorsType port (core/port_types.h); "" = generic
 };
+
+using ContractBindingFn = std::function<ContractBinding(const google::protobuf::Message* options)>;
 
 class NodeContract {
  public:
@@ -44,6 +60,25 @@ class NodeContract {
   }
   NodeContract& Output(std::string tag, std::string type, std::string doc = "") {
     outputs_.push_back({std::move(tag), std::move(type), std::move(doc)});
+    return *this;
+  }
+  // Ports of named tensors with their types, e.g. "bev: compute[T+1, C_bev, X, Y]".
+  NodeContract& TensorInput(std::string tag, std::string tensors, std::string doc = "") {
+    inputs_.push_back({std::move(tag), kTensorsType, std::move(doc), std::move(tensors)});
+    return *this;
+  }
+  NodeContract& TensorOutput(std::string tag, std::string tensors, std::string doc = "") {
+    outputs_.push_back({std::move(tag), kTensorsType, std::move(doc), std::move(tensors)});
+    return *this;
+  }
+  // What the node's options give its ports: symbol sizes and replaced port texts. `bind`
+  // gets the options the config set (the defaults when it set none).
+  template <typename OptionsMessage>
+  NodeContract& Binding(std::function<ContractBinding(const OptionsMessage&)> bind) {
+    binding_ = [bind = std::move(bind)](const google::protobuf::Message* options) {
+      const auto* typed = dynamic_cast<const OptionsMessage*>(options);
+      return bind(typed != nullptr ? *typed : OptionsMessage::default_instance());
+    };
     return *this;
   }
   // The options message the node accepts in its config's `options` field.
@@ -98,6 +133,16 @@ class NodeContract {
   bool is_source() const { return inputs_.empty(); }
   bool is_sink() const { return outputs_.empty(); }
 
+  // The binding for `options` (empty without a Binding).
+  ContractBinding Bind(const google::protobuf::Message* options) const {
+    return binding_ ? binding_(options) : ContractBinding{};
+  }
+  // The tensor text of a port for these bindings: the binding's replacement, else the declared.
+  const std::string& PortText(const PortSpec& port, const ContractBinding& binding) const {
+    auto it = binding.ports.find(port.tag);
+    return it != binding.ports.end() ? it->second : port.tensors;
+  }
+
   // Port index of `tag`, or -1.
   int InputIndex(const std::string& tag) const;
   int OutputIndex(const std::string& tag) const;
@@ -113,6 +158,7 @@ class NodeContract {
   int max_concurrency_ = kSerial;
   bool ordered_ = false;
   bool gathers_parts_ = false;
+  ContractBindingFn binding_;
 };
 
 }  // namespace tbp

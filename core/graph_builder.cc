@@ -8,6 +8,7 @@
 #include <set>
 
 #include "core/graph_config.h"
+#include "core/port_type_check.h"
 
 namespace tbp {
 namespace {
@@ -353,7 +354,11 @@ StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
     return InvalidArgumentError(all);
   }
   TBP_ASSIGN_OR_RETURN(ValidatedGraph graph, InTopologicalOrder(config, std::move(nodes)));
+  // The tensor types along every stream, then the option rules: both lists in one error.
+  std::vector<std::string> type_problems;
+  ResolveAndCheckTensorTypes(&graph, &type_problems);
   std::string disagreements;
+  for (const auto& p : type_problems) disagreements += (disagreements.empty() ? "" : "\n") + p;
   for (const auto& [name, check] : GraphChecks().All()) {
     if (Status s = check(graph); !s.ok()) disagreements += (disagreements.empty() ? "" : "\n") + s.message();
   }

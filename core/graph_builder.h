@@ -37,6 +37,9 @@ struct BuiltNode {
   std::vector<std::string> output_streams;                   // per contract output port
   std::vector<PortRef> sources;                              // producer of each input port
   std::vector<std::vector<PortRef>> consumers;               // consumers of each output port
+  // The tensors of each port for this node's options (core/port_type_check.h): what each
+  // input needs (checked on every packet) and what each output sends.
+  std::vector<PortTensors> input_types, output_types;
 };
 
 struct ValidatedGraph {

@@ -10,6 +10,8 @@
 #include <mutex>
 #include <thread>
 
+#include "core/input_tensor.h"
+#include "core/port_type_check.h"
 #include "core/profiler.h"
 #include "core/torch_guard.h"
 
@@ -537,11 +539,17 @@ class Execution {
                                      [&] { return instances_[i]->Reset(); }));
     }
     std::unique_ptr<ProcessContext> ctx;
+    std::vector<std::vector<PacketPtr>> per_port(b.contract.inputs().size());
     if (b.contract.gathers_parts()) {
-      std::vector<std::vector<PacketPtr>> per_port(b.contract.inputs().size());
       for (const Bundle& part : parts) {
         for (size_t p = 0; p < part.size(); ++p) per_port[p].push_back(part[p].packet);
       }
+    } else {
+      for (size_t p = 0; p < bundle.size(); ++p) per_port[p].push_back(bundle[p].packet);
+    }
+    // The node reads what its ports declare without checking it again.
+    TBP_RETURN_IF_ERROR(CheckInputTensors(b.contract, b.input_types, per_port, kExecutorComputeDtype));
+    if (b.contract.gathers_parts()) {
       ctx = std::make_unique<ProcessContext>(&b.name, &b.contract, std::move(per_port), meta);
     } else {
       std::vector<PacketPtr> inputs;

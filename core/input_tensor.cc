@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <map>
 #include <sstream>
 
 #include "core/tensor_codec.h"
@@ -47,6 +48,77 @@ StatusOr<at::Tensor> InputTensor(const Packet& packet, const std::string& port, 
   TBP_RET_CHECK(ok, "input " << port << ": tensor '" << name << "' must be " << (dtype ? DtypeText(*dtype) + " " : "")
                              << DimsText(dims) << ", got " << t.scalar_type() << " " << t.sizes());
   return t;
+}
+
+namespace {
+
+// One present tensor against its type; `sizes` holds the sizes the call's free symbols took
+// so far. With `leading`, the type describes the tensor's last dims (a batch's leading axes).
+Status CheckShape(const at::Tensor& t, const std::string& port, const TensorType& type,
+                  const std::string& compute_dtype, bool leading, std::map<std::string, int64_t>* sizes) {
+  TBP_RET_CHECK(t.defined(), "input " << port << ": tensor '" << type.name << "' is undefined");
+  const std::string dtype = ResolvedDtype(type.dtype, compute_dtype);
+  std::vector<Dim> expected;  // for the message: known sizes as numbers
+  for (const TensorDim& d : type.dims) {
+    auto it = d.size > 0 ? sizes->end() : sizes->find(d.symbol);
+    expected.push_back({d.symbol.c_str(), d.size > 0 ? d.size : (it != sizes->end() ? it->second : -1)});
+  }
+  const int64_t lead = t.dim() - static_cast<int64_t>(expected.size());
+  bool ok = (dtype == kAnyTensorDtype || DtypeText(t.scalar_type()) == dtype) && (leading ? lead >= 0 : lead == 0);
+  for (size_t i = 0; ok && i < expected.size(); ++i) {
+    const int64_t size = t.size(lead + static_cast<int64_t>(i));
+    ok = expected[i].size < 0 ? size > 0 : size == expected[i].size;
+  }
+  const std::string dims = DimsText(expected);
+  TBP_RET_CHECK(
+      ok, "input " << port << ": tensor '" << type.name << "' must be " << (dtype == kAnyTensorDtype ? "" : dtype + " ")
+                   << (leading ? "[..., " + dims.substr(1) : dims) << ", got " << t.scalar_type() << " " << t.sizes());
+  for (size_t i = 0; i < expected.size(); ++i) {
+    if (expected[i].size < 0) sizes->emplace(type.dims[i].symbol, t.size(lead + static_cast<int64_t>(i)));
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
+                         const std::vector<std::vector<PacketPtr>>& packets, const std::string& compute_dtype) {
+  std::map<std::string, int64_t> sizes;
+  for (size_t p = 0; p < types.size() && p < packets.size(); ++p) {
+    const std::string& port = contract.inputs()[p].tag;
+    for (const PacketPtr& packet : packets[p]) {
+      for (const TensorType& type : types[p].tensors) {
+        const NamedTensor* entry = packet->Find(type.name);
+        if (entry == nullptr && type.optional) continue;
+        if (entry == nullptr) return Status(packet->Get(type.name).status()).WithPrefix("input " + port);
+        TBP_RETURN_IF_ERROR(CheckShape(entry->tensor, port, type, compute_dtype, /*leading=*/false, &sizes));
+      }
+    }
+  }
+  return OkStatus();
+}
+
+Status CheckBatchTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
+                         const std::vector<std::map<std::string, at::Tensor>>& batches,
+                         const std::string& compute_dtype) {
+  std::map<std::string, int64_t> sizes;
+  for (size_t p = 0; p < types.size() && p < batches.size(); ++p) {
+    const std::string& port = contract.inputs()[p].tag;
+    for (const TensorType& type : types[p].tensors) {
+      auto it = batches[p].find(type.name);
+      // A tensor the port carries after an activation comes raw in a batch (model/batched_node.h).
+      if (it == batches[p].end()) it = batches[p].find(type.name + "_logits");
+      if (it == batches[p].end() && type.optional) continue;
+      if (it == batches[p].end()) {
+        std::string have;
+        for (const auto& [name, tensor] : batches[p]) have += (have.empty() ? "" : ", ") + name;
+        return InvalidArgumentError(StrCat() << "input " << port << " has no tensor '" << type.name
+                                             << "' (has: " << have << ")");
+      }
+      TBP_RETURN_IF_ERROR(CheckShape(it->second, port, type, compute_dtype, /*leading=*/true, &sizes));
+    }
+  }
+  return OkStatus();
 }
 
 }  // namespace tbp

@@ -17,11 +17,14 @@
 #include <ATen/core/Tensor.h>
 
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "core/contract.h"
 #include "core/packet.h"
+#include "core/port_types.h"
 #include "core/status.h"
 
 namespace tbp {
@@ -42,5 +45,24 @@ std::string DtypeText(at::ScalarType dtype);
 
 StatusOr<at::Tensor> InputTensor(const Packet& packet, const std::string& port, const std::string& name,
                                  std::optional<at::ScalarType> dtype, const std::vector<Dim>& dims);
+
+// The packets of one node call against the node's input types (BuiltNode::input_types, for its
+// options): on each port every packet (each part, for a node that gathers parts) has every
+// non-optional tensor its port declares, and each declared tensor present has its dtype
+// ("compute" as `compute_dtype`), rank and known sizes. A free symbol takes the size it first
+// has among the call's tensors, so the ports' X and Y must agree. The runtime runs this before
+// Process, so a node reads what its contract declares without checking it again. Messages as
+// InputTensor's: "input MAP: tensor 'hdmap' must be float32 [n_map, 7, 5], got Float [2, 6, 5]".
+Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
+                         const std::vector<std::vector<PacketPtr>>& packets, const std::string& compute_dtype);
+
+// The same check on the batched tensors of `tbp train`'s model path (model/batched_node.h):
+// a declared tensor's last dims are its port's, after any leading axes (batch, window frame,
+// camera), and a tensor the port carries after an activation may come raw as <name>_logits:
+// "input STATES: tensor 'states' must be float32 [..., T'+1, 64, X, Y], got Float [1, 5, 32, 4,
+// 3]". The trainer runs it before each node's ForwardBatch.
+Status CheckBatchTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
+                         const std::vector<std::map<std::string, at::Tensor>>& batches,
+                         const std::string& compute_dtype);
 
 }  // namespace tbp

@@ -12,11 +12,15 @@ Rules:
      directly or through the project's own headers.
   4. Every project include names a file that exists (in the tree, or generated: *.pb.h and
      tbp_build_config.h).
-tests/ and examples/ may include anything.
+  5. No file over 500 lines (scripts/unit_sizes.py lists the ones still being split, at most at
+     their current length); functions over 80 lines are reported, not failed.
+tests/ and examples/ may include anything and are not measured.
 """
 import os
 import re
 import sys
+
+import unit_sizes
 
 # Bottom up. proto/ is core's (the messages every part exchanges).
 PART_RANKS = {
@@ -34,7 +38,7 @@ PART_RANKS = {
 EXEMPT = ("tests/", "examples/")
 OPTIONS_HEADER = re.compile(r"^stages/[a-z_0-9]+/[a-z_0-9]+_options\.pb\.h$")
 TORCH_FREE = ("data/nuscenes/", "data/synthetic/", "data/labels/", "data/images/image_file.", "geometry/rigid.", "geometry/bev_grid.h",
-              "core/status.", "core/npy.", "core/contract.", "core/registry.", "core/plugin_api.h",
+              "core/status.", "core/npy.", "core/contract.", "core/port_types.", "core/registry.", "core/plugin_api.h",
               "core/plugin_loader.", "core/graph_config.", "core/distributed/launch_environment.",
               "eval/metrics/bev_metrics.")
 # In a torch-free folder, the files that are its LibTorch side (their own library).
@@ -140,10 +144,16 @@ def main():
             if chain:
                 problems.append(f"{path}: torch-free, but reaches LibTorch: " + " -> ".join(chain))
 
+    # 5. Units a reader can hold.
+    problems += unit_sizes.long_files(root, files)
+    long_functions = unit_sizes.long_functions(root, files)
+
     for p in problems:
         print("layout: " + p)
+    for f in long_functions:
+        print(f"layout: report: function over {unit_sizes.MAX_FUNCTION_LINES} lines: {f}")
     print(f"layout: {len(files)} files, {sum(len(v) for v in project_includes.values())} project includes, "
-          f"{len(problems)} problems")
+          f"{len(long_functions)} functions over {unit_sizes.MAX_FUNCTION_LINES} lines, {len(problems)} problems")
     return 1 if problems else 0
 
 

@@ -7,6 +7,8 @@
 #include <set>
 
 #include "core/graph_builder.h"
+#include "core/input_tensor.h"
+#include "core/port_type_check.h"
 #include "data/images/image_ops.h"
 #include "geometry/bev_grid_options.h"
 #include "model/batched_node.h"
@@ -23,6 +25,8 @@ struct TrainableModel::PathNode {
   std::unique_ptr<Node> node;
   stages::BatchedNode* batched = nullptr;
   std::vector<std::string> input_streams, output_streams;
+  NodeContract contract;
+  std::vector<PortTensors> input_types;  // checked on each batch, as the runtime checks packets
 };
 
 namespace {
@@ -137,8 +141,8 @@ Status TrainableModel::OpenPath(const GraphConfig& config, const std::string& ch
                              << "', which is not on the path from the image decoder; training has no batch for it");
     }
     available.insert(built.output_streams.begin(), built.output_streams.end());
-    PathNode p{built.name, built.type,          built.options,       built.factory(),
-               nullptr,    built.input_streams, built.output_streams};
+    PathNode p{built.name,          built.type,           built.options,  built.factory(),  nullptr,
+               built.input_streams, built.output_streams, built.contract, built.input_types};
     p.batched = dynamic_cast<stages::BatchedNode*>(p.node.get());
     TBP_RET_CHECK(p.batched != nullptr, "node '" << built.name << "' (" << built.type
                                                  << ") is on the model path from the decoder to the heads but has "
@@ -208,6 +212,8 @@ ModelOutputs TrainableModel::Forward(const ModelInputs& in) {
   for (PathNode& p : path_) {
     std::vector<stages::TensorBatch> inputs;
     for (const std::string& stream : p.input_streams) inputs.push_back(streams.at(stream));
+    const Status typed = CheckBatchTensors(p.contract, p.input_types, inputs, kExecutorComputeDtype);
+    TORCH_CHECK(typed.ok(), "node '", p.name, "' (", p.type, "): ", typed.message());
     StatusOr<std::vector<stages::TensorBatch>> outputs = p.batched->ForwardBatch(inputs, context);
     TORCH_CHECK(outputs.ok(), "node '", p.name, "' (", p.type, "): ", outputs.status().message());
     TORCH_CHECK(outputs->size() == p.output_streams.size(), "node '", p.name, "' returned ", outputs->size(),

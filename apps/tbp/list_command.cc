@@ -49,11 +49,14 @@ void PrintOptionFields(const google::protobuf::Message* prototype, const std::st
   }
 }
 
+// A port's line, and for a port of tensors its declared types (core/port_types.h): symbols
+// take their sizes from the node's options when a graph is built.
 void PrintPorts(const char* kind, const std::vector<PortSpec>& ports) {
   for (const auto& p : ports) {
     std::cout << "    " << kind << " " << p.tag << " : " << p.type;
     if (!p.doc.empty()) std::cout << "  (" << p.doc << ")";
     std::cout << "\n";
+    if (!p.tensors.empty()) std::cout << "          " << p.tensors << "\n";
   }
 }
 

@@ -1,17 +1,8 @@
 #include "bev_residual_node.h"
 
-#include "core/input_tensor.h"
 #include "model/model_part.h"
 
 namespace tbp::example {
-namespace {
-
-std::vector<Dim> BevDims(const BevResidualOptions& options) {
-  return {{"T+1"}, {"C", options.channels()}, {"X"}, {"Y"}};
-}
-
-}  // namespace
-
 StatusOr<stages::ModulePtr> BuildBevResidualBlock(const google::protobuf::Message& message) {
   const auto* options = dynamic_cast<const BevResidualOptions*>(&message);
   TBP_RET_CHECK(options != nullptr, "bev_residual needs tbp.example.BevResidualOptions, got " << message.GetTypeName());
@@ -25,9 +16,12 @@ NodeContract BevResidualNode::Contract() {
   return NodeContract(
              "example plugin: a residual 3x3 conv block on every frame of a BEV window (model part "
              "bev_residual)")
-      .Input(kBev, kTensorsType, "bev [T+1, C, X, Y], oldest first")
-      .Output(kBev, kTensorsType, "bev [T+1, C, X, Y], each frame refined; the rest rides along")
+      .TensorInput(kBev, "bev: compute[T+1, C, X, Y]", "oldest first")
+      .TensorOutput(kBev, "bev: compute[T+1, C, X, Y]; ...BEV", "each frame refined; the rest rides along")
       .Options<BevResidualOptions>()
+      .Binding<BevResidualOptions>([](const BevResidualOptions& o) {
+        return ContractBinding{{{"C", o.channels()}}, {}};
+      })
       .Unlimited();
 }
 
@@ -47,8 +41,7 @@ at::Tensor BevResidualNode::Refine(const at::Tensor& bev) const {
 
 Status BevResidualNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kBev);
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, InputTensor(*in, kBev, "bev", at::kFloat, BevDims(options_)));
-  const at::Tensor refined = Refine(bev);
+  const at::Tensor refined = Refine(in->Find("bev")->tensor);  // the port's type checked it
   Packet packet = ctx.NewPacket();
   packet.message = in->message;
   for (NamedTensor entry : in->tensors) {
@@ -60,9 +53,8 @@ Status BevResidualNode::Process(ProcessContext& ctx) {
 
 StatusOr<std::vector<stages::TensorBatch>> BevResidualNode::ForwardBatch(const std::vector<stages::TensorBatch>& inputs,
                                                                          const stages::BatchContext&) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, stages::BatchInput(inputs.at(0), kBev, "bev", BevDims(options_)));
   stages::TensorBatch out = inputs.at(0);
-  out["bev"] = Refine(bev);
+  out["bev"] = Refine(out.at("bev"));  // the trainer checked it against the port's type
   return std::vector<stages::TensorBatch>{std::move(out)};
 }
 

@@ -1,16 +1,16 @@
 // BevResidualNode: a residual conv block (residual_block.h) on every frame of a BEV window,
 // between the BEV encoder and what reads its maps (the map head, the temporal model).
 //
-//   Inputs   BEV  Tensors  bev float32 [T+1, C, X, Y]  the window's BEV maps, oldest first
-//   Outputs  BEV  Tensors  bev float32 [T+1, C, X, Y]  each frame refined; every other tensor
-//                          of the input and its message (SampleRef) ride along unchanged
+//   Inputs   BEV  bev: compute[T+1, C, X, Y]  the window's BEV maps, oldest first
+//   Outputs  BEV  bev: compute[T+1, C, X, Y]; ...BEV  each frame refined; every other tensor of
+//                 the input and its message (SampleRef) ride along unchanged
 //   Options  tbp.example.BevResidualOptions (channels = C, hidden_channels, init)
 //   Model    part "bev_residual" (checkpoint prefix), seeded from init.seed or loaded from
 //            the run's --checkpoint, as the built-in parts are
 //   Batched  (model/batched_node.h) bev [..., T+1, C, X, Y] -> bev of the same shape; so
 //            `tbp train` trains the block with the rest of the graph's model.
-//   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
-//   tensor fails the sample with the tensor's name and its expected and actual shapes.
+//   Concurrency: unlimited (the module is only read after Open). The ports' types (C from
+//   the options) are checked when the graph is built and on every packet, before Process.
 // Example (the whole overlay: bev_residual.pbtxt):
 //   node { name: "bev_residual" node: "BevResidualNode" input_stream: "BEV:bev_seq"
 //          output_stream: "BEV:bev_refined"

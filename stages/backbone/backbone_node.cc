@@ -8,6 +8,7 @@
 #include "model/backbone/state_dict_io.h"
 #include "model/backbone/tiny_backbone.h"
 #include "model/model_part.h"
+#include "stages/common/port_binding.h"
 
 namespace tbp::stages {
 namespace {
@@ -34,9 +35,15 @@ StatusOr<ModulePtr> BuildBackbone(const google::protobuf::Message& message) {
 
 NodeContract BackboneNode::Contract() {
   return NodeContract("Image backbone + neck on one camera image: multi-level features.")
-      .Input(kImages, kTensorsType, "one camera: image [3, H, W] and its calibration")
-      .Output(kFeatures, kTensorsType, "feat0..feat{L-1} [C, h_l, w_l] plus the calibration")
+      .TensorInput(kImages, "image: any[3, H, W]", "one camera and its calibration")
+      .TensorOutput(kFeatures, "feat0: compute[C, H0, W0]; ...IMAGES without image",
+                    "feat0..feat{L-1}, level l at stride 2^(l+2) (tiny) or the FPN's; the rest of IMAGES")
       .Options<BackboneOptions>()
+      .Binding<BackboneOptions>([](const BackboneOptions& o) {
+        ContractBinding b{{{"C", o.out_channels()}}, {}};
+        b.ports[kFeatures] = FeatureLevels(0, o.num_levels(), "") + "; ...IMAGES without image";
+        return b;
+      })
       .Unlimited();
 }
 
@@ -74,8 +81,9 @@ ModulePtr BackboneNode::PartModule() const {
 
 Status BackboneNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kImages);
-  TBP_ASSIGN_OR_RETURN(const at::Tensor image, InputTensor(*in, kImages, "image", kAnyDtype, {{"C", 3}, {"H"}, {"W"}}));
-  const TensorSpec& image_spec = in->Find("image")->spec;  // the features keep its metadata
+  const NamedTensor& image_entry = *in->Find("image");  // the port's type checked it
+  const at::Tensor& image = image_entry.tensor;
+  const TensorSpec& image_spec = image_entry.spec;  // the features keep its metadata
   const std::vector<at::Tensor> levels = Features(image);
   Packet out = ctx.NewPacket();
   out.message = in->message;
@@ -95,7 +103,7 @@ Status BackboneNode::Process(ProcessContext& ctx) {
 
 StatusOr<std::vector<TensorBatch>> BackboneNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
                                                               const BatchContext&) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor images, BatchInput(inputs.at(0), kImages, "image", {{"C", 3}, {"H"}, {"W"}}));
+  const at::Tensor images = inputs.at(0).at("image");  // the port's type checked it
   TensorBatch out = inputs.at(0);
   out.erase("image");
   const std::vector<at::Tensor> levels = Features(images);

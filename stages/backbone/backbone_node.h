@@ -1,11 +1,10 @@
 // BackboneNode: image backbone + neck on one camera image (docs/model.md).
 //
-//   Inputs   IMAGES    Tensors  one camera's packet from ImageDecodeNode: image float32
-//                               [3, H, W] plus its calibration tensors
-//   Outputs  FEATURES  Tensors  the same packet without `image`, with feat0..feat{L-1}
-//                               float32 [C, h_l, w_l] (finest first); calibration tensors and
-//                               the SampleRef message pass through, so a GatherNode after it
-//                               gives the per-sample [N, ...] camera packet.
+//   Ports    (their tensor types: Contract(), `tbp list`)
+//            IMAGES    one camera's packet from ImageDecodeNode
+//            FEATURES  the same packet without `image`, with feat0..feat{L-1} (finest first);
+//                      the calibration and the SampleRef pass through, so a GatherNode after it
+//                      gives the per-sample camera packet
 //   Options  BackboneOptions: RESNET_FPN (torchvision ResNet-18/34/50/101 + FPN, the paper's
 //            R101 C3..C5 -> 4 levels) or TINY (model/backbone/tiny_backbone.h).
 //   Weights  model part "backbone" (model/model_part.h): the run's --checkpoint, else

@@ -11,8 +11,8 @@ namespace tbp::stages {
 
 NodeContract FaultInjectNode::Contract() {
   return NodeContract("Passes packets through; can delay them randomly and fail one sample.")
-      .Input(kIn, kTensorsType)
-      .Output(kOut, kTensorsType)
+      .TensorInput(kIn, "")
+      .TensorOutput(kOut, "...IN", "the input packets, unchanged")
       .Options<FaultInjectOptions>()
       .Unlimited();
 }

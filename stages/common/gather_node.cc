@@ -8,9 +8,13 @@ namespace tbp::stages {
 
 NodeContract GatherNode::Contract() {
   return NodeContract("Stacks the tensors of every part of a fan-out into one packet.")
-      .Input(kParts, kTensorsType, "the parts of one sample")
-      .Output(kTensors, kTensorsType, "one packet, tensors stacked over parts")
+      .TensorInput(kParts, "", "the parts of one sample")
+      .TensorOutput(kTensors, "[N]...PARTS", "one packet, every tensor stacked over the N parts")
       .Options<GatherOptions>()
+      .Binding<GatherOptions>([](const GatherOptions& o) {
+        // Stacked along another axis, the parts' dims move: the port then promises nothing.
+        return o.stack_dim() == 0 ? ContractBinding{} : ContractBinding{{}, {{kTensors, ""}}};
+      })
       .GatherParts()
       .Unlimited();
 }

@@ -33,10 +33,16 @@ BevHeadOutputs CopyPresent(const BevHeadOutputs& raw) {
 
 NodeContract HeadsNode::Contract() {
   return NodeContract("Decoder + heads per state: segmentation, centerness, offset, flow; forwards the HD map.")
-      .Input(kStates, kTensorsType, "states [T'+1, C_state, X, Y], present first")
-      .Input(kMap, kTensorsType, "hdmap [n_map, X, Y] from MapHeadNode")
-      .Output(kOutputs, kTensorsType, "segmentation, centerness, offset, flow [T'+1, k, X, Y]; hdmap")
+      .TensorInput(kStates, "states: compute[T'+1, C_state, X, Y]", "present first")
+      .TensorInput(kMap, "hdmap: compute[n_map, X, Y]", "from MapHeadNode")
+      .TensorOutput(kOutputs,
+                    "segmentation: compute[T'+1, 2, X, Y]; centerness: compute[T'+1, 1, X, Y]; "
+                    "offset: compute[T'+1, 2, X, Y]; flow: compute[T'+1, 2, X, Y]; hdmap: compute[n_map, X, Y]",
+                    "segmentation softmax over (background, vehicle), centerness sigmoid; hdmap passed on")
       .Options<HeadsOptions>()
+      .Binding<HeadsOptions>([](const HeadsOptions& o) {
+        return ContractBinding{{{"C_state", o.in_channels()}}, {}};
+      })
       .Unlimited();
 }
 
@@ -51,10 +57,8 @@ Status HeadsNode::Open(OpenContext& ctx) {
 Status HeadsNode::Process(ProcessContext& ctx) {
   const PacketPtr states_in = ctx.InputPtr(kStates);
   const PacketPtr map_in = ctx.InputPtr(kMap);
-  TBP_ASSIGN_OR_RETURN(at::Tensor states, InputTensor(*states_in, kStates, "states", at::kFloat,
-                                                      {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor hdmap, InputTensor(*map_in, kMap, "hdmap", at::kFloat,
-                                                     {{"n_map"}, {"X", states.size(2)}, {"Y", states.size(3)}}));
+  // The ports' types checked both, one X and Y for states and map.
+  const at::Tensor states = states_in->Find("states")->tensor;
 
   // Modules take a batch axis; packets carry one sample.
   const BevHeadOutputs raw = Predict(states.unsqueeze(0));
@@ -85,22 +89,14 @@ StatusOr<std::vector<TensorBatch>> HeadsNode::ForwardBatch(const std::vector<Ten
   TBP_RET_CHECK(!options_.copy_present(),
                 "heads.copy_present is an evaluation baseline (every future frame is the "
                 "present's copy); train without it and set it for tbp eval");
-  TBP_ASSIGN_OR_RETURN(
-      const at::Tensor states,
-      BatchInput(inputs.at(0), kStates, "states", {{"T'+1"}, {"C_state", options_.in_channels()}, {"X"}, {"Y"}}));
+  const at::Tensor& states = inputs.at(0).at("states");  // the ports' types checked it and the map
   const BevHeadOutputs raw = Predict(states);
   TensorBatch out;
   out["segmentation_logits"] = raw.segmentation;
   out["centerness_logits"] = raw.centerness;
   out["offset"] = raw.offset;
   out["flow"] = raw.flow;
-  if (auto map = inputs.at(1).find("hdmap_logits"); map != inputs.at(1).end()) {
-    TBP_RET_CHECK(
-        map->second.dim() >= 2 && map->second.size(-2) == states.size(-2) && map->second.size(-1) == states.size(-1),
-        "input " << kMap << ": 'hdmap_logits' " << map->second.sizes() << " is not on the grid of 'states' "
-                 << states.sizes());
-    out.insert(*map);
-  }
+  if (auto map = inputs.at(1).find("hdmap_logits"); map != inputs.at(1).end()) out.insert(*map);
   return std::vector<TensorBatch>{std::move(out)};
 }
 

@@ -1,22 +1,18 @@
 // HeadsNode: the per-state decoder + heads on the temporal model's states; also forwards
 // the HD map so that one sink writes every model output of a sample.
 //
-//   Inputs   STATES   Tensors  states       float32 [T'+1, C_state, X, Y]  state 0 = present
-//            MAP      Tensors  hdmap        float32 [n_map, X, Y]  (MapHeadNode; same X, Y)
-//   Outputs  OUTPUTS  Tensors  segmentation float32 [T'+1, 2, X, Y]  softmax over the class
-//                                           axis (background, vehicle)
-//                              centerness   float32 [T'+1, 1, X, Y]  sigmoid
-//                              offset       float32 [T'+1, 2, X, Y]  raw, cells to the centre
-//                              flow         float32 [T'+1, 2, X, Y]  raw, cells per step
-//                              hdmap        float32 [n_map, X, Y]    MAP's tensor, unchanged
-//                     STATES' message (SampleRef) rides along
+//   Ports    (their tensor types: Contract(), `tbp list`)
+//            STATES   state 0 = the present
+//            MAP      the map head's hdmap, with the states' X and Y
+//            OUTPUTS  segmentation: softmax over (background, vehicle); centerness: sigmoid;
+//                     offset: raw, cells to the centre; flow: raw, cells per step; hdmap: MAP's,
+//                     unchanged. STATES' message (SampleRef) rides along.
 //   Options  HeadsOptions (kind FIERY | TINY, in_channels = C_state, hidden, init)
 //   Model    part "heads" (BevHeads, model/heads/bev_decoder.h), seeded or from --checkpoint
 //   Batched  (model/batched_node.h) states [..., T'+1, C_state, X, Y] -> segmentation_logits,
 //            centerness_logits, offset, flow [..., T'+1, k, X, Y] (raw, copy_present applied);
 //            hdmap_logits passed through from MAP.
-//   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
-//   tensor fails the sample with the tensor's name and its expected and actual shapes.
+//   Concurrency: unlimited (the module is only read after Open).
 // Example:
 //   node { name: "heads" node: "HeadsNode" input_stream: "STATES:states" input_stream: "MAP:map"
 //          output_stream: "OUTPUTS:outputs"

@@ -1,6 +1,5 @@
 #include "stages/heads/map_head_node.h"
 
-#include "core/input_tensor.h"
 #include "core/registry.h"
 #include "model/model_part.h"
 
@@ -20,9 +19,12 @@ StatusOr<ModulePtr> BuildMapHead(const google::protobuf::Message& message) {
 
 NodeContract MapHeadNode::Contract() {
   return NodeContract("HD-map head on the present BEV frame: the map prior and drivable/lane probabilities.")
-      .Input(kBev, kTensorsType, "bev [T+1, C_bev, X, Y], present last")
-      .Output(kMap, kTensorsType, "map_feat [C_map, X, Y], hdmap [n_map, X, Y] (sigmoid)")
+      .TensorInput(kBev, "bev: compute[T+1, C_bev, X, Y]", "present last")
+      .TensorOutput(kMap, "map_feat: compute[C_map, X, Y]; hdmap: compute[n_map, X, Y]", "hdmap: sigmoid")
       .Options<MapHeadOptions>()
+      .Binding<MapHeadOptions>([](const MapHeadOptions& o) {
+        return ContractBinding{{{"C_bev", o.in_channels()}, {"C_map", o.channels()}, {"n_map", o.classes()}}, {}};
+      })
       .Unlimited();
 }
 
@@ -36,9 +38,7 @@ Status MapHeadNode::Open(OpenContext& ctx) {
 
 Status MapHeadNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kBev);
-  TBP_ASSIGN_OR_RETURN(at::Tensor bev, InputTensor(*in, kBev, "bev", at::kFloat,
-                                                   {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
-  const HdMapOutputs out = Predict(bev);
+  const HdMapOutputs out = Predict(in->Find("bev")->tensor);  // the port's type checked it
   Packet packet = ctx.NewPacket();
   packet.message = in->message;
   packet.Add("map_feat", out.map_feat, "CXY");
@@ -59,9 +59,7 @@ ModulePtr MapHeadNode::PartModule() const { return head_; }
 
 StatusOr<std::vector<TensorBatch>> MapHeadNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
                                                              const BatchContext&) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev, BatchInput(inputs.at(0), kBev, "bev",
-                                                        {{"T+1"}, {"C_bev", options_.in_channels()}, {"X"}, {"Y"}}));
-  const HdMapOutputs predicted = Predict(bev);
+  const HdMapOutputs predicted = Predict(inputs.at(0).at("bev"));  // the port's type checked it
   TensorBatch out;
   out["map_feat"] = predicted.map_feat;
   out["hdmap_logits"] = predicted.logits;

@@ -1,17 +1,14 @@
 // MapHeadNode: the HD-map head on the present BEV frame; its trunk gives the map prior.
 //
-//   Inputs   BEV      Tensors  bev      float32 [T+1, C_bev, X, Y]  oldest first, all in the
-//                                       present ego frame; only the LAST (present) frame is used
-//   Outputs  MAP      Tensors  map_feat float32 [C_map, X, Y]  the prior for the temporal model
-//                              hdmap    float32 [n_map, X, Y]  sigmoid of the map logits
-//                                       (independent layers: drivable area, lane)
-//                     the input's message (SampleRef) rides along
+//   Ports    (their tensor types: Contract(), `tbp list`)
+//            BEV  oldest first, all in the present ego frame; only the LAST (present) frame is used
+//            MAP  map_feat: the prior for the temporal model; hdmap: sigmoid of the map logits
+//                 (independent layers: drivable area, lane). The input's SampleRef rides along.
 //   Options  MapHeadOptions (in_channels = C_bev, channels = C_map, classes = n_map, init)
 //   Model    part "map_head" (HdMapHead, model/heads/bev_decoder.h), seeded or from --checkpoint
 //   Batched  (model/batched_node.h) bev [..., T+1, C_bev, X, Y] -> map_feat [..., C_map, X, Y] and
 //            hdmap_logits [..., n_map, X, Y] (the logits of hdmap).
-//   Concurrency: unlimited (the module is only read after Open). A missing or mis-shaped
-//   tensor fails the sample with the tensor's name and its expected and actual shapes.
+//   Concurrency: unlimited (the module is only read after Open).
 // Example:
 //   node { name: "map" node: "MapHeadNode" input_stream: "BEV:bev_seq" output_stream: "MAP:map"
 //          options { [type.googleapis.com/tbp.MapHeadOptions] { in_channels: 32 channels: 32 } } }

@@ -16,8 +16,14 @@ namespace tbp::stages {
 NodeContract ImageDecodeNode::Contract() {
   return NodeContract("Decodes, resizes, crops and normalises each camera image of a sample (fan-out per camera).")
       .Input(kSample, "tbp.SampleRef")
-      .Output(kImages, kTensorsType, "one packet per camera: image, intrinsics, sensor_to_ego, ego_to_global")
+      .TensorOutput(kImages,
+                    "image: compute[3, H, W]; intrinsics: float32[3, 3]; sensor_to_ego: float32[4, 4]; "
+                    "ego_to_global: float32[4, 4]",
+                    "one packet per camera")
       .Options<ImageDecodeOptions>()
+      .Binding<ImageDecodeOptions>([](const ImageDecodeOptions& o) {
+        return ContractBinding{{{"H", o.height()}, {"W", o.width()}}, {}};
+      })
       .Unlimited();
 }
 

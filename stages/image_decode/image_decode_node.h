@@ -1,14 +1,11 @@
 // ImageDecodeNode: one sample's camera images, decoded and prepared for the backbone.
 //
-//   Inputs   SAMPLE  tbp.SampleRef  (NuScenesSourceNode)
-//   Outputs  IMAGES  Tensors        a fan-out of one packet per camera, in the sample's
-//                                   camera order, each with
-//                                     image          float32 [3, H, W]  RGB, normalised
-//                                     intrinsics     float32 [3, 3]     of the prepared image
-//                                     sensor_to_ego  float32 [4, 4]     camera -> ego
-//                                     ego_to_global  float32 [4, 4]     ego -> global at the image time
-//                                   spec.camera names the channel; the SampleRef rides along
-//                                   as the packet's message.
+//   Ports    (their tensor types: Contract(), `tbp list`)
+//            SAMPLE  tbp.SampleRef (NuScenesSourceNode)
+//            IMAGES  a fan-out of one packet per camera, in the sample's camera order: the RGB
+//                    image normalised, the intrinsics of the prepared image, camera -> ego,
+//                    ego -> global at the image time; spec.camera names the channel; the
+//                    SampleRef rides along as the packet's message
 //   Options  ImageDecodeOptions (height, width, mean, std)
 //   Concurrency: unlimited. A missing, truncated or undecodable image fails the sample
 //   with the image's path (the run goes on unless --fail-fast).

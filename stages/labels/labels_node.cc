@@ -7,14 +7,21 @@
 #include "data/nuscenes/windows.h"
 #include "geometry/bev_grid_options.h"
 #include "proto/frame.pb.h"
+#include "stages/common/port_binding.h"
 
 namespace tbp::stages {
 
 NodeContract LabelsNode::Contract() {
   return NodeContract("FIERY-protocol labels of each sample (segmentation, instance, HD map) for evaluation.")
       .Input(kSample, "tbp.SampleRef")
-      .Output(kLabels, kTensorsType, "gt_segmentation, gt_instance, gt_hdmap; none without a full window")
+      .TensorOutput(kLabels, "gt_segmentation?: uint8[F, X, Y]; gt_instance?: int32[F, X, Y]; gt_hdmap?: any[C, X, Y]",
+                    "all three, or none for a sample without a full window")
       .Options<LabelsNodeOptions>()
+      .Binding<LabelsNodeOptions>([](const LabelsNodeOptions& o) {
+        ContractBinding b;
+        BindGrid(o.grid(), &b);
+        return b;
+      })
       .Unlimited();
 }
 

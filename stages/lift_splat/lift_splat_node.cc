@@ -10,6 +10,7 @@
 #include "geometry/matrix_tensor.h"
 #include "geometry/rigid_transform.h"
 #include "model/model_part.h"
+#include "stages/common/port_binding.h"
 
 namespace tbp::stages {
 namespace {
@@ -70,9 +71,19 @@ StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor&
 
 NodeContract LiftSplatNode::Contract() {
   return NodeContract("Lift-splat BEV encoder ('Warp' ablation): one frame's cameras into its own BEV frame.")
-      .Input(kFrame, kTensorsType, "one sample's cameras: feat<l>, intrinsics, sensor_to_ego, ego_to_global")
-      .Output(kBev, kTensorsType, "bev [C, X, Y] in the frame's own BEV frame")
+      .TensorInput(kFrame,
+                   "feat0: compute[N, C, H0, W0]; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; "
+                   "ego_to_global: any[N, 4, 4]",
+                   "one sample's N cameras: feature level `level` (feat<level>), calibration and poses")
+      .TensorOutput(kBev, "bev: compute[C_ctx, X, Y]", "in the frame's own BEV frame")
       .Options<LiftSplatOptions>()
+      .Binding<LiftSplatOptions>([](const LiftSplatOptions& o) {
+        ContractBinding b{{{"C", o.in_channels()}, {"C_ctx", o.context_channels()}}, {}};
+        BindGrid(o.grid(), &b);
+        b.ports[kFrame] = FeatureLevels(o.level(), 1, "N, ") +
+                          "; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; ego_to_global: any[N, 4, 4]";
+        return b;
+      })
       .Unlimited();
 }
 
@@ -89,20 +100,9 @@ Status LiftSplatNode::Process(ProcessContext& ctx) {
   const SampleRef* ref = in->MessageAs<SampleRef>();
   TBP_RET_CHECK(ref != nullptr, "frame packet carries no tbp.SampleRef");
   const std::string feat_name = "feat" + std::to_string(options_.level());
-  TBP_ASSIGN_OR_RETURN(at::Tensor feats, InputTensor(*in, kFrame, feat_name, kAnyDtype, {{"N"}, {"C"}, {"H"}, {"W"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, InputTensor(*in, kFrame, "intrinsics", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego,
-                       InputTensor(*in, kFrame, "sensor_to_ego", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global,
-                       InputTensor(*in, kFrame, "ego_to_global", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  const int64_t n = feats.size(0);
-  TBP_RET_CHECK(feats.size(1) == module_->config().in_channels, "tensor '" << feat_name << "' has " << feats.size(1)
-                                                                           << " channels, the encoder expects "
-                                                                           << module_->config().in_channels);
-  TBP_RET_CHECK(intrinsics.size(0) == n && intrinsics.size(1) == 3 && intrinsics.size(2) == 3,
-                "intrinsics must be [" << n << ", 3, 3], got " << intrinsics.sizes());
-  TBP_RET_CHECK(sensor_to_ego.size(0) == n,
-                "sensor_to_ego has " << sensor_to_ego.size(0) << " cameras, '" << feat_name << "' has " << n);
+  // The port's type checked every tensor: one N for all, C = in_channels, 3x3 and 4x4 matrices.
+  const at::Tensor feats = in->Find(feat_name)->tensor, intrinsics = in->Find("intrinsics")->tensor;
+  const at::Tensor sensor_to_ego = in->Find("sensor_to_ego")->tensor, ego_to_global = in->Find("ego_to_global")->tensor;
   TBP_ASSIGN_OR_RETURN(at::Tensor cam_to_bev, CameraToBevMatrices(*ref, sensor_to_ego, ego_to_global));
   const torch::Tensor bev = Encode(feats, intrinsics, cam_to_bev);
   Packet out = ctx.NewPacket();
@@ -124,11 +124,9 @@ StatusOr<std::vector<TensorBatch>> LiftSplatNode::ForwardBatch(const std::vector
                                                                const BatchContext& context) {
   const TensorBatch& in = inputs.at(0);
   const std::string feat_name = "feat" + std::to_string(options_.level());
-  TBP_ASSIGN_OR_RETURN(at::Tensor feats,
-                       BatchInput(in, kFrame, feat_name, {{"N"}, {"C", module_->config().in_channels}, {"h"}, {"w"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", {{"N"}, {"3", 3}, {"3", 3}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego, BatchInput(in, kFrame, "sensor_to_ego", {{"N"}, {"4", 4}, {"4", 4}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global, BatchInput(in, kFrame, "ego_to_global", {{"N"}, {"4", 4}, {"4", 4}}));
+  // The port's type checked them, as in Process.
+  const at::Tensor &feats = in.at(feat_name), &intrinsics = in.at("intrinsics");
+  const at::Tensor &sensor_to_ego = in.at("sensor_to_ego"), &ego_to_global = in.at("ego_to_global");
   const at::Tensor s2e = MergeLeading(sensor_to_ego, 3), e2g = MergeLeading(ego_to_global, 3);
   const at::Tensor poses = MergeLeading(context.frame_bev_to_global, 2);
   TBP_RET_CHECK(poses.size(0) == s2e.size(0),

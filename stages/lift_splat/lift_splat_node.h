@@ -2,14 +2,12 @@
 // into a BEV in that frame's OWN BEV frame (docs/model.md). The temporal buffer warps
 // past BEVs into the present afterwards.
 //
-//   Inputs   FRAME  Tensors   one sample's cameras (decode -> backbone -> GatherNode):
-//                               feat<l>        float32 [N, C_in, h_l, w_l]  FPN levels
-//                               intrinsics     float32 [N, 3, 3]  of the model input image
-//                               sensor_to_ego  float32 [N, 4, 4]  camera -> ego
-//                               ego_to_global  float32 [N, 4, 4]  ego -> global at each image time
-//                             message: the tbp.SampleRef (its lidar_ego_to_global defines the
-//                             frame's BEV frame)
-//   Outputs  BEV    Tensors   bev float32 [C, X, Y] (layout "CXY"); the SampleRef rides along
+//   Ports    (their tensor types: Contract(), `tbp list`)
+//            FRAME  one sample's cameras (decode -> backbone -> GatherNode): feat<level> of the
+//                   FPN, intrinsics of the model input image, camera -> ego, ego -> global at
+//                   each image time; its message, the tbp.SampleRef, whose lidar_ego_to_global
+//                   defines the frame's BEV frame
+//            BEV    layout "CXY"; the SampleRef rides along
 //   Options  LiftSplatOptions (grid, depth bins, level, image size, init seed)
 //   Weights  model part "encoder" (LiftSplat: depth_net.{weight,bias}).
 //   Batched  (model/batched_node.h) the same tensors with leading axes [B, F]; each frame's BEV

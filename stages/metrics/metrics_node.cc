@@ -18,8 +18,11 @@ namespace tbp::stages {
 
 NodeContract MetricsNode::Contract() {
   return NodeContract("Accumulates IoU and VPQ/VRQ/VSQ at short and long range; writes metrics.json at the end.")
-      .Input(kPred, kTensorsType, "instance int32 [F, X, Y], segmentation_argmax uint8 [F, X, Y]")
-      .Input(kGt, kTensorsType, "gt_instance, gt_segmentation (none: not scored)")
+      .TensorInput(kPred, "instance: int32[F, X, Y]; segmentation_argmax: uint8[F, X, Y]; hdmap?: any[n_map, Xm, Ym]",
+                   "post-processed predictions")
+      .TensorInput(kGt,
+                   "gt_instance?: int32[Fg, Xg, Yg]; gt_segmentation?: uint8[Fg, Xg, Yg]; gt_hdmap?: any[n_g, Xh, Yh]",
+                   "labels: both or neither of instance and segmentation (neither: not scored)")
       .Options<MetricsNodeOptions>()
       .Serial();
 }
@@ -104,10 +107,10 @@ Status MetricsNode::Process(ProcessContext& ctx) {
     return Record(ctx.meta().sample_token(), nullptr, "no full window of past and future key frames in its scene");
   }
   const Packet& pred = ctx.Input(kPred);
-  TBP_ASSIGN_OR_RETURN(at::Tensor pred_instance, InputTensor(pred, kPred, "instance", at::kInt, {{"F"}, {"X"}, {"Y"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor pred_segmentation,
-                       InputTensor(pred, kPred, "segmentation_argmax", at::kByte, {{"F"}, {"X"}, {"Y"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor gt_instance, InputTensor(gt, kGt, "gt_instance", at::kInt, {{"F"}, {"X"}, {"Y"}}));
+  // The ports' types checked the predictions and gt_instance; gt_segmentation must come with it.
+  const at::Tensor pred_instance = pred.Find("instance")->tensor;
+  const at::Tensor pred_segmentation = pred.Find("segmentation_argmax")->tensor;
+  const at::Tensor gt_instance = gt.Find("gt_instance")->tensor;
   TBP_ASSIGN_OR_RETURN(at::Tensor gt_segmentation,
                        InputTensor(gt, kGt, "gt_segmentation", at::kByte, {{"F"}, {"X"}, {"Y"}}));
   TBP_RET_CHECK(pred_instance.sizes() == gt_instance.sizes(),

@@ -8,6 +8,7 @@
 #include "model/model_part.h"
 #include "model/posesync/posesync_encoder.h"
 #include "model/posesync/posesync_ops.h"
+#include "stages/common/port_binding.h"
 
 namespace tbp::stages {
 namespace {
@@ -54,9 +55,22 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
 
 NodeContract PoseSyncNode::Contract() {
   return NodeContract("PoseSync BEV encoder: one window frame's cameras sampled from the present BEV grid.")
-      .Input(kFrame, kTensorsType, "one frame of the window: features, calibration, poses, bev_to_global")
-      .Output(kBev, kTensorsType, "bev [C, X, Y] in the present ego frame, frame_valid")
+      .TensorInput(kFrame,
+                   "feat0: compute[N, C, H0, W0]; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; "
+                   "ego_to_global: any[N, 4, 4]; bev_to_global: any[4, 4]",
+                   "one frame of the window: feat0..feat{levels-1}, calibration and poses of its N cameras, "
+                   "the present's BEV pose")
+      .TensorOutput(kBev, "bev: compute[C, X, Y]; frame_valid?: uint8[]",
+                    "in the present ego frame; frame_valid when the frame had one")
       .Options<PoseSyncOptions>()
+      .Binding<PoseSyncOptions>([](const PoseSyncOptions& o) {
+        ContractBinding b{{{"N", o.cameras()}, {"C", o.embed_dims()}}, {}};
+        BindGrid(o.grid(), &b);
+        b.ports[kFrame] = FeatureLevels(0, o.levels(), "N, ") +
+                          "; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; ego_to_global: any[N, 4, 4]; "
+                          "bev_to_global: any[4, 4]";
+        return b;
+      })
       .Unlimited();
 }
 
@@ -76,24 +90,12 @@ Status PoseSyncNode::Open(OpenContext& ctx) {
 Status PoseSyncNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kFrame);
   const PoseSyncEncoderConfig& config = encoder_->config();
-  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, InputTensor(*in, kFrame, "intrinsics", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego,
-                       InputTensor(*in, kFrame, "sensor_to_ego", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global,
-                       InputTensor(*in, kFrame, "ego_to_global", kAnyDtype, {{"N"}, {"R"}, {"C"}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global,
-                       InputTensor(*in, kFrame, "bev_to_global", kAnyDtype, {{"R", 4}, {"C", 4}}));
-  TBP_RET_CHECK(intrinsics.size(0) == config.cameras,
-                "frame has " << intrinsics.size(0) << " cameras, the encoder is built for " << config.cameras);
+  // The port's type checked every tensor: N = cameras, C = embed_dims, levels of them.
+  auto tensor = [&](const std::string& name) { return in->Find(name)->tensor; };
   std::vector<torch::Tensor> feats;
-  for (int64_t l = 0; l < config.cross.levels; ++l) {
-    TBP_ASSIGN_OR_RETURN(at::Tensor f,
-                         InputTensor(*in, kFrame, "feat" + std::to_string(l), kAnyDtype, {{"N"}, {"C"}, {"H"}, {"W"}}));
-    TBP_RET_CHECK(f.size(0) == config.cameras && f.size(1) == config.cross.embed_dims,
-                  "tensor 'feat" << l << "' must be [" << config.cameras << ", " << config.cross.embed_dims
-                                 << ", h, w], got " << f.sizes());
-    feats.push_back(f);
-  }
+  for (int64_t l = 0; l < config.cross.levels; ++l) feats.push_back(tensor("feat" + std::to_string(l)));
+  const at::Tensor intrinsics = tensor("intrinsics"), sensor_to_ego = tensor("sensor_to_ego");
+  const at::Tensor ego_to_global = tensor("ego_to_global"), bev_to_global = tensor("bev_to_global");
   const torch::Tensor bev = Encode(feats, intrinsics, sensor_to_ego, ego_to_global, bev_to_global);  // [C, X, Y]
   Packet out = ctx.NewPacket();
   out.message = in->message;
@@ -129,19 +131,11 @@ StatusOr<std::vector<TensorBatch>> PoseSyncNode::ForwardBatch(const std::vector<
                                                               const BatchContext&) {
   const TensorBatch& in = inputs.at(0);
   const PoseSyncEncoderConfig& config = encoder_->config();
-  const Dim cameras{"N", config.cameras};
-  TBP_ASSIGN_OR_RETURN(at::Tensor intrinsics, BatchInput(in, kFrame, "intrinsics", {cameras, {"3", 3}, {"3", 3}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor sensor_to_ego,
-                       BatchInput(in, kFrame, "sensor_to_ego", {cameras, {"4", 4}, {"4", 4}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor ego_to_global,
-                       BatchInput(in, kFrame, "ego_to_global", {cameras, {"4", 4}, {"4", 4}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor bev_to_global, BatchInput(in, kFrame, "bev_to_global", {{"4", 4}, {"4", 4}}));
+  // The port's type checked them, as in Process.
   std::vector<at::Tensor> feats;
-  for (int64_t l = 0; l < config.cross.levels; ++l) {
-    TBP_ASSIGN_OR_RETURN(at::Tensor f, BatchInput(in, kFrame, "feat" + std::to_string(l),
-                                                  {cameras, {"C", config.cross.embed_dims}, {"h"}, {"w"}}));
-    feats.push_back(f);
-  }
+  for (int64_t l = 0; l < config.cross.levels; ++l) feats.push_back(in.at("feat" + std::to_string(l)));
+  const at::Tensor &intrinsics = in.at("intrinsics"), &sensor_to_ego = in.at("sensor_to_ego");
+  const at::Tensor &ego_to_global = in.at("ego_to_global"), &bev_to_global = in.at("bev_to_global");
   TensorBatch out;
   out["bev"] = Encode(feats, intrinsics, sensor_to_ego, ego_to_global, bev_to_global);
   if (auto valid = in.find("frame_valid"); valid != in.end()) out.insert(*valid);

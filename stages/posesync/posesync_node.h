@@ -1,16 +1,10 @@
 // PoseSyncNode: one frame of the window encoded into the PRESENT BEV grid (docs/model.md).
 //
-//   Inputs   FRAME  Tensors  one part of TemporalBufferNode's POSESYNC window: feat0..feat{L-1}
-//                            float32 [N, C, h_l, w_l], intrinsics [N, 3, 3], sensor_to_ego
-//                            [N, 4, 4], ego_to_global [N, 4, 4] (that frame's cameras and
-//                            poses), bev_to_global float64 [4, 4] (the present BEV frame),
-//                            frame_valid 0-d
-//   Outputs  BEV    Tensors  bev float32 [C, X, Y] and frame_valid; a GatherNode after it
-//                            stacks the T+1 parts into bev [T+1, C, X, Y], oldest first.
-//   Work     P[c] = K~ inv(E_cam) inv(G_ego) G_bev per camera; pillar anchors of the present
-//            grid projected through it (hit masks: in front of the camera and inside the
-//            image); then PoseSyncEncoder. The pose chain puts every past frame in the present
-//            grid in one step: no BEV warp.
+//   Ports    (their tensor types: Contract(), `tbp list`)
+//            FRAME  one part of TemporalBufferNode's POSESYNC window: that frame's cameras
+//                   (features, calibration and poses) and bev_to_global, the PRESENT BEV frame
+//            BEV    in the present grid; a GatherNode after it stacks the T+1 parts into the
+//                   window's bev, oldest first; frame_valid passed on
 //   Options  PoseSyncOptions. Weights: model part "encoder".
 //   Batched  (model/batched_node.h) the same tensors with leading axes [B, F]: bev [B, F, C, X, Y].
 //   Concurrency: unlimited, so the T+1 frames of a sample (and samples in flight) spread over

@@ -7,8 +7,12 @@ namespace tbp::stages {
 
 NodeContract PostprocessNode::Contract() {
   return NodeContract("FIERY post-processing: temporally consistent instance ids and the argmax segmentation.")
-      .Input(kOutputs, kTensorsType, "segmentation [T,2,X,Y], centerness [T,1,X,Y], offset, flow [T,2,X,Y]")
-      .Output(kInstances, kTensorsType, "the input tensors plus instance int32 and segmentation_argmax uint8 [T,X,Y]")
+      .TensorInput(kOutputs,
+                   "segmentation: float32[T, 2, X, Y]; centerness: float32[T, 1, X, Y]; offset: float32[T, 2, X, Y]; "
+                   "flow: float32[T, 2, X, Y]",
+                   "the heads' outputs")
+      .TensorOutput(kInstances, "...OUTPUTS; instance: int32[T, X, Y]; segmentation_argmax: uint8[T, X, Y]",
+                    "the input tensors plus the instance ids and the argmax segmentation")
       .Options<PostprocessOptions>()
       .Unlimited();
 }
@@ -31,15 +35,10 @@ Status PostprocessNode::Open(OpenContext& ctx) {
 
 Status PostprocessNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kOutputs);
-  TBP_ASSIGN_OR_RETURN(at::Tensor seg,
-                       InputTensor(*in, kOutputs, "segmentation", at::kFloat, {{"T"}, {"C", 2}, {"X"}, {"Y"}}));
-  const int64_t t = seg.size(0), x = seg.size(2), y = seg.size(3);
-  TBP_ASSIGN_OR_RETURN(at::Tensor centerness,
-                       InputTensor(*in, kOutputs, "centerness", at::kFloat, {{"T", t}, {"C", 1}, {"X", x}, {"Y", y}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor offset,
-                       InputTensor(*in, kOutputs, "offset", at::kFloat, {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
-  TBP_ASSIGN_OR_RETURN(at::Tensor flow,
-                       InputTensor(*in, kOutputs, "flow", at::kFloat, {{"T", t}, {"C", 2}, {"X", x}, {"Y", y}}));
+  // The port's type checked all four: float32, one T, X and Y.
+  auto tensor = [&](const char* name) { return in->Find(name)->tensor; };
+  const at::Tensor seg = tensor("segmentation"), centerness = tensor("centerness");
+  const at::Tensor offset = tensor("offset"), flow = tensor("flow");
   for (const char* name : {"instance", "segmentation_argmax"}) {
     TBP_RET_CHECK(in->Find(name) == nullptr, "input OUTPUTS already has a tensor '" << name << "'");
   }

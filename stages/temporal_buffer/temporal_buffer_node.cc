@@ -5,7 +5,6 @@
 #include <cmath>
 #include <map>
 
-#include "core/input_tensor.h"
 #include "core/registry.h"
 #include "data/labels/bev_warp.h"
 #include "data/labels/ego_motion.h"
@@ -13,6 +12,7 @@
 #include "geometry/matrix_tensor.h"
 #include "geometry/rigid_transform.h"
 #include "proto/frame.pb.h"
+#include "stages/common/port_binding.h"
 
 namespace tbp::stages {
 namespace {
@@ -28,9 +28,19 @@ NodeContract TemporalBufferNode::Contract() {
   return NodeContract(
              "Keeps the last T+1 frames of the scene and emits the window per sample "
              "(POSESYNC: a fan-out of frame packets; WARP: past BEVs warped to the present).")
-      .Input(kFrame, kTensorsType, "one frame: FPN features + calibration (POSESYNC) or bev (WARP)")
-      .Output(kWindow, kTensorsType, "POSESYNC: T+1 frame packets, oldest first; WARP: bev [T+1,C,X,Y]")
+      .TensorInput(kFrame, "", "one frame: FPN features + calibration (POSESYNC) or bev [C, X, Y] (WARP)")
+      .TensorOutput(kWindow, "...FRAME; bev_to_global: float64[4, 4]; frame_valid: uint8[]; frame_offset: int64[]",
+                    "POSESYNC: T+1 frame packets, oldest first; WARP: bev [T+1, C, X, Y]")
       .Options<TemporalBufferOptions>()
+      .Binding<TemporalBufferOptions>([](const TemporalBufferOptions& o) {
+        ContractBinding b{{{"T+1", o.frames()}}, {}};
+        if (o.mode() == TemporalBufferOptions::WARP) {
+          BindGrid(o.grid(), &b);
+          b.ports[kFrame] = "bev: compute[C, X, Y]";
+          b.ports[kWindow] = "bev: compute[T+1, C, X, Y]; frame_valid: uint8[T+1]; bev_to_global: float64[4, 4]";
+        }
+        return b;
+      })
       .Ordered();
 }
 
@@ -72,12 +82,7 @@ Status TemporalBufferNode::Process(ProcessContext& ctx) {
   TBP_ASSIGN_OR_RETURN(Eigen::Matrix4d pose, geometry::BevFrameToGlobal(ref->lidar_ego_to_global(),
                                                                         StrCat() << "sample '" << ref->sample_token()
                                                                                  << "' lidar_ego_to_global"));
-  if (options_.mode() == TemporalBufferOptions::WARP) {
-    TBP_ASSIGN_OR_RETURN(const at::Tensor bev, InputTensor(*in, kFrame, "bev", at::kFloat, {{"C"}, {"X"}, {"Y"}}));
-    TBP_RET_CHECK(bev.size(1) == grid_.rows() && bev.size(2) == grid_.cols(),
-                  "input " << kFrame << ": 'bev' is " << bev.sizes() << " but the grid has " << grid_.rows() << " x "
-                           << grid_.cols() << " cells");
-  } else {
+  if (options_.mode() != TemporalBufferOptions::WARP) {  // WARP: the port's type checked 'bev'
     for (const char* name : {kBevToGlobal, kFrameValid, kFrameOffset}) {
       TBP_RET_CHECK(in->Find(name) == nullptr,
                     "FRAME packet already has a tensor '" << name << "', which the buffer adds");

@@ -1,9 +1,9 @@
 #include "stages/temporal_model/temporal_model_node.h"
 
-#include "core/input_tensor.h"
 #include "core/registry.h"
 #include "geometry/bev_grid_options.h"
 #include "model/model_part.h"
+#include "stages/common/port_binding.h"
 
 namespace tbp::stages {
 namespace {
@@ -41,10 +41,21 @@ StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModel
 
 NodeContract TemporalModelNode::Contract() {
   return NodeContract("Temporal model (swappable implementation): past BEV maps -> present + future states.")
-      .Input(kBev, kTensorsType, "bev [T+1, C_bev, X, Y], oldest first")
-      .Input(kMap, kTensorsType, "map_feat [C_map, X, Y]")
-      .Output(kStates, kTensorsType, "states [T'+1, C_state, X, Y], 0 = present")
+      .TensorInput(kBev, "bev: compute[T+1, C_bev, X, Y]", "oldest first")
+      .TensorInput(kMap, "map_feat: compute[C_map, X, Y]", "read when map_channels > 0")
+      .TensorOutput(kStates, "states: compute[T'+1, C_state, X, Y]", "0 = present")
       .Options<TemporalModelOptions>()
+      .Binding<TemporalModelOptions>([](const TemporalModelOptions& o) {
+        ContractBinding b{{{"T+1", o.past_frames()},
+                           {"C_bev", o.bev_channels()},
+                           {"C_map", o.map_channels()},
+                           {"T'+1", o.future_frames() + 1},
+                           {"C_state", o.state_channels()}},
+                          {}};
+        BindGrid(o.grid(), &b);
+        if (o.map_channels() <= 0) b.ports[kMap] = "";  // no map prior: nothing read
+        return b;
+      })
       .Unlimited();
 }
 
@@ -59,15 +70,10 @@ Status TemporalModelNode::Open(OpenContext& ctx) {
 }
 
 Status TemporalModelNode::Process(ProcessContext& ctx) {
-  TBP_ASSIGN_OR_RETURN(
-      const at::Tensor bev,
-      InputTensor(ctx.Input(kBev), kBev, "bev", at::kFloat,
-                  {{"T+1", options_.past_frames()}, {"C_bev", options_.bev_channels()}, {"X"}, {"Y"}}));
+  // The ports' types checked both: T+1 = past_frames, the channels, the grid.
+  const at::Tensor bev = ctx.Input(kBev).Find("bev")->tensor;
   at::Tensor map_feat;
-  if (options_.map_channels() > 0) {
-    TBP_ASSIGN_OR_RETURN(map_feat, InputTensor(ctx.Input(kMap), kMap, "map_feat", at::kFloat,
-                                               {{"C_map", options_.map_channels()}, {"X"}, {"Y"}}));
-  }
+  if (options_.map_channels() > 0) map_feat = ctx.Input(kMap).Find("map_feat")->tensor;
   TBP_ASSIGN_OR_RETURN(const at::Tensor states, States(bev, map_feat));
   Packet out = ctx.NewPacket();
   out.message = ctx.Input(kBev).message;
@@ -90,14 +96,9 @@ ModulePtr TemporalModelNode::PartModule() const { return model_->module(); }
 
 StatusOr<std::vector<TensorBatch>> TemporalModelNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
                                                                    const BatchContext&) {
-  TBP_ASSIGN_OR_RETURN(const at::Tensor bev,
-                       BatchInput(inputs.at(0), kBev, "bev",
-                                  {{"T+1", options_.past_frames()}, {"C_bev", options_.bev_channels()}, {"X"}, {"Y"}}));
+  const at::Tensor& bev = inputs.at(0).at("bev");  // the ports' types checked both
   at::Tensor map_feat;
-  if (options_.map_channels() > 0) {
-    TBP_ASSIGN_OR_RETURN(
-        map_feat, BatchInput(inputs.at(1), kMap, "map_feat", {{"C_map", options_.map_channels()}, {"X"}, {"Y"}}));
-  }
+  if (options_.map_channels() > 0) map_feat = inputs.at(1).at("map_feat");
   TBP_ASSIGN_OR_RETURN(at::Tensor states, States(bev, map_feat));
   TensorBatch out;
   out["states"] = std::move(states);

@@ -1,8 +1,9 @@
 // TemporalModelNode: the swappable temporal model between the BEV encoder and the heads.
 //
-//   Inputs   BEV     Tensors  bev float32 [T+1, C_bev, X, Y], oldest first, present ego frame
-//            MAP     Tensors  map_feat float32 [C_map, X, Y] (the HD-map head's prior)
-//   Outputs  STATES  Tensors  states float32 [T'+1, C_state, X, Y], 0 = present
+//   Ports    (their tensor types: Contract(), `tbp list`)
+//            BEV     oldest first, every frame in the present ego frame
+//            MAP     the HD-map head's prior (read only when map_channels > 0)
+//            STATES  0 = the present, then the future frames
 //   Options  TemporalModelOptions: `impl` names a "TemporalModel" implementation (built in
 //            or from a plugin, model/temporal/temporal_model.h) with its `impl_options`, so
 //            an ablation is an overlay, never a rebuild.

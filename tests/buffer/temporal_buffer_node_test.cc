@@ -18,6 +18,7 @@
 #include "core/registry.h"
 #include "proto/frame.pb.h"
 #include "stages/stages.h"
+#include "tests/lib/checked_process.h"
 
 namespace tbp::stages {
 namespace {
@@ -280,7 +281,7 @@ class DirectBuffer {
   }
   StatusOr<std::vector<PacketPtr>> Process(PacketPtr in) {
     ProcessContext ctx(&name_, &contract_, std::vector<PacketPtr>{in}, in->meta);
-    TBP_RETURN_IF_ERROR(node_.Process(ctx));
+    TBP_RETURN_IF_ERROR(tbp::testing::CheckedProcess(node_, ctx, contract_, &options_));
     return ctx.emitted()[0];
   }
   TemporalBufferNode& node() { return node_; }
@@ -457,7 +458,10 @@ TEST(TemporalBufferNodeTest, WarpRejectsAMapOfTheWrongSize) {
   ASSERT_TRUE(b.Open().ok());
   auto out = b.Process(BevFrame(0, Planar(0, 0, 0), at::zeros({2, 8, 6})));
   ASSERT_FALSE(out.ok());
-  EXPECT_NE(out.status().message().find("grid"), std::string::npos) << out.status();
+  // X and Y are the buffer's grid (8 x 8 cells), bound from its options in the port's type.
+  EXPECT_NE(out.status().message().find("input FRAME: tensor 'bev' must be float32 [C, 8, 8], got Float [2, 8, 6]"),
+            std::string::npos)
+      << out.status();
 }
 
 }  // namespace

@@ -14,6 +14,7 @@
 #include "proto/packet.pb.h"
 #include "stages/heads/heads_node.h"
 #include "stages/heads/map_head_node.h"
+#include "tests/lib/checked_process.h"
 
 namespace tbp::stages {
 namespace {
@@ -24,7 +25,8 @@ template <typename NodeT>
 class Driver {
  public:
   explicit Driver(const google::protobuf::Message& options, RunParams params = {})
-      : contract_(NodeT::Contract()), params_(std::move(params)) {
+      : contract_(NodeT::Contract()), params_(std::move(params)), options_(options.New()) {
+    options_->CopyFrom(options);
     OpenContext ctx(name_, &options, &params_);
     c10::InferenceMode guard;
     open_status_ = node_.Open(ctx);
@@ -35,7 +37,7 @@ class Driver {
   StatusOr<PacketPtr> Process(std::vector<PacketPtr> inputs) {
     ProcessContext ctx(&name_, &contract_, std::move(inputs), PacketMeta());
     c10::InferenceMode guard;
-    TBP_RETURN_IF_ERROR(node_.Process(ctx));
+    TBP_RETURN_IF_ERROR(tbp::testing::CheckedProcess(node_, ctx, contract_, options_.get()));
     TBP_RET_CHECK(ctx.emitted().size() == 1 && ctx.emitted()[0].size() == 1, "expected one packet");
     return ctx.emitted()[0][0];
   }
@@ -44,6 +46,7 @@ class Driver {
   std::string name_ = "node_under_test";
   NodeContract contract_;
   RunParams params_;
+  std::unique_ptr<google::protobuf::Message> options_;
   NodeT node_;
   Status open_status_;
 };

@@ -84,7 +84,7 @@ TEST(Checkpoint, NamesTensorsOutsideEveryPart) {
   Status s = LoadCheckpointPart(module, path, "encoder");
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find(path + ": tensors outside every model part (encoder, heads): optimizer.step; a part a "
-                             "plugin's node owns is known once the graph loads the plugin"),
+                                    "plugin's node owns is known once the graph loads the plugin"),
             std::string::npos)
       << s.message();
 }

@@ -8,6 +8,7 @@
 #include "core/registry.h"
 #include "proto/frame.pb.h"
 #include "stages/postprocess/postprocess_node.h"
+#include "tests/lib/checked_process.h"
 #include "tests/postprocess/postprocess_test_util.h"
 
 namespace tbp::stages {
@@ -18,7 +19,7 @@ using eval::testing::ToGrid;
 
 class Driver {
  public:
-  explicit Driver(const PostprocessOptions& options) : contract_(PostprocessNode::Contract()) {
+  explicit Driver(const PostprocessOptions& options) : contract_(PostprocessNode::Contract()), options_(options) {
     OpenContext ctx(name_, &options, &params_);
     open_status_ = node_.Open(ctx);
   }
@@ -27,7 +28,7 @@ class Driver {
   StatusOr<PacketPtr> Process(PacketPtr input) {
     ProcessContext ctx(&name_, &contract_, {std::move(input)}, PacketMeta());
     c10::InferenceMode guard;
-    TBP_RETURN_IF_ERROR(node_.Process(ctx));
+    TBP_RETURN_IF_ERROR(tbp::testing::CheckedProcess(node_, ctx, contract_, &options_));
     TBP_RET_CHECK(ctx.emitted().size() == 1 && ctx.emitted()[0].size() == 1, "expected one packet");
     return ctx.emitted()[0][0];
   }
@@ -36,6 +37,7 @@ class Driver {
   std::string name_ = "postprocess_under_test";
   NodeContract contract_;
   RunParams params_;
+  PostprocessOptions options_;
   PostprocessNode node_;
   Status open_status_;
 };

@@ -1,6 +1,7 @@
 """scripts/check_layout.py: the repository obeys docs/layout.md's rules, and each rule really
 fails on a tree that breaks it (an upward include, a folder cycle, a torch-free file that
-reaches LibTorch through a project header, an include of a missing file)."""
+reaches LibTorch through a project header, an include of a missing file, a file over 500 lines),
+and functions over 80 lines are reported by name and length without failing."""
 import unittest
 
 from checker_fixture import ROOT, run_checker, write_tree
@@ -55,6 +56,31 @@ class LayoutTest(unittest.TestCase):
         code, out = run(write_tree({"core/node.h": '#include "core/gone.h"\n'}))
         self.assertEqual(code, 1, out)
         self.assertIn('core/node.h: includes "core/gone.h", which does not exist', out)
+
+    def test_a_file_over_500_lines_fails_and_a_listed_one_may_not_grow(self):
+        code, out = run(write_tree({"core/long.cc": "int x;\n" * 501}))
+        self.assertEqual(code, 1, out)
+        self.assertIn("core/long.cc: 501 lines, over 500; split it", out)
+        code, out = run(write_tree({"train/trainer.cc": "int x;\n" * 700}))  # listed at 734
+        self.assertEqual(code, 0, out)
+        code, out = run(write_tree({"train/trainer.cc": "int x;\n" * 735}))
+        self.assertEqual(code, 1, out)
+        self.assertIn("train/trainer.cc: 735 lines, over 734 (listed at 734: TrainingRun", out)
+
+    def test_functions_over_80_lines_are_reported_with_name_and_length(self):
+        body = "  x_ += 1;  // { a brace in a comment\n" * 83
+        code, out = run(write_tree({"core/f.cc": (
+            "#define TBP_INLINE inline __attribute__((always_inline))\n"
+            "namespace tbp {\n"
+            "const auto kTwice = [](int v) { return 2 * v; };\n"
+            "Foo::Foo(int a) : x_{a}, name_(\"}\") {\n" + body + "}\n"
+            "int Short() { if (true) { return 1; } return 0; }\n"
+            "}  // namespace tbp\n")}))
+        self.assertEqual(code, 0, out)
+        self.assertIn("layout: report: function over 80 lines: core/f.cc:4: Foo::Foo is 85 lines", out)
+        self.assertNotIn("Short", out)
+        self.assertNotIn("kTwice", out)
+        self.assertIn("1 functions over 80 lines, 0 problems", out)
 
 
 if __name__ == "__main__":
