@@ -40,17 +40,9 @@ function(tbp_generate_protos out_var)
   set(${out_var} ${sources} PARENT_SCOPE)
 endfunction()
 
-# --- plugins ----------------------------------------------------------------------------
-# tbp_add_plugin(<name> SOURCES ... [PROTOS ...]): a MODULE library built with the host's
-# compiler, flags and LibTorch, loaded by core/plugin_loader at run time.
-function(tbp_add_plugin name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;PROTOS;LIBS" ${ARGN})
-  set(proto_sources)
-  if(ARG_PROTOS)
-    tbp_generate_protos(proto_sources ${ARG_PROTOS})
-  endif()
-  add_library(${name} MODULE ${ARG_SOURCES} ${proto_sources})
-  target_link_libraries(${name} PRIVATE tbp_stages tbp_core ${ARG_LIBS})
-  set_target_properties(${name} PROPERTIES PREFIX "lib")
-  tbp_use_pch(${name})
-endfunction()
+# --- plugins ---------------------------------------------------------------------------
+# tbp_add_plugin: the one plugin function (cmake/TbpPlugin.cmake), also the installed
+# package's. In the tree a plugin links the engine and every node library.
+set(TBP_PLUGIN_LINK tbp_stages tbp_core)
+set(TBP_PLUGIN_IMPORT_DIRS "")
+include(${CMAKE_CURRENT_LIST_DIR}/TbpPlugin.cmake)

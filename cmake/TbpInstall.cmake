@@ -73,4 +73,5 @@ configure_package_config_file(${CMAKE_SOURCE_DIR}/cmake/tbpConfig.cmake.in
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/package/tbpConfigVersion.cmake
                                  VERSION ${PROJECT_VERSION} COMPATIBILITY ExactVersion)
 install(FILES ${CMAKE_BINARY_DIR}/package/tbpConfig.cmake ${CMAKE_BINARY_DIR}/package/tbpConfigVersion.cmake
+              ${CMAKE_SOURCE_DIR}/cmake/TbpPlugin.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tbp)

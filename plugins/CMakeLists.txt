@@ -11,9 +11,7 @@ foreach(name ${TBP_TEMPORAL_PLUGINS})
 endforeach()
 
 # The plugin loader's test plugins (tests/core).
-tbp_add_plugin(tbp_test_plugin
-  SOURCES testing/test_plugin.cc
-  PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/testing/test_plugin_options.proto)
+tbp_add_plugin(tbp_test_plugin SOURCES testing/test_plugin.cc PROTOS testing/test_plugin_options.proto)
 tbp_add_plugin(tbp_test_abi_mismatch_plugin SOURCES testing/abi_mismatch_plugin.cc)
 tbp_add_plugin(tbp_test_duplicate_node_plugin SOURCES testing/duplicate_node_plugin.cc)
 add_library(tbp_test_not_a_plugin MODULE testing/not_a_plugin.cc)

@@ -7,8 +7,8 @@
 
 #include "core/node.h"
 #include "core/plugin_api.h"
-#include "plugins/testing/test_plugin_options.pb.h"
 #include "stages/demo/tensor_op.h"
+#include "testing/test_plugin_options.pb.h"
 
 namespace tbp::plugins {
 namespace {

@@ -35,5 +35,9 @@ target_link_libraries(tbp_ablation_pairs_tests PRIVATE tbp_train tbp_synthetic t
 target_compile_definitions(tbp_ablation_pairs_tests PRIVATE TBP_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib"
                            TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 tbp_use_pch(tbp_ablation_pairs_tests)
-add_dependencies(tbp_ablation_pairs_tests tbp_temporal_identity tbp_temporal_stpt tbp_temporal_gru tbp_temporal_conv3d)
+# Every shipped temporal model: the pairs are every config with every ablation overlay.
+get_property(temporal_plugins GLOBAL PROPERTY TBP_TEMPORAL_PLUGINS)
+foreach(name ${temporal_plugins})
+  add_dependencies(tbp_ablation_pairs_tests tbp_temporal_${name})
+endforeach()
 gtest_discover_tests(tbp_ablation_pairs_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
