@@ -553,7 +553,7 @@ class Execution {
       ctx = std::make_unique<ProcessContext>(&b.name, &b.contract, std::move(per_port), meta);
     } else {
       std::vector<PacketPtr> inputs;
-      for (const Token& t : bundle) inputs.push_back(t.packet);
+      for (const std::vector<PacketPtr>& port : per_port) inputs.push_back(port.front());
       ctx = std::make_unique<ProcessContext>(&b.name, &b.contract, std::move(inputs), meta);
     }
     TBP_RETURN_IF_ERROR(RunGuarded(Label(i) + " Process", exec_.inference_mode(), intra_op_threads_,

@@ -79,6 +79,20 @@ Status CheckShape(const at::Tensor& t, const std::string& port, const TensorType
   return OkStatus();
 }
 
+// Every tensor one port declares: `find` gives it or null, `missing` the error for an absent
+// one that is not optional.
+template <typename Find, typename Missing>
+Status CheckPort(const std::string& port, const PortTensors& types, const Find& find, const Missing& missing,
+                 const std::string& compute_dtype, bool leading, std::map<std::string, int64_t>* sizes) {
+  for (const TensorType& type : types.tensors) {
+    const at::Tensor* t = find(type.name);
+    if (t == nullptr && type.optional) continue;
+    if (t == nullptr) return missing(type.name);
+    TBP_RETURN_IF_ERROR(CheckShape(*t, port, type, compute_dtype, leading, sizes));
+  }
+  return OkStatus();
+}
+
 }  // namespace
 
 Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
@@ -87,12 +101,14 @@ Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTen
   for (size_t p = 0; p < types.size() && p < packets.size(); ++p) {
     const std::string& port = contract.inputs()[p].tag;
     for (const PacketPtr& packet : packets[p]) {
-      for (const TensorType& type : types[p].tensors) {
-        const NamedTensor* entry = packet->Find(type.name);
-        if (entry == nullptr && type.optional) continue;
-        if (entry == nullptr) return Status(packet->Get(type.name).status()).WithPrefix("input " + port);
-        TBP_RETURN_IF_ERROR(CheckShape(entry->tensor, port, type, compute_dtype, /*leading=*/false, &sizes));
-      }
+      auto find = [&](const std::string& name) -> const at::Tensor* {
+        const NamedTensor* entry = packet->Find(name);
+        return entry != nullptr ? &entry->tensor : nullptr;
+      };
+      auto missing = [&](const std::string& name) {
+        return Status(packet->Get(name).status()).WithPrefix("input " + port);
+      };
+      TBP_RETURN_IF_ERROR(CheckPort(port, types[p], find, missing, compute_dtype, /*leading=*/false, &sizes));
     }
   }
   return OkStatus();
@@ -104,19 +120,20 @@ Status CheckBatchTensors(const NodeContract& contract, const std::vector<PortTen
   std::map<std::string, int64_t> sizes;
   for (size_t p = 0; p < types.size() && p < batches.size(); ++p) {
     const std::string& port = contract.inputs()[p].tag;
-    for (const TensorType& type : types[p].tensors) {
-      auto it = batches[p].find(type.name);
+    const std::map<std::string, at::Tensor>& batch = batches[p];
+    auto find = [&](const std::string& name) -> const at::Tensor* {
+      auto it = batch.find(name);
       // A tensor the port carries after an activation comes raw in a batch (model/batched_node.h).
-      if (it == batches[p].end()) it = batches[p].find(type.name + "_logits");
-      if (it == batches[p].end() && type.optional) continue;
-      if (it == batches[p].end()) {
-        std::string have;
-        for (const auto& [name, tensor] : batches[p]) have += (have.empty() ? "" : ", ") + name;
-        return InvalidArgumentError(StrCat() << "input " << port << " has no tensor '" << type.name
-                                             << "' (has: " << have << ")");
-      }
-      TBP_RETURN_IF_ERROR(CheckShape(it->second, port, type, compute_dtype, /*leading=*/true, &sizes));
-    }
+      if (it == batch.end()) it = batch.find(name + "_logits");
+      return it != batch.end() ? &it->second : nullptr;
+    };
+    auto missing = [&](const std::string& name) {
+      std::string have;
+      for (const auto& [n, tensor] : batch) have += (have.empty() ? "" : ", ") + n;
+      return InvalidArgumentError(StrCat()
+                                  << "input " << port << " has no tensor '" << name << "' (has: " << have << ")");
+    };
+    TBP_RETURN_IF_ERROR(CheckPort(port, types[p], find, missing, compute_dtype, /*leading=*/true, &sizes));
   }
   return OkStatus();
 }

@@ -8,28 +8,6 @@ namespace tbp::stages {
 // library or plugin.
 BatchedNode::~BatchedNode() = default;
 
-StatusOr<at::Tensor> BatchInput(const TensorBatch& batch, const std::string& port, const std::string& name,
-                                const std::vector<Dim>& dims) {
-  auto it = batch.find(name);
-  if (it == batch.end()) {
-    std::string have;
-    for (const auto& [n, t] : batch) have += (have.empty() ? "" : ", ") + n;
-    return InvalidArgumentError(StrCat() << "input " << port << " has no tensor '" << name << "' (has: " << have
-                                         << ")");
-  }
-  const at::Tensor& t = it->second;
-  TBP_RET_CHECK(t.defined(), "input " << port << ": tensor '" << name << "' is undefined");
-  const int64_t lead = t.dim() - static_cast<int64_t>(dims.size());
-  bool ok = lead >= 0;
-  for (size_t i = 0; ok && i < dims.size(); ++i) {
-    const int64_t size = t.size(lead + static_cast<int64_t>(i));
-    ok = dims[i].size < 0 ? size > 0 : size == dims[i].size;
-  }
-  TBP_RET_CHECK(ok, "input " << port << ": tensor '" << name << "' must be [..., " << DimsText(dims).substr(1)
-                             << ", got " << t.sizes());
-  return t;
-}
-
 at::Tensor MergeLeading(const at::Tensor& t, int sample_rank) {
   TORCH_CHECK(t.dim() >= sample_rank, "MergeLeading: a tensor of per-sample rank ", sample_rank, " has shape ",
               t.sizes());

@@ -7,6 +7,9 @@
 //             Camera features are [B, F, N, C, h, w] before and after GatherNode; PoseSync's
 //             bev is [B, F, C, X, Y] before and after the frames' GatherNode. So a gather is
 //             the identity here, and a node handles "any leading axes" by flattening them.
+//   Checks    Before ForwardBatch the trainer checks each input batch against the node's port
+//             types (core/input_tensor.h, CheckBatchTensors: the port's dims are a tensor's last
+//             dims), so a node reads its declared tensors without checking them again.
 //   Context   What a per-sample node reads from the packet's message (the SampleRef) comes in
 //             BatchContext: each window frame's flat BEV pose.
 //   Outputs   The tensors the node's ports carry, except that an output the port carries after
@@ -49,13 +52,6 @@ class BatchedNode {
   // The module of the node's model part, or null for a node without weights.
   virtual ModulePtr PartModule() const { return nullptr; }
 };
-
-// The tensor `name` of a batch: any leading axes, then the per-sample `dims`, checked as
-// InputTensor checks a packet's (core/input_tensor.h: a fixed size, or any positive one). Errors
-// name the port and the tensor: "input STATES: tensor 'states' must be [..., T'+1, 64, X, Y],
-// got [1, 5, 32, 50, 50]".
-StatusOr<at::Tensor> BatchInput(const TensorBatch& batch, const std::string& port, const std::string& name,
-                                const std::vector<Dim>& dims);
 
 // `t` [lead..., s...] with its leading axes merged: [L, s...], s being the last `sample_rank`.
 at::Tensor MergeLeading(const at::Tensor& t, int sample_rank);

@@ -31,17 +31,20 @@ StatusOr<ModulePtr> BuildBackbone(const google::protobuf::Message& message) {
   return ModulePtr(std::make_shared<ResNetFpnImpl>(r));
 }
 
+// FEATURES' tensors for a backbone of `levels` levels: the image replaced by its features.
+std::string FeatureTensors(int levels) { return FeatureLevels(0, levels, "") + "; ...IMAGES without image"; }
+
 }  // namespace
 
 NodeContract BackboneNode::Contract() {
   return NodeContract("Image backbone + neck on one camera image: multi-level features.")
       .TensorInput(kImages, "image: any[3, H, W]", "one camera and its calibration")
-      .TensorOutput(kFeatures, "feat0: compute[C, H0, W0]; ...IMAGES without image",
+      .TensorOutput(kFeatures, FeatureTensors(BackboneOptions::default_instance().num_levels()),
                     "feat0..feat{L-1}, level l at stride 2^(l+2) (tiny) or the FPN's; the rest of IMAGES")
       .Options<BackboneOptions>()
       .Binding<BackboneOptions>([](const BackboneOptions& o) {
         ContractBinding b{{{"C", o.out_channels()}}, {}};
-        b.ports[kFeatures] = FeatureLevels(0, o.num_levels(), "") + "; ...IMAGES without image";
+        b.ports[kFeatures] = FeatureTensors(o.num_levels());
         return b;
       })
       .Unlimited();

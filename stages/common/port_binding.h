@@ -14,6 +14,10 @@ inline void BindGrid(const BevGridOptions& options, ContractBinding* binding) {
   binding->dims["Y"] = grid.cols();
 }
 
+// A camera packet's calibration after a GatherNode: N cameras, any float dtype.
+inline constexpr const char* kCameraCalibration =
+    "intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; ego_to_global: any[N, 4, 4]";
+
 // "feat0: compute[<lead>C, H0, W0]; ...": the feature levels [first, first + count).
 inline std::string FeatureLevels(int first, int count, const std::string& lead) {
   std::string text;

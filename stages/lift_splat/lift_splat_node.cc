@@ -23,6 +23,9 @@ StatusOr<ModulePtr> BuildLiftSplat(const google::protobuf::Message& message) {
   return ModulePtr(std::make_shared<LiftSplatImpl>(config));
 }
 
+// FRAME's tensors for an encoder that lifts feature level `level`.
+std::string FrameTensors(int level) { return FeatureLevels(level, 1, "N, ") + "; " + kCameraCalibration; }
+
 }  // namespace
 
 StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& o) {
@@ -71,17 +74,14 @@ StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor&
 
 NodeContract LiftSplatNode::Contract() {
   return NodeContract("Lift-splat BEV encoder ('Warp' ablation): one frame's cameras into its own BEV frame.")
-      .TensorInput(kFrame,
-                   "feat0: compute[N, C, H0, W0]; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; "
-                   "ego_to_global: any[N, 4, 4]",
+      .TensorInput(kFrame, FrameTensors(LiftSplatOptions::default_instance().level()),
                    "one sample's N cameras: feature level `level` (feat<level>), calibration and poses")
       .TensorOutput(kBev, "bev: compute[C_ctx, X, Y]", "in the frame's own BEV frame")
       .Options<LiftSplatOptions>()
       .Binding<LiftSplatOptions>([](const LiftSplatOptions& o) {
         ContractBinding b{{{"C", o.in_channels()}, {"C_ctx", o.context_channels()}}, {}};
         BindGrid(o.grid(), &b);
-        b.ports[kFrame] = FeatureLevels(o.level(), 1, "N, ") +
-                          "; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; ego_to_global: any[N, 4, 4]";
+        b.ports[kFrame] = FrameTensors(o.level());
         return b;
       })
       .Unlimited();

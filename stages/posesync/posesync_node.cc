@@ -18,6 +18,11 @@ StatusOr<ModulePtr> BuildEncoder(const google::protobuf::Message& message) {
   return ModulePtr(std::make_shared<PoseSyncEncoderImpl>(config));
 }
 
+// FRAME's tensors for an encoder of `levels` feature levels.
+std::string FrameTensors(int levels) {
+  return FeatureLevels(0, levels, "N, ") + "; " + kCameraCalibration + "; bev_to_global: any[4, 4]";
+}
+
 }  // namespace
 
 StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
@@ -55,9 +60,7 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
 
 NodeContract PoseSyncNode::Contract() {
   return NodeContract("PoseSync BEV encoder: one window frame's cameras sampled from the present BEV grid.")
-      .TensorInput(kFrame,
-                   "feat0: compute[N, C, H0, W0]; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; "
-                   "ego_to_global: any[N, 4, 4]; bev_to_global: any[4, 4]",
+      .TensorInput(kFrame, FrameTensors(PoseSyncOptions::default_instance().levels()),
                    "one frame of the window: feat0..feat{levels-1}, calibration and poses of its N cameras, "
                    "the present's BEV pose")
       .TensorOutput(kBev, "bev: compute[C, X, Y]; frame_valid?: uint8[]",
@@ -66,9 +69,7 @@ NodeContract PoseSyncNode::Contract() {
       .Binding<PoseSyncOptions>([](const PoseSyncOptions& o) {
         ContractBinding b{{{"N", o.cameras()}, {"C", o.embed_dims()}}, {}};
         BindGrid(o.grid(), &b);
-        b.ports[kFrame] = FeatureLevels(0, o.levels(), "N, ") +
-                          "; intrinsics: any[N, 3, 3]; sensor_to_ego: any[N, 4, 4]; ego_to_global: any[N, 4, 4]; "
-                          "bev_to_global: any[4, 4]";
+        b.ports[kFrame] = FrameTensors(o.levels());
         return b;
       })
       .Unlimited();

@@ -188,10 +188,11 @@ StatusOr<std::vector<TensorBatch>> TemporalBufferNode::ForwardBatch(const std::v
 
 StatusOr<TensorBatch> TemporalBufferNode::WarpBatch(const TensorBatch& in, const BatchContext& context) const {
   const int64_t b = context.batch(), f = context.frames();
-  TBP_ASSIGN_OR_RETURN(
-      const at::Tensor bev,
-      BatchInput(in, kFrame, "bev", {{"B", b}, {"F", f}, {"C"}, {"X", grid_.rows()}, {"Y", grid_.cols()}}));
-  TBP_RET_CHECK(bev.dim() == 5, "input " << kFrame << ": 'bev' must be [B, F, C, X, Y], got " << bev.sizes());
+  // The port's type checked bev's [C, X, Y] (the grid's); its leading axes must be the batch's.
+  const at::Tensor& bev = in.at("bev");
+  TBP_RET_CHECK(bev.dim() == 5 && bev.size(0) == b && bev.size(1) == f,
+                "input " << kFrame << ": 'bev' must be [" << b << ", " << f << ", C, X, Y] (the batch's windows), got "
+                         << bev.sizes());
   std::vector<at::Tensor> samples;
   for (int64_t i = 0; i < b; ++i) {
     const Eigen::Matrix4d present_inv = geometry::TensorToMatrix4d(context.frame_bev_to_global[i][f - 1]).inverse();

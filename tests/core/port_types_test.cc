@@ -281,6 +281,11 @@ TEST(PortTypeCheck, ABatchIsCheckedAfterItsLeadingAxesAndTakesRawLogitsForTheAct
   Status grid = CheckBatchTensors(
       contract, *types, {Batch{{"states", states}}, Batch{{"hdmap", at::zeros({2, 2, 4, 5})}}}, kExecutorComputeDtype);
   EXPECT_EQ(grid.message(), "input MAP: tensor 'hdmap' must be float32 [..., n_map, 4, 3], got Float [2, 2, 4, 5]");
+  Status short_rank =
+      CheckBatchTensors(contract, *types, {Batch{{"states", at::zeros({32, 4, 3})}}, Batch{}}, kExecutorComputeDtype);
+  EXPECT_EQ(short_rank.message(),
+            "input STATES: tensor 'states' must be float32 [..., T'+1, 32, X, Y], got Float [32, "
+            "4, 3]");
   Status missing = CheckBatchTensors(contract, *types, {Batch{{"states", states}}, Batch{{"map_feat", states}}},
                                      kExecutorComputeDtype);
   EXPECT_EQ(missing.message(), "input MAP has no tensor 'hdmap' (has: map_feat)");

@@ -13,22 +13,12 @@
 #   - the graph without the block refuses that checkpoint, naming the block's tensors.
 # Usage: bev_node_test.sh <build dir> <repo root> <scratch dir>
 set -uo pipefail
-build=$1 root=$2 scratch=$3
-py=/usr/bin/python3
-rm -rf "$scratch" && mkdir -p "$scratch"
-lib=$(cd "$(dirname "${BASH_SOURCE[0]}")/../lib" && pwd)
-source "$lib/checks.sh"
-prefix=$scratch/prefix
+source "$(dirname "${BASH_SOURCE[0]}")/installed_prefix.sh"
 tbp=$prefix/bin/tbp
 tiny=$prefix/share/tbp/configs/tbp_former_tiny.pbtxt
-
-check "install" exit_code 0 "$scratch/install.txt" cmake --install "$build" --prefix "$prefix"
 check "installs tbp's protos for plugins to import" test -f "$prefix/include/tbp/proto/model_options.proto"
 
-example=$scratch/example
-check "configure the example against the prefix" exit_code 0 "$scratch/configure.txt" \
-  cmake -S "$root/examples/bev_node" -B "$example" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE=Release
-check "build the example" exit_code 0 "$scratch/build.txt" cmake --build "$example" -j 2
+build_example bev_node
 plugin=$example/libtbp_example_bev_node.so
 overlay=$example/bev_residual.pbtxt
 check "the example plugin exists" test -f "$plugin"

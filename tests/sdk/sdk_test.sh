@@ -6,17 +6,10 @@
 # ablation overlay.
 # Usage: sdk_test.sh <build dir> <repo root> <scratch dir>
 set -uo pipefail
-build=$1 root=$2 scratch=$3
-py=/usr/bin/python3
-rm -rf "$scratch" && mkdir -p "$scratch"
-lib=$(cd "$(dirname "${BASH_SOURCE[0]}")/../lib" && pwd)
-source "$lib/checks.sh"
-prefix=$scratch/prefix
-
-check "install" exit_code 0 "$scratch/install.txt" cmake --install "$build" --prefix "$prefix"
+source "$(dirname "${BASH_SOURCE[0]}")/installed_prefix.sh"
 for f in bin/tbp bin/tbp_temporal_conformance lib/libtbp_core.so lib/libtbp_stages.so \
          lib/libtbp_temporal_stpt.so lib/libtbp_temporal_identity.so lib/cmake/tbp/tbpConfig.cmake \
-         include/tbp/core/plugin_api.h include/tbp/model/temporal/temporal_model_adapter.h \
+         lib/cmake/tbp/TbpPlugin.cmake include/tbp/core/plugin_api.h include/tbp/model/temporal/temporal_model_adapter.h \
          include/tbp/tbp_build_config.h include/tbp/proto/tensor.pb.h \
          share/tbp/configs/tbp_former_tiny.pbtxt share/tbp/configs/ablations/temporal_gru.pbtxt \
          share/tbp/models/tiny_tbp_former.pt share/tbp/LICENSE; do
@@ -28,10 +21,7 @@ check "tbp resolves its libraries" bash -c "! grep -q 'not found' '$scratch/ldd.
 check "tbp's libraries come from the prefix" contains "$scratch/ldd.txt" "$prefix/bin/../lib/libtbp_core.so"
 check "nothing from the build tree" bash -c "! grep -q '$build/lib' '$scratch/ldd.txt'"
 
-example=$scratch/example
-check "configure the example against the prefix" exit_code 0 "$scratch/configure.txt" \
-  cmake -S "$root/examples/temporal_plugin" -B "$example" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE=Release
-check "build the example" exit_code 0 "$scratch/build.txt" cmake --build "$example" -j 2
+build_example temporal_plugin
 plugin=$example/libtbp_example_temporal.so
 check "the example plugin exists" test -f "$plugin"
 check "the overlay sits beside it" test -f "$example/temporal_small_conv.pbtxt"

@@ -6,22 +6,20 @@
 // path without a batched forward is refused by name.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
-#include <unistd.h>
 
 #include <filesystem>
 
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
-#include "core/input_tensor.h"
 #include "core/npy.h"
 #include "core/registry.h"
-#include "data/synthetic/generator.h"
 #include "model/batched_node.h"
 #include "model/checkpoint.h"
 #include "model/graph_model.h"
 #include "stages/heads/heads_options.pb.h"
 #include "stages/stages.h"
+#include "tests/train/test_world.h"
 #include "tests/train/trainer_matches_run.h"
 #include "train/trainer.h"
 
@@ -45,9 +43,12 @@ class ResidualBevNode final : public Node, public stages::BatchedNode {
  public:
   static NodeContract Contract() {
     return NodeContract("Test: a BEV residual block with weights.")
-        .Input("BEV", kTensorsType, "bev [T+1, C, X, Y]")
-        .Output("BEV", kTensorsType, "bev [T+1, C, X, Y]")
+        .TensorInput("BEV", "bev: compute[T+1, C, X, Y]")
+        .TensorOutput("BEV", "bev: compute[T+1, C, X, Y]")
         .Options<MapHeadOptions>()
+        .Binding<MapHeadOptions>([](const MapHeadOptions& o) {
+          return ContractBinding{{{"C", o.in_channels()}}, {}};
+        })
         .Unlimited();
   }
   Status Open(OpenContext& ctx) override {
@@ -56,18 +57,14 @@ class ResidualBevNode final : public Node, public stages::BatchedNode {
     return OkStatus();
   }
   Status Process(ProcessContext& ctx) override {
-    TBP_ASSIGN_OR_RETURN(at::Tensor bev,
-                         InputTensor(ctx.Input("BEV"), "BEV", "bev", at::kFloat, {{"T+1"}, {"C"}, {"X"}, {"Y"}}));
-    Packet out = ctx.NewPacket();
+    Packet out = ctx.NewPacket();  // the runtime checked bev against the port's type
     out.message = ctx.Input("BEV").message;
-    out.Add("bev", Apply(bev).contiguous(), "TCXY");
+    out.Add("bev", Apply(ctx.Input("BEV").Find("bev")->tensor).contiguous(), "TCXY");
     return ctx.Emit("BEV", std::move(out));
   }
   StatusOr<std::vector<stages::TensorBatch>> ForwardBatch(const std::vector<stages::TensorBatch>& inputs,
                                                           const stages::BatchContext&) override {
-    TBP_ASSIGN_OR_RETURN(at::Tensor bev,
-                         stages::BatchInput(inputs.at(0), "BEV", "bev", {{"T+1"}, {"C"}, {"X"}, {"Y"}}));
-    return std::vector<stages::TensorBatch>{{{"bev", Apply(bev)}}};
+    return std::vector<stages::TensorBatch>{{{"bev", Apply(inputs.at(0).at("bev"))}}};  // the trainer checked it
   }
   stages::ModulePtr PartModule() const override { return module_; }
 
@@ -103,16 +100,8 @@ class ModelPathTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     stages::LinkBuiltinStages();
-    root_ = new std::string(::testing::TempDir() + "/tbp_model_path_world_" + std::to_string(::getpid()));
-    fs::remove_all(*root_);
-    synthetic::GeneratorOptions o;
-    o.out_dir = *root_;
-    o.num_scenes = 4;  // 3 train scenes
-    o.samples_per_scene = 8;
-    o.image_width = 256;
-    o.image_height = 144;
-    o.seed = 7;
-    ASSERT_TRUE(synthetic::GenerateDataset(o).ok());
+    root_ = new std::string(ScratchDir("tbp_model_path_world"));
+    GenerateTestWorld(*root_, /*scenes=*/4, /*samples_per_scene=*/8, /*seed=*/7);  // 3 train scenes
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
@@ -158,23 +147,6 @@ class ModelPathTest : public ::testing::Test {
   static std::string* root_;
 };
 std::string* ModelPathTest::root_ = nullptr;
-
-TEST(BatchInput, ChecksTheSampleDimsAfterAnyLeadingAxesAndNamesPortAndTensor) {
-  const stages::TensorBatch batch{{"states", torch::zeros({1, 5, 32, 4, 3})}};
-  EXPECT_TRUE(stages::BatchInput(batch, "STATES", "states", {{"T'+1"}, {"C_state", 32}, {"X"}, {"Y"}}).ok());
-  EXPECT_TRUE(stages::BatchInput(batch, "STATES", "states", {{"T'+1", 5}, {"C_state", 32}, {"X"}, {"Y"}}).ok());
-  auto wrong = stages::BatchInput(batch, "STATES", "states", {{"T'+1"}, {"C_state", 64}, {"X"}, {"Y"}});
-  ASSERT_FALSE(wrong.ok());
-  EXPECT_EQ(wrong.status().message(),
-            "input STATES: tensor 'states' must be [..., T'+1, 64, X, Y], got [1, 5, 32, 4, 3]");
-  auto short_rank = stages::BatchInput(batch, "STATES", "states", {{"A"}, {"B"}, {"C"}, {"D"}, {"E"}, {"F"}});
-  ASSERT_FALSE(short_rank.ok());
-  EXPECT_EQ(short_rank.status().message(),
-            "input STATES: tensor 'states' must be [..., A, B, C, D, E, F], got [1, 5, 32, 4, 3]");
-  auto missing = stages::BatchInput(batch, "MAP", "map_feat", {{"C"}, {"X"}, {"Y"}});
-  ASSERT_FALSE(missing.ok());
-  EXPECT_EQ(missing.status().message(), "input MAP has no tensor 'map_feat' (has: states)");
-}
 
 TEST_F(ModelPathTest, AnInsertedNodesPartIsOnThePathInGraphOrder) {
   auto model = TrainableModel::Create(WithBlock("ResidualBevNode"));
@@ -226,7 +198,7 @@ TEST_F(ModelPathTest, TrainingThroughTheCopiedPresentIsRefused) {
 
 TEST_F(ModelPathTest, TheGraphAndTheTrainerComputeTheChangedModelAlike) {
   const GraphConfig config = WithBlock("ResidualBevNode");
-  const std::string out = ::testing::TempDir() + "/tbp_model_path_run_" + std::to_string(::getpid());
+  const std::string out = ScratchDir("tbp_model_path_run");
   fs::remove_all(out);
   StatusOr<ValidatedGraph> graph = BuildGraph(config);
   ASSERT_TRUE(graph.ok()) << graph.status().message();
@@ -256,7 +228,7 @@ TEST_F(ModelPathTest, TrainingChangesTheInsertedNodesWeightsAndSavesThem) {
   s.dataroot = *root_;
   s.version = "v1.0-mini";
   s.split = "train";
-  s.out = ::testing::TempDir() + "/tbp_model_path_train_" + std::to_string(::getpid());
+  s.out = ScratchDir("tbp_model_path_train");
   fs::remove_all(s.out);
   auto summary = Train(s);
   ASSERT_TRUE(summary.ok()) << summary.status().message();

@@ -6,7 +6,6 @@
 // moves the intrinsics with the crop.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -17,9 +16,9 @@
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
 #include "core/npy.h"
-#include "data/synthetic/generator.h"
 #include "model/backbone/state_dict_io.h"
 #include "stages/stages.h"
+#include "tests/train/test_world.h"
 #include "tests/train/trainer_matches_run.h"
 #include "train/trainer.h"
 
@@ -32,16 +31,8 @@ class TrainerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     stages::LinkBuiltinStages();
-    root_ = new std::string(::testing::TempDir() + "/tbp_trainer_world_" + std::to_string(::getpid()));
-    fs::remove_all(*root_);
-    synthetic::GeneratorOptions o;
-    o.out_dir = *root_;
-    o.num_scenes = 4;  // 3 train scenes, 1 val scene
-    o.samples_per_scene = 10;
-    o.image_width = 256;
-    o.image_height = 144;
-    o.seed = 5;
-    ASSERT_TRUE(synthetic::GenerateDataset(o).ok());
+    root_ = new std::string(ScratchDir("tbp_trainer_world"));
+    GenerateTestWorld(*root_, /*scenes=*/4, /*samples_per_scene=*/10, /*seed=*/5);  // 3 train scenes, 1 val scene
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
@@ -77,7 +68,7 @@ class TrainerTest : public ::testing::Test {
     s.dataroot = *root_;
     s.version = "v1.0-mini";
     s.split = "train";
-    s.out = ::testing::TempDir() + "/tbp_trainer_" + name + "_" + std::to_string(::getpid());
+    s.out = ScratchDir("tbp_trainer_" + name);
     fs::remove_all(s.out);
     return s;
   }
@@ -127,7 +118,7 @@ TEST_F(TrainerTest, ABatchsOutputsAreItsSamplesOutputsSideBySide) {
 TEST_F(TrainerTest, TrainersForwardEqualsTheGraphsOutputsOnTheShippedModel) {
   const GraphConfig config = TinyGraph("");  // PoseSync + STPT, as shipped
   const std::string checkpoint = std::string(TBP_SOURCE_DIR) + "/models/tiny_tbp_former.pt";
-  const std::string out = ::testing::TempDir() + "/tbp_trainer_graph_" + std::to_string(::getpid());
+  const std::string out = ScratchDir("tbp_trainer_graph");
   fs::remove_all(out);
   StatusOr<ValidatedGraph> graph = BuildGraph(config);
   ASSERT_TRUE(graph.ok()) << graph.status().message();
@@ -271,7 +262,7 @@ TEST_F(TrainerTest, ShortTrainingLowersTheValidationLoss) {
 }
 
 TEST_F(TrainerTest, MissingImageStopsTrainingNamingTheSampleAndTheFile) {
-  const std::string copy = ::testing::TempDir() + "/tbp_trainer_broken_world_" + std::to_string(::getpid());
+  const std::string copy = ScratchDir("tbp_trainer_broken_world");
   fs::remove_all(copy);
   fs::copy(*root_, copy, fs::copy_options::recursive);
   auto db = nuscenes::Database::Load(copy, "v1.0-mini");
