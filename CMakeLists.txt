@@ -81,7 +81,13 @@ include(cmake/TbpHelpers.cmake)
 # The plugin ABI version: bump whenever core/node.h, core/contract.h, core/packet.h,
 # core/registry.h or core/plugin_api.h change in a way that breaks already-built plugins.
 # 3: typed tensor ports (PortSpec.tensors, NodeContract's binding).
-set(TBP_PLUGIN_ABI_VERSION 3)
+# 4: the model's modules in tbp::model (were tbp::stages), the images' in tbp::images,
+#    OptionsPrototype/MaxConcurrency gone from NodeContract, NodeConfig.type.
+set(TBP_PLUGIN_ABI_VERSION 4)
+
+# The tree spells the model's names tbp::model:: only; the old tbp::stages:: spelling
+# (model/names/model_namespace.h) is for plugins built against the installed package.
+add_compile_definitions(TBP_WITHOUT_OLD_STAGES_NAMES)
 configure_file(cmake/build_config.h.in ${CMAKE_BINARY_DIR}/gen/tbp_build_config.h @ONLY)
 
 # Without LibTorch, the parts below that need it (model/, stages/ and up) are left out, and

@@ -2,6 +2,7 @@ add_executable(tbp
   tbp/main.cc
   tbp/list_command.cc
   tbp/run_command.cc
+  tbp/graph_flags.cc
   tbp/check_command.cc
   tbp/generate_command.cc
   tbp/labels_command.cc
@@ -11,6 +12,7 @@ add_executable(tbp
   tbp/eval_command.cc
   tbp/train_command.cc
   tbp/ablate_command.cc
+  tbp/ablation_setup.cc
   tbp/ablation_table.cc
   tbp/bench_command.cc
   tbp/training_job.cc

@@ -1,7 +1,7 @@
 # Benchmarks (Google Benchmark). Targets are ratios measured in one run, never timed tests.
 add_executable(tbp_bench_graph graph_overhead_bench.cc)
 target_include_directories(tbp_bench_graph PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_bench_graph PRIVATE tbp_stages tbp_core benchmark::benchmark)
+target_link_libraries(tbp_bench_graph PRIVATE tbp_demo_nodes tbp_stages tbp_core benchmark::benchmark)
 tbp_use_pch(tbp_bench_graph)
 
 # nuScenes metadata load time and memory, extrapolated to trainval (torch-free).

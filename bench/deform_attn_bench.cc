@@ -11,9 +11,9 @@
 
 namespace {
 
-using tbp::stages::MsDeformAttnImpl;
+using tbp::model::MsDeformAttnImpl;
 
-const tbp::stages::SpatialShapes kAllLevels = {{28, 60}, {14, 30}, {7, 15}, {4, 8}};
+const tbp::model::SpatialShapes kAllLevels = {{28, 60}, {14, 30}, {7, 15}, {4, 8}};
 
 // Mean seconds per iteration of the last (final) run of each benchmark, for the ratio.
 std::map<std::pair<int, int64_t>, double>& Timings() {
@@ -24,7 +24,7 @@ std::map<std::pair<int, int64_t>, double>& Timings() {
 void BM_DeformAttnFwdBwd(benchmark::State& state, MsDeformAttnImpl impl) {
   const int64_t levels = state.range(0);
   const int64_t bv = 6, nq = 2500, hh = 8, p = 8, cd = 32;
-  const tbp::stages::SpatialShapes shapes(kAllLevels.begin(), kAllLevels.begin() + levels);
+  const tbp::model::SpatialShapes shapes(kAllLevels.begin(), kAllLevels.begin() + levels);
   int64_t nv = 0;
   for (const auto& [h, w] : shapes) nv += h * w;
   torch::manual_seed(0);
@@ -37,7 +37,7 @@ void BM_DeformAttnFwdBwd(benchmark::State& state, MsDeformAttnImpl impl) {
                               .detach()
                               .requires_grad_();
   const at::Tensor grad_out = torch::randn({bv, nq, hh * cd}, opts);
-  tbp::stages::MsDeformAttnOptions options;
+  tbp::model::MsDeformAttnOptions options;
   options.impl = impl;
 
   const auto t0 = std::chrono::steady_clock::now();
@@ -46,7 +46,7 @@ void BM_DeformAttnFwdBwd(benchmark::State& state, MsDeformAttnImpl impl) {
     value.mutable_grad() = at::Tensor();
     loc.mutable_grad() = at::Tensor();
     attn.mutable_grad() = at::Tensor();
-    at::Tensor out = tbp::stages::MsDeformAttn(value, shapes, {}, loc, attn, options);
+    at::Tensor out = tbp::model::MsDeformAttn(value, shapes, {}, loc, attn, options);
     out.backward(grad_out);
     benchmark::DoNotOptimize(value.grad().data_ptr());
     ++iters;

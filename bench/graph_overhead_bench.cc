@@ -9,12 +9,14 @@
 #include <ATen/ATen.h>
 
 #include <cstdio>
+#include <iostream>
 #include <map>
 
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
 #include "core/registry.h"
+#include "stages/demo/demo_registration.h"
 #include "stages/stages.h"
 
 namespace tbp::bench {
@@ -45,11 +47,11 @@ TBP_REGISTER_NODE(ConstTensorSource);
 
 constexpr const char* kGraph = R"pb(
   executor { max_in_flight: 8 }
-  node { name: "source" node: "ConstTensorSource" output_stream: "OUT:a" }
-  node { name: "p1" node: "FaultInjectNode" input_stream: "IN:a" output_stream: "OUT:b" }
-  node { name: "p2" node: "FaultInjectNode" input_stream: "IN:b" output_stream: "OUT:c" }
-  node { name: "p3" node: "FaultInjectNode" input_stream: "IN:c" output_stream: "OUT:d" }
-  node { name: "sink" node: "DiscardNode" input_stream: "IN:d" }
+  node { name: "source" type: "ConstTensorSource" output_stream: "OUT:a" }
+  node { name: "p1" type: "FaultInjectNode" input_stream: "IN:a" output_stream: "OUT:b" }
+  node { name: "p2" type: "FaultInjectNode" input_stream: "IN:b" output_stream: "OUT:c" }
+  node { name: "p3" type: "FaultInjectNode" input_stream: "IN:c" output_stream: "OUT:d" }
+  node { name: "sink" type: "DiscardNode" input_stream: "IN:d" }
 )pb";
 
 std::map<std::string, double> us_per_packet;
@@ -87,6 +89,10 @@ BENCHMARK_CAPTURE(BM_PassThrough, 400MB, 400 << 20, "400MB")->Unit(benchmark::kM
 
 int main(int argc, char** argv) {
   tbp::stages::LinkBuiltinStages();
+  if (tbp::Status s = tbp::stages::RegisterDemoNodesOnce("libtbp_demo_nodes (linked)"); !s.ok()) {
+    std::cerr << s.ToString() << "\n";
+    return 1;
+  }
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

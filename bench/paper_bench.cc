@@ -42,6 +42,7 @@
 #include "core/blas_threads.h"
 #include "core/caching_cpu_allocator.h"
 #include "core/graph_config.h"
+#include "core/node_lookup.h"
 #include "model/attention/deformable_attention.h"
 #include "proto/model_options.pb.h"
 #include "stages/posesync/posesync_options.pb.h"
@@ -64,6 +65,8 @@ constexpr double kTargetPeakRssGb = 3.0;
 constexpr double kTargetDeformRatio = 10.0;
 constexpr double kTargetBackboneRatio = 1.3;
 constexpr double kTargetRelativeDiff = 1e-3;
+
+const char* const kWho = "the paper benchmark";
 
 fs::path OwnDirectory() { return fs::canonical("/proc/self/exe").parent_path(); }
 
@@ -127,7 +130,7 @@ double MedianSeconds(const std::function<void()>& fn, int runs) {
 // One camera's hit queries at the paper's inference size.
 double DeformRatio(int threads) {
   at::set_num_threads(threads);
-  const stages::SpatialShapes shapes = {{28, 60}, {14, 30}, {7, 15}, {4, 8}};
+  const model::SpatialShapes shapes = {{28, 60}, {14, 30}, {7, 15}, {4, 8}};
   int64_t nv = 0;
   for (const auto& [h, w] : shapes) nv += h * w;
   const int64_t nq = 10000, hh = 8, levels = 4, p = 8, cd = 32;
@@ -136,51 +139,74 @@ double DeformRatio(int threads) {
   const at::Tensor loc = torch::rand({1, nq, hh, levels, p, 2}) * 1.2 - 0.1;
   const at::Tensor attn = torch::softmax(torch::randn({1, nq, hh, levels * p}), -1).view({1, nq, hh, levels, p});
   c10::InferenceMode inference;
-  auto time = [&](stages::MsDeformAttnImpl impl) {
-    stages::MsDeformAttnOptions o;
+  auto time = [&](model::MsDeformAttnImpl impl) {
+    model::MsDeformAttnOptions o;
     o.impl = impl;
-    return MedianSeconds([&] { stages::MsDeformAttn(value, shapes, {}, loc, attn, o); }, 5);
+    return MedianSeconds([&] { model::MsDeformAttn(value, shapes, {}, loc, attn, o); }, 5);
   };
-  const double reference = time(stages::MsDeformAttnImpl::kReference), fused = time(stages::MsDeformAttnImpl::kFused);
+  const double reference = time(model::MsDeformAttnImpl::kReference), fused = time(model::MsDeformAttnImpl::kFused);
   std::cout << "deformable attention, " << nq << " queries, 4 levels 28x60..4x8, 8 heads x 32, 8 points, " << threads
             << " threads: grid_sample reference " << Fixed(reference * 1e3, 1) << " ms, fused " << Fixed(fused * 1e3, 1)
             << " ms\n";
   return reference / fused;
 }
 
-int Main(const Args& args) {
-  std::cout << "tbp_bench_paper: the paper-size TBP-Former, " << args.threads << " threads, " << args.samples
-            << " samples of 1600x900 images\n\n";
-  fs::create_directories(args.work);
+// The paper graph, resolved with its plugins, and what the steps read from it.
+struct PaperGraph {
+  GraphConfig config;
+  PoseSyncOptions posesync;
+  std::pair<int64_t, int64_t> image;  // the decode node's (height, width)
+};
+
+// What the targets judge, as the steps measure it.
+struct Measured {
+  double matmul_rate = 0;      // GFLOP/s: the best at PoseSync's shapes, FLOP-weighted
+  double posesync_gflops = 0;  // PoseSync's counted FLOP over its time per frame in the graph
+  double per_sample = 0;       // end-to-end seconds per sample
+  double peak_gb = 0;          // the tbp run's peak resident memory
+  double deform_ratio = 0;     // fused deformable attention over the grid_sample reference
+  double torchvision_s = 0;    // torchvision's ResNet-101; 0 when not measured
+  double cpp_backbone_s = 0;   // the C++ ResNet-101 + FPN
+};
+
+// The graph and its PoseSync and decode options; false (after saying why) when it cannot be read.
+bool LoadPaperGraph(const Args& args, PaperGraph* graph) {
   GraphSources sources;
   sources.graph_path = args.graph;
-  sources.plugin_dirs = {OwnDirectory().string(), (OwnDirectory().parent_path() / "lib").string()};
+  sources.plugin_dirs = DefaultPluginDirs();
   StatusOr<GraphConfig> config = ResolveGraph(sources);
   if (!config.ok()) {
     std::cerr << "tbp_bench_paper: " << config.status().message() << "\n";
-    return 2;
+    return false;
   }
-  StatusOr<PoseSyncOptions> posesync = OptionsOfNode<PoseSyncOptions>(*config, "PoseSyncNode");
+  StatusOr<PoseSyncOptions> posesync = OptionsOfTheNodeOfType<PoseSyncOptions>(*config, "PoseSyncNode", kWho);
   if (!posesync.ok()) {
     std::cerr << "tbp_bench_paper: " << args.graph << ": " << posesync.status().message() << "\n";
-    return 2;
+    return false;
   }
-
-  // 1. The machine.
   StatusOr<std::pair<int64_t, int64_t>> image = DecodeImageSize(*config);
   if (!image.ok()) {
     std::cerr << "tbp_bench_paper: " << image.status().message() << "\n";
-    return 2;
+    return false;
   }
+  graph->config = std::move(*config);
+  graph->posesync = std::move(*posesync);
+  graph->image = *image;
+  return true;
+}
+
+// 1. The machine's matmul rates at PoseSync's linear shapes, as a table; returns the best rate.
+double MeasureMatmulRate(const Args& args, const PaperGraph& graph) {
+  const PoseSyncOptions& posesync = graph.posesync;
   int64_t tokens = 0;
-  for (const auto& [h, w] : BackboneLevelSizes(image->first, image->second, posesync->levels())) {
-    tokens += posesync->cameras() * h * w;
+  for (const auto& [h, w] : BackboneLevelSizes(graph.image.first, graph.image.second, posesync.levels())) {
+    tokens += posesync.cameras() * h * w;
   }
   std::cout << "1. machine: matmul GFLOP/s at PoseSync's linear shapes, " << args.threads << " threads\n";
   std::printf("   %-20s %7s %5s %5s %13s %15s %12s %14s\n", "linear", "rows", "in", "out", "BLAS whole", "BLAS chunks",
               "oneDNN whole", "oneDNN chunks");
   const std::vector<MatmulRate> rates =
-      MeasureMatmuls(PoseSyncShapes(*posesync, tokens), args.threads, posesync->inference_chunk());
+      MeasureMatmuls(PoseSyncShapes(posesync, tokens), args.threads, posesync.inference_chunk());
   for (const MatmulRate& r : rates) {
     std::printf("   %-20s %7lld %5lld %5lld %13.1f %15.1f %12.1f %14.1f\n", r.shape.name.c_str(),
                 static_cast<long long>(r.shape.rows), static_cast<long long>(r.shape.in),
@@ -188,6 +214,11 @@ int Main(const Args& args) {
   }
   const double matmul_rate = WeightedBest(rates);
   std::cout << "   best matmul rate at PoseSync's shapes (FLOP-weighted): " << Fixed(matmul_rate, 1) << " GFLOP/s\n";
+  return matmul_rate;
+}
+
+// 1. The machine's convolution rates at the model's convolution shapes.
+void MeasureConvRates(const Args& args) {
   std::cout << "   convolution GFLOP/s (LibTorch -> oneDNN):\n";
   const std::vector<ConvShape> convs = {
       {"ResNet-101 3x3 256->256, 14x30, 6 images", 6, 256, 14, 30, 256, 3, 1},
@@ -198,12 +229,11 @@ int Main(const Args& args) {
   for (const ConvShape& c : convs) {
     std::cout << "   " << c.name << ": " << Fixed(MeasureConv(c, args.threads), 1) << "\n";
   }
-  SetBlasThreads(1);
-  at::set_num_threads(args.threads);
+}
 
-  // 2. The graph.
-  const fs::path tbp = OwnDirectory() / "tbp";
-  const fs::path world = fs::path(args.work) / "world", run = fs::path(args.work) / "run";
+// 2. A generated world of 1600x900 images under --work (the last run's removed first); false
+// (after saying why) when tbp generate fails.
+bool GenerateWorld(const Args& args, const fs::path& tbp, const fs::path& world, const fs::path& run) {
   std::error_code ec;
   fs::remove_all(world, ec);
   fs::remove_all(run, ec);
@@ -214,8 +244,17 @@ int Main(const Args& args) {
                (fs::path(args.work) / "generate.log").string());
   if (!generated.ok() || generated->exit_code != 0) {
     std::cerr << "tbp_bench_paper: tbp generate failed (" << args.work << "/generate.log)\n";
-    return 2;
+    return false;
   }
+  return true;
+}
+
+// 2. The paper graph over that world through `tbp run --profile`: the child's result and its
+// latency.json; false (after saying why) when either is missing.
+bool RunPaperGraph(const Args& args, ChildResult* result, nlohmann::json* latency) {
+  const fs::path tbp = OwnDirectory() / "tbp";
+  const fs::path world = fs::path(args.work) / "world", run = fs::path(args.work) / "run";
+  if (!GenerateWorld(args, tbp, world, run)) return false;
   std::cout << "\n2. the graph: tbp run --graph " << args.graph << " --profile (log: " << args.work << "/run.log)\n";
   StatusOr<ChildResult> ran = RunChild(
       tbp.string(),
@@ -225,78 +264,79 @@ int Main(const Args& args) {
   if (!ran.ok() || ran->exit_code != 0) {
     std::cerr << "tbp_bench_paper: tbp run failed (exit " << (ran.ok() ? ran->exit_code : -1) << ", " << args.work
               << "/run.log)\n";
-    return 2;
+    return false;
   }
-  nlohmann::json latency;
+  *result = *ran;
   try {
-    std::ifstream(run / "latency.json") >> latency;
+    std::ifstream(run / "latency.json") >> *latency;
   } catch (const std::exception& e) {
     std::cerr << "tbp_bench_paper: " << (run / "latency.json").string() << ": " << e.what() << "\n";
-    return 2;
+    return false;
   }
+  return true;
+}
 
-  // 3. The parts.
+// 3. The model parts at full size, each fused path judged against its module's forward.
+StatusOr<std::vector<PartCheck>> CheckModelParts(const GraphConfig& config, Verdicts* verdicts) {
   std::cout << "\n3. model parts at full size (fused inference path against the module's forward)\n";
-  StatusOr<std::vector<PartCheck>> checks = CheckParts(*config);
-  if (!checks.ok()) {
-    std::cerr << "tbp_bench_paper: " << checks.status().message() << "\n";
-    return 2;
-  }
-  Verdicts verdicts;
-  for (const PartCheck& c : *checks) {
+  TBP_ASSIGN_OR_RETURN(std::vector<PartCheck> checks, CheckParts(config));
+  for (const PartCheck& c : checks) {
     std::cout << "   " << c.node << " (" << c.call << "): " << Fixed(c.gmac, 1) << " GMAC counted; module "
               << Fixed(c.reference_s, 2) << " s";
     if (c.fused_s > 0) {
       std::cout << ", fused " << Fixed(c.fused_s, 2) << " s, max abs diff " << c.max_abs_diff << " at scale "
                 << Fixed(c.max_abs, 2) << "\n";
-      verdicts.Check(c.max_abs_diff <= kTargetRelativeDiff * std::max(1.0, c.max_abs),
-                     c.node + " fused path equals the module: max abs diff " + std::to_string(c.max_abs_diff) +
-                         " (target <= " + std::to_string(kTargetRelativeDiff) + " x scale)");
+      verdicts->Check(c.max_abs_diff <= kTargetRelativeDiff * std::max(1.0, c.max_abs),
+                      c.node + " fused path equals the module: max abs diff " + std::to_string(c.max_abs_diff) +
+                          " (target <= " + std::to_string(kTargetRelativeDiff) + " x scale)");
     } else {
       std::cout << "\n";
     }
   }
+  return checks;
+}
 
-  // The stage table.
+// The graph run's stage table (per call, with the counted GMAC of the parts checked) and its end
+// to end line; fills measured's posesync_gflops, per_sample and peak_gb.
+void ReportStages(const nlohmann::json& latency, const ChildResult& ran, const std::vector<PartCheck>& checks,
+                  Measured* measured) {
   const double wall_s = Number(latency, "wall_us") / 1e6;
   const int64_t done = static_cast<int64_t>(Number(latency, "samples_done"));
   std::cout << "\n   per stage (the graph's run):\n";
   std::printf("   %-16s %6s %12s %10s %10s %12s\n", "stage", "calls", "ms per call", "GMAC", "GFLOP/s", "of matmul");
-  double posesync_gflops = 0;
   for (const auto& node : latency["node"]) {
     const std::string name = node.value("name", "");
     const double count = Number(node["service"], "count");
     const double mean_ms = Number(node["service"], "mean_us") / 1e3;
-    const auto check = std::find_if(checks->begin(), checks->end(), [&](const PartCheck& c) { return c.node == name; });
-    if (check == checks->end()) {
+    const auto check = std::find_if(checks.begin(), checks.end(), [&](const PartCheck& c) { return c.node == name; });
+    if (check == checks.end()) {
       std::printf("   %-16s %6.0f %12.1f\n", name.c_str(), count, mean_ms);
       continue;
     }
     const double gflops = mean_ms > 0 ? 2 * check->gmac / (mean_ms / 1e3) : 0;
-    if (name == "posesync") posesync_gflops = gflops;
+    if (name == "posesync") measured->posesync_gflops = gflops;
     std::printf("   %-16s %6.0f %12.1f %10.1f %10.1f %11.0f%%\n", name.c_str(), count, mean_ms, check->gmac, gflops,
-                100 * gflops / matmul_rate);
+                100 * gflops / measured->matmul_rate);
   }
   const double per_sample = done > 0 ? wall_s / done : 0;
-  const double peak_gb = ran->peak_rss_kb / 1024.0 / 1024.0;
+  const double peak_gb = ran.peak_rss_kb / 1024.0 / 1024.0;
   std::cout << "   end to end: " << done << " samples in " << Fixed(wall_s, 1) << " s: " << Fixed(per_sample, 2)
             << " s per sample, " << Fixed(per_sample > 0 ? 3600 / per_sample : 0, 0) << " samples per hour; peak RSS "
-            << Fixed(peak_gb, 2) << " GB (the whole tbp run process, " << Fixed(ran->wall_s, 1)
-            << " s with start-up)\n";
+            << Fixed(peak_gb, 2) << " GB (the whole tbp run process, " << Fixed(ran.wall_s, 1) << " s with start-up)\n";
+  measured->per_sample = per_sample;
+  measured->peak_gb = peak_gb;
+}
 
-  // 4. and 5.
-  std::cout << "\n4. ";
-  const double deform_ratio = DeformRatio(args.threads);
-  std::cout << "\n5. backbone against torchvision's eager ResNet-101 (6 x 3 x 224 x 480, " << args.threads
-            << " threads)\n";
+// 5. torchvision's eager ResNet-101 through /usr/bin/python3, logged to `log`: the median
+// seconds its script reports, 0 when it could not run (no torchvision, say).
+double TorchvisionSeconds(const Args& args, const fs::path& log) {
   const fs::path script = fs::path(TBP_SOURCE_DIR) / "scripts" / "bench_torchvision_resnet.py";
-  const fs::path torchvision_log = fs::path(args.work) / "torchvision.log";
-  StatusOr<ChildResult> tv = RunChild("/usr/bin/python3", {script.string(), "--threads", std::to_string(args.threads)},
-                                      torchvision_log.string());
+  StatusOr<ChildResult> tv =
+      RunChild("/usr/bin/python3", {script.string(), "--threads", std::to_string(args.threads)}, log.string());
   double torchvision_s = 0;
   if (tv.ok() && tv->exit_code == 0) {
     try {
-      std::ifstream in(torchvision_log);
+      std::ifstream in(log);
       std::string line, last;
       while (std::getline(in, line)) {
         if (!line.empty() && line[0] == '{') last = line;
@@ -306,40 +346,79 @@ int Main(const Args& args) {
       torchvision_s = 0;
     }
   }
-  StatusOr<double> cpp_backbone = BackboneSeconds(*config, 6, 5);
-  if (!cpp_backbone.ok()) {
-    std::cerr << "tbp_bench_paper: " << cpp_backbone.status().message() << "\n";
-    return 2;
-  }
-  std::cout << "   C++ ResNet-101 + FPN: " << Fixed(*cpp_backbone, 3) << " s (median of 5)";
-  if (torchvision_s > 0) std::cout << "; torchvision ResNet-101: " << Fixed(torchvision_s, 3) << " s";
-  std::cout << "\n\n";
+  return torchvision_s;
+}
 
-  verdicts.Check(
-      per_sample > 0 && per_sample <= kTargetSecondsPerSample,
-      "end to end " + Fixed(per_sample, 2) + " s per sample (target <= " + Fixed(kTargetSecondsPerSample, 0) + ")");
-  verdicts.Check(posesync_gflops >= kTargetPoseSyncFraction * matmul_rate,
-                 "PoseSync " + Fixed(posesync_gflops, 1) +
-                     " GFLOP/s = " + Fixed(100 * posesync_gflops / matmul_rate, 0) + "% of the best matmul rate " +
-                     Fixed(matmul_rate, 1) + " (target >= " + Fixed(100 * kTargetPoseSyncFraction, 0) + "%)");
-  verdicts.Check(peak_gb <= kTargetPeakRssGb,
-                 "peak RSS " + Fixed(peak_gb, 2) + " GB (target <= " + Fixed(kTargetPeakRssGb, 0) + ")");
-  verdicts.Check(deform_ratio >= kTargetDeformRatio,
-                 "deformable attention ratio " + Fixed(deform_ratio, 1) +
-                     "x, fused over grid_sample (target >= " + Fixed(kTargetDeformRatio, 0) + "x)");
-  if (torchvision_s > 0) {
-    verdicts.Check(torchvision_s / *cpp_backbone >= kTargetBackboneRatio,
-                   "backbone ratio " + Fixed(torchvision_s / *cpp_backbone, 2) +
-                       "x, torchvision ResNet-101 over the C++ ResNet-101 + FPN (target >= " +
-                       Fixed(kTargetBackboneRatio, 1) + "x)");
+// Every target's verdict after the ones of the parts; returns the exit code (0: all met).
+int ReportVerdicts(const Measured& m, const fs::path& torchvision_log, Verdicts* verdicts) {
+  verdicts->Check(
+      m.per_sample > 0 && m.per_sample <= kTargetSecondsPerSample,
+      "end to end " + Fixed(m.per_sample, 2) + " s per sample (target <= " + Fixed(kTargetSecondsPerSample, 0) + ")");
+  verdicts->Check(m.posesync_gflops >= kTargetPoseSyncFraction * m.matmul_rate,
+                  "PoseSync " + Fixed(m.posesync_gflops, 1) +
+                      " GFLOP/s = " + Fixed(100 * m.posesync_gflops / m.matmul_rate, 0) + "% of the best matmul rate " +
+                      Fixed(m.matmul_rate, 1) + " (target >= " + Fixed(100 * kTargetPoseSyncFraction, 0) + "%)");
+  verdicts->Check(m.peak_gb <= kTargetPeakRssGb,
+                  "peak RSS " + Fixed(m.peak_gb, 2) + " GB (target <= " + Fixed(kTargetPeakRssGb, 0) + ")");
+  verdicts->Check(m.deform_ratio >= kTargetDeformRatio,
+                  "deformable attention ratio " + Fixed(m.deform_ratio, 1) +
+                      "x, fused over grid_sample (target >= " + Fixed(kTargetDeformRatio, 0) + "x)");
+  if (m.torchvision_s > 0) {
+    verdicts->Check(m.torchvision_s / m.cpp_backbone_s >= kTargetBackboneRatio,
+                    "backbone ratio " + Fixed(m.torchvision_s / m.cpp_backbone_s, 2) +
+                        "x, torchvision ResNet-101 over the C++ ResNet-101 + FPN (target >= " +
+                        Fixed(kTargetBackboneRatio, 1) + "x)");
   } else {
     std::cout << "backbone ratio: not measured, /usr/bin/python3 has no torchvision (" << torchvision_log.string()
               << ")\n";
   }
   std::cout << "tbp_bench_paper: "
-            << (verdicts.missed == 0 ? "every target met" : std::to_string(verdicts.missed) + " target(s) missed")
+            << (verdicts->missed == 0 ? "every target met" : std::to_string(verdicts->missed) + " target(s) missed")
             << "\n";
-  return verdicts.missed == 0 ? 0 : 1;
+  return verdicts->missed == 0 ? 0 : 1;
+}
+
+int Main(const Args& args) {
+  std::cout << "tbp_bench_paper: the paper-size TBP-Former, " << args.threads << " threads, " << args.samples
+            << " samples of 1600x900 images\n\n";
+  fs::create_directories(args.work);
+  PaperGraph graph;
+  if (!LoadPaperGraph(args, &graph)) return 2;
+
+  Measured measured;
+  measured.matmul_rate = MeasureMatmulRate(args, graph);
+  MeasureConvRates(args);
+  SetBlasThreads(1);
+  at::set_num_threads(args.threads);
+
+  ChildResult ran;
+  nlohmann::json latency;
+  if (!RunPaperGraph(args, &ran, &latency)) return 2;
+
+  Verdicts verdicts;
+  StatusOr<std::vector<PartCheck>> checks = CheckModelParts(graph.config, &verdicts);
+  if (!checks.ok()) {
+    std::cerr << "tbp_bench_paper: " << checks.status().message() << "\n";
+    return 2;
+  }
+  ReportStages(latency, ran, *checks, &measured);
+
+  std::cout << "\n4. ";
+  measured.deform_ratio = DeformRatio(args.threads);
+  std::cout << "\n5. backbone against torchvision's eager ResNet-101 (6 x 3 x 224 x 480, " << args.threads
+            << " threads)\n";
+  const fs::path torchvision_log = fs::path(args.work) / "torchvision.log";
+  measured.torchvision_s = TorchvisionSeconds(args, torchvision_log);
+  StatusOr<double> cpp_backbone = BackboneSeconds(graph.config, 6, 5);
+  if (!cpp_backbone.ok()) {
+    std::cerr << "tbp_bench_paper: " << cpp_backbone.status().message() << "\n";
+    return 2;
+  }
+  measured.cpp_backbone_s = *cpp_backbone;
+  std::cout << "   C++ ResNet-101 + FPN: " << Fixed(*cpp_backbone, 3) << " s (median of 5)";
+  if (measured.torchvision_s > 0) std::cout << "; torchvision ResNet-101: " << Fixed(measured.torchvision_s, 3) << " s";
+  std::cout << "\n\n";
+  return ReportVerdicts(measured, torchvision_log, &verdicts);
 }
 
 }  // namespace

@@ -104,7 +104,7 @@ std::vector<std::string> RankEnv(int rank, int world, int port) {
 StatusOr<int64_t> TrainableElements(const fs::path& graph) {
   GraphSources sources;
   sources.graph_path = graph.string();
-  sources.plugin_dirs = {OwnDirectory().string(), (OwnDirectory().parent_path() / "lib").string()};
+  sources.plugin_dirs = DefaultPluginDirs();
   TBP_ASSIGN_OR_RETURN(GraphConfig config, ResolveGraph(sources));
   TBP_ASSIGN_OR_RETURN(std::unique_ptr<train::TrainableModel> model, train::TrainableModel::Create(config));
   int64_t n = 0;
@@ -202,92 +202,117 @@ struct Args {
   std::vector<double> network_gbps = {10, 25};
 };
 
-int Main(const Args& args) {
-  std::cout << "tbp_bench_scaling: data-parallel training on this machine and on many\n\n";
-  fs::create_directories(args.work);
-  const fs::path source = TBP_SOURCE_DIR, tbp = OwnDirectory() / "tbp";
+// 1. The trainable parameters of the tiny and the paper model, and the MB their float32
+// gradients take.
+struct GradientSizes {
+  int64_t tiny = 0, paper = 0;
+  double tiny_mb = 0, paper_mb = 0;
+};
 
-  // 1.
+// Where the tiny trainings find their program, configs and world, and how long they run.
+struct TinyTraining {
+  fs::path tbp, source, world;
+  int steps = 0;
+};
+
+// 1. Counts both models' gradients and prints them; false (after saying why) when a graph fails.
+bool CountGradients(const fs::path& source, GradientSizes* sizes) {
   StatusOr<int64_t> tiny = TrainableElements(source / "configs/tbp_former_tiny.pbtxt");
   StatusOr<int64_t> paper = TrainableElements(source / "configs/tbp_former_paper.pbtxt");
   if (!tiny.ok() || !paper.ok()) {
     std::cerr << "tbp_bench_scaling: " << (tiny.ok() ? paper.status() : tiny.status()).message() << "\n";
-    return 2;
+    return false;
   }
-  const double tiny_mb = *tiny * 4.0 / 1e6, paper_mb = *paper * 4.0 / 1e6;
-  std::cout << "gradient per step: tiny " << Fixed(*tiny / 1e6, 2) << " M parameters = " << Fixed(tiny_mb, 1)
-            << " MB; paper " << Fixed(*paper / 1e6, 1) << " M parameters = " << Fixed(paper_mb, 1) << " MB\n";
+  sizes->tiny = *tiny;
+  sizes->paper = *paper;
+  sizes->tiny_mb = *tiny * 4.0 / 1e6;
+  sizes->paper_mb = *paper * 4.0 / 1e6;
+  std::cout << "gradient per step: tiny " << Fixed(*tiny / 1e6, 2) << " M parameters = " << Fixed(sizes->tiny_mb, 1)
+            << " MB; paper " << Fixed(*paper / 1e6, 1) << " M parameters = " << Fixed(sizes->paper_mb, 1) << " MB\n";
+  return true;
+}
 
-  // 2.
-  StatusOr<std::vector<double>> reduce = MeasureAllReduce({*tiny, *paper}, args.work);
+// 2. Times the all-reduce of both gradients between 2 local ranks and prints it; false (after
+// saying why) when the ranks fail.
+bool ReportAllReduce(const GradientSizes& sizes, const fs::path& work) {
+  StatusOr<std::vector<double>> reduce = MeasureAllReduce({sizes.tiny, sizes.paper}, work);
   if (!reduce.ok()) {
     std::cerr << "tbp_bench_scaling: " << reduce.status().message() << "\n";
-    return 1;
+    return false;
   }
   // Bus bandwidth of a ring all-reduce over N ranks: 2 (N-1)/N x bytes per rank per second.
   auto bus_gbps = [](double mb, double s) { return 2.0 * 0.5 * mb * 8 / 1e3 / s; };
   std::cout << "Gloo all-reduce, 2 ranks on 127.0.0.1, 25 MB buckets: tiny " << Fixed((*reduce)[0] * 1e3, 1) << " ms ("
-            << Fixed(bus_gbps(tiny_mb, (*reduce)[0]), 1) << " Gbit/s bus), paper " << Fixed((*reduce)[1] * 1e3, 0)
-            << " ms (" << Fixed(bus_gbps(paper_mb, (*reduce)[1]), 1) << " Gbit/s bus)\n";
+            << Fixed(bus_gbps(sizes.tiny_mb, (*reduce)[0]), 1) << " Gbit/s bus), paper " << Fixed((*reduce)[1] * 1e3, 0)
+            << " ms (" << Fixed(bus_gbps(sizes.paper_mb, (*reduce)[1]), 1) << " Gbit/s bus)\n";
+  return true;
+}
 
-  // 3.
-  const fs::path world = args.work / "world";
-  if (Wait(Spawn({tbp.string(), "generate", "--out", world.string(), "--scenes", "4", "--samples-per-scene", "10",
+// The `tbp train` command line of one tiny training into `out`.
+std::vector<std::string> TrainCommand(const TinyTraining& t, const fs::path& out, int batch, int threads) {
+  return {t.tbp.string(),
+          "train",
+          "--graph",
+          (t.source / "configs/tbp_former_tiny.pbtxt").string(),
+          "--config",
+          (t.source / "configs/train/tiny_synthetic.pbtxt").string(),
+          "--dataroot",
+          t.world.string(),
+          "--version",
+          "v1.0-mini",
+          "--split",
+          "train",
+          "--no-eval",
+          "--train-set",
+          "val_split=",
+          "--train-set",
+          "max_steps=" + std::to_string(t.steps),
+          "--train-set",
+          "epochs=10",
+          "--train-set",
+          "batch_size=" + std::to_string(batch),
+          "--train-set",
+          "threads=" + std::to_string(threads),
+          "--out",
+          out.string()};
+}
+
+// 3. The tiny world, then its training as 1 process x 2 threads and as 2 ranks x 1 thread;
+// false (after saying why) when one of them fails.
+bool RunTinyTrainings(const TinyTraining& t, const fs::path& work) {
+  if (Wait(Spawn({t.tbp.string(), "generate", "--out", t.world.string(), "--scenes", "4", "--samples-per-scene", "10",
                   "--image-size", "256x144", "--seed", "4"},
-                 {}, (args.work / "generate.log").string())) != 0) {
-    std::cerr << "tbp_bench_scaling: tbp generate failed; see " << (args.work / "generate.log").string() << "\n";
-    return 1;
+                 {}, (work / "generate.log").string())) != 0) {
+    std::cerr << "tbp_bench_scaling: tbp generate failed; see " << (work / "generate.log").string() << "\n";
+    return false;
   }
-  auto train_args = [&](const fs::path& out, int batch, int threads) {
-    return std::vector<std::string>{tbp.string(),
-                                    "train",
-                                    "--graph",
-                                    (source / "configs/tbp_former_tiny.pbtxt").string(),
-                                    "--config",
-                                    (source / "configs/train/tiny_synthetic.pbtxt").string(),
-                                    "--dataroot",
-                                    world.string(),
-                                    "--version",
-                                    "v1.0-mini",
-                                    "--split",
-                                    "train",
-                                    "--no-eval",
-                                    "--train-set",
-                                    "val_split=",
-                                    "--train-set",
-                                    "max_steps=" + std::to_string(args.steps),
-                                    "--train-set",
-                                    "epochs=10",
-                                    "--train-set",
-                                    "batch_size=" + std::to_string(batch),
-                                    "--train-set",
-                                    "threads=" + std::to_string(threads),
-                                    "--out",
-                                    out.string()};
-  };
-  if (Wait(Spawn(train_args(args.work / "one_process", 2, 2), {}, (args.work / "one_process.log").string())) != 0) {
-    std::cerr << "tbp_bench_scaling: the one-process run failed; see " << (args.work / "one_process.log").string()
-              << "\n";
-    return 1;
+  if (Wait(Spawn(TrainCommand(t, work / "one_process", 2, 2), {}, (work / "one_process.log").string())) != 0) {
+    std::cerr << "tbp_bench_scaling: the one-process run failed; see " << (work / "one_process.log").string() << "\n";
+    return false;
   }
   const int port = FreePort();
   std::vector<pid_t> ranks;
   for (int rank = 0; rank < 2; ++rank) {
-    ranks.push_back(Spawn(train_args(args.work / "two_ranks", 1, 1), RankEnv(rank, 2, port),
-                          (args.work / ("two_ranks_rank" + std::to_string(rank) + ".log")).string()));
+    ranks.push_back(Spawn(TrainCommand(t, work / "two_ranks", 1, 1), RankEnv(rank, 2, port),
+                          (work / ("two_ranks_rank" + std::to_string(rank) + ".log")).string()));
   }
   bool ranks_ok = true;
   for (pid_t pid : ranks) ranks_ok = Wait(pid) == 0 && ranks_ok;
   if (!ranks_ok) {
-    std::cerr << "tbp_bench_scaling: the 2-rank run failed; see " << (args.work / "two_ranks_rank0.log").string()
-              << "\n";
-    return 1;
+    std::cerr << "tbp_bench_scaling: the 2-rank run failed; see " << (work / "two_ranks_rank0.log").string() << "\n";
+    return false;
   }
+  return true;
+}
+
+// 3. Both trainings' rates from their train_log.jsonl, side by side; false (after saying why)
+// when a log cannot be read.
+bool ReportTrainRates(const Args& args) {
   StatusOr<TrainRate> one = ReadRate(args.work / "one_process/train_log.jsonl", 2);
   StatusOr<TrainRate> two = ReadRate(args.work / "two_ranks/train_log.jsonl", 2);
   if (!one.ok() || !two.ok()) {
     std::cerr << "tbp_bench_scaling: " << (one.ok() ? two.status() : one.status()).message() << "\n";
-    return 1;
+    return false;
   }
   std::cout << "tiny training, global batch 2, median of steps 3-" << args.steps << ": 1 process x 2 threads "
             << Fixed(one->samples_per_s, 2) << " samples/s (step " << Fixed(one->step_s, 2)
@@ -295,8 +320,12 @@ int Main(const Args& args) {
             << Fixed(two->step_s, 2) << " s, all-reduce " << Fixed(two->allreduce_s * 1e3, 1)
             << " ms = " << Fixed(100 * two->allreduce_s / two->step_s, 1) << "% of it); ratio 2 ranks / 1 process "
             << Fixed(two->samples_per_s / one->samples_per_s, 2) << "x\n";
+  return true;
+}
 
-  // 4.
+// 4. The paper model on N machines: the table of steps and samples per second over each
+// network, and where it stops scaling.
+void ReportPaperScaling(const Args& args, double paper_mb) {
   double step = args.paper_step_seconds;
   std::string step_source = "given";
   if (step <= 0) {
@@ -331,6 +360,18 @@ int Main(const Args& args) {
   }
   std::cout << "what stops it first is the batch: N machines x batch 1 is a global batch of N (FIERY and TBP-Former "
                "train with 8-16), and an epoch is 28130 / N steps\n";
+}
+
+int Main(const Args& args) {
+  std::cout << "tbp_bench_scaling: data-parallel training on this machine and on many\n\n";
+  fs::create_directories(args.work);
+  const fs::path source = TBP_SOURCE_DIR, tbp = OwnDirectory() / "tbp";
+  GradientSizes sizes;
+  if (!CountGradients(source, &sizes)) return 2;
+  if (!ReportAllReduce(sizes, args.work)) return 1;
+  if (!RunTinyTrainings({tbp, source, args.work / "world", args.steps}, args.work)) return 1;
+  if (!ReportTrainRates(args)) return 1;
+  ReportPaperScaling(args, sizes.paper_mb);
   return 0;
 }
 

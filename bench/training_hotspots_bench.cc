@@ -28,7 +28,7 @@ std::map<std::string, double> ms_per_iteration;
 // 128x256 image (16x32 and 8x16), 4 heads x 2 levels x 4 points, 4 pillar anchors. Each camera
 // sees a third of the grid, as the surround rig does.
 struct ScaInputs {
-  stages::SpatialShapes shapes = {{16, 32}, {8, 16}};
+  model::SpatialShapes shapes = {{16, 32}, {8, 16}};
   torch::Tensor query, value, ref, mask;
   ScaInputs() {
     torch::manual_seed(0);
@@ -39,18 +39,18 @@ struct ScaInputs {
   }
 };
 
-stages::SpatialCrossAttention MakeSca() {
-  stages::DeformableAttentionConfig c;
+model::SpatialCrossAttention MakeSca() {
+  model::DeformableAttentionConfig c;
   c.embed_dims = 32;
   c.heads = 4;
   c.levels = 2;
   c.points = 4;
   c.dropout = 0;
-  return stages::SpatialCrossAttention(c, /*anchors=*/4);
+  return model::SpatialCrossAttention(c, /*anchors=*/4);
 }
 
 // The dense form: every query sampled in every camera, misses zeroed by the hit mask.
-torch::Tensor DenseSca(stages::SpatialCrossAttentionImpl& sca, const ScaInputs& in) {
+torch::Tensor DenseSca(model::SpatialCrossAttentionImpl& sca, const ScaInputs& in) {
   const int64_t q = 2500;
   const torch::Tensor level_wh = torch::tensor({32.f, 16.f, 16.f, 8.f}).view({1, 1, 1, 2, 1, 1, 2});
   const torch::Tensor offsets = sca.sampling_offsets(in.query).view({1, q, 4, 2, 1, 4, 2}) / level_wh;
@@ -62,7 +62,7 @@ torch::Tensor DenseSca(stages::SpatialCrossAttentionImpl& sca, const ScaInputs& 
   for (int64_t cam = 0; cam < 6; ++cam) {
     const torch::Tensor loc = (in.ref.select(1, cam).view({1, q, 1, 1, 1, 4, 2}) + offsets).view({1, q, 4, 2, 4, 2});
     slots = slots +
-            stages::MsDeformAttn(values.select(1, cam), in.shapes, {}, loc, weights) * hit.select(1, cam).unsqueeze(-1);
+            model::MsDeformAttn(values.select(1, cam), in.shapes, {}, loc, weights) * hit.select(1, cam).unsqueeze(-1);
   }
   return in.query + sca.output_proj(slots / hit.sum(1).clamp_min(1.0).unsqueeze(-1));
 }
@@ -70,7 +70,7 @@ torch::Tensor DenseSca(stages::SpatialCrossAttentionImpl& sca, const ScaInputs& 
 void BM_SpatialCrossAttention(benchmark::State& state, bool rebatched, const char* label) {
   at::set_num_threads(2);
   ScaInputs in;
-  stages::SpatialCrossAttention sca = MakeSca();
+  model::SpatialCrossAttention sca = MakeSca();
   double total_ms = 0;
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
@@ -89,7 +89,7 @@ void BM_StptForwardBackward(benchmark::State& state, int blas_threads, const cha
     state.SkipWithError("the BLAS in this process is not OpenBLAS");
     return;
   }
-  stages::TemporalShape shape;
+  model::TemporalShape shape;
   shape.bev_channels = shape.map_channels = shape.state_channels = 32;
   shape.past_frames = 3;
   shape.future_frames = 4;

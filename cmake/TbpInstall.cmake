@@ -16,13 +16,15 @@ set(CMAKE_INSTALL_LIBDIR lib)
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
-# Every shared library of the build outside tests/ and bench/ (tbp links them all).
+# Every shared library of the build outside tests/ and bench/ (tbp links them all), except the
+# ones marked TBP_NOT_INSTALLED (the demo and test nodes, stages/demo/).
 function(tbp_collect_libraries dir out_var)
   set(found ${${out_var}})
   get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
   foreach(t ${targets})
     get_target_property(type ${t} TYPE)
-    if(type STREQUAL "SHARED_LIBRARY" AND t MATCHES "^tbp_")
+    get_target_property(not_installed ${t} TBP_NOT_INSTALLED)
+    if(type STREQUAL "SHARED_LIBRARY" AND t MATCHES "^tbp_" AND NOT not_installed)
       list(APPEND found ${t})
     endif()
   endforeach()
@@ -50,16 +52,16 @@ install(TARGETS ${tbp_installed_plugins} LIBRARY DESTINATION ${CMAKE_INSTALL_LIB
 
 foreach(part core geometry model data eval stages)
   install(DIRECTORY ${CMAKE_SOURCE_DIR}/${part} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tbp
-          FILES_MATCHING PATTERN "*.h")
+          FILES_MATCHING PATTERN "*.h" PATTERN "demo" EXCLUDE)
 endforeach()
 # The .proto files beside their generated headers, so a plugin's options can import tbp's
 # messages (e.g. tbp.ModelInitOptions) as the tree does.
 foreach(part proto stages)
   install(DIRECTORY ${CMAKE_SOURCE_DIR}/${part} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tbp
-          FILES_MATCHING PATTERN "*.proto")
+          FILES_MATCHING PATTERN "*.proto" PATTERN "demo" EXCLUDE)
 endforeach()
 install(DIRECTORY ${CMAKE_BINARY_DIR}/gen/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tbp
-        FILES_MATCHING PATTERN "*.h")
+        FILES_MATCHING PATTERN "*.h" PATTERN "demo" EXCLUDE)
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/tbp/configs)
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/tbp/models)
 install(FILES ${CMAKE_SOURCE_DIR}/LICENSE DESTINATION ${CMAKE_INSTALL_DATADIR}/tbp)

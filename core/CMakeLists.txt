@@ -21,6 +21,7 @@ add_library(tbp_config SHARED
   registry.cc
   plugin_loader.cc
   graph_config.cc
+  node_lookup.cc
   tensor_proto_checks.cc
   ${TBP_CORE_PROTO_SOURCES})
 target_include_directories(tbp_config PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
@@ -41,6 +42,10 @@ add_library(tbp_core SHARED
   graph_builder.cc
   port_type_check.cc
   graph_runtime.cc
+  flow_wiring.cc
+  emitted_packets.cc
+  sample_completion.cc
+  part_collector.cc
   profiler.cc
   torch_guard.cc
   blas_threads.cc

@@ -87,20 +87,12 @@ class NodeContract {
     options_prototype_ = &OptionsMessage::default_instance();
     return *this;
   }
-  NodeContract& OptionsPrototype(const google::protobuf::Message* prototype) {
-    options_prototype_ = prototype;
-    return *this;
-  }
   NodeContract& Serial() {
     max_concurrency_ = kSerial;
     return *this;
   }
   NodeContract& Unlimited() {
     max_concurrency_ = kUnlimited;
-    return *this;
-  }
-  NodeContract& MaxConcurrency(int n) {
-    max_concurrency_ = n;
     return *this;
   }
   // Inputs arrive in source order (a sequencer is inserted); implies serial. The node's

@@ -8,6 +8,7 @@
 #include <set>
 
 #include "core/graph_config.h"
+#include "core/old_config_fields.h"
 #include "core/port_type_check.h"
 
 namespace tbp {
@@ -200,24 +201,24 @@ void ResolveConcurrency(const NodeConfig& nc, BuiltNode* node, std::vector<std::
 std::optional<BuiltNode> BuildNode(const NodeConfig& nc, std::set<std::string>* names,
                                    std::vector<std::string>* problems) {
   if (nc.name().empty()) {
-    problems->push_back(StrCat() << "a node of type '" << nc.node() << "' has no name");
+    problems->push_back(StrCat() << "a node of type '" << nc.type() << "' has no name");
     return std::nullopt;
   }
   if (!names->insert(nc.name()).second) {
     problems->push_back(StrCat() << "node name '" << nc.name() << "' is used twice");
     return std::nullopt;
   }
-  const NodeTypeInfo* info = NodeRegistry::Global().Find(nc.node());
+  const NodeTypeInfo* info = NodeRegistry::Global().Find(nc.type());
   if (info == nullptr) {
     std::string known;
     for (const auto& n : NodeRegistry::Global().Names()) known += (known.empty() ? "" : ", ") + n;
-    problems->push_back(StrCat() << "node '" << nc.name() << "': unknown node type '" << nc.node()
+    problems->push_back(StrCat() << "node '" << nc.name() << "': unknown node type '" << nc.type()
                                  << "' (registered: " << known << ")");
     return std::nullopt;
   }
   BuiltNode node;
   node.name = nc.name();
-  node.type = nc.node();
+  node.type = nc.type();
   node.contract = info->contract();
   node.factory = info->factory;
   const bool options_typed = OptionsTypeMatches(nc, node, problems);
@@ -338,7 +339,9 @@ StatusOr<ValidatedGraph> InTopologicalOrder(const GraphConfig& config, std::vect
 
 // Every problem of the config is collected before failing, so one run of `tbp run` lists them
 // all; the graph is ordered only once it is consistent.
-StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& config) {
+StatusOr<ValidatedGraph> BuildGraph(const GraphConfig& given) {
+  GraphConfig config = given;
+  TBP_RETURN_IF_ERROR(AdoptOldTypeField(&config, "graph '" + given.name() + "'"));
   std::vector<std::string> problems;
   std::vector<BuiltNode> nodes;
   std::set<std::string> names;

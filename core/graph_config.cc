@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/old_config_fields.h"
 #include "core/plugin_loader.h"
 #include "core/registry.h"
 
@@ -240,6 +241,18 @@ std::vector<std::string> Split(const std::string& s, char sep) {
 
 }  // namespace
 
+Status AdoptOldTypeField(GraphConfig* config, const std::string& where) {
+  for (NodeConfig& node : *config->mutable_node()) {
+    if (!node.has_node()) continue;
+    TBP_RET_CHECK(!node.has_type() || node.type() == node.node(),
+                  where << ": node '" << node.name() << "' sets type \"" << node.type()
+                        << "\" and, under its old name, node \"" << node.node() << "\"; keep one");
+    node.set_type(node.node());
+    node.clear_node();
+  }
+  return OkStatus();
+}
+
 StatusOr<GraphConfig> ParseGraphText(const std::string& text, const std::string& filename) {
   GraphConfig config;
   CollectingErrors errors;
@@ -248,6 +261,7 @@ StatusOr<GraphConfig> ParseGraphText(const std::string& text, const std::string&
   if (!parser.ParseFromString(text, &config)) {
     return InvalidArgumentError(DescribeParseErrors(errors, text, filename));
   }
+  TBP_RETURN_IF_ERROR(AdoptOldTypeField(&config, filename));
   return config;
 }
 
@@ -310,7 +324,7 @@ StatusOr<std::unique_ptr<Message>> UnpackNodeOptions(const NodeConfig& node) {
                                     << "' is not known");
     }
   } else {
-    prototype = OptionsPrototypeFor(node.node());
+    prototype = OptionsPrototypeFor(node.type());
   }
   if (prototype == nullptr) return std::unique_ptr<Message>();
   std::unique_ptr<Message> message(prototype->New());
@@ -321,7 +335,10 @@ StatusOr<std::unique_ptr<Message>> UnpackNodeOptions(const NodeConfig& node) {
   return message;
 }
 
-Status MergeOverlay(GraphConfig* base, const GraphConfig& overlay) {
+Status MergeOverlay(GraphConfig* base, const GraphConfig& given_overlay) {
+  TBP_RETURN_IF_ERROR(AdoptOldTypeField(base, "base graph"));
+  GraphConfig overlay = given_overlay;
+  TBP_RETURN_IF_ERROR(AdoptOldTypeField(&overlay, "overlay"));
   if (overlay.has_name()) base->set_name(overlay.name());
   if (overlay.has_executor()) base->mutable_executor()->MergeFrom(overlay.executor());
   if (overlay.has_profiler()) base->mutable_profiler()->MergeFrom(overlay.profiler());
@@ -350,8 +367,8 @@ Status MergeOverlay(GraphConfig* base, const GraphConfig& overlay) {
       continue;
     }
     NodeConfig* target = base->mutable_node(index);
-    if (over.has_node() && over.node() != target->node()) {
-      target->set_node(over.node());
+    if (over.has_type() && over.type() != target->type()) {
+      target->set_type(over.type());
       target->clear_options();
     }
     if (over.input_stream_size() > 0) *target->mutable_input_stream() = over.input_stream();
@@ -391,7 +408,7 @@ Status ApplySet(GraphConfig* config, const std::string& assignment) {
     }
     TBP_ASSIGN_OR_RETURN(auto options, UnpackNodeOptions(node));
     if (!options) {
-      return InvalidArgumentError(StrCat() << context << ": node '" << node.name() << "' (" << node.node()
+      return InvalidArgumentError(StrCat() << context << ": node '" << node.name() << "' (" << node.type()
                                            << ") takes no options");
     }
     TBP_RETURN_IF_ERROR(SetField(options.get(), field_path, value, context + ": node '" + node.name() + "'"));

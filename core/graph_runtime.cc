@@ -1,18 +1,21 @@
 #include "core/graph_runtime.h"
 
-#include <tbb/flow_graph.h>
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
-#include <map>
 #include <mutex>
 #include <thread>
 
+#include "core/emitted_packets.h"
+#include "core/flow_edges.h"
+#include "core/flow_wiring.h"
 #include "core/input_tensor.h"
+#include "core/part_collector.h"
 #include "core/port_type_check.h"
 #include "core/profiler.h"
+#include "core/sample_completion.h"
 #include "core/torch_guard.h"
 
 namespace tbp {
@@ -26,128 +29,14 @@ int64_t RunResult::cancelled_count() const {
 }
 
 namespace {
-namespace flow = tbb::flow;
-
-// What travels on a TBB edge: the shared packet and when it became available.
-struct Token {
-  PacketPtr packet;
-  int64_t ready_ns = 0;
-};
-using Bundle = std::vector<Token>;  // one token per input port
-
-struct Emission {
-  std::vector<std::vector<PacketPtr>> ports;
-};
-using EmissionPtr = std::shared_ptr<Emission>;
-
-struct JoinKey {
-  uint64_t operator()(const Token& t) const {
-    return (static_cast<uint64_t>(t.packet->meta.sequence()) << 20) | static_cast<uint32_t>(t.packet->meta.part());
-  }
-};
 
 // A source that fails this many times in a row is assumed not to advance.
 constexpr int kMaxConsecutiveSourceFailures = 1000;
 
-// Tracks which sinks have seen which parts of each sample in flight.
-class CompletionTracker {
- public:
-  explicit CompletionTracker(int num_sinks) : num_sinks_(num_sinks) {}
-
-  void Register(int64_t sequence, const PacketMeta& meta, int64_t ingest_ns) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    State& s = in_flight_[sequence];
-    s.record.sequence = sequence;
-    s.record.sample_token = meta.sample_token();
-    s.record.scene_token = meta.scene_token();
-    s.ingest_ns = ingest_ns;
-    s.parts_seen.assign(num_sinks_, 0);
-  }
-
-  // Returns the finished record when this arrival completes the sample.
-  std::optional<SampleRecord> Arrive(int64_t sequence, int sink, int num_parts, const PacketFailure* failure) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    auto it = in_flight_.find(sequence);
-    if (it == in_flight_.end()) return std::nullopt;
-    State& s = it->second;
-    if (failure && s.record.failed_node.empty() && s.record.reason.empty()) {
-      s.record.failed_node = failure->node;
-      s.record.reason = failure->reason;
-    }
-    if (++s.parts_seen[sink] == std::max(1, num_parts)) ++s.sinks_done;
-    if (s.sinks_done < num_sinks_) return std::nullopt;
-    SampleRecord record = s.record;
-    record.done = record.reason.empty();
-    record.latency_ms = (SteadyNowNs() - s.ingest_ns) / 1e6;
-    in_flight_.erase(it);
-    finished_.push_back(record);
-    return record;
-  }
-
-  // Ends every sample still in flight as failed with `reason`.
-  // Returns how many there were.
-  int64_t AbandonInFlight(const std::string& node, const std::string& reason) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    const int64_t count = static_cast<int64_t>(in_flight_.size());
-    for (auto& [seq, s] : in_flight_) {
-      SampleRecord r = s.record;
-      r.done = false;
-      if (r.reason.empty()) {
-        r.failed_node = node;
-        r.reason = reason;
-      }
-      finished_.push_back(r);
-    }
-    in_flight_.clear();
-    return count;
-  }
-
-  std::vector<SampleRecord> Finished() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    std::vector<SampleRecord> out = finished_;
-    std::sort(out.begin(), out.end(),
-              [](const SampleRecord& a, const SampleRecord& b) { return a.sequence < b.sequence; });
-    return out;
-  }
-
- private:
-  struct State {
-    SampleRecord record;
-    int64_t ingest_ns = 0;
-    std::vector<int> parts_seen;
-    int sinks_done = 0;
-  };
-  const int num_sinks_;
-  std::mutex mutex_;
-  std::map<int64_t, State> in_flight_;
-  std::vector<SampleRecord> finished_;
-};
-
-// Collects the parts of each sample for a node whose contract GatherParts().
-class PartCollector {
- public:
-  // Returns all bundles of the sample once its last part arrived, else nothing.
-  std::optional<std::vector<Bundle>> Add(const Bundle& bundle) {
-    const PacketMeta& meta = bundle[0].packet->meta;
-    const int n = std::max(1, meta.num_parts());
-    std::lock_guard<std::mutex> lock(mutex_);
-    auto& parts = pending_[meta.sequence()];
-    if (parts.empty()) parts.resize(n);
-    const int part = std::clamp(meta.part(), 0, n - 1);
-    parts[part] = bundle;
-    if (++counts_[meta.sequence()] < n) return std::nullopt;
-    std::vector<Bundle> all = std::move(parts);
-    pending_.erase(meta.sequence());
-    counts_.erase(meta.sequence());
-    return all;
-  }
-
- private:
-  std::mutex mutex_;
-  std::map<int64_t, std::vector<Bundle>> pending_;
-  std::map<int64_t, int> counts_;
-};
-
+// One run of a graph: opens its nodes, runs every sample through the flow graph
+// (core/flow_wiring.h) with the bodies below, closes the nodes and accounts for every sample.
+// The bodies run on TBB workers: a node's Process, the runtime's type check of its inputs,
+// the failure forwarding, and the sinks' completion tracking.
 class Execution {
  public:
   Execution(const ValidatedGraph& graph, const RunParams& params, const RunHooks& hooks)
@@ -155,7 +44,7 @@ class Execution {
         params_(params),
         hooks_(hooks),
         exec_(graph.config.executor()),
-        tracker_(static_cast<int>(graph.sinks.size())),
+        completion_(static_cast<int>(graph.sinks.size())),
         profiler_(graph.config.profiler().enabled(), graph.config.profiler().trace(), Names(graph, false),
                   Names(graph, true)),
         is_sink_(graph.nodes.size(), -1),
@@ -183,71 +72,11 @@ class Execution {
                               std::max<size_t>(num_threads_, tbb::global_control::active_value(
                                                                  tbb::global_control::max_allowed_parallelism)));
     tbb::task_arena arena(num_threads_);
-    arena.execute([&] {
-      result.status = OpenAll();
-      if (!result.status.ok()) return;
-      if (hooks_.on_start) hooks_.on_start(instances_[graph_.source]->SizeHint());
-      const int64_t start = SteadyNowNs();
-      {
-        flow::graph g;
-        try {
-          BuildFlowGraph(g);
-          source_->activate();
-          g.wait_for_all();
-        } catch (const std::exception& e) {
-          Cancel(graph_.source, InternalError(StrCat() << "flow graph failed: " << e.what()));
-        }
-        // TBB nodes must go before the graph they belong to, also after an exception.
-        source_.reset();
-        limiter_.reset();
-        owned_.clear();
-        broadcasts_.clear();
-      }
-      profiler_.SetRunSpan(start, SteadyNowNs());
-      Status stalled;
-      if (cancelled_) {
-        tracker_.AbandonInFlight(first_error_node_, "cancelled: " + first_error_.message());
-      } else {
-        const int64_t stuck =
-            tracker_.AbandonInFlight("",
-                                     "sample did not reach every sink: a join got fan-out parts on one input and "
-                                     "whole samples on another");
-        if (!source_exhausted_ && !interrupted_) {
-          stalled = InternalError(StrCat() << "run stalled with " << stuck
-                                           << " samples stuck in flight before the source ended "
-                                              "(see manifest.jsonl)");
-        }
-      }
-      if (interrupted_) never_emitted_ = instances_[graph_.source]->PendingSamples();  // before Close
-      Status close = CloseAll();
-      result.status = cancelled_ ? first_error_ : !stalled.ok() ? stalled : close;
-    });
-    result.samples = tracker_.Finished();
+    arena.execute([&] { result.status = OpenRunClose(); });
+    result.samples = completion_.Finished();
     result.interrupted = interrupted_;
-    if (interrupted_) {
-      // The samples the source never emitted, after the last one it did.
-      int64_t sequence = next_sequence_;
-      for (auto& [sample, scene] : never_emitted_) {
-        SampleRecord r;
-        r.sequence = sequence++;
-        r.sample_token = std::move(sample);
-        r.scene_token = std::move(scene);
-        r.cancelled = true;
-        r.reason = "cancelled: the run was interrupted before it started";
-        result.samples.push_back(std::move(r));
-      }
-    }
-    if (profiler_.enabled()) {
-      result.profile = profiler_.Summarize();
-      result.profile.set_graph_name(graph_.config.name());
-      result.profile.set_samples_done(static_cast<int64_t>(result.samples.size()) - result.failed_count() -
-                                      result.cancelled_count());
-      result.profile.set_samples_failed(result.failed_count());
-      result.profile.set_num_threads(num_threads_);
-      result.profile.set_intra_op_threads(intra_op_threads_);
-      result.profile.set_max_in_flight(max_in_flight_);
-      if (graph_.config.profiler().trace()) result.trace_json = profiler_.TraceJson();
-    }
+    if (interrupted_) AppendNeverEmitted(&result.samples);
+    if (profiler_.enabled()) FillProfile(&result);
     return result;
   }
 
@@ -259,6 +88,82 @@ class Execution {
   }
 
   std::string Label(int i) const { return "node '" + graph_.nodes[i].name + "' (" + graph_.nodes[i].type + ")"; }
+
+  std::string SampleLabel(int i, const PacketMeta& meta) const {
+    return StrCat() << Label(i) << " failed on sample '" << meta.sample_token() << "' (sequence " << meta.sequence()
+                    << ")";
+  }
+
+  // --- the run's steps -----------------------------------------------------------------
+
+  // Inside the arena: the run's status (Open's failure, the first error under CANCEL, a
+  // stall, or Close's failure, in that order).
+  Status OpenRunClose() {
+    TBP_RETURN_IF_ERROR(OpenAll());
+    if (hooks_.on_start) hooks_.on_start(instances_[graph_.source]->SizeHint());
+    const int64_t start = SteadyNowNs();
+    RunFlowGraph();
+    profiler_.SetRunSpan(start, SteadyNowNs());
+    const Status stalled = EndSamplesInFlight();
+    if (interrupted_) never_emitted_ = instances_[graph_.source]->PendingSamples();  // before Close
+    Status close = CloseAll();
+    return cancelled_ ? first_error_ : !stalled.ok() ? stalled : close;
+  }
+
+  void RunFlowGraph() {
+    FlowWiring wiring(
+        graph_, max_in_flight_,
+        FlowBodies{[this] { return SourceBody(); }, [this](int i, const EdgeBundle& bundle) { Body(i, bundle); },
+                   [this](int i, const EdgeBundle& bundle) { return FanOutIntoOrderedNode(i, bundle); }});
+    wiring_ = &wiring;
+    try {
+      wiring.RunToCompletion();
+    } catch (const std::exception& e) {
+      Cancel(graph_.source, InternalError(StrCat() << "flow graph failed: " << e.what()));
+    }
+    wiring_ = nullptr;
+  }
+
+  // After the flow graph: a sample still in flight was cancelled, or never reached every
+  // sink; the latter is a stall when the source had not ended.
+  Status EndSamplesInFlight() {
+    if (cancelled_) {
+      completion_.AbandonInFlight(first_error_node_, "cancelled: " + first_error_.message());
+      return OkStatus();
+    }
+    const int64_t stuck = completion_.AbandonInFlight("",
+                                                      "sample did not reach every sink: a join got fan-out parts on "
+                                                      "one input and whole samples on another");
+    if (source_exhausted_ || interrupted_) return OkStatus();
+    return InternalError(StrCat() << "run stalled with " << stuck
+                                  << " samples stuck in flight before the source ended (see manifest.jsonl)");
+  }
+
+  // The samples the source never emitted, after the last one it did.
+  void AppendNeverEmitted(std::vector<SampleRecord>* samples) {
+    int64_t sequence = next_sequence_;
+    for (auto& [sample, scene] : never_emitted_) {
+      SampleRecord r;
+      r.sequence = sequence++;
+      r.sample_token = std::move(sample);
+      r.scene_token = std::move(scene);
+      r.cancelled = true;
+      r.reason = "cancelled: the run was interrupted before it started";
+      samples->push_back(std::move(r));
+    }
+  }
+
+  void FillProfile(RunResult* result) {
+    result->profile = profiler_.Summarize();
+    result->profile.set_graph_name(graph_.config.name());
+    result->profile.set_samples_done(static_cast<int64_t>(result->samples.size()) - result->failed_count() -
+                                     result->cancelled_count());
+    result->profile.set_samples_failed(result->failed_count());
+    result->profile.set_num_threads(num_threads_);
+    result->profile.set_intra_op_threads(intra_op_threads_);
+    result->profile.set_max_in_flight(max_in_flight_);
+    if (graph_.config.profiler().trace()) result->trace_json = profiler_.TraceJson();
+  }
 
   Status OpenAll() {
     for (size_t i = 0; i < graph_.nodes.size(); ++i) {
@@ -293,120 +198,14 @@ class Execution {
     return first;
   }
 
-  // --- building the TBB graph ----------------------------------------------------------
+  // --- the source's body (serial) ------------------------------------------------------
 
-  template <size_t... I>
-  void AddJoin(flow::graph& g, std::index_sequence<I...>, std::vector<flow::receiver<Token>*>* ports,
-               flow::receiver<Bundle>& next) {
-    using Tuple = std::tuple<std::enable_if_t<(I >= 0), Token>...>;
-    using Join = flow::join_node<Tuple, flow::key_matching<uint64_t>>;
-    auto join = std::make_unique<Join>(g, ((void)I, JoinKey{})...);
-    auto to_bundle = std::make_unique<flow::function_node<Tuple, Bundle, flow::lightweight>>(
-        g, flow::unlimited, [](const Tuple& t) { return Bundle{std::get<I>(t)...}; });
-    flow::make_edge(*join, *to_bundle);
-    flow::make_edge(*to_bundle, next);
-    (ports->push_back(&flow::input_port<I>(*join)), ...);
-    owned_.push_back(std::move(join));
-    owned_.push_back(std::move(to_bundle));
-  }
-
-  // Receivers for each input port of node `i`, feeding `next`.
-  std::vector<flow::receiver<Token>*> AddInputs(flow::graph& g, int i, flow::receiver<Bundle>& next) {
-    std::vector<flow::receiver<Token>*> ports;
-    const size_t n = graph_.nodes[i].contract.inputs().size();
-    if (n == 1) {
-      auto to_bundle = std::make_unique<flow::function_node<Token, Bundle, flow::lightweight>>(
-          g, flow::unlimited, [](const Token& t) { return Bundle{t}; });
-      flow::make_edge(*to_bundle, next);
-      ports.push_back(to_bundle.get());
-      owned_.push_back(std::move(to_bundle));
-      return ports;
-    }
-    switch (n) {
-      case 2: AddJoin(g, std::make_index_sequence<2>(), &ports, next); break;
-      case 3: AddJoin(g, std::make_index_sequence<3>(), &ports, next); break;
-      case 4: AddJoin(g, std::make_index_sequence<4>(), &ports, next); break;
-      case 5: AddJoin(g, std::make_index_sequence<5>(), &ports, next); break;
-      case 6: AddJoin(g, std::make_index_sequence<6>(), &ports, next); break;
-      case 7: AddJoin(g, std::make_index_sequence<7>(), &ports, next); break;
-      case 8: AddJoin(g, std::make_index_sequence<8>(), &ports, next); break;
-      default: throw std::logic_error(Label(i) + " has more than 8 inputs");
-    }
-    return ports;
-  }
-
-  void BuildFlowGraph(flow::graph& g) {
-    const int n = static_cast<int>(graph_.nodes.size());
-    broadcasts_.resize(n);
-    std::vector<std::vector<flow::receiver<Token>*>> input_ports(n);
-    for (int i = 0; i < n; ++i) {
-      const BuiltNode& b = graph_.nodes[i];
-      for (size_t p = 0; p < b.contract.outputs().size(); ++p) {
-        broadcasts_[i].push_back(std::make_unique<flow::broadcast_node<Token>>(g));
-      }
-      if (i == graph_.source) continue;
-      const size_t concurrency = b.max_concurrency == 0 ? flow::unlimited : b.max_concurrency;
-      auto worker = std::make_unique<flow::function_node<Bundle, flow::continue_msg>>(g, concurrency,
-                                                                                      [this, i](const Bundle& bundle) {
-                                                                                        Body(i, bundle);
-                                                                                        return flow::continue_msg();
-                                                                                      });
-      flow::receiver<Bundle>* entry = worker.get();
-      if (b.contract.ordered()) {
-        auto sequencer = std::make_unique<flow::sequencer_node<Bundle>>(
-            g, [](const Bundle& bundle) { return static_cast<size_t>(bundle[0].packet->meta.sequence()); });
-        flow::make_edge(*sequencer, *worker);
-        // A sequencer holds one message per sequence number, so the parts of a fan-out
-        // cannot pass it: part 0 becomes the sample's failure, the other parts end here.
-        using Gate = flow::multifunction_node<Bundle, std::tuple<Bundle>, flow::lightweight>;
-        auto gate =
-            std::make_unique<Gate>(g, flow::unlimited, [this, i](const Bundle& bundle, Gate::output_ports_type& out) {
-              const PacketMeta& meta = bundle[0].packet->meta;
-              if (meta.num_parts() <= 1) {
-                std::get<0>(out).try_put(bundle);
-              } else if (meta.part() == 0) {
-                std::get<0>(out).try_put(FanOutIntoOrderedNode(i, bundle));
-              }
-            });
-        flow::make_edge(flow::output_port<0>(*gate), *sequencer);
-        entry = gate.get();
-        owned_.push_back(std::move(sequencer));
-        owned_.push_back(std::move(gate));
-      }
-      input_ports[i] = AddInputs(g, i, *entry);
-      owned_.push_back(std::move(worker));
-    }
-    for (int i = 0; i < n; ++i) {
-      for (size_t p = 0; p < graph_.nodes[i].consumers.size(); ++p) {
-        for (const PortRef& c : graph_.nodes[i].consumers[p]) {
-          flow::make_edge(*broadcasts_[i][p], *input_ports[c.node][c.port]);
-        }
-      }
-    }
-    source_ =
-        std::make_unique<flow::input_node<EmissionPtr>>(g, [this](tbb::flow_control& fc) { return SourceBody(fc); });
-    limiter_ = std::make_unique<flow::limiter_node<EmissionPtr>>(g, max_in_flight_);
-    auto dispatch = std::make_unique<flow::function_node<EmissionPtr, flow::continue_msg>>(
-        g, flow::unlimited, [this](const EmissionPtr& e) {
-          if (e) Publish(graph_.source, e->ports);
-          return flow::continue_msg();
-        });
-    flow::make_edge(*source_, *limiter_);
-    flow::make_edge(*limiter_, *dispatch);
-    owned_.push_back(std::move(dispatch));
-  }
-
-  // --- bodies --------------------------------------------------------------------------
-
-  EmissionPtr SourceBody(tbb::flow_control& fc) {
+  // The next sample's emission, or null to stop the source.
+  EmissionPtr SourceBody() {
     const int i = graph_.source;
-    if (cancelled_) {
-      fc.stop();
-      return nullptr;
-    }
+    if (cancelled_) return nullptr;
     if (hooks_.stop_requested && hooks_.stop_requested()) {
       interrupted_ = true;
-      fc.stop();
       return nullptr;
     }
     PacketMeta meta;
@@ -419,7 +218,6 @@ class Execution {
     const int64_t end = SteadyNowNs();
     if (IsStop(s)) {
       source_exhausted_ = true;
-      fc.stop();
       return nullptr;
     }
     ++next_sequence_;
@@ -427,9 +225,9 @@ class Execution {
     ctx.mutable_meta().set_ingest_ns(start);
     ctx.mutable_meta().set_part(0);
     ctx.mutable_meta().set_num_parts(1);
-    tracker_.Register(meta.sequence(), ctx.meta(), start);
+    completion_.Register(meta.sequence(), ctx.meta(), start);
     auto emission = std::make_shared<Emission>();
-    if (s.ok()) s = Finalize(i, ctx.meta(), &ctx.emitted());
+    if (s.ok()) s = StampEmitted(graph_.nodes[i].contract, ctx.meta(), &ctx.emitted());
     if (s.ok()) {
       consecutive_source_failures_ = 0;
       emission->ports = std::move(ctx.emitted());
@@ -440,48 +238,41 @@ class Execution {
       }
       if (exec_.on_error() == CANCEL || consecutive_source_failures_ >= kMaxConsecutiveSourceFailures) {
         Cancel(i, s);
-        fc.stop();
         return nullptr;
       }
-      emission->ports = FailurePackets(i, ctx.meta(), s);
+      emission->ports = FailurePacketsOf(i, ctx.meta(), s);
     }
     profiler_.RecordProcess(i, start, end, start, meta.sequence(), ctx.meta().sample_token());
     return emission;
   }
 
-  void Body(int i, const Bundle& bundle) {
+  // --- a node's body -------------------------------------------------------------------
+
+  // One bundle at node `i`: gathers a fan-out's parts first when the node asks for it, runs
+  // the node unless an input carries a failure (which it forwards instead), and sends the
+  // result on, or, at a sink, reports the arrival.
+  void Body(int i, const EdgeBundle& bundle) {
     if (cancelled_) return;
     const BuiltNode& b = graph_.nodes[i];
     int64_t ready = 0;
-    for (const Token& t : bundle) ready = std::max(ready, t.ready_ns);
-    const PacketMeta& first_meta = bundle[0].packet->meta;
+    for (const EdgeToken& t : bundle) ready = std::max(ready, t.ready_ns);
 
-    std::vector<Bundle> parts;
+    std::vector<EdgeBundle> parts;
+    PacketMeta meta = bundle[0].packet->meta;
     if (b.contract.gathers_parts()) {
       auto all = collectors_[i]->Add(bundle);
       if (!all) return;  // more parts of this sample to come
       parts = std::move(*all);
-    }
-    PacketMeta meta = first_meta;
-    if (b.contract.gathers_parts()) {
       meta.set_part(0);
       meta.set_num_parts(1);
     }
-    const PacketFailure* failure = nullptr;
-    for (const Bundle& part : parts.empty() ? std::vector<Bundle>{bundle} : parts) {
-      for (const Token& t : part) {
-        if (t.packet->failed() && failure == nullptr) failure = t.packet->failure.get();
-      }
-    }
+    const PacketFailure* failure = FirstFailure(parts.empty() ? std::vector<EdgeBundle>{bundle} : parts);
 
     const int64_t start = SteadyNowNs();
-    std::vector<std::vector<PacketPtr>> outputs;
+    PortPackets outputs;
     Status status;
-    bool processed = false;
-    if (failure == nullptr) {
-      status = Invoke(i, bundle, parts, meta, &outputs);
-      processed = true;
-    }
+    const bool processed = failure == nullptr;
+    if (processed) status = Invoke(i, bundle, parts, meta, &outputs);
     const int64_t end = SteadyNowNs();
     // Only a sample the node processed moves it into a scene; one that failed upstream
     // leaves the Reset for the scene's first processed sample.
@@ -492,47 +283,31 @@ class Execution {
         Cancel(i, status);
         return;
       }
-      outputs = FailurePackets(i, meta, status);
+      outputs = FailurePacketsOf(i, meta, status);
     } else if (failure != nullptr) {
-      outputs = ForwardFailure(i, meta, *failure);
+      outputs = FailurePackets(b.contract.outputs().size(), meta, *failure);
     }
     if (processed) profiler_.RecordProcess(i, start, end, ready, meta.sequence(), meta.sample_token());
 
     if (is_sink_[i] >= 0) {
-      const PacketFailure* reason = failure;
-      PacketFailure own;
-      if (!status.ok()) {
-        own = {b.name, status.ToString()};
-        reason = &own;
-      }
-      auto record = tracker_.Arrive(meta.sequence(), is_sink_[i], meta.num_parts(), reason);
-      if (record) SampleFinished(*record);
+      ArriveAtSink(i, meta, failure, status);
       return;
     }
-    Publish(i, outputs);
+    wiring_->Publish(i, outputs);
   }
 
-  // The whole-sample failure that replaces a fan-out reaching ordered node `i`.
-  Bundle FanOutIntoOrderedNode(int i, const Bundle& bundle) {
-    PacketMeta meta = bundle[0].packet->meta;
-    meta.set_part(0);
-    meta.set_num_parts(1);
-    const Status s = FailedPreconditionError("ordered node received a fan-out of " +
-                                             std::to_string(bundle[0].packet->meta.num_parts()) +
-                                             " parts; gather the parts first (e.g. GatherNode)")
-                         .WithPrefix(SampleLabel(i, meta));
-    auto failed = std::make_shared<Packet>();
-    failed->meta = meta;
-    failed->failure = std::make_shared<const PacketFailure>(PacketFailure{graph_.nodes[i].name, s.ToString()});
-    if (exec_.on_error() == CANCEL) Cancel(i, s);
-    Bundle out = bundle;
-    for (Token& t : out) t.packet = failed;
-    return out;
+  static const PacketFailure* FirstFailure(const std::vector<EdgeBundle>& parts) {
+    for (const EdgeBundle& part : parts) {
+      for (const EdgeToken& t : part) {
+        if (t.packet->failed()) return t.packet->failure.get();
+      }
+    }
+    return nullptr;
   }
 
   // Runs the node's Process (and Reset at a scene change) and checks what it emitted.
-  Status Invoke(int i, const Bundle& bundle, const std::vector<Bundle>& parts, const PacketMeta& meta,
-                std::vector<std::vector<PacketPtr>>* outputs) {
+  Status Invoke(int i, const EdgeBundle& bundle, const std::vector<EdgeBundle>& parts, const PacketMeta& meta,
+                PortPackets* outputs) {
     const BuiltNode& b = graph_.nodes[i];
     if (b.contract.ordered() && !last_scene_[i].empty() && last_scene_[i] != meta.scene_token()) {
       TBP_RETURN_IF_ERROR(RunGuarded(Label(i) + " Reset", exec_.inference_mode(), intra_op_threads_,
@@ -541,7 +316,7 @@ class Execution {
     std::unique_ptr<ProcessContext> ctx;
     std::vector<std::vector<PacketPtr>> per_port(b.contract.inputs().size());
     if (b.contract.gathers_parts()) {
-      for (const Bundle& part : parts) {
+      for (const EdgeBundle& part : parts) {
         for (size_t p = 0; p < part.size(); ++p) per_port[p].push_back(part[p].packet);
       }
     } else {
@@ -558,64 +333,47 @@ class Execution {
     }
     TBP_RETURN_IF_ERROR(RunGuarded(Label(i) + " Process", exec_.inference_mode(), intra_op_threads_,
                                    [&] { return instances_[i]->Process(*ctx); }));
-    TBP_RETURN_IF_ERROR(Finalize(i, meta, &ctx->emitted()));
+    TBP_RETURN_IF_ERROR(StampEmitted(b.contract, meta, &ctx->emitted()));
     *outputs = std::move(ctx->emitted());
     return OkStatus();
   }
 
-  // Checks every output port got a packet and stamps sequence and part numbers.
-  Status Finalize(int i, const PacketMeta& meta, std::vector<std::vector<PacketPtr>>* ports) {
-    const BuiltNode& b = graph_.nodes[i];
-    for (size_t p = 0; p < ports->size(); ++p) {
-      auto& packets = (*ports)[p];
-      if (packets.empty()) {
-        return InternalError("emitted no packet on output " + b.contract.outputs()[p].tag);
-      }
-      const int n = static_cast<int>(packets.size());
-      if (n > 1 && meta.num_parts() > 1) {
-        return FailedPreconditionError("fan-out of " + std::to_string(n) + " on output " + b.contract.outputs()[p].tag +
-                                       " inside an existing fan-out (nested fan-outs are not supported)");
-      }
-      for (int k = 0; k < n; ++k) {
-        const int part = n > 1 ? k : meta.part();
-        const int num_parts = n > 1 ? n : meta.num_parts();
-        const PacketMeta& m = packets[k]->meta;
-        if (m.sequence() == meta.sequence() && m.part() == part && m.num_parts() == num_parts &&
-            m.ingest_ns() == meta.ingest_ns()) {
-          continue;
-        }
-        auto copy = std::make_shared<Packet>(*packets[k]);  // shallow: tensors are shared
-        copy->meta.set_sequence(meta.sequence());
-        copy->meta.set_ingest_ns(meta.ingest_ns());
-        copy->meta.set_part(part);
-        copy->meta.set_num_parts(num_parts);
-        packets[k] = std::move(copy);
-      }
-    }
-    return OkStatus();
-  }
-
-  std::vector<std::vector<PacketPtr>> FailurePackets(int i, const PacketMeta& meta, const Status& s) {
-    return ForwardFailure(i, meta, PacketFailure{graph_.nodes[i].name, s.ToString()});
-  }
-
-  std::vector<std::vector<PacketPtr>> ForwardFailure(int i, const PacketMeta& meta, const PacketFailure& failure) {
-    auto shared = std::make_shared<const PacketFailure>(failure);
-    std::vector<std::vector<PacketPtr>> out(graph_.nodes[i].contract.outputs().size());
-    for (auto& port : out) {
-      auto p = std::make_shared<Packet>();
-      p->meta = meta;
-      p->failure = shared;
-      port.push_back(std::move(p));
-    }
+  // The whole-sample failure that replaces a fan-out reaching ordered node `i`.
+  EdgeBundle FanOutIntoOrderedNode(int i, const EdgeBundle& bundle) {
+    PacketMeta meta = bundle[0].packet->meta;
+    meta.set_part(0);
+    meta.set_num_parts(1);
+    const Status s = FailedPreconditionError("ordered node received a fan-out of " +
+                                             std::to_string(bundle[0].packet->meta.num_parts()) +
+                                             " parts; gather the parts first (e.g. GatherNode)")
+                         .WithPrefix(SampleLabel(i, meta));
+    auto failed = std::make_shared<Packet>();
+    failed->meta = meta;
+    failed->failure = std::make_shared<const PacketFailure>(PacketFailure{graph_.nodes[i].name, s.ToString()});
+    if (exec_.on_error() == CANCEL) Cancel(i, s);
+    EdgeBundle out = bundle;
+    for (EdgeToken& t : out) t.packet = failed;
     return out;
   }
 
-  void Publish(int i, const std::vector<std::vector<PacketPtr>>& ports) {
-    const int64_t now = SteadyNowNs();
-    for (size_t p = 0; p < ports.size(); ++p) {
-      for (const PacketPtr& packet : ports[p]) broadcasts_[i][p]->try_put(Token{packet, now});
+  PortPackets FailurePacketsOf(int i, const PacketMeta& meta, const Status& s) const {
+    return FailurePackets(graph_.nodes[i].contract.outputs().size(), meta,
+                          PacketFailure{graph_.nodes[i].name, s.ToString()});
+  }
+
+  // --- the sinks -----------------------------------------------------------------------
+
+  // A part of a sample reached sink `i`, carrying the failure it arrived with or the sink's
+  // own; when that completes the sample, the source may emit another.
+  void ArriveAtSink(int i, const PacketMeta& meta, const PacketFailure* failure, const Status& status) {
+    const PacketFailure* reason = failure;
+    PacketFailure own;
+    if (!status.ok()) {
+      own = {graph_.nodes[i].name, status.ToString()};
+      reason = &own;
     }
+    auto record = completion_.Arrive(meta.sequence(), is_sink_[i], meta.num_parts(), reason);
+    if (record) SampleFinished(*record);
   }
 
   void SampleFinished(const SampleRecord& record) {
@@ -624,12 +382,7 @@ class Execution {
       std::lock_guard<std::mutex> lock(hook_mutex_);
       hooks_.on_sample_done(record);
     }
-    limiter_->decrementer().try_put(flow::continue_msg());
-  }
-
-  std::string SampleLabel(int i, const PacketMeta& meta) const {
-    return StrCat() << Label(i) << " failed on sample '" << meta.sample_token() << "' (sequence " << meta.sequence()
-                    << ")";
+    wiring_->ReleaseInFlightSlot();
   }
 
   void Cancel(int i, const Status& s) {
@@ -645,17 +398,13 @@ class Execution {
   const RunHooks& hooks_;
   const ExecutorConfig& exec_;
   int num_threads_ = 1, max_in_flight_ = 1, intra_op_threads_ = 1;
-  CompletionTracker tracker_;
+  SampleCompletion completion_;
   Profiler profiler_;
   std::vector<int> is_sink_;
   std::vector<std::unique_ptr<PartCollector>> collectors_;
   std::vector<std::string> last_scene_;  // ordered nodes only; touched by their serial body
   std::vector<std::unique_ptr<Node>> instances_;
-
-  std::vector<std::unique_ptr<flow::graph_node>> owned_;
-  std::vector<std::vector<std::unique_ptr<flow::broadcast_node<Token>>>> broadcasts_;
-  std::unique_ptr<flow::input_node<EmissionPtr>> source_;
-  std::unique_ptr<flow::limiter_node<EmissionPtr>> limiter_;
+  FlowWiring* wiring_ = nullptr;  // during RunFlowGraph
 
   int64_t next_sequence_ = 0;                                       // source body is serial
   std::vector<std::pair<std::string, std::string>> never_emitted_;  // never emitted (interrupt)

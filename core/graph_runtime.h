@@ -1,12 +1,6 @@
-// Runs a ValidatedGraph on a oneTBB flow graph (docs/engine.md).
-//
-// Mapping:
-//   source node        input_node -> limiter_node(max_in_flight) -> dispatch
-//   output port        broadcast_node (a stream with any number of consumers)
-//   several inputs     join_node<key_matching> on (sequence, part)
-//   ordered node       sequencer_node on sequence, in front of a serial body
-//   node body          function_node with the node's concurrency
-// A sample leaves the limiter's count when every sink has seen all of its parts.
+// Runs a ValidatedGraph on a oneTBB flow graph (docs/engine.md; the mapping of nodes to TBB
+// nodes is in core/flow_wiring.h). A sample leaves the limiter's count when every sink has seen
+// all of its parts.
 // Every sample ends in the result: done, or failed with node and reason.
 #pragma once
 

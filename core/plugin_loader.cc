@@ -100,11 +100,4 @@ StatusOr<LoadedPlugin> LoadPlugin(const std::string& path, const std::vector<std
   return loaded;
 }
 
-std::vector<LoadedPlugin> LoadedPlugins() {
-  std::lock_guard<std::mutex> lock(LoaderMutex());
-  std::vector<LoadedPlugin> out;
-  for (const auto& [path, plugin] : Loaded()) out.push_back(plugin);
-  return out;
-}
-
 }  // namespace tbp

@@ -21,7 +21,4 @@ struct LoadedPlugin {
 // failed registration.
 StatusOr<LoadedPlugin> LoadPlugin(const std::string& path, const std::vector<std::string>& search_dirs = {});
 
-// Every plugin loaded so far in this process.
-std::vector<LoadedPlugin> LoadedPlugins();
-
 }  // namespace tbp

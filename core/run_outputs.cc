@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/graph_config.h"
 #include "core/profiler.h"
 #include "core/run_journal.h"
 
@@ -30,6 +31,15 @@ StatusOr<std::string> ResolvedConfigText(const GraphConfig& config) {
   printer.SetExpandAny(true);
   if (!printer.PrintToString(config, &text)) return InternalError("cannot print graph config");
   return "# Resolved graph of this run (base + overlays + --set).\n" + text;
+}
+
+StatusOr<bool> IsResolvedConfig(const std::string& earlier_text, const GraphConfig& config) {
+  TBP_ASSIGN_OR_RETURN(const std::string now, ResolvedConfigText(config));
+  if (earlier_text == now) return true;
+  StatusOr<GraphConfig> earlier = ParseGraphText(earlier_text, "graph.pbtxt");
+  if (!earlier.ok()) return false;  // not a graph this version reads: another graph
+  TBP_ASSIGN_OR_RETURN(const std::string reprinted, ResolvedConfigText(*earlier));
+  return reprinted == now;
 }
 
 Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config) {

@@ -21,6 +21,12 @@ namespace tbp {
 
 // graph.pbtxt's text: a header comment and the config with its options expanded.
 StatusOr<std::string> ResolvedConfigText(const GraphConfig& config);
+
+// Whether `earlier_text`, the graph.pbtxt of an earlier run, holds the resolved graph `config`
+// (what --resume asks). The text is compared as written and, when that differs, as parsed and
+// printed again, so a run folder whose graph names node types under their old field (`node:`)
+// still matches.
+StatusOr<bool> IsResolvedConfig(const std::string& earlier_text, const GraphConfig& config);
 Status WriteResolvedConfig(const std::string& dir, const GraphConfig& config);
 // A shard writes its files under ShardedName (core/shard_outputs.h).
 Status WriteRunOutputs(const std::string& dir, const RunResult& result, const ShardId& shard = {});

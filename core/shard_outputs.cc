@@ -84,33 +84,57 @@ StatusOr<nlohmann::json> ReadJsonFile(const fs::path& path) {
   return j;
 }
 
-}  // namespace
-
-StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shard_dirs, const std::string& out_dir) {
-  TBP_RET_CHECK(!shard_dirs.empty(), "no shard folders to merge");
+// The shard plan every folder that has one agrees on, and where it was first read.
+struct ShardPlan {
   nlohmann::json plan;
-  std::string plan_path;
+  std::string path;
+};
+
+StatusOr<ShardPlan> ReadShardPlan(const std::vector<std::string>& shard_dirs) {
+  ShardPlan found;
   for (const std::string& dir : shard_dirs) {
     const fs::path path = fs::path(dir) / "shard_plan.json";
     if (!fs::exists(path)) continue;
     TBP_ASSIGN_OR_RETURN(nlohmann::json j, ReadJsonFile(path));
-    if (plan.is_null()) {
-      plan = std::move(j);
-      plan_path = path.string();
-    } else if (j != plan) {
-      return InvalidArgumentError(StrCat() << path.string() << " differs from " << plan_path
+    if (found.plan.is_null()) {
+      found.plan = std::move(j);
+      found.path = path.string();
+    } else if (j != found.plan) {
+      return InvalidArgumentError(StrCat() << path.string() << " differs from " << found.path
                                            << ": these folders are shards of different runs");
     }
   }
-  TBP_RET_CHECK(!plan.is_null(), "none of the folders has a shard_plan.json (was the run sharded?)");
+  TBP_RET_CHECK(!found.plan.is_null(), "none of the folders has a shard_plan.json (was the run sharded?)");
+  const nlohmann::json& plan = found.plan;
   TBP_RET_CHECK(plan.contains("shards") && plan["shards"].is_number_integer() && plan.contains("samples") &&
                     plan["samples"].is_array(),
-                plan_path << ": expected {\"shards\": N, \"samples\": [...]}");
-  ManifestMerge merge;
-  merge.shards = plan["shards"].get<int>();
-  TBP_RET_CHECK(merge.shards >= 1, plan_path << ": shards must be >= 1");
+                found.path << ": expected {\"shards\": N, \"samples\": [...]}");
+  return found;
+}
 
-  // Every shard's reported lines, by sample token; a shard may live in any of the folders.
+// One shard's manifest lines into `reported` by sample token, each tagged with the shard.
+Status ReadShardManifest(std::ifstream& in, const fs::path& path, int shard,
+                         std::map<std::string, nlohmann::json>& reported) {
+  int line_number = 0;
+  for (std::string line; std::getline(in, line);) {
+    ++line_number;
+    if (line.empty()) continue;
+    nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    TBP_RET_CHECK(!j.is_discarded() && j.contains("sample_token"),
+                  path.string() << ":" << line_number << ": not a manifest line");
+    TBP_RET_CHECK(j["sample_token"].is_string(), path.string()
+                                                     << ":" << line_number << ": sample_token is not a string");
+    j["shard"] = shard;
+    const std::string token = j["sample_token"].get<std::string>();
+    reported[token] = std::move(j);
+  }
+  return OkStatus();
+}
+
+// Every shard's reported lines, by sample token; a shard may live in any of the folders (the
+// first that has its manifest wins). Shards with no manifest anywhere go to the merge's list.
+StatusOr<std::map<std::string, nlohmann::json>> CollectReportedLines(const std::vector<std::string>& shard_dirs,
+                                                                     ManifestMerge& merge) {
   std::map<std::string, nlohmann::json> reported;
   for (int shard = 0; shard < merge.shards; ++shard) {
     const std::string name = ShardedName("manifest.jsonl", ShardId{shard, merge.shards});
@@ -120,37 +144,20 @@ StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shar
       std::ifstream in(path);
       if (!in) continue;
       found = true;
-      int line_number = 0;
-      for (std::string line; std::getline(in, line);) {
-        ++line_number;
-        if (line.empty()) continue;
-        nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
-        TBP_RET_CHECK(!j.is_discarded() && j.contains("sample_token"),
-                      path.string() << ":" << line_number << ": not a manifest line");
-        TBP_RET_CHECK(j["sample_token"].is_string(), path.string()
-                                                         << ":" << line_number << ": sample_token is not a string");
-        j["shard"] = shard;
-        const std::string token = j["sample_token"].get<std::string>();
-        reported[token] = std::move(j);
-      }
+      TBP_RETURN_IF_ERROR(ReadShardManifest(in, path, shard, reported));
       break;
     }
     if (!found) merge.shards_without_manifest.push_back(shard);
   }
+  return reported;
+}
 
-  std::string manifest;
-  int64_t sequence = 0;
-  for (const nlohmann::json& planned : plan["samples"]) {
-    const std::string token = planned.value("sample_token", "");
-    const int shard = planned.value("shard", 0);
-    nlohmann::json line;
-    if (auto it = reported.find(token); it != reported.end()) {
-      line = it->second;
-    } else {
-      const bool shard_lost = std::find(merge.shards_without_manifest.begin(), merge.shards_without_manifest.end(),
-                                        shard) != merge.shards_without_manifest.end();
-      line = {
-          {"sample_token", token},
+// The failed line a planned sample gets when its shard never reported it.
+nlohmann::json MissingSampleLine(const nlohmann::json& planned, const std::string& token, int shard,
+                                 const ManifestMerge& merge) {
+  const bool shard_lost = std::find(merge.shards_without_manifest.begin(), merge.shards_without_manifest.end(),
+                                    shard) != merge.shards_without_manifest.end();
+  return {{"sample_token", token},
           {"scene_token", planned.value("scene_token", "")},
           {"status", "failed"},
           {"node", ""},
@@ -160,6 +167,21 @@ StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shar
                          : std::string(StrCat() << "shard " << shard << " finished without reporting this sample")},
           {"latency_ms", 0.0},
           {"shard", shard}};
+}
+
+// The merged manifest's text: one line per planned sample, in plan order, counted into `merge`.
+std::string MergedManifest(const nlohmann::json& plan, const std::map<std::string, nlohmann::json>& reported,
+                           ManifestMerge& merge) {
+  std::string manifest;
+  int64_t sequence = 0;
+  for (const nlohmann::json& planned : plan["samples"]) {
+    const std::string token = planned.value("sample_token", "");
+    const int shard = planned.value("shard", 0);
+    nlohmann::json line;
+    if (auto it = reported.find(token); it != reported.end()) {
+      line = it->second;
+    } else {
+      line = MissingSampleLine(planned, token, shard, merge);
       ++merge.missing;
     }
     line["sequence"] = sequence++;
@@ -167,6 +189,19 @@ StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shar
     (line.value("status", "") == "done" ? merge.done : merge.failed) += 1;
     manifest += line.dump() + "\n";
   }
+  return manifest;
+}
+
+}  // namespace
+
+StatusOr<ManifestMerge> MergeShardManifests(const std::vector<std::string>& shard_dirs, const std::string& out_dir) {
+  TBP_RET_CHECK(!shard_dirs.empty(), "no shard folders to merge");
+  TBP_ASSIGN_OR_RETURN(const ShardPlan plan, ReadShardPlan(shard_dirs));
+  ManifestMerge merge;
+  merge.shards = plan.plan["shards"].get<int>();
+  TBP_RET_CHECK(merge.shards >= 1, plan.path << ": shards must be >= 1");
+  TBP_ASSIGN_OR_RETURN(const auto reported, CollectReportedLines(shard_dirs, merge));
+  const std::string manifest = MergedManifest(plan.plan, reported, merge);
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   TBP_RETURN_IF_ERROR(WriteFileAtomically((fs::path(out_dir) / "manifest.jsonl").string(), manifest));

@@ -2,7 +2,7 @@
 
 #include <ATen/ATen.h>
 
-namespace tbp::stages {
+namespace tbp::model {
 
 // Out of line so that the type has one home: the trainer's dynamic_cast finds nodes of any
 // library or plugin.
@@ -29,4 +29,4 @@ at::Tensor SplitLeading(const at::Tensor& t, const at::Tensor& like, int like_ra
   return t.reshape(shape);
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -32,8 +32,9 @@
 #include "core/input_tensor.h"
 #include "core/status.h"
 #include "model/model_part.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 using TensorBatch = std::map<std::string, at::Tensor>;  // by tensor name
 
@@ -59,4 +60,4 @@ at::Tensor MergeLeading(const at::Tensor& t, int sample_rank);
 // `like_rank`).
 at::Tensor SplitLeading(const at::Tensor& t, const at::Tensor& like, int like_rank);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -8,7 +8,7 @@
 
 #include "model/model_part.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 struct CachedFile {
@@ -92,4 +92,4 @@ Status LoadCheckpointPart(torch::nn::Module& module, const std::string& path, co
   return OkStatus();
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

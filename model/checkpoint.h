@@ -19,8 +19,9 @@
 
 #include "core/status.h"
 #include "model/backbone/state_dict_io.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 using CheckpointParts = std::vector<std::pair<std::string, const torch::nn::Module*>>;
 
@@ -32,4 +33,4 @@ StatusOr<std::shared_ptr<const NamedTensors>> ReadCheckpoint(const std::string& 
 
 Status LoadCheckpointPart(torch::nn::Module& module, const std::string& path, const std::string& part);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -5,7 +5,7 @@
 
 #include "core/graph_builder.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 int64_t InitSeedOf(const google::protobuf::Message& options) {
   const google::protobuf::FieldDescriptor* init = options.GetDescriptor()->FindFieldByName("init");
@@ -37,4 +37,4 @@ StatusOr<std::vector<GraphModelPart>> BuildGraphModel(const GraphConfig& config)
   return parts;
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

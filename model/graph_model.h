@@ -10,9 +10,10 @@
 
 #include "core/status.h"
 #include "model/model_part.h"
+#include "model/names/model_namespace.h"
 #include "proto/graph.pb.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 struct GraphModelPart {
   std::string node_name;  // the graph's node
@@ -27,4 +28,4 @@ int64_t InitSeedOf(const google::protobuf::Message& options);
 // do not build.
 StatusOr<std::vector<GraphModelPart>> BuildGraphModel(const GraphConfig& config);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

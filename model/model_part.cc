@@ -8,7 +8,7 @@
 
 #include "model/checkpoint.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 // FNV-1a: a stable hash (std::hash may differ between builds), so seeds are reproducible.
@@ -111,4 +111,4 @@ StatusOr<ModulePtr> PrepareModelPart(const OpenContext& ctx, const std::string& 
   return module;
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

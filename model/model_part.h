@@ -34,12 +34,13 @@
 #include "core/plugin_api.h"
 #include "core/registry.h"
 #include "core/status.h"
+#include "model/names/model_namespace.h"
 
 namespace google::protobuf {
 class Message;
 }
 
-namespace tbp::stages {
+namespace tbp::model {
 
 using ModulePtr = std::shared_ptr<torch::nn::Module>;
 using ModelPartBuilder = std::function<StatusOr<ModulePtr>(const google::protobuf::Message& options)>;
@@ -97,10 +98,9 @@ Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, c
 StatusOr<ModulePtr> PrepareModelPart(const OpenContext& ctx, const std::string& node_type,
                                      const google::protobuf::Message& options, int64_t seed);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model
 
 #define TBP_MODEL_PART_CONCAT_(a, b) a##b
 #define TBP_REGISTER_MODEL_PART(Class, part, build_fn)                                \
   [[maybe_unused]] static const bool TBP_MODEL_PART_CONCAT_(tbp_model_part_, Class) = \
-      ::tbp::stages::ModelPartRegistry::Global().RegisterAtStartup(                   \
-          ::tbp::stages::ModelPartInfo{#Class, part, build_fn})
+      ::tbp::model::ModelPartRegistry::Global().RegisterAtStartup(::tbp::model::ModelPartInfo{#Class, part, build_fn})

@@ -12,14 +12,19 @@ Rules:
      directly or through the project's own headers.
   4. Every project include names a file that exists (in the tree, or generated: *.pb.h and
      tbp_build_config.h).
-  5. No file over 500 lines (scripts/unit_sizes.py lists the ones still being split, at most at
-     their current length); functions over 80 lines are reported, not failed.
+  5. No file over 500 lines (scripts/unit_sizes.py); functions over 80 lines are reported, not
+     failed.
+  6. A library or program links only libraries of its own part or parts below it (the options
+     library excepted, as in rule 1), read from the CMakeLists.txt files (scripts/link_ranks.py).
+  7. The test-only libraries (TBP_NOT_INSTALLED: the demo and test nodes) are linked only by
+     tests/, bench/ and their own folder's plugin.
 tests/ and examples/ may include anything and are not measured.
 """
 import os
 import re
 import sys
 
+import link_ranks
 import unit_sizes
 
 # Bottom up. proto/ is core's (the messages every part exchanges).
@@ -39,7 +44,7 @@ EXEMPT = ("tests/", "examples/")
 OPTIONS_HEADER = re.compile(r"^stages/[a-z_0-9]+/[a-z_0-9]+_options\.pb\.h$")
 TORCH_FREE = ("data/nuscenes/", "data/synthetic/", "data/labels/", "data/images/image_file.", "geometry/rigid.", "geometry/bev_grid.h",
               "core/status.", "core/npy.", "core/contract.", "core/port_types.", "core/registry.", "core/plugin_api.h",
-              "core/plugin_loader.", "core/graph_config.", "core/distributed/launch_environment.",
+              "core/plugin_loader.", "core/graph_config.", "core/old_config_fields.", "core/node_lookup.", "core/distributed/launch_environment.",
               "eval/metrics/bev_metrics.")
 # In a torch-free folder, the files that are its LibTorch side (their own library).
 TORCH_SIDE = ("data/labels/bev_warp.", "data/labels/label_tensors.")
@@ -144,6 +149,10 @@ def main():
             if chain:
                 problems.append(f"{path}: torch-free, but reaches LibTorch: " + " -> ".join(chain))
 
+    # 6 and 7. Links.
+    link_issues, links_checked = link_ranks.link_problems(root, PART_RANKS)
+    problems += link_issues
+
     # 5. Units a reader can hold.
     problems += unit_sizes.long_files(root, files)
     long_functions = unit_sizes.long_functions(root, files)
@@ -153,6 +162,7 @@ def main():
     for f in long_functions:
         print(f"layout: report: function over {unit_sizes.MAX_FUNCTION_LINES} lines: {f}")
     print(f"layout: {len(files)} files, {sum(len(v) for v in project_includes.values())} project includes, "
+          f"{links_checked} project links, "
           f"{len(long_functions)} functions over {unit_sizes.MAX_FUNCTION_LINES} lines, {len(problems)} problems")
     return 1 if problems else 0
 

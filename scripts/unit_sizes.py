@@ -1,8 +1,7 @@
 """Sizes of the units a reader must hold: files and function bodies (check_layout.py rule 5).
 
-A file over MAX_FILE_LINES is a problem unless LONG_FILES lists it at most at its listed
-length (each entry names the split that will retire it): the list may only shrink. A function
-over MAX_FUNCTION_LINES is reported, not failed. Functions are found by scanning braces after
+A file over MAX_FILE_LINES is a problem. A function over MAX_FUNCTION_LINES is reported, not
+failed. Functions are found by scanning braces after
 comments and string literals are blanked: a '{' that follows a ')' (optionally `const`,
 `override`, `noexcept`, a trailing return type or an initializer list) at namespace or class
 scope opens a body, which runs to its matching '}'. Lambdas and blocks inside a body count
@@ -13,15 +12,6 @@ import re
 
 MAX_FILE_LINES = 500
 MAX_FUNCTION_LINES = 80
-# path -> (lines allowed now, why it is still long)
-LONG_FILES = {
-    "core/graph_runtime.cc": (678, "Execution: to be split into completion tracking, gathering, failure "
-                                   "forwarding and join building (issue 30 step 4)"),
-    "train/trainer.cc": (734, "TrainingRun: to be split into rank sync, save/resume and the loader "
-                              "(issue 30 step 4)"),
-    "data/synthetic/scene_writer.cc": (529, "GenerateDataset and the table writers: to be split (issue 30 step 4)"),
-}
-
 _CONTROL = re.compile(r"\b(if|for|while|switch|catch|do|else)\b\s*(\(|\{|$)")
 _SCOPE = re.compile(r"\b(namespace|class|struct|union|enum)\b")
 
@@ -117,10 +107,8 @@ def long_files(root, paths):
     for path in paths:
         with open(os.path.join(root, path), encoding="utf-8") as f:
             count = sum(1 for _ in f)
-        allowed = LONG_FILES.get(path, (MAX_FILE_LINES, ""))[0]
-        if count > max(allowed, MAX_FILE_LINES):
-            why = f" (listed at {allowed}: {LONG_FILES[path][1]})" if path in LONG_FILES else ""
-            problems.append(f"{path}: {count} lines, over {max(allowed, MAX_FILE_LINES)}{why}; split it")
+        if count > MAX_FILE_LINES:
+            problems.append(f"{path}: {count} lines, over {MAX_FILE_LINES}; split it")
     return problems
 
 

@@ -6,7 +6,6 @@
 # include its *_options.pb.h headers, but no node header.
 tbp_generate_protos(TBP_STAGE_OPTION_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/common/common_options.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/demo/demo_options.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/nuscenes_source/nuscenes_source_options.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/image_decode/image_decode_options.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/backbone/backbone_options.proto
@@ -29,10 +28,7 @@ add_library(tbp_stages SHARED
   option_agreement.cc
   common/gather_node.cc
   common/tensor_dump_node.cc
-  common/fault_inject_node.cc
   common/discard_node.cc
-  demo/synthetic_tensor_source.cc
-  demo/demo_nodes.cc
   nuscenes_source/nuscenes_source_node.cc
   image_decode/image_decode_node.cc
   backbone/backbone_node.cc
@@ -52,3 +48,6 @@ target_link_libraries(tbp_stages PUBLIC
   tbp_nuscenes tbp_images tbp_label_tensors tbp_tensor_metrics tbp_postprocess
   ${OpenCV_LIBS})
 tbp_use_pch(tbp_stages)
+
+# The demo's and the tests' nodes: a library of their own, neither linked into tbp nor installed.
+add_subdirectory(demo)

@@ -22,9 +22,10 @@ add_executable(tbp_core_tests
   core/run_journal_test.cc
   core/blas_threads_test.cc
   core/caching_cpu_allocator_test.cc
-  stages/tensor_dump_test.cc)
+  stages/tensor_dump_test.cc
+  stages/gather_node_test.cc)
 target_include_directories(tbp_core_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(tbp_core_tests PRIVATE tbp_stages tbp_core tbp_nuscenes_fixture tbp_synthetic nlohmann_json::nlohmann_json
+target_link_libraries(tbp_core_tests PRIVATE tbp_demo_nodes tbp_stages tbp_core tbp_nuscenes_fixture tbp_synthetic nlohmann_json::nlohmann_json
                       GTest::gtest GTest::gtest_main)
 target_compile_definitions(tbp_core_tests PRIVATE TBP_TEST_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib")
 tbp_use_pch(tbp_core_tests)

@@ -3,10 +3,16 @@
 # nodes: `tbp train` and `tbp ablate` call it.
 tbp_generate_protos(TBP_TRAIN_PROTO_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/train_options.proto)
 add_library(tbp_train SHARED
+  batch_loader.cc
+  batch_losses.cc
   losses.cc
+  rank_sync.cc
   trainable_model.cc
   training_example.cc
+  training_log.cc
+  training_state_io.cc
   trainer.cc
+  validation_loss.cc
   ${TBP_TRAIN_PROTO_SOURCES})
 target_include_directories(tbp_train PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 target_link_libraries(tbp_train PUBLIC tbp_stages tbp_distributed torch TBB::tbb protobuf::libprotobuf PRIVATE nlohmann_json::nlohmann_json)

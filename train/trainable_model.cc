@@ -8,6 +8,7 @@
 
 #include "core/graph_builder.h"
 #include "core/input_tensor.h"
+#include "core/node_lookup.h"
 #include "core/port_type_check.h"
 #include "data/images/image_ops.h"
 #include "geometry/bev_grid_options.h"
@@ -23,35 +24,13 @@ struct TrainableModel::PathNode {
   std::string name, type;
   std::shared_ptr<const google::protobuf::Message> options;  // outlives the node's Open
   std::unique_ptr<Node> node;
-  stages::BatchedNode* batched = nullptr;
+  model::BatchedNode* batched = nullptr;
   std::vector<std::string> input_streams, output_streams;
   NodeContract contract;
   std::vector<PortTensors> input_types;  // checked on each batch, as the runtime checks packets
 };
 
 namespace {
-
-// The one node whose options are of type Options: the data side's source of a fact (the image
-// size, the window, the future frames) whatever the node's registered type.
-template <typename Options>
-StatusOr<const Options*> OptionsOfTheOne(const ValidatedGraph& graph, const char* role) {
-  const Options* found = nullptr;
-  std::string names;
-  for (const BuiltNode& node : graph.nodes) {
-    const auto* typed = dynamic_cast<const Options*>(node.options.get());
-    if (typed == nullptr) continue;
-    names += (names.empty() ? "'" : ", '") + node.name + "'";
-    if (found != nullptr) {
-      return InvalidArgumentError(StrCat()
-                                  << "graph '" << graph.config.name() << "' has several " << role << " (" << names
-                                  << ", options " << Options::descriptor()->full_name() << "); training needs one");
-    }
-    found = typed;
-  }
-  TBP_RET_CHECK(found != nullptr, "graph '" << graph.config.name() << "' has no " << role << " (a node with options "
-                                            << Options::descriptor()->full_name() << "); training needs one");
-  return found;
-}
 
 int NodeWithOptions(const ValidatedGraph& graph, const google::protobuf::Message* options) {
   for (size_t i = 0; i < graph.nodes.size(); ++i) {
@@ -68,7 +47,7 @@ StatusOr<std::vector<int>> ModelPath(const ValidatedGraph& graph, int from) {
   std::vector<bool> on_path(graph.nodes.size(), false);
   std::vector<int> stack;
   for (size_t i = 0; i < graph.nodes.size(); ++i) {
-    if (stages::ModelPartRegistry::Global().Find(graph.nodes[i].type) == nullptr) continue;
+    if (model::ModelPartRegistry::Global().Find(graph.nodes[i].type) == nullptr) continue;
     TBP_RET_CHECK(reached.count(static_cast<int>(i)) > 0,
                   "node '" << graph.nodes[i].name << "' owns a model part but no stream from the image decoder '"
                            << graph.nodes[from].name << "' reaches it");
@@ -107,19 +86,20 @@ StatusOr<std::unique_ptr<TrainableModel>> TrainableModel::Create(const GraphConf
 Status TrainableModel::OpenPath(const GraphConfig& config, const std::string& checkpoint) {
   stages::LinkBuiltinStages();  // a graph of built-in nodes builds whoever calls (no set-up needed)
   TBP_ASSIGN_OR_RETURN(const ValidatedGraph graph, BuildGraph(config));
-  TBP_ASSIGN_OR_RETURN(const ImageDecodeOptions* decode, OptionsOfTheOne<ImageDecodeOptions>(graph, "image decoder"));
+  TBP_ASSIGN_OR_RETURN(const ImageDecodeOptions* decode,
+                       TheNodeWithOptions<ImageDecodeOptions>(graph, "image decoder", "training"));
   spec_.image_height = decode->height();
   spec_.image_width = decode->width();
   for (int c = 0; c < 3; ++c) {
-    spec_.mean[c] = decode->mean_size() == 3 ? decode->mean(c) : stages::kImageNetMean[c];
-    spec_.std[c] = decode->std_size() == 3 ? decode->std(c) : stages::kImageNetStd[c];
+    spec_.mean[c] = decode->mean_size() == 3 ? decode->mean(c) : images::kImageNetMean[c];
+    spec_.std[c] = decode->std_size() == 3 ? decode->std(c) : images::kImageNetStd[c];
   }
   TBP_ASSIGN_OR_RETURN(const TemporalBufferOptions* buffer,
-                       OptionsOfTheOne<TemporalBufferOptions>(graph, "temporal buffer"));
+                       TheNodeWithOptions<TemporalBufferOptions>(graph, "temporal buffer", "training"));
   spec_.frames = buffer->frames();
   spec_.warp = buffer->mode() == TemporalBufferOptions::WARP;
   TBP_ASSIGN_OR_RETURN(const TemporalModelOptions* temporal,
-                       OptionsOfTheOne<TemporalModelOptions>(graph, "temporal model"));
+                       TheNodeWithOptions<TemporalModelOptions>(graph, "temporal model", "training"));
   spec_.future_frames = temporal->future_frames();
   spec_.grid = geometry::BevGridFrom(temporal->grid());
 
@@ -143,7 +123,7 @@ Status TrainableModel::OpenPath(const GraphConfig& config, const std::string& ch
     available.insert(built.output_streams.begin(), built.output_streams.end());
     PathNode p{built.name,          built.type,           built.options,  built.factory(),  nullptr,
                built.input_streams, built.output_streams, built.contract, built.input_types};
-    p.batched = dynamic_cast<stages::BatchedNode*>(p.node.get());
+    p.batched = dynamic_cast<model::BatchedNode*>(p.node.get());
     TBP_RET_CHECK(p.batched != nullptr, "node '" << built.name << "' (" << built.type
                                                  << ") is on the model path from the decoder to the heads but has "
                                                  << "no batched forward (model/batched_node.h); training cannot "
@@ -153,11 +133,11 @@ Status TrainableModel::OpenPath(const GraphConfig& config, const std::string& ch
     if (!opened.ok()) {
       return Status(opened.code(), StrCat() << "node '" << built.name << "': " << opened.message());
     }
-    if (const stages::ModelPartInfo* info = stages::ModelPartRegistry::Global().Find(built.type)) {
+    if (const model::ModelPartInfo* info = model::ModelPartRegistry::Global().Find(built.type)) {
       auto [it, fresh] = owner_of_part.emplace(info->part, built.name);
       TBP_RET_CHECK(
           fresh, "nodes '" << it->second << "' and '" << built.name << "' both own model part '" << info->part << "'");
-      stages::ModulePtr module = p.batched->PartModule();
+      model::ModulePtr module = p.batched->PartModule();
       TBP_RET_CHECK(module != nullptr, "node '" << built.name << "' owns model part '" << info->part
                                                 << "' but holds no module after Open");
       parts_.emplace_back(info->part, std::move(module));
@@ -188,33 +168,33 @@ std::vector<torch::Tensor> TrainableModel::OtherParameters() const {
   return out;
 }
 
-stages::CheckpointParts TrainableModel::Parts() const {
-  stages::CheckpointParts out;
+model::CheckpointParts TrainableModel::Parts() const {
+  model::CheckpointParts out;
   for (const auto& [name, module] : parts_) out.emplace_back(name, module.get());
   return out;
 }
 
 Status TrainableModel::Load(const std::string& checkpoint) {
-  for (auto& [name, module] : parts_) TBP_RETURN_IF_ERROR(stages::LoadCheckpointPart(*module, checkpoint, name));
+  for (auto& [name, module] : parts_) TBP_RETURN_IF_ERROR(model::LoadCheckpointPart(*module, checkpoint, name));
   return OkStatus();
 }
 
 ModelOutputs TrainableModel::Forward(const ModelInputs& in) {
   TORCH_CHECK(in.images.dim() == 6 && in.images.size(1) == spec_.frames, "TrainableModel: images must be [B, ",
               spec_.frames, ", N, 3, H, W], got ", in.images.sizes());
-  const stages::BatchContext context{in.bev_to_global};
-  std::map<std::string, stages::TensorBatch> streams;
+  const model::BatchContext context{in.bev_to_global};
+  std::map<std::string, model::TensorBatch> streams;
   streams[input_stream_] = {{"image", in.images},
                             {"intrinsics", in.intrinsics},
                             {"sensor_to_ego", in.sensor_to_ego},
                             {"ego_to_global", in.ego_to_global}};
-  stages::TensorBatch produced;  // every tensor the path makes, by name
+  model::TensorBatch produced;  // every tensor the path makes, by name
   for (PathNode& p : path_) {
-    std::vector<stages::TensorBatch> inputs;
+    std::vector<model::TensorBatch> inputs;
     for (const std::string& stream : p.input_streams) inputs.push_back(streams.at(stream));
     const Status typed = CheckBatchTensors(p.contract, p.input_types, inputs, kExecutorComputeDtype);
     TORCH_CHECK(typed.ok(), "node '", p.name, "' (", p.type, "): ", typed.message());
-    StatusOr<std::vector<stages::TensorBatch>> outputs = p.batched->ForwardBatch(inputs, context);
+    StatusOr<std::vector<model::TensorBatch>> outputs = p.batched->ForwardBatch(inputs, context);
     TORCH_CHECK(outputs.ok(), "node '", p.name, "' (", p.type, "): ", outputs.status().message());
     TORCH_CHECK(outputs->size() == p.output_streams.size(), "node '", p.name, "' returned ", outputs->size(),
                 " batched outputs for its ", p.output_streams.size(), " output ports");

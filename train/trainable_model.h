@@ -58,8 +58,8 @@ struct ModelInputs {
 };
 
 struct ModelOutputs {
-  stages::BevHeadOutputs heads;  // raw: segmentation logits, centerness logits, offset, flow [B, T'+1, k, X, Y]
-  torch::Tensor hdmap_logits;    // [B, M, X, Y]
+  model::BevHeadOutputs heads;  // raw: segmentation logits, centerness logits, offset, flow [B, T'+1, k, X, Y]
+  torch::Tensor hdmap_logits;   // [B, M, X, Y]
 };
 
 class TrainableModel {
@@ -78,7 +78,7 @@ class TrainableModel {
   // The backbone's parameters and all others (they get different learning rates).
   std::vector<torch::Tensor> BackboneParameters() const;
   std::vector<torch::Tensor> OtherParameters() const;
-  stages::CheckpointParts Parts() const;
+  model::CheckpointParts Parts() const;
   // Loads every part from a model checkpoint (tbp init-checkpoint / tbp train output).
   Status Load(const std::string& checkpoint);
 
@@ -89,9 +89,9 @@ class TrainableModel {
 
   ModelSpec spec_;
   RunParams params_;
-  std::string input_stream_;                                      // the decoder's output: what ModelInputs fill
-  std::vector<PathNode> path_;                                    // topological order
-  std::vector<std::pair<std::string, stages::ModulePtr>> parts_;  // path order
+  std::string input_stream_;                                     // the decoder's output: what ModelInputs fill
+  std::vector<PathNode> path_;                                   // topological order
+  std::vector<std::pair<std::string, model::ModulePtr>> parts_;  // path order
 };
 
 }  // namespace tbp::train

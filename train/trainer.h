@@ -27,6 +27,10 @@
 //              logs; a resumed run reads rank 0's train_state.pt and sends it to every rank.
 //              Before the first step the ranks compare hashes of the graph, the options and
 //              the split, and refuse to start when one differs, naming the rank.
+//   Units      trainer.cc runs these as named steps; the loader is train/batch_loader.h, the
+//              seeds train/seed_streams.h, the collectives train/rank_sync.h, the .pt files
+//              train/training_state_io.h, the logs train/training_log.h, the losses
+//              train/batch_losses.h and validation train/validation_loss.h (both included here).
 #pragma once
 
 #include <functional>
@@ -37,18 +41,14 @@
 #include "core/distributed/distributed.h"
 #include "core/status.h"
 #include "proto/graph.pb.h"
+#include "train/batch_losses.h"
 #include "train/losses.h"
 #include "train/train_options.pb.h"
 #include "train/trainable_model.h"
 #include "train/training_example.h"
+#include "train/validation_loss.h"
 
 namespace tbp::train {
-
-// Loss values of one step or one validation pass (doubles, averaged over the batch).
-struct LossValues {
-  double total = 0, segmentation = 0, centerness = 0, offset = 0, flow = 0, hdmap = 0;
-  int64_t samples = 0;
-};
 
 struct StepRecord {
   int64_t step = 0;  // 1-based: the number of optimiser steps taken
@@ -102,21 +102,6 @@ struct TrainSummary {
   bool interrupted = false;  // stop_requested ended it; checkpoint holds `steps`
 };
 
-// The losses of a batch's outputs (no weighting); `normaliser` as MaskedL1Loss's.
-LossTerms ComputeLossTerms(const ModelOutputs& outputs, const Batch& batch, const LossOptions& options,
-                           const ValidPixelNormaliser& normaliser = {});
-
-// Class weights of the options, or FIERY's [1, 2].
-std::vector<double> SegmentationClassWeights(const LossOptions& options);
-
 StatusOr<TrainSummary> Train(const TrainSettings& settings);
-
-// Mean losses of `model` over `samples` in eval mode (no augmentation, no gradients). The
-// total is the plain sum of the terms (hdmap weighted), not the learned weighting, so runs
-// with different learned weights compare. With a distributed `group`, rank r scores samples
-// r, r+W, ... and every rank returns the mean over all of them.
-StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& source,
-                                    const std::vector<nuscenes::Row>& samples, const TrainOptions& options,
-                                    dist::Distributed* group = nullptr);
 
 }  // namespace tbp::train

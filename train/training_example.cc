@@ -20,8 +20,8 @@ Eigen::Matrix4d RotationZ(double radians) {
   return r;
 }
 
-StatusOr<stages::ResizeCrop> PlanFor(int image_width, int image_height, int width, int height, const CameraCrop& crop) {
-  TBP_ASSIGN_OR_RETURN(stages::ResizeCrop plan, stages::PlanResizeCrop(image_width, image_height, width, height));
+StatusOr<images::ResizeCrop> PlanFor(int image_width, int image_height, int width, int height, const CameraCrop& crop) {
+  TBP_ASSIGN_OR_RETURN(images::ResizeCrop plan, images::PlanResizeCrop(image_width, image_height, width, height));
   if (crop.zoom == 1.0) return plan;
   const int base_top = plan.crop_top;
   plan.scale *= crop.zoom;
@@ -115,12 +115,12 @@ StatusOr<TrainingExample> ExampleSource::Load(nuscenes::Row sample, const Augmen
     for (int c = 0; c < cams; ++c) {
       const nuscenes::CameraFrame cam = db.Camera(row, c);
       TBP_ASSIGN_OR_RETURN(const std::string path, db.FilePath(*cam.sample_data));
-      TBP_ASSIGN_OR_RETURN(cv::Mat image, stages::ReadCameraImage(path));
-      TBP_ASSIGN_OR_RETURN(stages::ResizeCrop plan,
+      TBP_ASSIGN_OR_RETURN(cv::Mat image, images::ReadCameraImage(path));
+      TBP_ASSIGN_OR_RETURN(images::ResizeCrop plan,
                            PlanFor(image.cols, image.rows, spec_.image_width, spec_.image_height, crops[c]));
       const std::array<double, 9> adjusted =
-          stages::PreparedIntrinsics(cam.calibrated_sensor->camera_intrinsic, cam.sample_data->width, image.cols, plan);
-      ex.images[f][c] = stages::PrepareImage(image, plan, spec_.mean, spec_.std);
+          images::PreparedIntrinsics(cam.calibrated_sensor->camera_intrinsic, cam.sample_data->width, image.cols, plan);
+      ex.images[f][c] = images::PrepareImage(image, plan, spec_.mean, spec_.std);
       for (int i = 0; i < 9; ++i) ex.intrinsics[f][c][i / 3][i % 3] = adjusted[i];
       ex.sensor_to_ego[f][c] =
           geometry::Matrix4dToTensor(nuscenes::SensorToEgo(*cam.calibrated_sensor).Matrix(), torch::kFloat);

@@ -21,19 +21,19 @@
 // (--resume reruns it).
 // Exit codes: 0 all runs done; 1 a run failed (the table lists the others); 2 bad command
 // line, config or resume; 130/143 interrupted (the table shows what finished).
-#include <google/protobuf/text_format.h>
-
 #include <algorithm>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
-#include <sstream>
+#include <optional>
 
+#include "apps/tbp/ablation_setup.h"
 #include "apps/tbp/ablation_table.h"
 #include "apps/tbp/commands.h"
 #include "apps/tbp/evaluation_graph.h"
+#include "apps/tbp/graph_flags.h"
 #include "apps/tbp/interrupt.h"
 #include "apps/tbp/training_job.h"
 #include "core/graph_config.h"
@@ -45,132 +45,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
-
-struct AblateArgs {
-  GraphSources base;
-  std::vector<std::string> overlays;
-  std::string config;
-  std::vector<std::string> train_sets;
-  std::string dataroot, version = "v1.0-trainval", split, val_split, out;
-  bool no_base = false;
-  int seeds = 1;
-  bool resume = false;
-  RankArgs rank_args;
-};
-
-struct Variant {
-  std::string name;     // folder and row name
-  std::string overlay;  // empty for the base
-  GraphConfig config;
-};
-
-// What the table is of: a resumed ablation must be the same one.
-Json SetupRecord(const AblateArgs& args, const TrainOptions& options) {
-  auto absolute = [](const std::string& p) { return p.empty() ? p : fs::absolute(p).lexically_normal().string(); };
-  Json overlays = Json::array();
-  for (const std::string& o : args.overlays) overlays.push_back(absolute(o));
-  std::string train_options;
-  google::protobuf::TextFormat::PrintToString(options, &train_options);
-  return {{"base", absolute(args.base.graph_path)},
-          {"overlays", overlays},
-          {"sets", args.base.sets},
-          {"no_base", args.no_base},
-          {"seeds", args.seeds},
-          {"train_options", train_options},
-          {"dataroot", absolute(args.dataroot)},
-          {"version", args.version},
-          {"split", args.split},
-          {"val_split", args.val_split}};
-}
-
-// Writes the setup of a new ablation, or checks a resumed one against it. Empty = go on.
-std::string PrepareOutFolder(const AblateArgs& args, const Json& setup) {
-  const fs::path path = fs::path(args.out) / "ablation_setup.json";
-  std::error_code ec;
-  if (!args.resume) {
-    if (fs::exists(path, ec)) {
-      return path.string() + " exists: " + args.out +
-             " holds an ablation; pass --resume to continue it, or choose another --out";
-    }
-    fs::create_directories(args.out, ec);
-    Status s = WriteFileAtomically(path.string(), setup.dump(2) + "\n");
-    return s.ok() ? "" : std::string(s.message());
-  }
-  std::ifstream in(path);
-  if (!in) return "--resume: " + path.string() + " does not exist (no ablation to continue there)";
-  const Json saved = Json::parse(in, nullptr, false);
-  if (saved.is_discarded() || !saved.is_object()) return "--resume: " + path.string() + " is not valid JSON";
-  for (const auto& [key, value] : setup.items()) {
-    if (!saved.contains(key) || saved[key] != value) {
-      return "--resume: '" + key + "' differs from the ablation in " + path.string() + " (it was " +
-             (saved.contains(key) ? saved[key].dump() : "absent") + ", now " + value.dump() +
-             "); resume with the same command line, or choose another --out";
-    }
-  }
-  return "";
-}
-
-fs::path RunDir(const AblateArgs& args, const std::string& variant, long long seed) {
-  return fs::path(args.out) / variant / ("seed_" + std::to_string(seed));
-}
-
-// The variant's graph for seed offset k: every model part's first weights drawn with its
-// own init seed + k.
-StatusOr<GraphConfig> WithInitSeedOffset(GraphConfig config, int k) {
-  if (k == 0) return config;
-  std::vector<std::string> sets;
-  for (const NodeConfig& node : config.node()) {
-    TBP_ASSIGN_OR_RETURN(auto options, UnpackNodeOptions(node));
-    if (!options) continue;
-    const auto* init = options->GetDescriptor()->FindFieldByName("init");
-    if (init == nullptr || init->type() != google::protobuf::FieldDescriptor::TYPE_MESSAGE) continue;
-    const auto& init_options = options->GetReflection()->GetMessage(*options, init);
-    const auto* seed = init_options.GetDescriptor()->FindFieldByName("seed");
-    if (seed == nullptr) continue;
-    const int64_t value = init_options.GetReflection()->GetInt64(init_options, seed);
-    sets.push_back(node.name() + ".init.seed=" + std::to_string(value + k));
-  }
-  for (const std::string& s : sets) TBP_RETURN_IF_ERROR(ApplySet(&config, s));
-  return config;
-}
-
-Json Identity(const Variant& v) {
-  Json row = {{"variant", v.name}, {"overlay", v.overlay}};
-  for (const NodeConfig& node : v.config.node()) {
-    if (node.node() == "PoseSyncNode") row["bev"] = "PoseSync";
-    if (node.node() == "LiftSplatNode") row["bev"] = "Warp";
-    if (node.node() == "TemporalModelNode") {
-      auto options = UnpackNodeOptions(node);
-      if (options.ok() && *options) {
-        const auto* field = (*options)->GetDescriptor()->FindFieldByName("impl");
-        if (field != nullptr) row["temporal"] = (*options)->GetReflection()->GetString(**options, field);
-      }
-    }
-  }
-  return row;
-}
-
-// --resume: every run folder an earlier invocation started holds its graph as resolved then
-// (graph.pbtxt); a config file edited since would mix two models in one table. Empty = same.
-std::string CheckRunGraphs(const AblateArgs& args, const std::vector<Variant>& variants, const TrainOptions& options) {
-  for (const Variant& v : variants) {
-    for (int k = 0; k < args.seeds; ++k) {
-      const fs::path file = RunDir(args, v.name, options.seed() + k) / "graph.pbtxt";
-      std::ifstream in(file);
-      if (!in) continue;  // not started yet
-      std::stringstream saved;
-      saved << in.rdbuf();
-      StatusOr<std::string> now = ResolvedConfigText(*WithInitSeedOffset(v.config, k));
-      if (!now.ok()) return std::string(now.status().message());
-      if (saved.str() != *now) {
-        return "--resume: " + file.string() + " differs from variant '" + v.name +
-               "' as its configs resolve now (a config file changed since that run started); resume with the "
-               "configs it ran with, or choose another --out";
-      }
-    }
-  }
-  return "";
-}
 
 // The record of a run an earlier invocation trained and evaluated (--resume keeps it); null
 // when there is none or that run failed.
@@ -187,8 +61,8 @@ Json FinishedEarlier(const fs::path& dir) {
 // those cells empty and says so, the run itself stands.
 void ScoreFlowWarped(const std::string& who, const GraphConfig& graph, const fs::path& dir) {
   GraphConfig evaluated = graph;
-  stages::EvaluationSettings settings;  // for the grid's cell size
-  if (!stages::AddEvaluationNodes(&evaluated, &settings).ok()) return;
+  EvaluationSettings settings;  // for the grid's cell size
+  if (!AddEvaluationNodes(&evaluated, &settings).ok()) return;
   const fs::path eval = dir / "eval";
   std::error_code ignored;
   fs::remove_all(eval / "flow_warp", ignored);  // a failure below must not leave an older score
@@ -294,177 +168,211 @@ void WriteTables(const AblateArgs& args, const Json& rows) {
   }
 }
 
-int AblateMain(AblateArgs args) {
-  const auto dirs = DefaultPluginDirs();
-  args.base.plugin_dirs.insert(args.base.plugin_dirs.end(), dirs.begin(), dirs.end());
-  if (args.seeds < 1) {
-    std::cerr << "tbp ablate: --seeds must be at least 1 (got " << args.seeds << ")\n";
-    return 2;
+// What every run of the ablation shares, and how far it has got.
+struct Ablation {
+  const AblateArgs& args;
+  const TrainOptions& options;
+  const Ranks& ranks;
+  const std::string who;
+  const bool prints;          // rank 0: decides which runs are kept, records, writes the tables, prints
+  const size_t total;         // runs in all
+  size_t position = 0;        // the run under way, 1-based; counted on every rank, it names their agreements
+  Json rows = Json::array();  // the finished variants' rows
+  int worst = 0;              // the exit code so far: 1 once a run did not finish
+};
+
+// One variant's runs, as they finish.
+struct VariantRuns {
+  const Variant& variant;
+  Json runs = Json::array();
+};
+
+// One (variant, seed) run: its seed offset, training options (seed + k) and folder.
+struct SeedRun {
+  int k = 0;
+  TrainOptions options;
+  fs::path dir;
+};
+
+// An ablation that stops at this variant's `last` run: rank 0 writes the table of the
+// finished variants plus this one's runs so far.
+void WriteTablesWith(const Ablation& a, const VariantRuns& v, const Json& last) {
+  if (!a.prints) return;
+  Json partial_runs = v.runs, partial_rows = a.rows;
+  partial_runs.push_back(last);
+  partial_rows.push_back(VariantRow(VariantIdentity(v.variant), partial_runs));
+  WriteTables(a.args, partial_rows);
+}
+
+// Rank 0's plan for a run: the record of a run kept from earlier, or whether to resume its
+// training.
+Json PlanRun(const Ablation& a, const Variant& v, const SeedRun& run) {
+  std::error_code ec;
+  Json kept = a.args.resume ? FinishedEarlier(run.dir) : Json();
+  if (!kept.is_null() && !kept.contains("vpq_flow_warp")) {
+    // Kept from an ablation made before the flow-warped columns: score them now.
+    ScoreFlowWarped(a.who, v.config, run.dir);
+    const Json fresh = RunRecord(run.dir.string(), run.options.seed(), 0);
+    for (const char* key : {"iou_flow_warp", "vpq_flow_warp"}) {
+      if (fresh.contains(key)) kept[key] = fresh[key];
+    }
+    if (Status s = WriteFileAtomically((run.dir / "ablate_run.json").string(), kept.dump(2) + "\n"); !s.ok()) {
+      std::cerr << a.who << ": " << s.message() << "\n";
+    }
   }
-  auto options = LoadTrainOptions(args.config, args.train_sets);
+  return Json{{"kept", kept}, {"resume_training", a.args.resume && fs::exists(run.dir / "train_state.pt", ec)}};
+}
+
+// Rank 0's plan on every rank. Rank 0's backfill in PlanRun may take a while at paper scale:
+// the others wait for it without a deadline (as long as rank 0's heartbeat goes on).
+StatusOr<Json> AgreeOnPlan(const Ablation& a, const Variant& v, const SeedRun& run) {
+  Json plan;
+  if (a.prints) plan = PlanRun(a, v, run);
+  if (a.args.resume && a.ranks.launched()) {
+    TBP_RETURN_IF_ERROR(a.ranks.group->WaitForEveryRank("ablation run plan"));
+  }
+  return FromRankZero(a.ranks, plan, "ablation run plan");
+}
+
+// Rank 0 re-scores a finished run flow-warped; the others wait (seconds here, longer at paper
+// scale: no deadline).
+Status RescoreFlowWarped(const Ablation& a, const Variant& v, const SeedRun& run) {
+  if (a.prints) ScoreFlowWarped(a.who, v.config, run.dir);
+  if (a.ranks.launched()) return a.ranks.group->WaitForEveryRank("flow-warp re-scoring");
+  return OkStatus();
+}
+
+// The run's record as every rank agreed it ended; rank 0's is read from its folder and kept
+// in <run>/ablate_run.json.
+Json RecordRun(const Ablation& a, const SeedRun& run, int code) {
+  Json record = Json{{"exit_code", code}};
+  if (a.prints) {
+    record = RunRecord(run.dir.string(), run.options.seed(), code);
+    if (Status s = WriteFileAtomically((run.dir / "ablate_run.json").string(), record.dump(2) + "\n"); !s.ok()) {
+      std::cerr << a.who << ": " << s.message() << "\n";
+      record["exit_code"] = 1;  // unrecorded: --resume would not know it finished
+    }
+  }
+  return record;
+}
+
+// Interrupted, or failed under torchrun (a failed rank may have closed the process group, so
+// no further run could train): every rank stops here, as they agreed. Returns the exit code
+// the ablation stops with, or nullopt to go on.
+std::optional<int> StopAfter(const Ablation& a, const VariantRuns& v, const SeedRun& run, const RunEnd& end,
+                             const Json& record) {
+  const bool failed = end.code == 1 || end.code == 2;
+  if (end.signal == 0 && !(failed && a.ranks.launched())) return std::nullopt;
+  WriteTablesWith(a, v, record);
+  if (a.prints) {
+    std::cerr << a.who << ": '" << v.variant.name << "' seed " << run.options.seed()
+              << (end.signal != 0 ? std::string(" was interrupted by ") + SignalName(end.signal)
+                                  : " exited " + std::to_string(end.code) +
+                                        "; under torchrun the ablation "
+                                        "stops at a failed run")
+              << "; the same command with --resume continues it\n";
+  }
+  return end.signal != 0 ? 128 + end.signal : 1;
+}
+
+// A run no earlier invocation finished: trains and evaluates it, agrees with the other ranks
+// on how it ended and records it into *record. Returns the exit code the ablation stops with,
+// or nullopt to go on.
+std::optional<int> TrainAndRecord(const Ablation& a, const VariantRuns& v, const SeedRun& run, bool resume_training,
+                                  Json* record) {
+  const Variant& variant = v.variant;
+  const std::string graph_path = variant.overlay.empty() ? a.args.base.graph_path : variant.overlay;
+  const int own = TrainAndEvaluate(a.args, variant.name, *WithInitSeedOffset(variant.config, run.k), graph_path,
+                                   run.options, run.dir, resume_training, a.ranks);
+  StatusOr<RunEnd> end = AgreeOnRunEnd(a.ranks, own, "tbp ablate run " + std::to_string(a.position));
+  if (!end.ok()) {
+    std::cerr << a.who << ": " << end.status().message() << "\n";
+    // What this rank knows, so the table still lists the run.
+    if (a.prints) WriteTablesWith(a, v, RunRecord(run.dir.string(), run.options.seed(), own != 0 ? own : 1));
+    return 1;
+  }
+  if (end->code == 0 || end->code == 3) {
+    if (Status s = RescoreFlowWarped(a, variant, run); !s.ok()) {
+      std::cerr << a.who << ": " << s.message() << "\n";
+      return 1;
+    }
+  }
+  *record = RecordRun(a, run, end->code);
+  return StopAfter(a, v, run, *end, *record);
+}
+
+// The ablation's run of seed offset k of the variant: kept from earlier or trained now, its
+// record added to the variant's runs. Returns the exit code the ablation stops with, or nullopt
+// to go on.
+std::optional<int> RunSeed(Ablation& a, VariantRuns& v, int k) {
+  SeedRun run{k, a.options, {}};
+  run.options.set_seed(a.options.seed() + k);
+  run.dir = RunDir(a.args, v.variant.name, run.options.seed());
+  StatusOr<Json> agreed = AgreeOnPlan(a, v.variant, run);
+  if (!agreed.ok()) {
+    std::cerr << a.who << ": " << agreed.status().message() << "\n";
+    return 1;
+  }
+  ++a.position;  // on every rank: it names the run's agreement in TrainAndRecord
+  if (a.prints) {
+    std::cout << a.who << ": run " << a.position << "/" << a.total << ": '" << v.variant.name << "' seed "
+              << run.options.seed() << ((*agreed)["kept"].is_null() ? "" : ": finished earlier, kept") << std::endl;
+  }
+  Json record = (*agreed)["kept"];
+  if (record.is_null()) {
+    if (std::optional<int> stop = TrainAndRecord(a, v, run, (*agreed)["resume_training"].get<bool>(), &record)) {
+      return stop;
+    }
+  }
+  if (record.value("exit_code", 1) != 0) a.worst = 1;
+  v.runs.push_back(record);
+  return std::nullopt;
+}
+
+int AblateMain(AblateArgs args) {
+  args.base = WithDefaultPluginDirs(args.base);
+  StatusOr<TrainOptions> options = LoadAblationOptions(&args);
   if (!options.ok()) {
     std::cerr << "tbp ablate: " << options.status().message() << "\n";
     return 2;
   }
-  if (args.val_split.empty()) args.val_split = options->val_split();
-  if (args.val_split.empty()) {
-    std::cerr << "tbp ablate: no validation split: pass --val-split or set val_split in the training options\n";
+  StatusOr<std::vector<Variant>> variants = ResolveVariants(args);
+  if (!variants.ok()) {
+    std::cerr << "tbp ablate: " << variants.status().message() << "\n";
     return 2;
-  }
-  options->set_val_split(args.val_split);
-  std::vector<Variant> variants;
-  if (!args.no_base) variants.push_back({fs::path(args.base.graph_path).stem().string(), "", {}});
-  for (const std::string& o : args.overlays) variants.push_back({fs::path(o).stem().string(), o, {}});
-  for (size_t i = 0; i < variants.size(); ++i) {
-    for (size_t j = 0; j < i; ++j) {
-      if (variants[i].name == variants[j].name) {
-        std::cerr << "tbp ablate: two variants are named '" << variants[i].name << "' (" << variants[j].overlay << ", "
-                  << variants[i].overlay << "); rename one file\n";
-        return 2;
-      }
-    }
-  }
-  // Resolve every variant and seed before training any, so a bad overlay fails in seconds.
-  for (Variant& v : variants) {
-    GraphSources sources = args.base;
-    if (!v.overlay.empty()) sources.overlay_paths.push_back(v.overlay);
-    auto config = ResolveGraph(sources);
-    Status seeded = config.ok() ? WithInitSeedOffset(*config, args.seeds - 1).status() : config.status();
-    if (!seeded.ok()) {
-      std::cerr << "tbp ablate: variant '" << v.name << "': " << seeded.message() << "\n";
-      return 2;
-    }
-    v.config = *config;
   }
   StatusOr<Ranks> ranks = ConnectRanks(args.rank_args);
   if (!ranks.ok()) {
     std::cerr << "tbp ablate: " << ranks.status().message() << "\n";
     return 2;
   }
-  const std::string who = Who("tbp ablate", *ranks);
-  const bool prints = ranks->prints();
+  Ablation a{args,
+             *options,
+             *ranks,
+             Who("tbp ablate", *ranks),
+             ranks->prints(),
+             variants->size() * static_cast<size_t>(args.seeds)};
   std::string problem;
-  if (prints) {
-    problem = PrepareOutFolder(args, SetupRecord(args, *options));
-    if (problem.empty() && args.resume) problem = CheckRunGraphs(args, variants, *options);
-  }
+  if (a.prints) problem = PrepareAblationFolder(args, *variants, *options);
   StatusOr<Json> prepared = FromRankZero(*ranks, problem, "ablation folder check");
   if (!prepared.ok() || !prepared->get<std::string>().empty()) {
-    std::cerr << who << ": " << (prepared.ok() ? prepared->get<std::string>() : prepared.status().message()) << "\n";
+    std::cerr << a.who << ": " << (prepared.ok() ? prepared->get<std::string>() : prepared.status().message()) << "\n";
     return 2;
   }
   InstallInterruptHandlers();
-  Json rows = Json::array();
-  int worst = 0;
-  const size_t total = variants.size() * static_cast<size_t>(args.seeds);
-  size_t position = 0;
-  for (const Variant& v : variants) {
-    Json runs = Json::array();
-    // An ablation that stops at this variant's `last` run: rank 0 writes the table of the
-    // finished variants plus this one's runs so far.
-    auto write_tables_with = [&](const Json& last) {
-      if (!prints) return;
-      Json partial_runs = runs, partial_rows = rows;
-      partial_runs.push_back(last);
-      partial_rows.push_back(VariantRow(Identity(v), partial_runs));
-      WriteTables(args, partial_rows);
-    };
+  for (const Variant& v : *variants) {
+    VariantRuns runs{v};
     for (int k = 0; k < args.seeds; ++k) {
-      TrainOptions seeded = *options;
-      seeded.set_seed(options->seed() + k);
-      const fs::path dir = RunDir(args, v.name, seeded.seed());
-      const std::string graph_path = v.overlay.empty() ? args.base.graph_path : v.overlay;
-      Json plan;  // rank 0's: the record of a run kept from earlier, or whether to resume its training
-      if (prints) {
-        std::error_code ec;
-        Json kept = args.resume ? FinishedEarlier(dir) : Json();
-        if (!kept.is_null() && !kept.contains("vpq_flow_warp")) {
-          // Kept from an ablation made before the flow-warped columns: score them now.
-          ScoreFlowWarped(who, v.config, dir);
-          const Json fresh = RunRecord(dir.string(), seeded.seed(), 0);
-          for (const char* key : {"iou_flow_warp", "vpq_flow_warp"}) {
-            if (fresh.contains(key)) kept[key] = fresh[key];
-          }
-          if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), kept.dump(2) + "\n"); !s.ok()) {
-            std::cerr << who << ": " << s.message() << "\n";
-          }
-        }
-        plan = {{"kept", kept}, {"resume_training", args.resume && fs::exists(dir / "train_state.pt", ec)}};
-      }
-      // The backfill above is rank 0's alone and may take a while at paper scale: the others
-      // wait for it without a deadline (as long as rank 0's heartbeat goes on).
-      if (args.resume && ranks->launched()) {
-        if (Status s = ranks->group->WaitForEveryRank("ablation run plan"); !s.ok()) {
-          std::cerr << who << ": " << s.message() << "\n";
-          return 1;
-        }
-      }
-      StatusOr<Json> agreed = FromRankZero(*ranks, plan, "ablation run plan");
-      if (!agreed.ok()) {
-        std::cerr << who << ": " << agreed.status().message() << "\n";
-        return 1;
-      }
-      ++position;  // on every rank: it names the run's agreement below
-      if (prints) {
-        std::cout << who << ": run " << position << "/" << total << ": '" << v.name << "' seed " << seeded.seed()
-                  << ((*agreed)["kept"].is_null() ? "" : ": finished earlier, kept") << std::endl;
-      }
-      Json record = (*agreed)["kept"];
-      if (record.is_null()) {
-        const int own = TrainAndEvaluate(args, v.name, *WithInitSeedOffset(v.config, k), graph_path, seeded, dir,
-                                         (*agreed)["resume_training"].get<bool>(), *ranks);
-        StatusOr<RunEnd> end = AgreeOnRunEnd(*ranks, own, "tbp ablate run " + std::to_string(position));
-        if (!end.ok()) {
-          std::cerr << who << ": " << end.status().message() << "\n";
-          // What this rank knows, so the table still lists the run.
-          if (prints) write_tables_with(RunRecord(dir.string(), seeded.seed(), own != 0 ? own : 1));
-          return 1;
-        }
-        if (end->code == 0 || end->code == 3) {
-          if (prints) ScoreFlowWarped(who, v.config, dir);
-          // Rank 0's re-scoring takes seconds here, longer at paper scale: no deadline.
-          if (ranks->launched()) {
-            if (Status s = ranks->group->WaitForEveryRank("flow-warp re-scoring"); !s.ok()) {
-              std::cerr << who << ": " << s.message() << "\n";
-              return 1;
-            }
-          }
-        }
-        record = Json{{"exit_code", end->code}};
-        if (prints) {
-          record = RunRecord(dir.string(), seeded.seed(), end->code);
-          if (Status s = WriteFileAtomically((dir / "ablate_run.json").string(), record.dump(2) + "\n"); !s.ok()) {
-            std::cerr << who << ": " << s.message() << "\n";
-            record["exit_code"] = 1;  // unrecorded: --resume would not know it finished
-          }
-        }
-        // Interrupted, or failed under torchrun (a failed rank may have closed the process
-        // group, so no further run could train): every rank stops here, as they agreed.
-        const bool failed = end->code == 1 || end->code == 2;
-        if (end->signal != 0 || (failed && ranks->launched())) {
-          write_tables_with(record);
-          if (prints) {
-            std::cerr << who << ": '" << v.name << "' seed " << seeded.seed()
-                      << (end->signal != 0 ? std::string(" was interrupted by ") + SignalName(end->signal)
-                                           : " exited " + std::to_string(end->code) +
-                                                 "; under torchrun the ablation "
-                                                 "stops at a failed run")
-                      << "; the same command with --resume continues it\n";
-          }
-          return end->signal != 0 ? 128 + end->signal : 1;
-        }
-      }
-      if (record.value("exit_code", 1) != 0) worst = 1;
-      runs.push_back(record);
+      if (std::optional<int> stop = RunSeed(a, runs, k)) return *stop;
     }
-    rows.push_back(VariantRow(Identity(v), runs));
-    if (prints) WriteTables(args, rows);  // after every variant: a long ablation shows its table as it goes
+    a.rows.push_back(VariantRow(VariantIdentity(v), runs.runs));
+    if (a.prints) WriteTables(args, a.rows);  // after every variant: a long ablation shows its table as it goes
   }
-  if (prints) {
-    std::cout << AblationMarkdown(rows, args.val_split) << "tables: " << (fs::path(args.out) / "ablation.md").string()
+  if (a.prints) {
+    std::cout << AblationMarkdown(a.rows, args.val_split) << "tables: " << (fs::path(args.out) / "ablation.md").string()
               << ", " << (fs::path(args.out) / "ablation.json").string() << "\n";
   }
-  return worst;
+  return a.worst;
 }
 
 }  // namespace
@@ -473,10 +381,12 @@ void AddAblateCommand(CLI::App& app, int* exit_code) {
   auto* cmd =
       app.add_subcommand("ablate", "Train and evaluate graph variants with one budget; write the ablation table");
   static AblateArgs args;
-  cmd->add_option("--base", args.base.graph_path, "Base graph (.pbtxt); its own row unless --no-base")->required();
-  cmd->add_option("--overlay", args.overlays,
-                  "One variant per overlay, merged into the base (e.g. configs/ablations/*.pbtxt)");
-  cmd->add_option("--set", args.base.sets, "Override one graph field in every variant: node.field=value");
+  GraphFlagTexts texts;
+  texts.graph_flag = "--base";
+  texts.graph = "Base graph (.pbtxt); its own row unless --no-base";
+  texts.overlay = "One variant per overlay, merged into the base (e.g. configs/ablations/*.pbtxt)";
+  texts.set = "Override one graph field in every variant: node.field=value";
+  AddGraphFlags(cmd, &args.base, texts, /*overlay_paths=*/&args.overlays);
   cmd->add_option("--config", args.config, "Training options (tbp.TrainOptions text), the same for every variant");
   cmd->add_option("--train-set", args.train_sets, "Override one training option: field.sub=value");
   cmd->add_option("--dataroot", args.dataroot, "nuScenes root")->required();

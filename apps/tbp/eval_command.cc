@@ -18,6 +18,7 @@
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/evaluation_graph.h"
+#include "apps/tbp/graph_flags.h"
 #include "apps/tbp/interrupt.h"
 #include "apps/tbp/shard_merge.h"
 #include "core/graph_config.h"
@@ -46,8 +47,7 @@ std::string ParamOf(const std::vector<std::string>& params, const std::string& k
 }
 
 int EvalMain(EvalArgs args) {
-  const auto dirs = DefaultPluginDirs();
-  args.sources.plugin_dirs.insert(args.sources.plugin_dirs.end(), dirs.begin(), dirs.end());
+  args.sources = WithDefaultPluginDirs(args.sources);
   if (args.profile) args.sources.sets.push_back("profiler.enabled=true");
   if (args.warp != "fiery" && args.warp != "rigid") {
     std::cerr << "tbp eval: --warp must be fiery or rigid, got '" << args.warp << "'\n";
@@ -89,10 +89,10 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
                 const std::vector<std::string>& params, const EvalOptions& options, const Ranks* ranks) {
   const ShardId shard = ranks ? ranks->shard : ShardId{};
   const bool launched = ranks && ranks->launched();
-  stages::EvaluationSettings settings;
+  EvaluationSettings settings;
   settings.warp = options.rigid_warp ? LabelsNodeOptions::RIGID : LabelsNodeOptions::FIERY;
   if (options.flow_warp_instances) settings.future_instances = PostprocessOptions::FLOW_WARP;
-  if (Status s = stages::AddEvaluationNodes(&config, &settings); !s.ok()) {
+  if (Status s = AddEvaluationNodes(&config, &settings); !s.ok()) {
     std::cerr << who << ": " << graph_path << ": " << s.message() << "\n";
     return 2;
   }
@@ -154,9 +154,9 @@ int ExecuteEval(const std::string& who, GraphConfig config, const std::string& g
 void AddEvalCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("eval", "Run a TBP-Former graph and score it (post-processing, labels, IoU/VPQ)");
   static EvalArgs args;
-  cmd->add_option("--graph", args.sources.graph_path, "TBP-Former graph config (.pbtxt)")->required();
-  cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
-  cmd->add_option("--set", args.sources.sets, "Override one field: node.field=value");
+  GraphFlagTexts texts;
+  texts.graph = "TBP-Former graph config (.pbtxt)";
+  AddGraphFlags(cmd, &args.sources, texts);
   cmd->add_option("--out", args.out, "Output folder")->required();
   cmd->add_option("--warp", args.warp, "Future labels into the present: fiery (protocol) or rigid")
       ->capture_default_str();
@@ -168,13 +168,9 @@ void AddEvalCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--visualize", args.visualize, "Also draw DIR/pictures/<token>.png and a video per scene");
   cmd->add_flag("--resume", args.resume,
                 "Go on with the eval in --out: skip the scenes it finished; metrics.json covers both parts");
-  cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
+  AddParamFlag(cmd, &args.params);
   AddRankOptions(cmd, &args.rank_args, /*with_shard=*/true);
-  for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {
-    cmd->add_option_function<std::string>(
-        std::string("--") + key, [key](const std::string& v) { args.params.push_back(std::string(key) + "=" + v); },
-        std::string("Same as --param ") + key + "=VALUE");
-  }
+  AddParamShorthands(cmd, &args.params);
   cmd->callback([exit_code] { *exit_code = EvalMain(args); });
 }
 

@@ -1,11 +1,12 @@
 #include "apps/tbp/evaluation_graph.h"
 
 #include "core/graph_config.h"
+#include "core/node_lookup.h"
 #include "stages/common/common_options.pb.h"
 #include "stages/postprocess/postprocess_options.pb.h"
 #include "stages/temporal_model/temporal_model_options.pb.h"
 
-namespace tbp::stages {
+namespace tbp::app {
 namespace {
 
 // The stream behind "TAG:stream" of `node` for `tag`, or "".
@@ -17,22 +18,10 @@ std::string StreamOf(const google::protobuf::RepeatedPtrField<std::string>& entr
   return "";
 }
 
-StatusOr<const NodeConfig*> OnlyNodeOfType(const GraphConfig& config, const std::string& type) {
-  const NodeConfig* found = nullptr;
-  for (const NodeConfig& n : config.node()) {
-    if (n.node() != type) continue;
-    TBP_RET_CHECK(found == nullptr, "tbp eval needs exactly one " << type << "; the graph has '" << found->name()
-                                                                  << "' and '" << n.name() << "'");
-    found = &n;
-  }
-  TBP_RET_CHECK(found != nullptr, "tbp eval needs a " << type << " in the graph; '" << config.name() << "' has none");
-  return found;
-}
-
 NodeConfig* AddNode(GraphConfig* config, const std::string& name, const std::string& type) {
   NodeConfig* n = config->add_node();
   n->set_name(name);
-  n->set_node(type);
+  n->set_type(type);
   return n;
 }
 
@@ -43,9 +32,9 @@ Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings) {
     TBP_RET_CHECK(n.name().rfind("eval_", 0) != 0,
                   "node name '" << n.name() << "' is reserved for the nodes tbp eval adds (eval_*)");
   }
-  TBP_ASSIGN_OR_RETURN(const NodeConfig* source, OnlyNodeOfType(*config, "NuScenesSourceNode"));
-  TBP_ASSIGN_OR_RETURN(const NodeConfig* heads, OnlyNodeOfType(*config, "HeadsNode"));
-  TBP_ASSIGN_OR_RETURN(const NodeConfig* temporal, OnlyNodeOfType(*config, "TemporalModelNode"));
+  TBP_ASSIGN_OR_RETURN(const NodeConfig* source, TheNodeOfType(*config, "NuScenesSourceNode", "tbp eval"));
+  TBP_ASSIGN_OR_RETURN(const NodeConfig* heads, TheNodeOfType(*config, "HeadsNode", "tbp eval"));
+  TBP_ASSIGN_OR_RETURN(const NodeConfig* temporal, TheNodeOfType(*config, "TemporalModelNode", "tbp eval"));
   const std::string sample = StreamOf(source->output_stream(), "SAMPLE");
   const std::string outputs = StreamOf(heads->output_stream(), "OUTPUTS");
   TBP_RET_CHECK(!sample.empty() && !outputs.empty(),
@@ -105,4 +94,4 @@ Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings) {
   return OkStatus();
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::app

@@ -18,7 +18,7 @@
 #include "stages/metrics/metrics_options.pb.h"
 #include "stages/postprocess/postprocess_options.pb.h"
 
-namespace tbp::stages {
+namespace tbp::app {
 
 struct EvaluationSettings {
   LabelsNodeOptions::Warp warp = LabelsNodeOptions::FIERY;
@@ -29,4 +29,4 @@ struct EvaluationSettings {
 
 Status AddEvaluationNodes(GraphConfig* config, EvaluationSettings* settings);
 
-}  // namespace tbp::stages
+}  // namespace tbp::app

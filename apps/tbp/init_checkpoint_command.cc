@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/graph_flags.h"
 #include "core/graph_config.h"
 #include "model/checkpoint.h"
 #include "model/graph_model.h"
@@ -19,14 +20,12 @@ struct InitCheckpointArgs {
 };
 
 int InitCheckpointMain(InitCheckpointArgs args) {
-  const auto dirs = DefaultPluginDirs();
-  args.sources.plugin_dirs.insert(args.sources.plugin_dirs.end(), dirs.begin(), dirs.end());
-  auto config = ResolveGraph(args.sources);
+  auto config = ResolveGraph(WithDefaultPluginDirs(args.sources));
   if (!config.ok()) {
     std::cerr << "tbp init-checkpoint: " << config.status().message() << "\n";
     return 2;
   }
-  auto parts = stages::BuildGraphModel(*config);
+  auto parts = model::BuildGraphModel(*config);
   if (!parts.ok()) {
     std::cerr << "tbp init-checkpoint: " << parts.status().message() << "\n";
     return 1;
@@ -35,14 +34,14 @@ int InitCheckpointMain(InitCheckpointArgs args) {
     std::cerr << "tbp init-checkpoint: graph " << args.sources.graph_path << " has no model nodes\n";
     return 2;
   }
-  stages::CheckpointParts named;
+  model::CheckpointParts named;
   int64_t count = 0;
   for (const auto& p : *parts) {
     named.emplace_back(p.part, p.module.get());
     for (const auto& t : p.module->parameters()) count += t.numel();
     std::cout << p.part << " (node '" << p.node_name << "')\n";
   }
-  if (Status s = stages::WriteCheckpoint(args.out, named); !s.ok()) {
+  if (Status s = model::WriteCheckpoint(args.out, named); !s.ok()) {
     std::cerr << "tbp init-checkpoint: " << s.message() << "\n";
     return 1;
   }
@@ -55,9 +54,7 @@ int InitCheckpointMain(InitCheckpointArgs args) {
 void AddInitCheckpointCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("init-checkpoint", "Write a graph's seeded model weights as one checkpoint");
   static InitCheckpointArgs args;
-  cmd->add_option("--graph", args.sources.graph_path, "Graph config (.pbtxt)")->required();
-  cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
-  cmd->add_option("--set", args.sources.sets, "Override one field: node.field=value");
+  AddGraphFlags(cmd, &args.sources);
   cmd->add_option("--out", args.out, "Checkpoint file to write")->required();
   cmd->callback([exit_code] { *exit_code = InitCheckpointMain(args); });
 }

@@ -20,7 +20,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <mutex>
+#include <optional>
 
 #include "apps/tbp/commands.h"
 #include "apps/tbp/interrupt.h"
@@ -56,54 +58,90 @@ Status WriteSampleLabels(const std::string& dir, const labels::SampleLabelTensor
   return WriteNpy(dir + "/hdmap.npy", hdmap);
 }
 
-int LabelsMain(const LabelsArgs& args) {
+// The split's scenes in the database they come from.
+struct SplitScenes {
+  std::unique_ptr<nuscenes::Database> db;
+  std::vector<nuscenes::Row> scenes;
+};
+
+// Loads the database and the split's scenes; errors are printed (bad input, exit 2).
+std::optional<SplitScenes> LoadSplit(const LabelsArgs& args) {
   auto db = nuscenes::Database::Load(args.dataroot, args.version);
   if (!db.ok()) {
     std::cerr << "tbp labels: " << db.status().message() << "\n";
-    return 2;
+    return std::nullopt;
   }
   auto splits = nuscenes::Splits::Load(args.dataroot, args.version);
   if (!splits.ok()) {
     std::cerr << "tbp labels: " << splits.status().message() << "\n";
-    return 2;
+    return std::nullopt;
   }
   auto scenes = nuscenes::SplitSceneRows(**db, *splits, args.split);
   if (!scenes.ok()) {
     std::cerr << "tbp labels: " << scenes.status().message() << "\n";
-    return 2;
+    return std::nullopt;
   }
+  return SplitScenes{std::move(db).value(), std::move(scenes).value()};
+}
+
+// --warp, --range, --resolution and --keep-invisible as label options; errors are printed
+// (bad input, exit 2).
+std::optional<labels::LabelOptions> LabelOptionsOf(const LabelsArgs& args) {
   if (args.warp != "fiery" && args.warp != "rigid") {
     std::cerr << "tbp labels: --warp must be fiery or rigid, got '" << args.warp << "'\n";
-    return 2;
+    return std::nullopt;
   }
   if (!(args.range > 0) || !(args.resolution > 0) || std::fmod(2 * args.range, args.resolution) > 1e-9) {
     std::cerr << "tbp labels: --range " << args.range << " and --resolution " << args.resolution
               << " must be positive, with 2 * range a multiple of resolution\n";
-    return 2;
+    return std::nullopt;
   }
   labels::LabelOptions options;
   options.grid.x = {-args.range, args.range, args.resolution};
   options.grid.y = {-args.range, args.range, args.resolution};
   if (const std::string problem = geometry::GridProblem(options.grid); !problem.empty()) {
     std::cerr << "tbp labels: --range " << args.range << " --resolution " << args.resolution << ": " << problem << "\n";
-    return 2;
+    return std::nullopt;
   }
   options.warp = args.warp == "rigid" ? labels::WarpMode::kRigid : labels::WarpMode::kFieryExact;
   options.filter_invisible = !args.keep_invisible;
+  return options;
+}
 
-  const nuscenes::WindowedSamples windowed = nuscenes::SamplesWithFullWindow(**db, *scenes);
-  labels::MapCache maps(args.dataroot);
-  std::vector<nlohmann::json> records(windowed.samples.size());
-  std::atomic<int> failed{0};
-  Progress progress("tbp labels " + args.split);
-  progress.Start(static_cast<int64_t>(windowed.samples.size()));
+// What labelling each sample reads; shared by the worker threads.
+struct LabelJob {
+  const LabelsArgs& args;
+  const nuscenes::Database& db;
+  const labels::LabelOptions& options;
+  labels::MapCache* maps;
+};
+
+// One sample's labels and hd map, written to its folder under --out.
+Status LabelSample(const LabelJob& job, nuscenes::Row sample, const std::string& token) {
+  TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(job.db, sample));
+  const auto frames = labels::WindowFrames(job.db, window);
+  TBP_ASSIGN_OR_RETURN(labels::SampleLabelTensors l,
+                       labels::BuildLabelTensors(frames, static_cast<int>(window.past.size()) - 1, job.options));
+  TBP_ASSIGN_OR_RETURN(auto map, job.maps->ForSample(job.db, sample));
+  const at::Tensor hdmap = labels::RasterizeMapTensor(*map, frames[window.past.size() - 1].ego_pose, job.options.grid);
+  return WriteSampleLabels((fs::path(job.args.out) / token).string(), l, hdmap);
+}
+
+// Labels every windowed sample in parallel; returns their manifest records, in sample order.
+// After a failure with --fail-fast, or a signal, the samples not yet begun are recorded
+// as not labelled.
+std::vector<nlohmann::json> LabelSamples(const LabelJob& job, const std::vector<nuscenes::Row>& samples,
+                                         std::atomic<int>* failed) {
+  std::vector<nlohmann::json> records(samples.size());
+  Progress progress("tbp labels " + job.args.split);
+  progress.Start(static_cast<int64_t>(samples.size()));
   InstallInterruptHandlers();
-  tbb::task_arena arena(args.threads > 0 ? args.threads : tbb::task_arena::automatic);
+  tbb::task_arena arena(job.args.threads > 0 ? job.args.threads : tbb::task_arena::automatic);
   arena.execute([&] {
-    tbb::parallel_for(size_t{0}, windowed.samples.size(), [&](size_t k) {
-      const nuscenes::Row sample = windowed.samples[k];
-      const std::string token((*db)->Str((*db)->sample(sample).token));
-      if (args.fail_fast && failed > 0) {
+    tbb::parallel_for(size_t{0}, samples.size(), [&](size_t k) {
+      const nuscenes::Row sample = samples[k];
+      const std::string token(job.db.Str(job.db.sample(sample).token));
+      if (job.args.fail_fast && *failed > 0) {
         records[k] = {{"sample_token", token}, {"status", "failed"}, {"reason", "cancelled by --fail-fast"}};
         return;
       }
@@ -113,28 +151,22 @@ int LabelsMain(const LabelsArgs& args) {
                       {"reason", std::string("interrupted by ") + InterruptSignalName()}};
         return;
       }
-      Status s = CatchExceptions(
-          [&]() -> Status {
-            TBP_ASSIGN_OR_RETURN(nuscenes::Window window, nuscenes::WindowOf(**db, sample));
-            const auto frames = labels::WindowFrames(**db, window);
-            TBP_ASSIGN_OR_RETURN(labels::SampleLabelTensors l,
-                                 labels::BuildLabelTensors(frames, static_cast<int>(window.past.size()) - 1, options));
-            TBP_ASSIGN_OR_RETURN(auto map, maps.ForSample(**db, sample));
-            const at::Tensor hdmap =
-                labels::RasterizeMapTensor(*map, frames[window.past.size() - 1].ego_pose, options.grid);
-            return WriteSampleLabels((fs::path(args.out) / token).string(), l, hdmap);
-          },
-          "sample " + token);
+      Status s = CatchExceptions([&]() -> Status { return LabelSample(job, sample, token); }, "sample " + token);
       records[k] = {{"sample_token", token}, {"status", s.ok() ? "done" : "failed"}};
       if (!s.ok()) {
         records[k]["reason"] = s.ToString();
-        ++failed;
+        ++*failed;
       }
       progress.Tick(!s.ok());
     });
   });
   progress.Finish();
+  return records;
+}
 
+// DIR/manifest.jsonl: the labelled samples' records, then the skipped ones'.
+Status WriteManifest(const LabelsArgs& args, const std::vector<nlohmann::json>& records,
+                     const nuscenes::WindowedSamples& windowed) {
   std::string manifest;
   for (const auto& r : records) manifest += r.dump() + "\n";
   for (const auto& s : windowed.skipped) {
@@ -142,7 +174,20 @@ int LabelsMain(const LabelsArgs& args) {
   }
   std::error_code ignored;
   fs::create_directories(args.out, ignored);
-  if (Status s = WriteFileAtomically((fs::path(args.out) / "manifest.jsonl").string(), manifest); !s.ok()) {
+  return WriteFileAtomically((fs::path(args.out) / "manifest.jsonl").string(), manifest);
+}
+
+int LabelsMain(const LabelsArgs& args) {
+  std::optional<SplitScenes> split = LoadSplit(args);
+  if (!split) return 2;
+  const std::optional<labels::LabelOptions> options = LabelOptionsOf(args);
+  if (!options) return 2;
+  const nuscenes::WindowedSamples windowed = nuscenes::SamplesWithFullWindow(*split->db, split->scenes);
+  labels::MapCache maps(args.dataroot);
+  std::atomic<int> failed{0};
+  const std::vector<nlohmann::json> records =
+      LabelSamples({args, *split->db, *options, &maps}, windowed.samples, &failed);
+  if (Status s = WriteManifest(args, records, windowed); !s.ok()) {
     std::cerr << "tbp labels: " << s.message() << "\n";
     return 1;
   }

@@ -82,7 +82,7 @@ void AddListCommand(CLI::App& app, int* exit_code) {
       std::cout << "  " << name << "  [" << c.ConcurrencyText() << (c.gathers_parts() ? ", gathers parts" : "") << "; "
                 << info->origin << "]\n";
       if (!c.doc().empty()) std::cout << "    " << c.doc() << "\n";
-      if (const stages::ModelPartInfo* part = stages::ModelPartRegistry::Global().Find(name)) {
+      if (const model::ModelPartInfo* part = model::ModelPartRegistry::Global().Find(name)) {
         std::cout << "    model part " << part->part << " (its checkpoint prefix; trained by tbp train)\n";
       }
       PrintPorts("in ", c.inputs());

@@ -34,6 +34,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <tuple>
 
 #include "apps/tbp/commands.h"
@@ -203,51 +204,71 @@ int MergeMain(const MetricsArgs& args) {
   return code;
 }
 
-int MetricsMain(const MetricsArgs& args) {
-  if (!args.merge.empty()) return MergeMain(args);
+// How every sample is scored: the metric options and the post-processing of raw heads.
+struct Scoring {
+  eval::MetricOptions options;
+  eval::PostprocessParams postprocess;
+};
+
+// The command line's folders and numbers, checked; errors are printed (exit 2).
+std::optional<Scoring> ScoringOf(const MetricsArgs& args) {
   if (args.pred.empty() || args.gt.empty()) {
     std::cerr << "tbp metrics: --pred and --gt are required (or --merge DIR...)\n";
-    return 2;
+    return std::nullopt;
   }
   for (const auto& [flag, dir] : {std::pair<const char*, std::string>{"--pred", args.pred}, {"--gt", args.gt}}) {
     if (!fs::is_directory(dir)) {
       std::cerr << "tbp metrics: " << flag << " folder '" << dir << "' does not exist\n";
-      return 2;
+      return std::nullopt;
     }
   }
   if (!(args.resolution > 0) || !(args.short_range > 0)) {
     std::cerr << "tbp metrics: --resolution and --short-range must be positive\n";
-    return 2;
+    return std::nullopt;
   }
   if (!(args.postprocess.centre_threshold >= 0) || args.postprocess.nms_kernel < 1 ||
       args.postprocess.nms_kernel % 2 == 0) {
     std::cerr << "tbp metrics: --centre-threshold must be at least 0 and --nms-kernel a positive odd number (got "
               << args.postprocess.centre_threshold << ", " << args.postprocess.nms_kernel << ")\n";
-    return 2;
+    return std::nullopt;
   }
   StatusOr<bool> flow_warp = ParseFlowWarp(args.future_instances);
   if (!flow_warp.ok()) {
     std::cerr << "tbp metrics: " << flow_warp.status().message() << "\n";
-    return 2;
+    return std::nullopt;
   }
-  eval::PostprocessParams postprocess = args.postprocess;
-  if (*flow_warp) postprocess.future = eval::PostprocessParams::FutureInstances::kFlowWarp;
-  eval::MetricOptions options;
-  options.resolution = args.resolution;
-  options.short_range_m = args.short_range;
+  Scoring scoring;
+  scoring.postprocess = args.postprocess;
+  if (*flow_warp) scoring.postprocess.future = eval::PostprocessParams::FutureInstances::kFlowWarp;
+  scoring.options.resolution = args.resolution;
+  scoring.options.short_range_m = args.short_range;
+  return scoring;
+}
 
-  const std::vector<std::string> gt_tokens = TokenDirs(args.gt), pred_tokens = TokenDirs(args.pred, /*npy_only=*/true);
+// The tokens both folders hold, and why each other one is not scored.
+struct TokenMatch {
   std::vector<std::string> both;
-  std::set_intersection(gt_tokens.begin(), gt_tokens.end(), pred_tokens.begin(), pred_tokens.end(),
-                        std::back_inserter(both));
   std::map<std::string, std::string> not_scored;  // token -> reason, sorted by token
+};
+
+TokenMatch MatchTokens(const MetricsArgs& args) {
+  const std::vector<std::string> gt_tokens = TokenDirs(args.gt), pred_tokens = TokenDirs(args.pred, /*npy_only=*/true);
+  TokenMatch match;
+  std::set_intersection(gt_tokens.begin(), gt_tokens.end(), pred_tokens.begin(), pred_tokens.end(),
+                        std::back_inserter(match.both));
   for (const auto& t : gt_tokens) {
-    if (!std::binary_search(both.begin(), both.end(), t)) not_scored[t] = "no prediction folder";
+    if (!std::binary_search(match.both.begin(), match.both.end(), t)) match.not_scored[t] = "no prediction folder";
   }
   for (const auto& t : pred_tokens) {
-    if (!std::binary_search(both.begin(), both.end(), t)) not_scored[t] = "no ground-truth folder";
+    if (!std::binary_search(match.both.begin(), match.both.end(), t)) match.not_scored[t] = "no ground-truth folder";
   }
+  return match;
+}
 
+// Scores the tokens in parallel (--threads); after a signal the ones not yet begun are left
+// unscored.
+std::vector<SampleResult> ScoreTokens(const MetricsArgs& args, const std::vector<std::string>& both,
+                                      const Scoring& scoring) {
   std::vector<SampleResult> results(both.size());
   InstallInterruptHandlers();
   tbb::task_arena arena(args.threads > 0 ? args.threads : tbb::task_arena::automatic);
@@ -256,29 +277,41 @@ int MetricsMain(const MetricsArgs& args) {
       if (InterruptSignal() != 0) return;
       const Status s = CatchExceptions(
           [&] {
-            results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], options, postprocess);
+            results[k] = ScoreToken(fs::path(args.pred) / both[k], fs::path(args.gt) / both[k], scoring.options,
+                                    scoring.postprocess);
             return OkStatus();
           },
           "scoring " + both[k]);
       if (!s.ok()) results[k].error = s.message();
     });
   });
-  if (InterruptSignal() != 0) {
-    std::cerr << "tbp metrics: interrupted by " << InterruptSignalName() << ": no " << args.out
-              << " written (it would score part of the folders)\n";
-    return 128 + InterruptSignal();
-  }
-  // Summed in token order, so the floating-point IoU sums do not depend on scheduling.
+  return results;
+}
+
+// The scored samples' counts and the notes on hd maps that could not be scored.
+struct Totals {
   eval::MetricCounts total;
   std::vector<std::string> hd_notes;
-  for (size_t k = 0; k < both.size(); ++k) {
+};
+
+// Summed in token order, so the floating-point IoU sums do not depend on scheduling. The
+// samples that failed join match->not_scored.
+Totals SumInTokenOrder(const std::vector<SampleResult>& results, TokenMatch* match) {
+  Totals totals;
+  for (size_t k = 0; k < match->both.size(); ++k) {
     if (!results[k].error.empty()) {
-      not_scored[both[k]] = results[k].error;
+      match->not_scored[match->both[k]] = results[k].error;
       continue;
     }
-    total.Add(results[k].counts);
-    if (!results[k].hd_error.empty()) hd_notes.push_back(both[k] + ": " + results[k].hd_error);
+    totals.total.Add(results[k].counts);
+    if (!results[k].hd_error.empty()) totals.hd_notes.push_back(match->both[k] + ": " + results[k].hd_error);
   }
+  return totals;
+}
+
+// The post-processing flags change raw heads only: say so when none of the samples has them.
+void WarnIfPostprocessUnused(const MetricsArgs& args, const std::vector<SampleResult>& results,
+                             const eval::PostprocessParams& postprocess) {
   const bool raw_heads = std::any_of(results.begin(), results.end(), [](const SampleResult& r) { return r.raw_heads; });
   const eval::PostprocessParams fiery;
   if (!raw_heads && (postprocess.centre_threshold != fiery.centre_threshold ||
@@ -287,27 +320,26 @@ int MetricsMain(const MetricsArgs& args) {
                  "and no sample of "
               << args.pred << " has them (its instance maps are scored as they are)\n";
   }
+}
 
-  std::ostringstream quiet_sink;
-  std::ostream& report = args.quiet ? quiet_sink : std::cout;
-  report << "scored " << total.num_samples << " samples; " << not_scored.size() << " not scored"
-         << (not_scored.empty() ? "" : ":") << "\n";
-  for (const auto& [token, reason] : not_scored) report << "  " << token << ": " << reason << "\n";
-  if (!hd_notes.empty()) {
-    report << "hd map not scored for " << hd_notes.size() << " samples:\n";
-    for (const auto& n : hd_notes) report << "  " << n << "\n";
+void ReportScored(std::ostream& report, const Totals& totals, const TokenMatch& match) {
+  report << "scored " << totals.total.num_samples << " samples; " << match.not_scored.size() << " not scored"
+         << (match.not_scored.empty() ? "" : ":") << "\n";
+  for (const auto& [token, reason] : match.not_scored) report << "  " << token << ": " << reason << "\n";
+  if (!totals.hd_notes.empty()) {
+    report << "hd map not scored for " << totals.hd_notes.size() << " samples:\n";
+    for (const auto& n : totals.hd_notes) report << "  " << n << "\n";
   }
-  if (total.num_samples == 0) {
-    std::cerr << "tbp metrics: no sample could be scored\n";
-    return 1;
-  }
+}
 
-  nlohmann::ordered_json doc = nlohmann::ordered_json::parse(eval::MetricsJson(total));
+// --out (metrics.json) and the Markdown table beside it; returns the exit code.
+int WriteMetricsFiles(const MetricsArgs& args, const Totals& totals, const TokenMatch& match, std::ostream& report) {
+  nlohmann::ordered_json doc = nlohmann::ordered_json::parse(eval::MetricsJson(totals.total));
   doc["resolution"] = args.resolution;
   doc["short_range_m"] = args.short_range;
   doc["not_scored"] = nlohmann::ordered_json::object();
-  for (const auto& [token, reason] : not_scored) doc["not_scored"][token] = reason;
-  const std::string table = eval::MetricsMarkdown(eval::Finalize(total), "tbp");
+  for (const auto& [token, reason] : match.not_scored) doc["not_scored"][token] = reason;
+  const std::string table = eval::MetricsMarkdown(eval::Finalize(totals.total), "tbp");
   const fs::path out(args.out);
   const fs::path md = fs::path(out).replace_extension(".md");
   std::error_code ec;
@@ -321,6 +353,29 @@ int MetricsMain(const MetricsArgs& args) {
   }
   report << "\n" << table << "\nwrote " << out.string() << " and " << md.string() << "\n";
   return 0;
+}
+
+int MetricsMain(const MetricsArgs& args) {
+  if (!args.merge.empty()) return MergeMain(args);
+  const std::optional<Scoring> scoring = ScoringOf(args);
+  if (!scoring) return 2;
+  TokenMatch match = MatchTokens(args);
+  const std::vector<SampleResult> results = ScoreTokens(args, match.both, *scoring);
+  if (InterruptSignal() != 0) {
+    std::cerr << "tbp metrics: interrupted by " << InterruptSignalName() << ": no " << args.out
+              << " written (it would score part of the folders)\n";
+    return 128 + InterruptSignal();
+  }
+  const Totals totals = SumInTokenOrder(results, &match);
+  WarnIfPostprocessUnused(args, results, scoring->postprocess);
+  std::ostringstream quiet_sink;
+  std::ostream& report = args.quiet ? quiet_sink : std::cout;
+  ReportScored(report, totals, match);
+  if (totals.total.num_samples == 0) {
+    std::cerr << "tbp metrics: no sample could be scored\n";
+    return 1;
+  }
+  return WriteMetricsFiles(args, totals, match, report);
 }
 
 }  // namespace

@@ -18,12 +18,14 @@
 #include <sstream>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/graph_flags.h"
 #include "apps/tbp/interrupt.h"
 #include "apps/tbp/progress.h"
 #include "core/distributed/distributed.h"
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/graph_runtime.h"
+#include "core/node_lookup.h"
 #include "core/profiler.h"
 #include "core/run_journal.h"
 #include "core/run_outputs.h"
@@ -42,9 +44,7 @@ struct RunArgs {
 };
 
 int RunMain(const RunArgs& args) {
-  GraphSources sources = args.sources;
-  const auto dirs = DefaultPluginDirs();
-  sources.plugin_dirs.insert(sources.plugin_dirs.end(), dirs.begin(), dirs.end());
+  GraphSources sources = WithDefaultPluginDirs(args.sources);
   if (args.profile) sources.sets.push_back("profiler.enabled=true");
   if (args.fail_fast) sources.sets.push_back("executor.on_error=CANCEL");
   auto config = ResolveGraph(sources);
@@ -63,36 +63,27 @@ int RunMain(const RunArgs& args) {
 
 // The sharded-run checks and the run parameter that makes the source keep its share.
 Status ShardParams(const GraphConfig& config, const ShardId& shard, RunParams* params) {
-  bool shardable = false;
-  for (const auto& node : config.node()) shardable = shardable || node.node() == "NuScenesSourceNode";
-  TBP_RET_CHECK(shardable,
+  TBP_RET_CHECK(HasNodeOfType(config, "NuScenesSourceNode"),
                 "a sharded run needs a NuScenesSourceNode source (it splits the split by scene); this graph has none");
   params->values["shard"] = StrCat() << shard.index << "/" << shard.count;
   return OkStatus();
-}
-
-bool HasNuScenesSource(const GraphConfig& config) {
-  for (const auto& node : config.node()) {
-    if (node.node() == "NuScenesSourceNode") return true;
-  }
-  return false;
 }
 
 // What --resume needs from the folder: the same resolved graph, and what the earlier run
 // recorded. Sets the run parameters that make the source skip the finished scenes.
 StatusOr<std::vector<SampleRecord>> PrepareResume(const GraphConfig& config, const std::string& out,
                                                   const ShardId& shard, RunParams* params) {
-  TBP_RET_CHECK(HasNuScenesSource(config),
+  TBP_RET_CHECK(HasNodeOfType(config, "NuScenesSourceNode"),
                 "--resume needs a NuScenesSourceNode source (it skips finished scenes); this graph has none");
   const std::filesystem::path graph_file = std::filesystem::path(out) / "graph.pbtxt";
   std::ifstream in(graph_file);
   TBP_RET_CHECK(in, "--resume: " << out << " holds no earlier run (no graph.pbtxt)");
   std::stringstream earlier_graph;
   earlier_graph << in.rdbuf();
-  TBP_ASSIGN_OR_RETURN(const std::string graph, ResolvedConfigText(config));
-  TBP_RET_CHECK(earlier_graph.str() == graph, "--resume: " << graph_file.string()
-                                                           << " is another graph than this command's (configs, "
-                                                              "overlays or --set differ); resume with the same ones");
+  TBP_ASSIGN_OR_RETURN(const bool same_graph, IsResolvedConfig(earlier_graph.str(), config));
+  TBP_RET_CHECK(same_graph, "--resume: " << graph_file.string()
+                                         << " is another graph than this command's (configs, "
+                                            "overlays or --set differ); resume with the same ones");
   TBP_ASSIGN_OR_RETURN(std::vector<SampleRecord> earlier, PreviousRunRecords(out, shard));
   std::string done;
   for (const std::string& token : DoneSamples(earlier)) done += token + "\n";
@@ -101,193 +92,251 @@ StatusOr<std::vector<SampleRecord>> PrepareResume(const GraphConfig& config, con
   return earlier;
 }
 
-}  // namespace
+// What the steps of one ExecuteRun share.
+struct RunSession {
+  const std::string& who;
+  const GraphConfig& config;
+  const std::string& graph_path;
+  const std::string& out;
+  bool resume;
+  ShardId shard;
+  bool prints;                               // this process logs: rank 0, or the only one
+  bool launched;                             // under torchrun
+  std::shared_ptr<dist::Distributed> group;  // the launcher's ranks; null unless launched
+};
 
-int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path, const std::string& out,
-               const std::vector<std::string>& param_args, const Ranks* ranks, bool resume) {
-  const ShardId shard = ranks ? ranks->shard : ShardId{};
-  const bool prints = !ranks || ranks->prints();
-  // A rank that cannot go on tells the others why and closes its process group, so that they
-  // fail now with its message rather than at their timeout.
-  auto fail = [&](const std::string& message, int code) {
-    std::cerr << who << ": " << message << "\n";
-    if (ranks && ranks->launched()) ranks->group->Abort(message);
-    return code;
-  };
-  auto graph = BuildGraph(config);
-  if (!graph.ok()) return fail("invalid graph " + graph_path + ":\n" + graph.status().message(), 2);
-  RunParams params;
-  std::vector<SampleRecord> earlier;  // what the run being resumed recorded
-  if (resume) {
-    StatusOr<std::vector<SampleRecord>> records = PrepareResume(config, out, shard, &params);
-    if (!records.ok()) return fail(records.status().message(), 2);
-    earlier = *std::move(records);
+// How the run was stopped early: by this rank's signal (announced to the others), or by
+// another rank's, told through the store.
+struct StopState {
+  bool announced = false;
+  std::optional<dist::Distributed::StopRequest> by_peer;
+};
+
+// The samples this run started and those it never started, for the stop report.
+struct SampleTally {
+  size_t started = 0;
+  size_t cancelled = 0;
+};
+
+// A rank that cannot go on tells the others why and closes its process group, so that they
+// fail now with its message rather than at their timeout.
+int Fail(const RunSession& run, const std::string& message, int code) {
+  std::cerr << run.who << ": " << message << "\n";
+  if (run.group) run.group->Abort(message);
+  return code;
+}
+
+// Readies --out and the run parameters before any sample runs: the resumed run's records
+// (into `earlier`), the resolved config, no stale records or shard files, --param and the
+// shard. An error here is a refused command (exit 2).
+Status PrepareRunFolder(const RunSession& run, const std::vector<std::string>& param_args, RunParams* params,
+                        std::vector<SampleRecord>* earlier) {
+  if (run.resume) {
+    TBP_ASSIGN_OR_RETURN(*earlier, PrepareResume(run.config, run.out, run.shard, params));
   }
-  if (Status s = WriteResolvedConfig(out, config); !s.ok()) return fail(s.message(), 2);
-  if (!resume) {
+  TBP_RETURN_IF_ERROR(WriteResolvedConfig(run.out, run.config));
+  std::error_code ignored;
+  if (!run.resume) {
     // The records of an earlier run into this folder are not this run's (a journal left by a
     // killed run would otherwise be read by a later --resume).
-    std::error_code ignored;
-    std::filesystem::remove(std::filesystem::path(out) / ShardedName("manifest.jsonl", shard), ignored);
-    std::filesystem::remove(ManifestJournalPath(out, shard), ignored);
+    std::filesystem::remove(std::filesystem::path(run.out) / ShardedName("manifest.jsonl", run.shard), ignored);
+    std::filesystem::remove(ManifestJournalPath(run.out, run.shard), ignored);
   }
-  if (shard.sharded()) {
+  if (run.shard.sharded()) {
     // This shard's files from an earlier run into the same folder must not be merged.
-    std::error_code ignored;
     for (const char* name : {"latency.json", "latency.txt", "profile.json", "metrics.json", "metrics.md"}) {
-      std::filesystem::remove(std::filesystem::path(out) / ShardedName(name, shard), ignored);
+      std::filesystem::remove(std::filesystem::path(run.out) / ShardedName(name, run.shard), ignored);
     }
   }
-  params.output_dir = out;
+  params->output_dir = run.out;
   for (const auto& kv : param_args) {
     const size_t eq = kv.find('=');
-    if (eq == std::string::npos) return fail("--param '" + kv + "': expected key=value", 2);
-    params.values[kv.substr(0, eq)] = kv.substr(eq + 1);
+    if (eq == std::string::npos) return InvalidArgumentError("--param '" + kv + "': expected key=value");
+    params->values[kv.substr(0, eq)] = kv.substr(eq + 1);
   }
-  if (shard.sharded()) {
-    if (Status s = ShardParams(config, shard, &params); !s.ok()) return fail(graph_path + ": " + s.message(), 2);
+  if (run.shard.sharded()) {
+    if (Status s = ShardParams(run.config, run.shard, params); !s.ok()) {
+      return InvalidArgumentError(run.graph_path + ": " + s.message());
+    }
   }
+  return OkStatus();
+}
 
-  StatusOr<std::unique_ptr<ManifestJournal>> journal = ManifestJournal::Start(out, shard);
-  if (!journal.ok()) return fail(journal.status().message(), 1);
-  bool journal_failed = false;
-
+// Runs the graph with the progress line, the journal of finished samples and the stop
+// requests: this rank's signal, or (under torchrun) another rank's.
+RunResult RunWithProgress(const RunSession& run, const ValidatedGraph& graph, const RunParams& params,
+                          ManifestJournal* journal, StopState* stop) {
   std::optional<Progress> progress;
-  if (prints) progress.emplace(who + " " + config.name());
+  if (run.prints) progress.emplace(run.who + " " + run.config.name());
   InstallInterruptHandlers();
+  bool journal_failed = false;
   RunHooks hooks;
   // Under torchrun a signal may reach one worker only (a scheduler's SIGTERM, a kill): it
   // stops its shard and tells the others through the store, which stop theirs too, instead
   // of running their shards to the end while it waits. Called on the source's thread.
-  const bool launched = ranks && ranks->launched();
-  const std::shared_ptr<dist::Distributed> group = launched ? ranks->group : nullptr;
-  bool stop_announced = false;
-  std::optional<dist::Distributed::StopRequest> stopped_by_peer;
   hooks.stop_requested = [&] {
     if (const int signal = InterruptSignal(); signal != 0) {
-      if (group && !stop_announced) group->RequestStop(signal);
-      stop_announced = true;
+      if (run.group && !stop->announced) run.group->RequestStop(signal);
+      stop->announced = true;
       return true;
     }
-    if (group && !stopped_by_peer) stopped_by_peer = group->PeerStop();
-    return stopped_by_peer.has_value();
+    if (run.group && !stop->by_peer) stop->by_peer = run.group->PeerStop();
+    return stop->by_peer.has_value();
   };
   hooks.on_start = [&](int64_t expected) {
     if (progress) progress->Start(expected);
   };
   hooks.on_sample_done = [&](const SampleRecord& r) {
     if (progress) progress->Tick(!r.done);
-    if (Status s = (*journal)->Append(r); !s.ok() && !journal_failed) {
+    if (Status s = journal->Append(r); !s.ok() && !journal_failed) {
       journal_failed = true;  // the manifest is still written at the end
-      std::cerr << who << ": " << s.message() << "\n";
+      std::cerr << run.who << ": " << s.message() << "\n";
     }
   };
-  RunResult result = RunGraph(*graph, params, hooks);
+  RunResult result = RunGraph(graph, params, hooks);
   if (progress) progress->Finish();
-  const size_t started = result.samples.size() - result.cancelled_count();
-  const size_t cancelled = result.cancelled_count();
-  if (resume) {
-    const size_t now = result.samples.size();
-    result.samples = MergeResumedRecords(earlier, result.samples);
-    if (prints) {
-      std::cout << who << ": resumed " << out << ": " << started << " samples run now, " << result.samples.size() - now
-                << " finished earlier were skipped\n";
-    }
-  }
+  return result;
+}
 
-  if (Status s = WriteRunOutputs(out, result, shard); !s.ok()) return fail(s.message(), 1);
-  (*journal)->Remove();
-  const std::string latency = ShardedName("latency", shard);
-  if (result.profile.node_size() > 0 && prints) {
+// --resume: the earlier run's records joined to this run's, and what each part did.
+void MergeResumed(const RunSession& run, const std::vector<SampleRecord>& earlier, const SampleTally& tally,
+                  RunResult* result) {
+  const size_t now = result->samples.size();
+  result->samples = MergeResumedRecords(earlier, result->samples);
+  if (run.prints) {
+    std::cout << run.who << ": resumed " << run.out << ": " << tally.started << " samples run now, "
+              << result->samples.size() - now << " finished earlier were skipped\n";
+  }
+}
+
+// Prints the profile, the summary and the threads; returns the run's exit code so far (0, 1
+// when the run failed, 3 when samples failed).
+int ReportRun(const RunSession& run, const RunResult& result) {
+  const std::string latency = ShardedName("latency", run.shard);
+  const std::string& out = run.out;
+  if (result.profile.node_size() > 0 && run.prints) {
     std::cout << Profiler::FormatTable(result.profile);
     std::cout << "profile: " << out << "/" << latency << ".json, " << out << "/" << latency << ".txt"
-              << (result.trace_json.empty() ? ""
-                                            : ", " + out + "/" + ShardedName("profile.json", shard) + " (Chrome trace)")
+              << (result.trace_json.empty()
+                      ? ""
+                      : ", " + out + "/" + ShardedName("profile.json", run.shard) + " (Chrome trace)")
               << "\n";
   }
   // Every rank names its own failed samples; the summary is rank 0's (or the merge's).
-  if (prints || result.failed_count() > 0)
-    (prints ? std::cout : std::cerr) << (prints ? "" : who + ": ") << SummarizeRun(result) << "\n";
-  if (prints) {
+  if (run.prints || result.failed_count() > 0)
+    (run.prints ? std::cout : std::cerr) << (run.prints ? "" : run.who + ": ") << SummarizeRun(result) << "\n";
+  if (run.prints) {
     std::cout << "threads: " << result.num_threads << " TBB, " << result.intra_op_threads
               << " LibTorch intra-op per body; outputs in " << out << "\n";
   }
-  int code = 0;
   if (!result.status.ok()) {
-    std::cerr << who << ": " << result.status.message() << "\n";
+    std::cerr << run.who << ": " << result.status.message() << "\n";
+    return 1;
+  }
+  return result.failed_count() > 0 ? 3 : 0;
+}
+
+// How a stopped run ended: this rank's own signal, or another rank's (told through the store);
+// 0 when it was not stopped.
+int StopCode(const RunResult& result, const StopState& stop) {
+  if (InterruptSignal() != 0) return result.interrupted ? 128 + InterruptSignal() : 0;
+  return stop.by_peer ? 128 + (stop.by_peer->signal == SIGTERM ? SIGTERM : SIGINT) : 0;
+}
+
+void ReportStop(const RunSession& run, const StopState& stop, const SampleTally& tally) {
+  const std::string why = InterruptSignal() != 0 ? StrCat() << "interrupted by " << InterruptSignalName()
+                                                 : StrCat()
+                                                       << "stopped because rank " << stop.by_peer->rank
+                                                       << " was interrupted by " << SignalName(stop.by_peer->signal);
+  std::cerr << run.who << ": " << why << ": the " << tally.started << " samples it had started finished; they and the "
+            << tally.cancelled << " it had not started (cancelled) are in " << run.out << "/"
+            << ShardedName("manifest.jsonl", run.shard) << "; --resume goes on\n";
+}
+
+// Under torchrun every rank meets here, stopped or not, so that none is left waiting for one
+// that has gone, and rank 0 (which may host the store) leaves last. Rank 0 waits for every
+// rank's files however long the slowest shard takes (no deadline while their heartbeats go
+// on); a lost rank's samples stay accounted for. Returns the exit code, 1 when the meeting failed.
+int MeetEveryRank(const RunSession& run, bool stopped, const SampleTally& tally, StopState* stop, int code) {
+  if (Status everyone = run.group->WaitForEveryRank("end of the sharded run"); !everyone.ok()) {
+    std::cerr << run.who << ": " << everyone.message() << "\n";
     code = 1;
-  } else if (result.failed_count() > 0) {
-    code = 3;
   }
-  // How a stopped run ended: this rank's own signal, or another rank's (told through the store).
-  auto stop_code = [&]() -> int {
-    if (InterruptSignal() != 0) return result.interrupted ? 128 + InterruptSignal() : 0;
-    return stopped_by_peer ? 128 + (stopped_by_peer->signal == SIGTERM ? SIGTERM : SIGINT) : 0;
-  };
-  auto report_stop = [&] {
-    const std::string why = InterruptSignal() != 0 ? StrCat() << "interrupted by " << InterruptSignalName()
-                                                   : StrCat() << "stopped because rank " << stopped_by_peer->rank
-                                                              << " was interrupted by "
-                                                              << SignalName(stopped_by_peer->signal);
-    std::cerr << who << ": " << why << ": the " << started << " samples it had started finished; they and the "
-              << cancelled << " it had not started (cancelled) are in " << out << "/"
-              << ShardedName("manifest.jsonl", shard) << "; --resume goes on\n";
-  };
-  // Said before the meeting below: the launcher may end the ranks still running once one exits.
-  const bool stopped = stop_code() != 0;
-  if (stopped) report_stop();
-  // Under torchrun every rank meets here, stopped or not, so that none is left waiting for one
-  // that has gone, and rank 0 (which may host the store) leaves last. Rank 0 waits for every
-  // rank's files however long the slowest shard takes (no deadline while their heartbeats go
-  // on); a lost rank's samples stay accounted for.
-  if (launched) {
-    if (Status everyone = group->WaitForEveryRank("end of the sharded run"); !everyone.ok()) {
-      std::cerr << who << ": " << everyone.message() << "\n";
-      code = 1;
-    }
-    // A rank whose shard ended before another's stop still reports the split as stopped.
-    if (!stopped && InterruptSignal() == 0) {
-      stopped_by_peer = group->PeerStop(/*fresh=*/true);
-      if (stopped_by_peer) report_stop();
-    }
+  // A rank whose shard ended before another's stop still reports the split as stopped.
+  if (!stopped && InterruptSignal() == 0) {
+    stop->by_peer = run.group->PeerStop(/*fresh=*/true);
+    if (stop->by_peer) ReportStop(run, *stop, tally);
   }
-  if (const int stop = stop_code(); stop != 0) return stop;
-  if (shard.sharded() && !launched) {
-    std::cout << who << ": shard " << shard.index << " of " << shard.count << " done; merge the shards' folders with "
+  return code;
+}
+
+// A --shard job names how to merge; under torchrun rank 0 merges every rank's manifest.
+int FinishShards(const RunSession& run, int code) {
+  if (run.shard.sharded() && !run.launched) {
+    std::cout << run.who << ": shard " << run.shard.index << " of " << run.shard.count
+              << " done; merge the shards' folders with "
               << "`tbp metrics --merge DIR... --out DIR`\n";
     return code;
   }
-  if (!launched) return code;
-  if (!group->is_main()) return code;
-  StatusOr<ManifestMerge> merged = MergeShardManifests({out}, out);
+  if (!run.launched) return code;
+  if (!run.group->is_main()) return code;
+  StatusOr<ManifestMerge> merged = MergeShardManifests({run.out}, run.out);
   if (!merged.ok()) {
-    std::cerr << who << ": merging the shard manifests: " << merged.status().message() << "\n";
+    std::cerr << run.who << ": merging the shard manifests: " << merged.status().message() << "\n";
     return 1;
   }
-  std::cout << who << ": " << merged->Summary() << "; " << out << "/manifest.jsonl\n";
+  std::cout << run.who << ": " << merged->Summary() << "; " << run.out << "/manifest.jsonl\n";
   if (code == 0 && merged->failed > 0) code = 3;
   return code;
+}
+
+}  // namespace
+
+int ExecuteRun(const std::string& who, const GraphConfig& config, const std::string& graph_path, const std::string& out,
+               const std::vector<std::string>& param_args, const Ranks* ranks, bool resume) {
+  const bool launched = ranks && ranks->launched();
+  const ShardId shard = ranks ? ranks->shard : ShardId{};
+  const bool prints = !ranks || ranks->prints();
+  const RunSession run{
+      who, config, graph_path, out, resume, shard, prints, launched, launched ? ranks->group : nullptr};
+  auto graph = BuildGraph(config);
+  if (!graph.ok()) return Fail(run, "invalid graph " + graph_path + ":\n" + graph.status().message(), 2);
+  RunParams params;
+  std::vector<SampleRecord> earlier;  // what the run being resumed recorded
+  if (Status s = PrepareRunFolder(run, param_args, &params, &earlier); !s.ok()) return Fail(run, s.message(), 2);
+  StatusOr<std::unique_ptr<ManifestJournal>> journal = ManifestJournal::Start(out, shard);
+  if (!journal.ok()) return Fail(run, journal.status().message(), 1);
+
+  StopState stop;
+  RunResult result = RunWithProgress(run, *graph, params, journal->get(), &stop);
+  const SampleTally tally{result.samples.size() - result.cancelled_count(),
+                          static_cast<size_t>(result.cancelled_count())};
+  if (resume) MergeResumed(run, earlier, tally, &result);
+  if (Status s = WriteRunOutputs(out, result, shard); !s.ok()) return Fail(run, s.message(), 1);
+  (*journal)->Remove();
+  int code = ReportRun(run, result);
+  // Said before the meeting: the launcher may end the ranks still running once one exits.
+  const bool stopped = StopCode(result, stop) != 0;
+  if (stopped) ReportStop(run, stop, tally);
+  if (launched) code = MeetEveryRank(run, stopped, tally, &stop, code);
+  if (const int stop_code = StopCode(result, stop); stop_code != 0) return stop_code;
+  return FinishShards(run, code);
 }
 
 void AddRunCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("run", "Run a graph over its source, writing a run folder");
   static RunArgs args;
-  cmd->add_option("--graph", args.sources.graph_path, "Graph config (.pbtxt)")->required();
-  cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
-  cmd->add_option("--set", args.sources.sets, "Override one field: node.field=value, executor.x=v, profiler.x=v");
+  GraphFlagTexts texts;
+  texts.set = "Override one field: node.field=value, executor.x=v, profiler.x=v";
+  AddGraphFlags(cmd, &args.sources, texts);
   cmd->add_option("--out", args.out, "Output folder")->required();
   cmd->add_flag("--profile", args.profile, "Profile per-stage latency (table, latency.json, Chrome trace)");
   cmd->add_flag("--fail-fast", args.fail_fast, "Cancel the run at the first failed sample");
   cmd->add_flag("--resume", args.resume,
                 "Go on with the run in --out: skip the scenes it finished, run the rest, one manifest for both");
-  cmd->add_option("--param", args.params, "Run parameter key=value that nodes may read");
+  AddParamFlag(cmd, &args.params);
   AddRankOptions(cmd, &args.rank_args, /*with_shard=*/true);
-  // Shorthands for the parameters dataset and model nodes read.
-  for (const char* key : {"dataroot", "version", "split", "checkpoint"}) {
-    cmd->add_option_function<std::string>(
-        std::string("--") + key, [key](const std::string& v) { args.params.push_back(std::string(key) + "=" + v); },
-        std::string("Same as --param ") + key + "=VALUE");
-  }
+  AddParamShorthands(cmd, &args.params);
   cmd->callback([exit_code] { *exit_code = RunMain(args); });
 }
 

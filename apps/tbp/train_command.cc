@@ -11,6 +11,7 @@
 #include <iostream>
 
 #include "apps/tbp/commands.h"
+#include "apps/tbp/graph_flags.h"
 #include "apps/tbp/training_job.h"
 #include "core/graph_config.h"
 
@@ -27,9 +28,7 @@ struct TrainArgs {
 };
 
 int TrainMain(TrainArgs args) {
-  const auto dirs = DefaultPluginDirs();
-  args.sources.plugin_dirs.insert(args.sources.plugin_dirs.end(), dirs.begin(), dirs.end());
-  auto config = ResolveGraph(args.sources);
+  auto config = ResolveGraph(WithDefaultPluginDirs(args.sources));
   if (!config.ok()) {
     std::cerr << "tbp train: " << config.status().message() << "\n";
     return 2;
@@ -56,9 +55,10 @@ int TrainMain(TrainArgs args) {
 void AddTrainCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("train", "Train a TBP-Former graph's model (losses, AdamW, checkpoints, validation)");
   static TrainArgs args;
-  cmd->add_option("--graph", args.sources.graph_path, "TBP-Former graph config (.pbtxt)")->required();
-  cmd->add_option("--overlay", args.sources.overlay_paths, "Overlay configs merged by node name, in order");
-  cmd->add_option("--set", args.sources.sets, "Override one graph field: node.field=value");
+  GraphFlagTexts texts;
+  texts.graph = "TBP-Former graph config (.pbtxt)";
+  texts.set = "Override one graph field: node.field=value";
+  AddGraphFlags(cmd, &args.sources, texts);
   cmd->add_option("--config", args.config,
                   "Training options (tbp.TrainOptions text, e.g. configs/train/tiny_synthetic.pbtxt)");
   cmd->add_option("--train-set", args.train_sets,

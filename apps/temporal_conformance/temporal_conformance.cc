@@ -25,7 +25,7 @@
 #include "model/model_part.h"
 #include "model/temporal/temporal_model.h"
 
-namespace tbp::stages {
+namespace tbp::conformance {
 namespace {
 
 struct ConformanceArgs {
@@ -44,8 +44,8 @@ std::vector<std::string>& Implementations() {
   return names;
 }
 
-TemporalShape SmallShape() {
-  TemporalShape s;
+model::TemporalShape SmallShape() {
+  model::TemporalShape s;
   s.bev_channels = 8;
   s.map_channels = 8;
   s.state_channels = 8;
@@ -57,10 +57,12 @@ TemporalShape SmallShape() {
 }
 
 // Built with the seeded generator exactly as TemporalModelNode builds it.
-std::unique_ptr<TemporalModel> Make(const std::string& name, const TemporalShape& shape, int64_t seed = 1) {
-  std::unique_ptr<TemporalModel> model;
-  Status s = RunSeeded("temporal", seed, [&]() -> Status {
-    TBP_ASSIGN_OR_RETURN(model, CreateImplementationAs<TemporalModel>(kTemporalModelInterface, name, nullptr));
+std::unique_ptr<model::TemporalModel> Make(const std::string& name, const model::TemporalShape& shape,
+                                           int64_t seed = 1) {
+  std::unique_ptr<model::TemporalModel> model;
+  Status s = model::RunSeeded("temporal", seed, [&]() -> Status {
+    TBP_ASSIGN_OR_RETURN(model,
+                         CreateImplementationAs<model::TemporalModel>(model::kTemporalModelInterface, name, nullptr));
     return model->Build(shape);
   });
   EXPECT_TRUE(s.ok()) << name << ": " << s.message();
@@ -70,7 +72,7 @@ std::unique_ptr<TemporalModel> Make(const std::string& name, const TemporalShape
 struct Batch {
   torch::Tensor bev, map;
 };
-Batch RandomBatch(const TemporalShape& s, int64_t b) {
+Batch RandomBatch(const model::TemporalShape& s, int64_t b) {
   return {torch::randn({b, s.past_frames, s.bev_channels, s.rows, s.cols}),
           torch::randn({b, s.map_channels, s.rows, s.cols})};
 }
@@ -78,20 +80,20 @@ Batch RandomBatch(const TemporalShape& s, int64_t b) {
 class Conformance : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
-    ASSERT_NE(ImplementationRegistry::Global().Find(kTemporalModelInterface, GetParam()), nullptr)
+    ASSERT_NE(ImplementationRegistry::Global().Find(model::kTemporalModelInterface, GetParam()), nullptr)
         << GetParam() << " is not registered";
     torch::manual_seed(0);
   }
 };
 
 TEST_P(Conformance, OutputShapeOnGridsNotDivisibleByTheWindow) {
-  for (TemporalShape shape : {SmallShape(), [] {
-                                TemporalShape s = SmallShape();
-                                s.rows = 7;
-                                s.cols = 5;
-                                s.future_frames = 2;
-                                return s;
-                              }()}) {
+  for (model::TemporalShape shape : {SmallShape(), [] {
+                                       model::TemporalShape s = SmallShape();
+                                       s.rows = 7;
+                                       s.cols = 5;
+                                       s.future_frames = 2;
+                                       return s;
+                                     }()}) {
     auto model = Make(GetParam(), shape);
     model->module()->eval();
     const Batch in = RandomBatch(shape, 2);
@@ -106,7 +108,7 @@ TEST_P(Conformance, OutputShapeOnGridsNotDivisibleByTheWindow) {
 // Index 0 is the present: it follows the present frame, and (except for a baseline named by
 // --constant-future, which repeats it) the future states are states of their own.
 TEST_P(Conformance, IndexZeroIsThePresentAndFuturesAreStates) {
-  const TemporalShape shape = SmallShape();
+  const model::TemporalShape shape = SmallShape();
   auto model = Make(GetParam(), shape);
   model->module()->eval();
   const Batch in = RandomBatch(shape, 1);
@@ -134,7 +136,7 @@ TEST_P(Conformance, IndexZeroIsThePresentAndFuturesAreStates) {
 }
 
 TEST_P(Conformance, DeterministicForASeed) {
-  const TemporalShape shape = SmallShape();
+  const model::TemporalShape shape = SmallShape();
   auto a = Make(GetParam(), shape, 5), b = Make(GetParam(), shape, 5), c = Make(GetParam(), shape, 6);
   a->module()->eval();
   b->module()->eval();
@@ -147,7 +149,7 @@ TEST_P(Conformance, DeterministicForASeed) {
 }
 
 TEST_P(Conformance, GradientsReachEveryParameter) {
-  const TemporalShape shape = SmallShape();
+  const model::TemporalShape shape = SmallShape();
   auto model = Make(GetParam(), shape);
   model->module()->train();
   const Batch in = RandomBatch(shape, 2);
@@ -166,7 +168,7 @@ TEST_P(Conformance, GradientsReachEveryParameter) {
 }
 
 TEST_P(Conformance, BatchElementsAreIndependent) {
-  const TemporalShape shape = SmallShape();
+  const model::TemporalShape shape = SmallShape();
   auto model = Make(GetParam(), shape);
   model->module()->eval();
   const Batch in = RandomBatch(shape, 3);
@@ -221,7 +223,7 @@ bool LoadPlugins() {
                  "[gtest flags]\n";
     return false;
   }
-  const std::string prefix = std::string(kTemporalModelInterface) + " ";
+  const std::string prefix = std::string(model::kTemporalModelInterface) + " ";
   bool ok = true;
   for (const std::string& path : Args().plugins) {
     StatusOr<LoadedPlugin> plugin = LoadPlugin(path, DefaultPluginDirs());
@@ -237,7 +239,7 @@ bool LoadPlugins() {
       ++found;
     }
     if (found == 0) {
-      std::cerr << "tbp_temporal_conformance: " << plugin->path << " registers no " << kTemporalModelInterface
+      std::cerr << "tbp_temporal_conformance: " << plugin->path << " registers no " << model::kTemporalModelInterface
                 << " implementation\n";
       ok = false;
     }
@@ -252,12 +254,12 @@ bool LoadPlugins() {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::conformance
 
 int main(int argc, char** argv) {
-  if (!tbp::stages::ParseArgs(&argc, argv)) return 2;
+  if (!tbp::conformance::ParseArgs(&argc, argv)) return 2;
   // gtest lists and runs the parameterised tests from the implementations known at init.
-  if (!tbp::stages::LoadPlugins()) return 2;
+  if (!tbp::conformance::LoadPlugins()) return 2;
   ::testing::InitGoogleTest(&argc, argv);
   return RUN_ALL_TESTS();
 }

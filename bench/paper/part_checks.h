@@ -24,19 +24,6 @@ struct PartCheck {
   double max_abs = 0;       // largest reference output, for scale
 };
 
-// The options of the graph's first node of `type` (e.g. "PoseSyncNode"), as Options.
-template <typename Options>
-StatusOr<Options> OptionsOfNode(const GraphConfig& config, const std::string& type) {
-  for (const NodeConfig& n : config.node()) {
-    if (n.node() != type) continue;
-    TBP_ASSIGN_OR_RETURN(std::unique_ptr<google::protobuf::Message> unpacked, UnpackNodeOptions(n));
-    const auto* options = dynamic_cast<const Options*>(unpacked.get());
-    TBP_RET_CHECK(options != nullptr, "node '" << n.name() << "' (" << type << ") has options of another type");
-    return *options;
-  }
-  return NotFoundError(StrCat() << "the graph has no " << type);
-}
-
 // config: the resolved paper graph (plugins loaded). Runs on the caller's intra-op threads.
 StatusOr<std::vector<PartCheck>> CheckParts(const GraphConfig& config);
 

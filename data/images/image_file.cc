@@ -7,7 +7,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-namespace tbp::stages {
+namespace tbp::images {
 
 StatusOr<cv::Mat> ReadCameraImage(const std::string& path) {
   std::error_code ec;
@@ -30,4 +30,4 @@ StatusOr<cv::Mat> ReadCameraImage(const std::string& path) {
   return image;
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::images

@@ -8,10 +8,17 @@
 
 #include "core/status.h"
 
-namespace tbp::stages {
+namespace tbp::images {
 
 // Decodes an image file (BGR). Missing, empty, unreadable, truncated (a JPEG must end with
 // its EOI marker) or undecodable files are DATA_LOSS / NOT_FOUND errors naming the path.
 StatusOr<cv::Mat> ReadCameraImage(const std::string& path);
 
+}  // namespace tbp::images
+
+// The old spelling (tbp::stages::ReadCameraImage), kept for one release; see model/names/model_namespace.h.
+#ifndef TBP_WITHOUT_OLD_STAGES_NAMES
+namespace tbp::stages {
+using namespace ::tbp::images;  // NOLINT(google-build-using-namespace)
 }  // namespace tbp::stages
+#endif

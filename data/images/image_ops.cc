@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
-namespace tbp::stages {
+namespace tbp::images {
 
 StatusOr<ResizeCrop> PlanResizeCrop(int image_width, int image_height, int width, int height) {
   TBP_RET_CHECK(image_width > 0 && image_height > 0, "image size " << image_width << "x" << image_height);
@@ -60,4 +60,4 @@ at::Tensor PrepareImage(const cv::Mat& bgr, const ResizeCrop& p, const std::arra
   return ((t - m) / s).contiguous();
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::images

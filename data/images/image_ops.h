@@ -14,7 +14,7 @@
 #include "core/status.h"
 #include "data/images/image_file.h"
 
-namespace tbp::stages {
+namespace tbp::images {
 
 struct ResizeCrop {
   double scale = 1.0;  // applied to both axes
@@ -44,4 +44,11 @@ at::Tensor PrepareImage(const cv::Mat& bgr, const ResizeCrop& plan, const std::a
 inline constexpr std::array<float, 3> kImageNetMean = {0.485f, 0.456f, 0.406f};
 inline constexpr std::array<float, 3> kImageNetStd = {0.229f, 0.224f, 0.225f};
 
+}  // namespace tbp::images
+
+// The old spelling (tbp::stages::PrepareImage), kept for one release; see model/names/model_namespace.h.
+#ifndef TBP_WITHOUT_OLD_STAGES_NAMES
+namespace tbp::stages {
+using namespace ::tbp::images;  // NOLINT(google-build-using-namespace)
 }  // namespace tbp::stages
+#endif

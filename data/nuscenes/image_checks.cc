@@ -31,7 +31,7 @@ void CheckImages(const std::string& dataroot, const Tables& t, const std::vector
       std::error_code ec;
       // CheckFiles reports these already.
       if (path.ok() && std::filesystem::is_regular_file(*path, ec) && std::filesystem::file_size(*path, ec) > 0) {
-        const auto image = stages::ReadCameraImage(*path);
+        const auto image = images::ReadCameraImage(*path);
         if (!image.ok())
           found[k] = Problem{"sample_data", std::string(t.Str(sd.token)), "filename", image.status().message()};
       }

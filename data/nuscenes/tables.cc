@@ -21,23 +21,4 @@ const char* TableName(Table t) {
   return "?";
 }
 
-size_t Tables::RowCount(Table t) const {
-  switch (t) {
-    case Table::kAttribute: return attribute.size();
-    case Table::kCalibratedSensor: return calibrated_sensor.size();
-    case Table::kCategory: return category.size();
-    case Table::kEgoPose: return ego_pose.size();
-    case Table::kInstance: return instance.size();
-    case Table::kLog: return log.size();
-    case Table::kMap: return map.size();
-    case Table::kSample: return sample.size();
-    case Table::kSampleAnnotation: return sample_annotation.size();
-    case Table::kSampleData: return sample_data.size();
-    case Table::kScene: return scene.size();
-    case Table::kSensor: return sensor.size();
-    case Table::kVisibility: return visibility.size();
-  }
-  return 0;
-}
-
 }  // namespace tbp::nuscenes

@@ -159,7 +159,6 @@ struct Tables {
   std::vector<Visibility> visibility;
 
   std::string_view Str(TokenId id) const { return tokens.Str(id); }
-  size_t RowCount(Table t) const;
 };
 
 }  // namespace tbp::nuscenes

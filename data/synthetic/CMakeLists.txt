@@ -19,6 +19,7 @@ add_library(tbp_synthetic SHARED
   sweeps.cc
   tables.cc
   location.cc
+  scene_records.cc
   scene_writer.cc
   generator.cc)
 target_link_libraries(tbp_synthetic PUBLIC tbp_util nlohmann_json::nlohmann_json Eigen3::Eigen

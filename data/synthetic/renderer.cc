@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <opencv2/imgproc.hpp>
 
@@ -73,6 +74,119 @@ std::vector<Vec3> ClipNear(const std::vector<Vec3>& poly, double near) {
   return out;
 }
 
+// A face of a box that faces the camera, clipped to the near plane and projected.
+struct VisibleFace {
+  int kind;
+  Vec3 n;             // camera frame
+  double plane;       // n . X for points X on the face
+  double zmin, zmax;  // depth range of the clipped face
+  std::vector<cv::Point2d> uv;
+};
+
+// The box's corners in the camera frame (Box3::Corners() order); false when every one of them
+// is behind the near plane, so nothing is to be drawn.
+bool CornersInCamera(const Eigen::Isometry3d& global_to_cam, const Box3& box, std::array<Vec3, 8>* cc) {
+  const std::array<Vec3, 8> cg = box.Corners();
+  bool any_in_front = false;
+  for (int i = 0; i < 8; ++i) {
+    (*cc)[i] = global_to_cam * cg[i];
+    any_in_front |= (*cc)[i].z() >= CameraRenderer::kNear;
+  }
+  return any_in_front;
+}
+
+// Face f when it faces the camera and some of it lands in the image: its projection, and in
+// *bound the pixels (inside the image) its outline spans.
+std::optional<VisibleFace> ProjectFace(int f, const std::array<Vec3, 8>& cc, const Eigen::Matrix3d& rot_cam,
+                                       const Eigen::Matrix3d& K, const cv::Rect& image_rect, cv::Rect* bound) {
+  const Face& face = kFaces[f];
+  const Vec3 n = rot_cam * face.normal_local;
+  const double plane = n.dot(cc[face.idx[0]]);
+  if (plane >= 0) return std::nullopt;  // faces away from the camera (or edge-on)
+  std::vector<Vec3> poly;
+  for (int k : face.idx) poly.push_back(cc[k]);
+  poly = ClipNear(poly, CameraRenderer::kNear);
+  if (poly.size() < 3) return std::nullopt;
+  VisibleFace vis{f, n, plane, 1e18, -1e18, {}};
+  double umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
+  for (const Vec3& p : poly) {
+    const Vec3 q = K * p;
+    const cv::Point2d uv(q.x() / q.z(), q.y() / q.z());
+    vis.uv.push_back(uv);
+    vis.zmin = std::min(vis.zmin, p.z()), vis.zmax = std::max(vis.zmax, p.z());
+    umin = std::min(umin, uv.x), umax = std::max(umax, uv.x);
+    vmin = std::min(vmin, uv.y), vmax = std::max(vmax, uv.y);
+  }
+  // Clamp before converting: a vertex just past the near plane can project very far away.
+  const double lim = 1e6;
+  umin = std::clamp(umin, -lim, lim), umax = std::clamp(umax, -lim, lim);
+  vmin = std::clamp(vmin, -lim, lim), vmax = std::clamp(vmax, -lim, lim);
+  const cv::Rect outline(cv::Point(static_cast<int>(std::floor(umin)), static_cast<int>(std::floor(vmin))),
+                         cv::Point(static_cast<int>(std::ceil(umax)) + 1, static_cast<int>(std::ceil(vmax)) + 1));
+  *bound = outline & image_rect;
+  if (bound->empty()) return std::nullopt;
+  return vis;
+}
+
+// Fills `face_mask` (the ROI's size) with the face's outline, relative to the ROI.
+void FillFaceMask(const VisibleFace& vis, const cv::Rect& roi, cv::Mat& face_mask) {
+  constexpr int kShift = 4;  // sub-pixel vertex precision for fillConvexPoly
+  face_mask.setTo(0);
+  std::vector<cv::Point> pts;
+  for (const cv::Point2d& p : vis.uv) {
+    // Relative to the ROI; clamped far outside it so the fixed-point values cannot overflow.
+    const double x = std::clamp(p.x - roi.x, -1e5, 1e5), y = std::clamp(p.y - roi.y, -1e5, 1e5);
+    pts.emplace_back(static_cast<int>(std::lround(x * (1 << kShift))),
+                     static_cast<int>(std::lround(y * (1 << kShift))));
+  }
+  cv::fillConvexPoly(face_mask, pts, cv::Scalar(255), cv::LINE_8, kShift);
+}
+
+// What one box's pixels are painted with and where: its id and look, the height frame of its
+// detail bands (camera frame), the camera's rays and the buffers.
+struct BoxPainter {
+  const SceneBox& sb;
+  cv::Vec3b body;
+  Vec3 up_cam;       // the global up, in the camera frame
+  double up_bottom;  // up_cam . the box's bottom corner
+  double height;     // the box's
+  const Eigen::Isometry3d& global_to_cam;
+  const std::vector<double>& xn;  // normalised ray coordinates per column
+  const std::vector<double>& yn;  // and per row
+  cv::Mat& image;
+  cv::Mat& ids;
+  cv::Mat& zbuf;
+};
+
+// The face's pixels of `face_mask` (over `roi`) that win the z-test: their depth, the box's id and
+// the shaded colour of the face's detail band there.
+void PaintFace(const BoxPainter& p, const VisibleFace& vis, const cv::Rect& roi, const cv::Mat& face_mask) {
+  const Vec3 n_global = p.global_to_cam.linear().transpose() * vis.n;
+  for (int r = 0; r < roi.height; ++r) {
+    const uint8_t* m = face_mask.ptr<uint8_t>(r);
+    const int v = roi.y + r;
+    float* z_row = p.zbuf.ptr<float>(v);
+    int* id_row = p.ids.ptr<int>(v);
+    cv::Vec3b* px = p.image.ptr<cv::Vec3b>(v);
+    for (int c = 0; c < roi.width; ++c) {
+      if (!m[c]) continue;
+      const int u = roi.x + c;
+      const Vec3 d(p.xn[u], p.yn[v], 1.0);
+      const double denom = vis.n.dot(d);
+      if (denom >= -1e-12) continue;
+      // Camera-frame depth of the face plane along this ray, clamped to the face's own depth
+      // range: fillConvexPoly also fills boundary pixels whose rays miss a face seen almost
+      // edge-on, where the plane depth is meaningless and would win the z-test wrongly.
+      const double z = std::clamp(vis.plane / denom, vis.zmin, vis.zmax);
+      if (z >= z_row[u]) continue;
+      z_row[u] = static_cast<float>(z);
+      id_row[u] = p.sb.id;
+      const double h = std::clamp((p.up_cam.dot(z * d) - p.up_bottom) / p.height, 0.0, 1.0);
+      px[u] = CameraRenderer::Shade(DetailColor(p.sb.style, vis.kind, h, p.body), n_global);
+    }
+  }
+}
+
 }  // namespace
 
 CameraRenderer::CameraRenderer(CameraModel camera, const RoadNetwork* net) : cam_(std::move(camera)), shader_(net) {
@@ -128,103 +242,41 @@ void CameraRenderer::DrawGround(const Eigen::Isometry3d& cam_to_global, cv::Mat&
 void CameraRenderer::DrawBox(const Eigen::Isometry3d& global_to_cam, const SceneBox& sb, cv::Mat& image, cv::Mat& ids,
                              cv::Mat& zbuf, int* silhouette) const {
   *silhouette = 0;
-  const std::array<Vec3, 8> cg = sb.box.Corners();
   std::array<Vec3, 8> cc;
-  bool any_in_front = false;
-  for (int i = 0; i < 8; ++i) {
-    cc[i] = global_to_cam * cg[i];
-    any_in_front |= cc[i].z() >= kNear;
-  }
-  if (!any_in_front) return;  // wholly behind the camera: nothing to draw
+  if (!CornersInCamera(global_to_cam, sb.box, &cc)) return;  // wholly behind the camera: nothing to draw
 
   const Eigen::Matrix3d rot_cam = global_to_cam.linear() * sb.box.Rotation();
-  const Vec3 up_cam = global_to_cam.linear() * Vec3::UnitZ();
-  const double height = sb.box.wlh.z();
   const cv::Rect image_rect(0, 0, cam_.width, cam_.height);
-  const cv::Vec3b body(sb.bgr[0], sb.bgr[1], sb.bgr[2]);
-
-  struct Visible {
-    int kind;
-    Vec3 n;             // camera frame
-    double plane;       // n . X for points X on the face
-    double zmin, zmax;  // depth range of the clipped face
-    std::vector<cv::Point2d> uv;
-  };
-  std::vector<Visible> faces;
+  std::vector<VisibleFace> faces;
   cv::Rect roi;
   for (int f = 0; f < 6; ++f) {
-    const Face& face = kFaces[f];
-    const Vec3 n = rot_cam * face.normal_local;
-    const double plane = n.dot(cc[face.idx[0]]);
-    if (plane >= 0) continue;  // faces away from the camera (or edge-on)
-    std::vector<Vec3> poly;
-    for (int k : face.idx) poly.push_back(cc[k]);
-    poly = ClipNear(poly, kNear);
-    if (poly.size() < 3) continue;
-    Visible vis{f, n, plane, 1e18, -1e18, {}};
-    double umin = 1e18, umax = -1e18, vmin = 1e18, vmax = -1e18;
-    for (const Vec3& p : poly) {
-      const Vec3 q = cam_.K * p;
-      const cv::Point2d uv(q.x() / q.z(), q.y() / q.z());
-      vis.uv.push_back(uv);
-      vis.zmin = std::min(vis.zmin, p.z()), vis.zmax = std::max(vis.zmax, p.z());
-      umin = std::min(umin, uv.x), umax = std::max(umax, uv.x);
-      vmin = std::min(vmin, uv.y), vmax = std::max(vmax, uv.y);
-    }
-    // Clamp before converting: a vertex just past the near plane can project very far away.
-    const double lim = 1e6;
-    umin = std::clamp(umin, -lim, lim), umax = std::clamp(umax, -lim, lim);
-    vmin = std::clamp(vmin, -lim, lim), vmax = std::clamp(vmax, -lim, lim);
-    const cv::Rect bound(cv::Point(static_cast<int>(std::floor(umin)), static_cast<int>(std::floor(vmin))),
-                         cv::Point(static_cast<int>(std::ceil(umax)) + 1, static_cast<int>(std::ceil(vmax)) + 1));
-    const cv::Rect r = bound & image_rect;
-    if (r.empty()) continue;
+    cv::Rect r;
+    std::optional<VisibleFace> vis = ProjectFace(f, cc, rot_cam, cam_.K, image_rect, &r);
+    if (!vis) continue;
     roi = roi.empty() ? r : (roi | r);
-    faces.push_back(std::move(vis));
+    faces.push_back(std::move(*vis));
   }
   if (faces.empty() || roi.empty()) return;
 
-  constexpr int kShift = 4;  // sub-pixel vertex precision for fillConvexPoly
+  const Vec3 up_cam = global_to_cam.linear() * Vec3::UnitZ();
+  // Height above the box bottom of a camera-frame point X: up . X - up . bottom.
+  const BoxPainter painter{sb,
+                           cv::Vec3b(sb.bgr[0], sb.bgr[1], sb.bgr[2]),
+                           up_cam,
+                           up_cam.dot(cc[0]),
+                           sb.box.wlh.z(),
+                           global_to_cam,
+                           xn_,
+                           yn_,
+                           image,
+                           ids,
+                           zbuf};
   cv::Mat union_mask = cv::Mat::zeros(roi.size(), CV_8U);
   cv::Mat face_mask(roi.size(), CV_8U);
-  for (const Visible& vis : faces) {
-    face_mask.setTo(0);
-    std::vector<cv::Point> pts;
-    for (const cv::Point2d& p : vis.uv) {
-      // Relative to the ROI; clamped far outside it so the fixed-point values cannot overflow.
-      const double x = std::clamp(p.x - roi.x, -1e5, 1e5), y = std::clamp(p.y - roi.y, -1e5, 1e5);
-      pts.emplace_back(static_cast<int>(std::lround(x * (1 << kShift))),
-                       static_cast<int>(std::lround(y * (1 << kShift))));
-    }
-    cv::fillConvexPoly(face_mask, pts, cv::Scalar(255), cv::LINE_8, kShift);
+  for (const VisibleFace& vis : faces) {
+    FillFaceMask(vis, roi, face_mask);
     union_mask |= face_mask;
-
-    const Vec3 n_global = global_to_cam.linear().transpose() * vis.n;
-    // Height above the box bottom of a camera-frame point X: up . X - up . bottom.
-    const double up_bottom = up_cam.dot(cc[0]);
-    for (int r = 0; r < roi.height; ++r) {
-      const uint8_t* m = face_mask.ptr<uint8_t>(r);
-      const int v = roi.y + r;
-      float* z_row = zbuf.ptr<float>(v);
-      int* id_row = ids.ptr<int>(v);
-      cv::Vec3b* px = image.ptr<cv::Vec3b>(v);
-      for (int c = 0; c < roi.width; ++c) {
-        if (!m[c]) continue;
-        const int u = roi.x + c;
-        const Vec3 d(xn_[u], yn_[v], 1.0);
-        const double denom = vis.n.dot(d);
-        if (denom >= -1e-12) continue;
-        // Camera-frame depth of the face plane along this ray, clamped to the face's own depth
-        // range: fillConvexPoly also fills boundary pixels whose rays miss a face seen almost
-        // edge-on, where the plane depth is meaningless and would win the z-test wrongly.
-        const double z = std::clamp(vis.plane / denom, vis.zmin, vis.zmax);
-        if (z >= z_row[u]) continue;
-        z_row[u] = static_cast<float>(z);
-        id_row[u] = sb.id;
-        const double h = std::clamp((up_cam.dot(z * d) - up_bottom) / height, 0.0, 1.0);
-        px[u] = Shade(DetailColor(sb.style, vis.kind, h, body), n_global);
-      }
-    }
+    PaintFace(painter, vis, roi, face_mask);
   }
   *silhouette = cv::countNonZero(union_mask);
 }

@@ -27,7 +27,6 @@ class Rng {
   // values this stream has already drawn.
   Rng Derive(std::string_view name, uint64_t index = 0) const;
 
-  uint64_t NextU64() { return engine_(); }
   double Uniform();                      // [0, 1)
   double Uniform(double lo, double hi);  // [lo, hi)
   int UniformInt(int lo, int hi);        // [lo, hi] inclusive

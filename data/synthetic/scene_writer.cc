@@ -1,14 +1,12 @@
 #include "data/synthetic/scene_writer.h"
 
 #include <cmath>
-#include <ctime>
-#include <filesystem>
-#include <map>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "data/synthetic/lidar.h"
+#include "data/synthetic/scene_records.h"
 #include "data/synthetic/sweeps.h"
 #include "data/synthetic/traffic_sim.h"
 #include "data/synthetic/visibility.h"
@@ -19,23 +17,6 @@ namespace {
 using Json = nlohmann::ordered_json;
 
 constexpr double kRenderRange = 150.0;  // boxes farther than this are below a pixel or hazed out
-
-Json Arr3(const Vec3& v) { return Json::array({v.x(), v.y(), v.z()}); }
-Json Quat(const std::array<double, 4>& q) { return Json::array({q[0], q[1], q[2], q[3]}); }
-
-// "n008-2018-08-01-15-16-36-0400" from the scene start (the logfile names of nuScenes).
-std::string LogfileName(const Location& loc, int64_t ts_us, std::string* date) {
-  const std::time_t local = static_cast<std::time_t>(ts_us / 1000000) + loc.utc_offset_hours * 3600;
-  std::tm tm{};
-  gmtime_r(&local, &tm);
-  char buf[64], day[16];
-  std::snprintf(buf, sizeof(buf), "%s-%04d-%02d-%02d-%02d-%02d-%02d%c%02d00", loc.vehicle.c_str(), tm.tm_year + 1900,
-                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, loc.utc_offset_hours < 0 ? '-' : '+',
-                std::abs(loc.utc_offset_hours));
-  std::snprintf(day, sizeof(day), "%04d-%02d-%02d", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday);
-  *date = day;
-  return buf;
-}
 
 std::vector<std::string> AttributesFor(const Agent& a, double speed) {
   const bool cycle = a.category == "vehicle.bicycle" || a.category == "vehicle.motorcycle";
@@ -58,14 +39,6 @@ int RadarPoints(const Agent& a, int lidar_pts, double dist) {
   return std::min(20, 1 + lidar_pts / 6);
 }
 
-struct AnnotationRow {
-  int agent, sample;
-  Box3 box;
-  std::vector<std::string> attributes;
-  std::string visibility;
-  int lidar_pts, radar_pts;
-};
-
 Status WriteJpeg(const std::string& path, const cv::Mat& image, int quality) {
   try {
     if (!cv::imwrite(path, image, {cv::IMWRITE_JPEG_QUALITY, quality})) {
@@ -77,27 +50,6 @@ Status WriteJpeg(const std::string& path, const cv::Mat& image, int quality) {
   return OkStatus();
 }
 
-// What the steps of WriteScene share: its inputs, the location's network and the scene index,
-// the first key of every token.
-struct SceneContext {
-  const SceneSpec& spec;
-  const std::vector<CameraModel>& rig;
-  const std::string& dataroot;
-  const TokenFactory& tokens;
-  NuScenesTables& tables;
-  const RoadNetwork& net;
-  uint64_t si;
-};
-
-// The scene's sensors in channel order (the cameras, then LIDAR_TOP) and the logfile name that
-// their files carry.
-struct SensorSet {
-  std::string logfile;
-  std::vector<std::string> channels;
-  std::vector<Eigen::Isometry3d> sensor_to_ego;
-  std::vector<std::string> calib_tokens;
-};
-
 // The scene's agents (the ego first) and their states at every keyframe and, with sweeps, at
 // every simulation step.
 struct World {
@@ -106,26 +58,10 @@ struct World {
   StepStates steps;
 };
 
-// What the sensors see at one instant: its time, the ego's state and pose, and the boxes
-// around the ego.
-struct Instant {
-  int64_t ts;
-  AgentState ego;
-  Eigen::Isometry3d ego_to_global;
-  std::vector<SceneBox> boxes;
-};
-
 // One keyframe: its index and its instant.
 struct Keyframe {
   int k;
   Instant at;
-};
-
-// One sample_data row's place: its token, its sample, its neighbours on the channel's chain
-// ("" at the scene's ends), and whether it is a key frame.
-struct ChainLinks {
-  std::string token, sample, prev, next;
-  bool key_frame;
 };
 
 // What one keyframe's annotations add up to, for its manifest entry.
@@ -133,100 +69,6 @@ struct AnnotationCounts {
   int annotations = 0;
   int visible_vehicles = 0;  // vehicles with visibility above "1" (at least 40% seen)
 };
-
-// Keyframe k's sample token; empty outside the scene, which ends the prev/next chain.
-std::string SampleToken(const SceneContext& ctx, int k) {
-  return k < 0 || k >= ctx.spec.num_samples ? std::string() : ctx.tokens.Make("sample", ctx.si, k);
-}
-
-// Channel c's sample_data token at keyframe k; empty outside the scene, as for SampleToken.
-std::string SampleDataToken(const SceneContext& ctx, int k, size_t c) {
-  return k < 0 || k >= ctx.spec.num_samples ? std::string() : ctx.tokens.Make("sample_data", ctx.si, k, c);
-}
-
-// The timestamps of channel c's sweeps between keyframes k and k + 1: none without sweeps or
-// outside the scene. Their jitter comes from a stream of their own, derived from the scene, the
-// channel and the interval, so key frames draw exactly what they draw without sweeps.
-std::vector<int64_t> SweepTimes(const SceneContext& ctx, int k, size_t c) {
-  if (!ctx.spec.sweeps || k < 0 || k + 1 >= ctx.spec.num_samples) return {};
-  const bool camera = c < ctx.rig.size();
-  Rng rng = Rng(ctx.spec.seed).Derive("sweeps", ctx.si).Derive(camera ? ctx.rig[c].channel : "LIDAR_TOP", k);
-  return SweepTimestamps(ctx.spec.start_timestamp_us + k * kKeyframeIntervalUs, kKeyframeIntervalUs,
-                         camera ? kCameraSweeps : kLidarSweeps, camera ? kCameraJitterUs : 0, rng);
-}
-
-// A sweep's sample_data and ego_pose tokens, from its channel and timestamp (unique along the
-// channel), in token kinds of their own: the keyframes' tokens do not move.
-std::string SweepToken(const SceneContext& ctx, size_t c, int64_t ts) {
-  return ctx.tokens.Make("sweep_sample_data", ctx.si, c, static_cast<uint64_t>(ts));
-}
-std::string SweepPoseToken(const SceneContext& ctx, size_t c, int64_t ts) {
-  return ctx.tokens.Make("sweep_ego_pose", ctx.si, c, static_cast<uint64_t>(ts));
-}
-
-// Keyframe k's place on channel c's chain: between the last sweep before it and the first
-// after it, or its neighbouring keyframes when there are no sweeps.
-ChainLinks KeyframeLinks(const SceneContext& ctx, int k, size_t c) {
-  const std::vector<int64_t> before = SweepTimes(ctx, k - 1, c), after = SweepTimes(ctx, k, c);
-  return {SampleDataToken(ctx, k, c), SampleToken(ctx, k),
-          before.empty() ? SampleDataToken(ctx, k - 1, c) : SweepToken(ctx, c, before.back()),
-          after.empty() ? SampleDataToken(ctx, k + 1, c) : SweepToken(ctx, c, after.front()), true};
-}
-
-// Sweep j of `times` (channel c, between keyframes k and k + 1): it belongs to the sample that
-// follows it, keyframe k + 1, and sits between its neighbours on the chain.
-ChainLinks SweepLinks(const SceneContext& ctx, int k, size_t c, const std::vector<int64_t>& times, size_t j) {
-  return {SweepToken(ctx, c, times[j]), SampleToken(ctx, k + 1),
-          j == 0 ? SampleDataToken(ctx, k, c) : SweepToken(ctx, c, times[j - 1]),
-          j + 1 == times.size() ? SampleDataToken(ctx, k + 1, c) : SweepToken(ctx, c, times[j + 1]), false};
-}
-
-// A sample_annotation's token: one per (agent, keyframe).
-std::string AnnotationToken(const SceneContext& ctx, const AnnotationRow& r) {
-  return ctx.tokens.Make("sample_annotation", ctx.si, r.agent, r.sample);
-}
-
-// The log record (one log per scene, as most nuScenes scenes come from separate logs); returns
-// its token and sets *logfile, which names the sensor files.
-std::string AddLog(const SceneContext& ctx, std::string* logfile) {
-  const Location& loc = *ctx.spec.location;
-  std::string date;
-  *logfile = LogfileName(loc, ctx.spec.start_timestamp_us, &date);
-  const std::string token = ctx.tokens.Make("log", ctx.si);
-  ctx.tables.Add("log", {{"token", token},
-                         {"logfile", *logfile},
-                         {"vehicle", loc.vehicle},
-                         {"date_captured", date},
-                         {"location", loc.name}});
-  return token;
-}
-
-// Fills the channels of `sensors`, adds their calibrated_sensor records and creates their
-// samples/ folders (and sweeps/ ones, with sweeps).
-void AddCalibratedSensors(const SceneContext& ctx, SensorSet* sensors) {
-  const std::vector<CameraModel>& rig = ctx.rig;
-  std::vector<std::string>& channels = sensors->channels;
-  std::vector<Eigen::Isometry3d>& sensor_to_ego = sensors->sensor_to_ego;
-  for (const CameraModel& cam : rig) channels.push_back(cam.channel), sensor_to_ego.push_back(cam.sensor_to_ego);
-  channels.push_back("LIDAR_TOP");
-  sensor_to_ego.push_back(LidarToEgo());
-  for (size_t c = 0; c < channels.size(); ++c) {
-    sensors->calib_tokens.push_back(ctx.tokens.Make("calibrated_sensor", ctx.si, c));
-    Json intrinsic = Json::array();
-    if (c < rig.size()) {
-      for (int r = 0; r < 3; ++r) intrinsic.push_back(Json::array({rig[c].K(r, 0), rig[c].K(r, 1), rig[c].K(r, 2)}));
-    }
-    ctx.tables.Add("calibrated_sensor", {{"token", sensors->calib_tokens[c]},
-                                         {"sensor_token", ctx.tables.SensorToken(channels[c])},
-                                         {"translation", Arr3(sensor_to_ego[c].translation())},
-                                         {"rotation", Quat(ToWxyz(Eigen::Quaterniond(sensor_to_ego[c].linear())))},
-                                         {"camera_intrinsic", intrinsic}});
-  }
-  for (const std::string& ch : channels) {
-    std::filesystem::create_directories(ctx.dataroot + "/samples/" + ch);
-    if (ctx.spec.sweeps) std::filesystem::create_directories(ctx.dataroot + "/sweeps/" + ch);
-  }
-}
 
 // The world in motion: spawns the agents and simulates them, each step on its own stream
 // derived from the scene's `rng`. With sweeps or camera delays it also keeps every simulation
@@ -241,15 +83,6 @@ World SimulateWorld(const SceneContext& ctx, const Rng& rng) {
   world.states = Simulate(ctx.net, world.agents, ctx.spec.num_samples, kKeyframeIntervalUs / 1e6, sim_rng,
                           ctx.spec.sweeps || ctx.spec.camera_delays ? &world.steps : nullptr);
   return world;
-}
-
-// Keyframe k's sample record, linked to its neighbours.
-void AddSample(const SceneContext& ctx, int k, int64_t ts) {
-  ctx.tables.Add("sample", {{"token", SampleToken(ctx, k)},
-                            {"timestamp", ts},
-                            {"scene_token", ctx.tokens.Make("scene", ctx.si)},
-                            {"next", SampleToken(ctx, k + 1)},
-                            {"prev", SampleToken(ctx, k - 1)}});
 }
 
 // The boxes of the non-ego agents within render range of the ego when the agents are in
@@ -297,29 +130,6 @@ std::string SensorFileName(const SceneContext& ctx, const SensorSet& sensors, si
   const std::string& ch = sensors.channels[c];
   return std::string(key_frame ? "samples/" : "sweeps/") + ch + "/" + sensors.logfile + "__" + ch + "__" +
          std::to_string(ts) + (c < ctx.rig.size() ? ".jpg" : ".pcd.bin");
-}
-
-// Channel c's sample_data record at `at`, placed by `links`, and the ego_pose row of its own
-// (token `pose_token`) that it points to, at the same instant.
-void AddSampleData(const SceneContext& ctx, const SensorSet& sensors, const Instant& at, size_t c,
-                   const std::string& pose_token, const ChainLinks& links, const std::string& rel) {
-  const bool camera = c < ctx.rig.size();
-  ctx.tables.Add("ego_pose", {{"token", pose_token},
-                              {"translation", Json::array({at.ego.xy.x(), at.ego.xy.y(), 0.0})},
-                              {"rotation", Quat(YawToWxyz(at.ego.yaw))},
-                              {"timestamp", at.ts}});
-  ctx.tables.Add("sample_data", {{"token", links.token},
-                                 {"sample_token", links.sample},
-                                 {"ego_pose_token", pose_token},
-                                 {"calibrated_sensor_token", sensors.calib_tokens[c]},
-                                 {"filename", rel},
-                                 {"fileformat", camera ? "jpg" : "pcd"},
-                                 {"width", camera ? ctx.rig[c].width : 0},
-                                 {"height", camera ? ctx.rig[c].height : 0},
-                                 {"timestamp", at.ts},
-                                 {"is_key_frame", links.key_frame},
-                                 {"next", links.next},
-                                 {"prev", links.prev}});
 }
 
 // The yaw of camera's optical axis (its z) in the ego frame.
@@ -433,67 +243,6 @@ Status WriteKeyframe(const SceneContext& ctx, const SensorSet& sensors, const Wo
                        {"num_visible_vehicles", counts.visible_vehicles},
                        {"lidar_points", static_cast<int64_t>(scan.size())}});
   return OkStatus();
-}
-
-// The n-th sample_annotation of an instance whose rows are rows[idx[...]], linked to its
-// neighbours in the chain.
-void AddSampleAnnotation(const SceneContext& ctx, const std::vector<AnnotationRow>& rows,
-                         const std::vector<size_t>& idx, size_t n, const std::string& inst) {
-  const AnnotationRow& r = rows[idx[n]];
-  Json attrs = Json::array();
-  for (const std::string& a : r.attributes) attrs.push_back(ctx.tables.AttributeToken(a));
-  ctx.tables.Add("sample_annotation", {{"token", AnnotationToken(ctx, r)},
-                                       {"sample_token", SampleToken(ctx, r.sample)},
-                                       {"instance_token", inst},
-                                       {"visibility_token", r.visibility},
-                                       {"attribute_tokens", attrs},
-                                       {"translation", Arr3(r.box.center)},
-                                       {"size", Arr3(r.box.wlh)},
-                                       {"rotation", Quat(YawToWxyz(r.box.yaw))},
-                                       {"prev", n > 0 ? AnnotationToken(ctx, rows[idx[n - 1]]) : ""},
-                                       {"next", n + 1 < idx.size() ? AnnotationToken(ctx, rows[idx[n + 1]]) : ""},
-                                       {"num_lidar_pts", r.lidar_pts},
-                                       {"num_radar_pts", r.radar_pts}});
-}
-
-// Instances and their annotation chains, in agent index order; returns the number of instances.
-int AddInstances(const SceneContext& ctx, const std::vector<Agent>& agents, const std::vector<AnnotationRow>& rows) {
-  std::map<int, std::vector<size_t>> by_agent;
-  for (size_t r = 0; r < rows.size(); ++r) by_agent[rows[r].agent].push_back(r);
-  for (const auto& [agent, idx] : by_agent) {
-    const std::string inst = ctx.tokens.Make("instance", ctx.si, agent);
-    ctx.tables.Add("instance", {{"token", inst},
-                                {"category_token", ctx.tables.CategoryToken(agents[agent].category)},
-                                {"nbr_annotations", static_cast<int>(idx.size())},
-                                {"first_annotation_token", AnnotationToken(ctx, rows[idx.front()])},
-                                {"last_annotation_token", AnnotationToken(ctx, rows[idx.back()])}});
-    for (size_t n = 0; n < idx.size(); ++n) AddSampleAnnotation(ctx, rows, idx, n, inst);
-  }
-  return static_cast<int>(by_agent.size());
-}
-
-// The scene record, whose description summarises the world; returns its token.
-std::string AddSceneRecord(const SceneContext& ctx, const std::vector<Agent>& agents, const std::string& log_token) {
-  const Location& loc = *ctx.spec.location;
-  int n_vehicles = 0, n_peds = 0;
-  for (const Agent& a : agents) {
-    n_vehicles += a.kind == AgentKind::kDriving || a.kind == AgentKind::kParked;
-    n_peds += a.kind == AgentKind::kPedestrian;
-  }
-  const std::string token = ctx.tokens.Make("scene", ctx.si);
-  ctx.tables.Add(
-      "scene",
-      {{"token", token},
-       {"name", ctx.spec.name},
-       {"description", (StrCat() << "Synthetic " << loc.name << " drive, " << (ctx.net.right_hand() ? "right" : "left")
-                                 << "-hand traffic, " << n_vehicles << " vehicles, " << n_peds
-                                 << " pedestrians, ego turns " << agents[0].route.turns << "x on its route")
-                           .str()},
-       {"log_token", log_token},
-       {"nbr_samples", ctx.spec.num_samples},
-       {"first_sample_token", SampleToken(ctx, 0)},
-       {"last_sample_token", SampleToken(ctx, ctx.spec.num_samples - 1)}});
-  return token;
 }
 
 }  // namespace

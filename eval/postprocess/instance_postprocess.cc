@@ -122,6 +122,129 @@ at::Tensor ExtractInstances(const at::Tensor& segmentation, const at::Tensor& ce
   return ids;
 }
 
+namespace {
+
+// One step of MakeTemporallyConsistent: frame t's consistent ids carried into frame t + 1.
+struct FramePair {
+  const int32_t* prev;      // cons[t], [X, Y]
+  const int32_t* next_raw;  // raw[t+1]
+  int32_t* next;            // cons[t+1], on entry a copy of raw[t+1]
+  const float* flow_row;    // flow[t][0]
+  const float* flow_col;    // flow[t][1]
+  int64_t plane, cols;
+};
+
+// P: sorted unique ids of cons[t] without the first one (assumed to be background), and each
+// id's index in that list.
+struct TrackedIds {
+  std::map<int32_t, size_t> index_of;
+  std::vector<int32_t> ids;
+};
+
+TrackedIds TrackedIdsOf(const FramePair& f) {
+  TrackedIds tracked;
+  for (int64_t p = 0; p < f.plane; ++p) tracked.index_of.emplace(f.prev[p], 0);
+  if (!tracked.index_of.empty()) tracked.index_of.erase(tracked.index_of.begin());
+  for (auto& [id, index] : tracked.index_of) {
+    index = tracked.ids.size();
+    tracked.ids.push_back(id);
+  }
+  return tracked;
+}
+
+// Sums of rows, columns and pixel counts per instance (means un-rounded: sum / count).
+struct PositionSums {
+  std::vector<double> row, col, count;
+  explicit PositionSums(size_t n) : row(n, 0.0), col(n, 0.0), count(n, 0.0) {}
+};
+
+// Where each tracked instance goes: the mean of pixel + flow_t over its pixels.
+PositionSums WarpedPositions(const FramePair& f, const TrackedIds& tracked) {
+  PositionSums w(tracked.ids.size());
+  for (int64_t p = 0; p < f.plane; ++p) {
+    auto it = tracked.index_of.find(f.prev[p]);
+    if (it == tracked.index_of.end()) continue;
+    w.row[it->second] += static_cast<double>(p / f.cols) + f.flow_row[p];
+    w.col[it->second] += static_cast<double>(p % f.cols) + f.flow_col[p];
+    w.count[it->second] += 1.0;
+  }
+  return w;
+}
+
+// The next frame's instances 1..k_max: their positions (indexed by id) and the ids that have
+// pixels (all of them after ExtractInstances).
+struct NextInstances {
+  PositionSums positions;
+  std::vector<int32_t> present;
+};
+
+NextInstances NextInstancesOf(const FramePair& f, int32_t k_max) {
+  NextInstances next{PositionSums(k_max + 1), {}};
+  PositionSums& m = next.positions;
+  for (int64_t p = 0; p < f.plane; ++p) {
+    const int32_t j = f.next_raw[p];
+    if (j < 1) continue;
+    m.row[j] += static_cast<double>(p / f.cols);
+    m.col[j] += static_cast<double>(p % f.cols);
+    m.count[j] += 1.0;
+  }
+  for (int32_t j = 1; j <= k_max; ++j) {
+    if (m.count[j] > 0) next.present.push_back(j);
+  }
+  return next;
+}
+
+// Distances [tracked, present] between the warped and the next frame's mean positions.
+std::vector<double> MatchCosts(const PositionSums& w, const PositionSums& m, const std::vector<int32_t>& present) {
+  const size_t tracked = w.count.size();
+  std::vector<double> cost(tracked * present.size());
+  for (size_t i = 0; i < tracked; ++i) {
+    const double ir = w.row[i] / w.count[i], ic = w.col[i] / w.count[i];
+    for (size_t c = 0; c < present.size(); ++c) {
+      const int32_t j = present[c];
+      cost[i * present.size() + c] = std::hypot(m.row[j] / m.count[j] - ir, m.col[j] / m.count[j] - ic);
+    }
+  }
+  return cost;
+}
+
+// Matched (and close enough) ids take the tracked id; the rest, ascending, new ids
+// (FIERY walks a Python set, ascending for small ids; only which fresh id goes to which
+// new instance could differ, and fresh ids are unseen, so the metrics cannot tell).
+void RelabelNextFrame(const FramePair& f, const TrackedIds& tracked, const std::vector<int32_t>& present,
+                      const std::vector<double>& cost, int32_t k_max, float threshold, int64_t& largest) {
+  const auto pairs = MinCostAssignment(cost, static_cast<int>(tracked.ids.size()), static_cast<int>(present.size()));
+  std::vector<int32_t> new_id(k_max + 1, 0);
+  std::vector<char> matched(k_max + 1, 0);
+  for (const auto& [i, c] : pairs) {
+    if (static_cast<float>(cost[i * present.size() + c]) < threshold) {
+      new_id[present[c]] = tracked.ids[i];
+      matched[present[c]] = 1;
+    }
+  }
+  for (int32_t j : present) {
+    if (!matched[j]) new_id[j] = static_cast<int32_t>(++largest);
+  }
+  for (int64_t p = 0; p < f.plane; ++p) {
+    if (f.next_raw[p] >= 1) f.next[p] = new_id[f.next_raw[p]];
+  }
+}
+
+// Frame t + 1's ids from frame t's; `largest` is the largest id handed out so far.
+void CarryIdsForward(const FramePair& f, float threshold, int64_t& largest) {
+  const TrackedIds tracked = TrackedIdsOf(f);
+  // Quirk: nothing to track, so raw[t+1] stays verbatim and `largest` does not move.
+  if (tracked.ids.empty()) return;
+  const PositionSums warped = WarpedPositions(f, tracked);
+  const int32_t k_max = *std::max_element(f.next_raw, f.next_raw + f.plane);
+  if (k_max <= 0) return;  // quirk: nothing to match, raw[t+1] stays verbatim
+  const NextInstances next = NextInstancesOf(f, k_max);
+  const std::vector<double> cost = MatchCosts(warped, next.positions, next.present);
+  RelabelNextFrame(f, tracked, next.present, cost, k_max, threshold, largest);
+}
+
+}  // namespace
+
 at::Tensor MakeTemporallyConsistent(const at::Tensor& raw, const at::Tensor& flow, double match_threshold_px) {
   TORCH_CHECK(raw.defined() && raw.dim() == 3 && !at::isFloatingType(raw.scalar_type()),
               "MakeTemporallyConsistent: raw must be an integer [T, X, Y] tensor, got ", raw.sizes());
@@ -143,77 +266,15 @@ at::Tensor MakeTemporallyConsistent(const at::Tensor& raw, const at::Tensor& flo
   // cons[0] = raw[0]; largest = max(raw[0]).
   int64_t largest = *std::max_element(raw_p, raw_p + plane);
   for (int64_t t = 0; t + 1 < steps; ++t) {
-    const int32_t* prev = cons_p + t * plane;
-    const int32_t* next_raw = raw_p + (t + 1) * plane;
-    int32_t* next = cons_p + (t + 1) * plane;  // already a copy of raw[t+1]
-
-    // P: sorted unique ids of cons[t] without the first one (assumed to be background).
-    std::map<int32_t, size_t> index_of;
-    for (int64_t p = 0; p < plane; ++p) index_of.emplace(prev[p], 0);
-    if (!index_of.empty()) index_of.erase(index_of.begin());
-    // Quirk: nothing to track, so raw[t+1] stays verbatim and `largest` does not move.
-    if (index_of.empty()) continue;
-    std::vector<int32_t> tracked;
-    for (auto& [id, index] : index_of) {
-      index = tracked.size();
-      tracked.push_back(id);
-    }
-
-    // Where each tracked instance goes: the mean of pixel + flow_t over its pixels.
-    const float* flow_row = flow_p + t * 2 * plane;
-    const float* flow_col = flow_row + plane;
-    std::vector<double> wr(tracked.size(), 0.0), wc(tracked.size(), 0.0), wn(tracked.size(), 0.0);
-    for (int64_t p = 0; p < plane; ++p) {
-      auto it = index_of.find(prev[p]);
-      if (it == index_of.end()) continue;
-      wr[it->second] += static_cast<double>(p / cols) + flow_row[p];
-      wc[it->second] += static_cast<double>(p % cols) + flow_col[p];
-      wn[it->second] += 1.0;
-    }
-
-    // The next frame's instances 1..K and their (un-rounded) mean positions.
-    const int32_t k_max = *std::max_element(next_raw, next_raw + plane);
-    if (k_max <= 0) continue;  // quirk: nothing to match, raw[t+1] stays verbatim
-    std::vector<double> mr(k_max + 1, 0.0), mc(k_max + 1, 0.0), mn(k_max + 1, 0.0);
-    for (int64_t p = 0; p < plane; ++p) {
-      const int32_t j = next_raw[p];
-      if (j < 1) continue;
-      mr[j] += static_cast<double>(p / cols);
-      mc[j] += static_cast<double>(p % cols);
-      mn[j] += 1.0;
-    }
-    std::vector<int32_t> present;  // ids 1..K that have pixels (all of them after ExtractInstances)
-    for (int32_t j = 1; j <= k_max; ++j) {
-      if (mn[j] > 0) present.push_back(j);
-    }
-
-    std::vector<double> cost(tracked.size() * present.size());
-    for (size_t i = 0; i < tracked.size(); ++i) {
-      const double ir = wr[i] / wn[i], ic = wc[i] / wn[i];
-      for (size_t c = 0; c < present.size(); ++c) {
-        const int32_t j = present[c];
-        cost[i * present.size() + c] = std::hypot(mr[j] / mn[j] - ir, mc[j] / mn[j] - ic);
-      }
-    }
-    const auto pairs = MinCostAssignment(cost, static_cast<int>(tracked.size()), static_cast<int>(present.size()));
-
-    // Matched (and close enough) ids take the tracked id; the rest, ascending, new ids
-    // (FIERY walks a Python set, ascending for small ids; only which fresh id goes to which
-    // new instance could differ, and fresh ids are unseen, so the metrics cannot tell).
-    std::vector<int32_t> new_id(k_max + 1, 0);
-    std::vector<char> matched(k_max + 1, 0);
-    for (const auto& [i, c] : pairs) {
-      if (static_cast<float>(cost[i * present.size() + c]) < threshold) {
-        new_id[present[c]] = tracked[i];
-        matched[present[c]] = 1;
-      }
-    }
-    for (int32_t j : present) {
-      if (!matched[j]) new_id[j] = static_cast<int32_t>(++largest);
-    }
-    for (int64_t p = 0; p < plane; ++p) {
-      if (next_raw[p] >= 1) next[p] = new_id[next_raw[p]];
-    }
+    FramePair f;
+    f.prev = cons_p + t * plane;
+    f.next_raw = raw_p + (t + 1) * plane;
+    f.next = cons_p + (t + 1) * plane;
+    f.flow_row = flow_p + t * 2 * plane;
+    f.flow_col = f.flow_row + plane;
+    f.plane = plane;
+    f.cols = cols;
+    CarryIdsForward(f, threshold, largest);
   }
   return cons;
 }

@@ -3,13 +3,13 @@
 #include "model/model_part.h"
 
 namespace tbp::example {
-StatusOr<stages::ModulePtr> BuildBevResidualBlock(const google::protobuf::Message& message) {
+StatusOr<model::ModulePtr> BuildBevResidualBlock(const google::protobuf::Message& message) {
   const auto* options = dynamic_cast<const BevResidualOptions*>(&message);
   TBP_RET_CHECK(options != nullptr, "bev_residual needs tbp.example.BevResidualOptions, got " << message.GetTypeName());
   TBP_RET_CHECK(options->channels() > 0 && options->hidden_channels() > 0,
                 "BevResidualOptions channels and hidden_channels must be positive, got "
                     << options->channels() << " and " << options->hidden_channels());
-  return stages::ModulePtr(std::make_shared<BevResidualBlockImpl>(options->channels(), options->hidden_channels()));
+  return model::ModulePtr(std::make_shared<BevResidualBlockImpl>(options->channels(), options->hidden_channels()));
 }
 
 NodeContract BevResidualNode::Contract() {
@@ -27,8 +27,7 @@ NodeContract BevResidualNode::Contract() {
 
 Status BevResidualNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<BevResidualOptions>();
-  TBP_ASSIGN_OR_RETURN(stages::ModulePtr module,
-                       stages::PrepareModelPart(ctx, kType, options_, options_.init().seed()));
+  TBP_ASSIGN_OR_RETURN(model::ModulePtr module, model::PrepareModelPart(ctx, kType, options_, options_.init().seed()));
   block_ = std::dynamic_pointer_cast<BevResidualBlockImpl>(module);
   TBP_RET_CHECK(block_ != nullptr, kPart << " part is not a BevResidualBlock");
   return OkStatus();
@@ -36,7 +35,7 @@ Status BevResidualNode::Open(OpenContext& ctx) {
 
 at::Tensor BevResidualNode::Refine(const at::Tensor& bev) const {
   // The frames are independent here: fold them (and any batch axes) into the conv's batch.
-  return stages::SplitLeading(block_->forward(stages::MergeLeading(bev, 3)), bev, 3);
+  return model::SplitLeading(block_->forward(model::MergeLeading(bev, 3)), bev, 3);
 }
 
 Status BevResidualNode::Process(ProcessContext& ctx) {
@@ -51,11 +50,11 @@ Status BevResidualNode::Process(ProcessContext& ctx) {
   return ctx.Emit(kBev, std::move(packet));
 }
 
-StatusOr<std::vector<stages::TensorBatch>> BevResidualNode::ForwardBatch(const std::vector<stages::TensorBatch>& inputs,
-                                                                         const stages::BatchContext&) {
-  stages::TensorBatch out = inputs.at(0);
+StatusOr<std::vector<model::TensorBatch>> BevResidualNode::ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                                        const model::BatchContext&) {
+  model::TensorBatch out = inputs.at(0);
   out["bev"] = Refine(out.at("bev"));  // the trainer checked it against the port's type
-  return std::vector<stages::TensorBatch>{std::move(out)};
+  return std::vector<model::TensorBatch>{std::move(out)};
 }
 
 }  // namespace tbp::example

@@ -12,7 +12,7 @@
 //   Concurrency: unlimited (the module is only read after Open). The ports' types (C from
 //   the options) are checked when the graph is built and on every packet, before Process.
 // Example (the whole overlay: bev_residual.pbtxt):
-//   node { name: "bev_residual" node: "BevResidualNode" input_stream: "BEV:bev_seq"
+//   node { name: "bev_residual" type: "BevResidualNode" input_stream: "BEV:bev_seq"
 //          output_stream: "BEV:bev_refined"
 //          options { [type.googleapis.com/tbp.example.BevResidualOptions] { channels: 32 } } }
 #pragma once
@@ -26,7 +26,7 @@
 
 namespace tbp::example {
 
-class BevResidualNode final : public Node, public stages::BatchedNode {
+class BevResidualNode final : public Node, public model::BatchedNode {
  public:
   static constexpr const char* kType = "BevResidualNode";
   static constexpr const char* kPart = "bev_residual";
@@ -35,9 +35,9 @@ class BevResidualNode final : public Node, public stages::BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<stages::TensorBatch>> ForwardBatch(const std::vector<stages::TensorBatch>& inputs,
-                                                          const stages::BatchContext& context) override;
-  stages::ModulePtr PartModule() const override { return block_; }
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
+  model::ModulePtr PartModule() const override { return block_; }
 
  private:
   // bev [..., T+1, C, X, Y] -> the same, each frame through the block.
@@ -48,6 +48,6 @@ class BevResidualNode final : public Node, public stages::BatchedNode {
 };
 
 // The part's builder (model/model_part.h): the block for a BevResidualOptions message.
-StatusOr<stages::ModulePtr> BuildBevResidualBlock(const google::protobuf::Message& options);
+StatusOr<model::ModulePtr> BuildBevResidualBlock(const google::protobuf::Message& options);
 
 }  // namespace tbp::example

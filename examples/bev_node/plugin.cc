@@ -7,6 +7,6 @@
 
 TBP_PLUGIN_ENTRY(registrar) {
   using tbp::example::BevResidualNode;
-  tbp::stages::RegisterModelNode<BevResidualNode>(registrar, BevResidualNode::kType, BevResidualNode::kPart,
-                                                  tbp::example::BuildBevResidualBlock);
+  tbp::model::RegisterModelNode<BevResidualNode>(registrar, BevResidualNode::kType, BevResidualNode::kPart,
+                                                 tbp::example::BuildBevResidualBlock);
 }

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <sstream>
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 std::string ShapeString(const SpatialShapes& shapes) {
@@ -217,4 +217,4 @@ at::Tensor MsDeformAttnNaive(const at::Tensor& value, const SpatialShapes& spati
   return out;
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -32,7 +32,7 @@
 //                 it returns a tensor with no autograd history.
 //   Concurrency: pure functions, no state; safe to call from many threads.
 //   Example
-//     auto out = tbp::stages::MsDeformAttn(value, {{28, 60}, {14, 30}}, {}, loc, attn);
+//     auto out = tbp::model::MsDeformAttn(value, {{28, 60}, {14, 30}}, {}, loc, attn);
 #pragma once
 
 #include <torch/torch.h>
@@ -42,8 +42,9 @@
 #include <vector>
 
 #include "model/kernels/vector_kernels.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 // Clamp range for normalised locations: wide enough that a clamped point is always outside
 // the image (zero contribution), small enough that pixel arithmetic never overflows.
@@ -85,4 +86,4 @@ void CheckMsDeformAttnArgs(const at::Tensor& value, const SpatialShapes& spatial
                            const std::vector<int64_t>& level_start_index, const at::Tensor& sampling_locations,
                            const at::Tensor& attention_weights);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

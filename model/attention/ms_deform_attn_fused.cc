@@ -12,7 +12,7 @@
 #include "model/attention/deformable_attention.h"
 #include "model/kernels/vector_kernels.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 struct Dims {
@@ -252,4 +252,4 @@ at::Tensor MsDeformAttnFused(const at::Tensor& value, const SpatialShapes& spati
   return MsDeformAttnFunction::apply(value, sampling_locations, attention_weights, flat);
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -1,6 +1,6 @@
 #include "model/backbone/fpn.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 namespace nn = torch::nn;
 namespace F = torch::nn::functional;
@@ -59,4 +59,4 @@ std::vector<torch::Tensor> FpnImpl::forward(const std::vector<torch::Tensor>& fe
   return outs;
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -23,7 +23,9 @@
 
 #include <vector>
 
-namespace tbp::stages {
+#include "model/names/model_namespace.h"
+
+namespace tbp::model {
 
 struct FpnOptions {
   std::vector<int64_t> in_channels;  // per input level, finest first
@@ -56,4 +58,4 @@ class FpnImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Fpn);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -2,7 +2,7 @@
 
 #include <array>
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 namespace nn = torch::nn;
@@ -101,19 +101,6 @@ ResNetImpl::ResNetImpl(const ResNetOptions& options) : options_(options) {
   ApplyFreezing();
 }
 
-std::vector<torch::Tensor> ResNetImpl::ForwardAllStages(const torch::Tensor& images) {
-  TORCH_CHECK(images.dim() == 4 && images.size(1) == 3, "ResNet expects [N,3,H,W] images, got ", images.sizes());
-  torch::Tensor x = torch::relu(bn1(conv1(images)));
-  x = torch::max_pool2d(x, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
-  std::vector<torch::Tensor> stages;
-  stages.reserve(4);
-  for (nn::Sequential* layer : {&layer1, &layer2, &layer3, &layer4}) {
-    x = (*layer)->forward(x);
-    stages.push_back(x);
-  }
-  return stages;
-}
-
 std::vector<torch::Tensor> ResNetImpl::forward(const torch::Tensor& images) {
   // Stops after the deepest requested stage (out_indices {1} on an R101 skips nothing,
   // but {0,1} skips layer3/layer4).
@@ -163,4 +150,4 @@ void ResNetImpl::ApplyFreezing() {
   }
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

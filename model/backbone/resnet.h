@@ -22,10 +22,11 @@
 #include <torch/torch.h>
 
 #include "core/distributed/sync_batch_norm.h"
+#include "model/names/model_namespace.h"
 
 #include <vector>
 
-namespace tbp::stages {
+namespace tbp::model {
 
 struct ResNetOptions {
   int depth = 50;                            // 18, 34, 50 or 101
@@ -61,8 +62,6 @@ class ResNetImpl : public torch::nn::Module {
 
   // The stages in options().out_indices, in that order.
   std::vector<torch::Tensor> forward(const torch::Tensor& images);
-  // All four stage outputs (layer1..layer4), whatever out_indices says.
-  std::vector<torch::Tensor> ForwardAllStages(const torch::Tensor& images);
 
   // Module::train, then re-applies frozen_stages / norm_eval.
   void train(bool on = true) override;
@@ -81,4 +80,4 @@ class ResNetImpl : public torch::nn::Module {
 };
 TORCH_MODULE(ResNet);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -15,8 +15,9 @@
 
 #include "model/backbone/fpn.h"
 #include "model/backbone/resnet.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 struct ResNetFpnOptions {
   int depth = 101;                             // 18, 34, 50, 101
@@ -60,4 +61,4 @@ class ResNetFpnImpl : public torch::nn::Module {
 };
 TORCH_MODULE(ResNetFpn);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

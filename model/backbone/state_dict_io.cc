@@ -7,7 +7,7 @@
 #include <iterator>
 #include <map>
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 bool StartsWith(const std::string& s, const std::string& p) {
@@ -181,4 +181,4 @@ Status LoadTorchvisionResNet(torch::nn::Module& resnet, const std::string& path)
   return LoadStateDict(resnet, *sd, options).WithPrefix("loading '" + path + "'");
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

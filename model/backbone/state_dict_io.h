@@ -25,8 +25,9 @@
 #include <vector>
 
 #include "core/status.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 // Ordered, like a Python state_dict.
 using NamedTensors = std::vector<std::pair<std::string, torch::Tensor>>;
@@ -58,4 +59,4 @@ Status LoadStateDict(torch::nn::Module& module, const NamedTensors& tensors, con
 // tbp ResNet (or any module with torchvision names); the classifier's fc.* is skipped.
 Status LoadTorchvisionResNet(torch::nn::Module& resnet, const std::string& path);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -2,7 +2,7 @@
 
 #include "core/distributed/sync_batch_norm.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 namespace nn = torch::nn;
 
@@ -25,4 +25,4 @@ std::vector<torch::Tensor> TinyBackboneImpl::forward(const torch::Tensor& images
   return {neck[0]->as<nn::Conv2d>()->forward(a), neck[1]->as<nn::Conv2d>()->forward(b)};
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -15,8 +15,9 @@
 #include <vector>
 
 #include "model/backbone/resnet.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 class TinyBackboneImpl : public torch::nn::Module {
  public:
@@ -29,4 +30,4 @@ class TinyBackboneImpl : public torch::nn::Module {
 };
 TORCH_MODULE(TinyBackbone);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

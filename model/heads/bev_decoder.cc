@@ -2,7 +2,7 @@
 
 #include "model/backbone/resnet.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 namespace nn = torch::nn;
@@ -139,4 +139,4 @@ HdMapOutputs HdMapHeadImpl::forward(const torch::Tensor& bev) {
   return {std::move(feat), std::move(logits)};
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

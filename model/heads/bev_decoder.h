@@ -36,9 +36,10 @@
 
 #include <cstdint>
 
+#include "model/names/model_namespace.h"
 #include "stages/heads/heads_options.pb.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 // Output channels of each head.
 inline constexpr int64_t kSegmentationChannels = 2;  // background, vehicle
@@ -148,4 +149,4 @@ class HdMapHeadImpl : public torch::nn::Module {
 };
 TORCH_MODULE(HdMapHead);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-namespace tbp::stages {
+namespace tbp::model {
 
 int64_t LiftSplatConfig::depth_bins() const {
   if (!(depth_step > 0)) return 0;
@@ -95,4 +95,4 @@ torch::Tensor LiftSplatImpl::forward(const torch::Tensor& feats, const torch::Te
   return bev.view({b, rows, cols, c}).permute({0, 3, 1, 2}).contiguous();
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -36,8 +36,9 @@
 
 #include "core/status.h"
 #include "geometry/bev_grid.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 struct LiftSplatConfig {
   int64_t in_channels = 256;
@@ -77,4 +78,4 @@ class LiftSplatImpl : public torch::nn::Module {
 };
 TORCH_MODULE(LiftSplat);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

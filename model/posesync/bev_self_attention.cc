@@ -1,6 +1,6 @@
 #include "model/posesync/bev_self_attention.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 namespace nn = torch::nn;
 
@@ -57,4 +57,4 @@ torch::Tensor BevSelfAttentionImpl::forward(const torch::Tensor& query, const to
   return query + dropout(output_proj(sampled));
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

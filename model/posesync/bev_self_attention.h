@@ -15,9 +15,10 @@
 
 #include <torch/torch.h>
 
+#include "model/names/model_namespace.h"
 #include "model/posesync/spatial_cross_attention.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 class BevSelfAttentionImpl : public torch::nn::Module {
  public:
@@ -35,4 +36,4 @@ TORCH_MODULE(BevSelfAttention);
 // BEV cell centres as normalised (u, v) = ((j + 0.5) / cols, (i + 0.5) / rows), [rows * cols, 2].
 torch::Tensor BevReferencePoints(int64_t rows, int64_t cols, torch::TensorOptions options);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

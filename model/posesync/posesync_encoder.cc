@@ -1,6 +1,6 @@
 #include "model/posesync/posesync_encoder.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 namespace nn = torch::nn;
 
@@ -89,4 +89,4 @@ torch::Tensor PoseSyncEncoderImpl::forward(const std::vector<torch::Tensor>& fea
   return q.transpose(1, 2).reshape({b, dims, rows, cols});
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -17,11 +17,12 @@
 
 #include <vector>
 
+#include "model/names/model_namespace.h"
 #include "model/posesync/bev_self_attention.h"
 #include "model/posesync/posesync_inference.h"
 #include "model/posesync/spatial_cross_attention.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 struct PoseSyncEncoderConfig {
   int64_t rows = 200, cols = 200;  // X, Y
@@ -78,4 +79,4 @@ class PoseSyncEncoderImpl : public torch::nn::Module {
 };
 TORCH_MODULE(PoseSyncEncoder);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -7,7 +7,7 @@
 #include "model/kernels/vector_kernels.h"
 #include "model/posesync/posesync_encoder.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 using kernels::Activation;
@@ -64,9 +64,9 @@ struct ChunkScratch {
   std::vector<int32_t> count;
 };
 
-}  // namespace
-
-struct PoseSyncInference::Workspace {
+// A workspace's buffers, named here so that the steps of Forward can take them (Workspace is
+// the header's private pooled type).
+struct ForwardBuffers {
   std::vector<float> state[2];    // the queries before and after a layer, [Q, C]
   std::vector<float> self_value;  // the self-attention's values, [Q, C]
   // The cross-attention's values head-major, [N, Hh, Nv, C / Hh]: one head of one camera is a
@@ -96,6 +96,10 @@ struct PoseSyncInference::Workspace {
     }
   }
 };
+
+}  // namespace
+
+struct PoseSyncInference::Workspace : ForwardBuffers {};
 
 namespace {
 
@@ -241,6 +245,116 @@ struct LayerRun {
   }
 };
 
+Dims ForwardDims(const PoseSyncEncoderConfig& config, int64_t tokens) {
+  Dims d{};
+  d.c = config.cross.embed_dims;
+  d.heads = config.cross.heads;
+  d.head_dim = d.c / d.heads;
+  d.levels = config.cross.levels;
+  d.points = config.cross.points;
+  d.anchors = config.anchors;
+  d.sa_points = config.self_attention_points;
+  d.ffn = config.ffn_dims;
+  d.rows = config.rows;
+  d.cols = config.cols;
+  d.queries = d.rows * d.cols;
+  d.cameras = config.cameras;
+  d.tokens = tokens;
+  return d;
+}
+
+void CheckForwardInputs(const Dims& d, const at::Tensor& value, const torch::Tensor& ref_cam,
+                        const torch::Tensor& mask) {
+  const int64_t b = value.size(0);
+  TORCH_CHECK(ref_cam.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors, 2}) &&
+                  ref_cam.scalar_type() == at::kFloat,
+              "PoseSyncInference: ref_cam must be float32 [", b, ", ", d.cameras, ", ", d.queries, ", ", d.anchors,
+              ", 2], got ", ref_cam.scalar_type(), " ", ref_cam.sizes());
+  TORCH_CHECK(value.scalar_type() == at::kFloat && value.is_cpu(), "PoseSyncInference: float32 CPU features only, got ",
+              value.scalar_type(), " on ", value.device());
+  TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors}),
+              "PoseSyncInference: mask must be [B, N, Q, D], got ", mask.sizes());
+}
+
+// Where each level's tokens start in a camera's value map.
+std::vector<int64_t> LevelStarts(const SpatialShapes& shapes, int64_t levels) {
+  std::vector<int64_t> level_start;
+  for (int64_t l = 0, start = 0; l < levels; ++l) {
+    level_start.push_back(start);
+    start += shapes[l].first * shapes[l].second;
+  }
+  return level_start;
+}
+
+// What every layer of every sample of one Forward shares.
+struct ForwardPlan {
+  const Dims& d;
+  const PoseSyncEncoderImpl& encoder;
+  const std::vector<LayerWeights>& layers;
+  const SpatialShapes& shapes;
+  const std::vector<int64_t>& level_start;
+  int64_t workers;
+  int64_t chunk;         // queries (or value tokens) per work item
+  int64_t chunks;        // query chunks
+  int64_t token_chunks;  // chunks of all cameras' value tokens
+};
+
+// A layer's full-grid step: the cross-attention's values of every camera (head-major into
+// cam_value) and, with self-attention, the self-attention's values of every query.
+void ProjectLayerValues(const ForwardPlan& p, const LayerWeights& w, const float* tokens, const float* in,
+                        ForwardBuffers& ws) {
+  const Dims& d = p.d;
+  ForEachItem(p.token_chunks + (w.self_attention ? p.chunks : 0), p.workers, [&](int64_t item, int64_t worker) {
+    if (item < p.token_chunks) {
+      // Projected into the worker's scratch, then scattered head-major.
+      const int64_t r0 = item * p.chunk, n = std::min(p.chunk, d.cameras * d.tokens - r0);
+      float* projected = ws.scratch[worker].sampled.data();
+      w.ca_value.Apply(tokens + r0 * d.c, n, d.c, projected, d.c);
+      for (int64_t k = 0; k < n; ++k) {
+        const int64_t cam = (r0 + k) / d.tokens, token = (r0 + k) % d.tokens;
+        for (int64_t h = 0; h < d.heads; ++h) {
+          std::memcpy(ws.cam_value.data() + ((cam * d.heads + h) * d.tokens + token) * d.head_dim,
+                      projected + k * d.c + h * d.head_dim, d.head_dim * sizeof(float));
+        }
+      }
+    } else {
+      const int64_t q0 = (item - p.token_chunks) * p.chunk, n = std::min(p.chunk, d.queries - q0);
+      w.sa_value->Apply(in + q0 * d.c, n, d.c, ws.self_value.data() + q0 * d.c, d.c);
+    }
+  });
+}
+
+// One sample through every layer: hits [N, Q], queries [Q, C], tokens [N, Nv, C], ref_cam
+// [N, Q, D, 2]. Returns the state buffer that holds the result, [Q, C].
+std::vector<float>& EncodeSample(const ForwardPlan& p, const uint8_t* hits, const float* queries, const float* tokens,
+                                 const float* ref_cam, ForwardBuffers& ws) {
+  const Dims& d = p.d;
+  std::memcpy(ws.hit.data(), hits, ws.hit.size());
+  std::memcpy(ws.state[0].data(), queries, ws.state[0].size() * sizeof(float));
+  int cur = 0;
+  for (const LayerWeights& w : p.layers) {
+    const float* in = ws.state[cur].data();
+    ProjectLayerValues(p, w, tokens, in, ws);
+    const LayerRun run{d,
+                       w,
+                       p.encoder,
+                       in,
+                       ws.state[1 - cur].data(),
+                       ws.self_value.data(),
+                       ws.cam_value.data(),
+                       ws.hit.data(),
+                       ref_cam,
+                       p.shapes,
+                       p.level_start};
+    ForEachItem(p.chunks, p.workers, [&](int64_t item, int64_t worker) {
+      const int64_t q0 = item * p.chunk;
+      run.Chunk(q0, std::min(p.chunk, d.queries - q0), ws.scratch[worker]);
+    });
+    cur = 1 - cur;
+  }
+  return ws.state[cur];
+}
+
 }  // namespace
 
 PoseSyncInference::PoseSyncInference(const PoseSyncEncoderImpl& encoder, int64_t chunk)
@@ -265,38 +379,13 @@ void PoseSyncInference::Release(std::unique_ptr<Workspace> workspace) const {
 
 torch::Tensor PoseSyncInference::Forward(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam,
                                          const torch::Tensor& mask) const {
-  const PoseSyncEncoderConfig& config = encoder_.config();
   const std::pair<torch::Tensor, SpatialShapes> tokens_and_shapes = encoder_.ValueTokens(feats);
   const at::Tensor& value = tokens_and_shapes.first;  // [B, N, Nv, C]
   const SpatialShapes& shapes = tokens_and_shapes.second;
   const int64_t b = value.size(0);
-  Dims d{};
-  d.c = config.cross.embed_dims;
-  d.heads = config.cross.heads;
-  d.head_dim = d.c / d.heads;
-  d.levels = config.cross.levels;
-  d.points = config.cross.points;
-  d.anchors = config.anchors;
-  d.sa_points = config.self_attention_points;
-  d.ffn = config.ffn_dims;
-  d.rows = config.rows;
-  d.cols = config.cols;
-  d.queries = d.rows * d.cols;
-  d.cameras = config.cameras;
-  d.tokens = value.size(2);
-  TORCH_CHECK(ref_cam.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors, 2}) &&
-                  ref_cam.scalar_type() == at::kFloat,
-              "PoseSyncInference: ref_cam must be float32 [", b, ", ", d.cameras, ", ", d.queries, ", ", d.anchors,
-              ", 2], got ", ref_cam.scalar_type(), " ", ref_cam.sizes());
-  TORCH_CHECK(value.scalar_type() == at::kFloat && value.is_cpu(), "PoseSyncInference: float32 CPU features only, got ",
-              value.scalar_type(), " on ", value.device());
-  TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors}),
-              "PoseSyncInference: mask must be [B, N, Q, D], got ", mask.sizes());
-  std::vector<int64_t> level_start;
-  for (int64_t l = 0, start = 0; l < d.levels; ++l) {
-    level_start.push_back(start);
-    start += shapes[l].first * shapes[l].second;
-  }
+  const Dims d = ForwardDims(encoder_.config(), value.size(2));
+  CheckForwardInputs(d, value, ref_cam, mask);
+  const std::vector<int64_t> level_start = LevelStarts(shapes, d.levels);
   std::vector<LayerWeights> layers;
   for (const auto& layer : *encoder_.layers) layers.emplace_back(*layer->as<PoseSyncLayerImpl>());
 
@@ -309,55 +398,23 @@ torch::Tensor PoseSyncInference::Forward(const std::vector<torch::Tensor>& feats
   at::Tensor bev = at::empty({b, d.c, d.rows, d.cols}, value.options());
   // At least four chunks per thread, so that the dynamic hand-out balances them.
   const int64_t chunk = std::max<int64_t>(1, std::min(chunk_, (d.queries + 4 * workers - 1) / (4 * workers)));
-  const int64_t chunks = (d.queries + chunk - 1) / chunk;
-  const int64_t token_chunks = (d.cameras * d.tokens + chunk - 1) / chunk;
-  for (int64_t bi = 0; bi < b; ++bi) {
-    std::memcpy(ws->hit.data(), hits[bi].data_ptr<uint8_t>(), ws->hit.size());
-    std::memcpy(ws->state[0].data(), queries.data_ptr<float>(), ws->state[0].size() * sizeof(float));
-    const float* tokens = value[bi].data_ptr<float>();
-    int cur = 0;
-    for (const LayerWeights& w : layers) {
-      const float* in = ws->state[cur].data();
-      ForEachItem(token_chunks + (w.self_attention ? chunks : 0), workers, [&](int64_t item, int64_t worker) {
-        if (item < token_chunks) {
-          // Projected into the worker's scratch, then scattered head-major.
-          const int64_t r0 = item * chunk, n = std::min(chunk, d.cameras * d.tokens - r0);
-          float* projected = ws->scratch[worker].sampled.data();
-          w.ca_value.Apply(tokens + r0 * d.c, n, d.c, projected, d.c);
-          for (int64_t k = 0; k < n; ++k) {
-            const int64_t cam = (r0 + k) / d.tokens, token = (r0 + k) % d.tokens;
-            for (int64_t h = 0; h < d.heads; ++h) {
-              std::memcpy(ws->cam_value.data() + ((cam * d.heads + h) * d.tokens + token) * d.head_dim,
-                          projected + k * d.c + h * d.head_dim, d.head_dim * sizeof(float));
-            }
-          }
-        } else {
-          const int64_t q0 = (item - token_chunks) * chunk, n = std::min(chunk, d.queries - q0);
-          w.sa_value->Apply(in + q0 * d.c, n, d.c, ws->self_value.data() + q0 * d.c, d.c);
-        }
-      });
-      const LayerRun run{d,
-                         w,
+  const ForwardPlan plan{d,
                          encoder_,
-                         in,
-                         ws->state[1 - cur].data(),
-                         ws->self_value.data(),
-                         ws->cam_value.data(),
-                         ws->hit.data(),
-                         refs[bi].data_ptr<float>(),
+                         layers,
                          shapes,
-                         level_start};
-      ForEachItem(chunks, workers, [&](int64_t item, int64_t worker) {
-        const int64_t q0 = item * chunk;
-        run.Chunk(q0, std::min(chunk, d.queries - q0), ws->scratch[worker]);
-      });
-      cur = 1 - cur;
-    }
-    const at::Tensor result = at::from_blob(ws->state[cur].data(), {d.queries, d.c}, value.options());
+                         level_start,
+                         workers,
+                         chunk,
+                         (d.queries + chunk - 1) / chunk,
+                         (d.cameras * d.tokens + chunk - 1) / chunk};
+  for (int64_t bi = 0; bi < b; ++bi) {
+    std::vector<float>& state = EncodeSample(plan, hits[bi].data_ptr<uint8_t>(), queries.data_ptr<float>(),
+                                             value[bi].data_ptr<float>(), refs[bi].data_ptr<float>(), *ws);
+    const at::Tensor result = at::from_blob(state.data(), {d.queries, d.c}, value.options());
     bev[bi].view({d.c, d.queries}).copy_(result.t());
   }
   Release(std::move(ws));
   return bev;
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

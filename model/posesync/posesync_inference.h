@@ -25,7 +25,9 @@
 #include <mutex>
 #include <vector>
 
-namespace tbp::stages {
+#include "model/names/model_namespace.h"
+
+namespace tbp::model {
 
 class PoseSyncEncoderImpl;
 
@@ -51,4 +53,4 @@ class PoseSyncInference {
   mutable std::vector<std::unique_ptr<Workspace>> idle_;
 };
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

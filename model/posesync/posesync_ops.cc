@@ -3,7 +3,7 @@
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
 
-namespace tbp::stages {
+namespace tbp::model {
 
 at::Tensor PillarPoints(const PillarOptions& o) {
   TORCH_CHECK(o.anchors >= 1, "PillarPoints: anchors must be >= 1, got ", o.anchors);
@@ -65,4 +65,4 @@ std::pair<at::Tensor, at::Tensor> ProjectPillars(const at::Tensor& projection, c
   return {locations, mask};
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -20,8 +20,9 @@
 #include <utility>
 
 #include "geometry/bev_grid.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 struct PillarOptions {
   geometry::BevGrid grid;
@@ -42,4 +43,4 @@ at::Tensor ProjectionMatrices(const at::Tensor& intrinsics, const at::Tensor& se
 std::pair<at::Tensor, at::Tensor> ProjectPillars(const at::Tensor& projection, const at::Tensor& points,
                                                  int image_height, int image_width, double eps = 1e-5);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <vector>
 
-namespace tbp::stages {
+namespace tbp::model {
 
 namespace nn = torch::nn;
 
@@ -94,4 +94,4 @@ torch::Tensor SpatialCrossAttentionImpl::forward(const torch::Tensor& query, con
   return query + dropout(output_proj(slots / count));
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

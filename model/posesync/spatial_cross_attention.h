@@ -24,8 +24,9 @@
 #include <torch/torch.h>
 
 #include "model/attention/deformable_attention.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 struct DeformableAttentionConfig {
   int64_t embed_dims = 256;
@@ -58,4 +59,4 @@ class SpatialCrossAttentionImpl : public torch::nn::Module {
 };
 TORCH_MODULE(SpatialCrossAttention);
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

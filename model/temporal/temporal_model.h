@@ -17,8 +17,9 @@
 
 #include "core/registry.h"
 #include "core/status.h"
+#include "model/names/model_namespace.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 inline constexpr const char* kTemporalModelInterface = "TemporalModel";
 
@@ -39,4 +40,4 @@ class TemporalModel : public Implementation {
   virtual torch::Tensor Forward(const torch::Tensor& bev_seq, const torch::Tensor& map_feat) = 0;
 };
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

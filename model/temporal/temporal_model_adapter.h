@@ -27,9 +27,10 @@
 
 #include "core/plugin_api.h"
 #include "core/status.h"
+#include "model/names/model_namespace.h"
 #include "model/temporal/temporal_model.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 
 template <typename T>
 struct IsSharedPointer : std::false_type {};
@@ -89,4 +90,4 @@ void RegisterTemporalModel(PluginRegistrar& registrar) {
                                [] { return std::make_unique<TemporalModelAdapter<Model>>(); }, ""});
 }
 
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -5,7 +5,7 @@ add_library(tbp_conv3d_model SHARED
   stpn.cc
   conv3d_net.cc
   ${TBP_CONV3D_PROTO_SOURCES})
-target_link_libraries(tbp_conv3d_model PUBLIC torch tbp_stages tbp_layers protobuf::libprotobuf)
+target_link_libraries(tbp_conv3d_model PUBLIC torch tbp_core tbp_distributed tbp_layers protobuf::libprotobuf)
 target_include_directories(tbp_conv3d_model PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 tbp_use_pch(tbp_conv3d_model)
 

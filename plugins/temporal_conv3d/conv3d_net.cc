@@ -4,7 +4,7 @@
 
 namespace tbp::plugins {
 
-StatusOr<Conv3dNetOptions> MakeConv3dNetOptions(const Conv3dOptions& options, const stages::TemporalShape& shape) {
+StatusOr<Conv3dNetOptions> Conv3dNetConfigFromOptions(const Conv3dOptions& options, const model::TemporalShape& shape) {
   Conv3dNetOptions out;
   StpnOptions& stpn = out.stpn;
   stpn.in_channels = shape.bev_channels;

@@ -31,7 +31,7 @@ struct Conv3dNetOptions {
 };
 
 // The module options for `options` on `shape` (defaults filled, values checked).
-StatusOr<Conv3dNetOptions> MakeConv3dNetOptions(const Conv3dOptions& options, const stages::TemporalShape& shape);
+StatusOr<Conv3dNetOptions> Conv3dNetConfigFromOptions(const Conv3dOptions& options, const model::TemporalShape& shape);
 
 class Conv3dNetImpl : public torch::nn::Module {
  public:

@@ -20,8 +20,8 @@ struct Conv3dModel {
   static constexpr const char* kName = "Conv3dTemporalModel";
   static constexpr const char* kDoc = "MotionNet-style STPN: temporal 3-D convs over the past maps, one-shot head";
 
-  static StatusOr<Net> Build(const Options& options, const stages::TemporalShape& shape) {
-    TBP_ASSIGN_OR_RETURN(const Conv3dNetOptions net_options, MakeConv3dNetOptions(options, shape));
+  static StatusOr<Net> Build(const Options& options, const model::TemporalShape& shape) {
+    TBP_ASSIGN_OR_RETURN(const Conv3dNetOptions net_options, Conv3dNetConfigFromOptions(options, shape));
     return Net(net_options);
   }
   static torch::Tensor Forward(Net& net, const torch::Tensor& bev_seq, const torch::Tensor& /*map_feat*/) {
@@ -36,4 +36,4 @@ struct Conv3dModel {
 }  // namespace
 }  // namespace tbp::plugins
 
-TBP_PLUGIN_ENTRY(registrar) { tbp::stages::RegisterTemporalModel<tbp::plugins::Conv3dModel>(registrar); }
+TBP_PLUGIN_ENTRY(registrar) { tbp::model::RegisterTemporalModel<tbp::plugins::Conv3dModel>(registrar); }

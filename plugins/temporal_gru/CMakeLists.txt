@@ -8,7 +8,7 @@ add_library(tbp_gru_model SHARED
   gru_temporal_net.cc
   ${TBP_GRU_PROTO_SOURCES})
 target_include_directories(tbp_gru_model PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
-target_link_libraries(tbp_gru_model PUBLIC tbp_stages tbp_layers)
+target_link_libraries(tbp_gru_model PUBLIC torch tbp_core tbp_distributed tbp_layers protobuf::libprotobuf)
 tbp_use_pch(tbp_gru_model)
 
 tbp_add_plugin(tbp_temporal_gru SOURCES plugin.cc LIBS tbp_gru_model)

@@ -2,7 +2,7 @@
 
 namespace tbp::plugins::gru {
 
-StatusOr<GruNetOptions> ResolveGruNetOptions(const GruOptions& options, const stages::TemporalShape& shape) {
+StatusOr<GruNetOptions> GruNetConfigFromOptions(const GruOptions& options, const model::TemporalShape& shape) {
   TBP_RET_CHECK(shape.bev_channels >= 1, "GruTemporalModel: bev_channels must be >= 1, got " << shape.bev_channels);
   TBP_RET_CHECK(shape.state_channels >= 2,
                 "GruTemporalModel: state_channels must be >= 2 (blocks halve it), got " << shape.state_channels);

@@ -39,7 +39,7 @@ struct GruNetOptions {
 };
 
 // Checks `options` against `shape` and resolves temporal_blocks = 0 to past_frames - 1.
-StatusOr<GruNetOptions> ResolveGruNetOptions(const GruOptions& options, const stages::TemporalShape& shape);
+StatusOr<GruNetOptions> GruNetConfigFromOptions(const GruOptions& options, const model::TemporalShape& shape);
 
 class GruTemporalNetImpl : public torch::nn::Module {
  public:

@@ -18,8 +18,8 @@ struct GruModel {
   static constexpr const char* kName = "GruTemporalModel";
   static constexpr const char* kDoc = "FIERY temporal block + spatial-GRU future prediction (deterministic)";
 
-  static StatusOr<Net> Build(const Options& options, const stages::TemporalShape& shape) {
-    TBP_ASSIGN_OR_RETURN(gru::GruNetOptions net, gru::ResolveGruNetOptions(options, shape));
+  static StatusOr<Net> Build(const Options& options, const model::TemporalShape& shape) {
+    TBP_ASSIGN_OR_RETURN(gru::GruNetOptions net, gru::GruNetConfigFromOptions(options, shape));
     return Net(net);
   }
   static torch::Tensor Forward(Net& net, const torch::Tensor& bev_seq, const torch::Tensor& /*map_feat*/) {
@@ -30,4 +30,4 @@ struct GruModel {
 }  // namespace
 }  // namespace tbp::plugins
 
-TBP_PLUGIN_ENTRY(registrar) { tbp::stages::RegisterTemporalModel<tbp::plugins::GruModel>(registrar); }
+TBP_PLUGIN_ENTRY(registrar) { tbp::model::RegisterTemporalModel<tbp::plugins::GruModel>(registrar); }

@@ -2,7 +2,7 @@
 
 namespace tbp::plugins {
 
-IdentityNetImpl::IdentityNetImpl(const stages::TemporalShape& shape) : shape_(shape) {
+IdentityNetImpl::IdentityNetImpl(const model::TemporalShape& shape) : shape_(shape) {
   reduce_ = register_module("reduce",
                             torch::nn::Conv2d(torch::nn::Conv2dOptions(shape.bev_channels, shape.state_channels, 1)));
 }

@@ -13,11 +13,11 @@ namespace tbp::plugins {
 
 class IdentityNetImpl : public torch::nn::Module {
  public:
-  explicit IdentityNetImpl(const stages::TemporalShape& shape);
+  explicit IdentityNetImpl(const model::TemporalShape& shape);
   torch::Tensor forward(const torch::Tensor& bev_seq);
 
  private:
-  stages::TemporalShape shape_;
+  model::TemporalShape shape_;
   torch::nn::Conv2d reduce_{nullptr};
 };
 

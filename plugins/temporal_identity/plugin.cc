@@ -17,7 +17,7 @@ struct IdentityModel {
   static constexpr const char* kName = "IdentityTemporalModel";
   static constexpr const char* kDoc = "repeat the present state for every future time (baseline)";
 
-  static StatusOr<Net> Build(const Options& /*options*/, const stages::TemporalShape& shape) {
+  static StatusOr<Net> Build(const Options& /*options*/, const model::TemporalShape& shape) {
     return std::make_shared<IdentityNetImpl>(shape);
   }
   static torch::Tensor Forward(Net& net, const torch::Tensor& bev_seq, const torch::Tensor& /*map_feat*/) {
@@ -28,4 +28,4 @@ struct IdentityModel {
 }  // namespace
 }  // namespace tbp::plugins
 
-TBP_PLUGIN_ENTRY(registrar) { tbp::stages::RegisterTemporalModel<tbp::plugins::IdentityModel>(registrar); }
+TBP_PLUGIN_ENTRY(registrar) { tbp::model::RegisterTemporalModel<tbp::plugins::IdentityModel>(registrar); }

@@ -6,7 +6,7 @@ add_library(tbp_stpt_model SHARED
   swin_inference.cc
   stpt.cc
   ${STPT_PROTO_SRCS})
-target_link_libraries(tbp_stpt_model PUBLIC torch tbp_stages tbp_core protobuf::libprotobuf PRIVATE tbp_kernels)
+target_link_libraries(tbp_stpt_model PUBLIC torch tbp_core tbp_distributed protobuf::libprotobuf PRIVATE tbp_kernels)
 target_include_directories(tbp_stpt_model PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/gen)
 tbp_use_pch(tbp_stpt_model)
 

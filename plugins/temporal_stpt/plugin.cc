@@ -19,7 +19,7 @@ struct StptModel {
   static constexpr const char* kDoc =
       "STPT: Swin pyramid encoder, per-time queries (+ map prior), Swin cross-attention decoder (TBP-Former)";
 
-  static StatusOr<Net> Build(const Options& options, const stages::TemporalShape& shape) {
+  static StatusOr<Net> Build(const Options& options, const model::TemporalShape& shape) {
     TBP_ASSIGN_OR_RETURN(stpt::StptConfig config, stpt::StptConfigFromOptions(options, shape));
     return std::make_shared<stpt::StptModelImpl>(config);
   }
@@ -31,4 +31,4 @@ struct StptModel {
 }  // namespace
 }  // namespace tbp::plugins
 
-TBP_PLUGIN_ENTRY(registrar) { tbp::stages::RegisterTemporalModel<tbp::plugins::StptModel>(registrar); }
+TBP_PLUGIN_ENTRY(registrar) { tbp::model::RegisterTemporalModel<tbp::plugins::StptModel>(registrar); }

@@ -33,7 +33,7 @@ torch::Tensor AddOverSamplesAndTimes(const torch::Tensor& z, const torch::Tensor
 
 }  // namespace
 
-StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const stages::TemporalShape& shape) {
+StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& o, const model::TemporalShape& shape) {
   TBP_RET_CHECK(shape.bev_channels > 0 && shape.state_channels > 0 && shape.past_frames > 0 &&
                     shape.future_frames >= 0 && shape.rows > 0 && shape.cols > 0 && shape.map_channels >= 0,
                 "StptTemporalModel: bad shape (C_bev "
@@ -104,116 +104,157 @@ torch::Tensor SinusoidalTimeEncoding(int64_t times, int64_t channels) {
   return pe;
 }
 
-StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
-  const stages::TemporalShape& sh = config.shape;
-  const int64_t levels = static_cast<int64_t>(config.dims.size());
-  TORCH_CHECK(levels >= 1 && static_cast<int64_t>(config.heads.size()) == levels &&
-                  static_cast<int64_t>(config.encoder_depths.size()) == levels &&
-                  static_cast<int64_t>(config.decoder_depths.size()) == levels,
-              "StptModel: use StptConfigFromOptions to build the config");
-  rows_ = StptLevelSizes(sh.rows, levels);
-  cols_ = StptLevelSizes(sh.cols, levels);
-  const int64_t d_top = config.dims.back();
+namespace {
 
-  stem = register_module(
+// Stochastic-depth rate of every block: rising over the encoder blocks in order, falling over
+// the decoder blocks in order (stpt.h, Depth).
+struct DropPathSchedule {
+  std::vector<double> encoder, decoder;
+};
+
+DropPathSchedule MakeDropPathSchedule(const StptConfig& config) {
+  int64_t enc_total = 0, dec_total = 0;
+  for (size_t l = 0; l < config.dims.size(); ++l) {
+    enc_total += config.encoder_depths[l];
+    dec_total += config.decoder_depths[l];
+  }
+  return {Linspace(0.0, config.drop_path, enc_total), Linspace(config.drop_path, 0.0, dec_total)};
+}
+
+SwinBlockOptions LevelBlockOptions(const StptConfig& config, int64_t l, bool cross_attention) {
+  SwinBlockOptions b;
+  b.dim = config.dims[l];
+  b.heads = config.heads[l];
+  b.window = config.window;
+  b.mlp_ratio = config.mlp_ratio;
+  b.cross_attention = cross_attention;
+  b.fused_inference = config.fused_inference;
+  return b;
+}
+
+// The registration steps of StptModelImpl's constructor, in the order it runs them: that order
+// fixes the parameters' order, their checkpoint names and the random draws of their init.
+void RegisterStem(StptModelImpl& m, const StptConfig& config) {
+  const model::TemporalShape& sh = config.shape;
+  m.stem = m.register_module(
       "stem",
       nn::Sequential(
           {{"conv",
             nn::Conv2d(nn::Conv2dOptions(sh.past_frames * sh.bev_channels, config.dims[0], 3).padding(1).bias(false))},
            {"bn", dist::SyncableBatchNorm2d(config.dims[0])},
            {"relu", nn::ReLU()}}));
+}
 
-  int64_t enc_total = 0, dec_total = 0;
-  for (int64_t l = 0; l < levels; ++l) {
-    enc_total += config.encoder_depths[l];
-    dec_total += config.decoder_depths[l];
-  }
-  const std::vector<double> enc_dp = Linspace(0.0, config.drop_path, enc_total);
-  const std::vector<double> dec_dp = Linspace(config.drop_path, 0.0, dec_total);
-
-  downsample = register_module("downsample", nn::ModuleList());
-  encoder = register_module("encoder", nn::ModuleList());
-  int64_t enc_at = 0;
-  for (int64_t l = 0; l < levels; ++l) {
+void RegisterEncoder(StptModelImpl& m, const StptConfig& config, const std::vector<double>& drop_path) {
+  m.downsample = m.register_module("downsample", nn::ModuleList());
+  m.encoder = m.register_module("encoder", nn::ModuleList());
+  int64_t at = 0;
+  for (int64_t l = 0; l < static_cast<int64_t>(config.dims.size()); ++l) {
     if (l > 0) {
-      downsample->push_back(nn::Conv2d(nn::Conv2dOptions(config.dims[l - 1], config.dims[l], 3).stride(2).padding(1)));
+      m.downsample->push_back(
+          nn::Conv2d(nn::Conv2dOptions(config.dims[l - 1], config.dims[l], 3).stride(2).padding(1)));
     }
-    SwinBlockOptions b;
-    b.dim = config.dims[l];
-    b.heads = config.heads[l];
-    b.window = config.window;
-    b.mlp_ratio = config.mlp_ratio;
-    b.fused_inference = config.fused_inference;
-    encoder->push_back(SwinStage(b, config.encoder_depths[l], Slice(enc_dp, enc_at, config.encoder_depths[l])));
-    enc_at += config.encoder_depths[l];
+    const int64_t depth = config.encoder_depths[l];
+    m.encoder->push_back(
+        SwinStage(LevelBlockOptions(config, l, /*cross_attention=*/false), depth, Slice(drop_path, at, depth)));
+    at += depth;
   }
+}
 
-  const int64_t times = sh.future_frames + 1;
+// The queries, [time_encoding] and [map_prior]; top_rows x top_cols = the coarsest level's size.
+void RegisterQueries(StptModelImpl& m, const StptConfig& config, int64_t top_rows, int64_t top_cols) {
+  const int64_t times = config.shape.future_frames + 1, d_top = config.dims.back();
   // With the skip the queries start at zero, so the untrained decoder is a U-Net over the
   // encoder and the times separate as the losses pull them apart; without it random queries
   // are the only thing that distinguishes the times at the start.
-  const std::vector<int64_t> query_shape = {config.separate_queries ? times : 1, d_top, rows_.back(), cols_.back()};
-  queries = register_parameter("queries", config.decoder_skip ? torch::zeros(query_shape) : torch::randn(query_shape));
+  const std::vector<int64_t> query_shape = {config.separate_queries ? times : 1, d_top, top_rows, top_cols};
+  m.queries =
+      m.register_parameter("queries", config.decoder_skip ? torch::zeros(query_shape) : torch::randn(query_shape));
   if (!config.separate_queries) {
-    time_encoding = register_buffer("time_encoding", SinusoidalTimeEncoding(times, d_top));
+    m.time_encoding = m.register_buffer("time_encoding", SinusoidalTimeEncoding(times, d_top));
   }
-  if (config.map_prior && sh.map_channels > 0) {
-    map_prior = register_module("map_prior", nn::Conv2d(nn::Conv2dOptions(sh.map_channels, d_top, 1)));
+  if (config.map_prior && config.shape.map_channels > 0) {
+    m.map_prior = m.register_module("map_prior", nn::Conv2d(nn::Conv2dOptions(config.shape.map_channels, d_top, 1)));
   }
+}
 
+void RegisterDecoder(StptModelImpl& m, const StptConfig& config, const std::vector<double>& drop_path) {
+  const int64_t levels = static_cast<int64_t>(config.dims.size());
   // Decoder stages are stored by level (decoder.<l>), run coarsest first.
   std::vector<int64_t> dec_begin(levels);
   for (int64_t l = levels - 1, at = 0; l >= 0; --l) {
     dec_begin[l] = at;
     at += config.decoder_depths[l];
   }
-  decoder = register_module("decoder", nn::ModuleList());
-  upsample = register_module("upsample", nn::ModuleList());
+  m.decoder = m.register_module("decoder", nn::ModuleList());
+  m.upsample = m.register_module("upsample", nn::ModuleList());
   for (int64_t l = 0; l < levels; ++l) {
-    SwinBlockOptions b;
-    b.dim = config.dims[l];
-    b.heads = config.heads[l];
-    b.window = config.window;
-    b.mlp_ratio = config.mlp_ratio;
-    b.cross_attention = true;
-    b.fused_inference = config.fused_inference;
-    decoder->push_back(SwinStage(b, config.decoder_depths[l], Slice(dec_dp, dec_begin[l], config.decoder_depths[l])));
+    const int64_t depth = config.decoder_depths[l];
+    m.decoder->push_back(SwinStage(LevelBlockOptions(config, l, /*cross_attention=*/true), depth,
+                                   Slice(drop_path, dec_begin[l], depth)));
     if (l > 0) {
-      upsample->push_back(
+      m.upsample->push_back(
           nn::ConvTranspose2d(nn::ConvTranspose2dOptions(config.dims[l], config.dims[l - 1], 2).stride(2)));
-    }
-  }
-  norm_out = register_module("norm_out", nn::LayerNorm(nn::LayerNormOptions({config.dims[0]})));
-  head = register_module("head", nn::Conv2d(nn::Conv2dOptions(config.dims[0], sh.state_channels, 1)));
-  if (config.decoder_time_embedding) {
-    // Zeros, made last: the untrained model is exactly the one without the option (same draws
-    // for every other parameter), and the losses separate the times from the first step (each
-    // time's vector gets its own gradient).
-    decoder_time = register_module("decoder_time", nn::ParameterList());
-    for (int64_t l = 0; l < levels; ++l) {
-      // ParameterList::append keeps the tensor's requires_grad flag, so set it.
-      decoder_time->append(torch::zeros({times, config.dims[l]}).requires_grad_());
-    }
-  }
-  if (config.decoder_skip_motion) {
-    // The identity for every time (centre tap = I), drawn from nothing, so every other
-    // parameter keeps its draw and the untrained model equals the one with the plain skip.
-    skip_motion = register_module("skip_motion", nn::ModuleList());
-    for (int64_t l = 0; l < levels; ++l) {
-      const int64_t d = config.dims[l];
-      nn::Conv2d conv(nn::Conv2dOptions(d, times * d, 3).padding(1).bias(false));
-      torch::NoGradGuard no_grad;
-      conv->weight.zero_();
-      for (int64_t t = 0; t < times; ++t) {
-        conv->weight.narrow(0, t * d, d).select(3, 1).select(2, 1).copy_(torch::eye(d));
-      }
-      skip_motion->push_back(conv);
     }
   }
 }
 
+void RegisterOutput(StptModelImpl& m, const StptConfig& config) {
+  m.norm_out = m.register_module("norm_out", nn::LayerNorm(nn::LayerNormOptions({config.dims[0]})));
+  m.head = m.register_module("head", nn::Conv2d(nn::Conv2dOptions(config.dims[0], config.shape.state_channels, 1)));
+}
+
+// Zeros, made last: the untrained model is exactly the one without the option (same draws
+// for every other parameter), and the losses separate the times from the first step (each
+// time's vector gets its own gradient).
+void RegisterDecoderTime(StptModelImpl& m, const StptConfig& config) {
+  const int64_t times = config.shape.future_frames + 1;
+  m.decoder_time = m.register_module("decoder_time", nn::ParameterList());
+  for (size_t l = 0; l < config.dims.size(); ++l) {
+    // ParameterList::append keeps the tensor's requires_grad flag, so set it.
+    m.decoder_time->append(torch::zeros({times, config.dims[l]}).requires_grad_());
+  }
+}
+
+// The identity for every time (centre tap = I), drawn from nothing, so every other
+// parameter keeps its draw and the untrained model equals the one with the plain skip.
+void RegisterSkipMotion(StptModelImpl& m, const StptConfig& config) {
+  const int64_t times = config.shape.future_frames + 1;
+  m.skip_motion = m.register_module("skip_motion", nn::ModuleList());
+  for (size_t l = 0; l < config.dims.size(); ++l) {
+    const int64_t d = config.dims[l];
+    nn::Conv2d conv(nn::Conv2dOptions(d, times * d, 3).padding(1).bias(false));
+    torch::NoGradGuard no_grad;
+    conv->weight.zero_();
+    for (int64_t t = 0; t < times; ++t) {
+      conv->weight.narrow(0, t * d, d).select(3, 1).select(2, 1).copy_(torch::eye(d));
+    }
+    m.skip_motion->push_back(conv);
+  }
+}
+
+}  // namespace
+
+StptModelImpl::StptModelImpl(const StptConfig& config) : config_(config) {
+  const int64_t levels = static_cast<int64_t>(config.dims.size());
+  TORCH_CHECK(levels >= 1 && static_cast<int64_t>(config.heads.size()) == levels &&
+                  static_cast<int64_t>(config.encoder_depths.size()) == levels &&
+                  static_cast<int64_t>(config.decoder_depths.size()) == levels,
+              "StptModel: use StptConfigFromOptions to build the config");
+  rows_ = StptLevelSizes(config.shape.rows, levels);
+  cols_ = StptLevelSizes(config.shape.cols, levels);
+  RegisterStem(*this, config);
+  const DropPathSchedule drop_path = MakeDropPathSchedule(config);
+  RegisterEncoder(*this, config, drop_path.encoder);
+  RegisterQueries(*this, config, rows_.back(), cols_.back());
+  RegisterDecoder(*this, config, drop_path.decoder);
+  RegisterOutput(*this, config);
+  if (config.decoder_time_embedding) RegisterDecoderTime(*this, config);
+  if (config.decoder_skip_motion) RegisterSkipMotion(*this, config);
+}
+
 torch::Tensor StptModelImpl::forward(const torch::Tensor& bev_seq, const torch::Tensor& map_feat) {
-  const stages::TemporalShape& sh = config_.shape;
+  const model::TemporalShape& sh = config_.shape;
   TORCH_CHECK(bev_seq.dim() == 5 && bev_seq.size(1) == sh.past_frames && bev_seq.size(2) == sh.bev_channels &&
                   bev_seq.size(3) == sh.rows && bev_seq.size(4) == sh.cols,
               "StptModel: bev_seq must be [B, ", sh.past_frames, ", ", sh.bev_channels, ", ", sh.rows, ", ", sh.cols,

@@ -56,7 +56,7 @@
 namespace tbp::plugins::stpt {
 
 struct StptConfig {
-  stages::TemporalShape shape;
+  model::TemporalShape shape;
   std::vector<int64_t> dims;  // per level, finest first
   std::vector<int64_t> heads;
   std::vector<int64_t> encoder_depths;
@@ -74,7 +74,7 @@ struct StptConfig {
 
 // Fills the defaults documented in stpt_options.proto from the shape and checks everything
 // (lengths agree, dims divisible by heads, positive sizes).
-StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& options, const stages::TemporalShape& shape);
+StatusOr<StptConfig> StptConfigFromOptions(const StptOptions& options, const model::TemporalShape& shape);
 
 // Spatial size of each level for an input of size n: n, ceil(n/2), ceil(n/4), ...
 std::vector<int64_t> StptLevelSizes(int64_t n, int64_t levels);

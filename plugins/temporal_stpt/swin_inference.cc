@@ -121,15 +121,117 @@ struct Scratch {
   }
 };
 
-}  // namespace
+// What every chunk of one call shares: the block's weights, the geometry's lookups, the chunk
+// layout and the input, memory and output maps.
+struct BlockPass {
+  const BlockWeights& w;
+  int64_t dim, hidden, n, map;  // channels, MLP width, tokens per window, tokens per map
+  int64_t per_map;              // query maps reading one memory map (R)
+  int64_t num_windows, windows_per_chunk, chunks_per_map;
+  const int64_t* sources;  // WindowTokenSources
+  const uint8_t* allowed;  // the geometry's mask, or null
+  const float* xp;         // [B, H, W, C]
+  const float* mp;         // [Bk, H, W, C], or null
+  float* yp;               // [B, H, W, C]
+};
 
-bool SwinBlockInferenceSupports(const SwinBlockImpl& block) {
-  const SwinBlockOptions& o = block.options();
-  return o.window * o.window <= kernels::kWindowMaxTokens && o.dim / o.heads <= kernels::kWindowMaxHeadDim;
+// One work item: windows [w0, w0 + windows) of the R query maps that read memory map bk.
+struct ChunkView {
+  int64_t bk, windows, tokens, rows;
+  const int64_t* src;   // the chunk's token sources
+  const uint8_t* mask;  // the chunk's first window's mask, or null
+};
+
+ChunkView ChunkOf(const BlockPass& p, int64_t item) {
+  ChunkView c;
+  c.bk = item / p.chunks_per_map;
+  const int64_t w0 = (item % p.chunks_per_map) * p.windows_per_chunk;
+  c.windows = std::min(p.windows_per_chunk, p.num_windows - w0);
+  c.tokens = c.windows * p.n;
+  c.rows = p.per_map * c.tokens;
+  c.src = p.sources + w0 * p.n;
+  c.mask = p.allowed != nullptr ? p.allowed + w0 * p.n * p.n : nullptr;
+  return c;
 }
 
-torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor& x_in, const WindowGeometry& g,
-                                 const torch::Tensor& memory_in) {
+// Map m's tokens of the chunk into rows of `out`, zeros for padding.
+void GatherTokens(const BlockPass& p, const ChunkView& c, const float* maps_base, int64_t m, float* out) {
+  const int64_t dim = p.dim;
+  const float* base = maps_base + m * p.map * dim;
+  for (int64_t t = 0; t < c.tokens; ++t) {
+    float* row = out + t * dim;
+    if (c.src[t] >= 0) {
+      std::memcpy(row, base + c.src[t] * dim, dim * sizeof(float));
+    } else {
+      std::fill(row, row + dim, 0.0f);
+    }
+  }
+}
+
+// x += W-MSA(LN1 x)
+void SelfAttentionStep(const BlockPass& p, const ChunkView& c, Scratch& s) {
+  const int64_t dim = p.dim;
+  std::memcpy(s.xn, s.x, c.rows * dim * sizeof(float));
+  p.w.norm1.Apply(s.xn, c.rows);
+  p.w.self.qkv->Apply(s.xn, c.rows, dim, s.qkv, 3 * dim);
+  for (int64_t r = 0; r < p.per_map; ++r) {
+    const float* qkv = s.qkv + r * c.tokens * 3 * dim;
+    p.w.self.Attend(qkv, 3 * dim, qkv + dim, qkv + 2 * dim, 3 * dim, c.windows, p.n, c.mask,
+                    s.attended + r * c.tokens * dim, dim);
+  }
+  p.w.self.proj.Apply(s.attended, c.rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
+}
+
+// x += W-CA(LN2 x, LN_m memory): the memory's keys and values once for all R query maps.
+void CrossAttentionStep(const BlockPass& p, const ChunkView& c, Scratch& s) {
+  const int64_t dim = p.dim;
+  const AttentionWeights& cross = *p.w.cross;
+  GatherTokens(p, c, p.mp, c.bk, s.memory);
+  p.w.norm_memory->Apply(s.memory, c.tokens);
+  cross.kv->Apply(s.memory, c.tokens, dim, s.kv, 2 * dim);
+  std::memcpy(s.xn, s.x, c.rows * dim * sizeof(float));
+  p.w.norm_cross->Apply(s.xn, c.rows);
+  cross.q->Apply(s.xn, c.rows, dim, s.qkv, dim);
+  for (int64_t r = 0; r < p.per_map; ++r) {
+    cross.Attend(s.qkv + r * c.tokens * dim, dim, s.kv, s.kv + dim, 2 * dim, c.windows, p.n, c.mask,
+                 s.attended + r * c.tokens * dim, dim);
+  }
+  cross.proj.Apply(s.attended, c.rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
+}
+
+// x += MLP(LN x)
+void MlpStep(const BlockPass& p, const ChunkView& c, Scratch& s) {
+  std::memcpy(s.xn, s.x, c.rows * p.dim * sizeof(float));
+  p.w.norm_mlp.Apply(s.xn, c.rows);
+  p.w.fc1.Apply(s.xn, c.rows, p.dim, s.hidden, p.hidden, Activation::kGeluErf);
+  p.w.fc2.Apply(s.hidden, c.rows, p.hidden, s.x, p.dim, Activation::kNone, /*accumulate=*/true);
+}
+
+// The real tokens of every query map of the chunk back to their places in the output.
+void ScatterTokens(const BlockPass& p, const ChunkView& c, const Scratch& s) {
+  const int64_t dim = p.dim;
+  for (int64_t r = 0; r < p.per_map; ++r) {
+    float* base = p.yp + (c.bk * p.per_map + r) * p.map * dim;
+    const float* rows_r = s.x + r * c.tokens * dim;
+    for (int64_t t = 0; t < c.tokens; ++t) {
+      if (c.src[t] >= 0) std::memcpy(base + c.src[t] * dim, rows_r + t * dim, dim * sizeof(float));
+    }
+  }
+}
+
+void RunChunk(const BlockPass& p, int64_t item, Scratch& s) {
+  const ChunkView c = ChunkOf(p, item);
+  for (int64_t r = 0; r < p.per_map; ++r) GatherTokens(p, c, p.xp, c.bk * p.per_map + r, s.x + r * c.tokens * p.dim);
+  SelfAttentionStep(p, c, s);
+  if (p.w.cross) CrossAttentionStep(p, c, s);
+  MlpStep(p, c, s);
+  ScatterTokens(p, c, s);
+}
+
+// The checks that come before anything is read (the memory's shape is checked once it is known
+// to be needed).
+void CheckBlockInputs(const SwinBlockImpl& block, const torch::Tensor& x_in, const WindowGeometry& g,
+                      const torch::Tensor& memory_in) {
   const SwinBlockOptions& o = block.options();
   TORCH_CHECK(SwinBlockInferenceSupports(block), "SwinBlockInference: window ", o.window, " or head width ",
               o.dim / o.heads, " too large");
@@ -145,93 +247,55 @@ torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor
       !g.allowed.defined() || g.allowed.sizes() == torch::IntArrayRef({g.num_windows, g.ws * g.ws, g.ws * g.ws}),
       "SwinBlockInference: mask must be [", g.num_windows, ", ", g.ws * g.ws, ", ", g.ws * g.ws, "], got ",
       g.allowed.sizes());
+}
+
+}  // namespace
+
+bool SwinBlockInferenceSupports(const SwinBlockImpl& block) {
+  const SwinBlockOptions& o = block.options();
+  return o.window * o.window <= kernels::kWindowMaxTokens && o.dim / o.heads <= kernels::kWindowMaxHeadDim;
+}
+
+torch::Tensor SwinBlockInference(const SwinBlockImpl& block, const torch::Tensor& x_in, const WindowGeometry& g,
+                                 const torch::Tensor& memory_in) {
+  CheckBlockInputs(block, x_in, g, memory_in);
   if (x_in.size(0) == 0) return torch::empty_like(x_in);
   const torch::Tensor x = x_in.contiguous();
   const torch::Tensor memory = memory_in.defined() ? memory_in.contiguous() : torch::Tensor();
-  const int64_t batch = x.size(0), dim = o.dim, n = g.ws * g.ws, map = g.H * g.W;
+  const int64_t batch = x.size(0), dim = block.options().dim, n = g.ws * g.ws;
   const int64_t maps = memory.defined() ? memory.size(0) : batch;  // key/value maps
   TORCH_CHECK(!memory.defined() || (memory.sizes() == torch::IntArrayRef({maps, g.H, g.W, dim}) && batch % maps == 0),
               "SwinBlockInference: memory must be [Bk, ", g.H, ", ", g.W, ", ", dim, "] with B a multiple of Bk, got ",
               memory.sizes());
-  const int64_t per_map = batch / maps;  // query maps reading one memory map (R)
+  const int64_t per_map = batch / maps;
   const BlockWeights w(block);
-  const int64_t hidden = w.fc1.out;
   const std::vector<int64_t> sources = WindowTokenSources(g);
   const torch::Tensor allowed_mask = g.allowed.defined() ? g.allowed.to(at::kByte).contiguous() : torch::Tensor();
-  const uint8_t* allowed = allowed_mask.defined() ? allowed_mask.data_ptr<uint8_t>() : nullptr;
 
   const int64_t windows_per_chunk = std::max<int64_t>(1, kChunkFloats / dim / (per_map * n));
   const int64_t chunks_per_map = (g.num_windows + windows_per_chunk - 1) / windows_per_chunk;
-  const int64_t rows_max = per_map * windows_per_chunk * n;
   const int64_t workers = std::min<int64_t>(std::max(1, at::get_num_threads()), maps * chunks_per_map);
-  const int64_t tokens_max = windows_per_chunk * n;
   std::vector<Scratch> scratch;
-  for (int64_t k = 0; k < workers; ++k) scratch.emplace_back(rows_max, tokens_max, dim, hidden);
+  for (int64_t k = 0; k < workers; ++k) {
+    scratch.emplace_back(per_map * windows_per_chunk * n, windows_per_chunk * n, dim, w.fc1.out);
+  }
   torch::Tensor y = torch::empty_like(x);
-  const float* xp = x.data_ptr<float>();
-  const float* mp = memory.defined() ? memory.data_ptr<float>() : nullptr;
-  float* yp = y.data_ptr<float>();
-
-  kernels::ForEachItem(maps * chunks_per_map, workers, [&](int64_t item, int64_t worker) {
-    Scratch& s = scratch[worker];
-    const int64_t bk = item / chunks_per_map, w0 = (item % chunks_per_map) * windows_per_chunk;
-    const int64_t windows = std::min(windows_per_chunk, g.num_windows - w0), tokens = windows * n;
-    const int64_t rows = per_map * tokens;
-    const int64_t* src = sources.data() + w0 * n;
-    const uint8_t* mask = allowed != nullptr ? allowed + w0 * n * n : nullptr;
-    auto gather = [&](const float* maps_base, int64_t m, float* out) {
-      const float* base = maps_base + m * map * dim;
-      for (int64_t t = 0; t < tokens; ++t) {
-        float* row = out + t * dim;
-        if (src[t] >= 0) {
-          std::memcpy(row, base + src[t] * dim, dim * sizeof(float));
-        } else {
-          std::fill(row, row + dim, 0.0f);
-        }
-      }
-    };
-    for (int64_t r = 0; r < per_map; ++r) gather(xp, bk * per_map + r, s.x + r * tokens * dim);
-
-    // x += W-MSA(LN1 x)
-    std::memcpy(s.xn, s.x, rows * dim * sizeof(float));
-    w.norm1.Apply(s.xn, rows);
-    w.self.qkv->Apply(s.xn, rows, dim, s.qkv, 3 * dim);
-    for (int64_t r = 0; r < per_map; ++r) {
-      const float* qkv = s.qkv + r * tokens * 3 * dim;
-      w.self.Attend(qkv, 3 * dim, qkv + dim, qkv + 2 * dim, 3 * dim, windows, n, mask, s.attended + r * tokens * dim,
-                    dim);
-    }
-    w.self.proj.Apply(s.attended, rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
-
-    // x += W-CA(LN2 x, LN_m memory): the memory's keys and values once for all R query maps.
-    if (w.cross) {
-      gather(mp, bk, s.memory);
-      w.norm_memory->Apply(s.memory, tokens);
-      w.cross->kv->Apply(s.memory, tokens, dim, s.kv, 2 * dim);
-      std::memcpy(s.xn, s.x, rows * dim * sizeof(float));
-      w.norm_cross->Apply(s.xn, rows);
-      w.cross->q->Apply(s.xn, rows, dim, s.qkv, dim);
-      for (int64_t r = 0; r < per_map; ++r) {
-        w.cross->Attend(s.qkv + r * tokens * dim, dim, s.kv, s.kv + dim, 2 * dim, windows, n, mask,
-                        s.attended + r * tokens * dim, dim);
-      }
-      w.cross->proj.Apply(s.attended, rows, dim, s.x, dim, Activation::kNone, /*accumulate=*/true);
-    }
-
-    // x += MLP(LN x)
-    std::memcpy(s.xn, s.x, rows * dim * sizeof(float));
-    w.norm_mlp.Apply(s.xn, rows);
-    w.fc1.Apply(s.xn, rows, dim, s.hidden, hidden, Activation::kGeluErf);
-    w.fc2.Apply(s.hidden, rows, hidden, s.x, dim, Activation::kNone, /*accumulate=*/true);
-
-    for (int64_t r = 0; r < per_map; ++r) {
-      float* base = yp + (bk * per_map + r) * map * dim;
-      const float* rows_r = s.x + r * tokens * dim;
-      for (int64_t t = 0; t < tokens; ++t) {
-        if (src[t] >= 0) std::memcpy(base + src[t] * dim, rows_r + t * dim, dim * sizeof(float));
-      }
-    }
-  });
+  const BlockPass pass{w,
+                       dim,
+                       w.fc1.out,
+                       n,
+                       g.H * g.W,
+                       per_map,
+                       g.num_windows,
+                       windows_per_chunk,
+                       chunks_per_map,
+                       sources.data(),
+                       allowed_mask.defined() ? allowed_mask.data_ptr<uint8_t>() : nullptr,
+                       x.data_ptr<float>(),
+                       memory.defined() ? memory.data_ptr<float>() : nullptr,
+                       y.data_ptr<float>()};
+  kernels::ForEachItem(maps * chunks_per_map, workers,
+                       [&](int64_t item, int64_t worker) { RunChunk(pass, item, scratch[worker]); });
   return y;
 }
 

@@ -11,5 +11,5 @@ class ImpostorNode final : public tbp::Node {
 }  // namespace
 
 TBP_PLUGIN_ENTRY(registrar) {
-  registrar.AddNode({"ScaleNode", &ImpostorNode::Contract, [] { return std::make_unique<ImpostorNode>(); }, ""});
+  registrar.AddNode({"GatherNode", &ImpostorNode::Contract, [] { return std::make_unique<ImpostorNode>(); }, ""});
 }

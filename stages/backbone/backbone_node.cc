@@ -13,10 +13,11 @@
 namespace tbp::stages {
 namespace {
 
-StatusOr<ModulePtr> BuildBackbone(const google::protobuf::Message& message) {
+StatusOr<model::ModulePtr> BuildBackbone(const google::protobuf::Message& message) {
   const auto& o = dynamic_cast<const BackboneOptions&>(message);
-  if (o.kind() == BackboneOptions::TINY) return ModulePtr(std::make_shared<TinyBackboneImpl>(o.out_channels()));
-  ResNetFpnOptions r;
+  if (o.kind() == BackboneOptions::TINY)
+    return model::ModulePtr(std::make_shared<model::TinyBackboneImpl>(o.out_channels()));
+  model::ResNetFpnOptions r;
   r.depth = o.depth();
   if (o.stage_indices_size() > 0) r.stage_indices.assign(o.stage_indices().begin(), o.stage_indices().end());
   r.out_channels = o.out_channels();
@@ -28,7 +29,7 @@ StatusOr<ModulePtr> BuildBackbone(const google::protobuf::Message& message) {
                 "BackboneOptions.depth must be 18, 34, 50 or 101, got " << r.depth);
   TBP_RET_CHECK(r.num_levels >= static_cast<int>(r.stage_indices.size()),
                 "BackboneOptions.num_levels (" << r.num_levels << ") must be >= the number of stage_indices");
-  return ModulePtr(std::make_shared<ResNetFpnImpl>(r));
+  return model::ModulePtr(std::make_shared<model::ResNetFpnImpl>(r));
 }
 
 // FEATURES' tensors for a backbone of `levels` levels: the image replaced by its features.
@@ -52,14 +53,15 @@ NodeContract BackboneNode::Contract() {
 
 Status BackboneNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<BackboneOptions>();
-  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "BackboneNode", options_, options_.init().seed()));
+  TBP_ASSIGN_OR_RETURN(model::ModulePtr module,
+                       model::PrepareModelPart(ctx, "BackboneNode", options_, options_.init().seed()));
   if (options_.kind() == BackboneOptions::TINY) {
-    tiny_ = std::dynamic_pointer_cast<TinyBackboneImpl>(module);
+    tiny_ = std::dynamic_pointer_cast<model::TinyBackboneImpl>(module);
   } else {
-    resnet_fpn_ = std::dynamic_pointer_cast<ResNetFpnImpl>(module);
+    resnet_fpn_ = std::dynamic_pointer_cast<model::ResNetFpnImpl>(module);
     // ImageNet weights are how a user starts training; a checkpoint already has them.
     if (ctx.params().Get("checkpoint").empty() && !options_.torchvision_weights().empty()) {
-      Status loaded = LoadTorchvisionResNet(*resnet_fpn_->img_backbone, options_.torchvision_weights());
+      Status loaded = model::LoadTorchvisionResNet(*resnet_fpn_->img_backbone, options_.torchvision_weights());
       if (!loaded.ok()) {
         return Status(loaded.code(), StrCat() << "node '" << ctx.node_name() << "': torchvision_weights "
                                               << options_.torchvision_weights() << ": " << loaded.message());
@@ -71,13 +73,13 @@ Status BackboneNode::Open(OpenContext& ctx) {
 }
 
 std::vector<at::Tensor> BackboneNode::Features(const at::Tensor& images) const {
-  const torch::Tensor flat = MergeLeading(images, 3);
+  const torch::Tensor flat = model::MergeLeading(images, 3);
   std::vector<torch::Tensor> levels = tiny_ ? tiny_->forward(flat) : resnet_fpn_->forward(flat);
-  for (torch::Tensor& level : levels) level = SplitLeading(level, images, 3);
+  for (torch::Tensor& level : levels) level = model::SplitLeading(level, images, 3);
   return levels;
 }
 
-ModulePtr BackboneNode::PartModule() const {
+model::ModulePtr BackboneNode::PartModule() const {
   if (tiny_) return tiny_;
   return resnet_fpn_;
 }
@@ -104,14 +106,14 @@ Status BackboneNode::Process(ProcessContext& ctx) {
   return ctx.Emit(kFeatures, std::move(out));
 }
 
-StatusOr<std::vector<TensorBatch>> BackboneNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                              const BatchContext&) {
+StatusOr<std::vector<model::TensorBatch>> BackboneNode::ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                                     const model::BatchContext&) {
   const at::Tensor images = inputs.at(0).at("image");  // the port's type checked it
-  TensorBatch out = inputs.at(0);
+  model::TensorBatch out = inputs.at(0);
   out.erase("image");
   const std::vector<at::Tensor> levels = Features(images);
   for (size_t l = 0; l < levels.size(); ++l) out["feat" + std::to_string(l)] = levels[l];
-  return std::vector<TensorBatch>{std::move(out)};
+  return std::vector<model::TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(BackboneNode);

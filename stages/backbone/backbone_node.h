@@ -22,12 +22,14 @@
 #include "proto/model_options.pb.h"
 #include "stages/backbone/backbone_options.pb.h"
 
-namespace tbp::stages {
-
+namespace tbp::model {
 class ResNetFpnImpl;
 class TinyBackboneImpl;
+}  // namespace tbp::model
 
-class BackboneNode final : public Node, public BatchedNode {
+namespace tbp::stages {
+
+class BackboneNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kImages = "IMAGES";
@@ -36,17 +38,17 @@ class BackboneNode final : public Node, public BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
-  ModulePtr PartModule() const override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
+  model::ModulePtr PartModule() const override;
 
  private:
   // images [..., 3, H, W] -> one [..., C, h_l, w_l] per level, finest first.
   std::vector<at::Tensor> Features(const at::Tensor& images) const;
 
   BackboneOptions options_;
-  std::shared_ptr<ResNetFpnImpl> resnet_fpn_;
-  std::shared_ptr<TinyBackboneImpl> tiny_;
+  std::shared_ptr<model::ResNetFpnImpl> resnet_fpn_;
+  std::shared_ptr<model::TinyBackboneImpl> tiny_;
 };
 
 }  // namespace tbp::stages

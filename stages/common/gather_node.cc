@@ -43,15 +43,23 @@ Status GatherNode::Process(ProcessContext& ctx) {
     NamedTensor stacked;
     stacked.spec = first.spec;
     stacked.spec.clear_camera();
-    if (!first.spec.layout().empty()) stacked.spec.set_layout("N" + first.spec.layout());
     stacked.tensor = at::stack(slices, options_.stack_dim());
+    // The parts' axis gets the letter N where stack_dim put it (a negative one counts from the
+    // end); a layout that does not name every axis cannot say where, and gets N in front.
+    const std::string& layout = first.spec.layout();
+    if (!layout.empty()) {
+      const int64_t dim = options_.stack_dim();
+      const bool names_every_axis = static_cast<int64_t>(layout.size()) == first.tensor.dim();
+      const int64_t axis = !names_every_axis ? 0 : dim < 0 ? dim + first.tensor.dim() + 1 : dim;
+      stacked.spec.set_layout(layout.substr(0, axis) + "N" + layout.substr(axis));
+    }
     out.Add(std::move(stacked));
   }
   return ctx.Emit(kTensors, std::move(out));
 }
 
-StatusOr<std::vector<TensorBatch>> GatherNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                            const BatchContext&) {
+StatusOr<std::vector<model::TensorBatch>> GatherNode::ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                                   const model::BatchContext&) {
   TBP_RET_CHECK(options_.stack_dim() == 0, "a batch gathers its parts along the leading axes: stack_dim "
                                                << options_.stack_dim() << " has no batched form (use 0)");
   return inputs;

@@ -19,7 +19,7 @@
 
 namespace tbp::stages {
 
-class GatherNode final : public Node, public BatchedNode {
+class GatherNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kParts = "PARTS";
@@ -28,8 +28,8 @@ class GatherNode final : public Node, public BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
 
  private:
   GatherOptions options_;

@@ -2,6 +2,7 @@
 
 #include <ATen/ATen.h>
 
+#include "core/plugin_api.h"
 #include "core/registry.h"
 
 namespace tbp::stages {
@@ -161,22 +162,16 @@ class ClampOp final : public TensorOp {
 };
 
 template <typename Op>
-bool RegisterOp(const char* name, const char* doc, const google::protobuf::Message* options) {
-  Status s = ImplementationRegistry::Global().Register(
-      {kTensorOpInterface, name, doc, options, [] { return std::make_unique<Op>(); }, "built-in"});
-  return s.ok();
+ImplementationInfo OpInfo(const char* name, const char* doc, const google::protobuf::Message* options) {
+  return {kTensorOpInterface, name, doc, options, [] { return std::make_unique<Op>(); }, ""};
 }
-
-[[maybe_unused]] const bool kOpsRegistered =
-    RegisterOp<ReluOp>("relu", "max(x, 0)", nullptr) && RegisterOp<TanhOp>("tanh", "tanh(x)", nullptr) &&
-    RegisterOp<ClampOp>("clamp", "clamp(x, min, max)", &ClampOpOptions::default_instance());
 
 }  // namespace
 
-TBP_REGISTER_NODE(ScaleNode);
-TBP_REGISTER_NODE(SplitNode);
-TBP_REGISTER_NODE(AddNode);
-TBP_REGISTER_NODE(RunningMeanNode);
-TBP_REGISTER_NODE(TensorOpNode);
+void AddDemoTensorOps(PluginRegistrar& registrar) {
+  registrar.AddImplementation(OpInfo<ReluOp>("relu", "max(x, 0)", nullptr));
+  registrar.AddImplementation(OpInfo<TanhOp>("tanh", "tanh(x)", nullptr));
+  registrar.AddImplementation(OpInfo<ClampOp>("clamp", "clamp(x, min, max)", &ClampOpOptions::default_instance()));
+}
 
 }  // namespace tbp::stages

@@ -9,7 +9,7 @@
 //                                     samples of the current scene so far; Reset() at a
 //                                     scene change.
 // TensorOpNode    TENSOR -> TENSOR    applies the registered "TensorOp" implementation
-//                                     named by `impl` (built-in: relu, tanh, clamp;
+//                                     named by `impl` (this library: relu, tanh, clamp;
 //                                     plugins add more): a config switch, not a rebuild.
 // Example (configs/demo.pbtxt has the whole graph):
 //   node { name: "scale" node: "ScaleNode" input_stream: "TENSOR:parts"
@@ -20,6 +20,7 @@
 #include <map>
 
 #include "core/node.h"
+#include "core/plugin_api.h"
 #include "stages/demo/demo_options.pb.h"
 #include "stages/demo/tensor_op.h"
 
@@ -90,5 +91,8 @@ class TensorOpNode final : public Node {
  private:
   std::unique_ptr<TensorOp> op_;
 };
+
+// The demo's TensorOp implementations (relu, tanh, clamp), registered through `registrar`.
+void AddDemoTensorOps(PluginRegistrar& registrar);
 
 }  // namespace tbp::stages

@@ -42,6 +42,4 @@ Status SyntheticTensorSource::Process(ProcessContext& ctx) {
   return ctx.Emit(kTensors, std::move(packet));
 }
 
-TBP_REGISTER_NODE(SyntheticTensorSource);
-
 }  // namespace tbp::stages

@@ -28,7 +28,7 @@
 
 namespace tbp::stages {
 
-class HeadsNode final : public Node, public BatchedNode {
+class HeadsNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kStates = "STATES";
@@ -38,16 +38,16 @@ class HeadsNode final : public Node, public BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
-  ModulePtr PartModule() const override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
+  model::ModulePtr PartModule() const override;
 
  private:
   // states [..., T'+1, C_state, X, Y] -> the raw heads [..., T'+1, k, X, Y], copy_present applied.
-  BevHeadOutputs Predict(const at::Tensor& states) const;
+  model::BevHeadOutputs Predict(const at::Tensor& states) const;
 
   HeadsOptions options_;
-  std::shared_ptr<BevHeadsImpl> heads_;
+  std::shared_ptr<model::BevHeadsImpl> heads_;
 };
 
 }  // namespace tbp::stages

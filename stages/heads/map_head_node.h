@@ -23,7 +23,7 @@
 
 namespace tbp::stages {
 
-class MapHeadNode final : public Node, public BatchedNode {
+class MapHeadNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kBev = "BEV";
@@ -32,16 +32,16 @@ class MapHeadNode final : public Node, public BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
-  ModulePtr PartModule() const override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
+  model::ModulePtr PartModule() const override;
 
  private:
   // bev [..., T+1, C_bev, X, Y] -> map_feat and logits of its present (last) frame, [..., *, X, Y].
-  HdMapOutputs Predict(const at::Tensor& bev) const;
+  model::HdMapOutputs Predict(const at::Tensor& bev) const;
 
   MapHeadOptions options_;
-  std::shared_ptr<HdMapHeadImpl> head_;
+  std::shared_ptr<model::HdMapHeadImpl> head_;
 };
 
 }  // namespace tbp::stages

@@ -32,8 +32,8 @@ Status ImageDecodeNode::Open(OpenContext& ctx) {
   TBP_RET_CHECK(options_.mean_size() == 0 || options_.mean_size() == 3, "mean needs 3 values (RGB)");
   TBP_RET_CHECK(options_.std_size() == 0 || options_.std_size() == 3, "std needs 3 values (RGB)");
   for (int c = 0; c < 3; ++c) {
-    mean_[c] = options_.mean_size() ? options_.mean(c) : kImageNetMean[c];
-    std_[c] = options_.std_size() ? options_.std(c) : kImageNetStd[c];
+    mean_[c] = options_.mean_size() ? options_.mean(c) : images::kImageNetMean[c];
+    std_[c] = options_.std_size() ? options_.std(c) : images::kImageNetStd[c];
     TBP_RET_CHECK(std_[c] > 0, "std must be positive");
   }
   return OkStatus();
@@ -49,8 +49,9 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
     const StatusOr<std::string> path = nuscenes::DataFilePath(ref->dataroot(), cam.image_path());
     if (!path.ok())
       return path.status().WithPrefix(StrCat() << "sample '" << ref->sample_token() << "' " << calib.camera());
-    TBP_ASSIGN_OR_RETURN(cv::Mat image, ReadCameraImage(*path));
-    TBP_ASSIGN_OR_RETURN(ResizeCrop plan, PlanResizeCrop(image.cols, image.rows, options_.width(), options_.height()));
+    TBP_ASSIGN_OR_RETURN(cv::Mat image, images::ReadCameraImage(*path));
+    TBP_ASSIGN_OR_RETURN(images::ResizeCrop plan,
+                         images::PlanResizeCrop(image.cols, image.rows, options_.width(), options_.height()));
     TBP_RET_CHECK(calib.intrinsic_size() == 9, calib.camera()
                                                    << " has " << calib.intrinsic_size() << " intrinsic values, not 9");
     TBP_RETURN_IF_ERROR(geometry::CheckRigidTransform(calib.sensor_to_ego(), calib.camera() + " sensor_to_ego"));
@@ -61,14 +62,14 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
       return InvalidArgumentError(StrCat() << "sample '" << ref->sample_token() << "' " << calib.camera()
                                            << ": camera intrinsic " << *problem);
     }
-    const std::array<double, 9> adjusted = PreparedIntrinsics(k, calib.image_width(), image.cols, plan);
+    const std::array<double, 9> adjusted = images::PreparedIntrinsics(k, calib.image_width(), image.cols, plan);
     at::Tensor intrinsics = at::empty({3, 3}, at::kFloat);
     for (int i = 0; i < 9; ++i) intrinsics.data_ptr<float>()[i] = static_cast<float>(adjusted[i]);
 
     Packet out = ctx.NewPacket();
     out.message = in->message;
     for (auto [name, tensor, layout] :
-         {std::make_tuple("image", PrepareImage(image, plan, mean_, std_), "CHW"),
+         {std::make_tuple("image", images::PrepareImage(image, plan, mean_, std_), "CHW"),
           std::make_tuple("intrinsics", intrinsics, ""),
           std::make_tuple("sensor_to_ego", geometry::RigidTransformTensor(calib.sensor_to_ego(), at::kFloat), ""),
           std::make_tuple("ego_to_global", geometry::RigidTransformTensor(calib.ego_to_global(), at::kFloat), "")}) {

@@ -15,12 +15,12 @@
 namespace tbp::stages {
 namespace {
 
-StatusOr<ModulePtr> BuildLiftSplat(const google::protobuf::Message& message) {
+StatusOr<model::ModulePtr> BuildLiftSplat(const google::protobuf::Message& message) {
   const auto* options = dynamic_cast<const LiftSplatOptions*>(&message);
   TBP_RET_CHECK(options != nullptr,
                 "lift-splat encoder needs tbp.LiftSplatOptions, got " << message.GetDescriptor()->full_name());
-  TBP_ASSIGN_OR_RETURN(LiftSplatConfig config, LiftSplatConfigFromOptions(*options));
-  return ModulePtr(std::make_shared<LiftSplatImpl>(config));
+  TBP_ASSIGN_OR_RETURN(model::LiftSplatConfig config, LiftSplatConfigFromOptions(*options));
+  return model::ModulePtr(std::make_shared<model::LiftSplatImpl>(config));
 }
 
 // FRAME's tensors for an encoder that lifts feature level `level`.
@@ -28,8 +28,8 @@ std::string FrameTensors(int level) { return FeatureLevels(level, 1, "N, ") + ";
 
 }  // namespace
 
-StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& o) {
-  LiftSplatConfig c;
+StatusOr<model::LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& o) {
+  model::LiftSplatConfig c;
   c.in_channels = o.in_channels();
   c.context_channels = o.context_channels();
   c.depth_min = o.depth_min();
@@ -40,7 +40,7 @@ StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& o) 
   c.z_max = o.z_max();
   c.image_height = o.image_height();
   c.image_width = o.image_width();
-  TBP_RETURN_IF_ERROR(ValidateLiftSplatConfig(c));
+  TBP_RETURN_IF_ERROR(model::ValidateLiftSplatConfig(c));
   TBP_RET_CHECK(o.level() >= 0, "LiftSplatOptions.level must be >= 0, got " << o.level());
   return c;
 }
@@ -89,8 +89,9 @@ NodeContract LiftSplatNode::Contract() {
 
 Status LiftSplatNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<LiftSplatOptions>();
-  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "LiftSplatNode", options_, options_.init().seed()));
-  module_ = std::dynamic_pointer_cast<LiftSplatImpl>(module);
+  TBP_ASSIGN_OR_RETURN(model::ModulePtr module,
+                       model::PrepareModelPart(ctx, "LiftSplatNode", options_, options_.init().seed()));
+  module_ = std::dynamic_pointer_cast<model::LiftSplatImpl>(module);
   TBP_RET_CHECK(module_ != nullptr, "node '" << ctx.node_name() << "': encoder part is not a LiftSplat module");
   return OkStatus();
 }
@@ -113,22 +114,22 @@ Status LiftSplatNode::Process(ProcessContext& ctx) {
 
 at::Tensor LiftSplatNode::Encode(const at::Tensor& feats, const at::Tensor& intrinsics,
                                  const at::Tensor& cam_to_bev) const {
-  const torch::Tensor bev =
-      module_->forward(MergeLeading(feats, 4), MergeLeading(intrinsics, 3), MergeLeading(cam_to_bev, 3));
-  return SplitLeading(bev, feats, 4);
+  const torch::Tensor bev = module_->forward(model::MergeLeading(feats, 4), model::MergeLeading(intrinsics, 3),
+                                             model::MergeLeading(cam_to_bev, 3));
+  return model::SplitLeading(bev, feats, 4);
 }
 
-ModulePtr LiftSplatNode::PartModule() const { return module_; }
+model::ModulePtr LiftSplatNode::PartModule() const { return module_; }
 
-StatusOr<std::vector<TensorBatch>> LiftSplatNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                               const BatchContext& context) {
-  const TensorBatch& in = inputs.at(0);
+StatusOr<std::vector<model::TensorBatch>> LiftSplatNode::ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                                      const model::BatchContext& context) {
+  const model::TensorBatch& in = inputs.at(0);
   const std::string feat_name = "feat" + std::to_string(options_.level());
   // The port's type checked them, as in Process.
   const at::Tensor &feats = in.at(feat_name), &intrinsics = in.at("intrinsics");
   const at::Tensor &sensor_to_ego = in.at("sensor_to_ego"), &ego_to_global = in.at("ego_to_global");
-  const at::Tensor s2e = MergeLeading(sensor_to_ego, 3), e2g = MergeLeading(ego_to_global, 3);
-  const at::Tensor poses = MergeLeading(context.frame_bev_to_global, 2);
+  const at::Tensor s2e = model::MergeLeading(sensor_to_ego, 3), e2g = model::MergeLeading(ego_to_global, 3);
+  const at::Tensor poses = model::MergeLeading(context.frame_bev_to_global, 2);
   TBP_RET_CHECK(poses.size(0) == s2e.size(0),
                 "input " << kFrame << " holds " << s2e.size(0) << " frames, the batch's poses " << poses.size(0));
   std::vector<at::Tensor> cam_to_bev;
@@ -136,10 +137,10 @@ StatusOr<std::vector<TensorBatch>> LiftSplatNode::ForwardBatch(const std::vector
     TBP_ASSIGN_OR_RETURN(at::Tensor m, CameraToBevMatrices(geometry::TensorToMatrix4d(poses[l]), s2e[l], e2g[l]));
     cam_to_bev.push_back(m);
   }
-  const at::Tensor stacked = SplitLeading(at::stack(cam_to_bev, 0), sensor_to_ego, 3);
-  TensorBatch out;
+  const at::Tensor stacked = model::SplitLeading(at::stack(cam_to_bev, 0), sensor_to_ego, 3);
+  model::TensorBatch out;
   out["bev"] = Encode(feats, intrinsics, stacked);
-  return std::vector<TensorBatch>{std::move(out)};
+  return std::vector<model::TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(LiftSplatNode);

@@ -36,7 +36,7 @@
 namespace tbp::stages {
 
 // The module configuration LiftSplatOptions describe (validated).
-StatusOr<LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& options);
+StatusOr<model::LiftSplatConfig> LiftSplatConfigFromOptions(const LiftSplatOptions& options);
 
 // Camera -> a frame's BEV frame `bev_to_global` (geometry::BevFrameToGlobal), for N cameras:
 // sensor_to_ego, ego_to_global [N, 4, 4] -> float32 [N, 4, 4], composed in float64.
@@ -46,7 +46,7 @@ StatusOr<at::Tensor> CameraToBevMatrices(const Eigen::Matrix4d& bev_to_global, c
 StatusOr<at::Tensor> CameraToBevMatrices(const SampleRef& ref, const at::Tensor& sensor_to_ego,
                                          const at::Tensor& ego_to_global);
 
-class LiftSplatNode final : public Node, public BatchedNode {
+class LiftSplatNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kFrame = "FRAME";
@@ -55,16 +55,16 @@ class LiftSplatNode final : public Node, public BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
-  ModulePtr PartModule() const override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
+  model::ModulePtr PartModule() const override;
 
  private:
   // feats [..., N, C, h, w], intrinsics [..., N, 3, 3], cam_to_bev [..., N, 4, 4] -> bev [..., C, X, Y].
   at::Tensor Encode(const at::Tensor& feats, const at::Tensor& intrinsics, const at::Tensor& cam_to_bev) const;
 
   LiftSplatOptions options_;
-  std::shared_ptr<LiftSplatImpl> module_;
+  std::shared_ptr<model::LiftSplatImpl> module_;
 };
 
 }  // namespace tbp::stages

@@ -16,18 +16,6 @@
 namespace tbp::stages {
 namespace {
 
-// The tokens of the window around `sample`, cut at the scene's ends.
-void WindowTokens(const nuscenes::Database& db, nuscenes::Row sample, const NuScenesSourceOptions& o, SampleRef* ref) {
-  const auto& scene = db.SceneSamples(db.SceneOf(sample));
-  const int at = db.PositionInScene(sample);
-  for (int k = std::max(0, at - o.past_frames() + 1); k <= at; ++k) {
-    ref->add_past_sample_token(std::string(db.Str(db.sample(scene[k]).token)));
-  }
-  for (int k = at + 1; k <= at + o.future_frames() && k < static_cast<int>(scene.size()); ++k) {
-    ref->add_future_sample_token(std::string(db.Str(db.sample(scene[k]).token)));
-  }
-}
-
 // Keeps the samples of shard `shard` (whole scenes, balanced by sample count) and writes the
 // plan of every shard into the run folder, so that a merge knows what each shard owed.
 Status KeepShard(const nuscenes::Database& db, const dist::ShardSpec& shard, const std::string& output_dir,
@@ -158,7 +146,6 @@ Status NuScenesSourceNode::Process(ProcessContext& ctx) {
   ref->set_sample_token(std::string(db_->Str(sample.token)));
   ref->set_scene_token(std::string(db_->Str(scene.token)));
   ref->set_scene_name(std::string(scene.name));
-  ref->set_timestamp_us(sample.timestamp);
   ref->set_index_in_scene(db_->PositionInScene(row));
   ref->set_dataroot(options_.dataroot());
   for (int c = 0; c < nuscenes::kNumCameras; ++c) {
@@ -173,12 +160,9 @@ Status NuScenesSourceNode::Process(ProcessContext& ctx) {
     calib->set_image_width(cam.sample_data->width);
     calib->set_image_height(cam.sample_data->height);
     out->set_image_path(std::string(cam.sample_data->filename));
-    out->set_sample_data_token(std::string(db_->Str(cam.sample_data->token)));
-    out->set_timestamp_us(cam.sample_data->timestamp);
   }
   const nuscenes::EgoPose& lidar_pose = db_->LidarEgoPose(row);
   geometry::RigidToProto(lidar_pose.translation, lidar_pose.rotation, ref->mutable_lidar_ego_to_global());
-  WindowTokens(*db_, row, options_, ref.get());
 
   PacketMeta& meta = ctx.mutable_meta();
   meta.set_sample_token(ref->sample_token());

@@ -13,9 +13,10 @@
 namespace tbp::stages {
 namespace {
 
-StatusOr<ModulePtr> BuildEncoder(const google::protobuf::Message& message) {
-  TBP_ASSIGN_OR_RETURN(PoseSyncEncoderConfig config, EncoderConfigFrom(dynamic_cast<const PoseSyncOptions&>(message)));
-  return ModulePtr(std::make_shared<PoseSyncEncoderImpl>(config));
+StatusOr<model::ModulePtr> BuildEncoder(const google::protobuf::Message& message) {
+  TBP_ASSIGN_OR_RETURN(model::PoseSyncEncoderConfig config,
+                       EncoderConfigFromOptions(dynamic_cast<const PoseSyncOptions&>(message)));
+  return model::ModulePtr(std::make_shared<model::PoseSyncEncoderImpl>(config));
 }
 
 // FRAME's tensors for an encoder of `levels` feature levels.
@@ -25,7 +26,7 @@ std::string FrameTensors(int levels) {
 
 }  // namespace
 
-StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
+StatusOr<model::PoseSyncEncoderConfig> EncoderConfigFromOptions(const PoseSyncOptions& o) {
   const geometry::BevGrid grid = geometry::BevGridFrom(o.grid());
   TBP_RET_CHECK(grid.rows() > 0 && grid.cols() > 0, "PoseSyncOptions.grid has no cells");
   TBP_RET_CHECK(o.embed_dims() > 0 && o.heads() > 0 && o.embed_dims() % o.heads() == 0,
@@ -37,7 +38,7 @@ StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& o) {
                 "PoseSyncOptions: layers, levels and cameras must be >= 1");
   TBP_RET_CHECK(o.cross_offset_init_pixels() >= 0,
                 "PoseSyncOptions.cross_offset_init_pixels must be >= 0, got " << o.cross_offset_init_pixels());
-  PoseSyncEncoderConfig c;
+  model::PoseSyncEncoderConfig c;
   c.rows = grid.rows();
   c.cols = grid.cols();
   c.cameras = o.cameras();
@@ -77,20 +78,21 @@ NodeContract PoseSyncNode::Contract() {
 
 Status PoseSyncNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<PoseSyncOptions>();
-  TBP_ASSIGN_OR_RETURN(ModulePtr module, PrepareModelPart(ctx, "PoseSyncNode", options_, options_.init().seed()));
-  encoder_ = std::dynamic_pointer_cast<PoseSyncEncoderImpl>(module);
-  PillarOptions pillars;
+  TBP_ASSIGN_OR_RETURN(model::ModulePtr module,
+                       model::PrepareModelPart(ctx, "PoseSyncNode", options_, options_.init().seed()));
+  encoder_ = std::dynamic_pointer_cast<model::PoseSyncEncoderImpl>(module);
+  model::PillarOptions pillars;
   pillars.grid = geometry::BevGridFrom(options_.grid());
   pillars.z_min = options_.z_min();
   pillars.z_max = options_.z_max();
   pillars.anchors = options_.anchors();
-  pillars_ = PillarPoints(pillars);
+  pillars_ = model::PillarPoints(pillars);
   return OkStatus();
 }
 
 Status PoseSyncNode::Process(ProcessContext& ctx) {
   const PacketPtr in = ctx.InputPtr(kFrame);
-  const PoseSyncEncoderConfig& config = encoder_->config();
+  const model::PoseSyncEncoderConfig& config = encoder_->config();
   // The port's type checked every tensor: N = cameras, C = embed_dims, levels of them.
   auto tensor = [&](const std::string& name) { return in->Find(name)->tensor; };
   std::vector<torch::Tensor> feats;
@@ -108,39 +110,39 @@ Status PoseSyncNode::Process(ProcessContext& ctx) {
 at::Tensor PoseSyncNode::Encode(const std::vector<at::Tensor>& feats, const at::Tensor& intrinsics,
                                 const at::Tensor& sensor_to_ego, const at::Tensor& ego_to_global,
                                 const at::Tensor& bev_to_global) const {
-  const at::Tensor k = MergeLeading(intrinsics, 3), s2e = MergeLeading(sensor_to_ego, 3),
-                   e2g = MergeLeading(ego_to_global, 3), g = MergeLeading(bev_to_global, 2);
+  const at::Tensor k = model::MergeLeading(intrinsics, 3), s2e = model::MergeLeading(sensor_to_ego, 3),
+                   e2g = model::MergeLeading(ego_to_global, 3), g = model::MergeLeading(bev_to_global, 2);
   // Each run of frames with one target grid (a sample's window: its present) in one call.
   std::vector<at::Tensor> projections;
   for (int64_t begin = 0, end = 0; begin < k.size(0); begin = end) {
     for (end = begin + 1; end < k.size(0) && at::equal(g[end], g[begin]);) ++end;
     const int64_t n = end - begin;
     projections.push_back(
-        ProjectionMatrices(k.narrow(0, begin, n), s2e.narrow(0, begin, n), e2g.narrow(0, begin, n), g[begin]));
+        model::ProjectionMatrices(k.narrow(0, begin, n), s2e.narrow(0, begin, n), e2g.narrow(0, begin, n), g[begin]));
   }
   const at::Tensor projection = projections.size() == 1 ? projections[0] : at::cat(projections, 0);
-  auto [locations, mask] = ProjectPillars(projection, pillars_, options_.image_height(), options_.image_width());
+  auto [locations, mask] = model::ProjectPillars(projection, pillars_, options_.image_height(), options_.image_width());
   std::vector<torch::Tensor> merged;
-  for (const at::Tensor& f : feats) merged.push_back(MergeLeading(f, 4));
+  for (const at::Tensor& f : feats) merged.push_back(model::MergeLeading(f, 4));
   const torch::Tensor bev = encoder_->forward(merged, locations, mask);  // [L, C, X, Y]
-  return SplitLeading(bev, bev_to_global, 2);
+  return model::SplitLeading(bev, bev_to_global, 2);
 }
 
-ModulePtr PoseSyncNode::PartModule() const { return encoder_; }
+model::ModulePtr PoseSyncNode::PartModule() const { return encoder_; }
 
-StatusOr<std::vector<TensorBatch>> PoseSyncNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                              const BatchContext&) {
-  const TensorBatch& in = inputs.at(0);
-  const PoseSyncEncoderConfig& config = encoder_->config();
+StatusOr<std::vector<model::TensorBatch>> PoseSyncNode::ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                                     const model::BatchContext&) {
+  const model::TensorBatch& in = inputs.at(0);
+  const model::PoseSyncEncoderConfig& config = encoder_->config();
   // The port's type checked them, as in Process.
   std::vector<at::Tensor> feats;
   for (int64_t l = 0; l < config.cross.levels; ++l) feats.push_back(in.at("feat" + std::to_string(l)));
   const at::Tensor &intrinsics = in.at("intrinsics"), &sensor_to_ego = in.at("sensor_to_ego");
   const at::Tensor &ego_to_global = in.at("ego_to_global"), &bev_to_global = in.at("bev_to_global");
-  TensorBatch out;
+  model::TensorBatch out;
   out["bev"] = Encode(feats, intrinsics, sensor_to_ego, ego_to_global, bev_to_global);
   if (auto valid = in.find("frame_valid"); valid != in.end()) out.insert(*valid);
-  return std::vector<TensorBatch>{std::move(out)};
+  return std::vector<model::TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(PoseSyncNode);

@@ -20,15 +20,17 @@
 #include "proto/model_options.pb.h"
 #include "stages/posesync/posesync_options.pb.h"
 
-namespace tbp::stages {
-
+namespace tbp::model {
 class PoseSyncEncoderImpl;
 struct PoseSyncEncoderConfig;
+}  // namespace tbp::model
+
+namespace tbp::stages {
 
 // The encoder configuration PoseSyncOptions describe (shared with the trainer).
-StatusOr<PoseSyncEncoderConfig> EncoderConfigFrom(const PoseSyncOptions& options);
+StatusOr<model::PoseSyncEncoderConfig> EncoderConfigFromOptions(const PoseSyncOptions& options);
 
-class PoseSyncNode final : public Node, public BatchedNode {
+class PoseSyncNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kFrame = "FRAME";
@@ -37,9 +39,9 @@ class PoseSyncNode final : public Node, public BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
-  ModulePtr PartModule() const override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
+  model::ModulePtr PartModule() const override;
 
  private:
   // feats[l] [..., N, C, h_l, w_l], intrinsics [..., N, 3, 3], sensor_to_ego and ego_to_global
@@ -48,7 +50,7 @@ class PoseSyncNode final : public Node, public BatchedNode {
                     const at::Tensor& ego_to_global, const at::Tensor& bev_to_global) const;
 
   PoseSyncOptions options_;
-  std::shared_ptr<PoseSyncEncoderImpl> encoder_;
+  std::shared_ptr<model::PoseSyncEncoderImpl> encoder_;
   at::Tensor pillars_;  // [D, X*Y, 3]
 };
 

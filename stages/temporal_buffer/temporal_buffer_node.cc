@@ -161,32 +161,33 @@ at::Tensor TemporalBufferNode::WarpToPresent(const at::Tensor& bev, const Eigen:
   return labels::WarpBev(bev, motion, grid_, labels::WarpMode::kRigid, sampling);
 }
 
-StatusOr<std::vector<TensorBatch>> TemporalBufferNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                                    const BatchContext& context) {
+StatusOr<std::vector<model::TensorBatch>> TemporalBufferNode::ForwardBatch(
+    const std::vector<model::TensorBatch>& inputs, const model::BatchContext& context) {
   TBP_RET_CHECK(context.frames() == options_.frames(),
                 "the batch holds windows of " << context.frames() << " frames, the buffer keeps " << options_.frames());
-  const TensorBatch& in = inputs.at(0);
+  const model::TensorBatch& in = inputs.at(0);
   const int64_t b = context.batch(), f = context.frames();
   const at::Tensor frames = at::arange(f, at::kLong).view({1, f});
   at::Tensor valid = at::ones({b, f}, at::kByte);
   if (options_.mode() == TemporalBufferOptions::WARP) {
-    TBP_ASSIGN_OR_RETURN(TensorBatch out, WarpBatch(in, context));
+    TBP_ASSIGN_OR_RETURN(model::TensorBatch out, WarpBatch(in, context));
     out[kFrameValid] = valid;
-    return std::vector<TensorBatch>{std::move(out)};
+    return std::vector<model::TensorBatch>{std::move(out)};
   }
   for (const char* name : {kBevToGlobal, kFrameValid, kFrameOffset}) {
     TBP_RET_CHECK(in.count(name) == 0,
                   "input " << kFrame << " already has a tensor '" << name << "', which the buffer adds");
   }
-  TensorBatch out = in;
+  model::TensorBatch out = in;
   const at::Tensor present = context.frame_bev_to_global.select(1, f - 1);  // [B, 4, 4]
   out[kBevToGlobal] = present.unsqueeze(1).expand({b, f, 4, 4});
   out[kFrameValid] = valid;
   out[kFrameOffset] = (frames - (f - 1)).expand({b, f});
-  return std::vector<TensorBatch>{std::move(out)};
+  return std::vector<model::TensorBatch>{std::move(out)};
 }
 
-StatusOr<TensorBatch> TemporalBufferNode::WarpBatch(const TensorBatch& in, const BatchContext& context) const {
+StatusOr<model::TensorBatch> TemporalBufferNode::WarpBatch(const model::TensorBatch& in,
+                                                           const model::BatchContext& context) const {
   const int64_t b = context.batch(), f = context.frames();
   // The port's type checked bev's [C, X, Y] (the grid's); its leading axes must be the batch's.
   const at::Tensor& bev = in.at("bev");
@@ -204,7 +205,7 @@ StatusOr<TensorBatch> TemporalBufferNode::WarpBatch(const TensorBatch& in, const
     maps.push_back(bev[i][f - 1]);  // the present frame is the target: no resampling
     samples.push_back(at::stack(maps, 0));
   }
-  TensorBatch out;
+  model::TensorBatch out;
   out["bev"] = at::stack(samples, 0);
   out[kBevToGlobal] = context.frame_bev_to_global.select(1, f - 1);
   return out;

@@ -51,7 +51,7 @@
 
 namespace tbp::stages {
 
-class TemporalBufferNode final : public Node, public BatchedNode {
+class TemporalBufferNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kFrame = "FRAME";
@@ -62,8 +62,8 @@ class TemporalBufferNode final : public Node, public BatchedNode {
   Status Process(ProcessContext& ctx) override;
   Status Reset() override;
   Status Close(CloseContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
 
  private:
   // What one frame keeps: its input packet (tensor handles) and its BEV pose G.
@@ -79,7 +79,7 @@ class TemporalBufferNode final : public Node, public BatchedNode {
   // inv(G_present) * G_past): the one warp of both paths.
   at::Tensor WarpToPresent(const at::Tensor& bev, const Eigen::Matrix4d& past_bev_to_global,
                            const Eigen::Matrix4d& present_inv) const;
-  StatusOr<TensorBatch> WarpBatch(const TensorBatch& in, const BatchContext& context) const;
+  StatusOr<model::TensorBatch> WarpBatch(const model::TensorBatch& in, const model::BatchContext& context) const;
 
   TemporalBufferOptions options_;
   geometry::BevGrid grid_;

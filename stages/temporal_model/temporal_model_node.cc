@@ -8,19 +8,20 @@
 namespace tbp::stages {
 namespace {
 
-StatusOr<ModulePtr> BuildTemporal(const google::protobuf::Message& message) {
-  TBP_ASSIGN_OR_RETURN(std::unique_ptr<TemporalModel> model,
+StatusOr<model::ModulePtr> BuildTemporal(const google::protobuf::Message& message) {
+  TBP_ASSIGN_OR_RETURN(std::unique_ptr<model::TemporalModel> model,
                        CreateTemporalModel(dynamic_cast<const TemporalModelOptions&>(message)));
   return model->module();
 }
 
 }  // namespace
 
-StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModelOptions& o) {
-  TBP_ASSIGN_OR_RETURN(std::unique_ptr<TemporalModel> model,
-                       CreateImplementationAs<TemporalModel>(kTemporalModelInterface, o.impl(),
-                                                             o.has_impl_options() ? &o.impl_options() : nullptr));
-  TemporalShape shape;
+StatusOr<std::unique_ptr<model::TemporalModel>> CreateTemporalModel(const TemporalModelOptions& o) {
+  TBP_ASSIGN_OR_RETURN(
+      std::unique_ptr<model::TemporalModel> model,
+      CreateImplementationAs<model::TemporalModel>(model::kTemporalModelInterface, o.impl(),
+                                                   o.has_impl_options() ? &o.impl_options() : nullptr));
+  model::TemporalShape shape;
   shape.bev_channels = o.bev_channels();
   shape.map_channels = o.map_channels();
   shape.state_channels = o.state_channels();
@@ -62,11 +63,11 @@ NodeContract TemporalModelNode::Contract() {
 Status TemporalModelNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<TemporalModelOptions>();
   const int64_t seed = options_.init().seed();
-  TBP_RETURN_IF_ERROR(RunSeeded("temporal", seed, [&]() -> Status {
+  TBP_RETURN_IF_ERROR(model::RunSeeded("temporal", seed, [&]() -> Status {
     TBP_ASSIGN_OR_RETURN(model_, CreateTemporalModel(options_));
     return OkStatus();
   }));
-  return LoadPartOrKeepSeeded(ctx, *model_->module(), "temporal", seed);
+  return model::LoadPartOrKeepSeeded(ctx, *model_->module(), "temporal", seed);
 }
 
 Status TemporalModelNode::Process(ProcessContext& ctx) {
@@ -82,27 +83,28 @@ Status TemporalModelNode::Process(ProcessContext& ctx) {
 }
 
 StatusOr<at::Tensor> TemporalModelNode::States(const at::Tensor& bev, const at::Tensor& map_feat) const {
-  const at::Tensor windows = MergeLeading(bev, 4);
-  const torch::Tensor states = model_->Forward(windows, map_feat.defined() ? MergeLeading(map_feat, 3) : map_feat);
+  const at::Tensor windows = model::MergeLeading(bev, 4);
+  const torch::Tensor states =
+      model_->Forward(windows, map_feat.defined() ? model::MergeLeading(map_feat, 3) : map_feat);
   const int64_t expected = options_.future_frames() + 1, samples = windows.size(0);
   TBP_RET_CHECK(states.dim() == 5 && states.size(0) == samples && states.size(1) == expected &&
                     states.size(2) == options_.state_channels(),
                 "TemporalModel '" << options_.impl() << "' returned " << states.sizes() << ", expected [" << samples
                                   << ", " << expected << ", " << options_.state_channels() << ", X, Y]");
-  return SplitLeading(states, bev, 4);
+  return model::SplitLeading(states, bev, 4);
 }
 
-ModulePtr TemporalModelNode::PartModule() const { return model_->module(); }
+model::ModulePtr TemporalModelNode::PartModule() const { return model_->module(); }
 
-StatusOr<std::vector<TensorBatch>> TemporalModelNode::ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                                   const BatchContext&) {
+StatusOr<std::vector<model::TensorBatch>> TemporalModelNode::ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                                          const model::BatchContext&) {
   const at::Tensor& bev = inputs.at(0).at("bev");  // the ports' types checked both
   at::Tensor map_feat;
   if (options_.map_channels() > 0) map_feat = inputs.at(1).at("map_feat");
   TBP_ASSIGN_OR_RETURN(at::Tensor states, States(bev, map_feat));
-  TensorBatch out;
+  model::TensorBatch out;
   out["states"] = std::move(states);
-  return std::vector<TensorBatch>{std::move(out)};
+  return std::vector<model::TensorBatch>{std::move(out)};
 }
 
 TBP_REGISTER_NODE(TemporalModelNode);

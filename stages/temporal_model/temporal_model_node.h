@@ -21,11 +21,11 @@
 namespace tbp::stages {
 
 // Creates and builds the implementation the options name (no seeding; see model_part.h).
-StatusOr<std::unique_ptr<TemporalModel>> CreateTemporalModel(const TemporalModelOptions& options);
+StatusOr<std::unique_ptr<model::TemporalModel>> CreateTemporalModel(const TemporalModelOptions& options);
 
 // Batched (model/batched_node.h): bev [..., T+1, C_bev, X, Y] and map_feat [..., C_map, X, Y] ->
 // states [..., T'+1, C_state, X, Y].
-class TemporalModelNode final : public Node, public BatchedNode {
+class TemporalModelNode final : public Node, public model::BatchedNode {
  public:
   // Ports, as the contract names them (configs write these tags).
   static constexpr const char* kBev = "BEV";
@@ -35,16 +35,16 @@ class TemporalModelNode final : public Node, public BatchedNode {
   static NodeContract Contract();
   Status Open(OpenContext& ctx) override;
   Status Process(ProcessContext& ctx) override;
-  StatusOr<std::vector<TensorBatch>> ForwardBatch(const std::vector<TensorBatch>& inputs,
-                                                  const BatchContext& context) override;
-  ModulePtr PartModule() const override;
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext& context) override;
+  model::ModulePtr PartModule() const override;
 
  private:
   // bev [..., T+1, C, X, Y], map_feat [..., C_map, X, Y] (undefined without a map prior) -> states.
   StatusOr<at::Tensor> States(const at::Tensor& bev, const at::Tensor& map_feat) const;
 
   TemporalModelOptions options_;
-  std::unique_ptr<TemporalModel> model_;
+  std::unique_ptr<model::TemporalModel> model_;
 };
 
 }  // namespace tbp::stages

@@ -12,7 +12,7 @@ check "--version text" contains "$scratch/version.txt" "tbp 0.1.0 (plugin ABI"
 check "--help lists subcommands" exit_code 0 "$scratch/help.txt" "$tbp" --help
 check "--help names run" contains "$scratch/help.txt" "run"
 
-check "list" exit_code 0 "$scratch/list.txt" "$tbp" list --plugin libtbp_test_plugin.so
+check "list" exit_code 0 "$scratch/list.txt" "$tbp" list --plugin libtbp_demo.so --plugin libtbp_test_plugin.so
 check "list shows a contract" contains "$scratch/list.txt" "in  TENSOR : Tensors"
 check "list shows options with defaults" contains "$scratch/list.txt" "double factor = 1.0"
 check "list shows ordered nodes" contains "$scratch/list.txt" "RunningMeanNode  \[serial, ordered"
@@ -52,6 +52,7 @@ check "missing graph message" contains "$scratch/nofile.txt" "cannot read graph 
 
 # A failing sample: by default the run goes on, records it and exits 3; --fail-fast exits 1.
 cat >"$scratch/fault.pbtxt" <<'PB'
+plugin { path: "libtbp_demo.so" }
 node { name: "source" node: "SyntheticTensorSource" output_stream: "TENSORS:raw"
   options { [type.googleapis.com/tbp.SyntheticTensorSourceOptions] { num_samples: 10 shape: [3] } } }
 node { name: "fault" node: "FaultInjectNode" input_stream: "IN:raw" output_stream: "OUT:ok"

@@ -8,7 +8,7 @@
 #include <limits>
 #include <string>
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 struct Case {
@@ -322,4 +322,4 @@ TEST(MsDeformAttnTest, MismatchedArgumentsGiveClearErrors) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

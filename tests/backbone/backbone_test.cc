@@ -15,7 +15,7 @@
 #include "model/backbone/resnet_fpn.h"
 #include "model/backbone/state_dict_io.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 namespace fs = std::filesystem;
@@ -333,4 +333,4 @@ TEST(BackboneTest, FrozenStagesAndNormEval) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

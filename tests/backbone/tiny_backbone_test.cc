@@ -5,7 +5,7 @@
 
 #include "model/backbone/tiny_backbone.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 TEST(TinyBackbone, TwoLevelsAtStrides8And16) {
@@ -49,4 +49,4 @@ TEST(TinyBackbone, RejectsNonImages) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

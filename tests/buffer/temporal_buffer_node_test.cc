@@ -17,6 +17,7 @@
 #include "core/graph_runtime.h"
 #include "core/registry.h"
 #include "proto/frame.pb.h"
+#include "stages/demo/demo_registration.h"
 #include "stages/stages.h"
 #include "tests/lib/checked_process.h"
 
@@ -144,6 +145,8 @@ RunResult RunText(const std::string& text) {
 
 // source -> random delays (reorders; optionally fails one sample) -> buffer -> [gather] -> sink
 std::string PoseSyncGraph(int fail_on_sequence, bool gather) {
+  const Status demo_nodes = RegisterDemoNodesOnce("libtbp_demo_nodes (linked)");  // FaultInjectNode
+  EXPECT_TRUE(demo_nodes.ok()) << demo_nodes;
   std::string g = StrCat() << R"pb(
     executor { max_in_flight: 4 num_threads: 4 }
     node { name: "source" node: "BufferTestSource" output_stream: "OUT:frames" }

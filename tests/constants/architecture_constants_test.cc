@@ -134,7 +134,7 @@ TEST(ArchitectureConstants, PaperPoseSyncIsBevFormerBase) {
                               d.self_attention_points(), d.cameras()}),
             std::vector<int>({4, 256, 6, 8, 4, 8, 512, 4, 6}));
   // And the encoder those options build has them.
-  StatusOr<stages::PoseSyncEncoderConfig> encoder = stages::EncoderConfigFrom(ps);
+  StatusOr<model::PoseSyncEncoderConfig> encoder = stages::EncoderConfigFromOptions(ps);
   ASSERT_TRUE(encoder.ok()) << encoder.status().message();
   EXPECT_EQ(encoder->rows, 200);
   EXPECT_EQ(encoder->cols, 200);
@@ -202,13 +202,13 @@ TEST(ArchitectureConstants, TinyGraphValuesWithoutParameters) {
 // -2.7, -0.3667, 1.9667, 4.3 m, the same four at every cell.
 TEST(ArchitectureConstants, PillarHeightsOfThePaperGraph) {
   const auto ps = NodeOptions<PoseSyncOptions>(LoadGraph("tbp_former_paper"), "posesync");
-  stages::PillarOptions pillars;
+  model::PillarOptions pillars;
   pillars.grid.x = {ps.grid().x_min(), ps.grid().x_max(), ps.grid().resolution()};
   pillars.grid.y = {ps.grid().y_min(), ps.grid().y_max(), ps.grid().resolution()};
   pillars.z_min = ps.z_min();
   pillars.z_max = ps.z_max();
   pillars.anchors = ps.anchors();
-  const at::Tensor points = stages::PillarPoints(pillars);  // [D, X*Y, 3]
+  const at::Tensor points = model::PillarPoints(pillars);  // [D, X*Y, 3]
   ASSERT_EQ(points.sizes(), (std::vector<int64_t>{4, 40000, 3}));
   const double expected[4] = {-2.7, -2.7 + 7.0 / 3, -2.7 + 14.0 / 3, 4.3};
   for (int k = 0; k < 4; ++k) {
@@ -222,11 +222,11 @@ TEST(ArchitectureConstants, PillarHeightsOfThePaperGraph) {
 // layer each over heads x levels x points (8 x 4 x 8 = 256 weights per query).
 TEST(ArchitectureConstants, PaperCrossAttentionHasEightPointsPerHeadAndLevel) {
   const auto ps = NodeOptions<PoseSyncOptions>(LoadGraph("tbp_former_paper"), "posesync");
-  StatusOr<stages::PoseSyncEncoderConfig> config = stages::EncoderConfigFrom(ps);
+  StatusOr<model::PoseSyncEncoderConfig> config = stages::EncoderConfigFromOptions(ps);
   ASSERT_TRUE(config.ok()) << config.status().message();
   config->layers = 1;  // one layer is enough to look at its shapes
   config->rows = config->cols = 4;
-  stages::PoseSyncEncoder encoder(*config);
+  model::PoseSyncEncoder encoder(*config);
   const auto params = encoder->named_parameters();
   const torch::Tensor* weights = params.find("layers.0.cross_attn.attention_weights.weight");
   const torch::Tensor* offsets = params.find("layers.0.cross_attn.sampling_offsets.weight");
@@ -271,7 +271,7 @@ TEST(ArchitectureConstants, SwinShiftsEveryOddBlockByHalfAWindow) {
 // vector per output time at every level (decoder_time_embedding).
 TEST(ArchitectureConstants, PaperStptLevelsHaveTheirDepthsHeadsAndQueries) {
   const auto temporal = NodeOptions<TemporalModelOptions>(LoadGraph("tbp_former_paper"), "temporal");
-  stages::TemporalShape shape;
+  model::TemporalShape shape;
   shape.bev_channels = temporal.bev_channels();
   shape.map_channels = temporal.map_channels();
   shape.state_channels = temporal.state_channels();

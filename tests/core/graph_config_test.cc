@@ -4,6 +4,7 @@
 
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
+#include "core/run_outputs.h"
 #include "stages/demo/demo_options.pb.h"
 #include "tests/core/test_nodes.h"
 
@@ -123,6 +124,57 @@ TEST(GraphConfigTest, ConcurrencyOverrideOfASerialNodeIsRefused) {
   EXPECT_CONTAINS(e, "node 'mean' field max_concurrency: RunningMeanNode is serial, ordered and cannot run 4 at once");
 }
 
+// kValid writes each node's type under the field's old name, `node:`; the loader reads it as `type`.
+TEST(GraphConfigTest, TheOldNameOfTheTypeFieldStillLoads) {
+  auto old_name = ParseGraphText(kValid, "g.pbtxt");
+  ASSERT_TRUE(old_name.ok()) << old_name.status();
+  EXPECT_EQ(old_name->node(1).type(), "ScaleNode");
+  EXPECT_FALSE(old_name->node(1).has_node()) << "moved into type";
+  std::string new_text = kValid;
+  for (size_t at; (at = new_text.find(" node: ")) != std::string::npos;) new_text.replace(at, 7, " type: ");
+  auto new_name = ParseGraphText(new_text, "g.pbtxt");
+  ASSERT_TRUE(new_name.ok()) << new_name.status();
+  EXPECT_EQ(new_name->DebugString(), old_name->DebugString());
+
+  // A config made in code with the old field builds, and an overlay made so retypes its node.
+  GraphConfig in_code = *new_name;
+  in_code.mutable_node(1)->clear_type();
+  in_code.mutable_node(1)->set_node("ScaleNode");
+  auto built = BuildGraph(in_code);
+  EXPECT_TRUE(built.ok()) << built.status();
+  GraphConfig overlay;
+  NodeConfig* retyped = overlay.add_node();
+  retyped->set_name("scale");
+  retyped->set_node("TensorOpNode");
+  ASSERT_TRUE(MergeOverlay(&in_code, overlay).ok());
+  EXPECT_EQ(in_code.node(1).type(), "TensorOpNode");
+  EXPECT_FALSE(in_code.node(1).has_node());
+  EXPECT_FALSE(in_code.node(1).has_options()) << "a new type drops the old type's options";
+
+  auto resolved = ResolvedConfigText(*old_name);
+  ASSERT_TRUE(resolved.ok());
+  EXPECT_CONTAINS(*resolved, "type: \"ScaleNode\"");
+  EXPECT_EQ(resolved->find("node: \""), std::string::npos) << *resolved;
+
+  // A run folder written before the rename still matches its graph on --resume, another graph does not.
+  std::string earlier = *resolved;
+  for (size_t at; (at = earlier.find(" type: ")) != std::string::npos;) earlier.replace(at, 7, " node: ");
+  EXPECT_EQ(IsResolvedConfig(earlier, *old_name).value(), true);
+  EXPECT_EQ(IsResolvedConfig(Replace(earlier, "factor: 2", "factor: 3"), *old_name).value(), false);
+  EXPECT_EQ(IsResolvedConfig("not { a graph", *old_name).value(), false);
+}
+
+TEST(GraphConfigTest, BothNamesOfTheTypeFieldMustAgree) {
+  auto both = ParseGraphText(R"pb(node { name: "scale" type: "ScaleNode" node: "SplitNode" })pb", "g.pbtxt");
+  ASSERT_FALSE(both.ok());
+  EXPECT_CONTAINS(
+      both.status().message(),
+      "g.pbtxt: node 'scale' sets type \"ScaleNode\" and, under its old name, node \"SplitNode\"; keep one");
+  auto same = ParseGraphText(R"pb(node { name: "scale" type: "ScaleNode" node: "ScaleNode" })pb", "g.pbtxt");
+  ASSERT_TRUE(same.ok()) << same.status();
+  EXPECT_EQ(same->node(0).type(), "ScaleNode");
+}
+
 TEST(GraphConfigTest, OverlayMergesByNodeName) {
   auto base = ParseGraphText(kValid, "base");
   ASSERT_TRUE(base.ok());
@@ -140,7 +192,7 @@ TEST(GraphConfigTest, OverlayMergesByNodeName) {
   ScaleOptions scale;
   ASSERT_TRUE(base->node(1).options().UnpackTo(&scale));
   EXPECT_EQ(scale.factor(), 5);
-  EXPECT_EQ(base->node(2).node(), "RecordingSink") << "type kept";
+  EXPECT_EQ(base->node(2).type(), "RecordingSink") << "type kept";
   EXPECT_EQ(base->node(2).input_stream(0), "TENSOR:more") << "streams replaced";
   ASSERT_EQ(base->node(2).input_stream_size(), 1);
   auto graph = BuildGraph(*base);

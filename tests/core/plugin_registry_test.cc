@@ -140,7 +140,7 @@ TEST(PluginLoaderTest, DuplicateRegistrationFromAPluginNamesBoth) {
   auto r = LoadPlugin(PluginPath("tbp_test_duplicate_node_plugin"));
   ASSERT_FALSE(r.ok());
   EXPECT_CONTAINS(r.status().message(), "libtbp_test_duplicate_node_plugin.so'");
-  EXPECT_CONTAINS(r.status().message(), "node type 'ScaleNode' is registered twice (built-in and plugin");
+  EXPECT_CONTAINS(r.status().message(), "node type 'GatherNode' is registered twice (built-in and plugin");
 }
 
 TEST(PluginLoaderTest, DlopenFailureIsReported) {

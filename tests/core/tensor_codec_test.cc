@@ -121,7 +121,7 @@ TEST(TensorCodecTest, PacketWithMessageAndFailureRoundTrips) {
   p.Add("b", at::rand({4, 1, 2}).permute({2, 0, 1}));
   auto ref = std::make_shared<SampleRef>();
   ref->set_sample_token("abc");
-  ref->add_past_sample_token("older");
+  ref->add_camera()->set_image_path("samples/CAM_FRONT/a.jpg");
   p.message = ref;
   p.failure = std::make_shared<PacketFailure>(PacketFailure{"decode", "DATA_LOSS: truncated"});
 
@@ -138,7 +138,8 @@ TEST(TensorCodecTest, PacketWithMessageAndFailureRoundTrips) {
   EXPECT_EQ(back->tensors[0].spec.layout(), "XY");
   const SampleRef* msg = back->MessageAs<SampleRef>();
   ASSERT_NE(msg, nullptr);
-  EXPECT_EQ(msg->past_sample_token(0), "older");
+  ASSERT_EQ(msg->camera_size(), 1);
+  EXPECT_EQ(msg->camera(0).image_path(), "samples/CAM_FRONT/a.jpg");
   ASSERT_TRUE(back->failed());
   EXPECT_EQ(back->failure->node, "decode");
   EXPECT_EQ(back->failure->reason, "DATA_LOSS: truncated");

@@ -5,17 +5,31 @@
 #include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
 
+#include <cstdio>
+#include <cstdlib>
+
 #include "core/graph_builder.h"
 #include "core/graph_config.h"
 #include "core/registry.h"
+#include "stages/demo/demo_registration.h"
 #include "stages/stages.h"
 
 namespace tbp::testing {
 
-// The runtime tests also run built-in nodes (sources, gather, dump, the demo nodes). Nothing
-// else in this binary calls into libtbp_stages, so without this reference the linker would drop
-// the library as unneeded and none of them would be registered.
+// The runtime tests also run built-in nodes (sources, gather, dump). Nothing else in this
+// binary calls into libtbp_stages, so without this reference the linker would drop the library
+// as unneeded and none of them would be registered.
 [[maybe_unused]] const int kBuiltinNodeTypes = stages::LinkBuiltinStages();
+
+// And the demo and test nodes (stages/demo/), which tbp itself does not have.
+[[maybe_unused]] const bool kDemoNodes = [] {
+  const Status s = stages::RegisterDemoNodesOnce("libtbp_demo_nodes (linked)");
+  if (!s.ok()) {
+    std::fprintf(stderr, "registering the demo nodes failed: %s\n", s.ToString().c_str());
+    std::abort();
+  }
+  return true;
+}();
 
 TestLog& TestLog::Get() {
   static TestLog log;

@@ -11,7 +11,7 @@
 #include "model/heads/bev_decoder.h"
 #include "tests/heads/naive_ops.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 using testing::NaiveBilinear;
@@ -230,4 +230,4 @@ TEST(BevHeadsTest, WrongStateShapeThrowsWithTheShape) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

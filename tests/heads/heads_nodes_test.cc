@@ -63,10 +63,10 @@ PacketPtr MakePacket(std::vector<std::pair<std::string, torch::Tensor>> tensors,
 template <typename ModuleT>
 std::shared_ptr<ModuleT> IndependentPart(const std::string& node_type, const google::protobuf::Message& options,
                                          int64_t seed) {
-  const ModelPartInfo* info = ModelPartRegistry::Global().Find(node_type);
+  const model::ModelPartInfo* info = model::ModelPartRegistry::Global().Find(node_type);
   EXPECT_NE(info, nullptr) << node_type;
   if (!info) return nullptr;
-  auto built = BuildSeededPart(*info, options, seed);
+  auto built = model::BuildSeededPart(*info, options, seed);
   EXPECT_TRUE(built.ok()) << built.status();
   auto module = std::dynamic_pointer_cast<ModuleT>(*built);
   module->eval();
@@ -101,10 +101,10 @@ TEST(HeadNodesTest, RegisteredWithContractsAndModelParts) {
   for (const char* type : {"MapHeadNode", "HeadsNode"}) {
     EXPECT_NE(NodeRegistry::Global().Find(type), nullptr) << type;
   }
-  ASSERT_NE(ModelPartRegistry::Global().Find("MapHeadNode"), nullptr);
-  EXPECT_EQ(ModelPartRegistry::Global().Find("MapHeadNode")->part, "map_head");
-  ASSERT_NE(ModelPartRegistry::Global().Find("HeadsNode"), nullptr);
-  EXPECT_EQ(ModelPartRegistry::Global().Find("HeadsNode")->part, "heads");
+  ASSERT_NE(model::ModelPartRegistry::Global().Find("MapHeadNode"), nullptr);
+  EXPECT_EQ(model::ModelPartRegistry::Global().Find("MapHeadNode")->part, "map_head");
+  ASSERT_NE(model::ModelPartRegistry::Global().Find("HeadsNode"), nullptr);
+  EXPECT_EQ(model::ModelPartRegistry::Global().Find("HeadsNode")->part, "heads");
   const NodeContract heads = HeadsNode::Contract();
   EXPECT_EQ(heads.InputIndex("STATES"), 0);
   EXPECT_EQ(heads.InputIndex("MAP"), 1);
@@ -135,9 +135,9 @@ TEST(MapHeadNodeTest, UsesThePresentFrameAndEmitsSigmoidProbabilities) {
   EXPECT_GT(hdmap.min().item<float>(), 0.0f);
   EXPECT_LT(hdmap.max().item<float>(), 1.0f);
 
-  auto head = IndependentPart<HdMapHeadImpl>("MapHeadNode", options, 7);
+  auto head = IndependentPart<model::HdMapHeadImpl>("MapHeadNode", options, 7);
   torch::NoGradGuard no_grad;
-  const HdMapOutputs ref = head->forward(bev[2].unsqueeze(0));
+  const model::HdMapOutputs ref = head->forward(bev[2].unsqueeze(0));
   EXPECT_TRUE(torch::allclose(feat, ref.map_feat[0], 1e-5, 1e-6));
   EXPECT_TRUE(torch::allclose(hdmap, torch::sigmoid(ref.logits[0]), 1e-5, 1e-6));
   EXPECT_GT(feat.abs().sum().item<float>(), 0.0f);
@@ -181,9 +181,9 @@ TEST(MapHeadNodeTest, BadInputsNameTheTensorAndShapes) {
 TEST(MapHeadNodeTest, LoadsItsPartFromTheRunCheckpoint) {
   // A checkpoint made from other weights (another seed): the node must use those.
   const MapHeadOptions options = SmallMapOptions();
-  auto source = IndependentPart<HdMapHeadImpl>("MapHeadNode", options, 1234);
+  auto source = IndependentPart<model::HdMapHeadImpl>("MapHeadNode", options, 1234);
   const std::string path = (std::filesystem::path(::testing::TempDir()) / "heads_map_ckpt.pt").string();
-  ASSERT_TRUE(WriteCheckpoint(path, {{"map_head", source.get()}}).ok());
+  ASSERT_TRUE(model::WriteCheckpoint(path, {{"map_head", source.get()}}).ok());
   RunParams params;
   params.values["checkpoint"] = path;
   Driver<MapHeadNode> node(options, params);
@@ -225,10 +225,10 @@ void ExpectHeadOutputs(HeadsOptions::Kind kind) {
   EXPECT_LT(center.max().item<float>(), 1.0f);
 
   // Values: the independently built part, per state; softmax / sigmoid written out by hand.
-  auto heads = IndependentPart<BevHeadsImpl>("HeadsNode", options, 9);
+  auto heads = IndependentPart<model::BevHeadsImpl>("HeadsNode", options, 9);
   torch::NoGradGuard no_grad;
   for (int64_t t = 0; t < 3; ++t) {
-    const BevHeadOutputs ref = heads->ForwardStates(states[t].unsqueeze(0));
+    const model::BevHeadOutputs ref = heads->ForwardStates(states[t].unsqueeze(0));
     const torch::Tensor l = ref.segmentation[0];
     const torch::Tensor p1 = 1.0 / (1.0 + torch::exp(l[0] - l[1]));  // 2-class softmax
     EXPECT_TRUE(torch::allclose(seg[t][1], p1, 1e-5, 1e-6)) << t;

@@ -9,7 +9,7 @@
 #include "model/heads/bev_decoder.h"
 #include "tests/heads/naive_ops.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 TEST(HdMapHeadTest, HandSetWeightsGiveTheHandComputedMap) {
@@ -87,4 +87,4 @@ TEST(HdMapHeadTest, OptionsDefaultsAndNames) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -10,7 +10,7 @@
 #include <cmath>
 #include <string>
 
-namespace tbp::stages::testing {
+namespace tbp::model::testing {
 
 // 'same' convolution, zero padding k/2, stride 1: out[o][i][j] = b[o] +
 // sum_c,u,v w[o][c][u][v] * x[c][i+u-k/2][j+v-k/2].
@@ -106,4 +106,4 @@ inline void Randomize(torch::nn::Module& module, uint64_t seed) {
   }
 }
 
-}  // namespace tbp::stages::testing
+}  // namespace tbp::model::testing

@@ -120,7 +120,7 @@ TEST(SoftmaxGroups, EqualsSoftmaxTimesScaleAlsoFarBelowTheMaximum) {
 // DeformableSample is the sampling loop of MsDeformAttn: compare it with the naive loop (every
 // pixel weighted by the bilinear hat function), zero weights and out-of-range locations included.
 TEST(DeformableSample, EqualsTheNaiveMsDeformAttn) {
-  const stages::SpatialShapes shapes = {{5, 7}, {3, 4}};
+  const model::SpatialShapes shapes = {{5, 7}, {3, 4}};
   for (const int64_t cd : {32, 8, 5}) {
     torch::manual_seed(6 + cd);
     const int64_t nq = 23, hh = 3, levels = 2, p = 4, nv = 5 * 7 + 3 * 4;
@@ -130,7 +130,7 @@ TEST(DeformableSample, EqualsTheNaiveMsDeformAttn) {
     loc[0][1][0][0][0][1] = 1e7;
     at::Tensor attn = torch::softmax(torch::randn({1, nq, hh, levels * p}), -1).view({1, nq, hh, levels, p});
     attn[0][2][1][1][2] = 0;
-    const at::Tensor expected = stages::MsDeformAttnNaive(value, shapes, loc, attn);
+    const at::Tensor expected = model::MsDeformAttnNaive(value, shapes, loc, attn);
     const SampleLevel lv[2] = {{value.data_ptr<float>(), 5, 7}, {value.data_ptr<float>() + 35 * hh * cd, 3, 4}};
     at::Tensor out = torch::zeros({nq, hh * cd});
     DeformableSample(lv, levels, hh, p, cd, hh * cd, nq, loc.data_ptr<float>(), hh * levels * p * 2,

@@ -11,7 +11,7 @@
 #include "model/model_part.h"
 #include "proto/model_options.pb.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 namespace fs = std::filesystem;
@@ -179,4 +179,4 @@ TEST(ModelPart, APluginRegistersItsNodeAndItsPartInOneCall) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

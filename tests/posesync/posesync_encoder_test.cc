@@ -13,8 +13,8 @@ namespace tbp::stages {
 namespace {
 
 // A layer config without dropout (the tests compare exact values).
-DeformableAttentionConfig Config(int64_t dims, int64_t heads, int64_t levels, int64_t points) {
-  DeformableAttentionConfig c;
+model::DeformableAttentionConfig Config(int64_t dims, int64_t heads, int64_t levels, int64_t points) {
+  model::DeformableAttentionConfig c;
   c.embed_dims = dims;
   c.heads = heads;
   c.levels = levels;
@@ -30,7 +30,7 @@ void SetIdentity(torch::nn::Linear& lin) {
 }
 
 TEST(HeadDirectionGrid, HandValues) {
-  const torch::Tensor g = HeadDirectionGrid(4, 1, 2);  // [4, 1, 2, 2]
+  const torch::Tensor g = model::HeadDirectionGrid(4, 1, 2);  // [4, 1, 2, 2]
   const float expected[4][2] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
   for (int h = 0; h < 4; ++h) {
     for (int p = 0; p < 2; ++p) {
@@ -39,15 +39,15 @@ TEST(HeadDirectionGrid, HandValues) {
     }
   }
   // 8 heads: the diagonal head is scaled so its larger component is 1.
-  EXPECT_NEAR(HeadDirectionGrid(8, 1, 1)[1][0][0][0].item<float>(), 1.0, 1e-6);
-  EXPECT_NEAR(HeadDirectionGrid(8, 1, 1)[1][0][0][1].item<float>(), 1.0, 1e-6);
+  EXPECT_NEAR(model::HeadDirectionGrid(8, 1, 1)[1][0][0][0].item<float>(), 1.0, 1e-6);
+  EXPECT_NEAR(model::HeadDirectionGrid(8, 1, 1)[1][0][0][1].item<float>(), 1.0, 1e-6);
 }
 
 // Two cameras whose features are constant vectors v0, v1; identity projections, zero offsets:
 // a query seen by camera 0 only gets v0, by both (v0 + v1) / 2, by none nothing (residual only).
 TEST(SpatialCrossAttention, MeanOverTheCamerasThatSeeThePillar) {
-  DeformableAttentionConfig c = Config(/*dims=*/4, /*heads=*/1, /*levels=*/1, /*points=*/2);
-  SpatialCrossAttention sca(c, /*anchors=*/2);
+  model::DeformableAttentionConfig c = Config(/*dims=*/4, /*heads=*/1, /*levels=*/1, /*points=*/2);
+  model::SpatialCrossAttention sca(c, /*anchors=*/2);
   SetIdentity(sca->value_proj);
   SetIdentity(sca->output_proj);
   {
@@ -75,8 +75,8 @@ TEST(SpatialCrossAttention, MeanOverTheCamerasThatSeeThePillar) {
 // Anchor k of the pillar feeds points g * D + k: with the attention forced onto point 1 (anchor 1)
 // the sample comes from where anchor 1 projects, not anchor 0.
 TEST(SpatialCrossAttention, PointsUseTheirOwnAnchor) {
-  DeformableAttentionConfig c = Config(/*dims=*/2, /*heads=*/1, /*levels=*/1, /*points=*/2);
-  SpatialCrossAttention sca(c, 2);
+  model::DeformableAttentionConfig c = Config(/*dims=*/2, /*heads=*/1, /*levels=*/1, /*points=*/2);
+  model::SpatialCrossAttention sca(c, 2);
   SetIdentity(sca->value_proj);
   SetIdentity(sca->output_proj);
   {
@@ -97,11 +97,11 @@ TEST(SpatialCrossAttention, PointsUseTheirOwnAnchor) {
 
 // offset_init_pixels scales BEVFormer's initial offsets (head direction x (p + 1) pixels).
 TEST(SpatialCrossAttention, OffsetInitPixelsScalesTheHeadDirectionGrid) {
-  DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/4, /*levels=*/2, /*points=*/4);
-  SpatialCrossAttention bevformer(c, 4);
+  model::DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/4, /*levels=*/2, /*points=*/4);
+  model::SpatialCrossAttention bevformer(c, 4);
   c.offset_init_pixels = 0.25;
-  SpatialCrossAttention small(c, 4);
-  const torch::Tensor grid = HeadDirectionGrid(4, 2, 4).flatten();
+  model::SpatialCrossAttention small(c, 4);
+  const torch::Tensor grid = model::HeadDirectionGrid(4, 2, 4).flatten();
   EXPECT_TRUE(torch::allclose(bevformer->sampling_offsets->bias, grid));
   EXPECT_TRUE(torch::allclose(small->sampling_offsets->bias, grid * 0.25));
   // Head 0 (angle 0), level 0, point 3: 4 pixels to the right in BEVFormer's init, 1 here.
@@ -116,15 +116,15 @@ TEST(SpatialCrossAttention, OffsetInitPixelsComesFromPoseSyncOptions) {
   o.mutable_grid()->set_y_min(-2);
   o.mutable_grid()->set_y_max(2);
   o.mutable_grid()->set_resolution(1);
-  StatusOr<PoseSyncEncoderConfig> c = EncoderConfigFrom(o);
+  StatusOr<model::PoseSyncEncoderConfig> c = EncoderConfigFromOptions(o);
   ASSERT_TRUE(c.ok()) << c.status().message();
   EXPECT_DOUBLE_EQ(c->cross.offset_init_pixels, 1.0);
   o.set_cross_offset_init_pixels(0.25);
-  c = EncoderConfigFrom(o);
+  c = EncoderConfigFromOptions(o);
   ASSERT_TRUE(c.ok()) << c.status().message();
   EXPECT_DOUBLE_EQ(c->cross.offset_init_pixels, 0.25);
   o.set_cross_offset_init_pixels(-1);
-  c = EncoderConfigFrom(o);
+  c = EncoderConfigFromOptions(o);
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find("PoseSyncOptions.cross_offset_init_pixels must be >= 0, got -1"),
             std::string::npos)
@@ -137,15 +137,15 @@ TEST(SpatialCrossAttention, OffsetInitPixelsComesFromPoseSyncOptions) {
 // hit patterns (one camera sees nothing in sample 1), values and gradients compared.
 TEST(SpatialCrossAttention, RebatchingEqualsDenseMaskedSampling) {
   torch::manual_seed(3);
-  DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/2, /*levels=*/2, /*points=*/4);
-  SpatialCrossAttention sca(c, /*anchors=*/2);
+  model::DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/2, /*levels=*/2, /*points=*/4);
+  model::SpatialCrossAttention sca(c, /*anchors=*/2);
   {
     torch::NoGradGuard g;
     sca->sampling_offsets->weight.normal_(0, 0.1);
     sca->attention_weights->weight.normal_();
   }
   const int64_t b = 2, n = 3, q = 20, d = 2;
-  const SpatialShapes shapes = {{4, 6}, {2, 3}};
+  const model::SpatialShapes shapes = {{4, 6}, {2, 3}};
   const torch::Tensor value = torch::randn({b, n, 24 + 6, 8}, torch::requires_grad());
   const torch::Tensor query = torch::randn({b, q, 8}, torch::requires_grad());
   const torch::Tensor ref = torch::rand({b, n, q, d, 2});
@@ -163,7 +163,8 @@ TEST(SpatialCrossAttention, RebatchingEqualsDenseMaskedSampling) {
   torch::Tensor slots = torch::zeros({b, q, 8});
   for (int64_t cam = 0; cam < n; ++cam) {
     const torch::Tensor loc = (ref.select(1, cam).view({b, q, 1, 1, 1, d, 2}) + offsets).view({b, q, 2, 2, 4, 2});
-    slots = slots + MsDeformAttn(values.select(1, cam), shapes, {}, loc, weights) * hit.select(1, cam).unsqueeze(-1);
+    slots =
+        slots + model::MsDeformAttn(values.select(1, cam), shapes, {}, loc, weights) * hit.select(1, cam).unsqueeze(-1);
   }
   const torch::Tensor dense = query + sca->output_proj(slots / hit.sum(1).clamp_min(1.0).unsqueeze(-1));
   ASSERT_TRUE(torch::allclose(out, dense, 1e-5, 1e-6)) << (out - dense).abs().max();
@@ -181,8 +182,8 @@ TEST(SpatialCrossAttention, RebatchingEqualsDenseMaskedSampling) {
 // With zero offsets every point samples the query's own cell centre, so the static self-
 // attention is q + output_proj(value_proj(q)) exactly.
 TEST(BevSelfAttention, ZeroOffsetsSampleTheQueryItself) {
-  DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/2, /*levels=*/1, /*points=*/4);
-  BevSelfAttention sa(c);
+  model::DeformableAttentionConfig c = Config(/*dims=*/8, /*heads=*/2, /*levels=*/1, /*points=*/4);
+  model::BevSelfAttention sa(c);
   {
     torch::NoGradGuard g;
     sa->sampling_offsets->bias.zero_();
@@ -196,15 +197,15 @@ TEST(BevSelfAttention, ZeroOffsetsSampleTheQueryItself) {
 }
 
 TEST(BevSelfAttention, ReferencePointsAreCellCentres) {
-  const torch::Tensor r = BevReferencePoints(2, 4, torch::kFloat);  // q = i * 4 + j
-  EXPECT_FLOAT_EQ(r[0][0].item<float>(), 0.125f);                   // u = (j + 0.5) / cols
-  EXPECT_FLOAT_EQ(r[0][1].item<float>(), 0.25f);                    // v = (i + 0.5) / rows
-  EXPECT_FLOAT_EQ(r[6][0].item<float>(), 0.625f);                   // i = 1, j = 2
+  const torch::Tensor r = model::BevReferencePoints(2, 4, torch::kFloat);  // q = i * 4 + j
+  EXPECT_FLOAT_EQ(r[0][0].item<float>(), 0.125f);                          // u = (j + 0.5) / cols
+  EXPECT_FLOAT_EQ(r[0][1].item<float>(), 0.25f);                           // v = (i + 0.5) / rows
+  EXPECT_FLOAT_EQ(r[6][0].item<float>(), 0.625f);                          // i = 1, j = 2
   EXPECT_FLOAT_EQ(r[6][1].item<float>(), 0.75f);
 }
 
-PoseSyncEncoderConfig TinyConfig() {
-  PoseSyncEncoderConfig c;
+model::PoseSyncEncoderConfig TinyConfig() {
+  model::PoseSyncEncoderConfig c;
   c.rows = 6;
   c.cols = 7;
   c.cameras = 3;
@@ -224,7 +225,7 @@ struct Inputs {
   torch::Tensor ref, mask;
 };
 
-Inputs RandomInputs(const PoseSyncEncoderConfig& c, int64_t b) {
+Inputs RandomInputs(const model::PoseSyncEncoderConfig& c, int64_t b) {
   Inputs in;
   in.feats = {torch::randn({b, c.cameras, c.cross.embed_dims, 4, 6}),
               torch::randn({b, c.cameras, c.cross.embed_dims, 2, 3})};
@@ -236,7 +237,7 @@ Inputs RandomInputs(const PoseSyncEncoderConfig& c, int64_t b) {
 
 TEST(PoseSyncEncoder, ShapesAndFramesAreIndependentBatchEntries) {
   torch::manual_seed(0);
-  PoseSyncEncoder encoder(TinyConfig());
+  model::PoseSyncEncoder encoder(TinyConfig());
   encoder->eval();
   const Inputs in = RandomInputs(TinyConfig(), 2);
   const torch::Tensor both = encoder->forward(in.feats, in.ref, in.mask);
@@ -251,10 +252,10 @@ TEST(PoseSyncEncoder, ShapesAndFramesAreIndependentBatchEntries) {
 TEST(PoseSyncEncoder, QueryLayoutIsRowMajorOverTheGrid) {
   // A camera that sees only cell (i=2, j=5): only that cell differs from the no-camera output.
   torch::manual_seed(1);
-  PoseSyncEncoderConfig c = TinyConfig();
+  model::PoseSyncEncoderConfig c = TinyConfig();
   c.layers = 1;
   c.self_attention = false;
-  PoseSyncEncoder encoder(c);
+  model::PoseSyncEncoder encoder(c);
   encoder->eval();
   Inputs in = RandomInputs(c, 1);
   in.mask.zero_();
@@ -268,7 +269,7 @@ TEST(PoseSyncEncoder, QueryLayoutIsRowMajorOverTheGrid) {
 
 TEST(PoseSyncEncoder, GradientsReachQueriesEmbeddingsAndOffsets) {
   torch::manual_seed(2);
-  PoseSyncEncoder encoder(TinyConfig());
+  model::PoseSyncEncoder encoder(TinyConfig());
   const Inputs in = RandomInputs(TinyConfig(), 1);
   in.mask.fill_(true);
   {

@@ -8,7 +8,7 @@
 
 #include "model/posesync/posesync_encoder.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 struct Inputs {
@@ -185,4 +185,4 @@ TEST(PoseSyncInference, ForwardDispatchesOnlyInEvalModeWithoutAutograd) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

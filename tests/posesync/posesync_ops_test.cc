@@ -9,7 +9,7 @@
 
 #include "model/posesync/posesync_ops.h"
 
-namespace tbp::stages {
+namespace tbp::model {
 namespace {
 
 TEST(PillarPointsTest, AnchorsAndCellCentres) {
@@ -83,4 +83,4 @@ TEST(ProjectPillarsTest, ShapeErrorsNameTheArgument) {
 }
 
 }  // namespace
-}  // namespace tbp::stages
+}  // namespace tbp::model

@@ -42,7 +42,7 @@ check "eval of the base graph, seeded" exit_code 0 "$scratch/eval_base.txt" \
 check "eval of the graph with the block, seeded" exit_code 0 "$scratch/eval_init.txt" \
   "$tbp" eval --graph "$tiny" --overlay "$overlay" --checkpoint "$scratch/init.pt" "${data[@]}" \
   --out "$scratch/eval_init"
-check "the run went through the block" contains "$scratch/eval_init/graph.pbtxt" 'node: "BevResidualNode"'
+check "the run went through the block" contains "$scratch/eval_init/graph.pbtxt" 'type: "BevResidualNode"'
 
 check "train the graph with the block" exit_code 0 "$scratch/train.txt" \
   "$tbp" train --graph "$tiny" --overlay "$overlay" --config "$prefix/share/tbp/configs/train/tiny_synthetic.pbtxt" \

@@ -22,14 +22,14 @@ namespace tbp::stages {
 namespace {
 
 TEST(ImageOpsTest, FieryResizeAndCropOfA1600x900Image) {
-  auto plan = PlanResizeCrop(1600, 900, 480, 224);
+  auto plan = images::PlanResizeCrop(1600, 900, 480, 224);
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_DOUBLE_EQ(plan->scale, 0.3);
   EXPECT_EQ(plan->resized_height, 270);
   EXPECT_EQ(plan->crop_top, 46);
   EXPECT_EQ(plan->crop_left, 0);
   const std::array<double, 9> k = {1266.4, 0, 816.3, 0, 1266.4, 491.5, 0, 0, 1};
-  const auto adj = AdjustIntrinsics(k, *plan);
+  const auto adj = images::AdjustIntrinsics(k, *plan);
   EXPECT_NEAR(adj[0], 379.92, 1e-9);
   EXPECT_NEAR(adj[4], 379.92, 1e-9);
   EXPECT_NEAR(adj[2], 244.89, 1e-9);
@@ -38,10 +38,10 @@ TEST(ImageOpsTest, FieryResizeAndCropOfA1600x900Image) {
 }
 
 TEST(ImageOpsTest, AdjustedIntrinsicsProjectToTheResizedCroppedPixel) {
-  auto plan = PlanResizeCrop(1600, 900, 480, 224);
+  auto plan = images::PlanResizeCrop(1600, 900, 480, 224);
   ASSERT_TRUE(plan.ok());
   const std::array<double, 9> k = {1200, 0, 800, 0, 1100, 450, 0, 0, 1};
-  const auto adj = AdjustIntrinsics(k, *plan);
+  const auto adj = images::AdjustIntrinsics(k, *plan);
   const double x = 2.5, y = -1.0, z = 12.0;  // a point in the camera frame
   const double u = (k[0] * x + k[2] * z) / z, v = (k[4] * y + k[5] * z) / z;
   const double u2 = (adj[0] * x + adj[2] * z) / z, v2 = (adj[4] * y + adj[5] * z) / z;
@@ -54,29 +54,29 @@ TEST(ImageOpsTest, AdjustedIntrinsicsProjectToTheResizedCroppedPixel) {
 // (fx, skew, cx and fy, cy alike) before the resize and crop, so a point still projects onto the
 // pixel it shows.
 TEST(ImageOpsTest, IntrinsicsFollowTheFilesOwnSize) {
-  auto plan = PlanResizeCrop(800, 450, 480, 224);
+  auto plan = images::PlanResizeCrop(800, 450, 480, 224);
   ASSERT_TRUE(plan.ok());
   const std::array<double, 9> k = {1200, 0, 800, 0, 1100, 450, 0, 0, 1};  // calibrated at 1600 wide
-  const auto prepared = PreparedIntrinsics(k, /*calibrated_width=*/1600, /*file_width=*/800, *plan);
+  const auto prepared = images::PreparedIntrinsics(k, /*calibrated_width=*/1600, /*file_width=*/800, *plan);
   const double x = 2.5, y = -1.0, z = 12.0;
   const double u = (k[0] * x + k[2] * z) / z, v = (k[4] * y + k[5] * z) / z;  // pixel at 1600 x 900
   EXPECT_NEAR((prepared[0] * x + prepared[2] * z) / z, u * 0.5 * plan->scale - plan->crop_left, 1e-9);
   EXPECT_NEAR((prepared[4] * y + prepared[5] * z) / z, v * 0.5 * plan->scale - plan->crop_top, 1e-9);
   // A file of the calibrated size: the intrinsics are the resize-and-crop's alone.
-  EXPECT_EQ(PreparedIntrinsics(k, 1600, 1600, *plan), AdjustIntrinsics(k, *plan));
+  EXPECT_EQ(images::PreparedIntrinsics(k, 1600, 1600, *plan), images::AdjustIntrinsics(k, *plan));
 }
 
 TEST(ImageOpsTest, TooSmallImageIsAnError) {
-  auto plan = PlanResizeCrop(1600, 900, 480, 300);
+  auto plan = images::PlanResizeCrop(1600, 900, 480, 300);
   ASSERT_FALSE(plan.ok());
   EXPECT_NE(plan.status().message().find("270 rows high, fewer than the 300"), std::string::npos);
 }
 
 TEST(ImageOpsTest, PrepareImageNormalisesRgb) {
   cv::Mat bgr(90, 160, CV_8UC3, cv::Scalar(0, 128, 255));  // B, G, R
-  auto plan = PlanResizeCrop(160, 90, 48, 22);
+  auto plan = images::PlanResizeCrop(160, 90, 48, 22);
   ASSERT_TRUE(plan.ok());
-  at::Tensor t = PrepareImage(bgr, *plan, kImageNetMean, kImageNetStd);
+  at::Tensor t = images::PrepareImage(bgr, *plan, images::kImageNetMean, images::kImageNetStd);
   EXPECT_EQ(t.sizes(), (std::vector<int64_t>{3, 22, 48}));
   EXPECT_NEAR(t[0][5][5].item<float>(), (1.0f - 0.485f) / 0.229f, 1e-5) << "channel 0 is red";
   EXPECT_NEAR(t[1][5][5].item<float>(), (128 / 255.0f - 0.456f) / 0.224f, 1e-5);
@@ -85,7 +85,7 @@ TEST(ImageOpsTest, PrepareImageNormalisesRgb) {
 
 TEST(ImageOpsTest, MissingTruncatedAndGarbageFilesNameThePath) {
   const std::string dir = ::testing::TempDir();
-  auto missing = ReadCameraImage(dir + "/nope.jpg");
+  auto missing = images::ReadCameraImage(dir + "/nope.jpg");
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
   EXPECT_NE(missing.status().message().find("nope.jpg"), std::string::npos);
 
@@ -93,17 +93,17 @@ TEST(ImageOpsTest, MissingTruncatedAndGarbageFilesNameThePath) {
   std::vector<uchar> bytes;
   cv::imencode(".jpg", img, bytes);
   std::ofstream(dir + "/cut.jpg", std::ios::binary).write(reinterpret_cast<char*>(bytes.data()), bytes.size() / 2);
-  auto cut = ReadCameraImage(dir + "/cut.jpg");
+  auto cut = images::ReadCameraImage(dir + "/cut.jpg");
   EXPECT_EQ(cut.status().code(), StatusCode::kDataLoss);
   EXPECT_NE(cut.status().message().find("cut.jpg is truncated"), std::string::npos);
 
   std::ofstream(dir + "/junk.jpg") << "not an image";
-  auto junk = ReadCameraImage(dir + "/junk.jpg");
+  auto junk = images::ReadCameraImage(dir + "/junk.jpg");
   EXPECT_EQ(junk.status().code(), StatusCode::kDataLoss);
   EXPECT_NE(junk.status().message().find("junk.jpg cannot be decoded"), std::string::npos);
 
   std::ofstream(dir + "/whole.jpg", std::ios::binary).write(reinterpret_cast<char*>(bytes.data()), bytes.size());
-  auto whole = ReadCameraImage(dir + "/whole.jpg");
+  auto whole = images::ReadCameraImage(dir + "/whole.jpg");
   ASSERT_TRUE(whole.ok()) << whole.status();
   EXPECT_EQ(whole->cols, 60);
 }

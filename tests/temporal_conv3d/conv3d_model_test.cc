@@ -17,8 +17,8 @@ namespace {
 
 using Shape = std::vector<int64_t>;
 
-stages::TemporalShape MakeShape(int64_t c_bev, int64_t c_state, int64_t rows, int64_t cols) {
-  stages::TemporalShape s;
+model::TemporalShape MakeShape(int64_t c_bev, int64_t c_state, int64_t rows, int64_t cols) {
+  model::TemporalShape s;
   s.bev_channels = c_bev;
   s.state_channels = c_state;
   s.past_frames = 3;
@@ -28,8 +28,8 @@ stages::TemporalShape MakeShape(int64_t c_bev, int64_t c_state, int64_t rows, in
   return s;
 }
 
-Conv3dNet MakeNet(const Conv3dOptions& options, const stages::TemporalShape& shape) {
-  auto o = MakeConv3dNetOptions(options, shape);
+Conv3dNet MakeNet(const Conv3dOptions& options, const model::TemporalShape& shape) {
+  auto o = Conv3dNetConfigFromOptions(options, shape);
   EXPECT_TRUE(o.ok()) << o.status();
   return Conv3dNet(*o);
 }
@@ -41,7 +41,7 @@ Conv3dOptions SmallWidths() {
 }
 
 TEST(Conv3dNet, DefaultWidthsAreTheSmallModel) {
-  auto o = MakeConv3dNetOptions(Conv3dOptions::default_instance(), MakeShape(32, 32, 50, 50));
+  auto o = Conv3dNetConfigFromOptions(Conv3dOptions::default_instance(), MakeShape(32, 32, 50, 50));
   ASSERT_TRUE(o.ok()) << o.status();
   EXPECT_EQ(o->stpn.widths, (Shape{32, 64, 128, 256}));
   EXPECT_EQ(o->stpn.temporal_stages, 2);
@@ -154,19 +154,19 @@ TEST(Conv3dNet, OptionErrorsNameTheOption) {
   const auto shape = MakeShape(3, 2, 8, 8);
   Conv3dOptions o;
   o.add_widths(4);
-  auto r = MakeConv3dNetOptions(o, shape);
+  auto r = Conv3dNetConfigFromOptions(o, shape);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("widths"), std::string::npos) << r.status();
 
   o = SmallWidths();
   o.set_temporal_stages(4);
-  r = MakeConv3dNetOptions(o, shape);
+  r = Conv3dNetConfigFromOptions(o, shape);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("temporal_stages"), std::string::npos) << r.status();
 
   o = SmallWidths();
   o.set_valid_time_conv(true);  // 2 temporal stages need 5 frames, the shape has 3
-  r = MakeConv3dNetOptions(o, shape);
+  r = Conv3dNetConfigFromOptions(o, shape);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("valid_time_conv"), std::string::npos) << r.status();
 }
@@ -179,9 +179,9 @@ TEST(Conv3dPlugin, LoadsBuildsAndIgnoresTheMapPrior) {
   any.PackFrom(SmallWidths());
   auto make = [&]() {
     auto model =
-        CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "Conv3dTemporalModel", &any);
+        CreateImplementationAs<model::TemporalModel>(model::kTemporalModelInterface, "Conv3dTemporalModel", &any);
     EXPECT_TRUE(model.ok()) << model.status();
-    stages::TemporalShape shape = MakeShape(3, 2, 7, 9);
+    model::TemporalShape shape = MakeShape(3, 2, 7, 9);
     shape.map_channels = 4;
     torch::manual_seed(9);
     EXPECT_TRUE((*model)->Build(shape).ok());
@@ -206,7 +206,7 @@ TEST(Conv3dPlugin, LoadsBuildsAndIgnoresTheMapPrior) {
 
   // Build errors come back as a Status.
   auto bad =
-      CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "Conv3dTemporalModel", nullptr);
+      CreateImplementationAs<model::TemporalModel>(model::kTemporalModelInterface, "Conv3dTemporalModel", nullptr);
   ASSERT_TRUE(bad.ok());
   EXPECT_FALSE((*bad)->Build(MakeShape(3, 0, 7, 9)).ok());
 }

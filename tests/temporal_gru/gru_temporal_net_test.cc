@@ -18,8 +18,8 @@ namespace tbp::plugins::gru {
 namespace {
 
 // The tiny config's temporal widths (docs/model.md): C_bev = C_state = 32, T+1 = 3, T' = 4.
-stages::TemporalShape TinyShape(int64_t rows, int64_t cols) {
-  stages::TemporalShape s;
+model::TemporalShape TinyShape(int64_t rows, int64_t cols) {
+  model::TemporalShape s;
   s.bev_channels = 32;
   s.map_channels = 32;
   s.state_channels = 32;
@@ -30,15 +30,15 @@ stages::TemporalShape TinyShape(int64_t rows, int64_t cols) {
   return s;
 }
 
-GruNetOptions Resolved(const stages::TemporalShape& shape, const GruOptions& options = GruOptions()) {
-  StatusOr<GruNetOptions> r = ResolveGruNetOptions(options, shape);
+GruNetOptions Resolved(const model::TemporalShape& shape, const GruOptions& options = GruOptions()) {
+  StatusOr<GruNetOptions> r = GruNetConfigFromOptions(options, shape);
   EXPECT_TRUE(r.ok()) << r.status().message();
   return r.value();
 }
 
 // A small model for the checks that need gradients or several forwards.
 GruNetOptions Small() {
-  stages::TemporalShape s = TinyShape(6, 5);
+  model::TemporalShape s = TinyShape(6, 5);
   s.bev_channels = 5;
   s.state_channels = 6;
   s.future_frames = 3;
@@ -60,14 +60,14 @@ TEST(GruOptionsTest, DefaultsAndResolution) {
   o.set_temporal_blocks(1);
   EXPECT_EQ(Resolved(TinyShape(50, 50), o).temporal_blocks, 1);
 
-  stages::TemporalShape bad = TinyShape(8, 8);
+  model::TemporalShape bad = TinyShape(8, 8);
   bad.state_channels = 1;
-  EXPECT_FALSE(ResolveGruNetOptions(GruOptions(), bad).ok());
+  EXPECT_FALSE(GruNetConfigFromOptions(GruOptions(), bad).ok());
   bad = TinyShape(8, 8);
   bad.future_frames = 0;
-  EXPECT_FALSE(ResolveGruNetOptions(GruOptions(), bad).ok());
+  EXPECT_FALSE(GruNetConfigFromOptions(GruOptions(), bad).ok());
   o.set_gru_blocks(0);
-  EXPECT_FALSE(ResolveGruNetOptions(o, TinyShape(8, 8)).ok());
+  EXPECT_FALSE(GruNetConfigFromOptions(o, TinyShape(8, 8)).ok());
 }
 
 TEST(GruTemporalNetTest, ShapesOnTinyAndOddGrids) {
@@ -161,7 +161,7 @@ TEST(GruPluginTest, LoadsRegistersAndRuns) {
   StatusOr<LoadedPlugin> loaded = LoadPlugin(TBP_GRU_PLUGIN_PATH);
   ASSERT_TRUE(loaded.ok()) << loaded.status().message();
   const ImplementationInfo* info =
-      ImplementationRegistry::Global().Find(stages::kTemporalModelInterface, "GruTemporalModel");
+      ImplementationRegistry::Global().Find(model::kTemporalModelInterface, "GruTemporalModel");
   ASSERT_NE(info, nullptr);
   ASSERT_NE(info->options_prototype, nullptr);
   EXPECT_EQ(info->options_prototype->GetDescriptor()->full_name(), "tbp.GruOptions");
@@ -171,9 +171,9 @@ TEST(GruPluginTest, LoadsRegistersAndRuns) {
   options.set_res_layers(1);
   google::protobuf::Any any;
   any.PackFrom(options);
-  auto model = CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "GruTemporalModel", &any);
+  auto model = CreateImplementationAs<model::TemporalModel>(model::kTemporalModelInterface, "GruTemporalModel", &any);
   ASSERT_TRUE(model.ok()) << model.status().message();
-  stages::TemporalShape shape = TinyShape(13, 10);
+  model::TemporalShape shape = TinyShape(13, 10);
   shape.bev_channels = 5;
   shape.state_channels = 6;
   ASSERT_TRUE(model.value()->Build(shape).ok());
@@ -188,7 +188,7 @@ TEST(GruPluginTest, LoadsRegistersAndRuns) {
 
   // Defaults when the config gives no options; a bad shape is an error from Build.
   auto defaults =
-      CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "GruTemporalModel", nullptr);
+      CreateImplementationAs<model::TemporalModel>(model::kTemporalModelInterface, "GruTemporalModel", nullptr);
   ASSERT_TRUE(defaults.ok()) << defaults.status().message();
   shape.state_channels = 1;
   EXPECT_FALSE(defaults.value()->Build(shape).ok());

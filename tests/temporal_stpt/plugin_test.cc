@@ -12,19 +12,19 @@
 namespace tbp::plugins::stpt {
 namespace {
 
-std::unique_ptr<stages::TemporalModel> Create(const StptOptions& options) {
+std::unique_ptr<model::TemporalModel> Create(const StptOptions& options) {
   StatusOr<LoadedPlugin> loaded = LoadPlugin(TBP_STPT_PLUGIN);
   EXPECT_TRUE(loaded.ok()) << loaded.status().message();
   google::protobuf::Any any;
   any.PackFrom(options);
-  StatusOr<std::unique_ptr<stages::TemporalModel>> model =
-      CreateImplementationAs<stages::TemporalModel>(stages::kTemporalModelInterface, "StptTemporalModel", &any);
+  StatusOr<std::unique_ptr<model::TemporalModel>> model =
+      CreateImplementationAs<model::TemporalModel>(model::kTemporalModelInterface, "StptTemporalModel", &any);
   EXPECT_TRUE(model.ok()) << model.status().message();
   return model.ok() ? std::move(*model) : nullptr;
 }
 
-stages::TemporalShape Shape() {
-  stages::TemporalShape s;
+model::TemporalShape Shape() {
+  model::TemporalShape s;
   s.bev_channels = 6;
   s.map_channels = 4;
   s.state_channels = 5;

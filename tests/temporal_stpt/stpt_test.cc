@@ -13,8 +13,8 @@
 namespace tbp::plugins::stpt {
 namespace {
 
-stages::TemporalShape Shape(int64_t c, int64_t rows, int64_t cols) {
-  stages::TemporalShape s;
+model::TemporalShape Shape(int64_t c, int64_t rows, int64_t cols) {
+  model::TemporalShape s;
   s.bev_channels = c;
   s.map_channels = c;
   s.state_channels = c;
@@ -25,7 +25,7 @@ stages::TemporalShape Shape(int64_t c, int64_t rows, int64_t cols) {
   return s;
 }
 
-StptConfig Config(const stages::TemporalShape& shape, bool slq, bool spe, double drop_path = 0.0) {
+StptConfig Config(const model::TemporalShape& shape, bool slq, bool spe, double drop_path = 0.0) {
   StptOptions o;
   o.set_separate_queries(slq);
   o.set_map_prior(spe);
@@ -143,7 +143,7 @@ TEST(SinusoidalTimeEncoding, ByHand) {
 // (c) Tiny config on 50x50: [B, T'+1, C_state, X, Y].
 TEST(StptModel, TinyShape) {
   torch::manual_seed(0);
-  const stages::TemporalShape shape = Shape(32, 50, 50);
+  const model::TemporalShape shape = Shape(32, 50, 50);
   StptModel model(Config(shape, true, true, 0.1));
   model->eval();
   EXPECT_EQ(model->queries.sizes(), torch::IntArrayRef({5, 64, 7, 7}));
@@ -155,7 +155,7 @@ TEST(StptModel, TinyShape) {
 
 // (c) An odd grid (13x10: 13 -> 7 -> 4 -> 2, 10 -> 5 -> 3 -> 2) for every SLQ / SPE setting.
 TEST(StptModel, OddGridShapesForEveryAblation) {
-  const stages::TemporalShape shape = Shape(8, 13, 10);
+  const model::TemporalShape shape = Shape(8, 13, 10);
   for (bool slq : {true, false}) {
     for (bool spe : {true, false}) {
       torch::manual_seed(0);
@@ -185,7 +185,7 @@ TEST(StptModel, OddGridShapesForEveryAblation) {
 
 // (d) SPE off ignores map_feat; SPE on depends on it (and requires it).
 TEST(StptModel, MapPriorSwitch) {
-  const stages::TemporalShape shape = Shape(8, 12, 12);
+  const model::TemporalShape shape = Shape(8, 12, 12);
   const torch::Tensor bev = torch::randn({1, 3, 8, 12, 12});
   const torch::Tensor map_a = torch::randn({1, 8, 12, 12}), map_b = torch::randn({1, 8, 12, 12});
   torch::NoGradGuard no_grad;
@@ -207,7 +207,7 @@ TEST(StptModel, MapPriorSwitch) {
   }
   {
     // No map channels in the shape: no prior whatever the option says.
-    stages::TemporalShape no_map = shape;
+    model::TemporalShape no_map = shape;
     no_map.map_channels = 0;
     StptModel none(Config(no_map, true, true));
     EXPECT_FALSE(none->has_map_prior());
@@ -221,7 +221,7 @@ TEST(StptModel, MapPriorSwitch) {
 // function of the upsampled zero queries only, the same whatever the input (the paper's
 // decoder reads the encoder only through cross-attention, and there are no blocks here).
 TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
-  const stages::TemporalShape shape = Shape(8, 12, 10);
+  const model::TemporalShape shape = Shape(8, 12, 10);
   const torch::Tensor bev_a = torch::randn({2, 3, 8, 12, 10}), bev_b = torch::randn({2, 3, 8, 12, 10});
   torch::NoGradGuard no_grad;
   for (bool skip : {true, false}) {
@@ -248,7 +248,7 @@ TEST(StptModel, DecoderSkipAddsTheEncoderFeatureAtEveryLevel) {
 // head(norm_out(z_t)). Off (the default) there are no such parameters and the times are equal;
 // on, the vectors start at zero, so the untrained model is the one without them.
 TEST(StptModel, DecoderTimeEmbeddingAddsAPerTimeVectorAtEveryLevel) {
-  const stages::TemporalShape shape = Shape(8, 12, 10);
+  const model::TemporalShape shape = Shape(8, 12, 10);
   EXPECT_FALSE(StptOptions().decoder_time_embedding());
   const torch::Tensor bev = torch::randn({2, 3, 8, 12, 10});
   torch::NoGradGuard no_grad;
@@ -300,7 +300,7 @@ TEST(StptModel, DecoderTimeEmbeddingAddsAPerTimeVectorAtEveryLevel) {
 // a time whose kernels are set to shift by one cell decodes the U-Net of (d2) with every level's
 // skip shifted by one cell: z_t = S(m3), then z_t = crop(upsample(z_t)) + S(m_l).
 TEST(StptModel, DecoderSkipMotionConvolvesEachTimesSkip) {
-  const stages::TemporalShape shape = Shape(8, 12, 10);
+  const model::TemporalShape shape = Shape(8, 12, 10);
   EXPECT_FALSE(StptOptions().decoder_skip_motion());
   const torch::Tensor bev = torch::randn({2, 3, 8, 12, 10});
   torch::NoGradGuard no_grad;
@@ -375,7 +375,7 @@ TEST(StptModel, StochasticDepthRisesOverTheEncoderAndFallsOverTheDecoder) {
 // (e) Every parameter gets a non-zero gradient (map prior on), SLQ on (with the per-level time
 // vectors) and off.
 TEST(StptModel, GradientsReachEveryParameter) {
-  const stages::TemporalShape shape = Shape(8, 13, 10);
+  const model::TemporalShape shape = Shape(8, 13, 10);
   for (bool slq : {true, false}) {
     torch::manual_seed(0);
     StptConfig config = Config(shape, slq, true);
@@ -403,7 +403,7 @@ TEST(StptModel, GradientsReachEveryParameter) {
 // The present frame and the oldest frame both drive every output time (time folded into channels).
 TEST(StptModel, EveryInputFrameReachesEveryOutputTime) {
   torch::manual_seed(0);
-  const stages::TemporalShape shape = Shape(8, 12, 12);
+  const model::TemporalShape shape = Shape(8, 12, 12);
   StptModel model(Config(shape, true, true));
   model->eval();
   const torch::Tensor bev = torch::randn({1, 3, 8, 12, 12}, torch::requires_grad());

@@ -82,7 +82,7 @@ TEST(SwinBlockInference, PaperStptEqualsTheModules) {
   for (int d : {64, 128, 256, 512}) o.add_dims(d);
   for (int h : {2, 4, 8, 16}) o.add_heads(h);
   o.set_decoder_time_embedding(true);
-  stages::TemporalShape shape;
+  model::TemporalShape shape;
   shape.bev_channels = 32;
   shape.map_channels = 16;
   shape.state_channels = 64;

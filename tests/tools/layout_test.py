@@ -1,10 +1,12 @@
 """scripts/check_layout.py: the repository obeys docs/layout.md's rules, and each rule really
 fails on a tree that breaks it (an upward include, a folder cycle, a torch-free file that
-reaches LibTorch through a project header, an include of a missing file, a file over 500 lines),
+reaches LibTorch through a project header, an include of a missing file, a file over 500 lines,
+an upward link, a test-only library linked by tbp),
 and functions over 80 lines are reported by name and length without failing."""
 import unittest
 
 from checker_fixture import ROOT, run_checker, write_tree
+
 
 
 def run(root):
@@ -57,15 +59,45 @@ class LayoutTest(unittest.TestCase):
         self.assertEqual(code, 1, out)
         self.assertIn('core/node.h: includes "core/gone.h", which does not exist', out)
 
-    def test_a_file_over_500_lines_fails_and_a_listed_one_may_not_grow(self):
+    def test_a_file_over_500_lines_fails(self):
         code, out = run(write_tree({"core/long.cc": "int x;\n" * 501}))
         self.assertEqual(code, 1, out)
         self.assertIn("core/long.cc: 501 lines, over 500; split it", out)
-        code, out = run(write_tree({"train/trainer.cc": "int x;\n" * 700}))  # listed at 734
+        code, out = run(write_tree({"train/trainer.cc": "int x;\n" * 500}))
         self.assertEqual(code, 0, out)
-        code, out = run(write_tree({"train/trainer.cc": "int x;\n" * 735}))
+
+    def test_an_upward_link_fails_naming_both_targets(self):
+        code, out = run(write_tree({
+            "model/CMakeLists.txt": "add_library(tbp_model SHARED m.cc)\n"
+                                    "target_link_libraries(tbp_model PUBLIC torch tbp_stages tbp_options)\n",
+            "stages/CMakeLists.txt": "add_library(tbp_stages SHARED s.cc)\nadd_library(tbp_options SHARED o.cc)\n",
+        }))
         self.assertEqual(code, 1, out)
-        self.assertIn("train/trainer.cc: 735 lines, over 734 (listed at 734: TrainingRun", out)
+        self.assertIn("model/CMakeLists.txt: tbp_model (model/) may not link tbp_stages (stages/)", out)
+        self.assertNotIn("tbp_options (stages/)", out)  # the options library is the exception
+
+    def test_a_plugin_that_links_an_app_library_fails(self):
+        code, out = run(write_tree({
+            "plugins/x/CMakeLists.txt": "tbp_add_plugin(tbp_temporal_x SOURCES p.cc LIBS tbp_train)\n",
+            "train/CMakeLists.txt": "add_library(tbp_train SHARED t.cc)\n",
+        }))
+        self.assertEqual(code, 1, out)
+        self.assertIn("tbp_temporal_x (plugins/) may not link tbp_train (train/)", out)
+
+    def test_only_tests_bench_and_its_folder_link_a_test_only_library(self):
+        tree = {
+            "stages/CMakeLists.txt": "add_library(tbp_demo_nodes SHARED d.cc)  # the demo\n"
+                                     "set_target_properties(tbp_demo_nodes PROPERTIES TBP_NOT_INSTALLED ON)\n"
+                                     "tbp_add_plugin(tbp_demo SOURCES p.cc LIBS tbp_demo_nodes)\n",
+            "bench/CMakeLists.txt": "add_executable(tbp_bench_graph g.cc)\n"
+                                    "target_link_libraries(tbp_bench_graph PRIVATE tbp_demo_nodes)\n",
+        }
+        code, out = run(write_tree(tree))
+        self.assertEqual(code, 0, out)
+        tree["apps/CMakeLists.txt"] = "add_executable(tbp main.cc)\ntarget_link_libraries(tbp PRIVATE tbp_demo_nodes)\n"
+        code, out = run(write_tree(tree))
+        self.assertEqual(code, 1, out)
+        self.assertIn("apps/CMakeLists.txt: tbp links tbp_demo_nodes, a test-only library (TBP_NOT_INSTALLED)", out)
 
     def test_functions_over_80_lines_are_reported_with_name_and_length(self):
         body = "  x_ += 1;  // { a brace in a comment\n" * 83

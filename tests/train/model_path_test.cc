@@ -39,7 +39,7 @@ class ResidualBevImpl : public torch::nn::Module {
 };
 
 // Options: tbp.MapHeadOptions for its in_channels and init seed (a test node borrows a message).
-class ResidualBevNode final : public Node, public stages::BatchedNode {
+class ResidualBevNode final : public Node, public model::BatchedNode {
  public:
   static NodeContract Contract() {
     return NodeContract("Test: a BEV residual block with weights.")
@@ -53,7 +53,7 @@ class ResidualBevNode final : public Node, public stages::BatchedNode {
   }
   Status Open(OpenContext& ctx) override {
     const MapHeadOptions& options = ctx.Options<MapHeadOptions>();
-    TBP_ASSIGN_OR_RETURN(module_, stages::PrepareModelPart(ctx, "ResidualBevNode", options, options.init().seed()));
+    TBP_ASSIGN_OR_RETURN(module_, model::PrepareModelPart(ctx, "ResidualBevNode", options, options.init().seed()));
     return OkStatus();
   }
   Status Process(ProcessContext& ctx) override {
@@ -62,18 +62,18 @@ class ResidualBevNode final : public Node, public stages::BatchedNode {
     out.Add("bev", Apply(ctx.Input("BEV").Find("bev")->tensor).contiguous(), "TCXY");
     return ctx.Emit("BEV", std::move(out));
   }
-  StatusOr<std::vector<stages::TensorBatch>> ForwardBatch(const std::vector<stages::TensorBatch>& inputs,
-                                                          const stages::BatchContext&) override {
-    return std::vector<stages::TensorBatch>{{{"bev", Apply(inputs.at(0).at("bev"))}}};  // the trainer checked it
+  StatusOr<std::vector<model::TensorBatch>> ForwardBatch(const std::vector<model::TensorBatch>& inputs,
+                                                         const model::BatchContext&) override {
+    return std::vector<model::TensorBatch>{{{"bev", Apply(inputs.at(0).at("bev"))}}};  // the trainer checked it
   }
-  stages::ModulePtr PartModule() const override { return module_; }
+  model::ModulePtr PartModule() const override { return module_; }
 
  private:
   at::Tensor Apply(const at::Tensor& bev) const {
     auto block = std::dynamic_pointer_cast<ResidualBevImpl>(module_);
-    return stages::SplitLeading(block->forward(stages::MergeLeading(bev, 3)), bev, 3);
+    return model::SplitLeading(block->forward(model::MergeLeading(bev, 3)), bev, 3);
   }
-  stages::ModulePtr module_;
+  model::ModulePtr module_;
 };
 
 // The same block's place without a batched forward.
@@ -87,8 +87,8 @@ class PlainBevNode final : public Node {
   Status Process(ProcessContext& ctx) override { return ctx.Emit("BEV", ctx.InputPtr("BEV")); }
 };
 
-StatusOr<stages::ModulePtr> BuildResidual(const google::protobuf::Message& options) {
-  return stages::ModulePtr(
+StatusOr<model::ModulePtr> BuildResidual(const google::protobuf::Message& options) {
+  return model::ModulePtr(
       std::make_shared<ResidualBevImpl>(dynamic_cast<const MapHeadOptions&>(options).in_channels()));
 }
 
@@ -119,7 +119,7 @@ class ModelPathTest : public ::testing::Test {
     EXPECT_TRUE(config.ok()) << config.status().message();
     NodeConfig* block = config->add_node();
     block->set_name("residual");
-    block->set_node(type);
+    block->set_type(type);
     block->add_input_stream("BEV:bev_seq");
     block->add_output_stream("BEV:bev_res");
     if (type == "ResidualBevNode") {
@@ -160,10 +160,10 @@ TEST_F(ModelPathTest, InitCheckpointWritesThePartsInTheTrainersOrder) {
   // The block is appended to the config after the heads: both orders are the graph's
   // topological one, not the config's.
   const GraphConfig config = WithBlock("ResidualBevNode");
-  auto built = stages::BuildGraphModel(config);
+  auto built = model::BuildGraphModel(config);
   ASSERT_TRUE(built.ok()) << built.status().message();
   std::vector<std::string> written;
-  for (const stages::GraphModelPart& p : *built) written.push_back(p.part + "@" + p.node_name);
+  for (const model::GraphModelPart& p : *built) written.push_back(p.part + "@" + p.node_name);
   EXPECT_EQ(written, (std::vector<std::string>{"backbone@backbone", "encoder@posesync", "residual@residual",
                                                "map_head@map_head", "temporal@temporal", "heads@heads"}));
 }
@@ -235,7 +235,7 @@ TEST_F(ModelPathTest, TrainingChangesTheInsertedNodesWeightsAndSavesThem) {
 
   auto seeded = TrainableModel::Create(s.graph);
   ASSERT_TRUE(seeded.ok()) << seeded.status().message();
-  auto trained = stages::ReadCheckpoint(summary->checkpoint);
+  auto trained = model::ReadCheckpoint(summary->checkpoint);
   ASSERT_TRUE(trained.ok()) << trained.status().message();
   int residual_tensors = 0;
   double moved = 0;

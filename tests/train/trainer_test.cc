@@ -190,8 +190,8 @@ TEST_F(TrainerTest, ResumedRunReachesTheParametersOfAStraightRun) {
   EXPECT_EQ(b2->resumed_from, 2);
   EXPECT_EQ(b2->steps, 4);
 
-  auto pa = stages::ReadStateDictFile(straight.out + "/checkpoint.pt");
-  auto pb = stages::ReadStateDictFile(interrupted.out + "/checkpoint.pt");
+  auto pa = model::ReadStateDictFile(straight.out + "/checkpoint.pt");
+  auto pb = model::ReadStateDictFile(interrupted.out + "/checkpoint.pt");
   ASSERT_TRUE(pa.ok() && pb.ok());
   ASSERT_EQ(pa->size(), pb->size());
   int64_t compared = 0;

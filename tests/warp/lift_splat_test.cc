@@ -41,8 +41,8 @@ Eigen::Matrix4d Rigid(const Eigen::Matrix3d& r, const Eigen::Vector3d& t) {
 // The hand-worked setup: an 8 x 16 image, a 2 x 4 feature map (stride 4), K with f = 4 and
 // the principal point at the image centre (8, 4); bins at 2, 4, 6, 8, 10 m; grid rows
 // x in [0, 16), columns y in [-8, 8), 1 m cells.
-LiftSplatConfig HandConfig() {
-  LiftSplatConfig c;
+model::LiftSplatConfig HandConfig() {
+  model::LiftSplatConfig c;
   c.in_channels = 1;
   c.context_channels = 2;
   c.depth_min = 2.0;
@@ -67,7 +67,7 @@ torch::Tensor HandCamToBev(const Eigen::Matrix3d& rotation = ForwardCameraRotati
 }
 
 // All depth mass on `bin` (logit 100 against 0: the rest is e^-100), context constant.
-void SetHotBin(LiftSplatImpl& m, int bin, const std::vector<float>& context) {
+void SetHotBin(model::LiftSplatImpl& m, int bin, const std::vector<float>& context) {
   torch::NoGradGuard no_grad;
   const int64_t d = m.config().depth_bins();
   m.depth_net->weight.zero_();
@@ -76,15 +76,15 @@ void SetHotBin(LiftSplatImpl& m, int bin, const std::vector<float>& context) {
   for (size_t ch = 0; ch < context.size(); ++ch) m.depth_net->bias[d + ch] = context[ch];
 }
 
-torch::Tensor RunHand(const LiftSplatConfig& config, int bin, const torch::Tensor& cam_to_bev = HandCamToBev()) {
-  LiftSplat m(config);
+torch::Tensor RunHand(const model::LiftSplatConfig& config, int bin, const torch::Tensor& cam_to_bev = HandCamToBev()) {
+  model::LiftSplat m(config);
   SetHotBin(*m, bin, {3.0f, -1.0f});
   torch::NoGradGuard no_grad;
   return m->forward(torch::zeros({1, 1, 1, 2, 4}), HandIntrinsics(), cam_to_bev);
 }
 
 // Expected BEV [2, X, Y] with `count` pixels in each listed cell and context (3, -1).
-torch::Tensor Expected(const LiftSplatConfig& c, const std::vector<std::pair<int, int>>& cells, float count) {
+torch::Tensor Expected(const model::LiftSplatConfig& c, const std::vector<std::pair<int, int>>& cells, float count) {
   torch::Tensor e = torch::zeros({2, c.grid.rows(), c.grid.cols()});
   for (auto [row, col] : cells) {
     e[0][row][col] = 3.0f * count;
@@ -94,9 +94,9 @@ torch::Tensor Expected(const LiftSplatConfig& c, const std::vector<std::pair<int
 }
 
 TEST(LiftSplatTest, DepthBinsAndFrustumFollowTheDocumentedConventions) {
-  LiftSplatConfig paper;  // FIERY: 2..50 step 1 -> 48 bins at 2, 3, ..., 49 m
+  model::LiftSplatConfig paper;  // FIERY: 2..50 step 1 -> 48 bins at 2, 3, ..., 49 m
   EXPECT_EQ(paper.depth_bins(), 48);
-  LiftSplat m(HandConfig());
+  model::LiftSplat m(HandConfig());
   EXPECT_TRUE(torch::equal(m->DepthCentres(), torch::tensor({2.0, 4.0, 6.0, 8.0, 10.0}, torch::kDouble)));
   EXPECT_EQ(m->depth_net->weight.sizes(), (std::vector<int64_t>{5 + 2, 1, 1, 1}));
   const torch::Tensor f = m->Frustum(2, 4);  // [D, h, w, 3] = (u d, v d, d)
@@ -116,7 +116,7 @@ TEST(LiftSplatTest, DepthBinsAndFrustumFollowTheDocumentedConventions) {
 //   d = 8: x = 8.4 (row 8), y = 12.3 (out), 4.3 (column 12), -3.7 (column 4), -11.7 (out),
 //          z = 5.5, -2.5: two cells of 2 pixels, 4 pixels dropped.
 TEST(LiftSplatTest, HandWorkedForwardCameraLandsInTheComputedCells) {
-  const LiftSplatConfig c = HandConfig();
+  const model::LiftSplatConfig c = HandConfig();
   const torch::Tensor near = RunHand(c, 0);
   ASSERT_EQ(near.sizes(), (std::vector<int64_t>{1, 2, 16, 16}));
   EXPECT_TRUE(torch::allclose(near[0], Expected(c, {{2, 11}, {2, 9}, {2, 7}, {2, 5}}, 2.0f), 1e-5, 1e-5)) << near[0][0];
@@ -129,7 +129,7 @@ TEST(LiftSplatTest, HandWorkedForwardCameraLandsInTheComputedCells) {
 
 TEST(LiftSplatTest, DropsPointsOutsideTheGridAndTheZRange) {
   // z_max 5: the upper image row at d = 8 (z = 5.5) goes, the lower (z = -2.5) stays.
-  LiftSplatConfig c = HandConfig();
+  model::LiftSplatConfig c = HandConfig();
   c.z_max = 5.0;
   EXPECT_TRUE(torch::allclose(RunHand(c, 3)[0], Expected(c, {{8, 12}, {8, 4}}, 1.0f), 1e-5, 1e-5));
   c.z_min = -2.0;  // and now the lower one too
@@ -155,14 +155,14 @@ TEST(LiftSplatTest, DropsPointsOutsideTheGridAndTheZRange) {
 }
 
 struct RandomCase {
-  LiftSplatConfig config;
+  model::LiftSplatConfig config;
   torch::Tensor feats, intrinsics, cam_to_bev;
 };
 
 RandomCase MakeRandomCase(torch::Dtype dtype = torch::kFloat) {
   torch::manual_seed(7);
   RandomCase r;
-  LiftSplatConfig& c = r.config;
+  model::LiftSplatConfig& c = r.config;
   c.in_channels = 3;
   c.context_channels = 3;
   c.depth_min = 1.0;
@@ -202,8 +202,8 @@ RandomCase MakeRandomCase(torch::Dtype dtype = torch::kFloat) {
 // The module against a loop over every camera, pixel, bin and channel, with its own geometry.
 TEST(LiftSplatTest, MatchesANaiveLoopOnRandomInputs) {
   RandomCase r = MakeRandomCase();
-  const LiftSplatConfig& c = r.config;
-  LiftSplat m(c);
+  const model::LiftSplatConfig& c = r.config;
+  model::LiftSplat m(c);
   {
     torch::NoGradGuard no_grad;
     m->depth_net->bias.copy_(torch::randn_like(m->depth_net->bias));
@@ -261,7 +261,7 @@ TEST(LiftSplatTest, MatchesANaiveLoopOnRandomInputs) {
 
 TEST(LiftSplatTest, GradientsReachDepthNetAndFeaturesAndMatchFiniteDifferences) {
   RandomCase r = MakeRandomCase(torch::kDouble);
-  LiftSplat m(r.config);
+  model::LiftSplat m(r.config);
   m->to(torch::kDouble);
   torch::Tensor feats = r.feats.clone().set_requires_grad(true);
   const torch::Tensor weights = torch::randn({2, 3, r.config.grid.rows(), r.config.grid.cols()}, torch::kDouble);
@@ -289,16 +289,16 @@ TEST(LiftSplatTest, GradientsReachDepthNetAndFeaturesAndMatchFiniteDifferences) 
 }
 
 TEST(LiftSplatTest, RejectsUnusableConfigs) {
-  LiftSplatConfig c = HandConfig();
+  model::LiftSplatConfig c = HandConfig();
   c.depth_max = c.depth_min;
-  EXPECT_FALSE(ValidateLiftSplatConfig(c).ok());
+  EXPECT_FALSE(model::ValidateLiftSplatConfig(c).ok());
   c = HandConfig();
   c.z_max = c.z_min;
-  EXPECT_FALSE(ValidateLiftSplatConfig(c).ok());
+  EXPECT_FALSE(model::ValidateLiftSplatConfig(c).ok());
   c = HandConfig();
   c.grid.x.max = c.grid.x.min;
-  EXPECT_FALSE(ValidateLiftSplatConfig(c).ok());
-  EXPECT_TRUE(ValidateLiftSplatConfig(HandConfig()).ok());
+  EXPECT_FALSE(model::ValidateLiftSplatConfig(c).ok());
+  EXPECT_TRUE(model::ValidateLiftSplatConfig(HandConfig()).ok());
   LiftSplatOptions o;
   auto from = LiftSplatConfigFromOptions(o);  // defaults: FIERY's encoder on the 200 x 200 grid
   ASSERT_TRUE(from.ok()) << from.status();
@@ -398,12 +398,12 @@ TEST(LiftSplatNodeTest, ProcessLiftsTheConfiguredLevelIntoOneBevPacket) {
   EXPECT_GT(bev->abs().sum().item<float>(), 0.0f);
 
   // The same seeded module on the same level and geometry.
-  const ModelPartInfo* part = ModelPartRegistry::Global().Find("LiftSplatNode");
+  const model::ModelPartInfo* part = model::ModelPartRegistry::Global().Find("LiftSplatNode");
   ASSERT_NE(part, nullptr);
   EXPECT_EQ(part->part, "encoder");
-  auto built = BuildSeededPart(*part, options, 3);
+  auto built = model::BuildSeededPart(*part, options, 3);
   ASSERT_TRUE(built.ok()) << built.status();
-  auto module = std::dynamic_pointer_cast<LiftSplatImpl>(*built);
+  auto module = std::dynamic_pointer_cast<model::LiftSplatImpl>(*built);
   ASSERT_NE(module, nullptr);
   torch::NoGradGuard no_grad;
   const torch::Tensor cam_to_bev = *CameraToBevMatrices(HandSample(), sensor_to_ego, ego_to_global);

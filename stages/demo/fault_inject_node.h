@@ -13,7 +13,7 @@
 #pragma once
 
 #include "core/node.h"
-#include "stages/common/common_options.pb.h"
+#include "stages/demo/demo_options.pb.h"
 
 namespace tbp::stages {
 

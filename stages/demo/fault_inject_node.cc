@@ -1,4 +1,4 @@
-#include "stages/common/fault_inject_node.h"
+#include "stages/demo/fault_inject_node.h"
 
 #include <chrono>
 #include <random>
@@ -36,7 +36,5 @@ Status FaultInjectNode::Process(ProcessContext& ctx) {
   }
   return ctx.Emit(kOut, ctx.InputPtr(kIn));
 }
-
-TBP_REGISTER_NODE(FaultInjectNode);
 
 }  // namespace tbp::stages
