@@ -16,7 +16,8 @@ StatusOr<cv::Mat> ReadCameraImage(const std::string& path);
 
 }  // namespace tbp::images
 
-// The old spelling (tbp::stages::ReadCameraImage), kept for one release; see model/names/model_namespace.h.
+// The old spelling of every tbp::images name (tbp::stages::ReadCameraImage, PrepareImage: image_ops.h
+// includes this file), kept for one release; see model/names/model_namespace.h.
 #ifndef TBP_WITHOUT_OLD_STAGES_NAMES
 namespace tbp::stages {
 using namespace ::tbp::images;  // NOLINT(google-build-using-namespace)

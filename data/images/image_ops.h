@@ -45,10 +45,3 @@ inline constexpr std::array<float, 3> kImageNetMean = {0.485f, 0.456f, 0.406f};
 inline constexpr std::array<float, 3> kImageNetStd = {0.229f, 0.224f, 0.225f};
 
 }  // namespace tbp::images
-
-// The old spelling (tbp::stages::PrepareImage), kept for one release; see model/names/model_namespace.h.
-#ifndef TBP_WITHOUT_OLD_STAGES_NAMES
-namespace tbp::stages {
-using namespace ::tbp::images;  // NOLINT(google-build-using-namespace)
-}  // namespace tbp::stages
-#endif
