@@ -56,6 +56,17 @@ if(TBP_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
+# TBP_CUDA: the CUDA configuration (cmake/TbpCuda.cmake, docs/gpu.md), built into build-cuda/ by
+# `bash scripts/build.sh --cuda`; the default stays Debian's CPU LibTorch 1.13.
+option(TBP_CUDA "Build against LibTorch 2.11 with CUDA 13 (scripts/setup.sh --cuda)" OFF)
+if(TBP_CUDA)
+  if(TBP_TORCH_FREE_ONLY)
+    message(FATAL_ERROR "TBP_CUDA and TBP_TORCH_FREE_ONLY exclude each other")
+  endif()
+  include(cmake/TbpCuda.cmake)
+  tbp_cuda_before_torch()
+endif()
+
 if(NOT TBP_TORCH_FREE_ONLY)
   find_package(Torch REQUIRED)
   # LibTorch is built with OpenMP: at::parallel_for is a header template that runs in parallel
@@ -65,6 +76,9 @@ if(NOT TBP_TORCH_FREE_ONLY)
   find_package(OpenMP REQUIRED COMPONENTS CXX)
   add_compile_options(${OpenMP_CXX_FLAGS})
   link_libraries(OpenMP::OpenMP_CXX)
+  if(TBP_CUDA)
+    tbp_cuda_after_torch()
+  endif()
   find_package(TBB REQUIRED)
   find_package(benchmark REQUIRED)
 endif()
@@ -77,6 +91,10 @@ find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
 
 include(cmake/TbpHelpers.cmake)
+if(NOT TBP_CUDA)
+  function(tbp_cuda_check_sources)  # only the CUDA configuration compiles the check
+  endfunction()
+endif()
 
 # The plugin ABI version: bump whenever core/node.h, core/contract.h, core/packet.h,
 # core/registry.h or core/plugin_api.h change in a way that breaks already-built plugins.
@@ -88,6 +106,11 @@ set(TBP_PLUGIN_ABI_VERSION 4)
 # The tree spells the model's names tbp::model:: only; the old tbp::stages:: spelling
 # (model/names/model_namespace.h) is for plugins built against the installed package.
 add_compile_definitions(TBP_WITHOUT_OLD_STAGES_NAMES)
+if(TBP_CUDA)
+  set(TBP_BUILD_DEVICES "CPU, CUDA ${CUDAToolkit_VERSION} (sm_${CMAKE_CUDA_ARCHITECTURES})")
+else()
+  set(TBP_BUILD_DEVICES "CPU")
+endif()
 configure_file(cmake/build_config.h.in ${CMAKE_BINARY_DIR}/gen/tbp_build_config.h @ONLY)
 
 # Without LibTorch, the parts below that need it (model/, stages/ and up) are left out, and
@@ -105,6 +128,10 @@ if(NOT TBP_TORCH_FREE_ONLY)
   add_subdirectory(plugins)
   add_subdirectory(apps)
   add_subdirectory(bench)
+endif()
+
+if(TBP_CUDA)
+  tbp_add_cuda_compile_check()
 endif()
 
 enable_testing()

@@ -40,6 +40,7 @@ add_library(tbp_core SHARED
   tensor_codec.cc
   node.cc
   graph_builder.cc
+  device.cc
   port_type_check.cc
   graph_runtime.cc
   flow_wiring.cc
@@ -59,3 +60,5 @@ target_link_libraries(tbp_core PUBLIC tbp_config tbp_util torch TBB::tbb protobu
                       PRIVATE nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 tbp_use_pch(tbp_core)
 add_subdirectory(distributed)
+# What CI compiles of the CUDA configuration (cmake/TbpCuda.cmake).
+tbp_cuda_check_sources(device.cc caching_cpu_allocator.cc)

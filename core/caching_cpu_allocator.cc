@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "core/torch_compat.h"
+
 namespace tbp {
 namespace {
 
@@ -83,9 +85,9 @@ void Delete(void* data) {
   for (char* e : evicted) std::free(e);
 }
 
-class CachingCpuAllocator final : public c10::Allocator {
+class CachingCpuAllocator final : public compat::Allocator {
  public:
-  c10::DataPtr allocate(size_t n) const override {
+  c10::DataPtr AllocateBytes(size_t n) const override {
     if (n == 0) return {nullptr, nullptr, &Delete, c10::Device(c10::DeviceType::CPU)};
     size_t total = n + kHeader;
     char* base = nullptr;

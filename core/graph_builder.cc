@@ -7,6 +7,7 @@
 #include <regex>
 #include <set>
 
+#include "core/device.h"
 #include "core/graph_config.h"
 #include "core/old_config_fields.h"
 #include "core/port_type_check.h"
@@ -293,6 +294,13 @@ void CheckExecutor(const ExecutorConfig& e, std::vector<std::string>* problems) 
   }
   if (e.max_in_flight() < 1) {
     problems->push_back(StrCat() << "executor.max_in_flight must be at least 1, got " << e.max_in_flight());
+  }
+  if (StatusOr<c10::Device> device = ResolveDevice(e.device()); !device.ok()) {
+    problems->push_back(device.status().message());
+  } else if (device->is_cuda()) {
+    // Refused rather than run on the CPU under a GPU's name.
+    problems->push_back("executor.device '" + e.device() +
+                        "': the graph's nodes do not place their work on a GPU yet (docs/gpu.md, what is not done)");
   }
 }
 

@@ -456,6 +456,7 @@ StatusOr<GraphConfig> ResolveGraph(const GraphSources& sources) {
     TBP_RETURN_IF_ERROR(MergeOverlay(&config, overlay).WithPrefix(overlay_path));
   }
   for (const auto& set : sources.sets) TBP_RETURN_IF_ERROR(ApplySet(&config, set));
+  if (!sources.device.empty()) config.mutable_executor()->set_device(sources.device);
   // 3. Record resolved plugin paths so the written config reproduces the run.
   config.clear_plugin();
   for (const auto& p : resolved_plugins) {

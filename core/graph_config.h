@@ -42,6 +42,8 @@ struct GraphSources {
   std::string graph_path;
   std::vector<std::string> overlay_paths;
   std::vector<std::string> sets;
+  // `--device`: executor.device, applied after the sets (empty = the config's own).
+  std::string device;
   // Extra directories to look for plugins in (after each config's own directory).
   std::vector<std::string> plugin_dirs;
 };

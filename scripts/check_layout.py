@@ -18,12 +18,16 @@ Rules:
      library excepted, as in rule 1), read from the CMakeLists.txt files (scripts/link_ranks.py).
   7. The test-only libraries (TBP_NOT_INSTALLED: the demo and test nodes) are linked only by
      tests/, bench/ and their own folder's plugin.
+  8. Every .cu file, and every .cc file with a TBP_WITH_CUDA branch or core/torch_compat.h, is
+     in the CUDA compile check: named by tbp_cuda_check_sources() in its folder's CMakeLists.txt
+     (scripts/cuda_units.py).
 tests/ and examples/ may include anything and are not measured.
 """
 import os
 import re
 import sys
 
+import cuda_units
 import link_ranks
 import unit_sizes
 
@@ -57,7 +61,7 @@ def sources(root):
         top = os.path.join(root, part)
         for folder, _, names in os.walk(top):
             for name in names:
-                if name.endswith((".h", ".cc")):
+                if name.endswith((".h", ".cc", ".cu")):
                     yield os.path.relpath(os.path.join(folder, name), root)
 
 
@@ -152,6 +156,9 @@ def main():
     # 6 and 7. Links.
     link_issues, links_checked = link_ranks.link_problems(root, PART_RANKS)
     problems += link_issues
+
+    # 8. The CUDA configuration's own code is compiled by CI.
+    problems += cuda_units.unchecked_cuda_units(root, files)
 
     # 5. Units a reader can hold.
     problems += unit_sizes.long_files(root, files)

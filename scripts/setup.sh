@@ -1,7 +1,17 @@
 #!/usr/bin/env bash
 # Installs every build and test dependency of tbp from Debian 12 packages.
 # Idempotent: installs only what is missing and runs `apt-get update` at most once.
+# Usage: scripts/setup.sh [--cuda]
+#   --cuda  also the CUDA configuration's LibTorch 2.11 (scripts/setup_cuda.sh, docs/gpu.md)
 set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cuda=0
+for arg in "$@"; do
+  case "$arg" in
+    --cuda) cuda=1 ;;
+    *) echo "setup.sh: unknown argument '$arg' (expected --cuda)" >&2; exit 2 ;;
+  esac
+done
 
 packages=(
   build-essential cmake ninja-build ccache pkg-config
@@ -22,6 +32,7 @@ packages=(
   chromium                # test-only: opens the pictures' index.html headless and screenshots it
   clang-format            # scripts/format.sh and the tbp_format test
   clang-14 libclang-rt-14-dev   # scripts/fuzz.sh: libFuzzer targets with ASan + UBSan
+  python3-venv            # scripts/setup_cuda.sh: the CUDA configuration's LibTorch wheel
 )
 
 missing=()
@@ -33,11 +44,14 @@ done
 
 if ((${#missing[@]} == 0)); then
   echo "setup: all ${#packages[@]} packages already installed"
-  exit 0
+else
+  echo "setup: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-echo "setup: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+if ((cuda)); then
+  bash "$root/scripts/setup_cuda.sh"
+fi

@@ -15,6 +15,7 @@ add_executable(tbp_core_tests
   stages/image_decode_test.cc
   core/graph_runtime_test.cc
   core/graph_config_test.cc
+  core/device_test.cc
   core/port_types_test.cc
   core/plugin_registry_test.cc
   core/tensor_codec_test.cc

@@ -8,6 +8,8 @@ void AddGraphFlags(CLI::App* command, GraphSources* sources, const GraphFlagText
   command->add_option(texts.graph_flag, sources->graph_path, texts.graph)->required();
   command->add_option("--overlay", overlay_paths != nullptr ? *overlay_paths : sources->overlay_paths, texts.overlay);
   command->add_option("--set", sources->sets, texts.set);
+  command->add_option("--device", sources->device,
+                      "Where the model runs: cpu, cuda or cuda:N (executor.device; wins over --set)");
 }
 
 void AddParamFlag(CLI::App* command, std::vector<std::string>* params) {

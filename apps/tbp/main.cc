@@ -1,5 +1,7 @@
 // tbp: batch-process datasets through configured flow graphs, swap temporal-model plugins
 // for ablations, profile per-stage latency. `tbp --help` lists the subcommands.
+#include <torch/version.h>
+
 #include <csignal>
 #include <iostream>
 
@@ -22,8 +24,9 @@ int main(int argc, char** argv) {
     return 70;
   }
   CLI::App app("tbp: TBP-Former (CVPR 2023) as a dataflow pipeline on oneTBB flow graphs");
-  app.set_version_flag(
-      "--version", std::string("tbp ") + TBP_VERSION + " (plugin ABI " + std::to_string(TBP_PLUGIN_ABI_VERSION) + ")");
+  app.set_version_flag("--version", std::string("tbp ") + TBP_VERSION + " (plugin ABI " +
+                                        std::to_string(TBP_PLUGIN_ABI_VERSION) + "; LibTorch " + TORCH_VERSION +
+                                        "; devices: " + TBP_BUILD_DEVICES + ")");
   app.require_subcommand(1);
   int exit_code = 0;
   tbp::app::AddListCommand(app, &exit_code);

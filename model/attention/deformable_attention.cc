@@ -1,9 +1,11 @@
 // Argument checks, dispatch, the grid_sample reference and the naive loop. The fused kernel
-// lives in ms_deform_attn_fused.cc.
+// lives in ms_deform_attn_fused.cc, the CUDA one in ms_deform_attn_cuda.{cc,cu}.
 #include "model/attention/deformable_attention.h"
 
 #include <cmath>
 #include <sstream>
+
+#include "model/attention/ms_deform_attn_cuda.h"
 
 namespace tbp::model {
 namespace {
@@ -30,8 +32,13 @@ void CheckMsDeformAttnArgs(const at::Tensor& value, const SpatialShapes& spatial
               "MsDeformAttn: sampling_locations must be [Bv, Nq, Hh, L, P, 2], got ", sampling_locations.sizes());
   TORCH_CHECK(attention_weights.dim() == 5, "MsDeformAttn: attention_weights must be [Bv, Nq, Hh, L, P], got ",
               attention_weights.sizes());
-  TORCH_CHECK(value.device().is_cpu() && sampling_locations.device().is_cpu() && attention_weights.device().is_cpu(),
-              "MsDeformAttn: CPU tensors only");
+  const at::Device device = value.device();
+  TORCH_CHECK(device.is_cpu() || device.is_cuda(), "MsDeformAttn: value must be a CPU or CUDA tensor, got one on ",
+              device);
+  TORCH_CHECK(sampling_locations.device() == device, "MsDeformAttn: sampling_locations is on ",
+              sampling_locations.device(), " but value is on ", device, "; all tensors must be on one device");
+  TORCH_CHECK(attention_weights.device() == device, "MsDeformAttn: attention_weights is on ",
+              attention_weights.device(), " but value is on ", device, "; all tensors must be on one device");
   const auto dtype = value.scalar_type();
   TORCH_CHECK(dtype == at::kFloat || dtype == at::kDouble, "MsDeformAttn: value must be float32 or float64, got ",
               dtype);
@@ -64,6 +71,14 @@ void CheckMsDeformAttnArgs(const at::Tensor& value, const SpatialShapes& spatial
   TORCH_CHECK(total == nv, "MsDeformAttn: value has Nv = ", nv, " tokens but spatial_shapes ",
               ShapeString(spatial_shapes), " sum to ", total);
 }
+
+#if !defined(TBP_WITH_CUDA)
+// The default build has no CUDA kernel: kFused and kNaive on a CUDA tensor end here.
+at::Tensor MsDeformAttnCuda(const at::Tensor& value, const SpatialShapes&, const at::Tensor&, const at::Tensor&) {
+  TORCH_CHECK(false, "MsDeformAttn: the tensors are on ", value.device(),
+              " but this build of tbp has no CUDA (configure with -DTBP_CUDA=ON)");
+}
+#endif
 
 at::Tensor MsDeformAttn(const at::Tensor& value, const SpatialShapes& spatial_shapes,
                         const std::vector<int64_t>& level_start_index, const at::Tensor& sampling_locations,
@@ -206,6 +221,8 @@ void NaiveLoop(const at::Tensor& value, const SpatialShapes& shapes, const at::T
 
 at::Tensor MsDeformAttnNaive(const at::Tensor& value, const SpatialShapes& spatial_shapes,
                              const at::Tensor& sampling_locations, const at::Tensor& attention_weights) {
+  // The loops read host memory: on CUDA tensors the CUDA kernel stands in (with autograd).
+  if (value.is_cuda()) return MsDeformAttnCuda(value, spatial_shapes, sampling_locations, attention_weights);
   CheckMsDeformAttnArgs(value, spatial_shapes, {}, sampling_locations, attention_weights);
   at::NoGradGuard no_grad;  // documented: no autograd history
   const at::Tensor v = value.detach().contiguous();

@@ -1,15 +1,18 @@
-// Multi-scale, multi-head, multi-point deformable attention (docs/model.md), CPU.
+// Multi-scale, multi-head, multi-point deformable attention (docs/model.md), CPU and CUDA.
 //
 // Contract
 //   Inputs
-//     value               [Bv, Nv, Hh, Cd]      float32 or float64, CPU. Nv = Σ_l h_l·w_l, levels
-//                                               flattened row-major (pixel k = y·w_l + x).
+//     value               [Bv, Nv, Hh, Cd]      float32 or float64, on the CPU or a CUDA device.
+//                                               Nv = Σ_l h_l·w_l, levels flattened row-major
+//                                               (pixel k = y·w_l + x).
 //     spatial_shapes      L pairs (h_l, w_l), or an int64 tensor [L, 2].
 //     level_start_index   exclusive cumsum of h_l·w_l (L entries, or an int64 tensor [L]); an
 //                         empty vector means "compute it". Any other value is rejected.
 //     sampling_locations  [Bv, Nq, Hh, L, P, 2] normalised (x = u along width, y = v along
 //                         height); 0 and 1 are the outer image edges (align_corners = false).
 //     attention_weights   [Bv, Nq, Hh, L, P] (already softmaxed by the caller).
+//     Devices: value, sampling_locations and attention_weights on one device (CPU or CUDA);
+//     the tensor form's level tables may be anywhere (they are read on the host).
 //   Output
 //     [Bv, Nq, Hh·Cd]: out[b,q,h·Cd+c] = Σ_{l,p} A[b,q,h,l,p] · bilinear(V_l[b,:,h,c], S[b,q,h,l,p])
 //     with zero padding outside the image, pixel coordinate = u·w_l − 0.5 (grid_sample,
@@ -30,6 +33,11 @@
 //     kNaive      scalar loops straight from the definition (every pixel weighted by the
 //                 bilinear hat function). O(Nq·Nv) per head: small sizes and tests only;
 //                 it returns a tensor with no autograd history.
+//   CUDA tensors: kFused and kNaive step aside to the CUDA kernel (ms_deform_attn_cuda.h: the
+//     same sampling, clamping and zero padding, forward and backward, with autograd);
+//     kReference runs as it is, grid_sample on CUDA. A build without -DTBP_CUDA=ON has no CUDA
+//     kernel: kFused and kNaive then throw, naming the device. On CUDA, grad wrt value is not
+//     bit-deterministic (atomicAdd order; ms_deform_attn_cuda_launch.h); the forward is.
 //   Concurrency: pure functions, no state; safe to call from many threads.
 //   Example
 //     auto out = tbp::model::MsDeformAttn(value, {{28, 60}, {14, 30}}, {}, loc, attn);

@@ -1,15 +1,17 @@
 // The fused CPU kernel of MsDeformAttn: one pass over the samples per query, no [.., L·P]
 // temporaries, hand-written backward. Bilinear weights follow grid_sample with
 // align_corners = false and zero padding exactly (pixel coordinate = u·w − 0.5), so the
-// reference path is its test oracle.
+// reference path is its test oracle. CPU tensors only: on CUDA tensors MsDeformAttnFused hands
+// over to the CUDA kernel (ms_deform_attn_cuda.h).
 #include <ATen/Dispatch.h>
 #include <ATen/Parallel.h>
 
 #include <algorithm>
-#include <cmath>
 #include <vector>
 
 #include "model/attention/deformable_attention.h"
+#include "model/attention/ms_deform_attn_cuda.h"
+#include "model/attention/ms_deform_attn_math.h"
 #include "model/kernels/vector_kernels.h"
 
 namespace tbp::model {
@@ -35,31 +37,10 @@ Levels MakeLevels(const SpatialShapes& shapes) {
   return lv;
 }
 
-// Clamp that maps NaN to the low end (outside the image, zero contribution) and reports
-// whether the input was inside the range: torch.clamp passes the gradient only there.
-template <typename T>
-inline T ClampLoc(T x, bool* in_range) {
-  const T lo = static_cast<T>(kLocationClampMin), hi = static_cast<T>(kLocationClampMax);
-  *in_range = x >= lo && x <= hi;  // false for NaN
-  if (*in_range) return x;
-  return x > hi ? hi : lo;
-}
-
-// One sample's bilinear footprint: the top-left corner and fractional offsets. Corners
-// outside [0,w)×[0,h) are skipped by the callers, which is the zero padding.
-template <typename T>
-struct Footprint {
-  int64_t x0, y0;
-  T fx, fy;
-};
-
-template <typename T>
-inline Footprint<T> MakeFootprint(T u, T v, int64_t w, int64_t h) {
-  const T x = u * static_cast<T>(w) - T(0.5);
-  const T y = v * static_cast<T>(h) - T(0.5);
-  const T xf = std::floor(x), yf = std::floor(y);
-  return {static_cast<int64_t>(xf), static_cast<int64_t>(yf), x - xf, y - yf};
-}
+// The scalar clamp and bilinear footprint are the CUDA kernels' too (ms_deform_attn_math.h).
+using ms_deform_math::ClampLoc;
+using ms_deform_math::Footprint;
+using ms_deform_math::MakeFootprint;
 
 // float: the vectorised sampling kernel (model/kernels/vector_kernels.h, the same bilinear
 // weights and clamping), over the queries of each batch element in the range.
@@ -243,6 +224,8 @@ class MsDeformAttnFunction : public torch::autograd::Function<MsDeformAttnFuncti
 
 at::Tensor MsDeformAttnFused(const at::Tensor& value, const SpatialShapes& spatial_shapes,
                              const at::Tensor& sampling_locations, const at::Tensor& attention_weights) {
+  // The kernel reads host memory: on CUDA tensors the CUDA kernel stands in.
+  if (value.is_cuda()) return MsDeformAttnCuda(value, spatial_shapes, sampling_locations, attention_weights);
   CheckMsDeformAttnArgs(value, spatial_shapes, {}, sampling_locations, attention_weights);
   std::vector<int64_t> flat;
   for (const auto& [h, w] : spatial_shapes) {

@@ -9,6 +9,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/../lib/checks.sh"  # check, contains, exi
 
 check "--version" exit_code 0 "$scratch/version.txt" "$tbp" --version
 check "--version text" contains "$scratch/version.txt" "tbp 0.1.0 (plugin ABI"
+check "--version names LibTorch and the devices" contains "$scratch/version.txt" "; LibTorch [0-9.]*; devices: CPU"
 check "--help lists subcommands" exit_code 0 "$scratch/help.txt" "$tbp" --help
 check "--help names run" contains "$scratch/help.txt" "run"
 
@@ -47,6 +48,16 @@ check "bad --set message" contains "$scratch/badset.txt" "tbp.ScaleOptions has n
 printf 'node { name: "a" node: "NoSuchNode" }\n' >"$scratch/bad.pbtxt"
 check "invalid graph is a usage error" exit_code 2 "$scratch/badgraph.txt" "$tbp" run --graph "$scratch/bad.pbtxt" --out "$scratch/bad"
 check "invalid graph message" contains "$scratch/badgraph.txt" "node 'a': unknown node type 'NoSuchNode'"
+# A GPU asked for where there is none is refused before anything runs, naming the device.
+check "--device cuda without a GPU is a usage error" exit_code 2 "$scratch/cuda.txt" "$tbp" run \
+  --graph "$root/configs/demo.pbtxt" --out "$scratch/cuda" --device cuda
+check "--device cuda message" contains "$scratch/cuda.txt" "executor.device 'cuda': "
+if ! grep -q "devices: CPU, CUDA" "$scratch/version.txt"; then
+  check "--device cuda: no CUDA in this build" contains "$scratch/cuda.txt" "this build of tbp has no CUDA"
+fi
+check "--device wins over --set" exit_code 2 "$scratch/tpu.txt" "$tbp" run --graph "$root/configs/demo.pbtxt" \
+  --out "$scratch/tpu" --set executor.device=cpu --device tpu
+check "--device tpu message" contains "$scratch/tpu.txt" "executor.device 'tpu': expected cpu, cuda or cuda:N"
 check "missing graph file" exit_code 2 "$scratch/nofile.txt" "$tbp" run --graph "$scratch/none.pbtxt" --out "$scratch/none"
 check "missing graph message" contains "$scratch/nofile.txt" "cannot read graph config"
 

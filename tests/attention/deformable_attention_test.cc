@@ -321,5 +321,19 @@ TEST(MsDeformAttnTest, MismatchedArgumentsGiveClearErrors) {
   }
 }
 
+// value, sampling_locations and attention_weights share one device, the CPU or a CUDA one.
+// The meta device stands in for "another device": a CPU-only LibTorch makes no CUDA tensors.
+TEST(MsDeformAttnTest, TensorsMustShareOneDevice) {
+  const Case c{{{4, 5}, {2, 3}}, 1, 3, 2, 2, 3};
+  const Inputs in = MakeInputs(c, at::kDouble, 85);
+  auto on_meta = [](const at::Tensor& t) { return at::empty(t.sizes(), t.options().device(at::kMeta)); };
+  ExpectErrorContains([&] { MsDeformAttn(in.value, in.shapes, {}, on_meta(in.loc), in.attn); },
+                      "sampling_locations is on meta but value is on cpu");
+  ExpectErrorContains([&] { MsDeformAttn(in.value, in.shapes, {}, in.loc, on_meta(in.attn)); },
+                      "attention_weights is on meta but value is on cpu");
+  ExpectErrorContains([&] { MsDeformAttn(on_meta(in.value), in.shapes, {}, on_meta(in.loc), on_meta(in.attn)); },
+                      "value must be a CPU or CUDA tensor, got one on meta");
+}
+
 }  // namespace
 }  // namespace tbp::model

@@ -1,7 +1,8 @@
 """scripts/check_layout.py: the repository obeys docs/layout.md's rules, and each rule really
 fails on a tree that breaks it (an upward include, a folder cycle, a torch-free file that
 reaches LibTorch through a project header, an include of a missing file, a file over 500 lines,
-an upward link, a test-only library linked by tbp),
+an upward link, a test-only library linked by tbp, CUDA-only code outside the CUDA compile
+check),
 and functions over 80 lines are reported by name and length without failing."""
 import unittest
 
@@ -98,6 +99,24 @@ class LayoutTest(unittest.TestCase):
         code, out = run(write_tree(tree))
         self.assertEqual(code, 1, out)
         self.assertIn("apps/CMakeLists.txt: tbp links tbp_demo_nodes, a test-only library (TBP_NOT_INSTALLED)", out)
+
+    def test_cuda_only_code_outside_the_compile_check_fails(self):
+        tree = {
+            "model/attention/kernel.cu": "__global__ void K() {}\n",
+            "model/attention/dispatch.cc": "#ifdef TBP_WITH_CUDA\nint x;\n#endif\n",
+            "core/backend.cc": '#include "core/torch_compat.h"\n',
+            "core/torch_compat.h": "#pragma once\n",
+            "core/plain.cc": "int y;\n",
+        }
+        code, out = run(write_tree(tree))
+        self.assertEqual(code, 1, out)
+        for unit in ("model/attention/kernel.cu", "model/attention/dispatch.cc", "core/backend.cc"):
+            self.assertIn(f"{unit}: has CUDA-configuration code", out)
+        self.assertNotIn("core/plain.cc", out)
+        tree["model/attention/CMakeLists.txt"] = "tbp_cuda_check_sources(\n  kernel.cu dispatch.cc)\n"
+        tree["core/CMakeLists.txt"] = "# tbp_cuda_check_sources(plain.cc)\ntbp_cuda_check_sources(backend.cc)\n"
+        code, out = run(write_tree(tree))
+        self.assertEqual(code, 0, out)
 
     def test_functions_over_80_lines_are_reported_with_name_and_length(self):
         body = "  x_ += 1;  // { a brace in a comment\n" * 83
