@@ -1,6 +1,7 @@
 // MsDeformAttn: the three implementations agree with each other and with hand-computed
 // values; the fused backward matches autograd through grid_sample and finite differences.
 #include "model/attention/deformable_attention.h"
+#include "tests/attention/attention_cases.h"
 
 #include <gtest/gtest.h>
 
@@ -11,21 +12,10 @@
 namespace tbp::model {
 namespace {
 
-struct Case {
-  SpatialShapes shapes;
-  int64_t bv, nq, hh, p, cd;
-};
-
-struct Inputs {
-  at::Tensor value, loc, attn;
-  SpatialShapes shapes;
-};
-
-int64_t TotalPixels(const SpatialShapes& shapes) {
-  int64_t n = 0;
-  for (const auto& [h, w] : shapes) n += h * w;
-  return n;
-}
+using testing::Case;
+using testing::Grads;
+using testing::Inputs;
+using testing::TotalPixels;
 
 // Locations drawn from [lo, hi]: the default range reaches past the image on every side, so
 // some samples are partly or fully in the zero padding.
@@ -160,10 +150,6 @@ TEST(MsDeformAttnTest, PointsOutsideContributeZero) {
     }
   }
 }
-
-struct Grads {
-  at::Tensor value, loc, attn;
-};
 
 Grads Gradients(MsDeformAttnImpl impl, const Inputs& in, const at::Tensor& grad_out, int64_t chunk = 4096) {
   Inputs g = in;

@@ -12,34 +12,20 @@
 #include <vector>
 
 #include "model/attention/deformable_attention.h"
+#include "tests/attention/attention_cases.h"
 
 namespace tbp::model {
 namespace {
+
+using testing::Case;
+using testing::Grads;
+using testing::Inputs;
+using testing::TotalPixels;
 
 namespace math = ms_deform_math;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
-
-struct Case {
-  SpatialShapes shapes;
-  int64_t bv, nq, hh, p, cd;
-};
-
-struct Inputs {
-  at::Tensor value, loc, attn;
-  SpatialShapes shapes;
-};
-
-struct Grads {
-  at::Tensor value, loc, attn;
-};
-
-int64_t TotalPixels(const SpatialShapes& shapes) {
-  int64_t n = 0;
-  for (const auto& [h, w] : shapes) n += h * w;
-  return n;
-}
 
 // Coordinates mixed into every case: the image edges and pixel centres (dyadic, so every path's
 // pixel arithmetic is exact and all take the same side of a bilinear kink), the clamp's ends,
