@@ -22,15 +22,7 @@ namespace math = ms_deform_math;
 math::LevelTable LevelTableOf(const std::vector<int64_t>& flat_shapes) {
   const int64_t levels = static_cast<int64_t>(flat_shapes.size() / 2);
   TORCH_CHECK(levels <= math::kMaxLevels, "MsDeformAttn (CUDA): at most ", math::kMaxLevels, " levels, got ", levels);
-  math::LevelTable table{};
-  table.count = levels;
-  int64_t start = 0;
-  for (int64_t l = 0; l < levels; ++l) {
-    const int64_t h = flat_shapes[2 * l], w = flat_shapes[2 * l + 1];
-    table.level[l] = {h, w, start};
-    start += h * w;
-  }
-  return table;
+  return math::MakeLevelTable(flat_shapes.data(), levels);
 }
 
 math::Dims DimsOf(const at::Tensor& value, const at::Tensor& loc) {

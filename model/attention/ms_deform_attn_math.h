@@ -73,6 +73,20 @@ struct LevelTable {
   Level level[kMaxLevels];
 };
 
+// The table of `levels` (h, w) pairs stored flat (h0, w0, h1, w1, ...): each level's first row
+// is the pixel count of the levels before it. The caller keeps levels <= kMaxLevels.
+inline LevelTable MakeLevelTable(const int64_t* flat_hw, int64_t levels) {
+  LevelTable table{};
+  table.count = levels;
+  int64_t start = 0;
+  for (int64_t l = 0; l < levels; ++l) {
+    const int64_t h = flat_hw[2 * l], w = flat_hw[2 * l + 1];
+    table.level[l] = {h, w, start};
+    start += h * w;
+  }
+  return table;
+}
+
 struct Dims {
   int64_t batch, num_value, heads, channels, num_query, points;  // B, S, H, D, Q, P
 };

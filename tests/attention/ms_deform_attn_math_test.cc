@@ -65,15 +65,14 @@ const std::vector<Case>& Cases() {
   return cases;
 }
 
+// The table the CUDA entry point builds, from the same flat (h, w) list.
 math::LevelTable LevelTableOf(const SpatialShapes& shapes) {
-  math::LevelTable table{};
-  table.count = static_cast<int64_t>(shapes.size());
-  int64_t start = 0;
-  for (size_t l = 0; l < shapes.size(); ++l) {
-    table.level[l] = {shapes[l].first, shapes[l].second, start};
-    start += shapes[l].first * shapes[l].second;
+  std::vector<int64_t> flat;
+  for (const auto& [h, w] : shapes) {
+    flat.push_back(h);
+    flat.push_back(w);
   }
-  return table;
+  return math::MakeLevelTable(flat.data(), static_cast<int64_t>(shapes.size()));
 }
 
 math::Dims DimsOf(const Inputs& in) {
