@@ -101,7 +101,8 @@ endif()
 # 3: typed tensor ports (PortSpec.tensors, NodeContract's binding).
 # 4: the model's modules in tbp::model (were tbp::stages), the images' in tbp::images,
 #    OptionsPrototype/MaxConcurrency gone from NodeContract, NodeConfig.type.
-set(TBP_PLUGIN_ABI_VERSION 4)
+# 5: NodeContract::UploadsInput (a member more), the run's device in RunParams (docs/gpu.md).
+set(TBP_PLUGIN_ABI_VERSION 5)
 
 # The tree spells the model's names tbp::model:: only; the old tbp::stages:: spelling
 # (model/names/model_namespace.h) is for plugins built against the installed package.

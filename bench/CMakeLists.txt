@@ -21,6 +21,7 @@ tbp_use_pch(tbp_bench_training_hotspots)
 add_executable(tbp_bench_paper
   paper_bench.cc
   paper/child_process.cc
+  paper/graph_run.cc
   paper/machine_rates.cc
   paper/mac_counter.cc
   paper/part_checks.cc)

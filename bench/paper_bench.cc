@@ -22,7 +22,8 @@
 // the benchmark could not run.
 //
 // Options: --samples N (6, at least 6) --work DIR (/tmp/tbp_bench_paper) --graph G (the source tree's paper
-// graph) --threads T (the machine's cores).
+// graph) --threads T (the machine's cores) --device D and --precision P (cpu and fp32: another
+// runs step 2 only, on that device, bench/paper/graph_run.h).
 #include <unistd.h>
 
 #include <algorithm>
@@ -37,6 +38,7 @@
 #include <thread>
 
 #include "bench/paper/child_process.h"
+#include "bench/paper/graph_run.h"
 #include "bench/paper/machine_rates.h"
 #include "bench/paper/part_checks.h"
 #include "core/blas_threads.h"
@@ -57,6 +59,10 @@ struct Args {
   std::string work = "/tmp/tbp_bench_paper";
   std::string graph = std::string(TBP_SOURCE_DIR) + "/configs/tbp_former_paper.pbtxt";
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::string device = "cpu";
+  std::string precision = "fp32";
+
+  GraphRun Run() const { return GraphRun{samples, work, graph, threads, device, precision}; }
 };
 
 constexpr double kTargetSecondsPerSample = 16.0;
@@ -67,23 +73,6 @@ constexpr double kTargetBackboneRatio = 1.3;
 constexpr double kTargetRelativeDiff = 1e-3;
 
 const char* const kWho = "the paper benchmark";
-
-fs::path OwnDirectory() { return fs::canonical("/proc/self/exe").parent_path(); }
-
-// A number of latency.json (the profile proto as JSON: 64-bit integers are strings there).
-double Number(const nlohmann::json& j, const char* key) {
-  if (!j.contains(key)) return 0;
-  const nlohmann::json& v = j[key];
-  return v.is_string() ? std::stod(v.get<std::string>()) : v.get<double>();
-}
-
-std::string Fixed(double v, int digits) {
-  std::ostringstream os;
-  os.setf(std::ios::fixed);
-  os.precision(digits);
-  os << v;
-  return os.str();
-}
 
 struct Verdicts {
   int missed = 0;
@@ -231,51 +220,6 @@ void MeasureConvRates(const Args& args) {
   }
 }
 
-// 2. A generated world of 1600x900 images under --work (the last run's removed first); false
-// (after saying why) when tbp generate fails.
-bool GenerateWorld(const Args& args, const fs::path& tbp, const fs::path& world, const fs::path& run) {
-  std::error_code ec;
-  fs::remove_all(world, ec);
-  fs::remove_all(run, ec);
-  StatusOr<ChildResult> generated =
-      RunChild(tbp.string(),
-               {"generate", "--out", world.string(), "--scenes", "1", "--samples-per-scene",
-                std::to_string(args.samples), "--image-size", "1600x900", "--seed", "1"},
-               (fs::path(args.work) / "generate.log").string());
-  if (!generated.ok() || generated->exit_code != 0) {
-    std::cerr << "tbp_bench_paper: tbp generate failed (" << args.work << "/generate.log)\n";
-    return false;
-  }
-  return true;
-}
-
-// 2. The paper graph over that world through `tbp run --profile`: the child's result and its
-// latency.json; false (after saying why) when either is missing.
-bool RunPaperGraph(const Args& args, ChildResult* result, nlohmann::json* latency) {
-  const fs::path tbp = OwnDirectory() / "tbp";
-  const fs::path world = fs::path(args.work) / "world", run = fs::path(args.work) / "run";
-  if (!GenerateWorld(args, tbp, world, run)) return false;
-  std::cout << "\n2. the graph: tbp run --graph " << args.graph << " --profile (log: " << args.work << "/run.log)\n";
-  StatusOr<ChildResult> ran = RunChild(
-      tbp.string(),
-      {"run", "--graph", args.graph, "--dataroot", world.string(), "--version", "v1.0-mini", "--split", "train",
-       "--out", run.string(), "--profile", "--set", "executor.num_threads=" + std::to_string(args.threads)},
-      (fs::path(args.work) / "run.log").string());
-  if (!ran.ok() || ran->exit_code != 0) {
-    std::cerr << "tbp_bench_paper: tbp run failed (exit " << (ran.ok() ? ran->exit_code : -1) << ", " << args.work
-              << "/run.log)\n";
-    return false;
-  }
-  *result = *ran;
-  try {
-    std::ifstream(run / "latency.json") >> *latency;
-  } catch (const std::exception& e) {
-    std::cerr << "tbp_bench_paper: " << (run / "latency.json").string() << ": " << e.what() << "\n";
-    return false;
-  }
-  return true;
-}
-
 // 3. The model parts at full size, each fused path judged against its module's forward.
 StatusOr<std::vector<PartCheck>> CheckModelParts(const GraphConfig& config, Verdicts* verdicts) {
   std::cout << "\n3. model parts at full size (fused inference path against the module's forward)\n";
@@ -300,14 +244,14 @@ StatusOr<std::vector<PartCheck>> CheckModelParts(const GraphConfig& config, Verd
 // to end line; fills measured's posesync_gflops, per_sample and peak_gb.
 void ReportStages(const nlohmann::json& latency, const ChildResult& ran, const std::vector<PartCheck>& checks,
                   Measured* measured) {
-  const double wall_s = Number(latency, "wall_us") / 1e6;
-  const int64_t done = static_cast<int64_t>(Number(latency, "samples_done"));
+  const double wall_s = LatencyNumber(latency, "wall_us") / 1e6;
+  const int64_t done = static_cast<int64_t>(LatencyNumber(latency, "samples_done"));
   std::cout << "\n   per stage (the graph's run):\n";
   std::printf("   %-16s %6s %12s %10s %10s %12s\n", "stage", "calls", "ms per call", "GMAC", "GFLOP/s", "of matmul");
   for (const auto& node : latency["node"]) {
     const std::string name = node.value("name", "");
-    const double count = Number(node["service"], "count");
-    const double mean_ms = Number(node["service"], "mean_us") / 1e3;
+    const double count = LatencyNumber(node["service"], "count");
+    const double mean_ms = LatencyNumber(node["service"], "mean_us") / 1e3;
     const auto check = std::find_if(checks.begin(), checks.end(), [&](const PartCheck& c) { return c.node == name; });
     if (check == checks.end()) {
       std::printf("   %-16s %6.0f %12.1f\n", name.c_str(), count, mean_ms);
@@ -393,7 +337,7 @@ int Main(const Args& args) {
 
   ChildResult ran;
   nlohmann::json latency;
-  if (!RunPaperGraph(args, &ran, &latency)) return 2;
+  if (!RunPaperGraph(args.Run(), &ran, &latency)) return 2;
 
   Verdicts verdicts;
   StatusOr<std::vector<PartCheck>> checks = CheckModelParts(graph.config, &verdicts);
@@ -446,8 +390,13 @@ int main(int argc, char** argv) {
       args.graph = value();
     } else if (a == "--threads") {
       args.threads = std::atoi(value().c_str());
+    } else if (a == "--device") {
+      args.device = value();
+    } else if (a == "--precision") {
+      args.precision = value();
     } else {
-      std::cerr << "tbp_bench_paper: unknown option " << a << " (--samples N --work DIR --graph G --threads T)\n";
+      std::cerr << "tbp_bench_paper: unknown option " << a
+                << " (--samples N --work DIR --graph G --threads T --device D --precision P)\n";
       return 2;
     }
   }
@@ -458,6 +407,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
+    if (args.device != "cpu" || args.precision != "fp32") return tbp::bench::RunPaperGraphOnDevice(args.Run());
     return tbp::bench::Main(args);
   } catch (const std::exception& e) {  // a malformed latency.json, an unwritable --work, ...
     std::cerr << "tbp_bench_paper: " << e.what() << "\n";

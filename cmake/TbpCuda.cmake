@@ -93,6 +93,18 @@ macro(tbp_cuda_after_torch)
   set_property(TARGET torch APPEND PROPERTY INTERFACE_LINK_LIBRARIES ${tbp_torch_extra_libraries})
   set_property(TARGET OpenMP::OpenMP_CXX PROPERTY INTERFACE_LINK_LIBRARIES "${TBP_CUDA_TORCH_DIR}/lib/libgomp.so.1"
                                                                             Threads::Threads)
+  # The wheel's libtorch*.so link libstdc++ statically and export its symbols (std::filesystem,
+  # std::string, ...), without naming libstdc++.so.6 among their dependencies. A binary's own
+  # dependencies come before libstdc++.so.6 in the loader's search order, so the tree's calls
+  # would bind to those copies, which are not whole (std::filesystem::remove_all jumps to
+  # address 0). Every binary of the tree therefore names libstdc++.so.6 first: all of the
+  # process's std:: calls, LibTorch's too, reach Debian's one library.
+  # The wheel's libtorch_cuda.so is linked as a linker flag, which the install RPATH does not
+  # follow: an installed CUDA build finds LibTorch in the wheel it was built against.
+  list(APPEND CMAKE_INSTALL_RPATH "${TBP_CUDA_TORCH_DIR}/lib")
+  foreach(kind EXE SHARED MODULE)
+    string(APPEND CMAKE_${kind}_LINKER_FLAGS " -Wl,--push-state,--no-as-needed -lstdc++ -Wl,--pop-state")
+  endforeach()
   message(STATUS "TBP_CUDA: LibTorch ${Torch_VERSION} (${TBP_CUDA_TORCH_DIR}), CUDA ${CUDAToolkit_VERSION}, "
                  "architectures ${CMAKE_CUDA_ARCHITECTURES}")
 endmacro()

@@ -41,6 +41,7 @@ add_library(tbp_core SHARED
   node.cc
   graph_builder.cc
   device.cc
+  device_transfer.cc
   port_type_check.cc
   graph_runtime.cc
   flow_wiring.cc
@@ -61,4 +62,4 @@ target_link_libraries(tbp_core PUBLIC tbp_config tbp_util torch TBB::tbb protobu
 tbp_use_pch(tbp_core)
 add_subdirectory(distributed)
 # What CI compiles of the CUDA configuration (cmake/TbpCuda.cmake).
-tbp_cuda_check_sources(device.cc caching_cpu_allocator.cc)
+tbp_cuda_check_sources(device.cc device_transfer.cc caching_cpu_allocator.cc torch_guard.cc)

@@ -111,6 +111,14 @@ class NodeContract {
     return *this;
   }
 
+  // The node moves the model tensors of input `tag` to the run's device itself, so in a GPU run
+  // they may arrive on the host (the backbone's decoded images); every other input's model
+  // tensors must already be on the device (core/input_tensor.h, CheckInputTensors).
+  NodeContract& UploadsInput(std::string tag) {
+    uploaded_inputs_.push_back(std::move(tag));
+    return *this;
+  }
+
   const std::string& doc() const { return doc_; }
   const std::vector<PortSpec>& inputs() const { return inputs_; }
   const std::vector<PortSpec>& outputs() const { return outputs_; }
@@ -121,6 +129,12 @@ class NodeContract {
   int max_concurrency() const { return max_concurrency_; }
   bool ordered() const { return ordered_; }
   bool gathers_parts() const { return gathers_parts_; }
+  bool uploads_input(const std::string& tag) const {
+    for (const std::string& t : uploaded_inputs_) {
+      if (t == tag) return true;
+    }
+    return false;
+  }
   // A node with no inputs is a source: the runtime calls its Process until it stops.
   bool is_source() const { return inputs_.empty(); }
   bool is_sink() const { return outputs_.empty(); }
@@ -150,6 +164,7 @@ class NodeContract {
   int max_concurrency_ = kSerial;
   bool ordered_ = false;
   bool gathers_parts_ = false;
+  std::vector<std::string> uploaded_inputs_;
   ContractBindingFn binding_;
 };
 

@@ -56,4 +56,9 @@ StatusOr<c10::Device> ResolveDevice(const std::string& text) {
   return ResolveCudaDevice(text, m[2].matched ? std::stoi(m[2].str()) : 0);
 }
 
+c10::Device RunDevice(const RunParams& params) {
+  const std::string text = params.Get(kRunDeviceParam);
+  return text.empty() ? c10::Device(c10::DeviceType::CPU) : c10::Device(text);
+}
+
 }  // namespace tbp

@@ -8,6 +8,7 @@
 
 #include <string>
 
+#include "core/node.h"
 #include "core/status.h"
 
 namespace tbp {
@@ -22,5 +23,13 @@ bool BuildHasCuda();
 //     is honoured: N counts the visible devices, as LibTorch does).
 // "cuda" means the first visible device.
 StatusOr<c10::Device> ResolveDevice(const std::string& text);
+
+// The RunParams key that carries a run's resolved device ("cpu", "cuda:0") to every node's
+// Open: the runtime and the trainer set it from executor.device.
+inline constexpr const char* kRunDeviceParam = "device";
+
+// The device of the run `params` belong to; the CPU when the key is unset (a node that a test
+// opens by hand). The text was resolved before it was set, so it is not checked again.
+c10::Device RunDevice(const RunParams& params);
 
 }  // namespace tbp

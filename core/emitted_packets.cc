@@ -1,5 +1,6 @@
 #include "core/emitted_packets.h"
 
+#include <algorithm>
 #include <memory>
 #include <string>
 
@@ -33,6 +34,22 @@ Status StampEmitted(const NodeContract& contract, const PacketMeta& meta, PortPa
     }
   }
   return OkStatus();
+}
+
+void PromoteReducedFloats(PortPackets* ports) {
+  auto reduced = [](const NamedTensor& t) {
+    return t.tensor.defined() && (t.tensor.scalar_type() == at::kBFloat16 || t.tensor.scalar_type() == at::kHalf);
+  };
+  for (std::vector<PacketPtr>& packets : *ports) {
+    for (PacketPtr& packet : packets) {
+      if (std::none_of(packet->tensors.begin(), packet->tensors.end(), reduced)) continue;
+      auto copy = std::make_shared<Packet>(*packet);
+      for (NamedTensor& t : copy->tensors) {
+        if (reduced(t)) t.tensor = t.tensor.to(at::kFloat);
+      }
+      packet = std::move(copy);
+    }
+  }
 }
 
 PortPackets FailurePackets(size_t num_outputs, const PacketMeta& meta, const PacketFailure& failure) {

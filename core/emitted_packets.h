@@ -19,6 +19,11 @@ using PortPackets = std::vector<std::vector<PacketPtr>>;  // per output port
 // so is kept; any other is replaced by a shallow copy (its tensors are shared).
 Status StampEmitted(const NodeContract& contract, const PacketMeta& meta, PortPackets* ports);
 
+// Under reduced precision (executor.precision BF16, autocast): every bfloat16 or float16 tensor a
+// node emitted, back in float32, so that what crosses an edge has the graph's compute dtype and
+// the heads' outputs, the sinks and the files stay float32 (a packet without one is kept).
+void PromoteReducedFloats(PortPackets* ports);
+
 // One packet on each of num_outputs ports that carries `failure` for the sample `meta`.
 PortPackets FailurePackets(size_t num_outputs, const PacketMeta& meta, const PacketFailure& failure);
 

@@ -284,7 +284,8 @@ void ConnectStreams(std::vector<BuiltNode>* nodes_ptr, std::vector<std::string>*
 }
 
 // The executor's numbers: thread counts 0 (automatic) or more, at least one sample in flight.
-// Refused rather than clamped, so that a typo cannot silently change how a run is scheduled.
+// Refused rather than clamped, so that a typo cannot silently change how a run is scheduled;
+// the device must resolve, and BF16 needs a CUDA device.
 void CheckExecutor(const ExecutorConfig& e, std::vector<std::string>* problems) {
   if (e.num_threads() < 0)
     problems->push_back(StrCat() << "executor.num_threads must be >= 0 (0 = all cores), got " << e.num_threads());
@@ -295,12 +296,13 @@ void CheckExecutor(const ExecutorConfig& e, std::vector<std::string>* problems) 
   if (e.max_in_flight() < 1) {
     problems->push_back(StrCat() << "executor.max_in_flight must be at least 1, got " << e.max_in_flight());
   }
-  if (StatusOr<c10::Device> device = ResolveDevice(e.device()); !device.ok()) {
+  StatusOr<c10::Device> device = ResolveDevice(e.device());
+  if (!device.ok()) {
     problems->push_back(device.status().message());
-  } else if (device->is_cuda()) {
-    // Refused rather than run on the CPU under a GPU's name.
-    problems->push_back("executor.device '" + e.device() +
-                        "': the graph's nodes do not place their work on a GPU yet (docs/gpu.md, what is not done)");
+  } else if (e.precision() == BF16 && !device->is_cuda()) {
+    // Refused rather than run in FP32 under BF16's name, or emulated at a fraction of FP32's speed.
+    problems->push_back("executor.precision BF16 runs on a CUDA device only (executor.device '" + e.device() +
+                        "'): the CPU's BF16 path is not built (docs/gpu.md, Precision)");
   }
 }
 

@@ -5,6 +5,8 @@
 #include <google/protobuf/io/tokenizer.h>
 #include <google/protobuf/text_format.h>
 
+#include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -457,6 +459,15 @@ StatusOr<GraphConfig> ResolveGraph(const GraphSources& sources) {
   }
   for (const auto& set : sources.sets) TBP_RETURN_IF_ERROR(ApplySet(&config, set));
   if (!sources.device.empty()) config.mutable_executor()->set_device(sources.device);
+  if (!sources.precision.empty()) {
+    std::string name = sources.precision;
+    std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::toupper(c); });
+    Precision precision;
+    if (!Precision_Parse(name, &precision)) {
+      return InvalidArgumentError("--precision '" + sources.precision + "': expected FP32 or BF16");
+    }
+    config.mutable_executor()->set_precision(precision);
+  }
   // 3. Record resolved plugin paths so the written config reproduces the run.
   config.clear_plugin();
   for (const auto& p : resolved_plugins) {

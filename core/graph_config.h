@@ -44,6 +44,8 @@ struct GraphSources {
   std::vector<std::string> sets;
   // `--device`: executor.device, applied after the sets (empty = the config's own).
   std::string device;
+  // `--precision`: executor.precision ("fp32" or "bf16", either case), after the sets too.
+  std::string precision;
   // Extra directories to look for plugins in (after each config's own directory).
   std::vector<std::string> plugin_dirs;
 };

@@ -1,5 +1,6 @@
 #include "core/graph_runtime.h"
 
+#include <ATen/Context.h>
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
@@ -8,6 +9,8 @@
 #include <mutex>
 #include <thread>
 
+#include "core/device.h"
+#include "core/device_transfer.h"
 #include "core/emitted_packets.h"
 #include "core/flow_edges.h"
 #include "core/flow_wiring.h"
@@ -99,6 +102,7 @@ class Execution {
   // Inside the arena: the run's status (Open's failure, the first error under CANCEL, a
   // stall, or Close's failure, in that order).
   Status OpenRunClose() {
+    TBP_RETURN_IF_ERROR(PlaceRun());
     TBP_RETURN_IF_ERROR(OpenAll());
     if (hooks_.on_start) hooks_.on_start(instances_[graph_.source]->SizeHint());
     const int64_t start = SteadyNowNs();
@@ -162,7 +166,31 @@ class Execution {
     result->profile.set_num_threads(num_threads_);
     result->profile.set_intra_op_threads(intra_op_threads_);
     result->profile.set_max_in_flight(max_in_flight_);
+    result->profile.set_device(device_.str());
+    result->profile.set_precision(Precision_Name(exec_.precision()));
+    if (device_.is_cuda()) result->profile.set_peak_device_memory_bytes(PeakDeviceMemoryBytes(device_));
     if (graph_.config.profiler().trace()) result->trace_json = profiler_.TraceJson();
+  }
+
+  // The run's device, resolved again (BuildGraph checked the text; the GPUs a process sees
+  // cannot change in between, but a graph may be run long after it was built) and handed to
+  // every node's Open through the run's parameters.
+  Status PlaceRun() {
+    TBP_ASSIGN_OR_RETURN(device_, ResolveDevice(exec_.device()));
+    params_.values[kRunDeviceParam] = device_.str();
+    // A node's latency on a GPU is its kernels', not their launches': the profiler waits for
+    // the device after each Process (docs/engine.md, "Latency on a GPU").
+    synchronize_after_process_ = device_.is_cuda() && graph_.config.profiler().enabled();
+    // BuildGraph refuses BF16 anywhere but on a CUDA device.
+    autocast_ = device_.is_cuda() && exec_.precision() == BF16;
+    if (device_.is_cuda()) ResetPeakDeviceMemory(device_);
+    // On a GPU, deterministic also means cuDNN's deterministic algorithms, picked without
+    // autotuning (process-wide settings; docs/gpu.md says what stays non-deterministic).
+    if (device_.is_cuda() && exec_.deterministic()) {
+      at::globalContext().setDeterministicCuDNN(true);
+      at::globalContext().setBenchmarkCuDNN(false);
+    }
+    return OkStatus();
   }
 
   Status OpenAll() {
@@ -323,7 +351,7 @@ class Execution {
       for (size_t p = 0; p < bundle.size(); ++p) per_port[p].push_back(bundle[p].packet);
     }
     // The node reads what its ports declare without checking it again.
-    TBP_RETURN_IF_ERROR(CheckInputTensors(b.contract, b.input_types, per_port, kExecutorComputeDtype));
+    TBP_RETURN_IF_ERROR(CheckInputTensors(b.contract, b.input_types, per_port, kExecutorComputeDtype, device_));
     if (b.contract.gathers_parts()) {
       ctx = std::make_unique<ProcessContext>(&b.name, &b.contract, std::move(per_port), meta);
     } else {
@@ -331,8 +359,11 @@ class Execution {
       for (const std::vector<PacketPtr>& port : per_port) inputs.push_back(port.front());
       ctx = std::make_unique<ProcessContext>(&b.name, &b.contract, std::move(inputs), meta);
     }
-    TBP_RETURN_IF_ERROR(RunGuarded(Label(i) + " Process", exec_.inference_mode(), intra_op_threads_,
-                                   [&] { return instances_[i]->Process(*ctx); }));
+    TBP_RETURN_IF_ERROR(RunGuarded(
+        Label(i) + " Process", exec_.inference_mode(), intra_op_threads_, [&] { return instances_[i]->Process(*ctx); },
+        autocast_));
+    if (autocast_) PromoteReducedFloats(&ctx->emitted());
+    if (synchronize_after_process_) SynchronizeDevice(device_);
     TBP_RETURN_IF_ERROR(StampEmitted(b.contract, meta, &ctx->emitted()));
     *outputs = std::move(ctx->emitted());
     return OkStatus();
@@ -394,10 +425,13 @@ class Execution {
   }
 
   const ValidatedGraph& graph_;
-  const RunParams& params_;
+  RunParams params_;  // the caller's, with the run's device (PlaceRun)
   const RunHooks& hooks_;
   const ExecutorConfig& exec_;
   int num_threads_ = 1, max_in_flight_ = 1, intra_op_threads_ = 1;
+  c10::Device device_{c10::DeviceType::CPU};
+  bool synchronize_after_process_ = false;
+  bool autocast_ = false;  // executor.precision BF16 on a CUDA device
   SampleCompletion completion_;
   Profiler profiler_;
   std::vector<int> is_sink_;

@@ -52,6 +52,16 @@ StatusOr<at::Tensor> InputTensor(const Packet& packet, const std::string& port, 
 
 namespace {
 
+// A model tensor on the wrong device (CheckInputTensors); `device` is unset on an input whose
+// node uploads what it reads.
+Status CheckPlacement(const at::Tensor& t, const std::string& port, const TensorType& type,
+                      const std::optional<c10::Device>& device) {
+  if (!device || type.dtype != kComputeDtype || t.device() == *device) return OkStatus();
+  return FailedPreconditionError(StrCat() << "input " << port << ": tensor '" << type.name << "' is a model tensor on "
+                                          << t.device() << ", the run's device is " << *device
+                                          << " (a node before this one moved it off the device)");
+}
+
 // One present tensor against its type; `sizes` holds the sizes the call's free symbols took
 // so far. With `leading`, the type describes the tensor's last dims (a batch's leading axes).
 Status CheckShape(const at::Tensor& t, const std::string& port, const TensorType& type,
@@ -83,20 +93,29 @@ Status CheckShape(const at::Tensor& t, const std::string& port, const TensorType
 // one that is not optional.
 template <typename Find, typename Missing>
 Status CheckPort(const std::string& port, const PortTensors& types, const Find& find, const Missing& missing,
-                 const std::string& compute_dtype, bool leading, std::map<std::string, int64_t>* sizes) {
+                 const std::string& compute_dtype, const std::optional<c10::Device>& device, bool leading,
+                 std::map<std::string, int64_t>* sizes) {
   for (const TensorType& type : types.tensors) {
     const at::Tensor* t = find(type.name);
     if (t == nullptr && type.optional) continue;
     if (t == nullptr) return missing(type.name);
     TBP_RETURN_IF_ERROR(CheckShape(*t, port, type, compute_dtype, leading, sizes));
+    TBP_RETURN_IF_ERROR(CheckPlacement(*t, port, type, device));
   }
   return OkStatus();
+}
+
+// Where port `p`'s model tensors must be: the run's device, or anywhere on an uploading input.
+std::optional<c10::Device> PortDevice(const NodeContract& contract, size_t p, c10::Device compute_device) {
+  if (contract.uploads_input(contract.inputs()[p].tag)) return std::nullopt;
+  return compute_device;
 }
 
 }  // namespace
 
 Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
-                         const std::vector<std::vector<PacketPtr>>& packets, const std::string& compute_dtype) {
+                         const std::vector<std::vector<PacketPtr>>& packets, const std::string& compute_dtype,
+                         c10::Device compute_device) {
   std::map<std::string, int64_t> sizes;
   for (size_t p = 0; p < types.size() && p < packets.size(); ++p) {
     const std::string& port = contract.inputs()[p].tag;
@@ -108,7 +127,8 @@ Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTen
       auto missing = [&](const std::string& name) {
         return Status(packet->Get(name).status()).WithPrefix("input " + port);
       };
-      TBP_RETURN_IF_ERROR(CheckPort(port, types[p], find, missing, compute_dtype, /*leading=*/false, &sizes));
+      TBP_RETURN_IF_ERROR(CheckPort(port, types[p], find, missing, compute_dtype,
+                                    PortDevice(contract, p, compute_device), /*leading=*/false, &sizes));
     }
   }
   return OkStatus();
@@ -116,7 +136,7 @@ Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTen
 
 Status CheckBatchTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
                          const std::vector<std::map<std::string, at::Tensor>>& batches,
-                         const std::string& compute_dtype) {
+                         const std::string& compute_dtype, c10::Device compute_device) {
   std::map<std::string, int64_t> sizes;
   for (size_t p = 0; p < types.size() && p < batches.size(); ++p) {
     const std::string& port = contract.inputs()[p].tag;
@@ -133,7 +153,8 @@ Status CheckBatchTensors(const NodeContract& contract, const std::vector<PortTen
       return InvalidArgumentError(StrCat()
                                   << "input " << port << " has no tensor '" << name << "' (has: " << have << ")");
     };
-    TBP_RETURN_IF_ERROR(CheckPort(port, types[p], find, missing, compute_dtype, /*leading=*/true, &sizes));
+    TBP_RETURN_IF_ERROR(CheckPort(port, types[p], find, missing, compute_dtype, PortDevice(contract, p, compute_device),
+                                  /*leading=*/true, &sizes));
   }
   return OkStatus();
 }

@@ -53,8 +53,15 @@ StatusOr<at::Tensor> InputTensor(const Packet& packet, const std::string& port, 
 // has among the call's tensors, so the ports' X and Y must agree. The runtime runs this before
 // Process, so a node reads what its contract declares without checking it again. Messages as
 // InputTensor's: "input MAP: tensor 'hdmap' must be float32 [n_map, 7, 5], got Float [2, 6, 5]".
+//
+// Model tensors (the "compute" ones) must also be on `compute_device`, the run's device, except
+// on an input the contract lets take them from the host (NodeContract::UploadsInput): a model
+// tensor that reaches the host between two model nodes in a GPU run costs two copies a sample,
+// so it fails the sample: "input BEV: tensor 'bev' is a model tensor on cpu, the run's device is
+// cuda:0 (a node before this one moved it off the device)".
 Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
-                         const std::vector<std::vector<PacketPtr>>& packets, const std::string& compute_dtype);
+                         const std::vector<std::vector<PacketPtr>>& packets, const std::string& compute_dtype,
+                         c10::Device compute_device = c10::Device(c10::DeviceType::CPU));
 
 // The same check on the batched tensors of `tbp train`'s model path (model/batched_node.h):
 // a declared tensor's last dims are its port's, after any leading axes (batch, window frame,
@@ -63,6 +70,7 @@ Status CheckInputTensors(const NodeContract& contract, const std::vector<PortTen
 // 3]". The trainer runs it before each node's ForwardBatch.
 Status CheckBatchTensors(const NodeContract& contract, const std::vector<PortTensors>& types,
                          const std::vector<std::map<std::string, at::Tensor>>& batches,
-                         const std::string& compute_dtype);
+                         const std::string& compute_dtype,
+                         c10::Device compute_device = c10::Device(c10::DeviceType::CPU));
 
 }  // namespace tbp

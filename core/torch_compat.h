@@ -5,6 +5,7 @@
 // (scripts/cuda_units.py), so a branch only 2.11 reads is compiled by CI.
 #pragma once
 
+#include <ATen/autocast_mode.h>
 #include <c10/core/Allocator.h>
 #include <torch/version.h>
 
@@ -26,6 +27,44 @@ class Allocator : public c10::Allocator {
 #else
   c10::DataPtr allocate(size_t n) const final { return AllocateBytes(n); }
 #endif
+};
+
+// LibTorch's CUDA autocast in bfloat16 on the calling thread while alive, entered and left as
+// Python's torch.autocast("cuda", torch.bfloat16) does (the weight-cast cache is cleared when
+// the outermost one ends). 1.13 names the CUDA switches set_enabled/set_autocast_gpu_dtype; 2.x
+// takes the device type. Autocast is per thread: make one inside each task body.
+class CudaBf16Autocast {
+ public:
+  CudaBf16Autocast() {
+#if TORCH_VERSION_MAJOR >= 2
+    was_enabled_ = at::autocast::is_autocast_enabled(at::kCUDA);
+    was_dtype_ = at::autocast::get_autocast_dtype(at::kCUDA);
+    at::autocast::set_autocast_enabled(at::kCUDA, true);
+    at::autocast::set_autocast_dtype(at::kCUDA, at::kBFloat16);
+#else
+    was_enabled_ = at::autocast::is_enabled();
+    was_dtype_ = at::autocast::get_autocast_gpu_dtype();
+    at::autocast::set_enabled(true);
+    at::autocast::set_autocast_gpu_dtype(at::kBFloat16);
+#endif
+    at::autocast::increment_nesting();
+  }
+  ~CudaBf16Autocast() {
+    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
+#if TORCH_VERSION_MAJOR >= 2
+    at::autocast::set_autocast_enabled(at::kCUDA, was_enabled_);
+    at::autocast::set_autocast_dtype(at::kCUDA, was_dtype_);
+#else
+    at::autocast::set_enabled(was_enabled_);
+    at::autocast::set_autocast_gpu_dtype(was_dtype_);
+#endif
+  }
+  CudaBf16Autocast(const CudaBf16Autocast&) = delete;
+  CudaBf16Autocast& operator=(const CudaBf16Autocast&) = delete;
+
+ private:
+  bool was_enabled_ = false;
+  at::ScalarType was_dtype_ = at::kHalf;
 };
 
 }  // namespace tbp::compat

@@ -9,6 +9,11 @@
 //   Loading  LoadCheckpointPart copies the "<part>." tensors into the module, or nothing:
 //            every missing, unexpected or mis-shaped tensor of that part is named, and so is
 //            every key whose prefix is no known part. Errors start with the file's path.
+//   Devices  the file holds host tensors whichever device the modules are on (a checkpoint a
+//            GPU run wrote loads on a CPU, and back); loading copies into the module's own
+//            parameters and buffers wherever they live (LoadStateDict: copy_ under
+//            NoGradGuard), so a module on a GPU stays there with its tensors' identities, which
+//            an optimiser holding them relies on.
 #pragma once
 
 #include <torch/torch.h>

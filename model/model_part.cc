@@ -6,6 +6,7 @@
 #include <iostream>
 #include <mutex>
 
+#include "core/device.h"
 #include "model/checkpoint.h"
 
 namespace tbp::model {
@@ -99,6 +100,8 @@ Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, c
     }
   }
   module.eval();
+  // Loaded on the host, then moved: a checkpoint holds host tensors whichever device wrote it.
+  if (const c10::Device device = RunDevice(ctx.params()); !device.is_cpu()) module.to(device);
   return OkStatus();
 }
 

@@ -17,7 +17,7 @@
 //   Loading    PrepareModelPart (for a node's Open): build seeded; with the run's
 //              --checkpoint load the part's tensors from it (the rules of
 //              model/checkpoint.h), else log that the weights are seeded. The module is returned in
-//              eval mode.
+//              eval mode, on the run's device (core/device.h, RunDevice).
 #pragma once
 
 #include <torch/torch.h>
@@ -90,7 +90,8 @@ StatusOr<ModulePtr> BuildSeededPart(const ModelPartInfo& info, const google::pro
 Status RunSeeded(const std::string& part, int64_t seed, const std::function<Status()>& build);
 
 // The loading half of PrepareModelPart: from the run's `checkpoint` parameter when set (errors
-// name the node and the file), else a log line that the weights are seeded; then eval mode.
+// name the node and the file), else a log line that the weights are seeded; then eval mode, and
+// the module moved to the run's device.
 Status LoadPartOrKeepSeeded(const OpenContext& ctx, torch::nn::Module& module, const std::string& part, int64_t seed);
 
 // For a node's Open: the registered part of `node_type`, seeded with `seed`, loaded from the

@@ -21,6 +21,8 @@ Rules:
   8. Every .cu file, and every .cc file with a TBP_WITH_CUDA branch or core/torch_compat.h, is
      in the CUDA compile check: named by tbp_cuda_check_sources() in its folder's CMakeLists.txt
      (scripts/cuda_units.py).
+  9. In model/ and plugins/, every torch factory call (torch::zeros, at::arange, ...) names its
+     options or device, or is marked `// host: why` (scripts/device_factories.py).
 tests/ and examples/ may include anything and are not measured.
 """
 import os
@@ -28,6 +30,7 @@ import re
 import sys
 
 import cuda_units
+import device_factories
 import link_ranks
 import unit_sizes
 
@@ -159,6 +162,9 @@ def main():
 
     # 8. The CUDA configuration's own code is compiled by CI.
     problems += cuda_units.unchecked_cuda_units(root, files)
+
+    # 9. The model's tensors are made on their input's device.
+    problems += device_factories.host_factory_calls(root, files)
 
     # 5. Units a reader can hold.
     problems += unit_sizes.long_files(root, files)

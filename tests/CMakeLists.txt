@@ -16,6 +16,7 @@ add_executable(tbp_core_tests
   core/graph_runtime_test.cc
   core/graph_config_test.cc
   core/device_test.cc
+  core/placement_test.cc
   core/port_types_test.cc
   core/plugin_registry_test.cc
   core/tensor_codec_test.cc
@@ -93,12 +94,20 @@ add_subdirectory(distributed)
 add_subdirectory(tools)
 add_subdirectory(constants)
 add_subdirectory(pinned)
+# The model on a GPU against the CPU: CUDA configuration only, run on a GPU machine.
+if(TBP_CUDA)
+  add_subdirectory(gpu)
+endif()
 
 # The SDK: install into a scratch prefix, build examples/temporal_plugin against it, run it.
-add_test(NAME tbp_sdk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_test.sh
-         ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sdk_test)
-set_tests_properties(tbp_sdk PROPERTIES TIMEOUT 900)
-# A weighted node from outside the tree (examples/bev_node): installed, built, trained, evaluated.
-add_test(NAME tbp_sdk_bev_node COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/bev_node_test.sh
-         ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sdk_bev_node_test)
-set_tests_properties(tbp_sdk_bev_node PROPERTIES TIMEOUT 900)
+# The SDK is the default configuration's (docs/sdk.md); the CUDA configuration's install runs,
+# but its package does not yet give out-of-tree plugins the wheel's LibTorch (docs/gpu.md).
+if(NOT TBP_CUDA)
+  add_test(NAME tbp_sdk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/sdk_test.sh
+           ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sdk_test)
+  set_tests_properties(tbp_sdk PROPERTIES TIMEOUT 900)
+  # A weighted node from outside the tree (examples/bev_node): installed, built, trained, evaluated.
+  add_test(NAME tbp_sdk_bev_node COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk/bev_node_test.sh
+           ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sdk_bev_node_test)
+  set_tests_properties(tbp_sdk_bev_node PROPERTIES TIMEOUT 900)
+endif()

@@ -3,8 +3,10 @@
 # nodes: `tbp train` and `tbp ablate` call it.
 tbp_generate_protos(TBP_TRAIN_PROTO_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/train_options.proto)
 add_library(tbp_train SHARED
+  batch_device.cc
   batch_loader.cc
   batch_losses.cc
+  host_archive.cc
   losses.cc
   rank_sync.cc
   trainable_model.cc

@@ -6,10 +6,12 @@
 #include <map>
 #include <set>
 
+#include "core/device.h"
 #include "core/graph_builder.h"
 #include "core/input_tensor.h"
 #include "core/node_lookup.h"
 #include "core/port_type_check.h"
+#include "core/torch_guard.h"
 #include "data/images/image_ops.h"
 #include "geometry/bev_grid_options.h"
 #include "model/batched_node.h"
@@ -76,16 +78,25 @@ StatusOr<std::vector<int>> ModelPath(const ValidatedGraph& graph, int from) {
 TrainableModel::~TrainableModel() = default;
 
 StatusOr<std::unique_ptr<TrainableModel>> TrainableModel::Create(const GraphConfig& config,
-                                                                 const std::string& checkpoint) {
+                                                                 const std::string& checkpoint,
+                                                                 std::optional<c10::Device> device) {
   std::unique_ptr<TrainableModel> model(new TrainableModel());
-  TBP_RETURN_IF_ERROR(model->OpenPath(config, checkpoint));
+  TBP_RETURN_IF_ERROR(model->OpenPath(config, checkpoint, device));
   model->Train(true);
   return model;
 }
 
-Status TrainableModel::OpenPath(const GraphConfig& config, const std::string& checkpoint) {
+Status TrainableModel::OpenPath(const GraphConfig& config, const std::string& checkpoint,
+                                std::optional<c10::Device> device) {
   stages::LinkBuiltinStages();  // a graph of built-in nodes builds whoever calls (no set-up needed)
   TBP_ASSIGN_OR_RETURN(const ValidatedGraph graph, BuildGraph(config));
+  if (device) {
+    device_ = *device;
+  } else {
+    TBP_ASSIGN_OR_RETURN(device_, ResolveDevice(config.executor().device()));  // BuildGraph checked it
+  }
+  params_.values[kRunDeviceParam] = device_.str();
+  autocast_ = device_.is_cuda() && config.executor().precision() == BF16;  // BuildGraph refuses it elsewhere
   TBP_ASSIGN_OR_RETURN(const ImageDecodeOptions* decode,
                        TheNodeWithOptions<ImageDecodeOptions>(graph, "image decoder", "training"));
   spec_.image_height = decode->height();
@@ -179,6 +190,29 @@ Status TrainableModel::Load(const std::string& checkpoint) {
   return OkStatus();
 }
 
+namespace {
+
+// One node's batched forward, under autocast in BF16 (executor.precision) with what it returns
+// back in float32, as the graph's runtime runs a node's Process: the losses see float32.
+StatusOr<std::vector<model::TensorBatch>> ForwardNode(model::BatchedNode& node,
+                                                      const std::vector<model::TensorBatch>& inputs,
+                                                      const model::BatchContext& context, bool autocast) {
+  if (!autocast) return node.ForwardBatch(inputs, context);
+  StatusOr<std::vector<model::TensorBatch>> outputs = [&] {
+    const Bf16AutocastScope bf16(true);
+    return node.ForwardBatch(inputs, context);
+  }();
+  if (!outputs.ok()) return outputs;
+  for (model::TensorBatch& batch : *outputs) {
+    for (auto& [name, tensor] : batch) {
+      if (tensor.scalar_type() == at::kBFloat16 || tensor.scalar_type() == at::kHalf) tensor = tensor.to(at::kFloat);
+    }
+  }
+  return outputs;
+}
+
+}  // namespace
+
 ModelOutputs TrainableModel::Forward(const ModelInputs& in) {
   TORCH_CHECK(in.images.dim() == 6 && in.images.size(1) == spec_.frames, "TrainableModel: images must be [B, ",
               spec_.frames, ", N, 3, H, W], got ", in.images.sizes());
@@ -192,9 +226,9 @@ ModelOutputs TrainableModel::Forward(const ModelInputs& in) {
   for (PathNode& p : path_) {
     std::vector<model::TensorBatch> inputs;
     for (const std::string& stream : p.input_streams) inputs.push_back(streams.at(stream));
-    const Status typed = CheckBatchTensors(p.contract, p.input_types, inputs, kExecutorComputeDtype);
+    const Status typed = CheckBatchTensors(p.contract, p.input_types, inputs, kExecutorComputeDtype, device_);
     TORCH_CHECK(typed.ok(), "node '", p.name, "' (", p.type, "): ", typed.message());
-    StatusOr<std::vector<model::TensorBatch>> outputs = p.batched->ForwardBatch(inputs, context);
+    StatusOr<std::vector<model::TensorBatch>> outputs = ForwardNode(*p.batched, inputs, context, autocast_);
     TORCH_CHECK(outputs.ok(), "node '", p.name, "' (", p.type, "): ", outputs.status().message());
     TORCH_CHECK(outputs->size() == p.output_streams.size(), "node '", p.name, "' returned ", outputs->size(),
                 " batched outputs for its ", p.output_streams.size(), " output ports");

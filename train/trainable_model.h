@@ -19,12 +19,23 @@
 // What the data side must produce is read from the nodes' options by their type: the
 // decoder's image size (tbp.ImageDecodeOptions), the buffer's frames
 // (tbp.TemporalBufferOptions), the temporal model's future frames and grid.
+//
+// Device   the nodes open with the model's device in their RunParams (kRunDeviceParam), so
+//          every part's module is there after Open (model/model_part.h). Forward takes a
+//          batch wherever it lives: each node moves what it computes with to its module
+//          (the backbone uploads the images, the graph's nodes read poses on the host), and
+//          the model tensors between the nodes stay on the device, as the batch checks require.
+// Precision executor.precision BF16 (a CUDA device only): each node's forward under CUDA
+//          autocast in bfloat16, its outputs back in float32 (docs/gpu.md), so the losses and
+//          the master weights stay float32.
 #pragma once
 
+#include <c10/core/Device.h>
 #include <torch/torch.h>
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -66,14 +77,16 @@ class TrainableModel {
  public:
   // Errors: the graph's own (BuildGraph), a node of the path that does not open or has no
   // batched forward, a part owned twice. With `checkpoint`, every part loads from it as the
-  // nodes' Open loads a run's --checkpoint; else the weights are seeded.
-  static StatusOr<std::unique_ptr<TrainableModel>> Create(const GraphConfig& config,
-                                                          const std::string& checkpoint = "");
+  // nodes' Open loads a run's --checkpoint; else the weights are seeded. The model lives on
+  // `device` (the trainer's choice for its rank), else on the graph's executor.device.
+  static StatusOr<std::unique_ptr<TrainableModel>> Create(const GraphConfig& config, const std::string& checkpoint = "",
+                                                          std::optional<c10::Device> device = std::nullopt);
   ~TrainableModel();
 
   ModelOutputs Forward(const ModelInputs& inputs);
 
   const ModelSpec& spec() const { return spec_; }
+  c10::Device device() const { return device_; }
   void Train(bool on);
   // The backbone's parameters and all others (they get different learning rates).
   std::vector<torch::Tensor> BackboneParameters() const;
@@ -85,9 +98,11 @@ class TrainableModel {
  private:
   struct PathNode;
   TrainableModel() = default;
-  Status OpenPath(const GraphConfig& config, const std::string& checkpoint);
+  Status OpenPath(const GraphConfig& config, const std::string& checkpoint, std::optional<c10::Device> device);
 
   ModelSpec spec_;
+  c10::Device device_{c10::DeviceType::CPU};
+  bool autocast_ = false;  // executor.precision BF16 on a CUDA device
   RunParams params_;
   std::string input_stream_;                                     // the decoder's output: what ModelInputs fill
   std::vector<PathNode> path_;                                   // topological order

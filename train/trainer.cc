@@ -7,6 +7,7 @@
 #include "train/trainer.h"
 
 #include <c10/util/Exception.h>
+#include <torch/cuda.h>
 
 #include <algorithm>
 #include <chrono>
@@ -15,7 +16,10 @@
 #include <limits>
 #include <thread>
 
+#include "core/device.h"
+#include "core/distributed/rank_device.h"
 #include "core/distributed/sync_batch_norm.h"
+#include "train/batch_device.h"
 #include "train/batch_loader.h"
 #include "train/rank_sync.h"
 #include "train/seed_streams.h"
@@ -54,9 +58,11 @@ class TrainingRun {
   StatusOr<TrainSummary> Run();
 
  private:
-  // Setup, in order: options and out/, the model, the splits, the schedule, the optimiser.
+  // Setup, in order: options and out/, the device, the model, the splits, the schedule, the
+  // optimiser.
   Status Setup();
   Status ConfigureRun();
+  Status PlaceOnDevice();
   Status OpenModel();
   Status LoadSamples();
   void PlanSchedule();
@@ -84,6 +90,7 @@ class TrainingRun {
   const TrainSettings& s_;
   const TrainOptions& o_;
   std::shared_ptr<dist::Distributed> dist_;
+  c10::Device device_{c10::DeviceType::CPU};  // this rank's
   std::unique_ptr<TrainableModel> model_;
   LossWeighting weighting_{nullptr};
   std::unique_ptr<torch::optim::AdamW> optimizer_;
@@ -101,6 +108,7 @@ class TrainingRun {
 
 Status TrainingRun::Setup() {
   TBP_RETURN_IF_ERROR(ConfigureRun());
+  TBP_RETURN_IF_ERROR(PlaceOnDevice());
   TBP_RETURN_IF_ERROR(OpenModel());
   TBP_RETURN_IF_ERROR(LoadSamples());
   PlanSchedule();
@@ -126,13 +134,27 @@ Status TrainingRun::ConfigureRun() {
   return OkStatus();
 }
 
+Status TrainingRun::PlaceOnDevice() {
+  const std::string& text = s_.graph.executor().device();
+  const StatusOr<c10::Device> resolved = ResolveDevice(text);
+  // A device this build or machine cannot have: BuildGraph refuses the graph in OpenModel,
+  // naming it among the graph's problems, as `tbp run` does.
+  if (!resolved.ok()) return OkStatus();
+  const int64_t visible = resolved->is_cuda() ? static_cast<int64_t>(torch::cuda::device_count()) : 0;
+  TBP_ASSIGN_OR_RETURN(device_, dist::RankDevice(text, *resolved, dist_->environment(), visible));
+  dist::MakeDeviceCurrent(device_);
+  return dist_->BindDevice(device_);
+}
+
 Status TrainingRun::OpenModel() {
   // Across ranks only rank 0 reads the starting weights: the broadcast in Setup gives them to
   // all. The nodes open on them as `tbp run --checkpoint` does (else seeded, or torchvision's
   // where the graph's backbone names a file).
   const bool reads_init = !s_.init_checkpoint.empty() && !s_.resume && dist_->is_main();
-  TBP_ASSIGN_OR_RETURN(model_, TrainableModel::Create(s_.graph, reads_init ? s_.init_checkpoint : ""));
+  TBP_ASSIGN_OR_RETURN(model_, TrainableModel::Create(s_.graph, reads_init ? s_.init_checkpoint : "", device_));
   weighting_ = LossWeighting(o_.loss().uncertainty_weighting(), o_.loss().hdmap_weight());
+  // Before BuildOptimizer, which holds these very parameters.
+  if (!device_.is_cpu()) weighting_->to(device_);
   return OkStatus();
 }
 
@@ -195,6 +217,7 @@ Status TrainingRun::SaveState() {
 Status TrainingRun::ForwardLosses(const std::vector<TrainingExample>& examples, ForwardPass* pass) {
   torch::manual_seed(StepSeed(o_.seed(), step_, dist_->rank()));
   pass->batch = Collate(examples);
+  MoveBatchToDevice(&pass->batch, device_);
   TBP_RETURN_IF_ERROR(BroadcastBuffersFromRankZero(*dist_, *model_, o_.sync_batch_norm()));
   model_->Train(true);
   pass->outputs = model_->Forward(pass->batch.inputs);
@@ -269,6 +292,7 @@ Status TrainingRun::EndEpoch(int epoch) {
   r.epoch = epoch;
   r.step = step_;
   r.checkpoint = (out_ / "checkpoint.pt").string();
+  r.device = device_.str();
   if (!val_samples_.empty()) {
     // Validate the model rank 0 saved.
     TBP_RETURN_IF_ERROR(BroadcastBuffersFromRankZero(*dist_, *model_, o_.sync_batch_norm()));
@@ -297,6 +321,9 @@ StatusOr<bool> TrainingRun::AfterStep(int epoch) {
 }
 
 bool TrainingRun::TrainBatch(std::vector<TrainingExample>& batch, int epoch, Status* failure) {
+  // The loader hands batches over on its own threads, and a thread's current GPU is its own:
+  // what LibTorch makes without naming a device (pinned staging, contexts) goes to this rank's.
+  dist::MakeDeviceCurrent(device_);
   try {
     *failure = Step(batch, epoch);
     batch.clear();

@@ -27,6 +27,13 @@
 //              logs; a resumed run reads rank 0's train_state.pt and sends it to every rank.
 //              Before the first step the ranks compare hashes of the graph, the options and
 //              the split, and refuse to start when one differs, naming the rank.
+//   Device     the graph's executor.device; under torchrun "cuda" is each rank's own GPU,
+//              cuda:LOCAL_RANK (core/distributed/rank_device.h), made current, and the ranks'
+//              device collectives go through NCCL there (gradients, weights, batch-norm
+//              statistics), the host values' through Gloo (loss sums, counts, the state file).
+//              The model, the loss weighting and so the optimiser's state live on it; each
+//              batch's images and targets are moved there (train/batch_device.h); the .pt files
+//              hold host tensors whichever device wrote them, and load onto the model's device.
 //   Units      trainer.cc runs these as named steps; the loader is train/batch_loader.h, the
 //              seeds train/seed_streams.h, the collectives train/rank_sync.h, the .pt files
 //              train/training_state_io.h, the logs train/training_log.h, the losses
@@ -63,6 +70,7 @@ struct EpochRecord {
   int epoch = 0;  // 0-based, the epoch just finished
   int64_t step = 0;
   std::string checkpoint;  // the model checkpoint written at its end
+  std::string device;      // where this rank trains ("cpu", "cuda:1"): where its eval runs too
   bool has_validation = false;
   LossValues validation;
 };

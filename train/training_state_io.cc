@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "model/checkpoint.h"
+#include "train/host_archive.h"
 
 namespace tbp::train {
 namespace {
@@ -31,14 +32,15 @@ Status WriteAtomically(const std::string& path, const std::function<void(const s
 
 void WriteStateArchive(const std::string& tmp, const TrainingState& state, const RunShape& shape, int64_t step) {
   torch::serialize::OutputArchive archive;
+  // Host tensors whichever device trained (train/host_archive.h): the file resumes anywhere.
   for (const auto& [part, module] : state.model->Parts()) {
     torch::serialize::OutputArchive sub;
-    module->save(sub);
+    SaveModuleOnHost(*module, sub);
     archive.write("model." + part, sub);
   }
   torch::serialize::OutputArchive weights, optimizer;
-  (*state.weighting)->save(weights);
-  state.optimizer->save(optimizer);
+  SaveModuleOnHost(**state.weighting, weights);
+  SaveOptimizerOnHost(*state.optimizer, optimizer);
   archive.write("loss_weighting", weights);
   archive.write("optimizer", optimizer);
   archive.write("step", torch::tensor(step, torch::kLong));
@@ -113,7 +115,8 @@ StatusOr<int64_t> ResumeTrainingState(dist::Distributed& ranks, const fs::path& 
                 (bytes.empty() ? std::string("--resume: rank 0 sent no state") : bytes.substr(1)));
   try {
     torch::serialize::InputArchive archive;
-    archive.load_from(bytes.data() + 1, bytes.size() - 1);
+    // Onto the model's device, where the loss weighting and so the optimiser's state live too.
+    LoadArchiveOnto(archive, bytes.data() + 1, bytes.size() - 1, state.model->device());
     TBP_RETURN_IF_ERROR(CheckShape(archive, path, shape));
     LoadState(archive, state);
     return ReadInt(archive, "step");

@@ -2,7 +2,8 @@
 // model) and out/train_state.pt (model, loss weighting, optimiser, step and the run's shape),
 // each written to a temporary name and renamed, and train_state.pt read back on --resume by
 // rank 0 for every rank. Its own unit because the archive's keys and their order are the file
-// format: writing and reading sit side by side.
+// format: writing and reading sit side by side. Both files hold host tensors whichever device
+// trained, and the state loads onto the model's device (trainer.h "Device").
 #pragma once
 
 #include <torch/torch.h>

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 
+#include "core/distributed/rank_device.h"
+#include "train/batch_device.h"
 #include "train/batch_loader.h"
 #include "train/rank_sync.h"
 
@@ -21,9 +23,11 @@ StatusOr<LossValues> ValidationLoss(TrainableModel& model, const ExampleSource& 
   BatchLoading loading;
   loading.prefetch = std::max(1, options.prefetch());
   auto score = [&](std::vector<TrainingExample>& one, int /*epoch*/) {
+    dist::MakeDeviceCurrent(model.device());  // on the loader's thread (trainer.cc, TrainBatch)
     try {
       torch::NoGradGuard no_grad;
-      const Batch batch = Collate(one);
+      Batch batch = Collate(one);
+      MoveBatchToDevice(&batch, model.device());
       const LossTerms terms = ComputeLossTerms(model.Forward(batch.inputs), batch, options.loss());
       AccumulateLosses(&sum, terms, plain->forward(terms), 1);
     } catch (const c10::Error& e) {

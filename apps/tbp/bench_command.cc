@@ -1,5 +1,7 @@
-// `tbp bench [--only NAME]... [--list] [--out DIR] [--bin-dir DIR]`: runs the benchmark
-// programs one after another and collects what they report.
+// `tbp bench [--only NAME]... [--list] [--out DIR] [--bin-dir DIR] [--device D] [--precision P]`:
+// runs the benchmark programs one after another and collects what they report. With a device
+// other than the CPU, or BF16, only the programs that can run there are run (the paper graph);
+// naming another with --only is an error.
 //
 // Each program (bench/, Google Benchmark where it times) measures speed
 // or memory within its own run and prints what it found; those with targets (graph,
@@ -33,6 +35,7 @@
 #include <vector>
 
 #include "apps/tbp/commands.h"
+#include "core/device.h"
 
 namespace tbp::app {
 namespace {
@@ -43,7 +46,8 @@ struct Benchmark {
   const char* name;
   const char* program;
   const char* what;
-  bool google_benchmark;  // takes --benchmark_out=
+  bool google_benchmark;      // takes --benchmark_out=
+  bool takes_device = false;  // takes --device and --precision (the graph on another device)
 };
 
 const std::vector<Benchmark>& Benchmarks() {
@@ -60,8 +64,9 @@ const std::vector<Benchmark>& Benchmarks() {
       {"paper", "tbp_bench_paper",
        "the paper-size TBP-Former: machine rates, the paper graph per stage (GMAC, GFLOP/s), seconds per sample, "
        "peak RSS, deformable attention and backbone ratios (targets: <= 16 s per sample, PoseSync >= 50% of the "
-       "matmul rate, <= 3 GB, >= 10x, >= 1.3x)",
-       false},
+       "matmul rate, <= 3 GB, >= 10x, >= 1.3x); with --device cuda the graph on the GPU: seconds per sample, "
+       "per stage, peak GPU memory (numbers only)",
+       false, true},
       {"memory", "tbp_bench_memory",
        "the tiny graph over 1000 generated samples, RSS every 100 (target: the last <= 105% of the one at 200)", false},
       {"scaling", "tbp_bench_scaling",
@@ -74,6 +79,8 @@ const std::vector<Benchmark>& Benchmarks() {
 
 struct BenchArgs {
   std::vector<std::string> only;
+  std::string device = "cpu";
+  std::string precision = "fp32";
   std::string out = "out/bench";
   std::string bin_dir;
   bool list = false;
@@ -186,6 +193,35 @@ bool WriteSummaries(const fs::path& out, const std::vector<Outcome>& outcomes) {
   return md.good() && json.good();
 }
 
+// --device and --precision: checked before anything runs, and only for programs that take them.
+bool CheckDeviceSelection(const BenchArgs& args, const std::vector<const Benchmark*>& selected) {
+  if (args.precision != "fp32" && args.precision != "bf16") {
+    std::cerr << "tbp bench: --precision '" << args.precision << "': expected fp32 or bf16\n";
+    return false;
+  }
+  if (args.device == "cpu" && args.precision == "fp32") return true;
+  const StatusOr<c10::Device> device = ResolveDevice(args.device);
+  if (!device.ok()) {
+    std::cerr << "tbp bench: --device: " << device.status().message() << "\n";
+    return false;
+  }
+  for (const Benchmark* b : selected) {
+    if (!b->takes_device) {
+      std::cerr << "tbp bench: " << b->name << " measures the CPU only; --device and --precision apply to:";
+      for (const auto& d : Benchmarks()) {
+        if (d.takes_device) std::cerr << " " << d.name;
+      }
+      std::cerr << "\n";
+      return false;
+    }
+  }
+  if (args.precision == "bf16" && !device->is_cuda()) {
+    std::cerr << "tbp bench: --precision bf16 is CUDA autocast: it needs a CUDA --device, not " << args.device << "\n";
+    return false;
+  }
+  return true;
+}
+
 int BenchMain(const BenchArgs& args) {
   if (args.list) {
     for (const auto& b : Benchmarks()) std::cout << std::left << std::setw(18) << b.name << " " << b.what << "\n";
@@ -203,9 +239,13 @@ int BenchMain(const BenchArgs& args) {
     }
     if (std::find(selected.begin(), selected.end(), &*it) == selected.end()) selected.push_back(&*it);
   }
+  const bool on_device = args.device != "cpu" || args.precision != "fp32";
   if (selected.empty()) {
-    for (const auto& b : Benchmarks()) selected.push_back(&b);
+    for (const auto& b : Benchmarks()) {
+      if (!on_device || b.takes_device) selected.push_back(&b);
+    }
   }
+  if (!CheckDeviceSelection(args, selected)) return 2;
   const fs::path bin = args.bin_dir.empty() ? OwnDirectory() : fs::path(args.bin_dir);
   for (const Benchmark* b : selected) {
     if (!fs::is_regular_file(bin / b->program)) {
@@ -234,6 +274,7 @@ int BenchMain(const BenchArgs& args) {
       argv.push_back("--benchmark_out=" + json.string());
       argv.push_back("--benchmark_out_format=json");
     }
+    if (b->takes_device && on_device) argv.insert(argv.end(), {"--device", args.device, "--precision", args.precision});
     Outcome o;
     o.bench = b;
     const auto start = std::chrono::steady_clock::now();
@@ -268,6 +309,11 @@ void AddBenchCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--out", args.out, "Output folder (logs, raw timings, summary.md, summary.json)")
       ->capture_default_str();
   cmd->add_option("--bin-dir", args.bin_dir, "Where the programs are (default: next to tbp)");
+  cmd->add_option("--device", args.device,
+                  "Run the benchmarks that can on this device: cpu, cuda or cuda:N (the others measure the CPU)")
+      ->capture_default_str();
+  cmd->add_option("--precision", args.precision, "fp32, or bf16 (CUDA autocast: with a CUDA --device)")
+      ->capture_default_str();
   cmd->callback([exit_code] { *exit_code = BenchMain(args); });
 }
 

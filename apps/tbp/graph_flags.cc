@@ -10,6 +10,8 @@ void AddGraphFlags(CLI::App* command, GraphSources* sources, const GraphFlagText
   command->add_option("--set", sources->sets, texts.set);
   command->add_option("--device", sources->device,
                       "Where the model runs: cpu, cuda or cuda:N (executor.device; wins over --set)");
+  command->add_option("--precision", sources->precision,
+                      "FP32, or BF16 (CUDA autocast; a CUDA device only) (executor.precision; wins over --set)");
 }
 
 void AddParamFlag(CLI::App* command, std::vector<std::string>* params) {

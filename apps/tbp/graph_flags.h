@@ -23,9 +23,9 @@ struct GraphFlagTexts {
 };
 
 // Registers, in this order, the graph flag (required) into sources->graph_path, --overlay into
-// sources->overlay_paths, --set into sources->sets and --device into sources->device. `overlay_paths`, when given,
-// takes
-// --overlay's paths instead (tbp ablate makes one variant of each rather than merging them).
+// sources->overlay_paths, --set into sources->sets, --device into sources->device and
+// --precision into sources->precision. `overlay_paths`, when given, takes --overlay's paths
+// instead (tbp ablate makes one variant of each rather than merging them).
 void AddGraphFlags(CLI::App* command, GraphSources* sources, const GraphFlagTexts& texts = {},
                    std::vector<std::string>* overlay_paths = nullptr);
 

@@ -7,7 +7,10 @@
 // command line or config; 130/143 SIGINT/SIGTERM: the step under way finishes, checkpoint.pt
 // and train_state.pt are saved at it, and --resume goes on from there.
 // Data-parallel under torchrun (`torchrun --no_python --nproc_per_node=K tbp train ...`):
-// --config's batch_size is per rank; see train/trainer.h for what the ranks share.
+// --config's batch_size is per rank; see train/trainer.h for what the ranks share. On GPUs
+// (`--device cuda`, the CUDA configuration) each rank trains on its own, cuda:LOCAL_RANK, and
+// the ranks' device collectives go through NCCL: K must not exceed the machine's visible GPUs
+// (core/distributed/rank_device.h says why, and what `--device cuda:N` means there).
 #include <iostream>
 
 #include "apps/tbp/commands.h"

@@ -84,6 +84,14 @@ train::TrainSettings TrainSettingsOf(const TrainingJob& job, const Ranks* ranks)
   return settings;
 }
 
+// The graph the epoch-end eval runs: the trained one, on the GPU this rank trained on (under
+// torchrun "cuda" is each rank's own, cuda:LOCAL_RANK, not the first one every rank would take).
+GraphConfig EvalGraph(const GraphConfig& trained, const train::EpochRecord& r) {
+  GraphConfig graph = trained;
+  if (!r.device.empty() && r.device != "cpu") graph.mutable_executor()->set_device(r.device);
+  return graph;
+}
+
 // At each epoch's end: its line, then tbp eval of its checkpoint on the validation split
 // (out/val/epoch_<e>/), whose metrics.json and metrics.md are copied to out/.
 Status EvaluateEpoch(const JobContext& c, const train::EpochRecord& r) {
@@ -97,7 +105,7 @@ Status EvaluateEpoch(const JobContext& c, const train::EpochRecord& r) {
   const fs::path dir = fs::path(job.out) / "val" / ("epoch_" + std::to_string(r.epoch + 1));
   EvalOptions eval;
   eval.print_table = false;
-  const int code = ExecuteEval(c.who, job.graph, job.graph_path, dir.string(),
+  const int code = ExecuteEval(c.who, EvalGraph(job.graph, r), job.graph_path, dir.string(),
                                {"dataroot=" + job.dataroot, "version=" + job.version,
                                 "split=" + job.options.val_split(), "checkpoint=" + r.checkpoint},
                                eval, c.ranks);

@@ -21,6 +21,8 @@
 
 #include <cmath>
 
+#include "core/distributed/nccl_group.h"
+
 namespace tbp::dist {
 namespace {
 
@@ -75,6 +77,7 @@ std::string FirstLine(std::string message) {
 struct Distributed::Connection {
   c10::intrusive_ptr<c10d::Store> store;  // the collectives' thread
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
+  std::unique_ptr<DeviceCollectives> device_group;  // NCCL's, once BindDevice gave a GPU
   c10::intrusive_ptr<c10d::Store> heartbeat_store;  // the heartbeat thread's own connection
   std::mutex heartbeat_mutex;                       // guards heartbeat_store
   std::thread heartbeat;
@@ -236,8 +239,9 @@ void Distributed::Abort(const std::string& message) {
   } catch (const std::exception&) {
     return;  // the store is gone: nobody is left to tell
   }
-  // Closing the process group ends the peers' pending collectives now rather than at their
+  // Closing the process groups ends the peers' pending collectives now rather than at their
   // timeout; rank 0 keeps the store up a moment longer so that they can read why.
+  if (connection_->device_group) connection_->device_group->Abort();
   connection_->group.reset();
   if (!env_.agent_hosts_store && env_.rank == 0) std::this_thread::sleep_for(kLostAfter + kLostAfter);
 }
@@ -334,7 +338,10 @@ namespace {
 // Waits for `work` and turns its failure into the message the caller names.
 std::string WaitFor(const c10::intrusive_ptr<c10d::Work>& work, milliseconds timeout) {
   try {
-    work->wait(timeout);
+    // Gloo throws when the time is up; a backend may instead say that the work is not done.
+    if (!work->wait(timeout)) {
+      return StrCat() << "not done within " << std::chrono::duration<double>(timeout).count() << " s";
+    }
     return {};
   } catch (const std::exception& e) {
     return FirstLine(e.what());
@@ -343,19 +350,47 @@ std::string WaitFor(const c10::intrusive_ptr<c10d::Work>& work, milliseconds tim
 
 }  // namespace
 
-Status Distributed::EachTensor(std::vector<at::Tensor>& tensors, const std::string& what, const char* op,
-                               const std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>&)>& start) {
-  if (!distributed() || tensors.empty()) return OkStatus();
-  for (const at::Tensor& t : tensors) {
+Status Distributed::BindDevice(c10::Device device) {
+  TBP_RET_CHECK(!device_bound_ || device == device_,
+                env_.Describe() << ": this rank computes on " << device_ << " already, not on " << device);
+  device_ = device;
+  device_bound_ = true;
+  if (!distributed() || !device.is_cuda() || connection_->device_group) return OkStatus();
+  // NCCL's set-up has no deadline of its own: every rank is known to be there first.
+  TBP_RETURN_IF_ERROR(Barrier("the barrier before NCCL's set-up"));
+  c10::intrusive_ptr<c10d::Store> store;
+  try {
+    store = OpenStore(env_, /*host=*/false, connection_->timeout);
+  } catch (const std::exception& e) {
+    return FailedPreconditionError(StrCat() << env_.Describe()
+                                            << ": cannot reach the store for NCCL's group: " << FirstLine(e.what()));
+  }
+  TBP_ASSIGN_OR_RETURN(connection_->device_group, ConnectNccl(store, env_, device, connection_->timeout));
+  return OkStatus();
+}
+
+Status Distributed::CheckCollectiveTensor(const at::Tensor& t, const std::string& what, const char* op) const {
+  if (!connection_->device_group) {
     TBP_RET_CHECK(t.defined() && t.device().is_cpu() && t.is_contiguous(),
                   what << ": " << op << " needs contiguous CPU tensors");
+    return OkStatus();
   }
+  TBP_RET_CHECK(t.defined() && (t.device().is_cpu() || t.device() == device_) && t.is_contiguous(),
+                what << ": " << op << " needs contiguous tensors on the CPU or on this rank's " << device_ << ", got "
+                     << (t.defined() ? t.device().str() : std::string("an undefined tensor")));
+  return OkStatus();
+}
+
+Status Distributed::EachTensor(std::vector<at::Tensor>& tensors, const std::string& what, const char* op,
+                               const StartCollective& start) {
+  if (!distributed() || tensors.empty()) return OkStatus();
+  for (const at::Tensor& t : tensors) TBP_RETURN_IF_ERROR(CheckCollectiveTensor(t, what, op));
   TBP_RET_CHECK(connection_->group, what << ": this rank aborted; its process group is closed");
   for (at::Tensor& t : tensors) {
     std::vector<at::Tensor> one{t};
     std::string error;
     try {
-      error = WaitFor(start(one), connection_->timeout);
+      error = WaitFor(start(one, !t.device().is_cpu()), connection_->timeout);
     } catch (const std::exception& e) {
       error = FirstLine(e.what());
     }
@@ -365,8 +400,9 @@ Status Distributed::EachTensor(std::vector<at::Tensor>& tensors, const std::stri
 }
 
 Status Distributed::AllReduceSum(std::vector<at::Tensor>& tensors, const std::string& what) {
-  return EachTensor(tensors, what, "all-reduce",
-                    [&](std::vector<at::Tensor>& one) { return connection_->group->allreduce(one); });
+  return EachTensor(tensors, what, "all-reduce", [&](std::vector<at::Tensor>& one, bool on_device) {
+    return on_device ? connection_->device_group->AllReduceSum(one) : connection_->group->allreduce(one);
+  });
 }
 
 Status Distributed::AllReduceSum(at::Tensor& tensor, const std::string& what) {
@@ -377,8 +413,9 @@ Status Distributed::AllReduceSum(at::Tensor& tensor, const std::string& what) {
 Status Distributed::Broadcast(std::vector<at::Tensor>& tensors, int root, const std::string& what) {
   c10d::BroadcastOptions options;
   options.rootRank = root;
-  return EachTensor(tensors, what, "broadcast",
-                    [&](std::vector<at::Tensor>& one) { return connection_->group->broadcast(one, options); });
+  return EachTensor(tensors, what, "broadcast", [&](std::vector<at::Tensor>& one, bool on_device) {
+    return on_device ? connection_->device_group->Broadcast(one, root) : connection_->group->broadcast(one, options);
+  });
 }
 
 Status Distributed::BroadcastBytes(std::string* bytes, int root, const std::string& what) {

@@ -1,7 +1,8 @@
 // The one handle every command uses for torch.distributed: c10d's TCPStore and a Gloo
-// process group, built from the launcher's environment (launch_environment.h). With no
-// launcher it is the single-process handle, whose collectives are the identity, so callers
-// never branch on "distributed or not" for correctness, only for who writes files.
+// process group (with NCCL's on a GPU: "Devices" below), built from the launcher's
+// environment (launch_environment.h). With no launcher it is the single-process handle, whose
+// collectives are the identity, so callers never branch on "distributed or not" for
+// correctness, only for who writes files.
 //
 //   Store      rank 0 hosts the TCPStore on MASTER_ADDR:MASTER_PORT, the others connect;
 //              under torchrun (TORCHELASTIC_USE_AGENT_STORE) the agent hosts it and every
@@ -14,9 +15,15 @@
 //              cannot be reached names its host.
 //   Threads    collectives are called from one thread at a time (the trainer's step, the
 //              autograd engine inside it); the heartbeat thread uses its own connection.
+//   Devices    host tensors go through Gloo. A rank bound to a GPU (BindDevice) also has
+//              NCCL's group on it (core/distributed/nccl_group.h, the CUDA configuration),
+//              and a collective on that GPU's tensors goes through NCCL, with the same
+//              timeouts and the same named errors; a collective's tensors are either on the
+//              host or on the rank's GPU, where they stay.
 #pragma once
 
 #include <ATen/core/Tensor.h>
+#include <c10/core/Device.h>
 
 #include <functional>
 #include <memory>
@@ -53,8 +60,16 @@ class Distributed {
   bool is_main() const { return env_.rank == 0; }  // the rank that writes shared files
   const LaunchEnvironment& environment() const { return env_; }
 
-  // In-place sum across ranks of same-shaped CPU tensors (float, double or integer). `what`
-  // names the collective in errors ("gradient all-reduce").
+  // The device this rank computes on (core/distributed/rank_device.h chose it): with a GPU and
+  // several ranks, NCCL's group forms on it, every rank at once (a collective: each rank calls
+  // it at the same point, after a barrier that names a rank that is not there). Nothing else
+  // on the CPU or on one process. Errors: a second, different device; NCCL's set-up (named).
+  Status BindDevice(c10::Device device);
+  c10::Device device() const { return device_; }
+
+  // In-place sum across ranks of same-shaped tensors (float, double or integer), each on the
+  // host or on the device BindDevice gave (contiguous). `what` names the collective in errors
+  // ("gradient all-reduce").
   Status AllReduceSum(std::vector<at::Tensor>& tensors, const std::string& what);
   Status AllReduceSum(at::Tensor& tensor, const std::string& what);
   // Overwrites every rank's tensors with `root`'s.
@@ -98,16 +113,21 @@ class Distributed {
   // heartbeat stopped, else "every rank is still alive" (a timeout).
   Status Failure(const std::string& what, const std::string& error);
   std::vector<int> SilentRanks(const std::vector<int>& candidates);  // takes kLostAfter
-  // Runs one collective per tensor (`start` begins it on a one-tensor list) and waits for it
-  // within the timeout; `op` names it in the precondition errors.
+  // Runs one collective per tensor (`start` begins it on a one-tensor list, through NCCL when
+  // `on_device`, else Gloo) and waits for it within the timeout; `op` names it in the
+  // precondition errors.
+  using StartCollective = std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>& one, bool on_device)>;
   Status EachTensor(std::vector<at::Tensor>& tensors, const std::string& what, const char* op,
-                    const std::function<c10::intrusive_ptr<c10d::Work>(std::vector<at::Tensor>&)>& start);
+                    const StartCollective& start);
+  Status CheckCollectiveTensor(const at::Tensor& t, const std::string& what, const char* op) const;
   std::string AbortMessages();  // "" when none
   // AllGather's exchange under the store prefix `base`; `key` names it in errors.
   StatusOr<std::vector<std::string>> GatherUnder(const std::string& base, const std::string& key,
                                                  const std::string& value);
 
   LaunchEnvironment env_;
+  c10::Device device_{c10::DeviceType::CPU};
+  bool device_bound_ = false;
   std::unique_ptr<Connection> connection_;  // null for Single()
   int64_t waits_ = 0, gathers_ = 0;         // rounds, the same on every rank
 };

@@ -34,8 +34,9 @@ class SyncBatchNormFunction : public torch::autograd::Function<SyncBatchNormFunc
     const int64_t channels = x.size(1);
     const std::vector<int64_t> dims = ReduceDims(x);
     const torch::Tensor xd = x.to(torch::kDouble);
-    torch::Tensor stats = torch::cat({xd.sum(dims), (xd * xd).sum(dims),
-                                      torch::full({1}, static_cast<double>(x.numel() / channels), torch::kDouble)});
+    // On x's device, as the collective needs: the rank's GPU (NCCL) or the host (Gloo).
+    torch::Tensor stats = torch::cat(
+        {xd.sum(dims), (xd * xd).sum(dims), torch::full({1}, static_cast<double>(x.numel() / channels), xd.options())});
     ThrowIfError(group->AllReduceSum(stats, "batch-norm statistics all-reduce"));
     const double count = stats[2 * channels].item<double>();
     TORCH_CHECK(count > 1, "synchronised batch norm: ", count, " value per channel over all ranks; need more than 1");

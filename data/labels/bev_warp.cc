@@ -14,7 +14,7 @@ at::Tensor WarpBev(const at::Tensor& x, const Pose6& motion, const geometry::Bev
   at::Tensor theta = at::tensor({static_cast<float>(t[0][0]), static_cast<float>(t[0][1]), static_cast<float>(t[0][2]),
                                  static_cast<float>(t[1][0]), static_cast<float>(t[1][1]), static_cast<float>(t[1][2])})
                          .reshape({1, 2, 3})
-                         .to(input.scalar_type())
+                         .to(input.device(), input.scalar_type())
                          .expand({n, 2, 3})
                          .contiguous();
   at::Tensor flow_grid = at::affine_grid_generator(theta, input.sizes(), /*align_corners=*/false);

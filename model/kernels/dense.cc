@@ -12,6 +12,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include "model/kernels/dense_shape.h"
+
 // matmul::desc is oneDNN 2's API (3.0 folded it into primitive_desc).
 #if DNNL_VERSION_MAJOR != 2
 #error "model/kernels/dense.cc is written for oneDNN 2.x"
@@ -95,12 +97,7 @@ void Dense(const float* in, int64_t rows, int64_t in_features, int64_t in_stride
            const float* bias, int64_t out_features, float* out, int64_t out_stride, Activation activation,
            bool accumulate) {
   if (rows <= 0) return;
-  if (in_features <= 0 || out_features <= 0 || in_stride < in_features || out_stride < out_features) {
-    std::ostringstream os;
-    os << "Dense: bad shape: " << rows << " rows, " << in_features << " -> " << out_features << " features, strides "
-       << in_stride << ", " << out_stride;
-    throw std::invalid_argument(os.str());
-  }
+  CheckDenseShape(rows, in_features, in_stride, out_features, out_stride);
   const int threads = omp_in_parallel() ? 1 : omp_get_max_threads();
   const Key key{rows,       in_features, in_stride, out_features, out_stride, bias != nullptr,
                 accumulate, activation,  threads};

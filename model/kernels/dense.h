@@ -1,5 +1,5 @@
-// Linear layers on plain row-major float buffers through oneDNN's matmul, for the inference
-// paths of the model.
+// Linear layers on plain row-major float buffers through oneDNN's matmul (dense.cc; in the CUDA
+// configuration LibTorch's CPU matmul, dense_aten.cc), for the inference paths of the model.
 //
 //   Dense(...)  out[r, :] = act(in[r, :] . weight^T + bias)           (accumulate = false)
 //               out[r, :] = act(in[r, :] . weight^T + bias) + out[r, :] (accumulate = true: a
@@ -20,7 +20,7 @@
 // from several threads at once are safe (each thread has its own stream and scratch memory).
 // Errors: a shape that cannot be a matmul (non-positive sizes, strides below the widths) throws
 // std::invalid_argument; one oneDNN rejects or fails to run throws std::runtime_error; both name
-// the shape. Built against oneDNN 2.x (Debian 12's 2.6, the library LibTorch links).
+// the shape. Built against oneDNN 2.x (Debian 12's 2.6, the library Debian's LibTorch links).
 #pragma once
 
 #include <cstdint>

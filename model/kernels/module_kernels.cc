@@ -7,6 +7,8 @@ namespace {
 
 at::Tensor Float32(const at::Tensor& t, const char* what) {
   TORCH_CHECK(t.scalar_type() == at::kFloat, "inference kernels: ", what, " must be float32, got ", t.scalar_type());
+  // The kernels dereference data_ptr on the host: a GPU module must take its LibTorch forward.
+  TORCH_CHECK(t.is_cpu(), "inference kernels: ", what, " must be on the CPU, got one on ", t.device());
   return t.contiguous();
 }
 

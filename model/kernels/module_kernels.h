@@ -1,7 +1,8 @@
 // Adapters from LibTorch modules to the kernels of dense.h and vector_kernels.h, for the
 // inference paths that compute a module's function on plain buffers. They read the module's
-// current parameters (contiguous float32, kept alive while the adapter lives), so nothing goes
-// stale when a checkpoint is loaded or an optimiser steps.
+// current parameters (contiguous float32 on the CPU, kept alive while the adapter lives; other
+// dtypes or devices throw c10::Error), so nothing goes stale when a checkpoint is loaded or an
+// optimiser steps.
 #pragma once
 
 #include <ATen/Parallel.h>

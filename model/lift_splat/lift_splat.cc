@@ -33,16 +33,18 @@ LiftSplatImpl::LiftSplatImpl(const LiftSplatConfig& config) : config_(config) {
                                                config.in_channels, config.depth_bins() + config.context_channels, 1)));
 }
 
-torch::Tensor LiftSplatImpl::DepthCentres() const {
-  return config_.depth_min + torch::arange(config_.depth_bins(), torch::kDouble) * config_.depth_step;
+torch::Tensor LiftSplatImpl::DepthCentres(c10::Device device) const {
+  const auto options = torch::TensorOptions().dtype(torch::kDouble).device(device);
+  return config_.depth_min + torch::arange(config_.depth_bins(), options) * config_.depth_step;
 }
 
-torch::Tensor LiftSplatImpl::Frustum(int64_t h, int64_t w) const {
+torch::Tensor LiftSplatImpl::Frustum(int64_t h, int64_t w, c10::Device device) const {
   const int64_t d = config_.depth_bins();
+  const auto options = torch::TensorOptions().dtype(torch::kDouble).device(device);
   // Feature pixel centres in image pixels (pixel k covers [k, k + 1)).
-  const torch::Tensor u = (torch::arange(w, torch::kDouble) + 0.5) * (static_cast<double>(config_.image_width) / w);
-  const torch::Tensor v = (torch::arange(h, torch::kDouble) + 0.5) * (static_cast<double>(config_.image_height) / h);
-  const torch::Tensor dd = DepthCentres().view({d, 1, 1}).expand({d, h, w});
+  const torch::Tensor u = (torch::arange(w, options) + 0.5) * (static_cast<double>(config_.image_width) / w);
+  const torch::Tensor v = (torch::arange(h, options) + 0.5) * (static_cast<double>(config_.image_height) / h);
+  const torch::Tensor dd = DepthCentres(device).view({d, 1, 1}).expand({d, h, w});
   const torch::Tensor uu = u.view({1, 1, w}).expand({d, h, w});
   const torch::Tensor vv = v.view({1, h, 1}).expand({d, h, w});
   return torch::stack({uu * dd, vv * dd, dd}, -1);
@@ -61,14 +63,16 @@ torch::Tensor LiftSplatImpl::forward(const torch::Tensor& feats, const torch::Te
   const int64_t d = config_.depth_bins(), c = config_.context_channels;
   const int64_t rows = grid.rows(), cols = grid.cols();
   const int64_t hw = h * w, p = d * hw;  // frustum points per camera, ordered (bin, row, column)
-  const torch::Tensor frustum = Frustum(h, w).reshape({1, p, 3}).to(feats.device());
+  // Made where the features are: on a GPU the geometry never round-trips through the host.
+  const torch::Tensor frustum = Frustum(h, w, feats.device()).reshape({1, p, 3});
 
   // Rows: batch-major cells (b, x, y); columns: context channels.
   torch::Tensor bev = torch::zeros({b * rows * cols, c}, feats.options());
   for (int64_t cam = 0; cam < n; ++cam) {
-    // Geometry in float64 (global-scale translations): R K^-1 (u d, v d, d) + t.
-    const torch::Tensor k = intrinsics.select(1, cam).to(torch::kDouble);
-    const torch::Tensor e = cam_to_bev.select(1, cam).to(torch::kDouble);
+    // Geometry in float64 (global-scale translations): R K^-1 (u d, v d, d) + t, on the
+    // features' device (the calibration may arrive on the host).
+    const torch::Tensor k = intrinsics.select(1, cam).to(feats.device(), torch::kDouble);
+    const torch::Tensor e = cam_to_bev.select(1, cam).to(feats.device(), torch::kDouble);
     const torch::Tensor m = torch::matmul(e.slice(1, 0, 3).slice(2, 0, 3), torch::linalg_inv(k));  // [B, 3, 3]
     const torch::Tensor points =
         torch::matmul(frustum, m.transpose(1, 2)) + e.slice(1, 0, 3).select(2, 3).unsqueeze(1);  // [B, P, 3]

@@ -65,10 +65,10 @@ class LiftSplatImpl : public torch::nn::Module {
 
   torch::Tensor forward(const torch::Tensor& feats, const torch::Tensor& intrinsics, const torch::Tensor& cam_to_bev);
 
-  // The bin depths d_k, float64 [D].
-  torch::Tensor DepthCentres() const;
-  // Frustum of an h x w feature map: float64 [D, h, w, 3] holding (u d, v d, d).
-  torch::Tensor Frustum(int64_t h, int64_t w) const;
+  // The bin depths d_k, float64 [D], on `device` (forward asks for its features' device).
+  torch::Tensor DepthCentres(c10::Device device = torch::kCPU) const;
+  // Frustum of an h x w feature map: float64 [D, h, w, 3] holding (u d, v d, d), on `device`.
+  torch::Tensor Frustum(int64_t h, int64_t w, c10::Device device = torch::kCPU) const;
   const LiftSplatConfig& config() const { return config_; }
 
   torch::nn::Conv2d depth_net{nullptr};

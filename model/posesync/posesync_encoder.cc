@@ -35,7 +35,9 @@ PoseSyncEncoderImpl::PoseSyncEncoderImpl(const PoseSyncEncoderConfig& c) : confi
   bev_queries = register_module("bev_queries", nn::Embedding(c.rows * c.cols, dims));
   row_embed = register_module("row_embed", nn::Embedding(c.rows, dims / 2));
   col_embed = register_module("col_embed", nn::Embedding(c.cols, dims / 2));
+  // host: parameters are drawn on the CPU (the seeded draws); module->to() moves them
   cams_embeds = register_parameter("cams_embeds", torch::randn({c.cameras, dims}));
+  // host: drawn on the CPU like cams_embeds; module->to() moves it
   level_embeds = register_parameter("level_embeds", torch::randn({c.cross.levels, dims}));
   layers = register_module("layers", nn::ModuleList());
   for (int64_t k = 0; k < c.layers; ++k) layers->push_back(PoseSyncLayer(c));
@@ -68,10 +70,25 @@ std::pair<torch::Tensor, SpatialShapes> PoseSyncEncoderImpl::ValueTokens(
   return {torch::cat(tokens, 2), shapes};
 }
 
+namespace {
+
+// The fused path reads host memory: the inputs and the weights must all be on the CPU.
+bool AllOnCpu(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam, const torch::Tensor& mask,
+              const torch::Tensor& weight) {
+  for (const torch::Tensor& f : feats) {
+    if (!f.is_cpu()) return false;
+  }
+  // An undefined mask keeps the fused path's error message.
+  return ref_cam.is_cpu() && (!mask.defined() || mask.is_cpu()) && weight.is_cpu();
+}
+
+}  // namespace
+
 torch::Tensor PoseSyncEncoderImpl::forward(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam,
                                            const torch::Tensor& mask) {
-  const bool float_cpu = !feats.empty() && feats[0].is_cpu() && feats[0].scalar_type() == at::kFloat &&
-                         ref_cam.is_cpu() && bev_queries->weight.scalar_type() == at::kFloat;
+  const bool float_cpu = !feats.empty() && feats[0].scalar_type() == at::kFloat &&
+                         bev_queries->weight.scalar_type() == at::kFloat &&
+                         AllOnCpu(feats, ref_cam, mask, bev_queries->weight);
   if (config_.fused_inference && config_.cross.kernel.impl == MsDeformAttnImpl::kFused && !is_training() &&
       !at::GradMode::is_enabled() && float_cpu) {
     return inference_->Forward(feats, ref_cam, mask);

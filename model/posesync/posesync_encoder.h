@@ -59,8 +59,9 @@ TORCH_MODULE(PoseSyncLayer);
 class PoseSyncEncoderImpl : public torch::nn::Module {
  public:
   explicit PoseSyncEncoderImpl(const PoseSyncEncoderConfig& config);
-  // In eval mode with autograd off, on float32 CPU tensors, with fused_inference and the fused
-  // sampling kernel configured, this is PoseSyncInference::Forward.
+  // In eval mode with autograd off, on float32 CPU tensors (inputs and weights), with
+  // fused_inference and the fused sampling kernel configured, this is
+  // PoseSyncInference::Forward; tensors on a GPU take the module's own forward.
   torch::Tensor forward(const std::vector<torch::Tensor>& feats, const torch::Tensor& ref_cam,
                         const torch::Tensor& mask);
   // The attention's value tokens [B, N, Nv, C] (levels flattened row-major, plus the camera and

@@ -274,6 +274,9 @@ void CheckForwardInputs(const Dims& d, const at::Tensor& value, const torch::Ten
               value.scalar_type(), " on ", value.device());
   TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, d.cameras, d.queries, d.anchors}),
               "PoseSyncInference: mask must be [B, N, Q, D], got ", mask.sizes());
+  // The loops read host memory; GPU tensors take the module's forward (posesync_encoder.cc).
+  TORCH_CHECK(ref_cam.is_cpu() && mask.is_cpu(), "PoseSyncInference: CPU tensors only, got ref_cam on ",
+              ref_cam.device(), " and mask on ", mask.device());
 }
 
 // Where each level's tokens start in a camera's value map.

@@ -5,11 +5,11 @@
 
 namespace tbp::model {
 
-at::Tensor PillarPoints(const PillarOptions& o) {
+at::Tensor PillarPoints(const PillarOptions& o, c10::Device device) {
   TORCH_CHECK(o.anchors >= 1, "PillarPoints: anchors must be >= 1, got ", o.anchors);
   TORCH_CHECK(o.z_max - o.z_min > 1.0, "PillarPoints: z range must exceed 1 m");
   const int64_t rows = o.grid.rows(), cols = o.grid.cols(), d = o.anchors;
-  at::Tensor out = at::empty({d, rows * cols, 3}, at::kFloat);
+  at::Tensor out = at::empty({d, rows * cols, 3}, at::kFloat);  // host: filled through an accessor, moved below
   auto a = out.accessor<float, 3>();
   const double span = o.z_max - o.z_min;
   for (int64_t k = 0; k < d; ++k) {
@@ -23,7 +23,7 @@ at::Tensor PillarPoints(const PillarOptions& o) {
       }
     }
   }
-  return out;
+  return out.to(device);
 }
 
 at::Tensor ProjectionMatrices(const at::Tensor& intrinsics, const at::Tensor& sensor_to_ego,
@@ -36,12 +36,14 @@ at::Tensor ProjectionMatrices(const at::Tensor& intrinsics, const at::Tensor& se
               "ProjectionMatrices: sensor_to_ego and ego_to_global must be [T, N, 4, 4] matching intrinsics, got ",
               sensor_to_ego.sizes(), " and ", ego_to_global.sizes());
   TORCH_CHECK(bev_to_global.sizes() == at::IntArrayRef({4, 4}), "ProjectionMatrices: bev_to_global must be [4, 4]");
-  at::Tensor k4 = at::zeros({intrinsics.size(0), intrinsics.size(1), 4, 4}, at::kDouble);
+  at::Tensor k4 = at::zeros({intrinsics.size(0), intrinsics.size(1), 4, 4}, intrinsics.options().dtype(at::kDouble));
   k4.slice(2, 0, 3).slice(3, 0, 3).copy_(intrinsics.to(at::kDouble));
   k4.select(2, 3).select(2, 3).fill_(1.0);
-  const at::Tensor cam_from_ego = at::linalg_inv(sensor_to_ego.to(at::kDouble));
-  const at::Tensor ego_from_global = at::linalg_inv(ego_to_global.to(at::kDouble));
-  return at::matmul(at::matmul(at::matmul(k4, cam_from_ego), ego_from_global), bev_to_global.to(at::kDouble));
+  // Everything where the intrinsics are (a pose may still be on the host).
+  const c10::Device device = intrinsics.device();
+  const at::Tensor cam_from_ego = at::linalg_inv(sensor_to_ego.to(device, at::kDouble));
+  const at::Tensor ego_from_global = at::linalg_inv(ego_to_global.to(device, at::kDouble));
+  return at::matmul(at::matmul(at::matmul(k4, cam_from_ego), ego_from_global), bev_to_global.to(device, at::kDouble));
 }
 
 std::pair<at::Tensor, at::Tensor> ProjectPillars(const at::Tensor& projection, const at::Tensor& points,
@@ -53,7 +55,8 @@ std::pair<at::Tensor, at::Tensor> ProjectPillars(const at::Tensor& projection, c
   TORCH_CHECK(image_height > 0 && image_width > 0, "ProjectPillars: image size must be positive");
   const int64_t d = points.size(0), q = points.size(1);
   // Homogeneous points [Q, D, 4] so the result comes out as [T, N, Q, D, 4].
-  at::Tensor p = at::cat({points.to(at::kDouble), at::ones({d, q, 1}, at::kDouble)}, -1).transpose(0, 1);
+  const at::Tensor points_here = points.to(projection.device(), at::kDouble);
+  at::Tensor p = at::cat({points_here, at::ones({d, q, 1}, points_here.options())}, -1).transpose(0, 1);
   at::Tensor cam = at::matmul(projection.to(at::kDouble).unsqueeze(2).unsqueeze(2), p.unsqueeze(-1)).squeeze(-1);
   at::Tensor depth = cam.select(-1, 2);
   at::Tensor safe = at::clamp_min(depth, eps);

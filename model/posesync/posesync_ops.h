@@ -16,6 +16,7 @@
 #pragma once
 
 #include <ATen/core/Tensor.h>
+#include <c10/core/Device.h>
 
 #include <utility>
 
@@ -31,15 +32,17 @@ struct PillarOptions {
   int anchors = 4;  // D
 };
 
-// float32 [D, X*Y, 3].
-at::Tensor PillarPoints(const PillarOptions& options);
+// float32 [D, X*Y, 3] on `device` (filled on the host, then moved there).
+at::Tensor PillarPoints(const PillarOptions& options, c10::Device device = c10::kCPU);
 
 // intrinsics [T, N, 3, 3], sensor_to_ego [T, N, 4, 4], ego_to_global [T, N, 4, 4] (each
-// image's own ego pose), bev_to_global [4, 4] -> [T, N, 4, 4]. Computed in float64.
+// image's own ego pose), bev_to_global [4, 4] -> [T, N, 4, 4]. Computed in float64 on the
+// intrinsics' device.
 at::Tensor ProjectionMatrices(const at::Tensor& intrinsics, const at::Tensor& sensor_to_ego,
                               const at::Tensor& ego_to_global, const at::Tensor& bev_to_global);
 
-// projection [T, N, 4, 4], points [D, Q, 3] -> (locations [T, N, Q, D, 2], mask [T, N, Q, D]).
+// projection [T, N, 4, 4], points [D, Q, 3] -> (locations [T, N, Q, D, 2], mask [T, N, Q, D]),
+// on the projection's device (points are moved there when they live elsewhere).
 std::pair<at::Tensor, at::Tensor> ProjectPillars(const at::Tensor& projection, const at::Tensor& points,
                                                  int image_height, int image_width, double eps = 1e-5);
 

@@ -8,6 +8,7 @@ namespace tbp::model {
 namespace nn = torch::nn;
 
 torch::Tensor HeadDirectionGrid(int64_t heads, int64_t groups, int64_t points) {
+  // host: an init value, copied into a parameter while the module is still on the CPU
   torch::Tensor theta = torch::arange(heads, torch::kFloat) * (2.0 * M_PI / heads);
   torch::Tensor grid = torch::stack({theta.cos(), theta.sin()}, -1);  // [Hh, 2]
   grid = grid / std::get<0>(grid.abs().max(-1, true));
@@ -56,12 +57,14 @@ torch::Tensor SpatialCrossAttentionImpl::forward(const torch::Tensor& query, con
   TORCH_CHECK(mask.sizes() == torch::IntArrayRef({b, n, q, d}),
               "SpatialCrossAttention: mask must be [B, N, Q, D], got ", mask.sizes());
 
-  // Per query, shared by every camera.
-  torch::Tensor level_wh = torch::empty({l, 2}, query.options());
+  // Per query, shared by every camera. Filled element by element on the host (on a GPU each
+  // write would be a kernel launch), then moved in one copy.
+  torch::Tensor level_wh = torch::empty({l, 2}, query.options().device(torch::kCPU));
   for (int64_t i = 0; i < l; ++i) {
     level_wh[i][0] = static_cast<double>(shapes[i].second);
     level_wh[i][1] = static_cast<double>(shapes[i].first);
   }
+  level_wh = level_wh.to(query.device());
   const torch::Tensor offsets =
       sampling_offsets(query).view({b, q, hh, l, p / d, d, 2}) / level_wh.view({1, 1, 1, l, 1, 1, 2});
   const torch::Tensor weights =

@@ -30,6 +30,7 @@ StatusOr<GruNetOptions> GruNetConfigFromOptions(const GruOptions& options, const
 GruTemporalNetImpl::GruTemporalNetImpl(const GruNetOptions& options) : options_(options) {
   temporal = register_module("temporal", FieryTemporal(options.bev_channels, options.state_channels,
                                                        options.temporal_blocks, options.pyramid_pooling));
+  // host: drawn on the CPU (the seeded draw); module->to() moves the parameter
   future_input =
       register_parameter("future_input", torch::randn({options.future_frames, options.latent_channels, 1, 1}));
   future = register_module("future", FuturePrediction(options.latent_channels, options.state_channels,

@@ -93,6 +93,7 @@ std::vector<int64_t> StptLevelSizes(int64_t n, int64_t levels) {
 }
 
 torch::Tensor SinusoidalTimeEncoding(int64_t times, int64_t channels) {
+  // host: filled through an accessor; registered as a buffer, so module->to() moves it
   torch::Tensor pe = torch::zeros({times, channels});
   auto a = pe.accessor<float, 2>();
   for (int64_t t = 0; t < times; ++t) {
@@ -168,6 +169,7 @@ void RegisterQueries(StptModelImpl& m, const StptConfig& config, int64_t top_row
   // encoder and the times separate as the losses pull them apart; without it random queries
   // are the only thing that distinguishes the times at the start.
   const std::vector<int64_t> query_shape = {config.separate_queries ? times : 1, d_top, top_rows, top_cols};
+  // host: parameters are made (and drawn) on the CPU; module->to() moves them
   m.queries =
       m.register_parameter("queries", config.decoder_skip ? torch::zeros(query_shape) : torch::randn(query_shape));
   if (!config.separate_queries) {
@@ -212,7 +214,8 @@ void RegisterDecoderTime(StptModelImpl& m, const StptConfig& config) {
   m.decoder_time = m.register_module("decoder_time", nn::ParameterList());
   for (size_t l = 0; l < config.dims.size(); ++l) {
     // ParameterList::append keeps the tensor's requires_grad flag, so set it.
-    m.decoder_time->append(torch::zeros({times, config.dims[l]}).requires_grad_());
+    m.decoder_time->append(
+        torch::zeros({times, config.dims[l]}).requires_grad_());  // host: a CPU-built parameter, as queries
   }
 }
 
@@ -227,6 +230,7 @@ void RegisterSkipMotion(StptModelImpl& m, const StptConfig& config) {
     torch::NoGradGuard no_grad;
     conv->weight.zero_();
     for (int64_t t = 0; t < times; ++t) {
+      // host: an init value copied into the CPU-built weight
       conv->weight.narrow(0, t * d, d).select(3, 1).select(2, 1).copy_(torch::eye(d));
     }
     m.skip_motion->push_back(conv);

@@ -57,6 +57,7 @@ torch::Tensor WindowReverse(const torch::Tensor& windows, int64_t ws, int64_t H,
 
 torch::Tensor RelativePositionIndex(int64_t ws) {
   const int64_t N = ws * ws;
+  // host: filled through an accessor; a registered buffer, so module->to() moves it
   torch::Tensor idx = torch::empty({N, N}, torch::kLong);
   auto a = idx.accessor<int64_t, 2>();
   for (int64_t i = 0; i < N; ++i) {
@@ -67,7 +68,7 @@ torch::Tensor RelativePositionIndex(int64_t ws) {
   return idx;
 }
 
-WindowGeometry MakeWindowGeometry(int64_t H, int64_t W, int64_t ws, int64_t shift) {
+WindowGeometry MakeWindowGeometry(int64_t H, int64_t W, int64_t ws, int64_t shift, c10::Device device) {
   TORCH_CHECK(H > 0 && W > 0 && ws > 0, "MakeWindowGeometry: bad size ", H, "x", W, " window ", ws);
   TORCH_CHECK(shift >= 0 && shift < ws, "MakeWindowGeometry: shift ", shift, " must be in [0, ", ws, ")");
   WindowGeometry g;
@@ -82,8 +83,9 @@ WindowGeometry MakeWindowGeometry(int64_t H, int64_t W, int64_t ws, int64_t shif
   if (g.Hp == H && g.Wp == W && g.shift_h == 0 && g.shift_w == 0) return g;
 
   // Region labels of the rolled padded map, and which rolled positions hold real tokens.
+  // host: filled through an accessor; the mask made from it moves to `device` below
   torch::Tensor label = torch::empty({g.Hp, g.Wp}, torch::kLong);
-  torch::Tensor valid = torch::zeros({g.Hp, g.Wp}, torch::kBool);
+  torch::Tensor valid = torch::zeros({g.Hp, g.Wp}, torch::kBool);  // host: as label
   auto la = label.accessor<int64_t, 2>();
   for (int64_t r = 0; r < g.Hp; ++r) {
     for (int64_t c = 0; c < g.Wp; ++c) la[r][c] = Region(r, g.Hp, ws, g.shift_h) * 3 + Region(c, g.Wp, ws, g.shift_w);
@@ -93,6 +95,7 @@ WindowGeometry MakeWindowGeometry(int64_t H, int64_t W, int64_t ws, int64_t shif
   const torch::Tensor lw = WindowPartition(label.view({1, g.Hp, g.Wp, 1}), ws).squeeze(-1);  // [nW, N]
   const torch::Tensor vw = WindowPartition(valid.view({1, g.Hp, g.Wp, 1}), ws).squeeze(-1);
   g.allowed = lw.unsqueeze(2).eq(lw.unsqueeze(1)).logical_and(vw.unsqueeze(1));  // [nW, N(query), N(key)]
+  g.allowed = g.allowed.to(device);
   return g;
 }
 
@@ -110,6 +113,7 @@ WindowAttentionImpl::WindowAttentionImpl(int64_t dim, int64_t heads, int64_t ws,
     qkv = register_module("qkv", nn::Linear(dim, 3 * dim));
   }
   proj = register_module("proj", nn::Linear(dim, dim));
+  // host: drawn on the CPU (the seeded init below); module->to() moves the parameter
   relative_position_bias_table =
       register_parameter("relative_position_bias_table", torch::empty({(2 * ws - 1) * (2 * ws - 1), heads}));
   TruncNormal_(relative_position_bias_table, 0.02);
@@ -156,7 +160,9 @@ torch::Tensor WindowAttentionImpl::forward(const torch::Tensor& xq, const torch:
   if (allowed.defined()) {
     TORCH_CHECK(allowed.sizes() == torch::IntArrayRef({num_windows, N, N}), "WindowAttention: mask must be [",
                 num_windows, ", ", N, ", ", N, "], got ", allowed.sizes());
-    logits = logits.masked_fill(allowed.logical_not().view({1, 1, num_windows, 1, N, N}), kMaskedLogit);
+    // A geometry made for another device (MakeWindowGeometry's default is the host) still works.
+    const torch::Tensor allowed_here = allowed.device() == logits.device() ? allowed : allowed.to(logits.device());
+    logits = logits.masked_fill(allowed_here.logical_not().view({1, 1, num_windows, 1, N, N}), kMaskedLogit);
   }
   const torch::Tensor out = torch::matmul(torch::softmax(logits, -1), v6);  // [Bk, R, nW, heads, N, hd]
   return proj(out.reshape({bwq, heads_, N, hd}).transpose(1, 2).reshape({bwq, N, dim_}));
@@ -222,8 +228,11 @@ torch::Tensor SwinBlockImpl::forward(const torch::Tensor& x, const WindowGeometr
               "SwinBlock: a decoder block needs the encoder memory and "
               "an encoder block takes none");
   const bool train = is_training();
+  // The fused path reads host memory: inputs, mask and weights all on the CPU.
+  const bool on_cpu =
+      x.is_cpu() && norm1->weight.is_cpu() && (!geometry.allowed.defined() || geometry.allowed.is_cpu());
   if (options_.fused_inference && !train && !at::GradMode::is_enabled() && SwinBlockInferenceSupports(*this) &&
-      x.is_cpu() && x.scalar_type() == at::kFloat && norm1->weight.scalar_type() == at::kFloat &&
+      on_cpu && x.scalar_type() == at::kFloat && norm1->weight.scalar_type() == at::kFloat &&
       (!memory.defined() || (memory.is_cpu() && memory.scalar_type() == at::kFloat))) {
     return SwinBlockInference(*this, x, geometry, memory);
   }
@@ -254,8 +263,8 @@ SwinStageImpl::SwinStageImpl(const SwinBlockOptions& block_options, int64_t dept
 torch::Tensor SwinStageImpl::forward(const torch::Tensor& x, const torch::Tensor& memory) {
   if (blocks->size() == 0) return x;
   const int64_t ws = blocks->at<SwinBlockImpl>(0).options().window;
-  const WindowGeometry plain = MakeWindowGeometry(x.size(1), x.size(2), ws, 0);
-  const WindowGeometry shifted = MakeWindowGeometry(x.size(1), x.size(2), ws, ws / 2);
+  const WindowGeometry plain = MakeWindowGeometry(x.size(1), x.size(2), ws, 0, x.device());
+  const WindowGeometry shifted = MakeWindowGeometry(x.size(1), x.size(2), ws, ws / 2, x.device());
   torch::Tensor h = x;
   for (size_t i = 0; i < blocks->size(); ++i) {
     SwinBlockImpl& block = blocks->at<SwinBlockImpl>(i);

@@ -57,8 +57,9 @@ struct WindowGeometry {
   // (no padding, no shift).
   torch::Tensor allowed;
 };
-// shift: the requested shift (0 or ws/2 in Swin), 0 <= shift < ws.
-WindowGeometry MakeWindowGeometry(int64_t H, int64_t W, int64_t ws, int64_t shift);
+// shift: the requested shift (0 or ws/2 in Swin), 0 <= shift < ws. The mask is built on the
+// host and handed over on `device` (the maps' device: SwinStage passes its input's).
+WindowGeometry MakeWindowGeometry(int64_t H, int64_t W, int64_t ws, int64_t shift, c10::Device device = torch::kCPU);
 
 // Multi-head attention inside windows with a learned relative position bias.
 class WindowAttentionImpl : public torch::nn::Module {
@@ -66,7 +67,7 @@ class WindowAttentionImpl : public torch::nn::Module {
   WindowAttentionImpl(int64_t dim, int64_t heads, int64_t ws, bool cross);
   // xq [Bq*nW, N, C] query windows; xkv [Bk*nW, N, C] key/value windows (ignored for self-
   // attention, where keys and values come from xq), Bq a multiple of Bk; allowed [nW, N, N]
-  // bool or undefined. Returns [Bq*nW, N, C].
+  // bool or undefined (moved to the windows' device when it is elsewhere). Returns [Bq*nW, N, C].
   torch::Tensor forward(const torch::Tensor& xq, const torch::Tensor& xkv, const torch::Tensor& allowed,
                         int64_t num_windows);
   // Bias[h, i, j] = table[idx[i, j], h]: [heads, N, N].
@@ -122,8 +123,8 @@ class SwinBlockImpl : public torch::nn::Module {
   explicit SwinBlockImpl(const SwinBlockOptions& options);
   // x [B, H, W, C]; memory [Bk, H, W, C] (decoder blocks) with B a multiple of Bk. The geometry
   // must be built with this block's shift. In eval mode without autograd, on float32 CPU
-  // tensors, this is SwinBlockInference when options().fused_inference and it supports the
-  // block's sizes.
+  // tensors (inputs, mask and weights), this is SwinBlockInference when
+  // options().fused_inference and it supports the block's sizes.
   torch::Tensor forward(const torch::Tensor& x, const WindowGeometry& geometry, const torch::Tensor& memory = {});
   const SwinBlockOptions& options() const { return options_; }
   void set_fused_inference(bool on) { options_.fused_inference = on; }

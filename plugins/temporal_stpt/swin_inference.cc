@@ -111,7 +111,7 @@ struct Scratch {
                              rows * hidden_dim, tokens * dim, tokens * 2 * dim};
     int64_t total = 0;
     for (int64_t n : sizes) total += n;
-    storage = at::empty({total}, at::kFloat);
+    storage = at::empty({total}, at::kFloat);  // host: the CPU kernels' scratch
     float* at = storage.data_ptr<float>();
     float** parts[] = {&x, &xn, &qkv, &attended, &hidden, &memory, &kv};
     for (int i = 0; i < 7; ++i) {
@@ -247,6 +247,10 @@ void CheckBlockInputs(const SwinBlockImpl& block, const torch::Tensor& x_in, con
       !g.allowed.defined() || g.allowed.sizes() == torch::IntArrayRef({g.num_windows, g.ws * g.ws, g.ws * g.ws}),
       "SwinBlockInference: mask must be [", g.num_windows, ", ", g.ws * g.ws, ", ", g.ws * g.ws, "], got ",
       g.allowed.sizes());
+  // The loops read host memory; GPU maps take the module's forward (SwinBlockImpl::forward).
+  TORCH_CHECK(
+      x_in.is_cpu() && (!memory_in.defined() || memory_in.is_cpu()) && (!g.allowed.defined() || g.allowed.is_cpu()),
+      "SwinBlockInference: x, memory and the geometry's mask must be CPU tensors; x is on ", x_in.device());
 }
 
 }  // namespace

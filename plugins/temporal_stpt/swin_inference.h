@@ -13,8 +13,8 @@
 //   computed once per window, not once per query map. Chunks are shared dynamically among the
 //   LibTorch intra-op threads; each chunk's buffers stay in cache.
 //   Weights are the module's current ones (nothing packed). Window geometry as the module's.
-//   Sizes: window <= 8 (64 tokens) and head width <= 256, float32 CPU tensors; otherwise the
-//   module's forward is used.
+//   Sizes: window <= 8 (64 tokens) and head width <= 256, float32 CPU tensors (maps, mask and
+//   weights; other devices throw c10::Error); otherwise the module's forward is used.
 #pragma once
 
 #include <torch/torch.h>

@@ -2,6 +2,8 @@
 
 #include <torch/torch.h>
 
+#include "core/device.h"
+#include "core/device_transfer.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
 #include "model/backbone/resnet_fpn.h"
@@ -42,6 +44,7 @@ NodeContract BackboneNode::Contract() {
       .TensorInput(kImages, "image: any[3, H, W]", "one camera and its calibration")
       .TensorOutput(kFeatures, FeatureTensors(BackboneOptions::default_instance().num_levels()),
                     "feat0..feat{L-1}, level l at stride 2^(l+2) (tiny) or the FPN's; the rest of IMAGES")
+      .UploadsInput(kImages)
       .Options<BackboneOptions>()
       .Binding<BackboneOptions>([](const BackboneOptions& o) {
         ContractBinding b{{{"C", o.out_channels()}}, {}};
@@ -53,6 +56,7 @@ NodeContract BackboneNode::Contract() {
 
 Status BackboneNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<BackboneOptions>();
+  device_ = RunDevice(ctx.params());
   TBP_ASSIGN_OR_RETURN(model::ModulePtr module,
                        model::PrepareModelPart(ctx, "BackboneNode", options_, options_.init().seed()));
   if (options_.kind() == BackboneOptions::TINY) {
@@ -73,7 +77,7 @@ Status BackboneNode::Open(OpenContext& ctx) {
 }
 
 std::vector<at::Tensor> BackboneNode::Features(const at::Tensor& images) const {
-  const torch::Tensor flat = model::MergeLeading(images, 3);
+  const torch::Tensor flat = model::MergeLeading(ToDevice(images, device_), 3);
   std::vector<torch::Tensor> levels = tiny_ ? tiny_->forward(flat) : resnet_fpn_->forward(flat);
   for (torch::Tensor& level : levels) level = model::SplitLeading(level, images, 3);
   return levels;

@@ -11,9 +11,14 @@
 //            `torchvision_weights` into the ResNet when set, else seeded.
 //   Batched  (model/batched_node.h) image [..., 3, H, W] -> feat<l> [..., C, h_l, w_l], the
 //            other tensors passed through, as Process does.
+//   Device   the run's (core/device.h): the node uploads the decoded image itself (IMAGES is
+//            its contract's uploading input); the features stay on the device, the
+//            calibration that passes through stays on the host.
 //   Concurrency: unlimited (eval-mode forward is stateless). In a streaming run each frame's
 //   images pass once; the temporal buffer keeps the features for the later windows.
 #pragma once
+
+#include <c10/core/Device.h>
 
 #include <memory>
 
@@ -47,6 +52,7 @@ class BackboneNode final : public Node, public model::BatchedNode {
   std::vector<at::Tensor> Features(const at::Tensor& images) const;
 
   BackboneOptions options_;
+  c10::Device device_{c10::DeviceType::CPU};  // the run's, where the module lives
   std::shared_ptr<model::ResNetFpnImpl> resnet_fpn_;
   std::shared_ptr<model::TinyBackboneImpl> tiny_;
 };

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "core/device_transfer.h"
 #include "core/npy_tensor.h"
 #include "core/registry.h"
 
@@ -70,13 +71,15 @@ Status TensorDumpNode::Process(ProcessContext& ctx) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   TBP_RET_CHECK(!ec, "cannot create " << dir.string() << ": " << ec.message());
+  // Files hold host tensors whichever device made them; only the written ones are copied.
+  const auto on_host = [](const NamedTensor& t) { return NamedTensor{t.spec, ToHost(t.tensor)}; };
   const auto encoding = [&](int i) {
     return options_.encoding_size() == 0 ? TensorDumpOptions::AS_IS
                                          : options_.encoding(options_.encoding_size() == 1 ? 0 : i);
   };
   if (options_.tensor_size() == 0) {
     for (const NamedTensor& t : in.tensors) {
-      TBP_ASSIGN_OR_RETURN(at::Tensor stored, Encode(t, encoding(0)));
+      TBP_ASSIGN_OR_RETURN(at::Tensor stored, Encode(on_host(t), encoding(0)));
       TBP_RETURN_IF_ERROR(WriteNpy((dir / (t.spec.name() + ".npy")).string(), stored));
     }
     return OkStatus();
@@ -85,7 +88,7 @@ Status TensorDumpNode::Process(ProcessContext& ctx) {
     const NamedTensor* t = in.Find(options_.tensor(i));
     TBP_RET_CHECK(t != nullptr, "packet has no tensor '" << options_.tensor(i) << "' to write");
     const std::string file = options_.file_name_size() > 0 ? options_.file_name(i) : options_.tensor(i);
-    TBP_ASSIGN_OR_RETURN(at::Tensor stored, Encode(*t, encoding(i)));
+    TBP_ASSIGN_OR_RETURN(at::Tensor stored, Encode(on_host(*t), encoding(i)));
     TBP_RETURN_IF_ERROR(WriteNpy((dir / (file + ".npy")).string(), stored));
   }
   return OkStatus();

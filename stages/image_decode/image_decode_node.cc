@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "core/device.h"
 #include "core/registry.h"
 #include "data/images/image_ops.h"
 #include "data/nuscenes/consistency_checks.h"
@@ -36,6 +37,7 @@ Status ImageDecodeNode::Open(OpenContext& ctx) {
     std_[c] = options_.std_size() ? options_.std(c) : images::kImageNetStd[c];
     TBP_RET_CHECK(std_[c] > 0, "std must be positive");
   }
+  pin_images_ = RunDevice(ctx.params()).is_cuda();
   return OkStatus();
 }
 
@@ -66,11 +68,14 @@ Status ImageDecodeNode::Process(ProcessContext& ctx) {
     at::Tensor intrinsics = at::empty({3, 3}, at::kFloat);
     for (int i = 0; i < 9; ++i) intrinsics.data_ptr<float>()[i] = static_cast<float>(adjusted[i]);
 
+    at::Tensor prepared = images::PrepareImage(image, plan, mean_, std_);
+    // Staged here, on the decoders' threads, so the backbone's upload is one asynchronous copy.
+    if (pin_images_) prepared = prepared.pin_memory();
+
     Packet out = ctx.NewPacket();
     out.message = in->message;
     for (auto [name, tensor, layout] :
-         {std::make_tuple("image", images::PrepareImage(image, plan, mean_, std_), "CHW"),
-          std::make_tuple("intrinsics", intrinsics, ""),
+         {std::make_tuple("image", prepared, "CHW"), std::make_tuple("intrinsics", intrinsics, ""),
           std::make_tuple("sensor_to_ego", geometry::RigidTransformTensor(calib.sensor_to_ego(), at::kFloat), ""),
           std::make_tuple("ego_to_global", geometry::RigidTransformTensor(calib.ego_to_global(), at::kFloat), "")}) {
       NamedTensor t;

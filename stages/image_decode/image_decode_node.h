@@ -7,6 +7,8 @@
 //                    ego -> global at the image time; spec.camera names the channel; the
 //                    SampleRef rides along as the packet's message
 //   Options  ImageDecodeOptions (height, width, mean, std)
+//   Device   the host's, always; in a GPU run the images are made in page-locked memory so the
+//            backbone uploads them with one asynchronous copy (docs/gpu.md).
 //   Concurrency: unlimited. A missing, truncated or undecodable image fails the sample
 //   with the image's path (the run goes on unless --fail-fast).
 // Example:
@@ -34,6 +36,7 @@ class ImageDecodeNode final : public Node {
 
  private:
   ImageDecodeOptions options_;
+  bool pin_images_ = false;  // a GPU run: images in page-locked memory, for the backbone's upload
   std::array<float, 3> mean_{}, std_{};
 };
 

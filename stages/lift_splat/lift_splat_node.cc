@@ -4,6 +4,8 @@
 
 #include <Eigen/Geometry>
 
+#include "core/device.h"
+#include "core/device_transfer.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
 #include "geometry/bev_grid_options.h"
@@ -53,10 +55,11 @@ StatusOr<at::Tensor> CameraToBevMatrices(const Eigen::Matrix4d& bev_to_global, c
                 "ego_to_global " << ego_to_global.sizes() << " must match sensor_to_ego " << sensor_to_ego.sizes());
   const Eigen::Matrix4d bev_from_global = bev_to_global.inverse();
   const int64_t n = sensor_to_ego.size(0);
+  // Read and made on the host (Eigen); the node uploads the result.
+  const at::Tensor s2e = ToHost(sensor_to_ego), e2g = ToHost(ego_to_global);
   at::Tensor out = at::empty({n, 4, 4}, at::kFloat);
   for (int64_t i = 0; i < n; ++i) {
-    const Eigen::Matrix4d m =
-        bev_from_global * geometry::TensorToMatrix4d(ego_to_global[i]) * geometry::TensorToMatrix4d(sensor_to_ego[i]);
+    const Eigen::Matrix4d m = bev_from_global * geometry::TensorToMatrix4d(e2g[i]) * geometry::TensorToMatrix4d(s2e[i]);
     out[i].copy_(geometry::Matrix4dToTensor(m, at::kFloat));
   }
   return out;
@@ -89,6 +92,7 @@ NodeContract LiftSplatNode::Contract() {
 
 Status LiftSplatNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<LiftSplatOptions>();
+  device_ = RunDevice(ctx.params());
   TBP_ASSIGN_OR_RETURN(model::ModulePtr module,
                        model::PrepareModelPart(ctx, "LiftSplatNode", options_, options_.init().seed()));
   module_ = std::dynamic_pointer_cast<model::LiftSplatImpl>(module);
@@ -114,8 +118,9 @@ Status LiftSplatNode::Process(ProcessContext& ctx) {
 
 at::Tensor LiftSplatNode::Encode(const at::Tensor& feats, const at::Tensor& intrinsics,
                                  const at::Tensor& cam_to_bev) const {
-  const torch::Tensor bev = module_->forward(model::MergeLeading(feats, 4), model::MergeLeading(intrinsics, 3),
-                                             model::MergeLeading(cam_to_bev, 3));
+  const torch::Tensor bev =
+      module_->forward(model::MergeLeading(feats, 4), model::MergeLeading(ToDevice(intrinsics, device_), 3),
+                       model::MergeLeading(ToDevice(cam_to_bev, device_), 3));
   return model::SplitLeading(bev, feats, 4);
 }
 
@@ -129,7 +134,7 @@ StatusOr<std::vector<model::TensorBatch>> LiftSplatNode::ForwardBatch(const std:
   const at::Tensor &feats = in.at(feat_name), &intrinsics = in.at("intrinsics");
   const at::Tensor &sensor_to_ego = in.at("sensor_to_ego"), &ego_to_global = in.at("ego_to_global");
   const at::Tensor s2e = model::MergeLeading(sensor_to_ego, 3), e2g = model::MergeLeading(ego_to_global, 3);
-  const at::Tensor poses = model::MergeLeading(context.frame_bev_to_global, 2);
+  const at::Tensor poses = model::MergeLeading(ToHost(context.frame_bev_to_global), 2);
   TBP_RET_CHECK(poses.size(0) == s2e.size(0),
                 "input " << kFrame << " holds " << s2e.size(0) << " frames, the batch's poses " << poses.size(0));
   std::vector<at::Tensor> cam_to_bev;

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/device_transfer.h"
 #include "core/distributed/launch_environment.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
@@ -102,11 +103,14 @@ Status MetricsNode::Record(const std::string& token, const eval::MetricCounts* c
 }
 
 Status MetricsNode::Process(ProcessContext& ctx) {
-  const Packet& gt = ctx.Input(kGt);
+  // Host copies (no copy when already there: after PostprocessNode and LabelsNode, always).
+  const PacketPtr gt_packet = OnHost(ctx.InputPtr(kGt));
+  const Packet& gt = *gt_packet;
   if (gt.Find("gt_instance") == nullptr) {
     return Record(ctx.meta().sample_token(), nullptr, "no full window of past and future key frames in its scene");
   }
-  const Packet& pred = ctx.Input(kPred);
+  const PacketPtr pred_packet = OnHost(ctx.InputPtr(kPred));
+  const Packet& pred = *pred_packet;
   // The ports' types checked the predictions and gt_instance; gt_segmentation must come with it.
   const at::Tensor pred_instance = pred.Find("instance")->tensor;
   const at::Tensor pred_segmentation = pred.Find("segmentation_argmax")->tensor;

@@ -2,6 +2,8 @@
 
 #include <torch/torch.h>
 
+#include "core/device.h"
+#include "core/device_transfer.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
 #include "geometry/bev_grid_options.h"
@@ -78,6 +80,7 @@ NodeContract PoseSyncNode::Contract() {
 
 Status PoseSyncNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<PoseSyncOptions>();
+  device_ = RunDevice(ctx.params());
   TBP_ASSIGN_OR_RETURN(model::ModulePtr module,
                        model::PrepareModelPart(ctx, "PoseSyncNode", options_, options_.init().seed()));
   encoder_ = std::dynamic_pointer_cast<model::PoseSyncEncoderImpl>(module);
@@ -86,7 +89,7 @@ Status PoseSyncNode::Open(OpenContext& ctx) {
   pillars.z_min = options_.z_min();
   pillars.z_max = options_.z_max();
   pillars.anchors = options_.anchors();
-  pillars_ = model::PillarPoints(pillars);
+  pillars_ = ToDevice(model::PillarPoints(pillars), device_);
   return OkStatus();
 }
 
@@ -110,8 +113,11 @@ Status PoseSyncNode::Process(ProcessContext& ctx) {
 at::Tensor PoseSyncNode::Encode(const std::vector<at::Tensor>& feats, const at::Tensor& intrinsics,
                                 const at::Tensor& sensor_to_ego, const at::Tensor& ego_to_global,
                                 const at::Tensor& bev_to_global) const {
-  const at::Tensor k = model::MergeLeading(intrinsics, 3), s2e = model::MergeLeading(sensor_to_ego, 3),
-                   e2g = model::MergeLeading(ego_to_global, 3), g = model::MergeLeading(bev_to_global, 2);
+  // The cameras' geometry is a few small matrices, made on the host; only the projections go to
+  // the device, where the pillars are.
+  const at::Tensor k = model::MergeLeading(ToHost(intrinsics), 3), s2e = model::MergeLeading(ToHost(sensor_to_ego), 3),
+                   e2g = model::MergeLeading(ToHost(ego_to_global), 3),
+                   g = model::MergeLeading(ToHost(bev_to_global), 2);
   // Each run of frames with one target grid (a sample's window: its present) in one call.
   std::vector<at::Tensor> projections;
   for (int64_t begin = 0, end = 0; begin < k.size(0); begin = end) {
@@ -120,7 +126,7 @@ at::Tensor PoseSyncNode::Encode(const std::vector<at::Tensor>& feats, const at::
     projections.push_back(
         model::ProjectionMatrices(k.narrow(0, begin, n), s2e.narrow(0, begin, n), e2g.narrow(0, begin, n), g[begin]));
   }
-  const at::Tensor projection = projections.size() == 1 ? projections[0] : at::cat(projections, 0);
+  const at::Tensor projection = ToDevice(projections.size() == 1 ? projections[0] : at::cat(projections, 0), device_);
   auto [locations, mask] = model::ProjectPillars(projection, pillars_, options_.image_height(), options_.image_width());
   std::vector<torch::Tensor> merged;
   for (const at::Tensor& f : feats) merged.push_back(model::MergeLeading(f, 4));

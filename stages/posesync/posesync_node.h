@@ -7,11 +7,14 @@
 //                   window's bev, oldest first; frame_valid passed on
 //   Options  PoseSyncOptions. Weights: model part "encoder".
 //   Batched  (model/batched_node.h) the same tensors with leading axes [B, F]: bev [B, F, C, X, Y].
+//   Device   the run's: the features arrive on it and bev leaves on it; the cameras' projection
+//            matrices are made on the host from the calibration and uploaded.
 //   Concurrency: unlimited, so the T+1 frames of a sample (and samples in flight) spread over
 //   the cores; inside one frame, each camera's sampling runs as one at::parallel_for kernel.
 #pragma once
 
 #include <ATen/core/Tensor.h>
+#include <c10/core/Device.h>
 
 #include <memory>
 
@@ -50,6 +53,7 @@ class PoseSyncNode final : public Node, public model::BatchedNode {
                     const at::Tensor& ego_to_global, const at::Tensor& bev_to_global) const;
 
   PoseSyncOptions options_;
+  c10::Device device_{c10::DeviceType::CPU};  // the run's, where the module and pillars live
   std::shared_ptr<model::PoseSyncEncoderImpl> encoder_;
   at::Tensor pillars_;  // [D, X*Y, 3]
 };

@@ -1,5 +1,6 @@
 #include "stages/postprocess/postprocess_node.h"
 
+#include "core/device_transfer.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
 
@@ -34,7 +35,9 @@ Status PostprocessNode::Open(OpenContext& ctx) {
 }
 
 Status PostprocessNode::Process(ProcessContext& ctx) {
-  const PacketPtr in = ctx.InputPtr(kOutputs);
+  // The model's outputs come off the device here: the instance search and everything after it
+  // (metrics, dumps) work on the host.
+  const PacketPtr in = OnHost(ctx.InputPtr(kOutputs));
   // The port's type checked all four: float32, one T, X and Y.
   auto tensor = [&](const char* name) { return in->Find(name)->tensor; };
   const at::Tensor seg = tensor("segmentation"), centerness = tensor("centerness");

@@ -58,6 +58,21 @@ fi
 check "--device wins over --set" exit_code 2 "$scratch/tpu.txt" "$tbp" run --graph "$root/configs/demo.pbtxt" \
   --out "$scratch/tpu" --set executor.device=cpu --device tpu
 check "--device tpu message" contains "$scratch/tpu.txt" "executor.device 'tpu': expected cpu, cuda or cuda:N"
+# BF16 is CUDA autocast: refused on the CPU; a precision it does not know is named.
+check "--precision bf16 on the CPU is a usage error" exit_code 2 "$scratch/bf16.txt" "$tbp" run \
+  --graph "$root/configs/demo.pbtxt" --out "$scratch/bf16" --precision bf16
+check "--precision bf16 message" contains "$scratch/bf16.txt" "executor.precision BF16 runs on a CUDA device only"
+check "--precision half is a usage error" exit_code 2 "$scratch/half.txt" "$tbp" run \
+  --graph "$root/configs/demo.pbtxt" --out "$scratch/half" --precision half
+check "--precision half message" contains "$scratch/half.txt" "--precision 'half': expected FP32 or BF16"
+# tbp bench: a device is checked before anything runs, and only the paper graph takes one.
+check "bench --device cuda without a GPU" exit_code 2 "$scratch/bench_cuda.txt" "$tbp" bench --only paper \
+  --device cuda --out "$scratch/bench_cuda"
+check "bench --device cuda message" contains "$scratch/bench_cuda.txt" "tbp bench: --device: executor.device 'cuda': "
+check "bench --precision on a CPU-only benchmark" exit_code 2 "$scratch/bench_graph.txt" "$tbp" bench --only graph \
+  --device cpu --precision bf16 --out "$scratch/bench_graph"
+check "bench names the benchmarks that take a device" contains "$scratch/bench_graph.txt" \
+  "tbp bench: graph measures the CPU only; --device and --precision apply to: paper"
 check "missing graph file" exit_code 2 "$scratch/nofile.txt" "$tbp" run --graph "$scratch/none.pbtxt" --out "$scratch/none"
 check "missing graph message" contains "$scratch/nofile.txt" "cannot read graph config"
 

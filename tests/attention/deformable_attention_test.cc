@@ -44,15 +44,7 @@ double MaxAbsDiff(const at::Tensor& a, const at::Tensor& b) {
   return (a.to(at::kDouble) - b.to(at::kDouble)).abs().max().item<double>();
 }
 
-const std::vector<Case>& Cases() {
-  static const std::vector<Case> cases = {
-      {{{3, 4}}, 1, 5, 1, 1, 1},                          // smallest: one of everything
-      {{{4, 5}, {2, 3}}, 2, 7, 2, 3, 4},                  // two levels of different sizes
-      {{{5, 7}, {3, 3}, {1, 2}}, 2, 9, 3, 4, 5},          // a 1-row level
-      {{{6, 4}, {3, 2}, {2, 1}, {1, 1}}, 1, 6, 2, 2, 3},  // four levels down to 1x1
-  };
-  return cases;
-}
+const std::vector<Case>& Cases() { return testing::SweptCases(); }
 
 TEST(MsDeformAttnTest, ForwardAllImplsAgreeFloat64) {
   for (size_t i = 0; i < Cases().size(); ++i) {

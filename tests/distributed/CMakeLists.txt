@@ -6,6 +6,13 @@ target_include_directories(tbp_launch_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_launch_tests PRIVATE tbp_launch tbp_core tbp_nuscenes nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
 gtest_discover_tests(tbp_launch_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60)
 
+# A rank's GPU under torchrun: the rule as a pure function (no GPU, no processes).
+add_executable(tbp_rank_device_tests rank_device_test.cc)
+target_include_directories(tbp_rank_device_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_rank_device_tests PRIVATE tbp_distributed GTest::gtest GTest::gtest_main)
+tbp_use_pch(tbp_rank_device_tests)
+gtest_discover_tests(tbp_rank_device_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60)
+
 add_executable(tbp_collective_worker collective_worker.cc)
 target_include_directories(tbp_collective_worker PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_collective_worker PRIVATE tbp_distributed)

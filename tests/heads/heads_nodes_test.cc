@@ -256,7 +256,11 @@ TEST(HeadsNodeTest, CopyPresentRepeatsTheNormalPresentFrameWithZeroFlow) {
   ASSERT_TRUE(a.ok() && b.ok());
   for (const char* name : {"segmentation", "centerness", "offset"}) {
     const torch::Tensor present = Get(*a, name)[0];
-    for (int64_t t = 0; t < 3; ++t) EXPECT_TRUE(torch::equal(Get(*b, name)[t], present)) << name << " frame " << t;
+    // Equal up to the last bits: LibTorch 2.x's vectorised softmax and sigmoid round a value by
+    // where it falls in the tensor (vector body or scalar tail), and the copy moves frame 0's.
+    for (int64_t t = 0; t < 3; ++t) {
+      EXPECT_TRUE(torch::allclose(Get(*b, name)[t], present, /*rtol=*/0, /*atol=*/1e-6)) << name << " frame " << t;
+    }
   }
   EXPECT_FALSE(torch::equal(Get(*a, "segmentation")[1], Get(*a, "segmentation")[0])) << "the normal future differs";
   EXPECT_EQ(Get(*b, "flow").abs().max().item<float>(), 0.0f);

@@ -80,7 +80,12 @@ TEST(WarpTest, FieryWarpEqualsPythonTorchOnARandomMap) {
     ASSERT_EQ(std::system(("/usr/bin/python3 " + script + " " + dir + " " + name).c_str()), 0);
     auto theirs = ReadNpy(dir + "/warp_out.npy");
     ASSERT_TRUE(theirs.ok());
-    EXPECT_TRUE(at::allclose(ours, *theirs, 1e-5, 1e-6)) << name;
+    // A convention slip (half a cell, align_corners) moves values by ~0.1. What remains is
+    // float32 rounding of the source coordinates, ~1e-5 of a cell at 200 cells, which LibTorch
+    // 2.x's grid_sample (the CUDA configuration's) rounds in another order than Python's 1.13:
+    // up to 3e-5 on this map.
+    EXPECT_TRUE(at::allclose(ours, *theirs, 1e-5, 5e-5))
+        << name << ": max abs difference " << (ours - *theirs).abs().max().item<double>();
   }
 }
 

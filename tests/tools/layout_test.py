@@ -2,7 +2,7 @@
 fails on a tree that breaks it (an upward include, a folder cycle, a torch-free file that
 reaches LibTorch through a project header, an include of a missing file, a file over 500 lines,
 an upward link, a test-only library linked by tbp, CUDA-only code outside the CUDA compile
-check),
+check, a model tensor factory that names no device),
 and functions over 80 lines are reported by name and length without failing."""
 import unittest
 
@@ -115,6 +115,33 @@ class LayoutTest(unittest.TestCase):
         self.assertNotIn("core/plain.cc", out)
         tree["model/attention/CMakeLists.txt"] = "tbp_cuda_check_sources(\n  kernel.cu dispatch.cc)\n"
         tree["core/CMakeLists.txt"] = "# tbp_cuda_check_sources(plain.cc)\ntbp_cuda_check_sources(backend.cc)\n"
+        code, out = run(write_tree(tree))
+        self.assertEqual(code, 0, out)
+
+    def test_a_model_factory_without_options_fails_unless_marked_host(self):
+        tree = {
+            "model/heads/head.cc": (
+                "at::Tensor Bias(const at::Tensor& x, const Config& options) {\n"
+                "  at::Tensor b = torch::zeros({options.rows, 2});\n"  # a config struct, not options
+                "  at::Tensor c = at::arange(\n"
+                "      x.size(0),\n"
+                "      x.options().dtype(at::kLong));\n"  # multi-line, with options
+                "  // host: filled through an accessor, moved below\n"
+                "  at::Tensor d = torch::empty({4},\n"
+                "                              torch::kLong);\n"
+                "  at::Tensor e = torch::eye(3);  // host: an init value\n"
+                "  TORCH_CHECK(ok, \"torch::ones( in a message\");  // torch::ones(2) in a comment\n"
+                "  return b + c + d + e;\n"
+                "}\n"),
+            "tests/heads/head_test.cc": "at::Tensor t = torch::ones({2});\n",
+        }
+        code, out = run(write_tree(tree))
+        self.assertEqual(code, 1, out)
+        self.assertIn("model/heads/head.cc:2: torch::zeros(...) makes a tensor on the CPU whatever its input's device; "
+                      "pass the input's options, or mark it `// host: why`", out)
+        self.assertEqual(out.count("makes a tensor on the CPU"), 1, out)
+        tree["model/heads/head.cc"] = tree["model/heads/head.cc"].replace(
+            "  at::Tensor b =", "  // host: a bias table, moved with the module\n  at::Tensor b =")
         code, out = run(write_tree(tree))
         self.assertEqual(code, 0, out)
 

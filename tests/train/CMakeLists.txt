@@ -6,6 +6,13 @@ target_link_libraries(tbp_losses_tests PRIVATE tbp_train GTest::gtest GTest::gte
 tbp_use_pch(tbp_losses_tests)
 gtest_discover_tests(tbp_losses_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)
 
+# The trainer's archives as host tensors (train/host_archive.h), on the CPU.
+add_executable(tbp_host_archive_tests host_archive_test.cc)
+target_include_directories(tbp_host_archive_tests PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(tbp_host_archive_tests PRIVATE tbp_train GTest::gtest GTest::gtest_main)
+tbp_use_pch(tbp_host_archive_tests)
+gtest_discover_tests(tbp_host_archive_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 120)
+
 add_executable(tbp_trainer_tests trainer_test.cc)
 target_include_directories(tbp_trainer_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(tbp_trainer_tests PRIVATE tbp_train tbp_synthetic nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
@@ -41,3 +48,17 @@ foreach(name ${temporal_plugins})
   add_dependencies(tbp_ablation_pairs_tests tbp_temporal_${name})
 endforeach()
 gtest_discover_tests(tbp_ablation_pairs_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
+
+# On a GPU: the CUDA configuration only, labelled gpu (`ctest -LE gpu` leaves them out where
+# there is none). A seeded model's losses on cuda, checkpoints and train_state.pt across devices.
+if(TBP_CUDA)
+  add_executable(tbp_cuda_training_tests cuda_training_test.cc)
+  target_include_directories(tbp_cuda_training_tests PRIVATE ${CMAKE_SOURCE_DIR})
+  target_link_libraries(tbp_cuda_training_tests PRIVATE tbp_train tbp_synthetic GTest::gtest GTest::gtest_main)
+  target_compile_definitions(tbp_cuda_training_tests PRIVATE TBP_PLUGIN_DIR="${CMAKE_BINARY_DIR}/lib"
+                             TBP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  tbp_use_pch(tbp_cuda_training_tests)
+  add_dependencies(tbp_cuda_training_tests tbp_temporal_identity)
+  gtest_discover_tests(tbp_cuda_training_tests DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
+                       PROPERTIES TIMEOUT 600 LABELS gpu)
+endif()
