@@ -37,8 +37,6 @@ PacketPtr OnHost(const PacketPtr& packet) {
   return copy;
 }
 
-at::TensorOptions HostStagingOptions(c10::Device device) { return at::TensorOptions().pinned_memory(device.is_cuda()); }
-
 void SynchronizeDevice(c10::Device device) {
 #ifdef TBP_WITH_CUDA
   if (device.is_cuda()) c10::cuda::device_synchronize();

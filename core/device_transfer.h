@@ -1,7 +1,7 @@
 // Moving tensors between the host and a run's device (core/device.h), in the few ways the graph
 // does it (docs/gpu.md, "where tensors live"):
-//   - decoded data is made in page-locked host memory when the run is on a GPU
-//     (HostStagingOptions), and a model node uploads it asynchronously (ToDevice);
+//   - decoded data is pinned when the run is on a GPU, and a model node uploads it
+//     asynchronously (ToDevice);
 //   - model tensors then stay on the device from node to node;
 //   - sinks (post-processing, metrics, dumps, pictures) read host copies (OnHost, ToHost).
 // Its own unit so that the nodes, the trainer and the benches move data the same way, and so
@@ -10,7 +10,6 @@
 
 #include <ATen/core/Tensor.h>
 #include <c10/core/Device.h>
-#include <c10/core/TensorOptions.h>
 
 #include <cstdint>
 
@@ -29,10 +28,6 @@ at::Tensor ToHost(const at::Tensor& tensor);
 // What a sink reads: `packet` itself when every tensor is on the host, else a copy whose
 // tensors are host copies (meta, specs, message and failure shared).
 PacketPtr OnHost(const PacketPtr& packet);
-
-// Options for a host tensor a model node will upload to `device`: page-locked when `device` is
-// a GPU, plain otherwise.
-at::TensorOptions HostStagingOptions(c10::Device device);
 
 // Waits until `device` has finished the work queued on it, so that a node's latency is its
 // work and not its kernel launches (the profiler, docs/engine.md). Nothing to wait for on a CPU.

@@ -4,6 +4,8 @@
 #include <memory>
 #include <string>
 
+#include "core/torch_guard.h"
+
 namespace tbp {
 
 Status StampEmitted(const NodeContract& contract, const PacketMeta& meta, PortPackets* ports) {
@@ -37,16 +39,12 @@ Status StampEmitted(const NodeContract& contract, const PacketMeta& meta, PortPa
 }
 
 void PromoteReducedFloats(PortPackets* ports) {
-  auto reduced = [](const NamedTensor& t) {
-    return t.tensor.defined() && (t.tensor.scalar_type() == at::kBFloat16 || t.tensor.scalar_type() == at::kHalf);
-  };
+  const auto reduced = [](const NamedTensor& t) { return IsReducedFloat(t.tensor); };
   for (std::vector<PacketPtr>& packets : *ports) {
     for (PacketPtr& packet : packets) {
       if (std::none_of(packet->tensors.begin(), packet->tensors.end(), reduced)) continue;
       auto copy = std::make_shared<Packet>(*packet);
-      for (NamedTensor& t : copy->tensors) {
-        if (reduced(t)) t.tensor = t.tensor.to(at::kFloat);
-      }
+      for (NamedTensor& t : copy->tensors) t.tensor = Float32IfReduced(t.tensor);
       packet = std::move(copy);
     }
   }

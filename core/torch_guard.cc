@@ -14,6 +14,12 @@ Bf16AutocastScope::Bf16AutocastScope(bool enabled) {
 
 Bf16AutocastScope::~Bf16AutocastScope() = default;
 
+bool IsReducedFloat(const at::Tensor& t) {
+  return t.defined() && (t.scalar_type() == at::kBFloat16 || t.scalar_type() == at::kHalf);
+}
+
+at::Tensor Float32IfReduced(const at::Tensor& t) { return IsReducedFloat(t) ? t.to(at::kFloat) : t; }
+
 void SetIntraOpThreads(int threads) {
   if (threads > 0 && at::get_num_threads() != threads) at::set_num_threads(threads);
 }

@@ -5,6 +5,8 @@
 // whatever worker is free, so the scope is entered inside each task body, never in main.
 #pragma once
 
+#include <ATen/core/Tensor.h>
+
 #include <functional>
 #include <memory>
 #include <string>
@@ -29,6 +31,12 @@ class Bf16AutocastScope {
  private:
   std::unique_ptr<compat::CudaBf16Autocast> autocast_;
 };
+
+// What leaves an autocast region is float32 again (executor.precision BF16: the edges, the
+// losses and the files keep the graph's compute dtype): a bfloat16 or float16 tensor, which
+// autocast makes, as float32; any other tensor as it is.
+bool IsReducedFloat(const at::Tensor& t);
+at::Tensor Float32IfReduced(const at::Tensor& t);
 
 // Sets the calling thread's LibTorch intra-op thread count (no-op when already equal).
 void SetIntraOpThreads(int threads);

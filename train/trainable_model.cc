@@ -204,9 +204,7 @@ StatusOr<std::vector<model::TensorBatch>> ForwardNode(model::BatchedNode& node,
   }();
   if (!outputs.ok()) return outputs;
   for (model::TensorBatch& batch : *outputs) {
-    for (auto& [name, tensor] : batch) {
-      if (tensor.scalar_type() == at::kBFloat16 || tensor.scalar_type() == at::kHalf) tensor = tensor.to(at::kFloat);
-    }
+    for (auto& [name, tensor] : batch) tensor = Float32IfReduced(tensor);
   }
   return outputs;
 }

@@ -65,14 +65,17 @@ torch::Tensor LiftSplatImpl::forward(const torch::Tensor& feats, const torch::Te
   const int64_t hw = h * w, p = d * hw;  // frustum points per camera, ordered (bin, row, column)
   // Made where the features are: on a GPU the geometry never round-trips through the host.
   const torch::Tensor frustum = Frustum(h, w, feats.device()).reshape({1, p, 3});
+  // Geometry in float64 (global-scale translations), on the features' device: the calibration
+  // may arrive on the host (the graph's nodes and the trainer keep it there), and moves once.
+  const torch::Tensor intrinsics_here = intrinsics.to(feats.device(), torch::kDouble);
+  const torch::Tensor cam_to_bev_here = cam_to_bev.to(feats.device(), torch::kDouble);
 
   // Rows: batch-major cells (b, x, y); columns: context channels.
   torch::Tensor bev = torch::zeros({b * rows * cols, c}, feats.options());
   for (int64_t cam = 0; cam < n; ++cam) {
-    // Geometry in float64 (global-scale translations): R K^-1 (u d, v d, d) + t, on the
-    // features' device (the calibration may arrive on the host).
-    const torch::Tensor k = intrinsics.select(1, cam).to(feats.device(), torch::kDouble);
-    const torch::Tensor e = cam_to_bev.select(1, cam).to(feats.device(), torch::kDouble);
+    // R K^-1 (u d, v d, d) + t.
+    const torch::Tensor k = intrinsics_here.select(1, cam);
+    const torch::Tensor e = cam_to_bev_here.select(1, cam);
     const torch::Tensor m = torch::matmul(e.slice(1, 0, 3).slice(2, 0, 3), torch::linalg_inv(k));  // [B, 3, 3]
     const torch::Tensor points =
         torch::matmul(frustum, m.transpose(1, 2)) + e.slice(1, 0, 3).select(2, 3).unsqueeze(1);  // [B, P, 3]

@@ -4,7 +4,6 @@
 
 #include <Eigen/Geometry>
 
-#include "core/device.h"
 #include "core/device_transfer.h"
 #include "core/input_tensor.h"
 #include "core/registry.h"
@@ -92,7 +91,6 @@ NodeContract LiftSplatNode::Contract() {
 
 Status LiftSplatNode::Open(OpenContext& ctx) {
   options_ = ctx.Options<LiftSplatOptions>();
-  device_ = RunDevice(ctx.params());
   TBP_ASSIGN_OR_RETURN(model::ModulePtr module,
                        model::PrepareModelPart(ctx, "LiftSplatNode", options_, options_.init().seed()));
   module_ = std::dynamic_pointer_cast<model::LiftSplatImpl>(module);
@@ -118,9 +116,9 @@ Status LiftSplatNode::Process(ProcessContext& ctx) {
 
 at::Tensor LiftSplatNode::Encode(const at::Tensor& feats, const at::Tensor& intrinsics,
                                  const at::Tensor& cam_to_bev) const {
-  const torch::Tensor bev =
-      module_->forward(model::MergeLeading(feats, 4), model::MergeLeading(ToDevice(intrinsics, device_), 3),
-                       model::MergeLeading(ToDevice(cam_to_bev, device_), 3));
+  // The module moves the host calibration to the features' device itself.
+  const torch::Tensor bev = module_->forward(model::MergeLeading(feats, 4), model::MergeLeading(intrinsics, 3),
+                                             model::MergeLeading(cam_to_bev, 3));
   return model::SplitLeading(bev, feats, 4);
 }
 

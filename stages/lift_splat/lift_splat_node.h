@@ -22,7 +22,6 @@
 #pragma once
 
 #include <ATen/core/Tensor.h>
-#include <c10/core/Device.h>
 
 #include <memory>
 
@@ -65,7 +64,6 @@ class LiftSplatNode final : public Node, public model::BatchedNode {
   at::Tensor Encode(const at::Tensor& feats, const at::Tensor& intrinsics, const at::Tensor& cam_to_bev) const;
 
   LiftSplatOptions options_;
-  c10::Device device_{c10::DeviceType::CPU};  // the run's, where the module lives
   std::shared_ptr<model::LiftSplatImpl> module_;
 };
 

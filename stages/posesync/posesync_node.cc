@@ -89,7 +89,7 @@ Status PoseSyncNode::Open(OpenContext& ctx) {
   pillars.z_min = options_.z_min();
   pillars.z_max = options_.z_max();
   pillars.anchors = options_.anchors();
-  pillars_ = ToDevice(model::PillarPoints(pillars), device_);
+  pillars_ = model::PillarPoints(pillars, device_);
   return OkStatus();
 }
 

@@ -78,9 +78,7 @@ TEST(PlacementTest, MovesOnTheHostAreNoOpsThatKeepTheTensor) {
   packet->Add("x", t);
   const PacketPtr shared = packet;
   EXPECT_EQ(OnHost(shared).get(), shared.get());  // all on the host: the packet itself
-  EXPECT_FALSE(HostStagingOptions(cpu).pinned_memory());
-  EXPECT_TRUE(HostStagingOptions(kGpu).pinned_memory());
-  SynchronizeDevice(cpu);  // nothing queued on a CPU; must return
+  SynchronizeDevice(cpu);                         // nothing queued on a CPU; must return
   EXPECT_EQ(PeakDeviceMemoryBytes(cpu), 0);
 }
 
